@@ -1,0 +1,141 @@
+"""Speed figures: µs per env step in both dynamics modes against the raw MuJoCo floor.
+
+The floor replays the very poses a random walk visited in the same model and does only what
+any implementation must: write the pose, mj_kinematics, mj_collision and the 180-beam
+mj_sensorPos (no rounding, no reward, no Python wrapper). Variants are timed in interleaved
+rounds and each reports its median round, because these machines are shared and noisy.
+"""
+
+from __future__ import annotations
+
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from .envs.config import MazeConfig
+from .envs.core import MazeSim
+from .envs.registration import ENV_IDS
+
+
+def _random_actions(n: int, seed: int) -> list[int]:
+    return [int(a) for a in np.random.default_rng(seed).integers(0, 4, n)]
+
+
+def _time_round(fn: Callable[[], int]) -> float:
+    t = time.perf_counter()
+    n = fn()
+    return (time.perf_counter() - t) / n * 1e6
+
+
+def _env_runner(env: gym.Env, actions: list[int]) -> Callable[[], int]:
+    def run() -> int:
+        env.reset(seed=0)
+        step = env.step
+        for a in actions:
+            _, _, terminated, truncated, _ = step(a)
+            if terminated or truncated:
+                env.reset()
+        return len(actions)
+
+    return run
+
+
+def _core_runner(sim: MazeSim, actions: list[int]) -> Callable[[], int]:
+    def run() -> int:
+        sim.reset()
+        step = sim.step
+        for a in actions:
+            if step(a).success:
+                sim.reset()
+        return len(actions)
+
+    return run
+
+
+def _floor_runner(layout: str, actions: list[int]) -> Callable[[], int]:
+    """Raw MuJoCo on the same model and the same visited poses."""
+    sim = MazeSim(MazeConfig(layout=layout))
+    poses = []
+    for a in actions:
+        sim.step(a)
+        poses.append(sim.data.qpos[:7].copy())
+    m, d = sim.model, sim.data
+    kinematics, collision, sensor_pos = (
+        mujoco.mj_kinematics,
+        mujoco.mj_collision,
+        mujoco.mj_sensorPos,
+    )
+
+    def run() -> int:
+        qpos = d.qpos
+        for q in poses:
+            qpos[:7] = q
+            kinematics(m, d)
+            collision(m, d)
+            sensor_pos(m, d)
+        return len(poses)
+
+    return run
+
+
+def bench_env(
+    *,
+    layout: str = "tmaze",
+    steps: int = 5000,
+    physics_steps: int = 500,
+    rounds: int = 7,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Median µs per step of each variant over ``rounds`` interleaved rounds."""
+    actions = _random_actions(steps, seed)
+    env_id = ENV_IDS[layout]
+    variants: dict[str, Callable[[], int]] = {
+        "mujoco floor (kinematics+collision+180 rays)": _floor_runner(layout, actions),
+        "core kinematic (MazeSim.step)": _core_runner(MazeSim(MazeConfig(layout=layout)), actions),
+        "env kinematic (gymnasium.make)": _env_runner(gym.make(env_id), actions),
+        "env kinematic (unwrapped)": _env_runner(gym.make(env_id).unwrapped, actions),
+        "env physics (gymnasium.make)": _env_runner(
+            gym.make(env_id, dynamics="physics"), actions[:physics_steps]
+        ),
+    }
+    for run in variants.values():  # warm up
+        run()
+    samples: dict[str, list[float]] = {name: [] for name in variants}
+    for _ in range(rounds):
+        for name, run in variants.items():
+            samples[name].append(_time_round(run))
+    floor = statistics.median(samples["mujoco floor (kinematics+collision+180 rays)"])
+    rows = []
+    for name, xs in samples.items():
+        us = statistics.median(xs)
+        rows.append(
+            {"variant": name, "us_per_step": us, "steps_per_s": 1e6 / us, "ratio": us / floor}
+        )
+    return {
+        "layout": layout,
+        "steps": steps,
+        "physics_steps": physics_steps,
+        "rounds": rounds,
+        "machine": f"{platform.machine()}, {platform.processor() or platform.system()}",
+        "mujoco": mujoco.__version__,
+        "rows": rows,
+    }
+
+
+def format_table(result: dict[str, Any]) -> str:
+    lines = [
+        f"soda-bench bench env: layout={result['layout']} steps={result['steps']} "
+        f"(physics {result['physics_steps']}) rounds={result['rounds']} mujoco={result['mujoco']}",
+        f"{'variant':48s} {'µs/step':>9s} {'steps/s':>10s} {'× floor':>8s}",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"{r['variant']:48s} {r['us_per_step']:9.1f} {r['steps_per_s']:10.0f} {r['ratio']:8.2f}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,152 @@
+"""The ``soda-bench`` command. Thin: parses arguments and calls the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from .envs.config import DYNAMICS
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not allowed; use an integer >= 1")
+    return value
+
+
+def _make_env(args: argparse.Namespace, **kwargs: Any) -> Any:
+    import gymnasium as gym
+
+    from .envs.registration import ENV_IDS
+
+    if args.layout in ENV_IDS:
+        return gym.make(ENV_IDS[args.layout], dynamics=args.dynamics, **kwargs)
+    return gym.make(
+        "soda_bench/TMaze-v0", layout=Path(args.layout), dynamics=args.dynamics, **kwargs
+    )
+
+
+def cmd_video(args: argparse.Namespace) -> int:
+    from .policies import make_policy
+    from .video import count_mp4_frames, record_episode, write_mp4
+
+    env = _make_env(args, render_mode="rgb_array", render_beams=not args.no_beams)
+    policy = make_policy(args.policy, env.unwrapped.layout, seed=args.seed)
+    frames, summary = record_episode(env, policy, seed=args.seed, max_steps=args.max_steps)
+    env.close()
+    out = write_mp4(frames, args.out, fps=args.fps)
+    summary["decoded_frames"] = count_mp4_frames(out)
+    print(f"wrote {out}: {json.dumps(summary)}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """The main job for now: a scripted and a random episode in the T-maze, both on video."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for policy, max_steps in (("scripted", None), ("random", args.random_steps)):
+        ns = argparse.Namespace(**vars(args))
+        ns.policy, ns.max_steps, ns.out = policy, max_steps, out / f"{policy}.mp4"
+        ns.no_beams, ns.fps = False, 10
+        print(f"[demo] {policy} policy in {args.layout} ({args.dynamics}) ...", flush=True)
+        cmd_video(ns)
+        results[policy] = str(ns.out)
+    print(f"[demo] videos in {out}: {', '.join(results.values())}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import bench_env, format_table
+
+    result = bench_env(
+        layout=args.layout, steps=args.steps, physics_steps=args.physics_steps, rounds=args.rounds
+    )
+    print(format_table(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    return 0
+
+
+def cmd_layouts(args: argparse.Namespace) -> int:
+    from .envs.layouts import builtin_layouts, load_layout
+    from .envs.registration import ENV_IDS
+
+    for name in builtin_layouts():
+        lay = load_layout(name)
+        print(
+            f"{name:10s} {ENV_IDS.get(name, '-'):26s} {lay.width:g} m x {lay.height:g} m, "
+            f"start {lay.start[:2]}, goal {lay.goal} (r={lay.goal_radius:g})"
+        )
+    return 0
+
+
+def cmd_mjcf(args: argparse.Namespace) -> int:
+    from .envs.layouts import load_layout
+    from .envs.mjcf import build_mjcf
+
+    sys.stdout.write(build_mjcf(load_layout(args.layout)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="soda-bench", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def env_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--layout", default="tmaze", help="shipped layout name or layout file")
+        p.add_argument("--dynamics", default="kinematic", choices=DYNAMICS)
+        p.add_argument("--seed", type=int, default=0)
+
+    p = sub.add_parser("video", help="write an mp4 of one episode of a reference policy")
+    env_args(p)
+    p.add_argument("--policy", default="scripted", choices=("random", "scripted"))
+    p.add_argument("--out", default="run.mp4")
+    p.add_argument("--max-steps", type=_positive_int, default=1000)
+    p.add_argument("--fps", type=_positive_int, default=10)
+    p.add_argument("--no-beams", action="store_true", help="do not draw the rangefinder beams")
+    p.set_defaults(func=cmd_video)
+
+    p = sub.add_parser("demo", help="scripted and random episodes in the T-maze, on video")
+    env_args(p)
+    p.add_argument("--out", default="demo_out")
+    p.add_argument("--random-steps", type=_positive_int, default=600)
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("bench", help="speed figures")
+    bench = p.add_subparsers(dest="what", required=True)
+    b = bench.add_parser("env", help="µs per env step vs the raw MuJoCo floor")
+    b.add_argument("--layout", default="tmaze")
+    b.add_argument("--steps", type=_positive_int, default=5000)
+    b.add_argument("--physics-steps", type=_positive_int, default=500)
+    b.add_argument("--rounds", type=_positive_int, default=7)
+    b.add_argument("--json", help="also write the figures to this JSON file")
+    b.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("layouts", help="list the shipped layouts and their Gymnasium ids")
+    p.set_defaults(func=cmd_layouts)
+
+    p = sub.add_parser("mjcf", help="print the MJCF generated for a layout")
+    p.add_argument("--layout", default="tmaze")
+    p.set_defaults(func=cmd_mjcf)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as err:
+        print(f"soda-bench: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,171 @@
+"""The maze as a dm-control task: a Physics with named readers and a navigation Task.
+
+Shaped like ``dm_control.suite``: ``load(domain_name, task_name, task_kwargs,
+environment_kwargs)`` with one domain per shipped layout and the task ``navigate``::
+
+    from soda_bench import dmc
+    env = dmc.load("tmaze", "navigate", task_kwargs={"random": 0})
+    ts = env.reset()
+    ts = env.step(0)            # A0: 0 forward, 1 backward, 2 left, 3 right
+
+Both this and the Gymnasium env step the same :class:`~soda_bench.envs.core.MazeSim`.
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_env import specs
+
+from .config import CONTROL_DT, NUM_ACTIONS, MazeConfig
+from .core import MazeSim, StepResult
+from .layouts import builtin_layouts
+from .mjcf import build_mjcf
+
+TASK_NAMES = ("navigate",)
+
+
+class MazePhysics(dm_mujoco.Physics):
+    """dm-control Physics of a maze: one control step is one core step, whatever ``nstep``."""
+
+    _sim: MazeSim | None = None
+    _action: Any = None
+    last_result: StepResult | None = None
+
+    @classmethod
+    def from_config(cls, config: MazeConfig) -> MazePhysics:
+        physics = cls.from_xml_string(build_mjcf(config.maze))
+        physics.bind(config)
+        return physics
+
+    def bind(self, config: MazeConfig) -> None:
+        """Attach the simulation core to this Physics' own model and data."""
+        self._config = config
+        self._sim = MazeSim(config, model=self.model.ptr, data=self.data.ptr)
+
+    @property
+    def sim(self) -> MazeSim:
+        if self._sim is None or self._sim.data is not self.data.ptr:
+            self.bind(self._config)  # after copy() or unpickling: new data
+        return self._sim
+
+    def set_action(self, action: Any) -> None:
+        self._action = self.sim.check_action(action)
+
+    def step(self, nstep: int = 1) -> None:
+        # control.Environment asks for control_timestep / timestep substeps; the core's
+        # step already covers one 0.1 s control step (with its own substeps in physics mode).
+        self.last_result = self.sim.step(self._action)
+
+    # Named readers.
+    def ranges(self) -> np.ndarray:
+        """float32[180] beam ranges in metres (a copy)."""
+        return self.sim.ranges.copy()
+
+    def pose(self) -> np.ndarray:
+        """(x, y, heading) in metres and radians."""
+        return np.array(self.sim.pose)
+
+    def distance_to_goal(self) -> float:
+        return self.sim.distance_to_goal
+
+    def collided(self) -> bool:
+        return self.last_result is not None and self.last_result.collided
+
+    def is_success(self) -> bool:
+        return self.sim.is_success
+
+
+class Navigate(base.Task):
+    """Drive from the start pose to the goal: -1 a step, -5 a collision, 0 at the goal."""
+
+    def __init__(self, config: MazeConfig, random: int | np.random.RandomState | None = None):
+        super().__init__(random=random)
+        self.config = config
+        # Start noise comes from a numpy Generator seeded like Gymnasium's reset(seed=...), so
+        # that the same seed gives the same starts through either API.
+        if isinstance(random, np.random.RandomState):
+            self._rng = np.random.default_rng(random.randint(2**31))
+        else:
+            self._rng = np.random.default_rng(random)
+
+    def action_spec(self, physics: MazePhysics) -> specs.Array:
+        if self.config.action_type == "discrete":
+            return specs.DiscreteArray(NUM_ACTIONS, dtype=np.int64, name="action")
+        return specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="action")
+
+    def initialize_episode(self, physics: MazePhysics) -> None:
+        physics.sim.reset(self._rng)
+        physics.last_result = None
+        super().initialize_episode(physics)
+
+    def before_step(self, action: Any, physics: MazePhysics) -> None:
+        physics.set_action(action)
+
+    def get_observation(self, physics: MazePhysics) -> collections.OrderedDict:
+        return collections.OrderedDict(ranges=physics.ranges())
+
+    def get_reward(self, physics: MazePhysics) -> float:
+        return physics.last_result.reward
+
+    def get_termination(self, physics: MazePhysics) -> float | None:
+        return 0.0 if physics.last_result is not None and physics.last_result.success else None
+
+
+def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
+    def make(
+        random: int | np.random.RandomState | None = None,
+        environment_kwargs: dict[str, Any] | None = None,
+        **config: Any,
+    ) -> control.Environment:
+        cfg = MazeConfig(layout=layout, **config)
+        physics = MazePhysics.from_config(cfg)
+        kwargs = {"time_limit": cfg.max_episode_steps * CONTROL_DT, "control_timestep": CONTROL_DT}
+        kwargs.update(environment_kwargs or {})
+        return control.Environment(physics, Navigate(cfg, random=random), **kwargs)
+
+    make.__name__ = f"{layout}_navigate"
+    return make
+
+
+SUITE: dict[str, dict[str, Callable[..., control.Environment]]] = {
+    name: {"navigate": _navigate_factory(name)} for name in builtin_layouts()
+}
+ALL_TASKS: tuple[tuple[str, str], ...] = tuple(
+    (domain, task) for domain, tasks in SUITE.items() for task in tasks
+)
+
+
+def load(
+    domain_name: str = "tmaze",
+    task_name: str = "navigate",
+    task_kwargs: dict[str, Any] | None = None,
+    environment_kwargs: dict[str, Any] | None = None,
+) -> control.Environment:
+    """A maze task as a ``dm_control.rl.control.Environment``, like ``dm_control.suite.load``.
+
+    Args:
+        domain_name: a shipped layout (``tmaze``, ``plus``, ``l``, ``loop``, ``corridor``).
+        task_name: ``navigate``.
+        task_kwargs: ``random`` (seed or RandomState) and any MazeConfig field, e.g.
+            ``dynamics``, ``action_type``, ``start_position_noise``.
+        environment_kwargs: passed to ``control.Environment`` (``time_limit`` in seconds,
+            default 1000 s = 10 000 steps; ``control_timestep`` 0.1 s; ``flat_observation``).
+    """
+    if domain_name not in SUITE:
+        raise ValueError(f"unknown domain {domain_name!r}; available: {sorted(SUITE)}")
+    if task_name not in SUITE[domain_name]:
+        raise ValueError(
+            f"unknown task {task_name!r} for domain {domain_name!r}; "
+            f"available: {sorted(SUITE[domain_name])}"
+        )
+    kwargs = dict(task_kwargs or {})
+    if environment_kwargs is not None:
+        kwargs["environment_kwargs"] = environment_kwargs
+    return SUITE[domain_name][task_name](**kwargs)

@@ -1,0 +1,114 @@
+"""The maze as a Gymnasium env: a thin wrapper over :class:`~soda_bench.envs.core.MazeSim`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .config import MAX_RANGE, NUM_ACTIONS, NUM_BEAMS, ActionType, Dynamics, MazeConfig
+from .core import MazeSim
+from .layouts import Layout
+
+
+class MazeEnv(gym.Env[np.ndarray, Any]):
+    """A differential-drive robot with a 180-beam rangefinder in a maze (spec §1–4).
+
+    Observation: ``float32[180]`` ranges in metres (beam 0 on the robot's right, counter-
+    clockwise, 1 deg apart), rounded to 10 mm, 8 m where nothing is hit.
+
+    Actions: ``Discrete(4)`` A0 = forward 25 mm, backward 25 mm, turn left 9 deg, turn right
+    9 deg; or with ``action_type="continuous"`` ``Box([-1, 1]^2)``: fractions of 0.25 m/s and of
+    90 deg/s applied together for 0.1 s.
+
+    Reward: -1 a step, -5 for a step that collided (the robot then stays where it was in
+    kinematic mode), 0 for the step that reaches the goal, which terminates the episode.
+    Registered ids truncate after 10 000 steps. ``info`` carries ``pose`` (x, y, heading),
+    ``collided``, ``distance_to_goal``, ``is_success``, ``time`` and the reward terms
+    ``reward_time``, ``reward_collision`` and ``reward_goal``, which sum to the reward.
+
+    Args:
+        layout: a shipped layout name, a layout file path, a layout string, or a Layout.
+        dynamics: ``"kinematic"`` (default) or ``"physics"``.
+        action_type: ``"discrete"`` (default) or ``"continuous"``.
+        render_mode: ``None`` or ``"rgb_array"`` (a top-down frame of the maze).
+        render_beams: draw the rangefinder beams in rendered frames.
+        render_size: (height, width) of rendered frames in pixels.
+        start_position_noise: half-width (m) of uniform noise on the start position.
+        start_heading_noise: half-width (rad) of uniform noise on the start heading.
+        **config: further :class:`~soda_bench.envs.config.MazeConfig` fields (rewards, ...).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        *,
+        layout: str | Path | Layout = "tmaze",
+        dynamics: Dynamics = "kinematic",
+        action_type: ActionType = "discrete",
+        render_mode: str | None = None,
+        render_beams: bool = True,
+        render_size: tuple[int, int] = (480, 640),
+        start_position_noise: float = 0.0,
+        start_heading_noise: float = 0.0,
+        **config: Any,
+    ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; use None or 'rgb_array'")
+        self.config = MazeConfig(
+            layout=layout,
+            dynamics=dynamics,
+            action_type=action_type,
+            start_position_noise=start_position_noise,
+            start_heading_noise=start_heading_noise,
+            **config,
+        )
+        self.sim = MazeSim(self.config)
+        self.render_mode = render_mode
+        self.render_beams = render_beams
+        self.render_size = tuple(render_size)
+        self._renderer = None
+        self.observation_space = spaces.Box(0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32)
+        if action_type == "discrete":
+            self.action_space = spaces.Discrete(NUM_ACTIONS)
+        else:
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    @property
+    def layout(self) -> Layout:
+        return self.config.maze
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        obs = self.sim.reset(self.np_random).copy()
+        return obs, self.sim.info()
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        result = self.sim.step(action)
+        return self.sim.ranges.copy(), result.reward, result.success, False, self.sim.info(result)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:  # lazily, so that an unrendered env pickles into workers
+            from .render import MazeRenderer
+
+            self._renderer = MazeRenderer(self.sim.model, *self.render_size)
+        return self._renderer.render(self.sim.data, beams=self.render_beams)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # GL contexts do not pickle
+        return state

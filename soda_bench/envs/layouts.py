@@ -1,0 +1,361 @@
+"""Mazes as data: a text grid of free and wall cells plus a start pose and a goal.
+
+A layout file is a few ``key: value`` header lines followed by ``grid:`` and the rows::
+
+    name: tmaze
+    cell_size: 1.0          # metres per grid cell
+    start: 1.0 5.0 0        # x y heading_degrees (optional if the grid has an 'S')
+    goal: 5.0 0.5           # x y (optional if the grid has a 'G')
+    goal_radius: 0.5
+    grid:
+    ..........
+    ####..####
+
+``.`` is free, ``#`` is wall, ``S`` and ``G`` are free cells that put the start (facing east)
+or the goal at the cell's centre. The top row is the largest y; x grows to the right; the
+grid's lower-left corner is the origin. Everything outside the grid is wall. A bare grid
+without header lines is accepted too. Text after ``#`` following whitespace is a comment.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+FREE = "."
+WALL = "#"
+START = "S"
+GOAL = "G"
+ALLOWED = (FREE, WALL, START, GOAL)
+_HEADER_KEYS = ("name", "cell_size", "start", "goal", "goal_radius")
+
+# Where `assets/` lives: inside the package in a wheel, beside it in a source checkout.
+_PKG_DIR = Path(__file__).resolve().parent.parent
+ASSETS_DIR = next(
+    (p for p in (_PKG_DIR / "assets", _PKG_DIR.parent / "assets") if (p / "layouts").is_dir()),
+    _PKG_DIR.parent / "assets",
+)
+LAYOUTS_DIR = ASSETS_DIR / "layouts"
+
+
+@dataclass(frozen=True)
+class Rect:
+    """An axis-aligned rectangle in metres: [x0, x1] x [y0, y1]."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A validated maze: grid rows of '.' and '#' (top row first), metres and radians."""
+
+    name: str
+    grid: tuple[str, ...]
+    cell_size: float
+    start: tuple[float, float, float]  # x, y, heading (rad)
+    goal: tuple[float, float]
+    goal_radius: float
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.grid)
+
+    @property
+    def n_cols(self) -> int:
+        return len(self.grid[0])
+
+    @property
+    def width(self) -> float:
+        return self.n_cols * self.cell_size
+
+    @property
+    def height(self) -> float:
+        return self.n_rows * self.cell_size
+
+    def is_free_cell(self, row: int, col: int) -> bool:
+        return 0 <= row < self.n_rows and 0 <= col < self.n_cols and self.grid[row][col] != WALL
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """The (row, col) holding point (x, y); may lie outside the grid."""
+        return self.n_rows - 1 - math.floor(y / self.cell_size), math.floor(x / self.cell_size)
+
+    def free_cells(self) -> list[tuple[int, int]]:
+        return [
+            (r, c)
+            for r in range(self.n_rows)
+            for c in range(self.n_cols)
+            if self.is_free_cell(r, c)
+        ]
+
+    def cell_rect(self, row: int, col: int) -> Rect:
+        s = self.cell_size
+        y0 = (self.n_rows - 1 - row) * s
+        return Rect(col * s, y0, (col + 1) * s, y0 + s)
+
+    def free_area(self) -> float:
+        return len(self.free_cells()) * self.cell_size**2
+
+    def wall_rects(self, border: float) -> list[Rect]:
+        """Boxes covering every wall cell plus a ``border``-thick frame around the grid.
+
+        Wall cells are merged row by row into runs, and runs of equal span in consecutive rows
+        into one box, so that the free space is exactly the union of the free cells (no box
+        pokes into a corridor at a junction) with few geoms.
+        """
+        s = self.cell_size
+        runs: dict[tuple[int, int], int] = {}  # (c0, c1) -> first row of an open box
+        rects: list[Rect] = []
+
+        def close(span: tuple[int, int], first: int, last: int) -> None:
+            y0 = (self.n_rows - 1 - last) * s
+            y1 = (self.n_rows - first) * s
+            rects.append(Rect(span[0] * s, y0, span[1] * s, y1))
+
+        for r in range(self.n_rows + 1):
+            spans = set(self._wall_runs(r)) if r < self.n_rows else set()
+            for span in [sp for sp in runs if sp not in spans]:
+                close(span, runs.pop(span), r - 1)
+            for span in spans:
+                runs.setdefault(span, r)
+        w, h = self.width, self.height
+        rects += [
+            Rect(-border, -border, w + border, 0.0),
+            Rect(-border, h, w + border, h + border),
+            Rect(-border, 0.0, 0.0, h),
+            Rect(w, 0.0, w + border, h),
+        ]
+        return sorted(rects, key=lambda q: (q.y0, q.x0))
+
+    def _wall_runs(self, row: int) -> list[tuple[int, int]]:
+        runs, c = [], 0
+        line = self.grid[row]
+        while c < self.n_cols:
+            if line[c] == WALL:
+                c0 = c
+                while c < self.n_cols and line[c] == WALL:
+                    c += 1
+                runs.append((c0, c))
+            else:
+                c += 1
+        return runs
+
+    def clearance(self, x: float, y: float, limit: float = 3.0) -> float:
+        """Distance from (x, y) to the nearest wall, capped at ``limit`` (-1 inside a wall)."""
+        r, c = self.cell_of(x, y)
+        if not self.is_free_cell(r, c):
+            return -1.0
+        best = limit
+        reach = math.ceil(limit / self.cell_size)  # walls further away cannot be nearer
+        for rr in range(r - reach, r + reach + 1):
+            for cc in range(c - reach, c + reach + 1):
+                if self.is_free_cell(rr, cc):
+                    continue
+                q = self.cell_rect(rr, cc)  # cells outside the grid are walls too
+                dx = max(q.x0 - x, 0.0, x - q.x1)
+                dy = max(q.y0 - y, 0.0, y - q.y1)
+                best = min(best, math.hypot(dx, dy))
+        return best
+
+    def to_text(self) -> str:
+        x, y, th = self.start
+        lines = [
+            f"name: {self.name}",
+            f"cell_size: {self.cell_size!r}",
+            f"start: {x!r} {y!r} {math.degrees(th)!r}",
+            f"goal: {self.goal[0]!r} {self.goal[1]!r}",
+            f"goal_radius: {self.goal_radius!r}",
+            "grid:",
+            *self.grid,
+        ]
+        return "\n".join(lines) + "\n"
+
+
+def builtin_layouts() -> list[str]:
+    """Names of the layouts shipped under ``assets/layouts``."""
+    return sorted(p.stem for p in LAYOUTS_DIR.glob("*.txt"))
+
+
+def load_layout(spec: str | Path | Layout, *, robot_radius: float = 0.2) -> Layout:
+    """A layout from a shipped name, a file path, a layout string, or a Layout (returned as is).
+
+    Raises ValueError naming what is wrong and where for a malformed layout.
+    """
+    if isinstance(spec, Layout):
+        return spec
+    if isinstance(spec, Path):
+        return parse_layout(spec.read_text(), robot_radius=robot_radius, source=str(spec))
+    if not isinstance(spec, str):
+        raise TypeError(
+            f"layout must be a shipped name, a path, a layout string or a Layout, got {spec!r}"
+        )
+    if "\n" in spec or spec.strip().startswith(("grid:", FREE, WALL)):
+        return parse_layout(spec, robot_radius=robot_radius, source="<string>")
+    if (LAYOUTS_DIR / f"{spec}.txt").is_file():
+        path = LAYOUTS_DIR / f"{spec}.txt"
+        return parse_layout(path.read_text(), robot_radius=robot_radius, source=str(path))
+    if Path(spec).is_file():
+        return parse_layout(Path(spec).read_text(), robot_radius=robot_radius, source=spec)
+    raise ValueError(
+        f"unknown layout {spec!r}: not a shipped layout ({', '.join(builtin_layouts())}), "
+        "not an existing file, and not a layout string (one with a newline)"
+    )
+
+
+def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string>") -> Layout:
+    """Parse and validate layout text; see the module docstring for the format."""
+    header: dict[str, tuple[int, str]] = {}
+    rows: list[tuple[int, str]] = []
+    in_grid = False
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not in_grid:
+            if not line or (line.startswith("#") and not _looks_like_row(line)):
+                continue
+            if line == "grid:":
+                in_grid = True
+                continue
+            if ":" in line:
+                key, _, value = line.partition(":")
+                key = key.strip()
+                if key not in _HEADER_KEYS:
+                    raise ValueError(
+                        f"{source} line {lineno}: unknown header key {key!r}; "
+                        f"allowed: {', '.join(_HEADER_KEYS)} and 'grid:'"
+                    )
+                header[key] = (lineno, value.split(" #")[0].strip())
+                continue
+            in_grid = True  # a bare grid without header
+        if not line:
+            continue
+        rows.append((lineno, line))
+
+    def where(key: str) -> str:
+        return f"{source} line {header[key][0]}"
+
+    def numbers(key: str, count: tuple[int, ...]) -> list[float] | None:
+        if key not in header:
+            return None
+        parts = header[key][1].split()
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            raise ValueError(
+                f"{where(key)}: {key} must be numbers, got {header[key][1]!r}"
+            ) from None
+        if len(values) not in count or not all(math.isfinite(v) for v in values):
+            want = " or ".join(str(n) for n in count)
+            raise ValueError(
+                f"{where(key)}: {key} takes {want} finite numbers, got {header[key][1]!r}"
+            )
+        return values
+
+    if not rows:
+        raise ValueError(f"{source}: the layout has no grid rows")
+    width = len(rows[0][1])
+    for lineno, line in rows:
+        if len(line) != width:
+            raise ValueError(
+                f"{source} line {lineno}: ragged row {line!r} has {len(line)} cells, expected "
+                f"{width} like the first row (all rows must have the same length)"
+            )
+        for col, ch in enumerate(line):
+            if ch not in ALLOWED:
+                raise ValueError(
+                    f"{source} line {lineno} column {col + 1}: unknown character {ch!r}; "
+                    f"allowed: '.' free, '#' wall, 'S' start, 'G' goal"
+                )
+    grid = [line for _, line in rows]
+    if not any(ch != WALL for line in grid for ch in line):
+        raise ValueError(f"{source}: the grid has no free cell ('.', 'S' or 'G')")
+
+    cell = numbers("cell_size", (1,))
+    cell_size = cell[0] if cell else 1.0
+    if cell_size <= 2 * robot_radius:
+        raise ValueError(
+            f"{source}: cell_size {cell_size} must exceed the robot's diameter {2 * robot_radius} "
+            "so that the robot fits through a one-cell corridor"
+        )
+
+    def marker(ch: str) -> list[tuple[int, int]]:
+        return [(r, c) for r, line in enumerate(grid) for c, x in enumerate(line) if x == ch]
+
+    def centre(rc: tuple[int, int]) -> tuple[float, float]:
+        return (rc[1] + 0.5) * cell_size, (len(grid) - rc[0] - 0.5) * cell_size
+
+    for ch, key in ((START, "start"), (GOAL, "goal")):
+        if len(marker(ch)) > 1:
+            raise ValueError(f"{source}: the grid has {len(marker(ch))} '{ch}' cells; at most one")
+        if marker(ch) and key in header:
+            raise ValueError(
+                f"{where(key)}: give the {key} either as '{ch}' in the grid or as "
+                f"'{key}:', not both"
+            )
+
+    start_v = numbers("start", (2, 3))
+    if start_v is None:
+        if not marker(START):
+            raise ValueError(f"{source}: no start: add 'start: x y [heading_deg]' or an 'S' cell")
+        start_v = [*centre(marker(START)[0]), 0.0]
+    start = (start_v[0], start_v[1], math.radians(start_v[2] if len(start_v) == 3 else 0.0))
+    goal_v = numbers("goal", (2,))
+    if goal_v is None:
+        if not marker(GOAL):
+            raise ValueError(f"{source}: no goal: add 'goal: x y' or a 'G' cell")
+        goal_v = list(centre(marker(GOAL)[0]))
+    radius_v = numbers("goal_radius", (1,))
+    goal_radius = radius_v[0] if radius_v else 0.5
+    if goal_radius <= 0:
+        raise ValueError(f"{source}: goal_radius must be > 0, got {goal_radius}")
+    name = header["name"][1] if "name" in header else "custom"
+
+    layout = Layout(
+        name=name,
+        grid=tuple(line.replace(START, FREE).replace(GOAL, FREE) for line in grid),
+        cell_size=cell_size,
+        start=start,
+        goal=(goal_v[0], goal_v[1]),
+        goal_radius=goal_radius,
+    )
+    sx, sy, _ = start
+    gap = layout.clearance(sx, sy, limit=robot_radius)
+    if gap < robot_radius - 1e-9:
+        r, c = layout.cell_of(sx, sy)
+        raise ValueError(
+            f"{source}: start ({sx}, {sy}) is inside a wall or closer than the robot radius "
+            f"{robot_radius} m to one (clearance {max(gap, 0.0):.3f} m, "
+            f"cell row {r + 1} col {c + 1})"
+        )
+    gx, gy = layout.goal
+    g_cell = layout.cell_of(gx, gy)
+    if not layout.is_free_cell(*g_cell):
+        raise ValueError(
+            f"{source}: goal ({gx}, {gy}) is inside a wall or outside the grid "
+            f"(cell row {g_cell[0] + 1} col {g_cell[1] + 1})"
+        )
+    if g_cell not in _reachable(layout, layout.cell_of(sx, sy)):
+        raise ValueError(
+            f"{source}: goal ({gx}, {gy}) is unreachable: its cell (row {g_cell[0] + 1}, "
+            f"col {g_cell[1] + 1}) is not connected to the start's cell through free cells"
+        )
+    return layout
+
+
+def _looks_like_row(line: str) -> bool:
+    return bool(line) and all(ch in ALLOWED for ch in line)
+
+
+def _reachable(layout: Layout, origin: tuple[int, int]) -> set[tuple[int, int]]:
+    seen = {origin}
+    todo = deque([origin])
+    while todo:
+        r, c = todo.popleft()
+        for nb in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
+            if nb not in seen and layout.is_free_cell(*nb):
+                seen.add(nb)
+                todo.append(nb)
+    return seen

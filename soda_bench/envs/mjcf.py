@@ -1,0 +1,95 @@
+"""Layout -> MJCF: the robot of ``assets/robot.xml`` plus walls, beams, goal marker and camera."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+from .config import (
+    BEAM_HEIGHT,
+    BEAM_START_DEG,
+    BEAM_STEP_DEG,
+    MAX_RANGE,
+    NUM_BEAMS,
+    WALL_BORDER,
+    WALL_HEIGHT,
+)
+from .layouts import ASSETS_DIR, Layout
+
+ROBOT_XML = ASSETS_DIR / "robot.xml"
+
+
+def beam_angles() -> list[float]:
+    """Beam directions (rad) relative to the heading, in beam order (right to left)."""
+    return [math.radians(BEAM_START_DEG + i * BEAM_STEP_DEG) for i in range(NUM_BEAMS)]
+
+
+def _fmt(*values: float) -> str:
+    return " ".join(f"{v:.9g}" for v in values)
+
+
+def build_mjcf(layout: Layout) -> str:
+    """The complete MJCF model of ``layout`` as an XML string."""
+    root = ET.parse(ROBOT_XML).getroot()
+    root.set("model", f"soda_{layout.name}")
+    world = root.find("worldbody")
+    robot = world.find("body[@name='robot']")
+    robot.set("pos", _fmt(*layout.start[:2], 0.0))
+
+    # Walls: static boxes on contact channel 2 (the chassis' channel), never the floor's.
+    for i, r in enumerate(layout.wall_rects(WALL_BORDER)):
+        ET.SubElement(
+            world,
+            "geom",
+            name=f"wall{i}",
+            type="box",
+            pos=_fmt((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, WALL_HEIGHT / 2),
+            size=_fmt((r.x1 - r.x0) / 2, (r.y1 - r.y0) / 2, WALL_HEIGHT / 2),
+            contype="2",
+            conaffinity="2",
+            rgba="0.45 0.42 0.38 1",
+        )
+    # The goal marker lies flat on the floor, below the beams, and touches nothing.
+    ET.SubElement(
+        world,
+        "geom",
+        name="goal",
+        type="cylinder",
+        pos=_fmt(*layout.goal, 0.001),
+        size=_fmt(layout.goal_radius, 0.001),
+        contype="0",
+        conaffinity="0",
+        rgba="0.2 0.8 0.3 0.6",
+    )
+    # A top-down orthographic camera that frames the whole maze.
+    w, h = layout.width + 2 * WALL_BORDER, layout.height + 2 * WALL_BORDER
+    ET.SubElement(
+        world,
+        "camera",
+        name="top",
+        pos=_fmt(layout.width / 2, layout.height / 2, 10.0),
+        xyaxes="1 0 0 0 1 0",
+        projection="orthographic",
+        fovy=_fmt(max(h, w * 3 / 4) * 1.02),
+    )
+
+    # One site per beam at the robot centre; a rangefinder casts along the site's +z axis and
+    # ignores the geoms of the site's own body (the chassis).
+    sensor = root.find("sensor")
+    if sensor is None:
+        sensor = ET.SubElement(root, "sensor")
+    for i, a in enumerate(beam_angles()):
+        ET.SubElement(
+            robot,
+            "site",
+            name=f"beam{i}",
+            pos=_fmt(0, 0, BEAM_HEIGHT),
+            zaxis=_fmt(math.cos(a), math.sin(a), 0),
+            size="0.005",
+            group="4",
+        )
+        ET.SubElement(
+            sensor, "rangefinder", name=f"range{i}", site=f"beam{i}", cutoff=_fmt(MAX_RANGE)
+        )
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")

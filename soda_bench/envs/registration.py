@@ -1,0 +1,31 @@
+"""Gymnasium ids: one per shipped layout, versioned (see CHANGELOG.md for each version)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+NAMESPACE = "soda_bench"
+MAX_EPISODE_STEPS = 10_000
+
+# layout name -> env name. A change to any env's behaviour bumps its version here and is
+# recorded in CHANGELOG.md.
+ENV_NAMES = {
+    "tmaze": "TMaze",
+    "plus": "PlusMaze",
+    "l": "LMaze",
+    "loop": "LoopMaze",
+    "corridor": "Corridor",
+}
+VERSION = 0
+ENV_IDS = {layout: f"{NAMESPACE}/{name}-v{VERSION}" for layout, name in ENV_NAMES.items()}
+
+
+def register_envs() -> None:
+    for layout, env_id in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="soda_bench.envs.gym_env:MazeEnv",
+                kwargs={"layout": layout},
+                max_episode_steps=MAX_EPISODE_STEPS,
+            )

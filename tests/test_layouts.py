@@ -1,0 +1,109 @@
+import math
+
+import pytest
+
+from soda_bench.envs.config import ROBOT_RADIUS
+from soda_bench.envs.layouts import Layout, builtin_layouts, load_layout, parse_layout
+from soda_bench.envs.registration import ENV_IDS
+
+TMAZE = """\
+name: t
+cell_size: 1.0
+start: 1.0 5.0 0
+goal: 5.0 0.5
+grid:
+..........
+..........
+####..####
+####..####
+####..####
+####..####
+"""
+
+
+def test_shipped_layouts_parse_and_have_ids():
+    names = builtin_layouts()
+    assert {"tmaze", "plus", "l", "loop", "corridor"} <= set(names)
+    for name in names:
+        lay = load_layout(name)
+        assert isinstance(lay, Layout) and lay.name == name
+        assert name in ENV_IDS, f"shipped layout {name} has no Gymnasium id"
+
+
+def test_tmaze_is_the_spec_geometry():
+    lay = load_layout("tmaze")
+    assert (lay.width, lay.height) == (10.0, 6.0)
+    assert lay.start == (1.0, 5.0, 0.0)
+    assert lay.goal == (5.0, 0.5) and lay.goal_radius == 0.5
+    assert lay.free_area() == pytest.approx(10 * 2 + 2 * 4)
+    # Free space: the upper hallway and the stem, nothing else.
+    assert lay.clearance(5.0, 2.0) == pytest.approx(1.0)
+    assert lay.clearance(2.0, 2.0) == -1.0
+    assert lay.clearance(4.5, 4.5) == pytest.approx(math.sqrt(0.5))  # the junction's corner
+
+
+def test_wall_boxes_cover_walls_and_never_enter_free_cells():
+    for name in builtin_layouts():
+        lay = load_layout(name)
+        rects = lay.wall_rects(0.25)
+        for r, c in lay.free_cells():
+            cell = lay.cell_rect(r, c)
+            for q in rects:
+                overlap_x = min(q.x1, cell.x1) - max(q.x0, cell.x0)
+                overlap_y = min(q.y1, cell.y1) - max(q.y0, cell.y0)
+                assert overlap_x <= 1e-12 or overlap_y <= 1e-12, (name, r, c, q)
+        wall_area = sum((q.x1 - q.x0) * (q.y1 - q.y0) for q in rects)
+        frame = 2 * 0.25 * (lay.width + lay.height) + 4 * 0.25**2
+        assert wall_area == pytest.approx(lay.width * lay.height - lay.free_area() + frame)
+
+
+def test_user_layout_string_with_markers():
+    lay = load_layout("#####\n#S.G#\n#####\n")
+    assert lay.start == (1.5, 1.5, 0.0)
+    assert lay.goal == (3.5, 1.5)
+    again = parse_layout(lay.to_text())
+    assert again == lay
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("start: 1 1\ngoal: 2 1\ngrid:\n....\n...\n", "ragged row '...' has 3 cells, expected 4"),
+        ("start: 1 1\ngoal: 2 1\ngrid:\n....\n..x.\n", "line 5 column 3: unknown character 'x'"),
+        ("start: 1 1\ngoal: 2 1\ngrid:\n####\n####\n", "no free cell"),
+        ("start: 0.5 0.5\ngoal: 3.5 0.5\ngrid:\n....\n#...\n", "start (0.5, 0.5) is inside a wall"),
+        ("start: 0.1 1.5\ngoal: 3.5 0.5\ngrid:\n....\n....\n", "closer than the robot radius"),
+        ("start: 0.5 1.5\ngoal: 0.5 0.5\ngrid:\n....\n#...\n", "goal (0.5, 0.5) is inside a wall"),
+        ("start: 0.5 0.5\ngoal: 3.5 0.5\ngrid:\n.#..\n.#..\n", "goal (3.5, 0.5) is unreachable"),
+        ("start: 0.5 0.5\ngoal: 9 0.5\ngrid:\n....\n", "outside the grid"),
+        ("cell_size: 0.3\ngrid:\nS..G\n", "cell_size 0.3 must exceed the robot's diameter"),
+        ("colour: red\ngrid:\nS..G\n", "unknown header key 'colour'"),
+        ("start: 1 x\ngrid:\n...G\n", "start must be numbers"),
+        ("grid:\n....\n", "no start"),
+        ("grid:\nS...\n", "no goal"),
+        ("grid:\nSS.G\n", "2 'S' cells"),
+        ("goal_radius: 0\ngrid:\nS..G\n", "goal_radius must be > 0"),
+    ],
+)
+def test_malformed_layouts_say_what_and_where(text, message):
+    with pytest.raises(ValueError) as err:
+        parse_layout(text, robot_radius=ROBOT_RADIUS)
+    assert message in str(err.value)
+
+
+def test_unknown_layout_name_lists_the_shipped_ones():
+    with pytest.raises(ValueError, match="tmaze"):
+        load_layout("no_such_maze")
+
+
+def test_layout_file_path(tmp_path):
+    path = tmp_path / "mine.txt"
+    path.write_text(TMAZE)
+    lay = load_layout(path)
+    assert lay.name == "t" and lay.start[2] == 0.0
+    assert load_layout(str(path)) == lay
+
+
+def test_heading_in_degrees():
+    lay = load_layout("loop")
+    assert lay.start[2] == pytest.approx(math.pi / 2)
