@@ -28,9 +28,7 @@ def _make_env(args: argparse.Namespace, **kwargs: Any) -> Any:
 
     if args.layout in ENV_IDS:
         return gym.make(ENV_IDS[args.layout], dynamics=args.dynamics, **kwargs)
-    return gym.make(
-        "soda_bench/TMaze-v0", layout=Path(args.layout), dynamics=args.dynamics, **kwargs
-    )
+    return gym.make("soda_bench/TMaze-v0", layout=args.layout, dynamics=args.dynamics, **kwargs)
 
 
 def cmd_video(args: argparse.Namespace) -> int:

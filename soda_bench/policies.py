@@ -59,9 +59,9 @@ def plan_route(layout: Layout, *, robot_radius: float = ROBOT_RADIUS) -> list[tu
         n = _NODE_STEPS
         return all(
             layout.clearance(
-                a[0] + (b[0] - a[0]) * t / n, a[1] + (b[1] - a[1]) * t / n, limit=robot_radius
+                a[0] + (b[0] - a[0]) * t / n, a[1] + (b[1] - a[1]) * t / n, limit=2 * robot_radius
             )
-            >= robot_radius - 1e-9
+            > robot_radius  # touching is a collision
             for t in range(1, n + 1)
         )
 

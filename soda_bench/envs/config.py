@@ -24,6 +24,7 @@ WALL_BORDER = 0.25  # m, thickness of the frame around the grid
 DRIVE_SPEED = 0.25  # m/s
 TURN_RATE = math.pi / 2  # rad/s
 CONTROL_DT = 0.1  # s
+MAX_EPISODE_STEPS = 10_000  # truncation: 1000 s of simulated time (Gymnasium and dm-control)
 HEADING_STEPS = 40  # 360 / 9 deg: the kinematic heading lattice of the discrete actions
 DRIVE_STEP = DRIVE_SPEED * CONTROL_DT  # 0.025 m
 TURN_STEP = TURN_RATE * CONTROL_DT  # 9 deg
@@ -54,7 +55,6 @@ class MazeConfig:
         start_heading_noise: half-width (rad) of a uniform interval around the start heading.
         step_reward / collision_reward / goal_reward: the reward of an ordinary step, of a step
             that collided, and of the step that reaches the goal.
-        max_episode_steps: steps before truncation.
         physics_substeps: MuJoCo steps per 0.1 s control step in physics mode.
     """
 
@@ -66,7 +66,6 @@ class MazeConfig:
     step_reward: float = -1.0
     collision_reward: float = -5.0
     goal_reward: float = 0.0
-    max_episode_steps: int = 10_000
     physics_substeps: int = 20
     maze: Layout = field(init=False, repr=False, compare=False)
 
@@ -85,8 +84,7 @@ class MazeConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{name}={value!r} is not allowed; use a finite number")
-        for name in ("max_episode_steps", "physics_substeps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name}={value!r} is not allowed; use an integer >= 1")
+        value = self.physics_substeps
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"physics_substeps={value!r} is not allowed; use an integer >= 1")
         object.__setattr__(self, "maze", load_layout(self.layout, robot_radius=ROBOT_RADIUS))

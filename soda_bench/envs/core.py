@@ -124,7 +124,8 @@ class MazeSim:
         else:
             raise ValueError(
                 f"no collision-free start pose within start_position_noise="
-                f"{cfg.start_position_noise} of {self.layout.start[:2]} after {_START_TRIES} tries"
+                f"{cfg.start_position_noise} m of {self.layout.start[:2]} in {_START_TRIES} "
+                "tries; lower the noise"
             )
         d.time = 0.0
         mujoco.mj_forward(m, d)

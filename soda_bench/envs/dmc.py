@@ -23,7 +23,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-from .config import CONTROL_DT, NUM_ACTIONS, MazeConfig
+from .config import CONTROL_DT, MAX_EPISODE_STEPS, NUM_ACTIONS, MazeConfig
 from .core import MazeSim, StepResult
 from .layouts import builtin_layouts
 from .mjcf import build_mjcf
@@ -126,7 +126,7 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
     ) -> control.Environment:
         cfg = MazeConfig(layout=layout, **config)
         physics = MazePhysics.from_config(cfg)
-        kwargs = {"time_limit": cfg.max_episode_steps * CONTROL_DT, "control_timestep": CONTROL_DT}
+        kwargs = {"time_limit": MAX_EPISODE_STEPS * CONTROL_DT, "control_timestep": CONTROL_DT}
         kwargs.update(environment_kwargs or {})
         return control.Environment(physics, Navigate(cfg, random=random), **kwargs)
 

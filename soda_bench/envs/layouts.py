@@ -188,6 +188,8 @@ def load_layout(spec: str | Path | Layout, *, robot_radius: float = 0.2) -> Layo
     if isinstance(spec, Layout):
         return spec
     if isinstance(spec, Path):
+        if not spec.is_file():
+            raise ValueError(f"layout file {str(spec)!r} does not exist")
         return parse_layout(spec.read_text(), robot_radius=robot_radius, source=str(spec))
     if not isinstance(spec, str):
         raise TypeError(
@@ -322,8 +324,8 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
         goal_radius=goal_radius,
     )
     sx, sy, _ = start
-    gap = layout.clearance(sx, sy, limit=robot_radius)
-    if gap < robot_radius - 1e-9:
+    gap = layout.clearance(sx, sy, limit=2 * robot_radius)
+    if gap <= robot_radius:  # touching a wall is a contact, so the start must clear it
         r, c = layout.cell_of(sx, sy)
         raise ValueError(
             f"{source}: start ({sx}, {sy}) is inside a wall or closer than the robot radius "

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from .config import MAX_EPISODE_STEPS
+
 NAMESPACE = "soda_bench"
-MAX_EPISODE_STEPS = 10_000
 
 # layout name -> env name. A change to any env's behaviour bumps its version here and is
 # recorded in CHANGELOG.md.
