@@ -312,3 +312,9 @@ def test_seeded_determinism_across_envs():
 
     assert np.array_equal(rollout(3), rollout(3))
     assert not np.array_equal(rollout(3), rollout(4))
+
+
+def test_continuous_mode_rejects_a_discrete_int():
+    sim = MazeSim(MazeConfig(action_type="continuous"))
+    with pytest.raises(ValueError, match="continuous actions are 2 finite numbers"):
+        sim.step(0)

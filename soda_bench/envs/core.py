@@ -72,6 +72,7 @@ class MazeSim:
         self._chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
         self.robot_radius = float(m.geom_size[self._chassis][0])
         self._physics = config.dynamics == "physics"
+        self._discrete = config.action_type == "discrete"
         if self._physics:
             m.opt.timestep = CONTROL_DT / config.physics_substeps
         else:
@@ -216,7 +217,7 @@ class MazeSim:
     # ------------------------------------------------------------------ stepping
     def check_action(self, action: Any) -> int | np.ndarray:
         """The action in canonical form, or a ValueError that says what is allowed."""
-        if self.config.action_type == "discrete":
+        if self._discrete:
             if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
                 a = int(action)
             elif (
@@ -251,7 +252,12 @@ class MazeSim:
 
     def step(self, action: Any) -> StepResult:
         """Apply one 0.1 s control step and return its reward, collision and success."""
-        a = self.check_action(action)
+        # The hot path (a plain int A0 action) skips the general check.
+        a = (
+            action
+            if self._discrete and type(action) is int and 0 <= action < NUM_ACTIONS
+            else self.check_action(action)
+        )
         if self._physics:
             if type(a) is int:
                 v = DRIVE_SPEED * ((a == FORWARD) - (a == BACKWARD))
