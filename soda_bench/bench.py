@@ -139,3 +139,78 @@ def format_table(result: dict[str, Any]) -> str:
             f"{r['variant']:48s} {r['us_per_step']:9.1f} {r['steps_per_s']:10.0f} {r['ratio']:8.2f}"
         )
     return "\n".join(lines)
+
+
+def bench_agent(
+    *, gng: str | None = None, steps: int = 20_000, rounds: int = 5, seed: int = 0
+) -> dict[str, Any]:
+    """µs per winner lookup, per activation and per primitive step inside A1 options.
+
+    Without ``gng`` a calibrated GNG is trained on a 100 000-step walk first (about 45 units
+    is what a full 500 000-step calibrated walk gives; this one is smaller).
+    """
+    from .agents.features import FeatureMap
+    from .agents.gng import load_gng
+    from .agents.interface import scan_to_mm
+    from .agents.options import OptionRunner
+    from .envs.scan_env import ScanEnv
+    from .experiments.gng_train import train_feature_map
+
+    if gng is None:
+        network, _ = train_feature_map(
+            config="calibrated", seed=seed, steps=100_000, progress=False
+        )
+    else:
+        network = load_gng(gng).gng
+    fm = FeatureMap(network.W)
+    env = ScanEnv()
+    rng = np.random.default_rng(seed)
+    scans = [scan_to_mm(s) for s in env.random_scans(500, rng)]
+
+    def lookups() -> int:
+        for x in scans:
+            fm.winner(x)
+        return len(scans)
+
+    def activations() -> int:
+        for x in scans:
+            fm.activation(x, 0)
+        return len(scans)
+
+    runner = OptionRunner(env, fm)
+    options = [int(k) for k in rng.integers(0, 4, 100_000)]
+
+    def option_steps() -> int:
+        runner.reset(seed=seed)
+        done, i = 0, 0
+        while done < steps:
+            res = runner.option(options[i % len(options)])
+            i += 1
+            done += res.tau
+            if res.episode_over:
+                runner.reset()
+        return done
+
+    core = _core_runner(env.sim, _random_actions(steps, seed))
+    variants = {
+        "winner lookup": lookups,
+        "activation (eq. 5)": activations,
+        "env primitive step (core)": core,
+        "primitive step inside an A1 option": option_steps,
+    }
+    for run in variants.values():
+        run()
+    samples: dict[str, list[float]] = {k: [] for k in variants}
+    for _ in range(rounds):
+        for name, run in variants.items():
+            samples[name].append(_time_round(run))
+    return {
+        "units": fm.n_units,
+        "rows": [{"variant": k, "us": statistics.median(v)} for k, v in samples.items()],
+    }
+
+
+def format_agent_table(result: dict[str, Any]) -> str:
+    lines = [f"soda-bench bench agent: {result['units']} GNG units", f"{'what':40s} {'µs':>8s}"]
+    lines += [f"{r['variant']:40s} {r['us']:8.1f}" for r in result["rows"]]
+    return "\n".join(lines)

@@ -73,6 +73,66 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_gng_train(args: argparse.Namespace) -> int:
+    from .agents.gng import load_gng
+    from .experiments.gng_train import describe, train_feature_map
+
+    train_feature_map(
+        config=args.config, seed=args.seed, steps=args.steps, layout=args.layout, out=args.out
+    )
+    print(describe(load_gng(args.out)))
+    print(f"saved {args.out}")
+    return 0
+
+
+def cmd_gng_show(args: argparse.Namespace) -> int:
+    from .experiments.gng_train import show
+
+    plot = args.plot or str(Path(args.path).with_suffix(".png"))
+    print(show(args.path, plot=plot))
+    return 0
+
+
+def cmd_gng_calibrate(args: argparse.Namespace) -> int:
+    from .experiments.gng_train import calibrate, calibration_table
+
+    rows = calibrate(
+        args.thresholds, args.seeds, steps=args.steps, layout=args.layout, workers=args.workers
+    )
+    print(calibration_table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .experiments.single_run import success_by_block, train_agent
+
+    history = train_agent(
+        condition=args.condition,
+        gng=args.gng,
+        episodes=args.episodes,
+        seed=args.seed,
+        out=args.out,
+        layout=args.layout,
+    )
+    last = history[-1]
+    print(f"success per 100 episodes: {[round(x, 2) for x in success_by_block(history)]}")
+    print(
+        f"last episode: success={last.success} decisions={last.decisions} "
+        f"primitive steps={last.steps} return={last.return_:g}"
+    )
+    print(f"wrote {args.out}/episodes.csv, q_table.npz, last_episode.json, run.json")
+    return 0
+
+
+def cmd_bench_agent(args: argparse.Namespace) -> int:
+    from .bench import bench_agent, format_agent_table
+
+    print(format_agent_table(bench_agent(gng=args.gng, steps=args.steps, rounds=args.rounds)))
+    return 0
+
+
 def cmd_layouts(args: argparse.Namespace) -> int:
     from .envs.layouts import builtin_layouts, load_layout
     from .envs.registration import ENV_IDS
@@ -127,6 +187,43 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--rounds", type=_positive_int, default=7)
     b.add_argument("--json", help="also write the figures to this JSON file")
     b.set_defaults(func=cmd_bench)
+
+    b = bench.add_parser("agent", help="µs per winner lookup and per primitive step in an option")
+    b.add_argument("--gng", help="a GNG file (default: train a small one first)")
+    b.add_argument("--steps", type=_positive_int, default=20_000)
+    b.add_argument("--rounds", type=_positive_int, default=5)
+    b.set_defaults(func=cmd_bench_agent)
+
+    p = sub.add_parser("gng", help="train, inspect and calibrate GNG feature maps")
+    gng = p.add_subparsers(dest="what", required=True)
+    g = gng.add_parser("train", help="train a GNG on a seeded random walk and save it")
+    g.add_argument("--config", default="calibrated", choices=("literal", "calibrated"))
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--steps", type=_positive_int, default=500_000)
+    g.add_argument("--layout", default="tmaze")
+    g.add_argument("--out", required=True, help="the .npz file to write")
+    g.set_defaults(func=cmd_gng_train)
+    g = gng.add_parser("show", help="print a GNG file's summary and draw its prototypes")
+    g.add_argument("path")
+    g.add_argument("--plot", help="PNG/PDF for the Figure 3 style plot (default: PATH.png)")
+    g.set_defaults(func=cmd_gng_show)
+    g = gng.add_parser("calibrate", help="unit counts per growth threshold and seed")
+    g.add_argument("--thresholds", type=float, nargs="+", required=True)
+    g.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    g.add_argument("--steps", type=_positive_int, default=500_000)
+    g.add_argument("--layout", default="tmaze")
+    g.add_argument("--workers", type=_positive_int, default=2)
+    g.add_argument("--json", help="also write the rows to this JSON file")
+    g.set_defaults(func=cmd_gng_calibrate)
+
+    p = sub.add_parser("train", help="train one SODA agent (A0 or A1) in a maze")
+    p.add_argument("--condition", required=True, choices=("A0", "A1"))
+    p.add_argument("--gng", required=True, help="a GNG file from `soda-bench gng train`")
+    p.add_argument("--episodes", type=_positive_int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--layout", default="tmaze")
+    p.add_argument("--out", default="run_out")
+    p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("layouts", help="list the shipped layouts and their Gymnasium ids")
     p.set_defaults(func=cmd_layouts)

@@ -184,6 +184,17 @@ class MazeSim:
         np.multiply(b, RANGE_RESOLUTION, out=self._ranges, casting="same_kind")
         return self._ranges
 
+    def scan_at(self, x: float, y: float, th: float) -> np.ndarray:
+        """The scan (a copy) the robot would read at (x, y, th); the robot stays where it is."""
+        qpos = self.data.qpos.copy()
+        self._write_pose(x, y, th)
+        mujoco.mj_kinematics(self.model, self.data)
+        scan = self._scan().copy()
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+        self._scan()
+        return scan
+
     # ------------------------------------------------------------------ readers
     @property
     def ranges(self) -> np.ndarray:

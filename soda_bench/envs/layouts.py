@@ -24,6 +24,8 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 FREE = "."
 WALL = "#"
 START = "S"
@@ -160,6 +162,29 @@ class Layout:
                 dy = max(q.y0 - y, 0.0, y - q.y1)
                 best = min(best, math.hypot(dx, dy))
         return best
+
+    def sample_free_pose(
+        self, rng: np.random.Generator, *, robot_radius: float, tries: int = 10_000
+    ) -> tuple[float, float, float]:
+        """A uniformly random pose whose disk clears every wall."""
+        for _ in range(tries):
+            x, y = rng.uniform(0.0, self.width), rng.uniform(0.0, self.height)
+            if self.clearance(x, y, limit=2 * robot_radius) > robot_radius:
+                th = rng.uniform(-math.pi, math.pi)
+                return float(x), float(y), float(th)
+        raise ValueError(f"layout {self.name!r}: no free pose found in {tries} tries")
+
+    def reachable_bins(self, *, robot_radius: float, bin_size: float) -> set[tuple[int, int]]:
+        """Square bins (ix, iy) of side ``bin_size`` whose centre the robot's centre can
+        occupy: the denominator of a walk's coverage."""
+        nx, ny = math.ceil(self.width / bin_size), math.ceil(self.height / bin_size)
+        return {
+            (i, j)
+            for i in range(nx)
+            for j in range(ny)
+            if self.clearance((i + 0.5) * bin_size, (j + 0.5) * bin_size, limit=2 * robot_radius)
+            > robot_radius
+        }
 
     def to_text(self) -> str:
         x, y, th = self.start

@@ -1,0 +1,198 @@
+"""SODA's control laws and options (Table 1, spec §5), over any :class:`AgentEnv`.
+
+* Trajectory-following on a_k: repeat a_k while the winner is unchanged; it also stops on a
+  collision, at its step cap, or when the episode ends.
+* Hill-climbing on f_ds (ds = the winner when it starts): probe each A0 action — execute it,
+  read f_ds, execute its reverse — and take the best while some probe raised f_ds. Probes and
+  reverses are real, rewarded steps. A probe that collided did not move: it is not reversed and
+  counts as Δ = −∞. A probe that ends the episode (reaches the goal) ends the option.
+* An A1 option is TF(a_k) then HC on the winner TF ended in. An A0 "option" is one primitive
+  step. Either reports τ, ρ = Σ γ^i r_i, the primitive actions and poses, and why it ended.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .features import FeatureMap
+from .interface import AgentEnv, scan_to_mm
+
+NUM_A0 = 4
+REVERSE = (1, 0, 3, 2)  # a0 forward <-> a1 backward, a2 left <-> a3 right
+
+# Why a control law or option ended.
+WINNER_CHANGED = "winner_changed"
+COLLISION = "collision"
+TF_CAP = "tf_cap"
+CONVERGED = "converged"
+HC_CAP = "hc_cap"
+EPISODE_END = "episode_end"
+PRIMITIVE = "primitive"
+
+
+@dataclass(frozen=True)
+class OptionConfig:
+    """Control-law settings (spec §5 decisions).
+
+    Args:
+        tf_max_steps: primitive steps after which trajectory-following gives up (a TF that
+            turns in place may never change the winner).
+        hc_max_steps: primitive steps (probes included) after which hill-climbing stops.
+        initial_hill_climb: hill-climb once at the start of each episode before the first
+            decision (off: the first decision is taken at the start pose).
+    """
+
+    tf_max_steps: int = 400
+    hc_max_steps: int = 500
+    initial_hill_climb: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("tf_max_steps", "hc_max_steps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name}={v!r} is not allowed; use an integer >= 1")
+        if not isinstance(self.initial_hill_climb, bool):
+            raise ValueError(f"initial_hill_climb={self.initial_hill_climb!r}: use True or False")
+
+
+@dataclass
+class OptionResult:
+    """One decision's worth of primitive steps."""
+
+    tau: int = 0  # primitive steps
+    rho: float = 0.0  # discounted reward over them
+    actions: list[int] = field(default_factory=list)
+    poses: list[Any] = field(default_factory=list)  # after each step, as the env reports them
+    collisions: int = 0
+    reason: str = ""  # why the option ended
+    tf_reason: str = ""  # why its trajectory-following part ended (A1 options)
+    winner: int = -1  # the SMDP state it ended in
+    terminated: bool = False
+    truncated: bool = False
+
+    @property
+    def episode_over(self) -> bool:
+        return self.terminated or self.truncated
+
+
+class OptionRunner:
+    """Runs control laws in ``env`` and tracks the current scan and winner."""
+
+    def __init__(
+        self,
+        env: AgentEnv,
+        features: FeatureMap,
+        *,
+        gamma: float = 1.0,
+        config: OptionConfig | None = None,
+    ) -> None:
+        self.env = env
+        self.features = features
+        self.gamma = float(gamma)
+        self.config = config or OptionConfig()
+        self.x = np.zeros(features.W.shape[1])
+        self.pose: Any = None
+        self._out = OptionResult()
+
+    # ------------------------------------------------------------------ steps
+    def reset(self, *, seed: int | None = None) -> int:
+        """Start an episode; the winner at the start (after the optional initial HC)."""
+        self.x = scan_to_mm(self.env.reset(seed=seed))
+        self.pose = getattr(self.env, "pose", None)
+        return self.features.winner(self.x)
+
+    def winner(self) -> int:
+        return self.features.winner(self.x)
+
+    def _act(self, a: int, out: OptionResult) -> Any:
+        tr = self.env.step(a)
+        out.rho += self.gamma**out.tau * tr.reward if self.gamma != 1.0 else tr.reward
+        out.tau += 1
+        out.actions.append(a)
+        out.poses.append(tr.pose)
+        out.collisions += bool(tr.collided)
+        out.terminated = bool(tr.terminated)
+        out.truncated = bool(tr.truncated)
+        self.x = scan_to_mm(tr.scan)
+        self.pose = tr.pose
+        return tr
+
+    def _finish(self, out: OptionResult, reason: str) -> OptionResult:
+        out.reason = reason
+        out.winner = self.features.winner(self.x)
+        return out
+
+    # ------------------------------------------------------------------ control laws
+    def trajectory_follow(self, a: int, out: OptionResult | None = None) -> OptionResult:
+        """Repeat ``a`` until the winner changes, a collision, the cap or the episode's end."""
+        out = OptionResult() if out is None else out
+        w = self.features.winner(self.x)
+        for _ in range(self.config.tf_max_steps):
+            tr = self._act(a, out)
+            if out.episode_over:
+                return self._finish(out, EPISODE_END)
+            if tr.collided:
+                return self._finish(out, COLLISION)
+            if self.features.winner(self.x) != w:
+                return self._finish(out, WINNER_CHANGED)
+        return self._finish(out, TF_CAP)
+
+    def hill_climb(self, out: OptionResult | None = None) -> OptionResult:
+        """Climb the activation of the current winner by probe-and-reverse gradient steps."""
+        out = OptionResult() if out is None else out
+        feats = self.features
+        ds = feats.winner(self.x)
+        cap = out.tau + self.config.hc_max_steps
+        while True:
+            best, best_delta = -1, 0.0
+            for j in range(NUM_A0):
+                if out.tau >= cap:
+                    return self._finish(out, HC_CAP)
+                before = feats.activation(self.x, ds)
+                tr = self._act(j, out)
+                if out.episode_over:
+                    return self._finish(out, EPISODE_END)
+                if tr.collided:
+                    continue  # it did not move: Δ = −∞, nothing to reverse
+                delta = feats.activation(self.x, ds) - before
+                if out.tau >= cap:
+                    return self._finish(out, HC_CAP)
+                self._act(REVERSE[j], out)
+                if out.episode_over:
+                    return self._finish(out, EPISODE_END)
+                if delta > best_delta:
+                    best, best_delta = j, delta
+            if best < 0:
+                return self._finish(out, CONVERGED)
+            if out.tau >= cap:
+                return self._finish(out, HC_CAP)
+            self._act(best, out)
+            if out.episode_over:
+                return self._finish(out, EPISODE_END)
+
+    # ------------------------------------------------------------------ options
+    def option(self, k: int) -> OptionResult:
+        """A1 option k: trajectory-follow on a_k, then hill-climb on the new winner."""
+        out = self.trajectory_follow(k)
+        out.tf_reason = out.reason
+        if out.episode_over:
+            return out
+        return self.hill_climb(out)
+
+    def primitive(self, a: int) -> OptionResult:
+        """The one-step option of the A0 condition."""
+        out = OptionResult()
+        self._act(a, out)
+        return self._finish(out, EPISODE_END if out.episode_over else PRIMITIVE)
+
+    def run(self, condition: str, k: int) -> OptionResult:
+        return self.option(k) if condition == "A1" else self.primitive(k)
+
+
+def discount_factor(gamma: float, tau: int) -> float:
+    """γ^τ, the bootstrap discount after an option of τ primitive steps (eq. 7)."""
+    return 1.0 if gamma == 1.0 else math.pow(gamma, tau)

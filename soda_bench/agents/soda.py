@@ -1,0 +1,140 @@
+"""The SODA agent: GNG winner as state, A1 options (or A0 steps), SMDP Sarsa(λ) on top."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from .features import FeatureMap
+from .interface import AgentEnv
+from .options import NUM_A0, OptionConfig, OptionRunner
+from .sarsa import SarsaConfig, SmdpSarsa
+
+Condition = Literal["A0", "A1"]
+CONDITIONS = ("A0", "A1")
+
+
+@dataclass
+class EpisodeStats:
+    """What one episode cost and achieved (the per-episode record of the experiment)."""
+
+    episode: int
+    return_: float
+    steps: int
+    decisions: int
+    collisions: int
+    success: bool
+    truncated: bool
+    wall_time: float
+
+
+@dataclass
+class EpisodeTrace:
+    """A recorded episode: the decisions (state, option, τ, ρ, why it ended, pose at the
+    decision) and the primitive path (poses after each step, the start pose first)."""
+
+    decisions: list[dict[str, Any]] = field(default_factory=list)
+    path: list[Any] = field(default_factory=list)
+    actions: list[int] = field(default_factory=list)
+
+
+class SodaAgent:
+    """One learner in one env.
+
+    Args:
+        env: an :class:`~soda_bench.agents.interface.AgentEnv` (scans in metres).
+        features: the frozen GNG prototypes as a :class:`FeatureMap`.
+        condition: ``"A1"`` (the four TF+HC options) or ``"A0"`` (one-step options).
+        sarsa: learner settings (paper defaults).
+        options: control-law settings.
+        seed: seeds the env's starts (first reset) and the learner's tie-breaking.
+    """
+
+    def __init__(
+        self,
+        env: AgentEnv,
+        features: FeatureMap,
+        *,
+        condition: Condition = "A1",
+        sarsa: SarsaConfig | None = None,
+        options: OptionConfig | None = None,
+        seed: int | None = None,
+    ) -> None:
+        if condition not in CONDITIONS:
+            raise ValueError(f"condition={condition!r} is not allowed; use one of {CONDITIONS}")
+        self.condition = condition
+        self.features = features
+        self.sarsa_config = sarsa or SarsaConfig()
+        self.runner = OptionRunner(
+            env, features, gamma=self.sarsa_config.gamma, config=options or OptionConfig()
+        )
+        self.seed = seed
+        rng = np.random.default_rng(None if seed is None else [seed, 1])
+        self.learner = SmdpSarsa(features.n_units, NUM_A0, self.sarsa_config, rng=rng)
+        self.episodes_done = 0
+
+    @property
+    def Q(self) -> np.ndarray:
+        return self.learner.Q
+
+    def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
+        """Run and learn from one episode; optionally record its decisions and path."""
+        t0 = time.perf_counter()
+        runner, learner = self.runner, self.learner
+        first = self.episodes_done == 0
+        s = runner.reset(seed=self.seed if first else None)
+        trace = EpisodeTrace(path=[runner.pose]) if record else None
+        steps = collisions = decisions = 0
+        ret = 0.0
+        terminated = truncated = False
+        if runner.config.initial_hill_climb:
+            res = runner.hill_climb()
+            steps, ret, collisions = res.tau, res.rho, res.collisions
+            terminated, truncated = res.terminated, res.truncated
+            s = res.winner
+            if trace is not None:
+                trace.path += res.poses
+                trace.actions += res.actions
+        o = None if terminated or truncated else learner.begin_episode(s)
+        while o is not None:
+            pose = runner.pose
+            res = runner.run(self.condition, o)
+            decisions += 1
+            steps += res.tau
+            ret += res.rho
+            collisions += res.collisions
+            terminated, truncated = res.terminated, res.truncated
+            if trace is not None:
+                trace.decisions.append(
+                    {
+                        "state": s,
+                        "option": o,
+                        "tau": res.tau,
+                        "rho": res.rho,
+                        "reason": res.reason,
+                        "tf_reason": res.tf_reason,
+                        "pose": pose,
+                        "next_state": res.winner,
+                    }
+                )
+                trace.path += res.poses
+                trace.actions += res.actions
+            o = learner.update(
+                s, o, res.rho, res.tau, res.winner, terminated=terminated, truncated=truncated
+            )
+            s = res.winner
+        stats = EpisodeStats(
+            episode=self.episodes_done,
+            return_=ret,
+            steps=steps,
+            decisions=decisions,
+            collisions=collisions,
+            success=terminated,
+            truncated=truncated and not terminated,
+            wall_time=time.perf_counter() - t0,
+        )
+        self.episodes_done += 1
+        return stats, trace

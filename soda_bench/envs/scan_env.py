@@ -1,0 +1,112 @@
+"""The agent-facing face of the core: scans in, rewards and ends out, no Gymnasium overhead.
+
+SODA agents depend only on the small protocol this class implements (``reset``, ``step``,
+``random_scans``; see :mod:`soda_bench.agents.interface`). ``pose`` and the coverage record are
+for logging and statistics; agents never decide on them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..transition import Transition
+from .config import MAX_EPISODE_STEPS, MazeConfig
+from .core import MazeSim
+
+COVERAGE_BIN = 0.1  # m: the bins in which a walk's coverage of the free area is counted
+
+
+class ScanEnv:
+    """Episodes of :class:`MazeSim` with a step limit; observations are scans in metres.
+
+    Args:
+        config: the maze task (defaults to the paper's T-maze).
+        max_episode_steps: steps after which ``truncated`` is set.
+        track_coverage: record which ``COVERAGE_BIN`` bins the robot centre visits.
+    """
+
+    def __init__(
+        self,
+        config: MazeConfig | None = None,
+        *,
+        max_episode_steps: int = MAX_EPISODE_STEPS,
+        track_coverage: bool = False,
+        **config_kwargs: Any,
+    ) -> None:
+        if config is None:
+            config = MazeConfig(**config_kwargs)
+        elif config_kwargs:
+            raise TypeError("pass either a MazeConfig or its fields, not both")
+        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r}: use an integer >= 1")
+        if max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps={max_episode_steps!r}: use an integer >= 1")
+        self.config = config
+        self.sim = MazeSim(config)
+        self.max_episode_steps = max_episode_steps
+        self.steps = 0
+        self._rng = np.random.default_rng()
+        self._track = track_coverage
+        self.visited: set[tuple[int, int]] = set()
+        self.entered_goal = False
+        if track_coverage:
+            self._record()
+
+    @property
+    def layout(self):
+        return self.config.maze
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self.sim.pose
+
+    def reset(self, *, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.steps = 0
+        scan = self.sim.reset(self._rng).copy()
+        if self._track:
+            self._record()
+        return scan
+
+    def step(self, action: int) -> Transition:
+        result = self.sim.step(action)
+        self.steps += 1
+        if self._track:
+            self._record()
+        return Transition(
+            self.sim.ranges.copy(),
+            result.reward,
+            result.success,
+            self.steps >= self.max_episode_steps,
+            result.collided,
+            self.sim.pose,
+        )
+
+    def random_scans(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """Scans (n, 180) at uniformly random collision-free poses; the robot does not move."""
+        radius = self.sim.robot_radius
+        poses = [self.layout.sample_free_pose(rng, robot_radius=radius) for _ in range(n)]
+        return np.stack([self.sim.scan_at(*p) for p in poses])
+
+    def _record(self) -> None:
+        x, y, _ = self.sim.pose
+        self.visited.add((math.floor(x / COVERAGE_BIN), math.floor(y / COVERAGE_BIN)))
+        if not self.entered_goal and self.sim.is_success:
+            self.entered_goal = True
+
+    def coverage(self) -> dict[str, Any]:
+        """The fraction of the reachable free area (in ``COVERAGE_BIN`` bins) visited so far,
+        and whether the robot entered the goal region."""
+        reachable = self.layout.reachable_bins(
+            robot_radius=self.sim.robot_radius, bin_size=COVERAGE_BIN
+        )
+        return {
+            "coverage": len(self.visited & reachable) / len(reachable),
+            "bins_visited": len(self.visited),
+            "bins_reachable": len(reachable),
+            "entered_goal": self.entered_goal,
+        }

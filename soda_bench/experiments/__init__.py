@@ -1,0 +1,1 @@
+"""Experiments: GNG training and calibration, single agent runs, figures (owns files)."""

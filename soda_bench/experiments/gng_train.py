@@ -1,0 +1,171 @@
+"""Training, inspecting and calibrating GNG feature maps in a maze (files and statistics)."""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..agents.gng import EquilibriumGNG, GNGFile, gng_config, load_gng
+from ..agents.interface import scan_to_mm
+from ..agents.walk import train_gng
+from ..envs.config import MazeConfig
+from ..envs.scan_env import ScanEnv
+
+QE_SAMPLES = 2000  # scans at random free poses on which quantisation error is measured
+QE_SEED = 12345
+
+
+def _progress_bar(total: int, desc: str, enabled: bool) -> Any:
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, disable=not enabled)
+
+
+def quantization_sample(layout: str = "tmaze", n: int = QE_SAMPLES) -> np.ndarray:
+    """A fixed set of scans (mm) at uniformly random free poses: the yardstick of
+    quantisation error, the same for every GNG of a layout."""
+    env = ScanEnv(MazeConfig(layout=layout))
+    return scan_to_mm(env.random_scans(n, np.random.default_rng(QE_SEED)))
+
+
+def train_feature_map(
+    *,
+    config: str = "calibrated",
+    seed: int = 0,
+    steps: int = 500_000,
+    layout: str = "tmaze",
+    out: str | Path | None = None,
+    progress: bool = True,
+    **overrides: Any,
+) -> tuple[EquilibriumGNG, dict[str, Any]]:
+    """Train one GNG on a seeded random walk; return it and its statistics (and save both
+    to ``out`` when given). Warns when the walk never entered the goal region."""
+    cfg = gng_config(config, **overrides)
+    env = ScanEnv(MazeConfig(layout=layout), track_coverage=True)
+    t0 = time.perf_counter()
+    with _progress_bar(steps, f"GNG {cfg.name} seed {seed}", progress) as bar:
+        gng = train_gng(env, cfg, steps=steps, seed=seed, progress=bar.update)
+    seconds = time.perf_counter() - t0
+    walk = env.coverage()
+    stats = {
+        "layout": layout,
+        "config": asdict(cfg),
+        "seed": seed,
+        "steps": steps,
+        "units": gng.n_units,
+        "edges": len(gng.edges()),
+        "insertions": gng.insertions,
+        "deletions": gng.deletions,
+        "mean_error": float(gng.E.mean()),
+        "quantization": gng.quantization_error(quantization_sample(layout)),
+        "walk": walk,
+        "train_seconds": seconds,
+        "us_per_step": seconds / steps * 1e6,
+        "soda_bench": __version__,
+    }
+    if not walk["entered_goal"]:
+        warnings.warn(
+            f"GNG seed {seed}: the {steps}-step random walk never entered the goal region "
+            f"(it covered {walk['coverage']:.0%} of the free area); features near the goal "
+            "may be missing",
+            stacklevel=2,
+        )
+    if out is not None:
+        gng.save(out, seed=seed, meta=stats)
+    return gng, stats
+
+
+def describe(f: GNGFile) -> str:
+    """A human summary of a loaded GNG file."""
+    g, m = f.gng, f.meta
+    lines = [
+        f"GNG ({g.config.name}): {g.n_units} units, {len(g.edges())} edges, "
+        f"{g.t} inputs, seed {f.seed}",
+        f"  growth threshold {g.config.error_threshold:.4g} mm², mean accumulated error "
+        f"{g.E.mean():.4g} mm²",
+    ]
+    if "quantization" in m:
+        q = m["quantization"]
+        lines.append(
+            f"  quantisation error {q['mse_mm2']:.4g} mm² ({q['rms_per_beam_mm']:.0f} mm RMS "
+            f"per beam) on {QE_SAMPLES} scans at random poses"
+        )
+    if "walk" in m:
+        w = m["walk"]
+        lines.append(
+            f"  walk: {m.get('steps')} steps covered {w['coverage']:.1%} of the free area; "
+            f"entered the goal region: {w['entered_goal']}"
+        )
+    if "train_seconds" in m:
+        lines.append(f"  trained in {m['train_seconds']:.1f} s ({m['us_per_step']:.1f} µs/step)")
+    return "\n".join(lines)
+
+
+def show(path: str | Path, *, plot: str | Path | None = None) -> str:
+    """Describe a GNG file and (optionally) draw its prototypes as in the paper's Figure 3."""
+    f = load_gng(path)
+    text = describe(f)
+    if plot is not None:
+        from .figures import plot_prototypes
+
+        plot_prototypes(
+            f.gng.W, plot, title=f"{f.gng.n_units} GNG prototypes ({f.gng.config.name})"
+        )
+        text += f"\n  prototypes drawn in {plot}"
+    return text
+
+
+def _calibration_job(args: tuple[float, int, int, str]) -> dict[str, Any]:
+    threshold, seed, steps, layout = args
+    _, stats = train_feature_map(
+        config="calibrated",
+        seed=seed,
+        steps=steps,
+        layout=layout,
+        progress=False,
+        error_threshold=threshold,
+    )
+    return {
+        "threshold": threshold,
+        "seed": seed,
+        "units": stats["units"],
+        "mse_mm2": stats["quantization"]["mse_mm2"],
+        "coverage": stats["walk"]["coverage"],
+    }
+
+
+def calibrate(
+    thresholds: list[float],
+    seeds: list[int],
+    *,
+    steps: int = 500_000,
+    layout: str = "tmaze",
+    workers: int = 2,
+) -> list[dict[str, Any]]:
+    """Unit counts after ``steps`` for each growth threshold and seed (a process pool)."""
+    jobs = [(float(t), int(s), steps, layout) for t in thresholds for s in seeds]
+    with warnings.catch_warnings(), ProcessPoolExecutor(max_workers=workers) as pool:
+        warnings.simplefilter("ignore")
+        return list(pool.map(_calibration_job, jobs))
+
+
+def calibration_table(rows: list[dict[str, Any]]) -> str:
+    by_t: dict[float, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_t.setdefault(r["threshold"], []).append(r)
+    lines = [f"{'threshold mm²':>14s} {'units per seed':30s} {'mean':>6s} {'QE mm²':>10s}"]
+    for t, rs in sorted(by_t.items()):
+        units = [r["units"] for r in rs]
+        lines.append(
+            f"{t:14.4g} {json.dumps(units):30s} {np.mean(units):6.1f} "
+            f"{np.mean([r['mse_mm2'] for r in rs]):10.4g}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,179 @@
+import numpy as np
+import pytest
+from reference_gng import ReferenceGNG
+
+from soda_bench.agents.gng import (
+    CALIBRATED_THRESHOLD,
+    EquilibriumGNG,
+    GNGConfig,
+    gng_config,
+    load_gng,
+)
+
+
+def ring(n, rng, noise=0.02):
+    a = rng.uniform(0, 2 * np.pi, n)
+    return np.stack([np.cos(a), np.sin(a)], 1) + rng.normal(0, noise, (n, 2))
+
+
+def clusters(n, rng, centres=((0, 0), (10, 0), (0, 10)), sd=0.3):
+    c = np.asarray(centres, float)[rng.integers(len(centres), size=n)]
+    return c + rng.normal(0, sd, (n, 2))
+
+
+def edge_set(fast):
+    return {(int(i), int(j)): int(a) for i, j, a in fast.edges()}
+
+
+@pytest.mark.parametrize(
+    ("data", "cfg"),
+    [
+        ("ring", GNGConfig(lam=50, age_max=30, error_threshold=0.0, eps_b=0.1, eps_n=0.01)),
+        ("clusters", GNGConfig(lam=40, age_max=15, error_threshold=0.5, eps_b=0.2, eps_n=0.02)),
+        ("scans", GNGConfig(lam=100, age_max=40, error_threshold=0.0)),
+    ],
+)
+def test_fast_gng_matches_the_reference_step_for_step(data, cfg):
+    rng = np.random.default_rng(3)
+    # The input distribution moves halfway, so that units are stranded and deleted.
+    if data == "ring":
+        xs = np.vstack([ring(1500, rng), ring(1500, rng) + np.array([3.0, 0.0])])
+    elif data == "clusters":
+        xs = np.vstack([clusters(1500, rng), clusters(1500, rng, centres=((20, 20), (30, 20)))])
+    else:  # scan-like: 180-d, millimetres
+        xs = rng.uniform(300, 8000, (1500, 180))
+    fast = EquilibriumGNG(cfg, xs[:2])
+    ref = ReferenceGNG(cfg, xs[:2])
+    deletions_seen = 0
+    for t, x in enumerate(xs[2:]):
+        fast.step(x)
+        ref.step(x)
+        assert fast.n_units == len(ref.W), f"unit count differs at input {t}"
+        if t % 50 == 0 or fast.deletions != deletions_seen:
+            deletions_seen = fast.deletions
+            assert np.allclose(fast.W, np.array(ref.W), rtol=1e-12, atol=1e-12)
+            assert np.allclose(fast.E, ref.E, rtol=1e-9)
+            assert edge_set(fast) == ref.edges
+    assert fast.insertions > 5
+    if data != "scans":
+        assert fast.deletions > 0, "the test should exercise unit deletion"
+
+
+def test_ring_is_covered_with_bounded_error_and_a_sensible_topology():
+    rng = np.random.default_rng(0)
+    cfg = GNGConfig(lam=100, age_max=50, error_threshold=0.0, eps_b=0.05, eps_n=0.005)
+    xs = ring(20_000, rng)
+    g = EquilibriumGNG(cfg, xs[:2])
+    for x in xs:
+        g.step(x)
+    test = ring(2000, np.random.default_rng(1))
+    q = g.quantization_error(test)
+    assert q["mse_mm2"] < 0.01  # RMS distance to the nearest unit below 0.1 on a unit ring
+    radii = np.linalg.norm(g.W, axis=1)
+    assert np.all(np.abs(radii - 1) < 0.15)  # every unit sits on the ring
+    e = g.edges()
+    lengths = np.linalg.norm(g.W[e[:, 0]] - g.W[e[:, 1]], axis=1)
+    assert np.median(lengths) < 0.3  # edges join neighbours along the ring, not across it
+    assert len(e) >= g.n_units - 1
+    angles = np.sort(np.arctan2(g.W[:, 1], g.W[:, 0]))
+    assert np.diff(np.append(angles, angles[0] + 2 * np.pi)).max() < 0.6  # no gap in coverage
+
+
+def test_clusters_get_units_each_and_no_edges_between_them():
+    rng = np.random.default_rng(0)
+    cfg = GNGConfig(lam=100, age_max=30, error_threshold=0.0, eps_b=0.05, eps_n=0.005)
+    xs = clusters(15_000, rng)
+    g = EquilibriumGNG(cfg, xs[:2])
+    for x in xs:
+        g.step(x)
+    centres = np.array([(0, 0), (10, 0), (0, 10)], float)
+    owner = np.argmin(np.linalg.norm(g.W[:, None] - centres[None], axis=2), axis=1)
+    assert set(owner) == {0, 1, 2}
+    near = np.min(np.linalg.norm(g.W[:, None] - centres[None], axis=2), axis=1)
+    assert np.mean(near < 1.5) > 0.8  # a few units inserted between clusters stay there
+    e = g.edges()
+    assert np.mean(owner[e[:, 0]] == owner[e[:, 1]]) > 0.95
+
+
+def test_a_very_high_threshold_never_grows():
+    rng = np.random.default_rng(0)
+    xs = ring(5000, rng)
+    g = EquilibriumGNG(GNGConfig(lam=100, error_threshold=1e30), xs[:2])
+    for x in xs:
+        g.step(x)
+    assert g.n_units == 2 and g.insertions == 0
+
+
+def test_threshold_zero_grows_one_unit_per_lambda():
+    rng = np.random.default_rng(0)
+    xs = ring(5000, rng)
+    g = EquilibriumGNG(GNGConfig(lam=100, error_threshold=0.0, age_max=10**9), xs[:2])
+    for i, x in enumerate(xs, start=1):
+        g.step(x)
+        assert g.n_units == 2 + i // 100
+    assert g.deletions == 0
+
+
+def test_old_edges_and_the_units_they_isolate_are_removed():
+    cfg = GNGConfig(lam=10**6, age_max=5, error_threshold=1e30, eps_b=0.0, eps_n=0.0)
+    g = EquilibriumGNG(cfg, np.array([[0.0], [1.0]]))
+    # Add a far unit 2 connected only to unit 0, with an edge about to expire.
+    g.W = np.array([[0.0], [1.0], [10.0]])
+    g.E = np.zeros(3)
+    g.sqn = (g.W**2).ravel()
+    g.ages = np.full((3, 3), -1)
+    g.ages[0, 2] = g.ages[2, 0] = 5
+    g.step(np.array([0.1]))  # q1 = 0, q2 = 1: edge 0-2 ages to 6 > 5 and goes, and unit 2
+    assert g.n_units == 2
+    assert edge_set(g) == {(0, 1): 0}
+    assert g.deletions == 1
+
+
+def test_presets_and_validation():
+    assert gng_config("literal") == GNGConfig()
+    assert gng_config("literal").error_threshold == 37_500.0
+    assert gng_config("calibrated").error_threshold == CALIBRATED_THRESHOLD
+    assert gng_config("calibrated", lam=10).lam == 10
+    with pytest.raises(ValueError, match="unknown GNG configuration 'big'"):
+        gng_config("big")
+    with pytest.raises(ValueError, match="GNG lam=0"):
+        GNGConfig(lam=0)
+    with pytest.raises(ValueError, match=r"GNG eps_b=1.5 is not allowed; use a number in \[0, 1\]"):
+        GNGConfig(eps_b=1.5)
+
+
+def test_save_load_round_trip_and_clear_errors(tmp_path):
+    rng = np.random.default_rng(0)
+    xs = ring(2000, rng)
+    g = EquilibriumGNG(GNGConfig(lam=50, error_threshold=0.0), xs[:2])
+    for x in xs:
+        g.step(x)
+    path = g.save(tmp_path / "g.npz", seed=7, meta={"walk": {"coverage": 0.5}})
+    f = load_gng(path)
+    assert f.seed == 7 and f.meta == {"walk": {"coverage": 0.5}}
+    assert np.array_equal(f.gng.W, g.W) and np.array_equal(f.gng.E, g.E)
+    assert edge_set(f.gng) == edge_set(g) and f.gng.config == g.config and f.gng.t == g.t
+    # The loaded network continues exactly like the original.
+    for x in ring(300, np.random.default_rng(5)):
+        g.step(x)
+        f.gng.step(x)
+    assert np.array_equal(f.gng.W, g.W)
+
+    with pytest.raises(ValueError, match="does not exist"):
+        load_gng(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_text("hello")
+    with pytest.raises(ValueError, match="not a GNG file"):
+        load_gng(tmp_path / "junk.npz")
+    np.savez(tmp_path / "foreign.npz", weights=np.zeros(3))
+    with pytest.raises(ValueError, match="not a soda_bench GNG file.*weights"):
+        load_gng(tmp_path / "foreign.npz")
+    data = dict(np.load(path))
+    data["errors"] = np.zeros(3)
+    np.savez(tmp_path / "bad.npz", **data)
+    with pytest.raises(ValueError, match=r"errors have shape \(3,\)"):
+        load_gng(tmp_path / "bad.npz")
+    data = dict(np.load(path))
+    data["format_version"] = np.array(99)
+    np.savez(tmp_path / "future.npz", **data)
+    with pytest.raises(ValueError, match="format version 99"):
+        load_gng(tmp_path / "future.npz")
