@@ -32,7 +32,7 @@ FORMAT_VERSION = 1
 # The growth threshold of the `calibrated` configuration (mm², mean accumulated error), chosen
 # with `soda-bench gng calibrate` so that T-maze networks settle near 45-50 units; see
 # docs/agent.md for the measurement.
-CALIBRATED_THRESHOLD = 2.0e9
+CALIBRATED_THRESHOLD = 2.2e9
 
 
 @dataclass(frozen=True)
