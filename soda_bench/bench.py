@@ -94,14 +94,17 @@ def bench_env(
 ) -> dict[str, Any]:
     """Median µs per step of each variant over ``rounds`` interleaved rounds."""
     actions = _random_actions(steps, seed)
-    env_id = ENV_IDS[layout]
+    MazeConfig(layout=layout)  # a bad layout fails here, with the shipped names
+    env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])  # any layout runs through the T-maze id
     variants: dict[str, Callable[[], int]] = {
         "mujoco floor (kinematics+collision+180 rays)": _floor_runner(layout, actions),
         "core kinematic (MazeSim.step)": _core_runner(MazeSim(MazeConfig(layout=layout)), actions),
-        "env kinematic (gymnasium.make)": _env_runner(gym.make(env_id), actions),
-        "env kinematic (unwrapped)": _env_runner(gym.make(env_id).unwrapped, actions),
+        "env kinematic (gymnasium.make)": _env_runner(gym.make(env_id, layout=layout), actions),
+        "env kinematic (unwrapped)": _env_runner(
+            gym.make(env_id, layout=layout).unwrapped, actions
+        ),
         "env physics (gymnasium.make)": _env_runner(
-            gym.make(env_id, dynamics="physics"), actions[:physics_steps]
+            gym.make(env_id, layout=layout, dynamics="physics"), actions[:physics_steps]
         ),
     }
     for run in variants.values():  # warm up

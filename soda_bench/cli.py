@@ -133,6 +133,54 @@ def cmd_bench_agent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _experiment_config(args: argparse.Namespace) -> Any:
+    from .experiments.config import parse_assignments, resolve
+
+    overrides = parse_assignments(args.set or [])
+    for flag in ("workers", "backend", "episodes"):
+        value = getattr(args, flag, None)
+        if value is not None:
+            overrides[flag] = value
+    if getattr(args, "agents", None):
+        names = {"soda-a0": "A0", "soda-a1": "A1", "a0": "A0", "a1": "A1"}
+        bad = [a for a in args.agents if a.lower() not in names]
+        if bad:
+            raise ValueError(f"unknown agent(s) {bad}; available: soda-a0 (A0), soda-a1 (A1)")
+        overrides["conditions"] = ",".join(names[a.lower()] for a in args.agents)
+    return resolve(preset_name=args.preset, file=args.config, overrides=overrides)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments.runner import reproduce
+
+    cfg = _experiment_config(args)  # every field is checked before anything runs
+    command = "soda-bench " + " ".join(sys.argv[1:]) if sys.argv[1:] else None
+    result = reproduce(
+        cfg, args.out, cache_dir=args.cache, progress=not args.quiet, command=command
+    )
+    print(f"[reproduce] report: {result.get('report')}")
+    if result.get("video"):
+        print(f"[reproduce] video: {result['video']}")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .experiments.report import plot
+
+    for p in plot(args.results):
+        print(p)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .experiments.report import report, video
+
+    if not args.no_video:
+        video(args.results)
+    print(report(args.results))
+    return 0
+
+
 def cmd_layouts(args: argparse.Namespace) -> int:
     from .envs.layouts import builtin_layouts, load_layout
     from .envs.registration import ENV_IDS
@@ -224,6 +272,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--layout", default="tmaze")
     p.add_argument("--out", default="run_out")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("reproduce", help="run the paper's experiment (a preset) end to end")
+    p.add_argument("--preset", choices=("smoke", "demo", "quick", "paper", "paper-literal"))
+    p.add_argument("--config", help="a TOML or YAML experiment file (may name a preset)")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field")
+    p.add_argument("--out", required=True, help="results directory (resumed if it exists)")
+    p.add_argument("--workers", type=int, help="worker processes (0: one per core)")
+    p.add_argument("--backend", choices=("local", "ray"))
+    p.add_argument("--episodes", type=_positive_int)
+    p.add_argument(
+        "--agents",
+        type=lambda t: [a.strip() for a in t.split(",") if a.strip()],
+        help="comma-separated agents (soda-a0 = A0, soda-a1 = A1)",
+    )
+    p.add_argument("--cache", help="GNG cache directory (default ~/.cache/soda_bench)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("plot", help="figures 3-7 from a results directory's store")
+    p.add_argument("--results", required=True)
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("report", help="report.md (and the video) from a results store")
+    p.add_argument("--results", required=True)
+    p.add_argument("--no-video", action="store_true")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("layouts", help="list the shipped layouts and their Gymnasium ids")
     p.set_defaults(func=cmd_layouts)

@@ -22,6 +22,7 @@ from .envs.config import (
     NUM_ACTIONS,
     RIGHT,
     ROBOT_RADIUS,
+    SUCCESS_TOL,
     TURN_STEP,
 )
 from .envs.layouts import Layout
@@ -78,7 +79,7 @@ def plan_route(layout: Layout, *, robot_radius: float = ROBOT_RADIUS) -> list[tu
             continue
         node, h = state
         px, py = pos(node)
-        if math.hypot(px - gx, py - gy) <= layout.goal_radius + 1e-9:
+        if math.hypot(px - gx, py - gy) <= layout.goal_radius + SUCCESS_TOL:
             route = [node]
             while state in parent:
                 state = parent[state]

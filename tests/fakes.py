@@ -7,7 +7,7 @@ The "scan" (metres) is [p, 0]. Reward -1 a step, -5 a collision, 0 on reaching `
 
 import numpy as np
 
-from soda_bench.transition import Transition
+from soda_bench.protocol import Transition
 
 
 class LineWorld:

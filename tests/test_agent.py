@@ -103,10 +103,20 @@ def test_a_probe_that_reaches_the_goal_ends_the_episode():
     assert out.reason == EPISODE_END and out.terminated and out.tau == 1 and env.p == 12
 
 
-def test_hill_climbing_cap():
-    env, r = runner_at(11, config=OptionConfig(hc_max_steps=10))
-    out = r.hill_climb()
-    assert out.reason == HC_CAP and out.tau == 10
+def test_hill_climbing_cap_never_strands_a_probe():
+    for cap in range(1, 12):
+        env, r = runner_at(11, config=OptionConfig(hc_max_steps=cap))
+        out = r.hill_climb()
+        assert out.reason == HC_CAP and cap <= out.tau <= cap + 1
+        # Every probe was reversed: the robot stands where a climbing move left it.
+        assert env.p in (11, 12)
+        moves = out.actions
+        probes_reversed = all(
+            moves[i + 1] == (1, 0, 3, 2)[moves[i]]
+            for i in range(0, 8, 2)
+            if i + 1 < len(moves) and i < 8
+        )
+        assert probes_reversed
 
 
 def test_an_a1_option_is_tf_then_hc_and_rho_is_discounted():
@@ -132,9 +142,10 @@ def test_sarsa_updates_by_hand_with_a_multi_step_option():
     L.begin_episode(0)
     o_next = L.update(0, 1, -3.0, 3, 1)
     assert L.Q[0, 1] == pytest.approx(0.2 * (-3.0 + 0.9**3 * 0.0))
+    assert L.e[0, 1] == 1.0
     assert L.update(1, o_next, -1.0, 1, 0, terminated=True) is None
-    # δ = -1; trace of (s0, o1) decayed to 0.9 once
-    assert L.Q[0, 1] == pytest.approx(-0.6 + 0.2 * -1.0 * 0.9)
+    # δ = -1; the trace of (s0, o1) decayed once by γ^τ λ with τ = 3, its option's duration
+    assert L.Q[0, 1] == pytest.approx(-0.6 + 0.2 * -1.0 * 0.9**3 * 0.9)
     assert L.Q[1, o_next] == pytest.approx(-0.2)
     # Episode 2: the greedy choices are now forced: o = 0 at s0, the other option at s1.
     o = L.begin_episode(0)
@@ -147,7 +158,7 @@ def test_sarsa_updates_by_hand_with_a_multi_step_option():
     delta = -1.0 + 0.9 * -0.4 - 0.0
     assert o2 == 0
     assert L.Q[1, o1] == pytest.approx(0.2 * delta)
-    assert L.Q[0, 0] == pytest.approx(-0.4 + 0.2 * delta * 0.9)
+    assert L.Q[0, 0] == pytest.approx(-0.4 + 0.2 * delta * 0.9**2 * 0.9)  # τ = 2
 
 
 def test_truncation_bootstraps_or_is_terminal_by_switch():
@@ -222,3 +233,15 @@ def test_agent_records_a_consistent_trace_and_is_seeded():
 def test_bad_condition_is_rejected():
     with pytest.raises(ValueError, match="condition='A2'"):
         SodaAgent(LineWorld(), FeatureMap(PROTOS), condition="A2")
+
+
+def test_bad_agent_settings_name_the_value():
+    with pytest.raises(ValueError, match="seed=-1 is not allowed"):
+        SodaAgent(LineWorld(), FeatureMap(PROTOS), seed=-1)
+    with pytest.raises(ValueError, match="truncation_is_terminal='no'"):
+        SarsaConfig(truncation_is_terminal="no")
+    env, r = runner_at(0)
+    with pytest.raises(ValueError, match="condition='a1'"):
+        r.run("a1", 0)
+    with pytest.raises(ValueError, match=r"scans have shape \(2,\).*expect \(3,\)"):
+        OptionRunner(LineWorld(), FeatureMap(np.zeros((2, 3)))).reset()

@@ -318,3 +318,38 @@ def test_continuous_mode_rejects_a_discrete_int():
     sim = MazeSim(MazeConfig(action_type="continuous"))
     with pytest.raises(ValueError, match="continuous actions are 2 finite numbers"):
         sim.step(0)
+
+
+def test_scan_cache_replays_exactly_what_mujoco_computes():
+    rng = np.random.default_rng(0)
+    plain = MazeSim(MazeConfig())
+    cached = MazeSim(MazeConfig(), scan_cache=50_000)
+    for episode in range(3):
+        plain.reset()
+        cached.reset()
+        # Hill-climbing-like probing: many poses are visited again.
+        for a in rng.integers(0, 4, 1500):
+            ra, rb = plain.step(int(a)), cached.step(int(a))
+            assert ra == rb
+            assert plain.pose == cached.pose
+            assert np.array_equal(plain.ranges, cached.ranges)
+    assert cached.cache_hits > 1000
+    # After hits the MjData lags the pose; sync() (renderers call it) catches it up.
+    cached.sync()
+    assert np.array_equal(cached.data.qpos, plain.data.qpos)
+    assert np.allclose(cached.data.sensordata, plain.data.sensordata)
+
+
+def test_scan_cache_is_dropped_when_the_lattice_changes():
+    cfg = MazeConfig(start_position_noise=0.3)
+    a, b = MazeSim(cfg, scan_cache=10_000), MazeSim(cfg)
+    rng_a, rng_b = np.random.default_rng(1), np.random.default_rng(1)
+    for _ in range(3):  # every noisy start is a new lattice
+        a.reset(rng_a)
+        b.reset(rng_b)
+        for act in [0] * 20 + [1] * 20 + [2] * 5 + [0] * 10:
+            a.step(act)
+            b.step(act)
+            assert np.array_equal(a.ranges, b.ranges) and a.pose == b.pose
+    with pytest.raises(ValueError, match="scan_cache=-1"):
+        MazeSim(MazeConfig(), scan_cache=-1)

@@ -126,3 +126,29 @@ def test_default_time_limit_is_10000_steps():
         if t < 10_000:
             assert ts.mid()
     assert ts.last() and ts.discount == 1.0 and ts.step_type == dm_env.StepType.LAST
+
+
+@pytest.mark.parametrize("dynamics", ["kinematic", "physics"])
+def test_physics_copy_and_pickle_keep_the_pose_and_continue_identically(dynamics):
+    import pickle
+
+    env = dmc.load("tmaze", "navigate", task_kwargs={"random": 0, "dynamics": dynamics})
+    env.reset()
+    for a in (0, 0, 2, 0):
+        env.step(a)
+    p = env.physics
+    for other in (p.copy(), pickle.loads(pickle.dumps(p))):
+        assert other.pose() == pytest.approx(p.pose())
+        assert np.array_equal(other.ranges(), p.ranges())
+    a, b = p.copy(), p.copy()
+    for act in (0, 3, 0, 1):
+        a.set_action(act)
+        a.step()
+        b.set_action(act)
+        b.step()
+    assert a.pose() == pytest.approx(b.pose()) and np.array_equal(a.ranges(), b.ranges())
+
+
+def test_task_kwargs_may_not_override_the_domain_layout():
+    with pytest.raises(ValueError, match="task_kwargs may not set layout"):
+        dmc.load("tmaze", "navigate", task_kwargs={"layout": "plus"})

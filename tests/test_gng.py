@@ -177,3 +177,11 @@ def test_save_load_round_trip_and_clear_errors(tmp_path):
     np.savez(tmp_path / "future.npz", **data)
     with pytest.raises(ValueError, match="format version 99"):
         load_gng(tmp_path / "future.npz")
+
+
+def test_bad_inputs_name_the_problem(tmp_path):
+    with pytest.raises(ValueError, match=r"unknown GNG config fields \['lamda'\]"):
+        gng_config("literal", lamda=10)
+    np.save(tmp_path / "a.npy", np.zeros(3))
+    with pytest.raises(ValueError, match="a single .npy array"):
+        load_gng(tmp_path / "a.npy")

@@ -107,3 +107,20 @@ def test_layout_file_path(tmp_path):
 def test_heading_in_degrees():
     lay = load_layout("loop")
     assert lay.start[2] == pytest.approx(math.pi / 2)
+
+
+def test_relative_paths_are_files_not_grids(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mine.txt").write_text(TMAZE)
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    assert load_layout("./mine.txt").name == "t"
+    monkeypatch.chdir(sub)
+    assert load_layout("../mine.txt").name == "t"
+    assert load_layout("S..G").goal == (3.5, 0.5)  # a one-line grid is still a grid
+
+
+def test_coverage_bins_count_only_the_start_region():
+    lay = load_layout("name: two\ngrid:\nS.G#..\n")
+    bins = lay.reachable_bins(robot_radius=0.2, bin_size=0.1)
+    assert bins and max(i for i, _ in bins) < 30  # nothing beyond the wall at x = 3

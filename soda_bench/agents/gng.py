@@ -85,6 +85,9 @@ def gng_config(name: str, **overrides: Any) -> GNGConfig:
     if name not in PRESETS:
         raise ValueError(f"unknown GNG configuration {name!r}; use one of {sorted(PRESETS)}")
     base = asdict(PRESETS[name])
+    unknown = sorted(set(overrides) - set(base))
+    if unknown:
+        raise ValueError(f"unknown GNG config fields {unknown}; known: {sorted(base)}")
     base.update(overrides)
     return GNGConfig(**base)
 
@@ -241,6 +244,8 @@ def load_gng(path: str | Path) -> GNGFile:
         data = np.load(path, allow_pickle=False)
     except Exception as err:
         raise ValueError(f"{path}: not a GNG file (not a readable .npz archive: {err})") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path}: not a GNG file (a single .npy array, not an .npz archive)")
     with data:
         missing = [k for k in _REQUIRED if k not in data.files]
         if "format" not in data.files or str(data["format"]) != FORMAT:

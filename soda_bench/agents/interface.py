@@ -11,7 +11,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..transition import Transition
+from ..protocol import Transition
 
 MM_PER_M = 1000.0  # the env speaks metres; the paper's GNG constants are in millimetres
 
@@ -34,13 +34,16 @@ class GymScanEnv:
 
     def __init__(self, env: Any) -> None:
         self.env = env
+        self.pose: Any = None  # from info["pose"], for logging
 
     def reset(self, *, seed: int | None = None) -> np.ndarray:
-        obs, _ = self.env.reset(seed=seed)
+        obs, info = self.env.reset(seed=seed)
+        self.pose = info.get("pose")
         return np.asarray(obs)
 
     def step(self, action: int) -> Transition:
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self.pose = info.get("pose")
         return Transition(
             np.asarray(obs),
             float(reward),

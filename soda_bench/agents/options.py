@@ -12,17 +12,14 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ..protocol import NUM_ACTIONS, REVERSE
 from .features import FeatureMap
 from .interface import AgentEnv, scan_to_mm
-
-NUM_A0 = 4
-REVERSE = (1, 0, 3, 2)  # a0 forward <-> a1 backward, a2 left <-> a3 right
 
 # Why a control law or option ended.
 WINNER_CHANGED = "winner_changed"
@@ -41,7 +38,8 @@ class OptionConfig:
     Args:
         tf_max_steps: primitive steps after which trajectory-following gives up (a TF that
             turns in place may never change the winner).
-        hc_max_steps: primitive steps (probes included) after which hill-climbing stops.
+        hc_max_steps: primitive steps (probes included) after which hill-climbing stops; it
+            is checked between probes, never between a probe and its reverse.
         initial_hill_climb: hill-climb once at the start of each episode before the first
             decision (off: the first decision is taken at the start pose).
     """
@@ -100,8 +98,13 @@ class OptionRunner:
 
     # ------------------------------------------------------------------ steps
     def reset(self, *, seed: int | None = None) -> int:
-        """Start an episode; the winner at the start (after the optional initial HC)."""
+        """Start an episode; the winner at the start pose."""
         self.x = scan_to_mm(self.env.reset(seed=seed))
+        if self.x.shape != self.features.W.shape[1:]:
+            raise ValueError(
+                f"the env's scans have shape {self.x.shape}; the GNG's prototypes expect "
+                f"{self.features.W.shape[1:]} (one value per beam, metres from the env)"
+            )
         self.pose = getattr(self.env, "pose", None)
         return self.features.winner(self.x)
 
@@ -149,7 +152,7 @@ class OptionRunner:
         cap = out.tau + self.config.hc_max_steps
         while True:
             best, best_delta = -1, 0.0
-            for j in range(NUM_A0):
+            for j in range(NUM_ACTIONS):
                 if out.tau >= cap:
                     return self._finish(out, HC_CAP)
                 before = feats.activation(self.x, ds)
@@ -159,9 +162,7 @@ class OptionRunner:
                 if tr.collided:
                     continue  # it did not move: Δ = −∞, nothing to reverse
                 delta = feats.activation(self.x, ds) - before
-                if out.tau >= cap:
-                    return self._finish(out, HC_CAP)
-                self._act(REVERSE[j], out)
+                self._act(REVERSE[j], out)  # always: the cap never strands a probe
                 if out.episode_over:
                     return self._finish(out, EPISODE_END)
                 if delta > best_delta:
@@ -190,9 +191,8 @@ class OptionRunner:
         return self._finish(out, EPISODE_END if out.episode_over else PRIMITIVE)
 
     def run(self, condition: str, k: int) -> OptionResult:
-        return self.option(k) if condition == "A1" else self.primitive(k)
-
-
-def discount_factor(gamma: float, tau: int) -> float:
-    """γ^τ, the bootstrap discount after an option of τ primitive steps (eq. 7)."""
-    return 1.0 if gamma == 1.0 else math.pow(gamma, tau)
+        if condition == "A1":
+            return self.option(k)
+        if condition == "A0":
+            return self.primitive(k)
+        raise ValueError(f"condition={condition!r} is not allowed; use 'A0' or 'A1'")

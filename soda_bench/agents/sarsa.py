@@ -3,7 +3,9 @@
 Per decision (s, o) → (ρ, τ, s'):
     o' = greedy(s')                       (none if s' is terminal)
     δ  = ρ + γ^τ Q(s', o') − Q(s, o)      (Q(terminal) = 0)
-    e  ← λ e;  e(s, o) ← 1                (eqs. 2–3: decay once per decision, then replace)
+    e  ← γ^τ' λ e;  e(s, o) ← 1           (eqs. 2–3: decay once per decision, then replace;
+                                           τ' the previous option's duration, so γ^τ' = 1
+                                           at the paper's γ = 1)
     Q  ← Q + α δ e                        (eq. 4)
 On truncation the target bootstraps from Q(s', ·) by default; ``truncation_is_terminal``
 treats it as terminal instead. The A0 condition is this learner with one-step options.
@@ -32,6 +34,10 @@ class SarsaConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
                 raise ValueError(f"Sarsa {name}={v!r} is not allowed; use a number in [0, 1]")
+        if not isinstance(self.truncation_is_terminal, bool):
+            raise ValueError(
+                f"Sarsa truncation_is_terminal={self.truncation_is_terminal!r}: use True or False"
+            )
         if not (isinstance(self.q_init, (int, float)) and math.isfinite(self.q_init)):
             raise ValueError(f"Sarsa q_init={self.q_init!r} is not allowed; use a finite number")
 
@@ -52,6 +58,7 @@ class SmdpSarsa:
         self.config = config or SarsaConfig()
         self.Q = np.full((n_states, n_actions), float(self.config.q_init))
         self.e = np.zeros_like(self.Q)
+        self._last_tau = 0
         self.rng = rng if rng is not None else np.random.default_rng()
 
     def greedy(self, s: int) -> int:
@@ -63,6 +70,7 @@ class SmdpSarsa:
     def begin_episode(self, s: int) -> int:
         """Clear the traces and choose the first option."""
         self.e[:] = 0.0
+        self._last_tau = 0
         return self.greedy(s)
 
     def update(
@@ -85,7 +93,8 @@ class SmdpSarsa:
             o_next = self.greedy(s_next)
             target = rho + cfg.gamma**tau * self.Q[s_next, o_next]
         delta = target - self.Q[s, o]
-        self.e *= cfg.lam
+        self.e *= cfg.lam if cfg.gamma == 1.0 else cfg.gamma**self._last_tau * cfg.lam
         self.e[s, o] = 1.0
+        self._last_tau = tau
         self.Q += cfg.alpha * delta * self.e
         return None if end else o_next

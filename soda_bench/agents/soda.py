@@ -8,9 +8,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ..protocol import NUM_ACTIONS
 from .features import FeatureMap
 from .interface import AgentEnv
-from .options import NUM_A0, OptionConfig, OptionRunner
+from .options import OptionConfig, OptionRunner
 from .sarsa import SarsaConfig, SmdpSarsa
 
 Condition = Literal["A0", "A1"]
@@ -50,7 +51,8 @@ class SodaAgent:
         condition: ``"A1"`` (the four TF+HC options) or ``"A0"`` (one-step options).
         sarsa: learner settings (paper defaults).
         options: control-law settings.
-        seed: seeds the env's starts (first reset) and the learner's tie-breaking.
+        seed: seeds the env's starts (each episode's from (seed, episode)) and the learner's
+            tie-breaking.
     """
 
     def __init__(
@@ -65,6 +67,8 @@ class SodaAgent:
     ) -> None:
         if condition not in CONDITIONS:
             raise ValueError(f"condition={condition!r} is not allowed; use one of {CONDITIONS}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise ValueError(f"seed={seed!r} is not allowed; use an integer >= 0 or None")
         self.condition = condition
         self.features = features
         self.sarsa_config = sarsa or SarsaConfig()
@@ -73,19 +77,41 @@ class SodaAgent:
         )
         self.seed = seed
         rng = np.random.default_rng(None if seed is None else [seed, 1])
-        self.learner = SmdpSarsa(features.n_units, NUM_A0, self.sarsa_config, rng=rng)
+        self.learner = SmdpSarsa(features.n_units, NUM_ACTIONS, self.sarsa_config, rng=rng)
         self.episodes_done = 0
 
     @property
     def Q(self) -> np.ndarray:
         return self.learner.Q
 
+    def episode_seed(self, episode: int) -> int | None:
+        """The env seed of an episode: a function of (seed, episode) alone, so that a run
+        resumed from a checkpoint starts its episodes exactly as an uninterrupted one."""
+        if self.seed is None:
+            return None
+        return int(np.random.SeedSequence([self.seed, episode]).generate_state(1)[0])
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything that carries over between episodes (traces are cleared at each start)."""
+        return {
+            "Q": self.learner.Q.copy(),
+            "rng": self.learner.rng.bit_generator.state,
+            "episodes_done": self.episodes_done,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        Q = np.asarray(state["Q"], dtype=np.float64)
+        if Q.shape != self.learner.Q.shape:
+            raise ValueError(f"checkpoint Q has shape {Q.shape}, this agent {self.learner.Q.shape}")
+        self.learner.Q[:] = Q
+        self.learner.rng.bit_generator.state = state["rng"]
+        self.episodes_done = int(state["episodes_done"])
+
     def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
         """Run and learn from one episode; optionally record its decisions and path."""
         t0 = time.perf_counter()
         runner, learner = self.runner, self.learner
-        first = self.episodes_done == 0
-        s = runner.reset(seed=self.seed if first else None)
+        s = runner.reset(seed=self.episode_seed(self.episodes_done))
         trace = EpisodeTrace(path=[runner.pose]) if record else None
         steps = collisions = decisions = 0
         ret = 0.0

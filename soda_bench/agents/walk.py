@@ -6,9 +6,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..protocol import NUM_ACTIONS
 from .gng import EquilibriumGNG, GNGConfig
 from .interface import AgentEnv, scan_to_mm
-from .options import NUM_A0
 
 _CHUNK = 10_000
 
@@ -19,7 +19,7 @@ def initial_units(env: AgentEnv, rng: np.random.Generator) -> np.ndarray:
     if hasattr(env, "random_scans"):
         return scan_to_mm(env.random_scans(2, rng))
     first = scan_to_mm(env.reset())
-    second = scan_to_mm(env.step(int(rng.integers(NUM_A0))).scan)
+    second = scan_to_mm(env.step(int(rng.integers(NUM_ACTIONS))).scan)
     return np.stack([first, second])
 
 
@@ -35,13 +35,15 @@ def train_gng(
     scan is one GNG input. ``progress(n)`` is called with the number of steps just done."""
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
         raise ValueError(f"steps={steps!r} is not allowed; use an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed={seed!r} is not allowed; use an integer >= 0")
     rng = np.random.default_rng(seed)
     gng = EquilibriumGNG(config, initial_units(env, rng))
     env.reset(seed=seed)
     done = 0
     while done < steps:
         n = min(_CHUNK, steps - done)
-        for a in rng.integers(NUM_A0, size=n).tolist():
+        for a in rng.integers(NUM_ACTIONS, size=n).tolist():
             gng.step(scan_to_mm(env.step(a).scan))
         done += n
         if progress is not None:

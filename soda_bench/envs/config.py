@@ -24,15 +24,22 @@ WALL_BORDER = 0.25  # m, thickness of the frame around the grid
 DRIVE_SPEED = 0.25  # m/s
 TURN_RATE = math.pi / 2  # rad/s
 CONTROL_DT = 0.1  # s
+SUCCESS_TOL = 1e-9  # m: success is distance <= goal radius + this (the shortest route ends on it)
 MAX_EPISODE_STEPS = 10_000  # truncation: 1000 s of simulated time (Gymnasium and dm-control)
 HEADING_STEPS = 40  # 360 / 9 deg: the kinematic heading lattice of the discrete actions
 DRIVE_STEP = DRIVE_SPEED * CONTROL_DT  # 0.025 m
 TURN_STEP = TURN_RATE * CONTROL_DT  # 9 deg
 
-# A0 (spec §3): a0 forward, a1 backward, a2 turn left (counter-clockwise), a3 turn right.
-FORWARD, BACKWARD, LEFT, RIGHT = 0, 1, 2, 3
-NUM_ACTIONS = 4
-REVERSE = (BACKWARD, FORWARD, RIGHT, LEFT)  # the action that undoes each action
+# A0 (spec §3) is part of the env-agent contract.
+from ..protocol import (  # noqa: E402, F401 - re-exported for the envs
+    ACTION_NAMES,
+    BACKWARD,
+    FORWARD,
+    LEFT,
+    NUM_ACTIONS,
+    REVERSE,
+    RIGHT,
+)
 
 Dynamics = Literal["kinematic", "physics"]
 ActionType = Literal["discrete", "continuous"]

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from .config import (
+    ACTION_NAMES,
     BACKWARD,
     CONTROL_DT,
     DRIVE_SPEED,
@@ -28,6 +29,7 @@ from .config import (
     NUM_BEAMS,
     RANGE_RESOLUTION,
     RIGHT,
+    SUCCESS_TOL,
     TURN_RATE,
     TURN_STEP,
     MazeConfig,
@@ -35,9 +37,7 @@ from .config import (
 from .mjcf import build_mjcf
 
 _HALF = HEADING_STEPS // 2
-_SUCCESS_TOL = 1e-9  # the shortest route ends exactly on the goal circle
 _START_TRIES = 1000
-ACTION_NAMES = ("forward", "backward", "left", "right")
 
 
 class StepResult(NamedTuple):
@@ -61,6 +61,8 @@ class MazeSim:
         *,
         model: mujoco.MjModel | None = None,
         data: mujoco.MjData | None = None,
+        reset: bool = True,
+        scan_cache: int = 0,
     ) -> None:
         self.config = config
         self.layout = config.maze
@@ -87,15 +89,60 @@ class MazeSim:
         self._wheel_radius = float(m.geom_size[wheel][0])
         self._sensor_flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._goal = self.layout.goal
-        self._success_radius = self.layout.goal_radius + _SUCCESS_TOL
+        self._success_radius = self.layout.goal_radius + SUCCESS_TOL
         self._sensordata = self.data.sensordata[:NUM_BEAMS]
         self._buf = np.empty(NUM_BEAMS, dtype=np.float64)
         self._ranges = np.empty(NUM_BEAMS, dtype=np.float32)
-        self.reset()
+        # Kinematic lattice poses are exact, so a pose's scan (or its collision) can be
+        # remembered and replayed bit for bit: hill-climbing probes and their reverses, and
+        # the corridors every episode drives again, skip MuJoCo entirely.
+        if isinstance(scan_cache, bool) or not isinstance(scan_cache, int) or scan_cache < 0:
+            raise ValueError(f"scan_cache={scan_cache!r} is not allowed; use an integer >= 0")
+        self._cache_size = 0 if self._physics else scan_cache
+        self._cache: dict[tuple[int, bytes], np.ndarray | None] = {}
+        self._cache_origin: tuple[float, float, float] | None = None
+        self._stale = False  # data's kinematics lag the pose after a cache hit; see sync()
+        self.cache_hits = self.cache_misses = 0
+        if reset:
+            self.reset()
+        else:  # bind to data that already holds a state (a copy); see restore_state
+            self._set_lattice_origin(*self.layout.start)
+            np.copyto(self._ranges, self._sensordata, casting="same_kind")
+
+    _POSE_FIELDS = (
+        "_origin",
+        "_theta0",
+        "_k",
+        "_counts",
+        "_dirs",
+        "_quats",
+        "_lattice",
+        "_x",
+        "_y",
+        "_th",
+    )
+
+    def state(self) -> dict[str, Any]:
+        """The pose bookkeeping that MjData does not hold (the kinematic lattice) and the scan."""
+        out = {f: getattr(self, f) for f in self._POSE_FIELDS}
+        out["_counts"] = self._counts.copy()
+        out["_ranges"] = self._ranges.copy()
+        return out
+
+    def restore_state(self, state: dict[str, Any]) -> None:
+        """Take over :meth:`state` from another sim whose MjData this sim's data copies."""
+        for f in self._POSE_FIELDS:
+            setattr(self, f, state[f])
+        self._counts = state["_counts"].copy()
+        self._ranges[:] = state["_ranges"]
+        self._cache.clear()
+        self._cache_origin = (*self._origin, self._theta0)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         del state["_sensordata"]  # a view into data: rebuilt on the other side
+        state["_cache"] = {}  # a cache, not state: do not ship it to other processes
+        state["_cache_origin"] = None
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -146,6 +193,9 @@ class MazeSim:
         )
         self._lattice = True
         self._x, self._y, self._th = x, y, th
+        if self._cache_origin != (x, y, th):  # cached scans belong to one lattice
+            self._cache.clear()
+            self._cache_origin = (x, y, th)
 
     def _write_pose(self, x: float, y: float, th: float) -> None:
         qpos = self.data.qpos
@@ -176,6 +226,7 @@ class MazeSim:
         that hits nothing (possible in a user's layout open to the sky) needs mapping.
         """
         mujoco.mj_sensorPos(self.model, self.data)
+        self._stale = False
         b = self._buf
         np.multiply(self._sensordata, 1.0 / RANGE_RESOLUTION, out=b)
         np.rint(b, out=b)
@@ -212,6 +263,9 @@ class MazeSim:
             x, y, th = self._x, self._y, self._th
         return x, y, (th + math.pi) % (2 * math.pi) - math.pi
 
+    def _within_goal(self, x: float, y: float) -> bool:
+        return math.hypot(x - self._goal[0], y - self._goal[1]) <= self._success_radius
+
     @property
     def distance_to_goal(self) -> float:
         x, y, _ = self.pose
@@ -219,7 +273,8 @@ class MazeSim:
 
     @property
     def is_success(self) -> bool:
-        return self.distance_to_goal <= self._success_radius
+        x, y, _ = self.pose
+        return self._within_goal(x, y)
 
     @property
     def time(self) -> float:
@@ -285,7 +340,7 @@ class MazeSim:
             self.data.time += CONTROL_DT
             x, y = self._x, self._y
         cfg = self.config
-        if math.hypot(x - self._goal[0], y - self._goal[1]) <= self._success_radius:
+        if self._within_goal(x, y):
             return StepResult(cfg.goal_reward, collided, True)
         return StepResult(cfg.collision_reward if collided else cfg.step_reward, collided, False)
 
@@ -293,12 +348,23 @@ class MazeSim:
         m, d = self.model, self.data
         if not self._lattice:
             self._set_lattice_origin(self._x, self._y, self._th)
+        cache = self._cache if self._cache_size else None
         if a >= LEFT:  # turning in place never collides: the robot is a disk
             k = self._k = (self._k + (1 if a == LEFT else -1)) % HEADING_STEPS
             self._th = self._theta0 + k * TURN_STEP
             d.qpos[3:7] = self._quats[k]
+            if cache is not None:
+                key = (k, self._counts.tobytes())
+                hit = cache.get(key)
+                if hit is not None:
+                    self.cache_hits += 1
+                    self._ranges[:] = hit
+                    self._stale = True
+                    return False
             mujoco.mj_kinematics(m, d)
             self._scan()
+            if cache is not None:
+                self._remember(key, self._ranges.copy())
             return False
         k = self._k
         j, sign = (k, 1.0) if k < _HALF else (k - _HALF, -1.0)
@@ -306,10 +372,25 @@ class MazeSim:
             sign = -sign
         counts = self._counts
         counts[j] += sign
-        x, y = self._counts @ self._dirs
+        qpos = d.qpos
+        if cache is not None:
+            key = (k, counts.tobytes())
+            if key in cache:
+                self.cache_hits += 1
+                hit = cache[key]
+                if hit is None:  # a remembered collision
+                    counts[j] -= sign
+                    return True
+                x, y = counts @ self._dirs
+                self._x, self._y = float(x + self._origin[0]), float(y + self._origin[1])
+                qpos[0] = self._x
+                qpos[1] = self._y
+                self._ranges[:] = hit
+                self._stale = True
+                return False
+        x, y = counts @ self._dirs
         x += self._origin[0]
         y += self._origin[1]
-        qpos = d.qpos
         qpos[0] = x
         qpos[1] = y
         mujoco.mj_kinematics(m, d)
@@ -318,11 +399,29 @@ class MazeSim:
             counts[j] -= sign
             qpos[0] = self._x
             qpos[1] = self._y
-            mujoco.mj_kinematics(m, d)  # the scan is unchanged: the robot did not move
+            self._stale = True  # the scan is unchanged: the robot did not move
+            if cache is not None:
+                self._remember(key, None)
             return True
         self._x, self._y = float(x), float(y)
         self._scan()
+        if cache is not None:
+            self._remember(key, self._ranges.copy())
         return False
+
+    def _remember(self, key: tuple[int, bytes], value: np.ndarray | None) -> None:
+        self.cache_misses += 1
+        if len(self._cache) >= self._cache_size:
+            self._cache.clear()  # simple and amortised; the hot poses come back at once
+        self._cache[key] = value
+
+    def sync(self) -> None:
+        """Bring the MjData's kinematics and sensors up to the pose (after cache hits), for
+        anything that reads the data itself, such as a renderer."""
+        if self._stale:
+            mujoco.mj_kinematics(self.model, self.data)
+            mujoco.mj_sensorPos(self.model, self.data)
+            self._stale = False
 
     def _arc_step(self, u: float, s: float) -> bool:
         """A continuous step: the exact unicycle arc of (u * 0.25 m/s, s * 90 deg/s) for 0.1 s."""
@@ -372,7 +471,7 @@ class MazeSim:
         dist = math.hypot(x - self._goal[0], y - self._goal[1])
         cfg = self.config
         collided = result is not None and result.collided
-        success = dist <= self._success_radius
+        success = result.success if result is not None else self._within_goal(x, y)
         stepped = result is not None
         return {
             "pose": np.array([x, y, th]),

@@ -55,6 +55,30 @@ class MazePhysics(dm_mujoco.Physics):
             self.bind(self._config)  # after copy() or unpickling: new data
         return self._sim
 
+    def copy(self, share_model: bool = False) -> MazePhysics:
+        new = super().copy(share_model=share_model)
+        new._adopt(self._config, self.sim.state(), self._action, self.last_result)
+        return new
+
+    def _adopt(self, config: MazeConfig, state: dict, action: Any, last: Any) -> None:
+        self._config = config
+        self._sim = MazeSim(config, model=self.model.ptr, data=self.data.ptr, reset=False)
+        self._sim.restore_state(state)
+        self._action, self.last_result = action, last
+
+    def __getstate__(self) -> tuple:
+        # dm-control pickles only MjData; the core's lattice pose and config must travel too.
+        return (self.data, self._config, self.sim.state(), self._action, self.last_result)
+
+    def __setstate__(self, state: tuple) -> None:
+        data, config, sim_state, action, last = state
+        super().__setstate__(data)
+        self._adopt(config, sim_state, action, last)
+
+    def render(self, *args: Any, **kwargs: Any) -> Any:
+        self.sim.sync()
+        return super().render(*args, **kwargs)
+
     def set_action(self, action: Any) -> None:
         self._action = self.sim.check_action(action)
 
@@ -124,6 +148,11 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
         environment_kwargs: dict[str, Any] | None = None,
         **config: Any,
     ) -> control.Environment:
+        if "layout" in config:
+            raise ValueError(
+                f"task_kwargs may not set layout: the domain names it (domain {layout!r}); "
+                f"use another domain of {sorted(SUITE)}"
+            )
         cfg = MazeConfig(layout=layout, **config)
         physics = MazePhysics.from_config(cfg)
         kwargs = {"time_limit": MAX_EPISODE_STEPS * CONTROL_DT, "control_timestep": CONTROL_DT}

@@ -72,6 +72,8 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         self.render_beams = render_beams
         self.render_size = tuple(render_size)
         self._renderer = None
+        # Poses (x, y, heading) drawn as red arrows in rendered frames (e.g. decision points).
+        self.render_markers: list[tuple[float, float, float]] = []
         self.observation_space = spaces.Box(0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32)
         if action_type == "discrete":
             self.action_space = spaces.Discrete(NUM_ACTIONS)
@@ -101,7 +103,10 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
             from .render import MazeRenderer
 
             self._renderer = MazeRenderer(self.sim.model, *self.render_size)
-        return self._renderer.render(self.sim.data, beams=self.render_beams)
+        self.sim.sync()
+        return self._renderer.render(
+            self.sim.data, beams=self.render_beams, markers=self.render_markers
+        )
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -14,7 +14,8 @@ A layout file is a few ``key: value`` header lines followed by ``grid:`` and the
 ``.`` is free, ``#`` is wall, ``S`` and ``G`` are free cells that put the start (facing east)
 or the goal at the cell's centre. The top row is the largest y; x grows to the right; the
 grid's lower-left corner is the origin. Everything outside the grid is wall. A bare grid
-without header lines is accepted too. Text after ``#`` following whitespace is a comment.
+without header lines is accepted too. Lines starting with ``#`` before the grid, and text
+after `` #`` in a header value, are comments; grid rows take no comments.
 """
 
 from __future__ import annotations
@@ -176,15 +177,19 @@ class Layout:
 
     def reachable_bins(self, *, robot_radius: float, bin_size: float) -> set[tuple[int, int]]:
         """Square bins (ix, iy) of side ``bin_size`` whose centre the robot's centre can
-        occupy: the denominator of a walk's coverage."""
+        occupy in the start's connected free region: the denominator of a walk's coverage."""
+        connected = _reachable(self, self.cell_of(*self.start[:2]))
         nx, ny = math.ceil(self.width / bin_size), math.ceil(self.height / bin_size)
-        return {
-            (i, j)
-            for i in range(nx)
-            for j in range(ny)
-            if self.clearance((i + 0.5) * bin_size, (j + 0.5) * bin_size, limit=2 * robot_radius)
-            > robot_radius
-        }
+        out = set()
+        for i in range(nx):
+            for j in range(ny):
+                x, y = (i + 0.5) * bin_size, (j + 0.5) * bin_size
+                if (
+                    self.cell_of(x, y) in connected
+                    and self.clearance(x, y, limit=2 * robot_radius) > robot_radius
+                ):
+                    out.add((i, j))
+        return out
 
     def to_text(self) -> str:
         x, y, th = self.start
@@ -220,13 +225,15 @@ def load_layout(spec: str | Path | Layout, *, robot_radius: float = 0.2) -> Layo
         raise TypeError(
             f"layout must be a shipped name, a path, a layout string or a Layout, got {spec!r}"
         )
-    if "\n" in spec or spec.strip().startswith(("grid:", FREE, WALL)):
+    if "\n" in spec or spec.strip().startswith("grid:"):
         return parse_layout(spec, robot_radius=robot_radius, source="<string>")
     if (LAYOUTS_DIR / f"{spec}.txt").is_file():
         path = LAYOUTS_DIR / f"{spec}.txt"
         return parse_layout(path.read_text(), robot_radius=robot_radius, source=str(path))
     if Path(spec).is_file():
         return parse_layout(Path(spec).read_text(), robot_radius=robot_radius, source=spec)
+    if _looks_like_row(spec.strip()):  # a one-line grid
+        return parse_layout(spec, robot_radius=robot_radius, source="<string>")
     raise ValueError(
         f"unknown layout {spec!r}: not a shipped layout ({', '.join(builtin_layouts())}), "
         "not an existing file, and not a layout string (one with a newline)"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -49,7 +50,14 @@ class MazeRenderer:
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
-    def render(self, data: mujoco.MjData, *, beams: bool = True) -> np.ndarray:
+    def render(
+        self,
+        data: mujoco.MjData,
+        *,
+        beams: bool = True,
+        markers: Sequence[tuple[float, float, float]] = (),
+    ) -> np.ndarray:
+        """The frame; ``markers`` are poses (x, y, heading) drawn as red arrows."""
         self._ctx.make_current()
         self._opt.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = bool(beams)
         mujoco.mjv_updateScene(
@@ -61,9 +69,32 @@ class MazeRenderer:
             mujoco.mjtCatBit.mjCAT_ALL,
             self._scene,
         )
+        for x, y, th in markers:
+            self._add_arrow(x, y, th)
         mujoco.mjr_render(self._rect, self._scene, self._con)
         mujoco.mjr_readPixels(self._rgb, None, self._rect, self._con)
         return np.flipud(self._rgb).copy()
+
+    def _add_arrow(self, x: float, y: float, th: float) -> None:
+        scn = self._scene
+        if scn.ngeom >= scn.maxgeom:
+            return
+        c, s = np.cos(th), np.sin(th)
+        # Columns: the arrow's local x, y, z axes in the world; z (its length) = the heading.
+        mat = np.column_stack(
+            [np.cross([c, s, 0.0], [0.0, 0.0, 1.0]), [0.0, 0.0, 1.0], [c, s, 0.0]]
+        )
+        geom = scn.geoms[scn.ngeom]
+        mujoco.mjv_initGeom(
+            geom,
+            mujoco.mjtGeom.mjGEOM_ARROW,
+            np.array([0.1, 0.1, 0.45]),
+            np.array([x, y, 0.6]),
+            mat.ravel(),
+            np.array([1.0, 0.15, 0.15, 1.0], dtype=np.float32),
+        )
+        geom.emission = 0.7  # readable from straight above, whatever the lighting
+        scn.ngeom += 1
 
     def close(self) -> None:
         if self._ctx is not None:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..agents.interface import MM_PER_M
+from ..envs.config import BEAM_START_DEG, BEAM_STEP_DEG, NUM_BEAMS
 
-BEAM_ANGLES_DEG = -89.5 + np.arange(180)  # relative to the heading, right to left
+BEAM_ANGLES_DEG = BEAM_START_DEG + BEAM_STEP_DEG * np.arange(NUM_BEAMS)  # right to left
 
 
 def _pyplot():
@@ -57,3 +59,111 @@ def plot_prototypes(
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean over up to ``window`` values (shorter at the start)."""
+    x = np.asarray(x, dtype=float)
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    idx = np.arange(1, len(x) + 1)
+    lo = np.maximum(idx - window, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def _save(fig: Any, out: Path) -> list[Path]:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ext in (".png", ".pdf"):
+        p = out.with_suffix(ext)
+        fig.savefig(p, dpi=110)
+        paths.append(p)
+    return paths
+
+
+def plot_reward_curves(
+    curves: dict[str, list[np.ndarray]], out: Path, *, every: int = 5, window: int = 100
+) -> list[Path]:
+    """Figure 4: reward per episode of every ``every``-th agent, moving average, A0 above A1."""
+    plt = _pyplot()
+    conds = [c for c in ("A0", "A1") if c in curves]
+    fig, axes = plt.subplots(
+        len(conds), 1, figsize=(7, 2.6 * len(conds)), sharex=True, squeeze=False
+    )
+    for ax, cond in zip(axes[:, 0], conds, strict=True):
+        picked = curves[cond][::every]
+        for y in picked:
+            ax.plot(np.arange(1, len(y) + 1), moving_average(y, window), lw=0.8, alpha=0.8)
+        ax.set_ylabel("reward per episode")
+        ax.set_title(
+            f"{cond}: {len(picked)} of {len(curves[cond])} agents, {window}-episode average",
+            fontsize=9,
+        )
+    axes[-1, 0].set_xlabel("episode")
+    fig.tight_layout()
+    paths = _save(fig, out)
+    plt.close(fig)
+    return paths
+
+
+def plot_completion(
+    success: dict[str, np.ndarray],
+    out: Path,
+    *,
+    window: int = 1,
+    x: dict[str, np.ndarray] | None = None,
+) -> list[Path]:
+    """Figure 5: fraction of agents completing within the step limit per episode, ±1 SE
+    across agents (runs x episodes arrays of 0/1)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for cond, color in (("A0", "#d62728"), ("A1", "#1f77b4")):
+        if cond not in success:
+            continue
+        s = np.asarray(success[cond], dtype=float)
+        if window > 1:
+            s = np.stack([moving_average(r, window) for r in s])
+        mean = s.mean(0)
+        se = s.std(0, ddof=1) / np.sqrt(len(s)) if len(s) > 1 else np.zeros_like(mean)
+        ep = np.arange(1, s.shape[1] + 1)
+        ax.plot(ep, mean, color=color, lw=1.2, label=f"{cond} ({len(s)} agents)")
+        ax.fill_between(ep, mean - se, mean + se, color=color, alpha=0.25, lw=0)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("episode")
+    ax.set_ylabel("fraction completing")
+    title = "Agents completing the task within 10 000 steps (±1 s.e.)"
+    if window > 1:
+        title += f", {window}-episode average"
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    paths = _save(fig, out)
+    plt.close(fig)
+    return paths
+
+
+def plot_episode_on_maze(
+    layout: Any, path: np.ndarray, decisions: np.ndarray, out: Path, *, title: str = ""
+) -> list[Path]:
+    """Figure 6: a learned A1 episode: triangles at each decision, the A0 path as a line."""
+    plt = _pyplot()
+    from matplotlib.patches import Circle, Rectangle
+
+    fig, ax = plt.subplots(figsize=(7, 7 * layout.height / layout.width + 0.6))
+    for r, c in [(r, c) for r in range(layout.n_rows) for c in range(layout.n_cols)]:
+        if not layout.is_free_cell(r, c):
+            q = layout.cell_rect(r, c)
+            ax.add_patch(Rectangle((q.x0, q.y0), q.x1 - q.x0, q.y1 - q.y0, color="#777"))
+    ax.add_patch(Rectangle((0, 0), layout.width, layout.height, fill=False, lw=2, color="#444"))
+    ax.add_patch(Circle(layout.goal, layout.goal_radius, color="#2ca02c", alpha=0.4))
+    ax.plot(path[:, 0], path[:, 1], color="#1f77b4", lw=0.8)
+    for k, (x, y, th) in enumerate(decisions):
+        ax.plot([x], [y], marker=(3, 0, np.degrees(th) - 90), ms=11, color="#d62728", ls="none")
+        ax.annotate(str(k + 1), (x, y), textcoords="offset points", xytext=(5, 5), fontsize=7)
+    ax.set_xlim(-0.1, layout.width + 0.1)
+    ax.set_ylim(-0.1, layout.height + 0.1)
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    paths = _save(fig, out)
+    plt.close(fig)
+    return paths

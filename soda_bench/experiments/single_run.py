@@ -40,6 +40,12 @@ def train_agent(
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes={episodes!r} is not allowed; use an integer >= 1")
     gng_file = load_gng(gng)
+    trained_in = gng_file.meta.get("layout")
+    if trained_in is not None and trained_in != layout:
+        raise ValueError(
+            f"the GNG {str(gng)!r} was trained in layout {trained_in!r}, not {layout!r}; "
+            f"train one in {layout!r} with soda-bench gng train --layout {layout}"
+        )
     features = FeatureMap(gng_file.gng.W)
     env = ScanEnv(MazeConfig(layout=layout))
     agent = SodaAgent(env, features, condition=condition, sarsa=sarsa, options=options, seed=seed)

@@ -1,0 +1,382 @@
+"""Figures 3–7, ``report.md`` and the video of a learned A1 episode, from the store alone."""
+
+from __future__ import annotations
+
+import io
+import itertools
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..agents.features import FeatureMap
+from ..agents.soda import SodaAgent
+from ..envs.config import MazeConfig
+from ..envs.layouts import load_layout
+from ..envs.scan_env import ScanEnv
+from . import figures
+from .config import ExperimentConfig, config_from_json
+from .runner import DB_NAME, _unpack
+from .store import Store
+
+LEARNED_EPISODE = "learned_a1_episode.json"
+
+
+def _open(results: str | Path) -> tuple[Store, ExperimentConfig]:
+    results = Path(results)
+    db = results / DB_NAME
+    if not db.is_file():
+        raise ValueError(f"{results} holds no results store ({DB_NAME}); run soda-bench reproduce")
+    store = Store(db)
+    text = store.meta("config")
+    if text is None:
+        store.close()
+        raise ValueError(f"{db} has no experiment config: not a soda-bench results store")
+    return store, config_from_json(text)
+
+
+def curves(store: Store, cfg: ExperimentConfig) -> dict[str, dict[str, np.ndarray]]:
+    """Per condition: runs x episodes arrays of return, steps, decisions, success (complete
+    episodes only; runs cut to the shortest so that the arrays are rectangular)."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for cond in cfg.conditions:
+        rows = store.episodes(condition=cond)
+        by_run: dict[str, list[dict[str, Any]]] = {}
+        for r in rows:
+            by_run.setdefault(r["run_id"], []).append(r)
+        if not by_run:
+            continue
+        n = min(len(v) for v in by_run.values())
+        runs = [v[:n] for _, v in sorted(by_run.items())]
+        out[cond] = {
+            key: np.array([[e[key] for e in run] for run in runs], dtype=float)
+            for key in ("return", "steps", "decisions", "success")
+        }
+        out[cond]["run_ids"] = np.array(sorted(by_run))
+    return out
+
+
+def _se(a: np.ndarray) -> float:
+    """Standard error of the mean across runs."""
+    return float(a.std(ddof=1) / np.sqrt(len(a))) if len(a) > 1 else 0.0
+
+
+def first_crossing(mean: np.ndarray, level: float) -> int | None:
+    hits = np.flatnonzero(mean >= level)
+    return int(hits[0]) + 1 if len(hits) else None
+
+
+def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | None:
+    """A greedy episode of the best A1 agent, from its final checkpoint (cached in the store)."""
+    cached = store.artifact(LEARNED_EPISODE)
+    if cached is not None:
+        return json.loads(cached)
+    runs = [r for r in store.runs() if r["condition"] == "A1" and r["episodes_done"] > 0]
+    if not runs:
+        return None
+    rate = {}
+    for r in runs:
+        eps = [e for e in store.episodes(condition="A1") if e["run_id"] == r["run_id"]]
+        tail = eps[-max(1, len(eps) // 10) :]
+        rate[r["run_id"]] = np.mean([e["success"] for e in tail])
+    best = max(runs, key=lambda r: (rate[r["run_id"]], -r["gng_seed"], -r["run_index"]))
+    blob = store.conn.execute(
+        "SELECT checkpoint FROM runs WHERE run_id = ?", (best["run_id"],)
+    ).fetchone()[0]
+    gng = _gng_prototypes(store, best["gng_seed"])
+    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
+    agent = SodaAgent(
+        env,
+        FeatureMap(gng),
+        condition="A1",
+        sarsa=cfg.sarsa,
+        options=cfg.options,
+        seed=best["run_seed"],
+    )
+    agent.load_state_dict(_unpack(blob))
+    stats, trace = agent.run_episode(record=True)
+    data = {
+        "run_id": best["run_id"],
+        "gng_seed": best["gng_seed"],
+        "after_episodes": best["episodes_done"],
+        "success": stats.success,
+        "steps": stats.steps,
+        "decisions": stats.decisions,
+        "return": stats.return_,
+        "states": [d["state"] for d in trace.decisions] + [trace.decisions[-1]["next_state"]],
+        "decision_poses": [list(d["pose"]) for d in trace.decisions],
+        "decision_steps": np.cumsum([0] + [d["tau"] for d in trace.decisions])[:-1].tolist(),
+        "path": [list(p) for p in trace.path],
+        "actions": trace.actions,
+    }
+    store.put_artifact(LEARNED_EPISODE, json.dumps(data))
+    return data
+
+
+def _gng_prototypes(store: Store, gng_seed: int) -> np.ndarray:
+    blob = store.artifact(f"gng-{gng_seed}.npz")
+    if blob is None:
+        raise ValueError(f"the store has no GNG for seed {gng_seed}")
+    with np.load(io.BytesIO(blob)) as data:
+        return data["prototypes"]
+
+
+def plot(results: str | Path) -> list[Path]:
+    """Write figures 3–7 (PNG and PDF) under ``results/figures``."""
+    results = Path(results)
+    store, cfg = _open(results)
+    figdir = results / "figures"
+    written: list[Path] = []
+    with store:
+        c = curves(store, cfg)
+        seeds = cfg.gng_seeds()
+        W = _gng_prototypes(store, seeds[0])
+        fig3 = figures.plot_prototypes(
+            W,
+            figdir / "fig3_prototypes.png",
+            title=f"Figure 3: the {len(W)} prototypes of GNG seed {seeds[0]} ({cfg.gng_config})",
+        )
+        written += [fig3, figures.plot_prototypes(W, fig3.with_suffix(".pdf"))]
+        if c:
+            window = max(1, min(100, cfg.episodes // 10))
+            written += figures.plot_reward_curves(
+                {k: list(v["return"]) for k, v in c.items()},
+                figdir / "fig4_rewards",
+                window=window,
+            )
+            written += figures.plot_completion(
+                {k: v["success"] for k, v in c.items()},
+                figdir / "fig5_completion",
+                window=max(1, cfg.episodes // 100),
+            )
+        ep = learned_episode(store, cfg)
+        if ep is not None:
+            layout = load_layout(cfg.layout)
+            written += figures.plot_episode_on_maze(
+                layout,
+                np.array(ep["path"]),
+                np.array(ep["decision_poses"]),
+                figdir / "fig6_learned_episode",
+                title=(
+                    f"Figure 6: {ep['run_id']} after {ep['after_episodes']} episodes: "
+                    f"{ep['decisions']} decisions, {ep['steps']} primitive steps"
+                ),
+            )
+            Wg = _gng_prototypes(store, ep["gng_seed"])
+            states = ep["states"]
+            fig7 = figures.plot_prototypes(
+                Wg[states],
+                figdir / "fig7_distinctive_states.png",
+                title="Figure 7: prototypes of the distinctive states of that episode, in order",
+                labels=[f"{k + 1}: #{s}" for k, s in enumerate(states)],
+            )
+            written += [
+                fig7,
+                figures.plot_prototypes(
+                    Wg[states],
+                    fig7.with_suffix(".pdf"),
+                    labels=[f"{k + 1}: #{s}" for k, s in enumerate(states)],
+                ),
+            ]
+    return written
+
+
+def summary(results: str | Path) -> dict[str, Any]:
+    """The headline numbers of an experiment, from the store."""
+    store, cfg = _open(results)
+    with store:
+        c = curves(store, cfg)
+        out: dict[str, Any] = {"config": json.loads(cfg.to_json()), "conditions": {}}
+        for cond, v in c.items():
+            s = v["success"]
+            n_runs, n_eps = s.shape
+            window = max(1, cfg.episodes // 20)
+            smooth = figures.moving_average(s.mean(0), window)
+            block = max(1, n_eps // 10)
+            first, last = s[:, :block].mean(1), s[:, -block:].mean(1)
+            ok = v["steps"][s == 1]
+            out["conditions"][cond] = {
+                "runs": n_runs,
+                "episodes": n_eps,
+                "first_block": block,
+                "success_first": float(first.mean()),
+                "success_first_se": _se(first),
+                "success_last": float(last.mean()),
+                "success_last_se": _se(last),
+                "smoothing_window": window,
+                "first_episode_50": first_crossing(smooth, 0.5),
+                "first_episode_90": first_crossing(smooth, 0.9),
+                "mean_steps_last": float(v["steps"][:, -block:].mean()),
+                "mean_decisions_last": float(v["decisions"][:, -block:].mean()),
+                "best_successful_steps": int(ok.min()) if len(ok) else None,
+                "primitive_steps_total": int(v["steps"].sum()),
+            }
+        out["learned_a1_episode"] = learned_episode(store, cfg)
+        wall = store.conn.execute("SELECT SUM(wall_time), SUM(steps) FROM episodes").fetchone()
+        out["agent_seconds"], out["primitive_steps"] = float(wall[0] or 0), int(wall[1] or 0)
+        gngs = store.artifact("gngs.json")
+        out["gngs"] = json.loads(gngs) if gngs else {}
+    from ..policies import plan_route
+
+    route = plan_route(load_layout(cfg.layout))
+    out["a0_shortest_route_steps"] = _route_steps(route)
+    return out
+
+
+def _route_steps(waypoints: list[tuple[float, float]]) -> int:
+    """A0 steps of a planned route: 25 mm per drive step, 10 steps per right-angle turn."""
+    steps, heading = 0, None
+    for (x0, y0), (x1, y1) in itertools.pairwise(waypoints):
+        steps += round(np.hypot(x1 - x0, y1 - y0) / 0.025)
+        h = np.arctan2(y1 - y0, x1 - x0)
+        if heading is not None:
+            steps += round(abs((h - heading + np.pi) % (2 * np.pi) - np.pi) / np.radians(9))
+        heading = h
+    return steps
+
+
+def report(results: str | Path, *, command: str | None = None) -> Path:
+    """Write ``report.md``: the headline numbers with their figures."""
+    results = Path(results)
+    s = summary(results)
+    cfg = s["config"]
+    lines = [
+        f"# soda_bench reproduction: preset `{cfg['name']}`",
+        "",
+        f"Command: `{command}`" if command else "",
+        "",
+        f"Design: {cfg['n_gngs']} GNG(s) ({cfg['gng_config']}, {cfg['gng_steps']} walk steps) × "
+        f"{cfg['runs_per_gng']} runs × {cfg['episodes']} episodes × {', '.join(cfg['conditions'])} "
+        f"in `{cfg['layout']}`; at most {cfg['max_episode_steps']} steps an episode; "
+        f"seed {cfg['seed']}; Sarsa λ={cfg['sarsa']['lam']}, α={cfg['sarsa']['alpha']}, "
+        f"γ={cfg['sarsa']['gamma']}.",
+        "",
+        "## Headline numbers",
+        "",
+        "| condition | runs | completing, first 10% of episodes | completing, last 10% | "
+        "first episode ≥ 50% | first episode ≥ 90% | steps / episode (last 10%) | "
+        "decisions / episode (last 10%) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for cond, c in s["conditions"].items():
+        lines.append(
+            f"| {cond} | {c['runs']} | {c['success_first']:.2f} ± {c['success_first_se']:.2f} | "
+            f"{c['success_last']:.2f} ± {c['success_last_se']:.2f} | "
+            f"{c['first_episode_50'] or '—'} | {c['first_episode_90'] or '—'} | "
+            f"{c['mean_steps_last']:.0f} | {c['mean_decisions_last']:.1f} |"
+        )
+    lines += [
+        "",
+        '± is one standard error across runs (the run is the unit). "First episode ≥ x" is '
+        "the first episode at which the fraction of runs completing, averaged over a trailing "
+        f"window of {max(1, cfg['episodes'] // 20)} episodes, reaches x.",
+        "",
+    ]
+    ep = s["learned_a1_episode"]
+    if ep:
+        what = (
+            "A learned A1 solution"
+            if ep["success"]
+            else ("The best A1 agent has not learned the task yet; its greedy episode")
+        )
+        lines += [
+            f"{what} ({ep['run_id']}, after {ep['after_episodes']} episodes): "
+            f"success {ep['success']}, "
+            f"**{ep['decisions']} decisions** and **{ep['steps']} primitive steps** "
+            f"(return {ep['return']:g}). The A0 shortest route is "
+            f"**{s['a0_shortest_route_steps']} primitive steps**"
+            + (
+                f"; the shortest successful A0 episode in the store took "
+                f"{s['conditions']['A0']['best_successful_steps']}."
+                if "A0" in s["conditions"] and s["conditions"]["A0"]["best_successful_steps"]
+                else "."
+            ),
+            "The paper reports about 9 decisions for a learned A1 solution versus ≈ 300 A0 "
+            "steps; A1 solutions take more primitive steps because of the hill-climbing probes.",
+            "",
+        ]
+    if s["gngs"]:
+        lines += ["GNGs:", ""]
+        for seed, g in sorted(s["gngs"].items(), key=lambda kv: int(kv[0])):
+            walk = g.get("walk", {})
+            lines.append(
+                f"- seed {seed}: {g.get('units')} units, quantisation error "
+                f"{g.get('quantization', {}).get('mse_mm2', float('nan')):.3g} mm², walk covered "
+                f"{walk.get('coverage', float('nan')):.0%} of the free area, entered the goal "
+                f"region: {walk.get('entered_goal')}"
+                + ("" if walk.get("entered_goal", True) else " (**warning**: no goal-region scans)")
+            )
+        lines.append("")
+    steps, secs = s["primitive_steps"], s["agent_seconds"]
+    if steps:
+        lines += [
+            f"Cost: {steps:,} primitive steps in {secs:,.0f} s of agent time "
+            f"({secs / steps * 1e6:.0f} µs per primitive step, learning included).",
+            "",
+        ]
+    figs = [
+        ("fig3_prototypes.png", "Figure 3: GNG prototypes"),
+        ("fig4_rewards.png", "Figure 4: reward per episode"),
+        ("fig5_completion.png", "Figure 5: fraction completing"),
+        ("fig6_learned_episode.png", "Figure 6: a learned A1 episode"),
+        ("fig7_distinctive_states.png", "Figure 7: its distinctive states"),
+    ]
+    lines += ["## Figures", ""]
+    for name, caption in figs:
+        if (results / "figures" / name).is_file():
+            lines += [f"![{caption}](figures/{name})", ""]
+    if (results / "learned_a1.mp4").is_file():
+        lines += ["Video of the learned A1 episode: `learned_a1.mp4`.", ""]
+    out = results / "report.md"
+    out.write_text("\n".join(lines))
+    (results / "summary.json").write_text(json.dumps(s, indent=2, default=str))
+    return out
+
+
+def video(
+    results: str | Path, *, out: str | Path | None = None, max_frames: int = 400
+) -> Path | None:
+    """An mp4 of the learned A1 episode, replayed, with a marker at each decision; long
+    episodes are shown every k-th step so that the video has at most ``max_frames`` frames."""
+    import gymnasium as gym
+
+    from ..video import write_mp4
+
+    results = Path(results)
+    store, cfg = _open(results)
+    with store:
+        ep = learned_episode(store, cfg)
+    if ep is None:
+        return None
+    env = gym.make(
+        "soda_bench/TMaze-v0", layout=cfg.layout, render_mode="rgb_array", render_beams=True
+    )
+    env.reset(seed=0)
+    starts = set(ep["decision_steps"])
+    base = env.unwrapped
+    stride = max(1, -(-len(ep["actions"]) // max_frames))
+    frames = []
+    last = len(ep["actions"])
+    for t, a in enumerate([None, *ep["actions"]]):
+        if a is not None:
+            env.step(a)
+        if t in starts:
+            base.render_markers.append(tuple(ep["path"][t]))
+        if t % stride == 0 or t == last:
+            frames.append(env.render())
+    env.close()
+    return write_mp4(frames, out or results / "learned_a1.mp4", fps=20)
+
+
+def write_outputs(
+    results: str | Path, *, video_too: bool = True, command: str | None = None
+) -> dict[str, Any]:
+    written = plot(results)
+    vid = video(results) if video_too else None
+    rep = report(results, command=command)
+    return {
+        "figures": [str(p) for p in written],
+        "video": str(vid) if vid else None,
+        "report": str(rep),
+    }

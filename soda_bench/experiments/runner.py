@@ -1,0 +1,261 @@
+"""The experiment pipeline: GNGs (cached), agent runs on a backend, the store, resume.
+
+A run is one (condition, GNG seed, run index). Its worker restores the run's last checkpoint
+from the store, plays the remaining episodes and commits them in batches together with a new
+checkpoint, so that a run killed at any moment resumes where its last batch ended and ends with
+exactly the episodes an uninterrupted run has: the same ones, bit for bit (episode starts are
+seeded by (run seed, episode), the learner's RNG state is in the checkpoint).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import time
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..agents.features import FeatureMap
+from ..agents.gng import gng_config, load_gng
+from ..agents.soda import SodaAgent
+from ..envs.config import MazeConfig
+from ..envs.scan_env import ScanEnv
+from .config import ExperimentConfig, config_from_json
+from .store import Store
+
+DB_NAME = "results.sqlite"
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("SODA_BENCH_CACHE", Path.home() / ".cache" / "soda_bench"))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    run_id: str
+    condition: str
+    gng_seed: int
+    run_index: int
+    run_seed: int
+    gng_path: str
+    db_path: str
+    config_json: str
+
+
+# ---------------------------------------------------------------------- GNG cache
+def gng_cache_key(cfg: ExperimentConfig, gng_seed: int) -> str:
+    data = {
+        "layout": cfg.layout,
+        "gng": asdict(gng_config(cfg.gng_config)),
+        "steps": cfg.gng_steps,
+        "seed": gng_seed,
+    }
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def gng_path(cfg: ExperimentConfig, gng_seed: int, cache_dir: Path) -> Path:
+    return cache_dir / "gng" / f"{cfg.gng_config}-s{gng_seed}-{gng_cache_key(cfg, gng_seed)}.npz"
+
+
+def _train_gng_job(args: tuple[str, int, str]) -> str:
+    from .gng_train import train_feature_map
+
+    cfg_json, seed, out = args
+    cfg = config_from_json(cfg_json)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the walk statistics record it; the report says it
+        train_feature_map(
+            config=cfg.gng_config,
+            seed=seed,
+            steps=cfg.gng_steps,
+            layout=cfg.layout,
+            out=out,
+            progress=False,
+        )
+    return out
+
+
+# ---------------------------------------------------------------------- one agent run
+def _pack(agent: SodaAgent) -> bytes:
+    state = agent.state_dict()
+    buf = io.BytesIO()
+    meta = {"rng": state["rng"], "episodes_done": state["episodes_done"]}
+    np.savez(buf, Q=state["Q"], meta=np.array(json.dumps(meta)))
+    return buf.getvalue()
+
+
+def _unpack(blob: bytes) -> dict[str, Any]:
+    with np.load(io.BytesIO(blob)) as data:
+        meta = json.loads(str(data["meta"]))
+        return {"Q": data["Q"], "rng": meta["rng"], "episodes_done": meta["episodes_done"]}
+
+
+def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
+    """Play a run's remaining episodes into the store; returns the episodes it played.
+    ``stop_after`` (tests) stops after that many episodes, as a kill would."""
+    cfg = config_from_json(spec.config_json)
+    features = FeatureMap(load_gng(spec.gng_path).gng.W)
+    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
+    agent = SodaAgent(
+        env,
+        features,
+        condition=spec.condition,
+        sarsa=cfg.sarsa,
+        options=cfg.options,
+        seed=spec.run_seed,
+    )
+    played = 0
+    with Store(spec.db_path) as store:
+        done, blob = store.run_state(spec.run_id)
+        if blob is not None:
+            agent.load_state_dict(_unpack(blob))
+        if agent.episodes_done != done:
+            raise RuntimeError(
+                f"run {spec.run_id}: checkpoint covers {agent.episodes_done} episodes, "
+                f"the store {done}"
+            )
+        batch: list[tuple[Any, ...]] = []
+        while agent.episodes_done < cfg.episodes:
+            stats, _ = agent.run_episode()
+            batch.append(
+                (
+                    spec.run_id,
+                    spec.condition,
+                    spec.gng_seed,
+                    spec.run_seed,
+                    stats.episode,
+                    stats.return_,
+                    stats.steps,
+                    stats.decisions,
+                    stats.collisions,
+                    int(stats.success),
+                    int(stats.truncated),
+                    stats.wall_time,
+                )
+            )
+            played += 1
+            last = agent.episodes_done >= cfg.episodes
+            if len(batch) >= cfg.checkpoint_every or last:
+                store.commit_batch(
+                    spec.run_id, batch, _pack(agent), agent.episodes_done, finished=last
+                )
+                batch = []
+            if stop_after is not None and played >= stop_after:
+                break
+    return played
+
+
+# ---------------------------------------------------------------------- the pipeline
+def plan(cfg: ExperimentConfig, out: Path, cache_dir: Path) -> list[RunSpec]:
+    db = str(out / DB_NAME)
+    cfg_json = cfg.to_json()
+    specs = []
+    for condition in cfg.conditions:
+        for g in cfg.gng_seeds():
+            for r in range(cfg.runs_per_gng):
+                specs.append(
+                    RunSpec(
+                        run_id=f"{condition}-g{g}-r{r}",
+                        condition=condition,
+                        gng_seed=g,
+                        run_index=r,
+                        run_seed=cfg.run_seed(g, r),
+                        gng_path=str(gng_path(cfg, g, cache_dir)),
+                        db_path=db,
+                        config_json=cfg_json,
+                    )
+                )
+    return specs
+
+
+def open_store(cfg: ExperimentConfig, out: Path) -> Store:
+    """The store of ``out``, created for ``cfg`` or checked to belong to it."""
+    store = Store(out / DB_NAME)
+    known = store.meta("config_hash")
+    if known is None:
+        store.set_meta("config_hash", cfg.config_hash())
+        store.set_meta("config", cfg.to_json())
+    elif known != cfg.config_hash():
+        store.close()
+        raise ValueError(
+            f"{out} holds results of another experiment config (hash {known}, this one "
+            f"{cfg.config_hash()}); give another --out, or the same config to resume"
+        )
+    return store
+
+
+def reproduce(
+    cfg: ExperimentConfig,
+    out: str | Path,
+    *,
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+    outputs: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Run the whole experiment into ``out`` (resuming whatever is there), then write the
+    figures, the report and the video."""
+    from .backends import get_backend
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    t0 = time.perf_counter()
+    specs = plan(cfg, out, cache)
+    with open_store(cfg, out) as store:
+        store.ensure_runs(
+            {
+                "run_id": s.run_id,
+                "condition": s.condition,
+                "gng_seed": s.gng_seed,
+                "run_index": s.run_index,
+                "run_seed": s.run_seed,
+                "episodes_target": cfg.episodes,
+                "config": s.config_json,
+                "config_hash": cfg.config_hash(),
+            }
+            for s in specs
+        )
+        backend = get_backend(cfg.backend, workers=cfg.workers)
+        missing = sorted({s.gng_path for s in specs if not Path(s.gng_path).is_file()})
+        if missing:
+            seeds = {s.gng_path: s.gng_seed for s in specs}
+            jobs = [(cfg.to_json(), seeds[p], p) for p in missing]
+            print(f"[reproduce] training {len(jobs)} GNG(s) into {cache / 'gng'}", flush=True)
+            backend.map(_train_gng_job, jobs)
+        _record_gngs(store, specs)
+        pending = [s for s in specs if store.run_state(s.run_id)[0] < cfg.episodes]
+        total = cfg.total_runs() * cfg.episodes
+        print(
+            f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do, "
+            f"{total - sum(d for _, d, _ in store.progress())} of {total} episodes left "
+            f"({backend.describe()})",
+            flush=True,
+        )
+        if pending:
+            backend.run_agents(pending, store=store, progress=progress)
+        store.set_meta("last_reproduce_seconds", f"{time.perf_counter() - t0:.1f}")
+    result: dict[str, Any] = {"out": str(out), "runs": len(specs)}
+    if outputs:
+        from .report import write_outputs
+
+        result.update(write_outputs(out, video_frames=cfg.video_frames, command=command))
+    return result
+
+
+def _record_gngs(store: Store, specs: list[RunSpec]) -> None:
+    """Copy each GNG (file and statistics) into the store: figures and reports need nothing
+    but the store."""
+    seen: dict[int, dict[str, Any]] = {}
+    for s in specs:
+        if s.gng_seed not in seen:
+            f = load_gng(s.gng_path)
+            seen[s.gng_seed] = {"path": s.gng_path, **f.meta}
+            store.put_artifact(f"gng-{s.gng_seed}.npz", Path(s.gng_path).read_bytes())
+    store.put_artifact("gngs.json", json.dumps(seen, sort_keys=True))
