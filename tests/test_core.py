@@ -324,7 +324,7 @@ def test_scan_cache_replays_exactly_what_mujoco_computes():
     rng = np.random.default_rng(0)
     plain = MazeSim(MazeConfig())
     cached = MazeSim(MazeConfig(), scan_cache=50_000)
-    for episode in range(3):
+    for _ in range(3):
         plain.reset()
         cached.reset()
         # Hill-climbing-like probing: many poses are visited again.

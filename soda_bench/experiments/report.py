@@ -370,10 +370,11 @@ def video(
 
 
 def write_outputs(
-    results: str | Path, *, video_too: bool = True, command: str | None = None
+    results: str | Path, *, video_frames: int = 400, command: str | None = None
 ) -> dict[str, Any]:
+    """Figures, video and report, in that order (the report links what exists)."""
     written = plot(results)
-    vid = video(results) if video_too else None
+    vid = video(results, max_frames=video_frames) if video_frames else None
     rep = report(results, command=command)
     return {
         "figures": [str(p) for p in written],
