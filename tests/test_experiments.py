@@ -1,0 +1,232 @@
+"""The experiment pipeline: configs, the store, resume after a kill, determinism, backends."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from soda_bench.experiments.config import (
+    PRESETS,
+    config_from_json,
+    parse_assignments,
+    resolve,
+    with_overrides,
+)
+from soda_bench.experiments.runner import DB_NAME, plan, reproduce, run_agent
+from soda_bench.experiments.store import Store
+
+TINY = {
+    "name": "tiny",
+    "n_gngs": 1,
+    "gng_steps": 3000,
+    "runs_per_gng": 2,
+    "episodes": 6,
+    "max_episode_steps": 300,
+    "checkpoint_every": 2,
+    "video_frames": 8,
+}
+
+
+def tiny(**kw):
+    return with_overrides(PRESETS["smoke"], {**TINY, **kw})
+
+
+def rows(out):
+    with Store(Path(out) / DB_NAME) as s:
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in s.episodes()]
+
+
+# ---------------------------------------------------------------- configs
+def test_presets_are_valid_and_the_paper_preset_is_the_paper():
+    for name, cfg in PRESETS.items():
+        assert cfg.name == name
+        assert config_from_json(cfg.to_json()) == cfg
+    p = PRESETS["paper"]
+    assert (p.n_gngs, p.runs_per_gng, p.episodes, p.conditions) == (10, 12, 5000, ("A0", "A1"))
+    assert p.gng_config == "calibrated" and PRESETS["paper-literal"].gng_config == "literal"
+    assert p.total_runs() == 240
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"episodes": "0"}, "episodes=0 is not allowed"),
+        ({"episodes": "ten"}, "episodes='ten' is not allowed; use an integer"),
+        ({"gng_config": "big"}, "gng_config='big' is not allowed"),
+        ({"conditions": "A0,A2"}, "conditions=('A0', 'A2') is not allowed"),
+        ({"backend": "slurm"}, "backend='slurm' is not allowed"),
+        ({"sarsa.alpha": "2"}, "Sarsa alpha=2.0 is not allowed"),
+        ({"sarsa.alfa": "0.1"}, "unknown field(s) ['sarsa.alfa']"),
+        ({"episode": "3"}, "unknown field 'episode'"),
+        ({"layout": "nowhere"}, "layout='nowhere' is not allowed"),
+        ({"video_frames": "-1"}, "video_frames=-1 is not allowed"),
+    ],
+)
+def test_bad_fields_and_values_are_rejected_naming_them(overrides, message):
+    with pytest.raises(ValueError) as err:
+        with_overrides(PRESETS["quick"], overrides)
+    assert message in str(err.value)
+
+
+def test_files_and_command_line_overrides(tmp_path):
+    toml = tmp_path / "exp.toml"
+    toml.write_text('preset = "demo"\nepisodes = 12\n[sarsa]\nalpha = 0.1\n')
+    cfg = resolve(file=toml, overrides=parse_assignments(["runs_per_gng=5"]))
+    assert (cfg.name, cfg.episodes, cfg.sarsa.alpha, cfg.runs_per_gng) == ("demo", 12, 0.1, 5)
+    yml = tmp_path / "exp.yaml"
+    yml.write_text("episodes: 7\noptions:\n  hc_max_steps: 99\nconditions: [A1]\n")
+    cfg = resolve(preset_name="smoke", file=yml)
+    assert (cfg.episodes, cfg.options.hc_max_steps, cfg.conditions) == (7, 99, ("A1",))
+    with pytest.raises(ValueError, match="not FIELD=VALUE"):
+        parse_assignments(["episodes"])
+    (tmp_path / "bad.toml").write_text("episodes = [")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        resolve(file=tmp_path / "bad.toml")
+    with pytest.raises(ValueError, match="unknown preset 'huge'"):
+        resolve(preset_name="huge")
+
+
+def test_config_hash_ignores_how_it_runs_but_not_what_it_runs():
+    a = tiny()
+    assert a.config_hash() == with_overrides(a, {"workers": "7", "backend": "ray"}).config_hash()
+    assert a.config_hash() != with_overrides(a, {"episodes": "7"}).config_hash()
+
+
+# ---------------------------------------------------------------- the pipeline
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("gng_cache")
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory, cache):
+    out = tmp_path_factory.mktemp("full")
+    reproduce(tiny(workers=2), out, cache_dir=cache, progress=False)
+    return out
+
+
+def test_reproduce_writes_store_figures_report_and_video(finished, cache):
+    out = finished
+    r = rows(out)
+    assert len(r) == 2 * 2 * 6  # conditions x runs x episodes
+    assert {x["condition"] for x in r} == {"A0", "A1"}
+    with Store(out / DB_NAME) as s:
+        runs = s.runs()
+        assert all(x["episodes_done"] == 6 and x["finished"] for x in runs)
+        assert {x["package_version"] for x in runs} == {"0.1.0"}
+    for name in (
+        "fig3_prototypes",
+        "fig4_rewards",
+        "fig5_completion",
+        "fig6_learned_episode",
+        "fig7_distinctive_states",
+    ):
+        for ext in ("png", "pdf"):
+            assert (out / "figures" / f"{name}.{ext}").stat().st_size > 1000, name
+    text = (out / "report.md").read_text()
+    assert "| A1 | 2 |" in text and "A0 shortest route is **330 primitive steps**" in text
+    assert (out / "learned_a1.mp4").stat().st_size > 1000
+    assert len(list((cache / "gng").glob("*.npz"))) == 1
+
+
+def test_plot_and_report_regenerate_from_the_store_alone(finished, tmp_path):
+    import shutil
+
+    from soda_bench.experiments.report import plot, report
+
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    shutil.copy(finished / DB_NAME, copy / DB_NAME)  # no figures, no cache, no GNG files
+    written = plot(copy)
+    assert any(p.name == "fig6_learned_episode.png" for p in written)
+    table = [ln for ln in (finished / "report.md").read_text().splitlines() if ln.startswith("|")]
+    again = [ln for ln in report(copy).read_text().splitlines() if ln.startswith("|")]
+    assert again == table and len(table) == 4
+
+
+def test_the_same_results_whatever_the_worker_count(finished, cache, tmp_path):
+    reproduce(tiny(workers=1), tmp_path, cache_dir=cache, progress=False, outputs=False)
+    assert rows(tmp_path) == rows(finished)
+
+
+def test_a_run_stopped_midway_resumes_to_the_same_episodes(finished, cache, tmp_path):
+    cfg = tiny()
+    specs = plan(cfg, tmp_path, cache)
+    reproduce(cfg, tmp_path, cache_dir=cache, progress=False, outputs=False)  # registers
+    with sqlite3.connect(tmp_path / DB_NAME) as c:  # forget everything but the registration
+        c.execute("DELETE FROM episodes")
+        c.execute("UPDATE runs SET episodes_done = 0, checkpoint = NULL, finished = NULL")
+    spec = specs[0]
+    assert run_agent(spec, stop_after=3) == 3  # stops between checkpoints (every 2)
+    with Store(tmp_path / DB_NAME) as s:
+        assert s.run_state(spec.run_id)[0] == 2  # the episode after the checkpoint is lost
+    assert run_agent(spec) == 4  # redoes episode 3, then 4..6
+    reproduce(cfg, tmp_path, cache_dir=cache, progress=False, outputs=False)
+    assert rows(tmp_path) == rows(finished)
+
+
+def test_another_config_in_the_same_directory_is_refused(finished, cache):
+    with pytest.raises(ValueError, match="holds results of another experiment config"):
+        reproduce(tiny(episodes=7), finished, cache_dir=cache, progress=False)
+
+
+def test_kill_minus_9_and_the_same_command_again(finished, cache, tmp_path):
+    out = tmp_path / "killed"
+    args = [
+        sys.executable,
+        "-m",
+        "soda_bench.cli",
+        "reproduce",
+        "--preset",
+        "smoke",
+        "--out",
+        str(out),
+        "--cache",
+        str(cache),
+        "--quiet",
+        "--workers",
+        "2",
+    ]
+    args += [f"--set={k}={v}" for k, v in {**TINY, "episodes": 40}.items() if k != "name"]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent.parent)}
+    proc = subprocess.Popen(
+        args, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    db = out / DB_NAME
+    deadline = time.time() + 120
+    done = 0
+    while time.time() < deadline and proc.poll() is None:
+        if db.exists():
+            try:
+                with sqlite3.connect(db, timeout=5) as c:
+                    done = c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+            except sqlite3.OperationalError:
+                done = 0
+            if done >= 20:
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its workers, mid-write
+    proc.wait()
+    assert 0 < done < 4 * 40
+    again = subprocess.run(args, env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-2000:]
+    r = rows(out)
+    assert len(r) == 4 * 40 and len({(x["run_id"], x["episode"]) for x in r}) == len(r)
+    # The resumed episodes are the ones an uninterrupted run plays.
+    whole = tmp_path / "whole"
+    reproduce(tiny(episodes=40), whole, cache_dir=cache, progress=False, outputs=False)
+    assert r == rows(whole)
+
+
+def test_ray_backend_gives_the_same_results(finished, cache, tmp_path):
+    pytest.importorskip("ray")
+    reproduce(
+        tiny(backend="ray", workers=2), tmp_path, cache_dir=cache, progress=False, outputs=False
+    )
+    assert rows(tmp_path) == rows(finished)
