@@ -117,10 +117,11 @@ PRESETS: dict[str, ExperimentConfig] = {
         max_episode_steps=1500,
         video_frames=40,
     ),
-    # The README's main command: at most ~10 minutes on 2 cores, A1 already ahead of A0.
-    "demo": ExperimentConfig(name="demo", n_gngs=1, gng_steps=200_000, runs_per_gng=3, episodes=60),
+    # The README's main command: at most ~10 minutes on 2 cores, A1 ahead of A0. A1 agents
+    # learn the T-maze after 300-450 episodes (docs/agent.md); A0 agents take thousands.
+    "demo": ExperimentConfig(name="demo", n_gngs=1, runs_per_gng=2, episodes=500),
     # About an hour on 2 cores.
-    "quick": ExperimentConfig(name="quick", n_gngs=2, runs_per_gng=3, episodes=300),
+    "quick": ExperimentConfig(name="quick", n_gngs=2, runs_per_gng=3, episodes=800),
     # The paper: 10 GNGs x 12 runs x 5000 episodes x {A0, A1}.
     "paper": ExperimentConfig(name="paper"),
     "paper-literal": ExperimentConfig(name="paper-literal", gng_config="literal"),
