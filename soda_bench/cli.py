@@ -181,6 +181,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .experiments.compare import compare, format_comparison
+
+    result = compare(args.results, plots=not args.no_plots)
+    print(format_comparison(result))
+    for p in result["figures"]:
+        print(f"wrote {p}")
+    return 0
+
+
 def cmd_layouts(args: argparse.Namespace) -> int:
     from .envs.layouts import builtin_layouts, load_layout
     from .envs.registration import ENV_IDS
@@ -298,6 +308,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", required=True)
     p.add_argument("--no-video", action="store_true")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("compare", help="IQM, bootstrap CIs and P(improvement) per agent")
+    p.add_argument("--results", required=True)
+    p.add_argument("--no-plots", action="store_true")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("layouts", help="list the shipped layouts and their Gymnasium ids")
     p.set_defaults(func=cmd_layouts)

@@ -245,3 +245,12 @@ def test_bad_agent_settings_name_the_value():
         r.run("a1", 0)
     with pytest.raises(ValueError, match=r"scans have shape \(2,\).*expect \(3,\)"):
         OptionRunner(LineWorld(), FeatureMap(np.zeros((2, 3)))).reset()
+
+
+def test_agents_never_import_mujoco():
+    import subprocess
+    import sys
+
+    code = "import soda_bench.agents, sys; print('mujoco' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -230,3 +230,12 @@ def test_ray_backend_gives_the_same_results(finished, cache, tmp_path):
         tiny(backend="ray", workers=2), tmp_path, cache_dir=cache, progress=False, outputs=False
     )
     assert rows(tmp_path) == rows(finished)
+
+
+def test_compare_reports_iqm_intervals_and_run_counts(finished, capsys):
+    from soda_bench.cli import main
+
+    assert main(["compare", "--results", str(finished)]) == 0
+    out = capsys.readouterr().out
+    assert "IQM success" in out and "P(A1 > A0)" in out and "(n = 2 and 2 runs)" in out
+    assert (finished / "figures" / "compare_final.png").is_file()
