@@ -23,7 +23,7 @@ def final_scores(results: str | Path) -> dict[str, dict[str, np.ndarray]]:
     out = {}
     for agent, v in c.items():
         n = v["success"].shape[1]
-        k = max(1, int(round(FINAL_FRACTION * n)))
+        k = max(1, round(FINAL_FRACTION * n))
         out[agent] = {
             "success": v["success"][:, -k:].mean(1),
             "return": v["return"][:, -k:].mean(1),
