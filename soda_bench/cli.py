@@ -142,10 +142,15 @@ def _experiment_config(args: argparse.Namespace) -> Any:
         if value is not None:
             overrides[flag] = value
     if getattr(args, "agents", None):
+        from .experiments.sb3 import SB3_AGENTS
+
         names = {"soda-a0": "A0", "soda-a1": "A1", "a0": "A0", "a1": "A1"}
+        names.update({a: a for a in SB3_AGENTS})
         bad = [a for a in args.agents if a.lower() not in names]
         if bad:
-            raise ValueError(f"unknown agent(s) {bad}; available: soda-a0 (A0), soda-a1 (A1)")
+            raise ValueError(
+                f"unknown agent(s) {bad}; available: soda-a0, soda-a1, {', '.join(SB3_AGENTS)}"
+            )
         overrides["conditions"] = ",".join(names[a.lower()] for a in args.agents)
     return resolve(preset_name=args.preset, file=args.config, overrides=overrides)
 

@@ -79,6 +79,7 @@ class SodaAgent:
         rng = np.random.default_rng(None if seed is None else [seed, 1])
         self.learner = SmdpSarsa(features.n_units, NUM_ACTIONS, self.sarsa_config, rng=rng)
         self.episodes_done = 0
+        self.steps_done = 0  # primitive steps over all episodes (kept by the caller)
 
     @property
     def Q(self) -> np.ndarray:

@@ -30,8 +30,8 @@ class _Progress:
 
         self.store, self.run_ids = store, set(run_ids)
         rows = store.progress()
-        self.total = sum(t for _, _, t in rows)
-        self.start_done = sum(d for _, d, _ in rows)
+        self.total = sum(t for _, _, t in rows)  # SB3 runs (target 0) count when they end
+        self.start_done = sum(min(d, t) for _, d, t in rows)
         self.t0 = time.perf_counter()
         self.bar = tqdm(
             total=self.total,
@@ -44,7 +44,7 @@ class _Progress:
 
     def update(self) -> None:
         rows = self.store.progress()
-        done = sum(d for _, d, _ in rows)
+        done = sum(min(d, t) for _, d, t in rows)
         self.bar.update(done - self.bar.n)
         running = [(r, d, t) for r, d, t in rows if r in self.run_ids and 0 < d < t]
         rate = (done - self.start_done) / max(time.perf_counter() - self.t0, 1e-9)
@@ -86,12 +86,12 @@ class LocalBackend:
             return list(pool.map(fn, items))
 
     def run_agents(self, specs: list[Any], *, store: Store, progress: bool) -> None:
-        from .runner import run_agent
+        from .runner import run_spec
 
         bar = _Progress(store, [s.run_id for s in specs], progress)
         try:
             with ProcessPoolExecutor(max_workers=min(self.workers, len(specs))) as pool:
-                futures = {pool.submit(run_agent, s) for s in specs}
+                futures = {pool.submit(run_spec, s) for s in specs}
                 while futures:
                     finished, futures = wait(futures, timeout=_POLL, return_when=FIRST_COMPLETED)
                     for f in finished:
@@ -134,9 +134,9 @@ class RayBackend:
         return self.ray.get([remote.remote(i) for i in items])
 
     def run_agents(self, specs: list[Any], *, store: Store, progress: bool) -> None:
-        from .runner import run_agent
+        from .runner import run_spec
 
-        remote = self.ray.remote(run_agent)
+        remote = self.ray.remote(run_spec)
         pending = [remote.remote(s) for s in specs]
         bar = _Progress(store, [s.run_id for s in specs], progress)
         try:

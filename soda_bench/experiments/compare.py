@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 from typing import Any
 
@@ -46,8 +45,10 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
                 "success_mean": float(s["success"].mean()),
             }
         )
+    # Probability of improvement of the reference agent (SODA A1 when present) over each other.
+    ref = "A1" if "A1" in scores else next(iter(scores))
     pairs = []
-    for a, b in itertools.permutations(scores, 2):
+    for a, b in ((ref, other) for other in scores if other != ref):
         pairs.append(
             {
                 "x": a,
@@ -68,12 +69,12 @@ def format_comparison(result: dict[str, Any]) -> str:
     lines = [
         "Final performance: each run's mean over its last 10% of episodes; IQM over runs with "
         "95% stratified-bootstrap intervals; n = runs per agent.",
-        f"{'agent':8s} {'n':>3s}  {'IQM success [95% CI]':28s} {'IQM return [95% CI]':32s}",
+        f"{'agent':12s} {'n':>3s}  {'IQM success [95% CI]':28s} {'IQM return [95% CI]':32s}",
     ]
     for r in result["rows"]:
         s, g = r["success"], r["return"]
         lines.append(
-            f"{r['agent']:8s} {r['runs']:3d}  {s.estimate:6.3f} [{s.low:6.3f}, {s.high:6.3f}]"
+            f"{r['agent']:12s} {r['runs']:3d}  {s.estimate:6.3f} [{s.low:6.3f}, {s.high:6.3f}]"
             f"{'':6s} {g.estimate:9.1f} [{g.low:9.1f}, {g.high:9.1f}]"
         )
     for p in result["pairs"]:

@@ -21,6 +21,7 @@ from ..agents.sarsa import SarsaConfig
 from ..agents.soda import CONDITIONS
 from ..envs.config import MAX_EPISODE_STEPS
 from ..envs.layouts import load_layout
+from .sb3 import SB3_AGENTS
 
 BACKENDS = ("local", "ray")
 GNG_CONFIGS = ("literal", "calibrated")
@@ -50,6 +51,9 @@ class ExperimentConfig:
     workers: int = 0  # 0: one per CPU core
     backend: str = "local"
     video_frames: int = 400  # frames of the learned-A1 video (0: no video)
+    # Primitive steps per run (0: no step budget). Required for stable-baselines3 agents; a
+    # SODA run then also stops at the first episode end past it, so budgets are equal.
+    budget_steps: int = 0
 
     def __post_init__(self) -> None:
         def positive_int(name: str) -> None:
@@ -74,10 +78,18 @@ class ExperimentConfig:
         if self.backend not in BACKENDS:
             raise ValueError(f"backend={self.backend!r} is not allowed; use one of {BACKENDS}")
         conds = tuple(self.conditions)
-        if not conds or any(c not in CONDITIONS for c in conds) or len(set(conds)) != len(conds):
+        allowed = CONDITIONS + tuple(SB3_AGENTS)
+        if not conds or any(c not in allowed for c in conds) or len(set(conds)) != len(conds):
             raise ValueError(
-                f"conditions={self.conditions!r} is not allowed; "
-                f"use distinct values of {CONDITIONS}"
+                f"conditions={self.conditions!r} is not allowed; use distinct values of {allowed}"
+            )
+        b = self.budget_steps
+        if isinstance(b, bool) or not isinstance(b, int) or b < 0:
+            raise ValueError(f"budget_steps={b!r} is not allowed; use an integer >= 0")
+        if b == 0 and any(c in SB3_AGENTS for c in conds):
+            raise ValueError(
+                "stable-baselines3 agents need a primitive-step budget: set budget_steps "
+                "(e.g. --set budget_steps=2000000); SODA runs then get the same budget"
             )
         object.__setattr__(self, "conditions", conds)
         try:

@@ -85,7 +85,7 @@ def _train_gng_job(args: tuple[str, int, str]) -> str:
 def _pack(agent: SodaAgent) -> bytes:
     state = agent.state_dict()
     buf = io.BytesIO()
-    meta = {"rng": state["rng"], "episodes_done": state["episodes_done"]}
+    meta = {"rng": state["rng"], "episodes_done": state["episodes_done"], "steps": agent.steps_done}
     np.savez(buf, Q=state["Q"], meta=np.array(json.dumps(meta)))
     return buf.getvalue()
 
@@ -93,7 +93,12 @@ def _pack(agent: SodaAgent) -> bytes:
 def _unpack(blob: bytes) -> dict[str, Any]:
     with np.load(io.BytesIO(blob)) as data:
         meta = json.loads(str(data["meta"]))
-        return {"Q": data["Q"], "rng": meta["rng"], "episodes_done": meta["episodes_done"]}
+        return {
+            "Q": data["Q"],
+            "rng": meta["rng"],
+            "episodes_done": meta["episodes_done"],
+            "steps": meta.get("steps", 0),
+        }
 
 
 def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
@@ -112,17 +117,24 @@ def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
     )
     played = 0
     with Store(spec.db_path) as store:
+        if store.run_finished(spec.run_id):
+            return 0
         done, blob = store.run_state(spec.run_id)
+        agent.steps_done = 0
         if blob is not None:
-            agent.load_state_dict(_unpack(blob))
+            state = _unpack(blob)
+            agent.load_state_dict(state)
+            agent.steps_done = state["steps"]
         if agent.episodes_done != done:
             raise RuntimeError(
                 f"run {spec.run_id}: checkpoint covers {agent.episodes_done} episodes, "
                 f"the store {done}"
             )
         batch: list[tuple[Any, ...]] = []
+        budget = cfg.budget_steps or None
         while agent.episodes_done < cfg.episodes:
             stats, _ = agent.run_episode()
+            agent.steps_done += stats.steps
             batch.append(
                 (
                     spec.run_id,
@@ -140,15 +152,24 @@ def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
                 )
             )
             played += 1
-            last = agent.episodes_done >= cfg.episodes
+            last = agent.episodes_done >= cfg.episodes or (
+                budget is not None and agent.steps_done >= budget
+            )
             if len(batch) >= cfg.checkpoint_every or last:
                 store.commit_batch(
                     spec.run_id, batch, _pack(agent), agent.episodes_done, finished=last
                 )
                 batch = []
-            if stop_after is not None and played >= stop_after:
+            if last or (stop_after is not None and played >= stop_after):
                 break
     return played
+
+
+def run_spec(spec: RunSpec) -> int:
+    """The job of one run: a SODA agent or a stable-baselines3 agent."""
+    from .sb3 import is_sb3, run_sb3
+
+    return run_sb3(spec) if is_sb3(spec.condition) else run_agent(spec)
 
 
 # ---------------------------------------------------------------------- the pipeline
@@ -202,6 +223,7 @@ def reproduce(
     """Run the whole experiment into ``out`` (resuming whatever is there), then write the
     figures, the report and the video."""
     from .backends import get_backend
+    from .sb3 import is_sb3
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -216,7 +238,7 @@ def reproduce(
                 "gng_seed": s.gng_seed,
                 "run_index": s.run_index,
                 "run_seed": s.run_seed,
-                "episodes_target": cfg.episodes,
+                "episodes_target": 0 if is_sb3(s.condition) else cfg.episodes,
                 "config": s.config_json,
                 "config_hash": cfg.config_hash(),
             }
@@ -230,7 +252,7 @@ def reproduce(
             print(f"[reproduce] training {len(jobs)} GNG(s) into {cache / 'gng'}", flush=True)
             backend.map(_train_gng_job, jobs)
         _record_gngs(store, specs)
-        pending = [s for s in specs if store.run_state(s.run_id)[0] < cfg.episodes]
+        pending = [s for s in specs if not store.run_finished(s.run_id)]
         total = cfg.total_runs() * cfg.episodes
         print(
             f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do, "

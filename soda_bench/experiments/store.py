@@ -145,6 +145,10 @@ class Store:
             raise KeyError(f"run {run_id!r} is not registered in {self.path}")
         return int(row[0]), row[1]
 
+    def run_finished(self, run_id: str) -> bool:
+        row = self.conn.execute("SELECT finished FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        return row is not None and row[0] is not None
+
     def commit_batch(
         self,
         run_id: str,

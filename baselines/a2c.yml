@@ -1,0 +1,13 @@
+soda_bench/TMaze-v0:
+  policy: MlpPolicy
+  n_steps: 16                    # more than the default 5: smoother advantages over long hallways
+  gamma: 0.999                   # long horizon
+  ent_coef: 0.01                 # keep exploring
+  learning_rate: 0.0007
+  policy_kwargs: {net_arch: [128, 128]}
+soda_bench/Corridor-v0:
+  policy: MlpPolicy
+  n_steps: 16
+  gamma: 0.99
+  ent_coef: 0.01
+  learning_rate: 0.0007

@@ -1,0 +1,35 @@
+soda_bench/TMaze-v0:
+  policy: MlpPolicy
+  learning_rate: 0.0005          # 180 inputs in metres, rewards -1/-5: a middling rate is stable
+  buffer_size: 100000            # 10 episodes of 10 000 steps; 72 MB of float32 scans
+  learning_starts: 10000         # one full random episode before the first update
+  batch_size: 64
+  gamma: 0.999                   # the task is ~330 steps long: gamma 0.99 sees only ~100 ahead
+  train_freq: 4
+  target_update_interval: 2000
+  exploration_fraction: 0.2      # long horizon: keep exploring through the first fifth
+  exploration_final_eps: 0.05
+  policy_kwargs: {net_arch: [128, 128]}
+soda_bench/TMaze-v0/options:
+  policy: MlpPolicy
+  learning_rate: 0.0005
+  buffer_size: 20000             # an options episode is ~10-200 decisions, not 10 000 steps
+  learning_starts: 500
+  batch_size: 64
+  gamma: 0.99                    # per decision: ~10-25 decisions to the goal
+  train_freq: 1                  # decisions are expensive (tens of primitive steps): learn from each
+  target_update_interval: 500
+  exploration_fraction: 0.3
+  exploration_final_eps: 0.05
+  policy_kwargs: {net_arch: [64, 64]}
+soda_bench/Corridor-v0:
+  policy: MlpPolicy
+  learning_rate: 0.001
+  buffer_size: 50000
+  learning_starts: 1000
+  batch_size: 64
+  gamma: 0.99                    # ~120 steps to the goal
+  train_freq: 4
+  target_update_interval: 500
+  exploration_fraction: 0.3
+  exploration_final_eps: 0.05

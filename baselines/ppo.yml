@@ -1,0 +1,35 @@
+soda_bench/TMaze-v0:
+  policy: MlpPolicy
+  n_steps: 2048
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.999                   # long horizon (~330 steps at best)
+  gae_lambda: 0.95
+  ent_coef: 0.01                 # sparse progress signal: keep the policy stochastic for longer
+  learning_rate: 0.0003
+  policy_kwargs: {net_arch: [128, 128]}
+soda_bench/TMaze-v0/continuous:
+  policy: MlpPolicy
+  n_steps: 2048
+  batch_size: 256
+  gamma: 0.999                   # as above
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  learning_rate: 0.0003
+  policy_kwargs: {net_arch: [128, 128]}
+soda_bench/TMaze-v0/options:
+  policy: MlpPolicy
+  n_steps: 256                   # a rollout of 256 decisions is already thousands of steps
+  batch_size: 64
+  n_epochs: 10
+  gamma: 0.99                    # per decision
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  learning_rate: 0.0003
+soda_bench/Corridor-v0:
+  policy: MlpPolicy
+  n_steps: 1024
+  batch_size: 128
+  gamma: 0.99
+  ent_coef: 0.01
+  learning_rate: 0.0003

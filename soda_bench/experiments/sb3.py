@@ -1,0 +1,178 @@
+"""stable-baselines3 agents as experiment runs: the same store, seeds and budgets as SODA.
+
+An SB3 run trains for ``budget_steps`` primitive steps (wrapper steps of the options SMDP count
+their τ primitive steps) and writes one row per finished episode. A run is committed to the
+store in one transaction when it ends: a run killed midway is redone from its seed on resume,
+which gives the same episodes (SB3 on the CPU with a fixed seed and one thread is
+deterministic).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+# agent name -> (SB3 class, action space of the env it learns on)
+SB3_AGENTS: dict[str, tuple[str, str]] = {
+    "dqn": ("DQN", "discrete"),
+    "ppo": ("PPO", "discrete"),
+    "a2c": ("A2C", "discrete"),
+    "ppo-cont": ("PPO", "continuous"),
+    "sac-cont": ("SAC", "continuous"),
+    "dqn-options": ("DQN", "options"),
+    "ppo-options": ("PPO", "options"),
+}
+
+
+def baselines_dir() -> Path:
+    """``baselines/`` beside the package in a checkout, inside it in a wheel."""
+    pkg = Path(__file__).resolve().parent.parent
+    for p in (pkg / "baselines", pkg.parent / "baselines"):
+        if p.is_dir():
+            return p
+    raise FileNotFoundError("the baselines/ hyperparameter files are missing from this install")
+
+
+def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
+    """The YAML entry for ``agent`` on ``env_id`` (rl-zoo style keys, see baselines/README)."""
+    import yaml
+
+    if agent not in SB3_AGENTS:
+        raise ValueError(f"unknown SB3 agent {agent!r}; available: {sorted(SB3_AGENTS)}")
+    algo, space = SB3_AGENTS[agent]
+    path = baselines_dir() / f"{algo.lower()}.yml"
+    table = yaml.safe_load(path.read_text()) or {}
+    key = env_id if space == "discrete" else f"{env_id}/{space}"
+    if key not in table:
+        raise ValueError(f"{path} has no entry {key!r} for agent {agent!r}; it has {sorted(table)}")
+    return dict(table[key])
+
+
+def make_env(agent: str, layout: str, max_episode_steps: int, gng_path: str | None) -> Any:
+    import gymnasium as gym
+
+    from ..envs.registration import ENV_IDS
+    from ..wrappers import SodaOptionsEnv
+
+    _, space = SB3_AGENTS[agent]
+    env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])
+    kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
+    if space == "continuous":
+        kwargs["action_type"] = "continuous"
+    env = gym.make(env_id, **kwargs)
+    if space == "options":
+        if gng_path is None:
+            raise ValueError(f"agent {agent!r} needs a GNG")
+        env = SodaOptionsEnv(env, gng_path)
+    return env
+
+
+def _callback_class() -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EpisodeRecorder(BaseCallback):
+        """Per-episode metrics from the env's infos; stops at the primitive-step budget."""
+
+        def __init__(self, budget: int) -> None:
+            super().__init__()
+            self.budget = budget
+            self.steps_total = 0
+            self.episodes: list[dict[str, Any]] = []
+            self._cur = {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
+            self._t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            info = self.locals["infos"][0]
+            reward = float(self.locals["rewards"][0])
+            done = bool(self.locals["dones"][0])
+            tau = int(info.get("tau", 1))
+            c = self._cur
+            c["return"] += reward
+            c["steps"] += tau
+            c["decisions"] += 1
+            c["collisions"] += int(info.get("collisions", info.get("collided", 0)))
+            self.steps_total += tau
+            if done:
+                success = bool(info.get("is_success", False))
+                now = time.perf_counter()
+                self.episodes.append(
+                    {**c, "success": success, "truncated": not success, "wall_time": now - self._t0}
+                )
+                self._t0 = now
+                self._cur = {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
+            return self.steps_total < self.budget
+
+    return EpisodeRecorder
+
+
+def train_sb3(
+    agent: str,
+    *,
+    layout: str,
+    seed: int,
+    budget_steps: int,
+    max_episode_steps: int,
+    gng_path: str | None = None,
+) -> list[dict[str, Any]]:
+    """Train one SB3 agent; return its finished episodes (dicts of the episode metrics)."""
+    import stable_baselines3 as sb3
+    import torch
+
+    from ..envs.registration import ENV_IDS
+
+    torch.set_num_threads(1)  # as fast as two threads here, and runs side by side instead
+    algo, _ = SB3_AGENTS[agent]
+    env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])
+    params = hyperparams(agent, env_id)
+    policy = params.pop("policy", "MlpPolicy")
+    env = make_env(agent, layout, max_episode_steps, gng_path)
+    model = getattr(sb3, algo)(policy, env, seed=seed, device="cpu", verbose=0, **params)
+    recorder = _callback_class()(budget_steps)
+    # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.
+    model.learn(total_timesteps=budget_steps, callback=recorder)
+    env.close()
+    return recorder.episodes
+
+
+def run_sb3(spec: Any) -> int:
+    """An SB3 experiment run: train, then commit all its episodes in one transaction."""
+    from .config import config_from_json
+    from .store import Store
+
+    cfg = config_from_json(spec.config_json)
+    with Store(spec.db_path) as store:
+        if store.run_finished(spec.run_id):
+            return 0
+    episodes = train_sb3(
+        spec.condition,
+        layout=cfg.layout,
+        seed=spec.run_seed,
+        budget_steps=cfg.budget_steps,
+        max_episode_steps=cfg.max_episode_steps,
+        gng_path=spec.gng_path,
+    )
+    rows = [
+        (
+            spec.run_id,
+            spec.condition,
+            spec.gng_seed,
+            spec.run_seed,
+            i,
+            e["return"],
+            e["steps"],
+            e["decisions"],
+            e["collisions"],
+            int(e["success"]),
+            int(e["truncated"]),
+            e["wall_time"],
+        )
+        for i, e in enumerate(episodes)
+    ]
+    with Store(spec.db_path) as store:
+        store.commit_batch(spec.run_id, rows, b"", len(rows), finished=True)
+    return len(rows)
+
+
+def is_sb3(agent: str) -> bool:
+    return agent in SB3_AGENTS

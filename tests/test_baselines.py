@@ -1,0 +1,76 @@
+"""stable-baselines3 baselines and the SODA options wrapper."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from soda_bench.agents import gng_config, train_gng
+from soda_bench.envs.scan_env import ScanEnv
+from soda_bench.experiments.sb3 import SB3_AGENTS, hyperparams, train_sb3
+from soda_bench.wrappers import SodaOptionsEnv
+
+pytest.importorskip("stable_baselines3")
+
+
+@pytest.fixture(scope="module")
+def gng_file(tmp_path_factory):
+    g = train_gng(ScanEnv(), gng_config("literal", lam=500), steps=8000, seed=0)
+    return str(g.save(tmp_path_factory.mktemp("gng") / "g.npz", meta={"layout": "tmaze"}))
+
+
+def test_every_agent_has_hyperparameters_for_the_tmaze():
+    for agent in SB3_AGENTS:
+        params = hyperparams(agent, "soda_bench/TMaze-v0")
+        assert params["policy"] == "MlpPolicy"
+    with pytest.raises(ValueError, match="unknown SB3 agent 'td3'"):
+        hyperparams("td3", "soda_bench/TMaze-v0")
+
+
+@pytest.mark.filterwarnings("ignore:.*different from the unwrapped version")
+@pytest.mark.parametrize("observation", ["activations", "onehot"])
+def test_options_wrapper_is_a_valid_env_whose_steps_are_options(gng_file, observation):
+    env = SodaOptionsEnv(
+        gym.make("soda_bench/TMaze-v0", max_episode_steps=2000), gng_file, observation=observation
+    )
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape and obs.dtype == np.float32
+    assert obs.sum() == pytest.approx(1.0)
+    obs, reward, terminated, truncated, info = env.step(0)
+    assert info["tau"] == len(info["primitive_actions"]) == len(info["poses"]) > 1
+    assert reward <= -info["tau"]  # -1 per primitive step, -5 per collision
+    with pytest.raises(ValueError, match="options are the integers 0..3"):
+        env.step(4)
+
+
+@pytest.mark.parametrize("agent", sorted(SB3_AGENTS))
+def test_every_baseline_runs_a_few_hundred_steps(agent, gng_file):
+    episodes = train_sb3(
+        agent,
+        layout="tmaze",
+        seed=0,
+        budget_steps=400,
+        max_episode_steps=150,
+        gng_path=gng_file,
+    )
+    assert len(episodes) >= 1
+    assert all(e["steps"] <= 150 + 600 for e in episodes)  # an option may overrun its episode
+    assert {"return", "steps", "decisions", "collisions", "success"} <= set(episodes[0])
+
+
+def test_sb3_runs_are_seeded(gng_file):
+    a = train_sb3("ppo", layout="corridor", seed=3, budget_steps=600, max_episode_steps=100)
+    b = train_sb3("ppo", layout="corridor", seed=3, budget_steps=600, max_episode_steps=100)
+    strip = lambda eps: [{k: v for k, v in e.items() if k != "wall_time"} for e in eps]
+    assert strip(a) == strip(b)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("agent", ["dqn", "ppo", "a2c"])
+def test_discrete_baselines_learn_the_corridor(agent):
+    episodes = train_sb3(
+        agent, layout="corridor", seed=0, budget_steps=150_000, max_episode_steps=400
+    )
+    last = episodes[-20:]
+    assert np.mean([e["success"] for e in last]) >= 0.8
