@@ -116,9 +116,8 @@ def plot_completion(
     across agents (runs x episodes arrays of 0/1)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.2))
-    for cond, color in (("A0", "#d62728"), ("A1", "#1f77b4")):
-        if cond not in success:
-            continue
+    for k, cond in enumerate(success):
+        color = COLORS[k % len(COLORS)]
         s = np.asarray(success[cond], dtype=float)
         if window > 1:
             s = np.stack([moving_average(r, window) for r in s])
@@ -163,6 +162,49 @@ def plot_episode_on_maze(
     ax.set_ylim(-0.1, layout.height + 0.1)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    paths = _save(fig, out)
+    plt.close(fig)
+    return paths
+
+
+COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f")
+
+
+def plot_completion_vs_steps(
+    runs: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+    out: Path,
+    *,
+    window: int = 10,
+    points: int = 200,
+) -> list[Path]:
+    """Fraction of runs completing against primitive steps spent (for equal-budget
+    comparisons): each run's success, averaged over its last ``window`` episodes, read at a
+    common grid of primitive steps; mean ± 1 SE across runs."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for k, (agent, rs) in enumerate(runs.items()):
+        horizon = min(float(steps.sum()) for steps, _ in rs)
+        grid = np.linspace(0, horizon, points)
+        curves = []
+        for steps, success in rs:
+            ends = np.cumsum(steps)
+            smooth = moving_average(success, window)
+            i = np.searchsorted(ends, grid, side="right") - 1  # last episode ended by then
+            curves.append(np.where(i >= 0, smooth[np.maximum(i, 0)], 0.0))
+        c = np.array(curves)
+        mean = c.mean(0)
+        se = c.std(0, ddof=1) / np.sqrt(len(c)) if len(c) > 1 else np.zeros_like(mean)
+        color = COLORS[k % len(COLORS)]
+        ax.plot(grid, mean, color=color, lw=1.2, label=f"{agent} ({len(c)} runs)")
+        ax.fill_between(grid, mean - se, mean + se, color=color, alpha=0.2, lw=0)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("primitive steps")
+    ax.set_ylabel("fraction completing")
+    ax.set_title(
+        f"Completion against primitive steps ({window}-episode average, ±1 s.e.)", fontsize=9
+    )
+    ax.legend(loc="upper left", fontsize=7)
     fig.tight_layout()
     paths = _save(fig, out)
     plt.close(fig)

@@ -150,6 +150,11 @@ def plot(results: str | Path) -> list[Path]:
                 figdir / "fig5_completion",
                 window=max(1, cfg.episodes // 100),
             )
+            written += figures.plot_completion_vs_steps(
+                {k: list(zip(v["steps"], v["success"], strict=True)) for k, v in c.items()},
+                figdir / "fig5_completion_vs_steps",
+                window=max(1, cfg.episodes // 50),
+            )
         ep = learned_episode(store, cfg)
         if ep is not None:
             layout = load_layout(cfg.layout)
