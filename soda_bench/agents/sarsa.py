@@ -63,9 +63,10 @@ class SmdpSarsa:
 
     def greedy(self, s: int) -> int:
         """argmax_o Q(s, o), ties broken uniformly at random."""
-        q = self.Q[s]
-        best = np.flatnonzero(q == q.max())
-        return int(best[0]) if len(best) == 1 else int(best[self.rng.integers(len(best))])
+        q = self.Q[s].tolist()  # a handful of values: plain Python beats numpy here
+        top = max(q)
+        best = [i for i, v in enumerate(q) if v == top]
+        return best[0] if len(best) == 1 else best[int(self.rng.integers(len(best)))]
 
     def begin_episode(self, s: int) -> int:
         """Clear the traces and choose the first option."""
@@ -96,5 +97,5 @@ class SmdpSarsa:
         self.e *= cfg.lam if cfg.gamma == 1.0 else cfg.gamma**self._last_tau * cfg.lam
         self.e[s, o] = 1.0
         self._last_tau = tau
-        self.Q += cfg.alpha * delta * self.e
+        self.Q += self.e * (cfg.alpha * delta)
         return None if end else o_next
