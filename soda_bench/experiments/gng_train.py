@@ -139,6 +139,8 @@ def _calibration_job(args: tuple[float, int, int, str]) -> dict[str, Any]:
         "units": stats["units"],
         "mse_mm2": stats["quantization"]["mse_mm2"],
         "coverage": stats["walk"]["coverage"],
+        "entered_goal": stats["walk"]["entered_goal"],
+        "train_seconds": stats["train_seconds"],
     }
 
 

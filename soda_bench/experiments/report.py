@@ -18,9 +18,7 @@ from ..envs.scan_env import ScanEnv
 from . import figures
 from .config import ExperimentConfig, config_from_json
 from .runner import DB_NAME, _unpack
-from .store import Store
-
-LEARNED_EPISODE = "learned_a1_episode.json"
+from .store import LEARNED_EPISODE, Store
 
 
 def _open(results: str | Path) -> tuple[Store, ExperimentConfig]:
@@ -41,19 +39,27 @@ def curves(store: Store, cfg: ExperimentConfig) -> dict[str, dict[str, np.ndarra
     episodes only; runs cut to the shortest so that the arrays are rectangular)."""
     out: dict[str, dict[str, np.ndarray]] = {}
     for cond in cfg.conditions:
-        rows = store.episodes(condition=cond)
-        by_run: dict[str, list[dict[str, Any]]] = {}
-        for r in rows:
-            by_run.setdefault(r["run_id"], []).append(r)
-        if not by_run:
+        cur = store.conn.execute(
+            "SELECT run_id, return, steps, decisions, success FROM episodes"
+            " WHERE condition = ? ORDER BY run_id, episode",
+            (cond,),
+        )
+        rows = cur.fetchall()
+        if not rows:
             continue
-        n = min(len(v) for v in by_run.values())
-        runs = [v[:n] for _, v in sorted(by_run.items())]
+        ids = np.array([r[0] for r in rows])
+        values = np.array([r[1:] for r in rows], dtype=float)
+        run_ids, starts, counts = np.unique(ids, return_index=True, return_counts=True)
+        n = int(counts.min())
+        take = np.concatenate([np.arange(s, s + n) for s in starts])
+        v = values[take].reshape(len(run_ids), n, 4)
         out[cond] = {
-            key: np.array([[e[key] for e in run] for run in runs], dtype=float)
-            for key in ("return", "steps", "decisions", "success")
+            "return": v[:, :, 0],
+            "steps": v[:, :, 1],
+            "decisions": v[:, :, 2],
+            "success": v[:, :, 3],
+            "run_ids": run_ids,
         }
-        out[cond]["run_ids"] = np.array(sorted(by_run))
     return out
 
 
@@ -75,12 +81,10 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
     runs = [r for r in store.runs() if r["condition"] == "A1" and r["episodes_done"] > 0]
     if not runs:
         return None
-    rate = {}
-    for r in runs:
-        eps = [e for e in store.episodes(condition="A1") if e["run_id"] == r["run_id"]]
-        tail = eps[-max(1, len(eps) // 10) :]
-        rate[r["run_id"]] = np.mean([e["success"] for e in tail])
-    best = max(runs, key=lambda r: (rate[r["run_id"]], -r["gng_seed"], -r["run_index"]))
+    c = curves(store, cfg)["A1"]
+    tail = max(1, c["success"].shape[1] // 10)
+    rate = dict(zip(c["run_ids"].tolist(), c["success"][:, -tail:].mean(1), strict=True))
+    best = max(runs, key=lambda r: (rate.get(r["run_id"], 0.0), -r["gng_seed"], -r["run_index"]))
     blob = store.conn.execute(
         "SELECT checkpoint FROM runs WHERE run_id = ?", (best["run_id"],)
     ).fetchone()[0]

@@ -27,7 +27,7 @@ from ..agents.soda import SodaAgent
 from ..envs.config import MazeConfig
 from ..envs.scan_env import ScanEnv
 from .config import ExperimentConfig, config_from_json
-from .store import Store
+from .store import LEARNED_EPISODE, Store
 
 DB_NAME = "results.sqlite"
 
@@ -261,6 +261,7 @@ def reproduce(
             flush=True,
         )
         if pending:
+            store.delete_artifact(LEARNED_EPISODE)  # it follows the final Q-tables
             backend.run_agents(pending, store=store, progress=progress)
         store.set_meta("last_reproduce_seconds", f"{time.perf_counter() - t0:.1f}")
     result: dict[str, Any] = {"out": str(out), "runs": len(specs)}

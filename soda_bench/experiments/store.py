@@ -59,6 +59,8 @@ CREATE TABLE IF NOT EXISTS artifacts (
 );
 """
 
+LEARNED_EPISODE = "learned_a1_episode.json"  # artifact: the replayed learned A1 episode
+
 EPISODE_COLUMNS = (
     "run_id",
     "condition",
@@ -202,6 +204,10 @@ class Store:
         data = value.encode() if isinstance(value, str) else value
         with self.transaction() as c:
             c.execute("INSERT OR REPLACE INTO artifacts (name, value) VALUES (?, ?)", (name, data))
+
+    def delete_artifact(self, name: str) -> None:
+        with self.transaction() as c:
+            c.execute("DELETE FROM artifacts WHERE name = ?", (name,))
 
     def artifact(self, name: str) -> bytes | None:
         row = self.conn.execute("SELECT value FROM artifacts WHERE name = ?", (name,)).fetchone()
