@@ -239,3 +239,13 @@ def test_compare_reports_iqm_intervals_and_run_counts(finished, capsys):
     out = capsys.readouterr().out
     assert "IQM success" in out and "P(A1 > A0)" in out and "(n = 2 and 2 runs)" in out
     assert (finished / "figures" / "compare_final.png").is_file()
+
+
+def test_a_step_budget_ends_soda_runs_at_the_first_episode_end_past_it(cache, tmp_path):
+    cfg = tiny(budget_steps=700, episodes=50)
+    reproduce(cfg, tmp_path, cache_dir=cache, progress=False, outputs=False)
+    with Store(tmp_path / DB_NAME) as s:
+        for run in s.runs():
+            steps = [e["steps"] for e in s.episodes() if e["run_id"] == run["run_id"]]
+            assert sum(steps) >= 700 and sum(steps) - steps[-1] < 700
+            assert run["finished"] is not None and run["episodes_done"] < 50

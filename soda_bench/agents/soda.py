@@ -79,7 +79,7 @@ class SodaAgent:
         rng = np.random.default_rng(None if seed is None else [seed, 1])
         self.learner = SmdpSarsa(features.n_units, NUM_ACTIONS, self.sarsa_config, rng=rng)
         self.episodes_done = 0
-        self.steps_done = 0  # primitive steps over all episodes (kept by the caller)
+        self.steps_done = 0  # primitive steps over all episodes
 
     @property
     def Q(self) -> np.ndarray:
@@ -98,6 +98,7 @@ class SodaAgent:
             "Q": self.learner.Q.copy(),
             "rng": self.learner.rng.bit_generator.state,
             "episodes_done": self.episodes_done,
+            "steps_done": self.steps_done,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -107,6 +108,7 @@ class SodaAgent:
         self.learner.Q[:] = Q
         self.learner.rng.bit_generator.state = state["rng"]
         self.episodes_done = int(state["episodes_done"])
+        self.steps_done = int(state.get("steps_done", 0))
 
     def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
         """Run and learn from one episode; optionally record its decisions and path."""
@@ -164,4 +166,5 @@ class SodaAgent:
             wall_time=time.perf_counter() - t0,
         )
         self.episodes_done += 1
+        self.steps_done += steps
         return stats, trace

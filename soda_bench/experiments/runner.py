@@ -85,7 +85,7 @@ def _train_gng_job(args: tuple[str, int, str]) -> str:
 def _pack(agent: SodaAgent) -> bytes:
     state = agent.state_dict()
     buf = io.BytesIO()
-    meta = {"rng": state["rng"], "episodes_done": state["episodes_done"], "steps": agent.steps_done}
+    meta = {k: state[k] for k in ("rng", "episodes_done", "steps_done")}
     np.savez(buf, Q=state["Q"], meta=np.array(json.dumps(meta)))
     return buf.getvalue()
 
@@ -93,12 +93,7 @@ def _pack(agent: SodaAgent) -> bytes:
 def _unpack(blob: bytes) -> dict[str, Any]:
     with np.load(io.BytesIO(blob)) as data:
         meta = json.loads(str(data["meta"]))
-        return {
-            "Q": data["Q"],
-            "rng": meta["rng"],
-            "episodes_done": meta["episodes_done"],
-            "steps": meta.get("steps", 0),
-        }
+        return {"Q": data["Q"], **meta}
 
 
 def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
@@ -120,11 +115,8 @@ def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
         if store.run_finished(spec.run_id):
             return 0
         done, blob = store.run_state(spec.run_id)
-        agent.steps_done = 0
         if blob is not None:
-            state = _unpack(blob)
-            agent.load_state_dict(state)
-            agent.steps_done = state["steps"]
+            agent.load_state_dict(_unpack(blob))
         if agent.episodes_done != done:
             raise RuntimeError(
                 f"run {spec.run_id}: checkpoint covers {agent.episodes_done} episodes, "
@@ -134,7 +126,6 @@ def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
         budget = cfg.budget_steps or None
         while agent.episodes_done < cfg.episodes:
             stats, _ = agent.run_episode()
-            agent.steps_done += stats.steps
             batch.append(
                 (
                     spec.run_id,
