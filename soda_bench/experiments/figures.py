@@ -29,7 +29,8 @@ def plot_prototypes(
     *,
     title: str = "GNG prototypes",
     labels: list[str] | None = None,
-) -> Path:
+    pdf: bool = False,
+) -> list[Path]:
     """The paper's Figure 3: each prototype drawn as the scan it stands for, the robot at the
     origin facing up. Also used for Figure 7 (the distinctive states of an episode)."""
     plt = _pyplot()
@@ -56,9 +57,11 @@ def plot_prototypes(
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    paths = [out, out.with_suffix(".pdf")] if pdf and out.suffix != ".pdf" else [out]
+    for p in paths:
+        fig.savefig(p, dpi=110)
     plt.close(fig)
-    return out
+    return paths
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:

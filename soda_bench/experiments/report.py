@@ -136,12 +136,12 @@ def plot(results: str | Path) -> list[Path]:
         c = curves(store, cfg)
         seeds = cfg.gng_seeds()
         W = _gng_prototypes(store, seeds[0])
-        fig3 = figures.plot_prototypes(
+        written += figures.plot_prototypes(
             W,
             figdir / "fig3_prototypes.png",
             title=f"Figure 3: the {len(W)} prototypes of GNG seed {seeds[0]} ({cfg.gng_config})",
+            pdf=True,
         )
-        written += [fig3, figures.plot_prototypes(W, fig3.with_suffix(".pdf"))]
         if c:
             window = max(1, min(100, cfg.episodes // 10))
             written += figures.plot_reward_curves(
@@ -174,20 +174,13 @@ def plot(results: str | Path) -> list[Path]:
             )
             Wg = _gng_prototypes(store, ep["gng_seed"])
             states = ep["states"]
-            fig7 = figures.plot_prototypes(
+            written += figures.plot_prototypes(
                 Wg[states],
                 figdir / "fig7_distinctive_states.png",
                 title="Figure 7: prototypes of the distinctive states of that episode, in order",
                 labels=[f"{k + 1}: #{s}" for k, s in enumerate(states)],
+                pdf=True,
             )
-            written += [
-                fig7,
-                figures.plot_prototypes(
-                    Wg[states],
-                    fig7.with_suffix(".pdf"),
-                    labels=[f"{k + 1}: #{s}" for k, s in enumerate(states)],
-                ),
-            ]
     return written
 
 
