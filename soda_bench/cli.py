@@ -178,11 +178,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from .experiments.report import report, video
+    from .experiments.report import write_outputs
 
-    if not args.no_video:
-        video(args.results)
-    print(report(args.results))
+    frames = 0 if args.no_video else None  # None: the experiment's own video_frames
+    print(write_outputs(args.results, video_frames=frames, figures_too=False)["report"])
     return 0
 
 

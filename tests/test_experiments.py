@@ -249,3 +249,33 @@ def test_a_step_budget_ends_soda_runs_at_the_first_episode_end_past_it(cache, tm
             steps = [e["steps"] for e in s.episodes() if e["run_id"] == run["run_id"]]
             assert sum(steps) >= 700 and sum(steps) - steps[-1] < 700
             assert run["finished"] is not None and run["episodes_done"] < 50
+
+
+def test_final_scores_use_each_runs_own_last_episodes(tmp_path):
+    from soda_bench.experiments.report import run_scores
+
+    with Store(tmp_path / DB_NAME) as s:
+        s.ensure_runs(
+            {
+                "run_id": f"dqn-g0-r{r}",
+                "condition": "dqn",
+                "gng_seed": 0,
+                "run_index": r,
+                "run_seed": r,
+                "episodes_target": 0,
+                "config": "{}",
+                "config_hash": "x",
+            }
+            for r in range(2)
+        )
+        long_run = [0] * 20 + [1] * 80  # learns late, plays 100 episodes
+        short_run = [0] * 20
+        for r, succ in enumerate((long_run, short_run)):
+            rows = [
+                (f"dqn-g0-r{r}", "dqn", 0, r, i, -1.0, 10, 1, 0, v, 1 - v, 0.0)
+                for i, v in enumerate(succ)
+            ]
+            s.commit_batch(f"dqn-g0-r{r}", rows, b"", len(rows), finished=True)
+        scores = run_scores(s, "dqn")
+    assert scores["dqn-g0-r0"]["success"] == 1.0 and scores["dqn-g0-r0"]["episodes"] == 100
+    assert scores["dqn-g0-r1"]["success"] == 0.0 and scores["dqn-g0-r1"]["steps"] == 200

@@ -8,26 +8,23 @@ from typing import Any
 import numpy as np
 
 from . import figures
-from .report import _open, curves
+from .report import _open, run_scores
 from .stats import bootstrap_ci, iqm, performance_profile, probability_of_improvement_ci
-
-FINAL_FRACTION = 0.1  # a run's final score: its mean over the last 10% of its episodes
 
 
 def final_scores(results: str | Path) -> dict[str, dict[str, np.ndarray]]:
-    """Per agent: one final success rate and one final mean return per run."""
+    """Per agent: each run's final success rate and mean return (its last 10% of episodes),
+    its episode count and the primitive steps it used."""
     store, cfg = _open(results)
-    with store:
-        c = curves(store, cfg)
     out = {}
-    for agent, v in c.items():
-        n = v["success"].shape[1]
-        k = max(1, round(FINAL_FRACTION * n))
-        out[agent] = {
-            "success": v["success"][:, -k:].mean(1),
-            "return": v["return"][:, -k:].mean(1),
-            "episodes": np.full(len(v["success"]), n),
-        }
+    with store:
+        for agent in cfg.conditions:
+            runs = run_scores(store, agent)
+            if runs:
+                out[agent] = {
+                    key: np.array([r[key] for _, r in sorted(runs.items())])
+                    for key in ("success", "return", "episodes", "steps")
+                }
     return out
 
 
@@ -43,6 +40,8 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
                 "success": bootstrap_ci(s["success"], iqm, seed=seed),
                 "return": bootstrap_ci(s["return"], iqm, seed=seed),
                 "success_mean": float(s["success"].mean()),
+                "steps": float(s["steps"].mean()),
+                "episodes": float(s["episodes"].mean()),
             }
         )
     # Probability of improvement of the reference agent (SODA A1 when present) over each other.
@@ -68,14 +67,17 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
 def format_comparison(result: dict[str, Any]) -> str:
     lines = [
         "Final performance: each run's mean over its last 10% of episodes; IQM over runs with "
-        "95% stratified-bootstrap intervals; n = runs per agent.",
-        f"{'agent':12s} {'n':>3s}  {'IQM success [95% CI]':28s} {'IQM return [95% CI]':32s}",
+        "95% stratified-bootstrap intervals; n = runs per agent. Runs that share a GNG are "
+        "resampled as independent, so with few GNGs the intervals understate GNG-to-GNG spread.",
+        f"{'agent':12s} {'n':>3s}  {'IQM success [95% CI]':28s} {'IQM return [95% CI]':32s}"
+        f" {'steps/run':>11s} {'episodes':>8s}",
     ]
     for r in result["rows"]:
         s, g = r["success"], r["return"]
         lines.append(
             f"{r['agent']:12s} {r['runs']:3d}  {s.estimate:6.3f} [{s.low:6.3f}, {s.high:6.3f}]"
             f"{'':6s} {g.estimate:9.1f} [{g.low:9.1f}, {g.high:9.1f}]"
+            f" {r['steps']:11.3g} {r['episodes']:8.0f}"
         )
     for p in result["pairs"]:
         i = p["p"]

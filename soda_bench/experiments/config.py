@@ -21,7 +21,7 @@ from ..agents.sarsa import SarsaConfig
 from ..agents.soda import CONDITIONS
 from ..envs.config import MAX_EPISODE_STEPS
 from ..envs.layouts import load_layout
-from .sb3 import SB3_AGENTS
+from .sb3 import SB3_AGENTS, hyperparams, sb3_env_id
 
 BACKENDS = ("local", "ray")
 GNG_CONFIGS = ("literal", "calibrated")
@@ -91,6 +91,8 @@ class ExperimentConfig:
                 "stable-baselines3 agents need a primitive-step budget: set budget_steps "
                 "(e.g. --set budget_steps=2000000); SODA runs then get the same budget"
             )
+        for agent in (c for c in conds if c in SB3_AGENTS):
+            hyperparams(agent, sb3_env_id(self.layout))  # a missing entry fails here, not later
         object.__setattr__(self, "conditions", conds)
         try:
             load_layout(self.layout)
@@ -105,10 +107,12 @@ class ExperimentConfig:
         return 1000 * gng_seed + run
 
     def config_hash(self) -> str:
-        """Hash of everything that changes results (not workers, backend or video)."""
+        """Hash of everything that changes results: not the name, workers, backend, video or
+        checkpoint interval; the layout by its content, not its name or path."""
         data = asdict(self)
-        for k in ("name", "workers", "backend", "video_frames"):
+        for k in ("name", "workers", "backend", "video_frames", "checkpoint_every"):
             data.pop(k)
+        data["layout"] = load_layout(self.layout).to_text()
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
     def to_json(self) -> str:

@@ -113,7 +113,7 @@ def plot_completion(
     out: Path,
     *,
     window: int = 1,
-    x: dict[str, np.ndarray] | None = None,
+    limit: int = 10_000,
 ) -> list[Path]:
     """Figure 5: fraction of agents completing within the step limit per episode, ±1 SE
     across agents (runs x episodes arrays of 0/1)."""
@@ -132,7 +132,7 @@ def plot_completion(
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("episode")
     ax.set_ylabel("fraction completing")
-    title = "Agents completing the task within 10 000 steps (±1 s.e.)"
+    title = f"Agents completing the task within {limit:,} steps (±1 s.e.)"
     if window > 1:
         title += f", {window}-episode average"
     ax.set_title(title, fontsize=9)

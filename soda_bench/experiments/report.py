@@ -63,6 +63,38 @@ def curves(store: Store, cfg: ExperimentConfig) -> dict[str, dict[str, np.ndarra
     return out
 
 
+FINAL_FRACTION = 0.1  # a run's final score: its mean over the last 10% of its own episodes
+
+
+def final_block(n: int) -> int:
+    """How many of a run's ``n`` episodes make up its final score."""
+    return max(1, round(FINAL_FRACTION * n))
+
+
+def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
+    """Per run of ``condition``, from its own episodes (runs may differ in length): final
+    success rate and mean return, episodes played and primitive steps used."""
+    cur = store.conn.execute(
+        "SELECT run_id, return, steps, success FROM episodes WHERE condition = ?"
+        " ORDER BY run_id, episode",
+        (condition,),
+    )
+    by_run: dict[str, list[tuple[float, float, float]]] = {}
+    for run_id, ret, steps, success in cur:
+        by_run.setdefault(run_id, []).append((ret, steps, success))
+    out = {}
+    for run_id, eps in by_run.items():
+        a = np.array(eps, dtype=float)
+        k = final_block(len(a))
+        out[run_id] = {
+            "success": float(a[-k:, 2].mean()),
+            "return": float(a[-k:, 0].mean()),
+            "episodes": len(a),
+            "steps": float(a[:, 1].sum()),
+        }
+    return out
+
+
 def _se(a: np.ndarray) -> float:
     """Standard error of the mean across runs."""
     return float(a.std(ddof=1) / np.sqrt(len(a))) if len(a) > 1 else 0.0
@@ -75,16 +107,17 @@ def first_crossing(mean: np.ndarray, level: float) -> int | None:
 
 def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | None:
     """A greedy episode of the best A1 agent, from its final checkpoint (cached in the store)."""
-    cached = store.artifact(LEARNED_EPISODE)
-    if cached is not None:
-        return json.loads(cached)
     runs = [r for r in store.runs() if r["condition"] == "A1" and r["episodes_done"] > 0]
     if not runs:
         return None
-    c = curves(store, cfg)["A1"]
-    tail = max(1, c["success"].shape[1] // 10)
-    rate = dict(zip(c["run_ids"].tolist(), c["success"][:, -tail:].mean(1), strict=True))
+    rate = {k: v["success"] for k, v in run_scores(store, "A1").items()}
     best = max(runs, key=lambda r: (rate.get(r["run_id"], 0.0), -r["gng_seed"], -r["run_index"]))
+    cached = store.artifact(LEARNED_EPISODE)
+    if cached is not None:
+        data = json.loads(cached)
+        if (data["run_id"], data["after_episodes"]) == (best["run_id"], best["episodes_done"]):
+            return data
+    final = all(r["finished"] for r in runs)  # cache only what no later episode can change
     blob = store.conn.execute(
         "SELECT checkpoint FROM runs WHERE run_id = ?", (best["run_id"],)
     ).fetchone()[0]
@@ -100,6 +133,9 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
     )
     agent.load_state_dict(_unpack(blob))
     stats, trace = agent.run_episode(record=True)
+    if not trace.decisions:
+        return None
+    first = len(trace.actions) - sum(d["tau"] for d in trace.decisions)  # an initial climb
     data = {
         "run_id": best["run_id"],
         "gng_seed": best["gng_seed"],
@@ -110,11 +146,14 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
         "return": stats.return_,
         "states": [d["state"] for d in trace.decisions] + [trace.decisions[-1]["next_state"]],
         "decision_poses": [list(d["pose"]) for d in trace.decisions],
-        "decision_steps": np.cumsum([0] + [d["tau"] for d in trace.decisions])[:-1].tolist(),
+        "decision_steps": (first + np.cumsum([0] + [d["tau"] for d in trace.decisions]))[
+            :-1
+        ].tolist(),
         "path": [list(p) for p in trace.path],
         "actions": trace.actions,
     }
-    store.put_artifact(LEARNED_EPISODE, json.dumps(data))
+    if final:
+        store.put_artifact(LEARNED_EPISODE, json.dumps(data))
     return data
 
 
@@ -153,6 +192,7 @@ def plot(results: str | Path) -> list[Path]:
                 {k: v["success"] for k, v in c.items()},
                 figdir / "fig5_completion",
                 window=max(1, cfg.episodes // 100),
+                limit=cfg.max_episode_steps,
             )
             written += figures.plot_completion_vs_steps(
                 {k: list(zip(v["steps"], v["success"], strict=True)) for k, v in c.items()},
@@ -195,7 +235,7 @@ def summary(results: str | Path) -> dict[str, Any]:
             n_runs, n_eps = s.shape
             window = max(1, cfg.episodes // 20)
             smooth = figures.moving_average(s.mean(0), window)
-            block = max(1, n_eps // 10)
+            block = final_block(n_eps)
             first, last = s[:, :block].mean(1), s[:, -block:].mean(1)
             ok = v["steps"][s == 1]
             out["conditions"][cond] = {
@@ -304,7 +344,8 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
             walk = g.get("walk", {})
             lines.append(
                 f"- seed {seed}: {g.get('units')} units, quantisation error "
-                f"{g.get('quantization', {}).get('mse_mm2', float('nan')):.3g} mm², walk covered "
+                f"{g.get('quantization', {}).get('rms_per_beam_mm', float('nan')):.0f} mm RMS "
+                "per beam, walk covered "
                 f"{walk.get('coverage', float('nan')):.0%} of the free area, entered the goal "
                 f"region: {walk.get('entered_goal')}"
                 + ("" if walk.get("entered_goal", True) else " (**warning**: no goal-region scans)")
@@ -372,10 +413,19 @@ def video(
 
 
 def write_outputs(
-    results: str | Path, *, video_frames: int = 400, command: str | None = None
+    results: str | Path,
+    *,
+    video_frames: int | None = None,
+    command: str | None = None,
+    figures_too: bool = True,
 ) -> dict[str, Any]:
-    """Figures, video and report, in that order (the report links what exists)."""
-    written = plot(results)
+    """Figures, video and report, in that order (the report links what exists).
+    ``video_frames`` None takes the experiment's own setting; 0 makes no video."""
+    if video_frames is None:
+        store, cfg = _open(results)
+        store.close()
+        video_frames = cfg.video_frames
+    written = plot(results) if figures_too else []
     vid = video(results, max_frames=video_frames) if video_frames else None
     rep = report(results, command=command)
     return {

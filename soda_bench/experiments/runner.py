@@ -25,6 +25,7 @@ from ..agents.features import FeatureMap
 from ..agents.gng import gng_config, load_gng
 from ..agents.soda import SodaAgent
 from ..envs.config import MazeConfig
+from ..envs.layouts import load_layout
 from ..envs.scan_env import ScanEnv
 from .config import ExperimentConfig, config_from_json
 from .store import LEARNED_EPISODE, Store
@@ -51,7 +52,7 @@ class RunSpec:
 # ---------------------------------------------------------------------- GNG cache
 def gng_cache_key(cfg: ExperimentConfig, gng_seed: int) -> str:
     data = {
-        "layout": cfg.layout,
+        "layout": load_layout(cfg.layout).to_text(),
         "gng": asdict(gng_config(cfg.gng_config)),
         "steps": cfg.gng_steps,
         "seed": gng_seed,
@@ -100,7 +101,8 @@ def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
     """Play a run's remaining episodes into the store; returns the episodes it played.
     ``stop_after`` (tests) stops after that many episodes, as a kill would."""
     cfg = config_from_json(spec.config_json)
-    features = FeatureMap(load_gng(spec.gng_path).gng.W)
+    with Store(spec.db_path) as store:
+        features = stored_features(store, spec.gng_seed)
     env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
     agent = SodaAgent(
         env,
@@ -191,8 +193,11 @@ def open_store(cfg: ExperimentConfig, out: Path) -> Store:
     store = Store(out / DB_NAME)
     known = store.meta("config_hash")
     if known is None:
-        store.set_meta("config_hash", cfg.config_hash())
-        store.set_meta("config", cfg.to_json())
+        with store.transaction() as c:  # both or neither: a kill between them must not matter
+            c.execute(
+                "INSERT INTO meta (key, value) VALUES (?, ?)", ("config_hash", cfg.config_hash())
+            )
+            c.execute("INSERT INTO meta (key, value) VALUES (?, ?)", ("config", cfg.to_json()))
     elif known != cfg.config_hash():
         store.close()
         raise ValueError(
@@ -236,7 +241,14 @@ def reproduce(
             for s in specs
         )
         backend = get_backend(cfg.backend, workers=cfg.workers)
-        missing = sorted({s.gng_path for s in specs if not Path(s.gng_path).is_file()})
+        missing = sorted(
+            {
+                s.gng_path
+                for s in specs
+                if not Path(s.gng_path).is_file()
+                and store.artifact(f"gng-{s.gng_seed}.npz") is None
+            }
+        )
         if missing:
             seeds = {s.gng_path: s.gng_seed for s in specs}
             jobs = [(cfg.to_json(), seeds[p], p) for p in missing]
@@ -244,11 +256,12 @@ def reproduce(
             backend.map(_train_gng_job, jobs)
         _record_gngs(store, specs)
         pending = [s for s in specs if not store.run_finished(s.run_id)]
-        total = cfg.total_runs() * cfg.episodes
+        left = {r: t - d for r, d, t in store.progress() if t > 0}
+        soda_left = sum(left.get(s.run_id, 0) for s in pending)
         print(
-            f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do, "
-            f"{total - sum(d for _, d, _ in store.progress())} of {total} episodes left "
-            f"({backend.describe()})",
+            f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do "
+            f"(at most {soda_left} SODA episodes; SB3 runs: "
+            f"{sum(1 for s in pending if s.run_id not in left)}) on {backend.describe()}",
             flush=True,
         )
         if pending:
@@ -264,12 +277,26 @@ def reproduce(
 
 
 def _record_gngs(store: Store, specs: list[RunSpec]) -> None:
-    """Copy each GNG (file and statistics) into the store: figures and reports need nothing
-    but the store."""
+    """Copy each GNG (file and statistics) into the store once. Workers, figures and reports
+    read the GNG from the store, so a rebuilt cache can never swap a run's features."""
     seen: dict[int, dict[str, Any]] = {}
+    known = store.artifact("gngs.json")
+    if known is not None:
+        seen = {int(k): v for k, v in json.loads(known).items()}
     for s in specs:
-        if s.gng_seed not in seen:
-            f = load_gng(s.gng_path)
-            seen[s.gng_seed] = {"path": s.gng_path, **f.meta}
-            store.put_artifact(f"gng-{s.gng_seed}.npz", Path(s.gng_path).read_bytes())
+        name = f"gng-{s.gng_seed}.npz"
+        if store.artifact(name) is not None:
+            continue
+        f = load_gng(s.gng_path)
+        seen[s.gng_seed] = {"path": s.gng_path, **f.meta}
+        store.put_artifact(name, Path(s.gng_path).read_bytes())
     store.put_artifact("gngs.json", json.dumps(seen, sort_keys=True))
+
+
+def stored_features(store: Store, gng_seed: int) -> FeatureMap:
+    """The feature map of GNG ``gng_seed`` as the store holds it."""
+    blob = store.artifact(f"gng-{gng_seed}.npz")
+    if blob is None:
+        raise ValueError(f"{store.path} holds no GNG for seed {gng_seed}")
+    with np.load(io.BytesIO(blob)) as data:
+        return FeatureMap(data["prototypes"])

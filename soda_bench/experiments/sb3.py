@@ -34,6 +34,14 @@ def baselines_dir() -> Path:
     raise FileNotFoundError("the baselines/ hyperparameter files are missing from this install")
 
 
+def sb3_env_id(layout: str) -> str:
+    """The Gymnasium id whose hyperparameters a layout uses: its own id if it is a shipped
+    layout, else the T-maze's."""
+    from ..envs.registration import ENV_IDS
+
+    return ENV_IDS.get(layout, ENV_IDS["tmaze"])
+
+
 def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
     """The YAML entry for ``agent`` on ``env_id`` (rl-zoo style keys, see baselines/README)."""
     import yaml
@@ -49,22 +57,31 @@ def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
     return dict(table[key])
 
 
-def make_env(agent: str, layout: str, max_episode_steps: int, gng_path: str | None) -> Any:
+def make_env(
+    agent: str,
+    layout: str,
+    max_episode_steps: int,
+    features: Any = None,
+    *,
+    options: Any = None,
+    gamma: float = 1.0,
+) -> Any:
+    """The env an SB3 agent learns on; options agents get ``SodaOptionsEnv`` over
+    ``features`` (a FeatureMap or GNG file) with the experiment's control-law settings."""
     import gymnasium as gym
 
-    from ..envs.registration import ENV_IDS
     from ..wrappers import SodaOptionsEnv
 
     _, space = SB3_AGENTS[agent]
-    env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])
+    env_id = sb3_env_id(layout)
     kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
     if space == "continuous":
         kwargs["action_type"] = "continuous"
     env = gym.make(env_id, **kwargs)
     if space == "options":
-        if gng_path is None:
+        if features is None:
             raise ValueError(f"agent {agent!r} needs a GNG")
-        env = SodaOptionsEnv(env, gng_path)
+        env = SodaOptionsEnv(env, features, options=options, gamma=gamma)
     return env
 
 
@@ -113,20 +130,20 @@ def train_sb3(
     seed: int,
     budget_steps: int,
     max_episode_steps: int,
-    gng_path: str | None = None,
+    gng_path: Any = None,
+    options: Any = None,
+    gamma: float = 1.0,
 ) -> list[dict[str, Any]]:
-    """Train one SB3 agent; return its finished episodes (dicts of the episode metrics)."""
+    """Train one SB3 agent; return its finished episodes (dicts of the episode metrics).
+    ``gng_path`` (a file or a FeatureMap) is needed by the options agents."""
     import stable_baselines3 as sb3
     import torch
 
-    from ..envs.registration import ENV_IDS
-
     torch.set_num_threads(1)  # as fast as two threads here, and runs side by side instead
     algo, _ = SB3_AGENTS[agent]
-    env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])
-    params = hyperparams(agent, env_id)
+    params = hyperparams(agent, sb3_env_id(layout))
     policy = params.pop("policy", "MlpPolicy")
-    env = make_env(agent, layout, max_episode_steps, gng_path)
+    env = make_env(agent, layout, max_episode_steps, gng_path, options=options, gamma=gamma)
     model = getattr(sb3, algo)(policy, env, seed=seed, device="cpu", verbose=0, **params)
     recorder = _callback_class()(budget_steps)
     # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.
@@ -138,19 +155,23 @@ def train_sb3(
 def run_sb3(spec: Any) -> int:
     """An SB3 experiment run: train, then commit all its episodes in one transaction."""
     from .config import config_from_json
+    from .runner import stored_features
     from .store import Store
 
     cfg = config_from_json(spec.config_json)
     with Store(spec.db_path) as store:
         if store.run_finished(spec.run_id):
             return 0
+        features = stored_features(store, spec.gng_seed)
     episodes = train_sb3(
         spec.condition,
         layout=cfg.layout,
         seed=spec.run_seed,
         budget_steps=cfg.budget_steps,
         max_episode_steps=cfg.max_episode_steps,
-        gng_path=spec.gng_path,
+        gng_path=features,
+        options=cfg.options,
+        gamma=cfg.sarsa.gamma,
     )
     rows = [
         (
