@@ -1,6 +1,6 @@
 """Where agent runs execute: a local process pool (default) or a Ray cluster.
 
-Both run the same :func:`~soda_bench.experiments.runner.run_agent` on the same specs, and
+Both run the same :func:`~soda_bench.experiments.runner.run_spec` on the same specs, and
 each run is seeded on its own, so results do not depend on the backend or the worker count.
 Progress is read from the store, which the workers write.
 """
@@ -105,7 +105,7 @@ class RayBackend:
     """Ray tasks on the cluster ``RAY_ADDRESS`` points at (or a local Ray instance).
 
     The results directory must be on storage every node can reach (the workers write the
-    SQLite store directly), e.g. a shared NFS path.
+    SQLite store directly and read the GNGs from it), e.g. a shared NFS path.
     """
 
     name = "ray"
