@@ -106,7 +106,7 @@ def cache(tmp_path_factory):
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory, cache):
     out = tmp_path_factory.mktemp("full")
-    reproduce(tiny(workers=2), out, cache_dir=cache, progress=False)
+    reproduce(tiny(workers=2), out, cache_dir=cache, progress=False, command="soda-bench x")
     return out
 
 
@@ -147,6 +147,7 @@ def test_plot_and_report_regenerate_from_the_store_alone(finished, tmp_path):
     table = [ln for ln in (finished / "report.md").read_text().splitlines() if ln.startswith("|")]
     again = [ln for ln in report(copy).read_text().splitlines() if ln.startswith("|")]
     assert again == table and len(table) == 4
+    assert "Command: `soda-bench x`" in (copy / "report.md").read_text()  # kept in the store
 
 
 def test_the_same_results_whatever_the_worker_count(finished, cache, tmp_path):

@@ -283,6 +283,10 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
     results = Path(results)
     s = summary(results)
     cfg = s["config"]
+    if command is None:
+        store, _ = _open(results)
+        with store:
+            command = store.meta("command")
     lines = [
         f"# soda_bench reproduction: preset `{cfg['name']}`",
         "",

@@ -268,6 +268,8 @@ def reproduce(
             store.delete_artifact(LEARNED_EPISODE)  # it follows the final Q-tables
             backend.run_agents(pending, store=store, progress=progress)
         store.set_meta("last_reproduce_seconds", f"{time.perf_counter() - t0:.1f}")
+        if command:
+            store.set_meta("command", command)
     result: dict[str, Any] = {"out": str(out), "runs": len(specs)}
     if outputs:
         from .report import write_outputs
