@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 from typing import Any
@@ -159,7 +160,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments.runner import reproduce
 
     cfg = _experiment_config(args)  # every field is checked before anything runs
-    command = "soda-bench " + " ".join(sys.argv[1:]) if sys.argv[1:] else None
+    command = "soda-bench " + " ".join(shlex.quote(a) for a in args.argv)
     result = reproduce(
         cfg, args.out, cache_dir=args.cache, progress=not args.quiet, command=command
     )
@@ -328,7 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv  # the command as given, for the report
     try:
         return args.func(args)
     except ValueError as err:

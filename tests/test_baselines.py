@@ -74,3 +74,13 @@ def test_discrete_baselines_learn_the_corridor(agent):
     )
     last = episodes[-20:]
     assert np.mean([e["success"] for e in last]) >= 0.8
+
+
+def test_a_running_sb3_run_reports_its_primitive_steps(monkeypatch):
+    import soda_bench.experiments.sb3 as sb3_module
+
+    monkeypatch.setattr(sb3_module, "REPORT_EVERY_S", 0.0)
+    seen: list[int] = []
+    kw = {"layout": "corridor", "seed": 0, "max_episode_steps": 100}
+    train_sb3("dqn", budget_steps=300, report=seen.append, **kw)
+    assert seen and seen == sorted(seen) and 0 < seen[-1] <= 300

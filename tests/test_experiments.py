@@ -280,3 +280,26 @@ def test_final_scores_use_each_runs_own_last_episodes(tmp_path):
         scores = run_scores(s, "dqn")
     assert scores["dqn-g0-r0"]["success"] == 1.0 and scores["dqn-g0-r0"]["episodes"] == 100
     assert scores["dqn-g0-r1"]["success"] == 0.0 and scores["dqn-g0-r1"]["steps"] == 200
+
+
+def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    from soda_bench.cli import main
+
+    out = tmp_path / "mixed"
+    argv = ["reproduce", "--preset", "smoke", "--out", str(out), "--cache", str(cache)]
+    argv += ["--agents", "soda-a1,dqn,dqn-options,soda-a0", "--quiet"]
+    for k, v in {**TINY, "budget_steps": 900, "episodes": 50, "video_frames": 0}.items():
+        argv += ["--set", f"{k}={v}"]
+    assert main(argv) == 0
+    with Store(out / DB_NAME) as s:
+        runs = s.runs()
+        assert {r["condition"] for r in runs} == {"A0", "A1", "dqn", "dqn-options"}
+        assert all(r["finished"] is not None and r["episodes_done"] >= 1 for r in runs)
+        for run in runs:  # every agent stops at the first episode end past the same budget
+            steps = [e["steps"] for e in s.episodes() if e["run_id"] == run["run_id"]]
+            assert sum(steps) - steps[-1] < 900, run["run_id"]
+        assert s.meta("command").startswith("soda-bench reproduce --preset smoke")
+    assert main(["compare", "--results", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "dqn-options" in text and "P(A1 > dqn)" in text

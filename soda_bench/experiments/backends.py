@@ -13,6 +13,7 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
+from .sb3 import steps_key
 from .store import Store
 
 _POLL = 0.5  # s between progress reads
@@ -33,6 +34,8 @@ class _Progress:
         self.total = sum(t for _, _, t in rows)  # SB3 runs (target 0) count when they end
         self.start_done = sum(min(d, t) for _, d, t in rows)
         self.t0 = time.perf_counter()
+        cfg = store.config_json() or {}
+        self.budget = int(cfg.get("budget_steps", 0))
         self.bar = tqdm(
             total=self.total,
             initial=self.start_done,
@@ -46,12 +49,17 @@ class _Progress:
         rows = self.store.progress()
         done = sum(min(d, t) for _, d, t in rows)
         self.bar.update(done - self.bar.n)
-        running = [(r, d, t) for r, d, t in rows if r in self.run_ids and 0 < d < t]
+        running = [f"{r} {d}/{t}" for r, d, t in rows if r in self.run_ids and 0 < d < t]
+        for r, d, t in rows:  # SB3 runs (no episode target) publish primitive steps instead
+            if t == 0 and d == 0 and r in self.run_ids:
+                steps = self.store.meta(steps_key(r))
+                if steps is not None:
+                    running.append(f"{r} {int(steps) / 1e6:.2f}M/{self.budget / 1e6:.2f}M steps")
         rate = (done - self.start_done) / max(time.perf_counter() - self.t0, 1e-9)
         left = (self.total - done) / rate if rate > 0 else float("inf")
         self.bar.set_postfix_str(
             f"{rate:.1f} ep/s, ~{_fmt_time(left)} left | "
-            + " ".join(f"{r} {d}/{t}" for r, d, t in running[:4])
+            + " ".join(running[:4])
             + (" ..." if len(running) > 4 else "")
         )
 

@@ -255,7 +255,12 @@ def reproduce(
             print(f"[reproduce] training {len(jobs)} GNG(s) into {cache / 'gng'}", flush=True)
             backend.map(_train_gng_job, jobs)
         _record_gngs(store, specs)
-        pending = [s for s in specs if not store.run_finished(s.run_id)]
+        # Longest runs first, so that no core idles at the end while one long run finishes:
+        # an SB3 step costs ~10x a SODA step, and A0 runs use their whole episode budget.
+        pending = sorted(
+            (s for s in specs if not store.run_finished(s.run_id)),
+            key=lambda s: 0 if is_sb3(s.condition) else (1 if s.condition == "A0" else 2),
+        )
         left = {r: t - d for r, d, t in store.progress() if t > 0}
         soda_left = sum(left.get(s.run_id, 0) for s in pending)
         print(

@@ -13,6 +13,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
+
 # agent name -> (SB3 class, action space of the env it learns on)
 SB3_AGENTS: dict[str, tuple[str, str]] = {
     "dqn": ("DQN", "discrete"),
@@ -91,9 +93,11 @@ def _callback_class() -> Any:
     class EpisodeRecorder(BaseCallback):
         """Per-episode metrics from the env's infos; stops at the primitive-step budget."""
 
-        def __init__(self, budget: int) -> None:
+        def __init__(self, budget: int, report: Any = None) -> None:
             super().__init__()
             self.budget = budget
+            self.report = report  # called with the primitive steps so far, every few seconds
+            self._last_report = time.perf_counter()
             self.steps_total = 0
             self.episodes: list[dict[str, Any]] = []
             self._cur = {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
@@ -118,6 +122,9 @@ def _callback_class() -> Any:
                 )
                 self._t0 = now
                 self._cur = {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
+            if self.report is not None and time.perf_counter() - self._last_report > REPORT_EVERY_S:
+                self._last_report = time.perf_counter()
+                self.report(self.steps_total)
             return self.steps_total < self.budget
 
     return EpisodeRecorder
@@ -133,9 +140,11 @@ def train_sb3(
     gng_path: Any = None,
     options: Any = None,
     gamma: float = 1.0,
+    report: Any = None,
 ) -> list[dict[str, Any]]:
     """Train one SB3 agent; return its finished episodes (dicts of the episode metrics).
-    ``gng_path`` (a file or a FeatureMap) is needed by the options agents."""
+    ``gng_path`` (a file or a FeatureMap) is needed by the options agents; ``report``, if
+    given, is called now and then with the primitive steps trained so far."""
     import stable_baselines3 as sb3
     import torch
 
@@ -145,7 +154,7 @@ def train_sb3(
     policy = params.pop("policy", "MlpPolicy")
     env = make_env(agent, layout, max_episode_steps, gng_path, options=options, gamma=gamma)
     model = getattr(sb3, algo)(policy, env, seed=seed, device="cpu", verbose=0, **params)
-    recorder = _callback_class()(budget_steps)
+    recorder = _callback_class()(budget_steps, report)
     # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.
     model.learn(total_timesteps=budget_steps, callback=recorder)
     env.close()
@@ -163,6 +172,11 @@ def run_sb3(spec: Any) -> int:
         if store.run_finished(spec.run_id):
             return 0
         features = stored_features(store, spec.gng_seed)
+
+    def report(steps: int) -> None:
+        with Store(spec.db_path) as store:
+            store.set_meta(steps_key(spec.run_id), str(steps))
+
     episodes = train_sb3(
         spec.condition,
         layout=cfg.layout,
@@ -172,6 +186,7 @@ def run_sb3(spec: Any) -> int:
         gng_path=features,
         options=cfg.options,
         gamma=cfg.sarsa.gamma,
+        report=report,
     )
     rows = [
         (
@@ -193,6 +208,11 @@ def run_sb3(spec: Any) -> int:
     with Store(spec.db_path) as store:
         store.commit_batch(spec.run_id, rows, b"", len(rows), finished=True)
     return len(rows)
+
+
+def steps_key(run_id: str) -> str:
+    """The store meta key under which a running SB3 run publishes its primitive steps."""
+    return f"sb3_steps:{run_id}"
 
 
 def is_sb3(agent: str) -> bool:
