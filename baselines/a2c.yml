@@ -11,3 +11,9 @@ soda_bench/Corridor-v0:
   gamma: 0.99
   ent_coef: 0.01
   learning_rate: 0.0007
+soda_bench/ShortCorridor-v0:
+  policy: MlpPolicy
+  n_steps: 16
+  gamma: 0.99
+  ent_coef: 0.01
+  learning_rate: 0.0007

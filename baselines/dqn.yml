@@ -33,3 +33,14 @@ soda_bench/Corridor-v0:
   target_update_interval: 500
   exploration_fraction: 0.3
   exploration_final_eps: 0.05
+soda_bench/ShortCorridor-v0:
+  policy: MlpPolicy
+  learning_rate: 0.001
+  buffer_size: 50000             # the whole budget of the learning test fits
+  learning_starts: 1000
+  batch_size: 64
+  gamma: 0.99                    # ~10 steps to the goal at best
+  train_freq: 4
+  target_update_interval: 500
+  exploration_fraction: 0.3      # random actions reach the goal in ~1/3 of the episodes
+  exploration_final_eps: 0.05

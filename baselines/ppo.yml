@@ -33,3 +33,10 @@ soda_bench/Corridor-v0:
   gamma: 0.99
   ent_coef: 0.01
   learning_rate: 0.0003
+soda_bench/ShortCorridor-v0:
+  policy: MlpPolicy
+  n_steps: 1024
+  batch_size: 128
+  gamma: 0.99
+  ent_coef: 0.01
+  learning_rate: 0.0003

@@ -68,12 +68,13 @@ def test_sb3_runs_are_seeded(gng_file):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("agent", ["dqn", "ppo", "a2c"])
-def test_discrete_baselines_learn_the_corridor(agent):
-    episodes = train_sb3(
-        agent, layout="corridor", seed=0, budget_steps=150_000, max_episode_steps=400
-    )
+def test_discrete_baselines_learn_the_short_corridor(agent):
+    # Random actions reach this goal in ~32% of 400-step episodes, taking ~330 steps on average
+    # (docs/baselines.md); a learner gets there nearly every time in ~10.
+    episodes = train_sb3(agent, layout="short", seed=0, budget_steps=60_000, max_episode_steps=400)
     last = episodes[-20:]
-    assert np.mean([e["success"] for e in last]) >= 0.8
+    assert np.mean([e["success"] for e in last]) >= 0.9
+    assert np.mean([e["steps"] for e in last]) <= 50
 
 
 def test_a_running_sb3_run_reports_its_primitive_steps(monkeypatch):

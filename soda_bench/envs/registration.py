@@ -16,6 +16,7 @@ ENV_NAMES = {
     "l": "LMaze",
     "loop": "LoopMaze",
     "corridor": "Corridor",
+    "short": "ShortCorridor",
 }
 VERSION = 0
 ENV_IDS = {layout: f"{NAMESPACE}/{name}-v{VERSION}" for layout, name in ENV_NAMES.items()}

@@ -87,6 +87,10 @@ def make_env(
     return env
 
 
+def _fresh() -> dict[str, float]:
+    return {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
+
+
 def _callback_class() -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -100,28 +104,36 @@ def _callback_class() -> Any:
             self._last_report = time.perf_counter()
             self.steps_total = 0
             self.episodes: list[dict[str, Any]] = []
-            self._cur = {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
-            self._t0 = time.perf_counter()
+            self._cur: list[dict[str, float]] = []  # the running episode of each env
+            self._t0: list[float] = []
 
         def _on_step(self) -> bool:
-            info = self.locals["infos"][0]
-            reward = float(self.locals["rewards"][0])
-            done = bool(self.locals["dones"][0])
-            tau = int(info.get("tau", 1))
-            c = self._cur
-            c["return"] += reward
-            c["steps"] += tau
-            c["decisions"] += 1
-            c["collisions"] += int(info.get("collisions", info.get("collided", 0)))
-            self.steps_total += tau
-            if done:
-                success = bool(info.get("is_success", False))
-                now = time.perf_counter()
-                self.episodes.append(
-                    {**c, "success": success, "truncated": not success, "wall_time": now - self._t0}
-                )
-                self._t0 = now
-                self._cur = {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
+            loc = self.locals
+            infos, rewards, dones = loc["infos"], loc["rewards"], loc["dones"]
+            if not self._cur:
+                self._cur = [_fresh() for _ in infos]
+                self._t0 = [time.perf_counter()] * len(infos)
+            for i, info in enumerate(infos):
+                tau = int(info.get("tau", 1))
+                c = self._cur[i]
+                c["return"] += float(rewards[i])
+                c["steps"] += tau
+                c["decisions"] += 1
+                c["collisions"] += int(info.get("collisions", info.get("collided", 0)))
+                self.steps_total += tau
+                if dones[i]:
+                    success = bool(info.get("is_success", False))
+                    now = time.perf_counter()
+                    self.episodes.append(
+                        {
+                            **c,
+                            "success": success,
+                            "truncated": not success,
+                            "wall_time": now - self._t0[i],
+                        }
+                    )
+                    self._t0[i] = now
+                    self._cur[i] = _fresh()
             if self.report is not None and time.perf_counter() - self._last_report > REPORT_EVERY_S:
                 self._last_report = time.perf_counter()
                 self.report(self.steps_total)
@@ -152,7 +164,19 @@ def train_sb3(
     algo, _ = SB3_AGENTS[agent]
     params = hyperparams(agent, sb3_env_id(layout))
     policy = params.pop("policy", "MlpPolicy")
-    env = make_env(agent, layout, max_episode_steps, gng_path, options=options, gamma=gamma)
+    n_envs = params.pop("n_envs", 1)
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"n_envs={n_envs!r} in the {agent} hyperparameters: use an integer >= 1")
+
+    def one_env() -> Any:
+        return make_env(agent, layout, max_episode_steps, gng_path, options=options, gamma=gamma)
+
+    if n_envs == 1:
+        env = one_env()
+    else:  # SB3 seeds env i with seed + i; episodes are recorded in the order they end
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        env = DummyVecEnv([one_env] * n_envs)
     model = getattr(sb3, algo)(policy, env, seed=seed, device="cpu", verbose=0, **params)
     recorder = _callback_class()(budget_steps, report)
     # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.
