@@ -85,3 +85,18 @@ def test_a_running_sb3_run_reports_its_primitive_steps(monkeypatch):
     kw = {"layout": "corridor", "seed": 0, "max_episode_steps": 100}
     train_sb3("dqn", budget_steps=300, report=seen.append, **kw)
     assert seen and seen == sorted(seen) and 0 < seen[-1] <= 300
+
+
+def test_a_vector_env_records_the_episodes_of_every_env(monkeypatch):
+    import soda_bench.experiments.sb3 as sb3_module
+
+    base = sb3_module.hyperparams
+    monkeypatch.setattr(
+        sb3_module, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 3, "n_steps": 20}
+    )
+    episodes = train_sb3("a2c", layout="short", seed=1, budget_steps=900, max_episode_steps=50)
+    assert len(episodes) >= 3 * (900 // 3 // 50) - 3  # each env ends an episode every <= 50
+    assert all(1 <= e["steps"] <= 50 for e in episodes)
+    monkeypatch.setattr(sb3_module, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 0})
+    with pytest.raises(ValueError, match="n_envs=0"):
+        train_sb3("a2c", layout="short", seed=1, budget_steps=100, max_episode_steps=50)
