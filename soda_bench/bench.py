@@ -180,26 +180,33 @@ def bench_agent(
             fm.activation(x, 0)
         return len(scans)
 
-    runner = OptionRunner(env, fm)
     options = [int(k) for k in rng.integers(0, 4, 100_000)]
 
-    def option_steps() -> int:
-        runner.reset(seed=seed)
-        done, i = 0, 0
-        while done < steps:
-            res = runner.option(options[i % len(options)])
-            i += 1
-            done += res.tau
-            if res.episode_over:
-                runner.reset()
-        return done
+    def option_steps(runner: OptionRunner) -> Callable[[], int]:
+        def run() -> int:
+            runner.reset(seed=seed)
+            done, i = 0, 0
+            while done < steps:
+                res = runner.option(options[i % len(options)])
+                i += 1
+                done += res.tau
+                if res.episode_over:
+                    runner.reset()
+            return done
 
-    core = _core_runner(env.sim, _random_actions(steps, seed))
+        return run
+
+    # Every round replays the same steps, so a scan cache would hold them all after the first:
+    # the cold rows cast every ray; the warm row is the upper bound the cache can give.
+    cold = ScanEnv(scan_cache=0)
     variants = {
         "winner lookup": lookups,
         "activation (eq. 5)": activations,
-        "env primitive step (core)": core,
-        "primitive step inside an A1 option": option_steps,
+        "env primitive step (core, no scan cache)": _core_runner(
+            cold.sim, _random_actions(steps, seed)
+        ),
+        "primitive step in an A1 option, no cache": option_steps(OptionRunner(cold, fm)),
+        "same, every scan cached (warm)": option_steps(OptionRunner(env, fm)),
     }
     for run in variants.values():
         run()

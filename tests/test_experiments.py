@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from soda_bench.experiments.config import (
@@ -300,6 +301,34 @@ def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, ca
             steps = [e["steps"] for e in s.episodes() if e["run_id"] == run["run_id"]]
             assert sum(steps) - steps[-1] < 900, run["run_id"]
         assert s.meta("command").startswith("soda-bench reproduce --preset smoke")
+        from soda_bench.experiments.report import run_scores, summary
+
+        own = {c: list(run_scores(s, c).values()) for c in ("A0", "A1", "dqn", "dqn-options")}
+    heads = summary(out)["conditions"]
+    for cond, runs in own.items():  # the report scores each run on its own episodes
+        assert heads[cond]["success_last"] == pytest.approx(np.mean([r["success"] for r in runs]))
+        assert heads[cond]["episodes_per_run"] == [r["episodes"] for r in runs]
     assert main(["compare", "--results", str(out)]) == 0
     text = capsys.readouterr().out
     assert "dqn-options" in text and "P(A1 > dqn)" in text
+
+
+def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
+    from soda_bench.experiments.backends import _Progress
+    from soda_bench.experiments.sb3 import steps_key
+
+    with Store(tmp_path / DB_NAME) as s:
+        s.set_meta("config", tiny(budget_steps=2_000_000).to_json())
+        base = {"gng_seed": 0, "run_index": 0, "run_seed": 0, "config": "{}", "config_hash": "x"}
+        s.ensure_runs(
+            [
+                {**base, "run_id": "A1-g0-r0", "condition": "A1", "episodes_target": 6},
+                {**base, "run_id": "dqn-g0-r0", "condition": "dqn", "episodes_target": 0},
+            ]
+        )
+        s.commit_batch("A1-g0-r0", [], b"", 4, finished=True)  # ended by its step budget
+        s.set_meta(steps_key("dqn-g0-r0"), "500000")
+        bar = _Progress(s, ["A1-g0-r0", "dqn-g0-r0"], enabled=False)
+        bar.update()
+        assert bar.bar.n == bar.total == 6
+        assert "dqn-g0-r0 0.50M/2.00M steps" in bar.bar.postfix

@@ -31,8 +31,8 @@ class _Progress:
 
         self.store, self.run_ids = store, set(run_ids)
         rows = store.progress()
-        self.total = sum(t for _, _, t in rows)  # SB3 runs (target 0) count when they end
-        self.start_done = sum(min(d, t) for _, d, t in rows)
+        self.total = sum(t for _, _, t, _ in rows)  # SB3 runs (target 0) count when they end
+        self.start_done = sum(_done(d, t, f) for _, d, t, f in rows)
         self.t0 = time.perf_counter()
         cfg = store.config_json() or {}
         self.budget = int(cfg.get("budget_steps", 0))
@@ -47,11 +47,13 @@ class _Progress:
 
     def update(self) -> None:
         rows = self.store.progress()
-        done = sum(min(d, t) for _, d, t in rows)
+        done = sum(_done(d, t, f) for _, d, t, f in rows)
         self.bar.update(done - self.bar.n)
-        running = [f"{r} {d}/{t}" for r, d, t in rows if r in self.run_ids and 0 < d < t]
-        for r, d, t in rows:  # SB3 runs (no episode target) publish primitive steps instead
-            if t == 0 and d == 0 and r in self.run_ids:
+        running = [
+            f"{r} {d}/{t}" for r, d, t, f in rows if r in self.run_ids and not f and 0 < d < t
+        ]
+        for r, _, t, f in rows:  # SB3 runs (no episode target) publish primitive steps instead
+            if t == 0 and not f and r in self.run_ids:
                 steps = self.store.meta(steps_key(r))
                 if steps is not None:
                     running.append(f"{r} {int(steps) / 1e6:.2f}M/{self.budget / 1e6:.2f}M steps")
@@ -66,6 +68,12 @@ class _Progress:
     def close(self) -> None:
         self.update()
         self.bar.close()
+
+
+def _done(done: int, target: int, finished: bool) -> int:
+    """Episodes a run counts for in the bar: all of its target once it has finished (a run
+    under a step budget may end before its target)."""
+    return target if finished else min(done, target)
 
 
 def _fmt_time(s: float) -> str:

@@ -94,10 +94,12 @@ def _plots(figdir: Path, scores: dict[str, dict[str, np.ndarray]], seed: int) ->
     agents = list(scores)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.2))
     taus = np.linspace(0, 1, 101)
-    for agent in agents:
+    colors = {a: figures.COLORS[k % len(figures.COLORS)] for k, a in enumerate(agents)}
+    for agent in agents:  # the same colour per agent as in the learning curves
         frac, lo, hi = performance_profile(scores[agent]["success"], taus, seed=seed)
-        ax1.plot(taus, frac, label=f"{agent} (n={len(scores[agent]['success'])})")
-        ax1.fill_between(taus, lo, hi, alpha=0.2)
+        c = colors[agent]
+        ax1.plot(taus, frac, color=c, label=f"{agent} (n={len(scores[agent]['success'])})")
+        ax1.fill_between(taus, lo, hi, color=c, alpha=0.2)
     ax1.set_xlabel("final success rate τ")
     ax1.set_ylabel("fraction of runs > τ")
     ax1.set_title("Performance profile", fontsize=9)
@@ -110,6 +112,7 @@ def _plots(figdir: Path, scores: dict[str, dict[str, np.ndarray]], seed: int) ->
             xerr=[[ci.estimate - ci.low], [ci.high - ci.estimate]],
             fmt="o",
             capsize=4,
+            color=colors[agent],
         )
     ax2.set_yticks(range(len(agents)), agents)
     ax2.set_xlim(-0.02, 1.02)

@@ -72,16 +72,17 @@ def final_block(n: int) -> int:
 
 
 def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
-    """Per run of ``condition``, from its own episodes (runs may differ in length): final
-    success rate and mean return, episodes played and primitive steps used."""
+    """Per run of ``condition``, from its own episodes (runs may differ in length, e.g. under a
+    step budget): success rate, return, primitive steps and decisions over its last 10% of
+    episodes, success over its first 10%, episodes played and primitive steps used."""
     cur = store.conn.execute(
-        "SELECT run_id, return, steps, success FROM episodes WHERE condition = ?"
+        "SELECT run_id, return, steps, success, decisions FROM episodes WHERE condition = ?"
         " ORDER BY run_id, episode",
         (condition,),
     )
-    by_run: dict[str, list[tuple[float, float, float]]] = {}
-    for run_id, ret, steps, success in cur:
-        by_run.setdefault(run_id, []).append((ret, steps, success))
+    by_run: dict[str, list[tuple[float, float, float, float]]] = {}
+    for run_id, ret, steps, success, decisions in cur:
+        by_run.setdefault(run_id, []).append((ret, steps, success, decisions))
     out = {}
     for run_id, eps in by_run.items():
         a = np.array(eps, dtype=float)
@@ -89,10 +90,24 @@ def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
         out[run_id] = {
             "success": float(a[-k:, 2].mean()),
             "return": float(a[-k:, 0].mean()),
+            "steps_last": float(a[-k:, 1].mean()),
+            "decisions_last": float(a[-k:, 3].mean()),
+            "success_first": float(a[:k, 2].mean()),
             "episodes": len(a),
             "steps": float(a[:, 1].sum()),
         }
     return out
+
+
+def _run_series(store: Store, condition: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(primitive steps, success) of every episode, for each run of ``condition``."""
+    by_run: dict[str, list[tuple[float, float]]] = {}
+    for run_id, steps, success in store.conn.execute(
+        "SELECT run_id, steps, success FROM episodes WHERE condition = ? ORDER BY run_id, episode",
+        (condition,),
+    ):
+        by_run.setdefault(run_id, []).append((steps, success))
+    return [(a[:, 0], a[:, 1]) for a in (np.array(v, dtype=float) for v in by_run.values())]
 
 
 def _se(a: np.ndarray) -> float:
@@ -195,7 +210,7 @@ def plot(results: str | Path) -> list[Path]:
                 limit=cfg.max_episode_steps,
             )
             written += figures.plot_completion_vs_steps(
-                {k: list(zip(v["steps"], v["success"], strict=True)) for k, v in c.items()},
+                {k: _run_series(store, k) for k in c},  # every run's own episodes, uncut
                 figdir / "fig5_completion_vs_steps",
                 window=max(1, cfg.episodes // 50),
             )
@@ -235,13 +250,18 @@ def summary(results: str | Path) -> dict[str, Any]:
             n_runs, n_eps = s.shape
             window = max(1, cfg.episodes // 20)
             smooth = figures.moving_average(s.mean(0), window)
-            block = final_block(n_eps)
-            first, last = s[:, :block].mean(1), s[:, -block:].mean(1)
-            ok = v["steps"][s == 1]
+            # Each run's first and last 10% of its own episodes (as `compare` scores them):
+            # under a step budget runs play different numbers of episodes.
+            runs = list(run_scores(store, cond).values())
+            per_run = {k: np.array([r[k] for r in runs]) for k in runs[0]}
+            first, last = per_run["success_first"], per_run["success"]
+            ok = store.conn.execute(
+                "SELECT MIN(steps) FROM episodes WHERE condition = ? AND success = 1", (cond,)
+            ).fetchone()[0]
             out["conditions"][cond] = {
                 "runs": n_runs,
                 "episodes": n_eps,
-                "first_block": block,
+                "episodes_per_run": [int(e) for e in per_run["episodes"]],
                 "success_first": float(first.mean()),
                 "success_first_se": _se(first),
                 "success_last": float(last.mean()),
@@ -249,10 +269,10 @@ def summary(results: str | Path) -> dict[str, Any]:
                 "smoothing_window": window,
                 "first_episode_50": first_crossing(smooth, 0.5),
                 "first_episode_90": first_crossing(smooth, 0.9),
-                "mean_steps_last": float(v["steps"][:, -block:].mean()),
-                "mean_decisions_last": float(v["decisions"][:, -block:].mean()),
-                "best_successful_steps": int(ok.min()) if len(ok) else None,
-                "primitive_steps_total": int(v["steps"].sum()),
+                "mean_steps_last": float(per_run["steps_last"].mean()),
+                "mean_decisions_last": float(per_run["decisions_last"].mean()),
+                "best_successful_steps": int(ok) if ok is not None else None,
+                "primitive_steps_total": int(per_run["steps"].sum()),
             }
         out["learned_a1_episode"] = learned_episode(store, cfg)
         wall = store.conn.execute("SELECT SUM(wall_time), SUM(steps) FROM episodes").fetchone()
@@ -300,23 +320,27 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
         "",
         "## Headline numbers",
         "",
-        "| condition | runs | completing, first 10% of episodes | completing, last 10% | "
-        "first episode ≥ 50% | first episode ≥ 90% | steps / episode (last 10%) | "
-        "decisions / episode (last 10%) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| condition | runs | episodes / run | completing, first 10% of episodes | "
+        "completing, last 10% | first episode ≥ 50% | first episode ≥ 90% | "
+        "steps / episode (last 10%) | decisions / episode (last 10%) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for cond, c in s["conditions"].items():
+        lo, hi = min(c["episodes_per_run"]), max(c["episodes_per_run"])
         lines.append(
-            f"| {cond} | {c['runs']} | {c['success_first']:.2f} ± {c['success_first_se']:.2f} | "
+            f"| {cond} | {c['runs']} | {lo if lo == hi else f'{lo}–{hi}'} | "
+            f"{c['success_first']:.2f} ± {c['success_first_se']:.2f} | "
             f"{c['success_last']:.2f} ± {c['success_last_se']:.2f} | "
             f"{c['first_episode_50'] or '—'} | {c['first_episode_90'] or '—'} | "
             f"{c['mean_steps_last']:.0f} | {c['mean_decisions_last']:.1f} |"
         )
     lines += [
         "",
-        '± is one standard error across runs (the run is the unit). "First episode ≥ x" is '
-        "the first episode at which the fraction of runs completing, averaged over a trailing "
-        f"window of {max(1, cfg['episodes'] // 20)} episodes, reaches x.",
+        "First and last 10% are of each run's own episodes (runs under a step budget play "
+        "different numbers); ± is one standard error across runs (the run is the unit). "
+        '"First episode ≥ x" is the first episode at which the fraction of runs completing, '
+        f"averaged over a trailing window of {max(1, cfg['episodes'] // 20)} episodes, "
+        "reaches x (over the episodes that every run played).",
         "",
     ]
     ep = s["learned_a1_episode"]

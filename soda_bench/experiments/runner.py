@@ -261,7 +261,7 @@ def reproduce(
             (s for s in specs if not store.run_finished(s.run_id)),
             key=lambda s: 0 if is_sb3(s.condition) else (1 if s.condition == "A0" else 2),
         )
-        left = {r: t - d for r, d, t in store.progress() if t > 0}
+        left = {r: t - d for r, d, t, _ in store.progress() if t > 0}
         soda_left = sum(left.get(s.run_id, 0) for s in pending)
         print(
             f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do "

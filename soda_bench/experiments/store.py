@@ -174,11 +174,12 @@ class Store:
             )
 
     # ------------------------------------------------------------------ reading
-    def progress(self) -> list[tuple[str, int, int]]:
+    def progress(self) -> list[tuple[str, int, int, bool]]:
+        """(run id, episodes done, episode target, finished) of every run."""
         return [
-            (r[0], int(r[1]), int(r[2]))
+            (r[0], int(r[1]), int(r[2]), r[3] is not None)
             for r in self.conn.execute(
-                "SELECT run_id, episodes_done, episodes_target FROM runs ORDER BY run_id"
+                "SELECT run_id, episodes_done, episodes_target, finished FROM runs ORDER BY run_id"
             )
         ]
 
