@@ -100,3 +100,18 @@ def test_a_vector_env_records_the_episodes_of_every_env(monkeypatch):
     monkeypatch.setattr(sb3_module, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 0})
     with pytest.raises(ValueError, match="n_envs=0"):
         train_sb3("a2c", layout="short", seed=1, budget_steps=100, max_episode_steps=50)
+
+
+def test_sb3_schedules_run_on_the_share_of_the_primitive_budget_spent():
+    from types import SimpleNamespace
+
+    from soda_bench.experiments.sb3 import _callback_class
+
+    rec = _callback_class()(10_000)
+    rec.model = SimpleNamespace(num_timesteps=0, _total_timesteps=10_000)
+    for _ in range(20):  # 20 options of 50 primitive steps: a tenth of the budget
+        rec.model.num_timesteps += 1
+        rec.locals = {"infos": [{"tau": 50}], "rewards": [-50.0], "dones": [False]}
+        assert rec._on_step()
+    # SB3's progress, num_timesteps / _total_timesteps, is now 1/10 as well (it was 20/10000).
+    assert rec.model.num_timesteps / rec.model._total_timesteps == pytest.approx(0.1)

@@ -315,7 +315,6 @@ def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, ca
 
 def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
     from soda_bench.experiments.backends import _Progress
-    from soda_bench.experiments.sb3 import steps_key
 
     with Store(tmp_path / DB_NAME) as s:
         s.set_meta("config", tiny(budget_steps=2_000_000).to_json())
@@ -327,7 +326,7 @@ def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
             ]
         )
         s.commit_batch("A1-g0-r0", [], b"", 4, finished=True)  # ended by its step budget
-        s.set_meta(steps_key("dqn-g0-r0"), "500000")
+        s.set_steps_done("dqn-g0-r0", 500_000)
         bar = _Progress(s, ["A1-g0-r0", "dqn-g0-r0"], enabled=False)
         bar.update()
         assert bar.bar.n == bar.total == 6

@@ -13,7 +13,6 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
-from .sb3 import steps_key
 from .store import Store
 
 _POLL = 0.5  # s between progress reads
@@ -54,9 +53,9 @@ class _Progress:
         ]
         for r, _, t, f in rows:  # SB3 runs (no episode target) publish primitive steps instead
             if t == 0 and not f and r in self.run_ids:
-                steps = self.store.meta(steps_key(r))
+                steps = self.store.steps_done(r)
                 if steps is not None:
-                    running.append(f"{r} {int(steps) / 1e6:.2f}M/{self.budget / 1e6:.2f}M steps")
+                    running.append(f"{r} {steps / 1e6:.2f}M/{self.budget / 1e6:.2f}M steps")
         rate = (done - self.start_done) / max(time.perf_counter() - self.t0, 1e-9)
         left = (self.total - done) / rate if rate > 0 else float("inf")
         self.bar.set_postfix_str(

@@ -134,6 +134,13 @@ def _callback_class() -> Any:
                     )
                     self._t0[i] = now
                     self._cur[i] = _fresh()
+            # SB3's schedules (DQN's epsilon decay, learning-rate and clip-range schedules) run
+            # on num_timesteps / _total_timesteps. Make that the share of the primitive-step
+            # budget spent, so that an options agent, whose steps are options of ~100
+            # primitive steps, explores over the same share of its budget as any other.
+            n = self.model.num_timesteps
+            if self.steps_total and n:
+                self.model._total_timesteps = max(n, round(n * self.budget / self.steps_total))
             if self.report is not None and time.perf_counter() - self._last_report > REPORT_EVERY_S:
                 self._last_report = time.perf_counter()
                 self.report(self.steps_total)
@@ -199,7 +206,7 @@ def run_sb3(spec: Any) -> int:
 
     def report(steps: int) -> None:
         with Store(spec.db_path) as store:
-            store.set_meta(steps_key(spec.run_id), str(steps))
+            store.set_steps_done(spec.run_id, steps)
 
     episodes = train_sb3(
         spec.condition,
@@ -232,11 +239,6 @@ def run_sb3(spec: Any) -> int:
     with Store(spec.db_path) as store:
         store.commit_batch(spec.run_id, rows, b"", len(rows), finished=True)
     return len(rows)
-
-
-def steps_key(run_id: str) -> str:
-    """The store meta key under which a running SB3 run publishes its primitive steps."""
-    return f"sb3_steps:{run_id}"
 
 
 def is_sb3(agent: str) -> bool:

@@ -117,6 +117,14 @@ class Store:
         with self.transaction() as c:
             c.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (key, value))
 
+    def set_steps_done(self, run_id: str, steps: int) -> None:
+        """Publish a running run's primitive steps (SB3 runs, which commit once at the end)."""
+        self.set_meta(f"steps_done:{run_id}", str(int(steps)))
+
+    def steps_done(self, run_id: str) -> int | None:
+        value = self.meta(f"steps_done:{run_id}")
+        return None if value is None else int(value)
+
     def ensure_runs(self, rows: Iterable[dict[str, Any]]) -> None:
         """Register runs (idempotent: existing rows are left as they are)."""
         with self.transaction() as c:
