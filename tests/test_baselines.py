@@ -70,7 +70,7 @@ def test_sb3_runs_are_seeded(gng_file):
 @pytest.mark.parametrize("agent", ["dqn", "ppo", "a2c"])
 def test_discrete_baselines_learn_the_short_corridor(agent):
     # Random actions reach this goal in ~32% of 400-step episodes, taking ~330 steps on average
-    # (docs/baselines.md); a learner gets there nearly every time in ~10.
+    # (docs/baselines.md); the shortest route is 10 steps.
     episodes = train_sb3(agent, layout="short", seed=0, budget_steps=60_000, max_episode_steps=400)
     last = episodes[-20:]
     assert np.mean([e["success"] for e in last]) >= 0.9
