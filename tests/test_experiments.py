@@ -18,7 +18,8 @@ from soda_bench.experiments.config import (
     resolve,
     with_overrides,
 )
-from soda_bench.experiments.runner import DB_NAME, plan, reproduce, run_agent
+from soda_bench.experiments.runner import plan, reproduce
+from soda_bench.experiments.runs import DB_NAME, run_agent
 from soda_bench.experiments.store import Store
 
 TINY = {

@@ -1,6 +1,6 @@
 """Where agent runs execute: a local process pool (default) or a Ray cluster.
 
-Both run the same :func:`~soda_bench.experiments.runner.run_spec` on the same specs, and
+Both run the same :func:`~soda_bench.experiments.runs.run_spec` on the same specs, and
 each run is seeded on its own, so results do not depend on the backend or the worker count.
 Progress is read from the store, which the workers write.
 """
@@ -101,7 +101,7 @@ class LocalBackend:
             return list(pool.map(fn, items))
 
     def run_agents(self, specs: list[Any], *, store: Store, progress: bool) -> None:
-        from .runner import run_spec
+        from .runs import run_spec
 
         bar = _Progress(store, [s.run_id for s in specs], progress)
         try:
@@ -149,7 +149,7 @@ class RayBackend:
         return self.ray.get([remote.remote(i) for i in items])
 
     def run_agents(self, specs: list[Any], *, store: Store, progress: bool) -> None:
-        from .runner import run_spec
+        from .runs import run_spec
 
         remote = self.ray.remote(run_spec)
         pending = [remote.remote(s) for s in specs]

@@ -17,7 +17,7 @@ from ..envs.layouts import load_layout
 from ..envs.scan_env import ScanEnv
 from . import figures
 from .config import ExperimentConfig, config_from_json
-from .runner import DB_NAME, _unpack
+from .runs import DB_NAME, unpack_checkpoint
 from .store import LEARNED_EPISODE, Store
 
 
@@ -146,7 +146,7 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
         options=cfg.options,
         seed=best["run_seed"],
     )
-    agent.load_state_dict(_unpack(blob))
+    agent.load_state_dict(unpack_checkpoint(blob))
     stats, trace = agent.run_episode(record=True)
     if not trace.decisions:
         return None

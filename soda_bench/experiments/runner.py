@@ -1,52 +1,26 @@
-"""The experiment pipeline: GNGs (cached), agent runs on a backend, the store, resume.
-
-A run is one (condition, GNG seed, run index). Its worker restores the run's last checkpoint
-from the store, plays the remaining episodes and commits them in batches together with a new
-checkpoint, so that a run killed at any moment resumes where its last batch ended and ends with
-exactly the episodes an uninterrupted run has: the same ones, bit for bit (episode starts are
-seeded by (run seed, episode), the learner's RNG state is in the checkpoint).
-"""
+"""The experiment pipeline: GNGs (cached), the runs of a config on a backend, the store,
+resume. What one run does is in :mod:`.runs`."""
 
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import os
 import time
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from ..agents.features import FeatureMap
 from ..agents.gng import gng_config, load_gng
-from ..agents.soda import SodaAgent
-from ..envs.config import MazeConfig
 from ..envs.layouts import load_layout
-from ..envs.scan_env import ScanEnv
 from .config import ExperimentConfig, config_from_json
+from .runs import DB_NAME, RunSpec
 from .store import LEARNED_EPISODE, Store
-
-DB_NAME = "results.sqlite"
 
 
 def default_cache_dir() -> Path:
     return Path(os.environ.get("SODA_BENCH_CACHE", Path.home() / ".cache" / "soda_bench"))
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    run_id: str
-    condition: str
-    gng_seed: int
-    run_index: int
-    run_seed: int
-    gng_path: str
-    db_path: str
-    config_json: str
 
 
 # ---------------------------------------------------------------------- GNG cache
@@ -80,89 +54,6 @@ def _train_gng_job(args: tuple[str, int, str]) -> str:
             progress=False,
         )
     return out
-
-
-# ---------------------------------------------------------------------- one agent run
-def _pack(agent: SodaAgent) -> bytes:
-    state = agent.state_dict()
-    buf = io.BytesIO()
-    meta = {k: state[k] for k in ("rng", "episodes_done", "steps_done")}
-    np.savez(buf, Q=state["Q"], meta=np.array(json.dumps(meta)))
-    return buf.getvalue()
-
-
-def _unpack(blob: bytes) -> dict[str, Any]:
-    with np.load(io.BytesIO(blob)) as data:
-        meta = json.loads(str(data["meta"]))
-        return {"Q": data["Q"], **meta}
-
-
-def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
-    """Play a run's remaining episodes into the store; returns the episodes it played.
-    ``stop_after`` (tests) stops after that many episodes, as a kill would."""
-    cfg = config_from_json(spec.config_json)
-    with Store(spec.db_path) as store:
-        features = stored_features(store, spec.gng_seed)
-    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
-    agent = SodaAgent(
-        env,
-        features,
-        condition=spec.condition,
-        sarsa=cfg.sarsa,
-        options=cfg.options,
-        seed=spec.run_seed,
-    )
-    played = 0
-    with Store(spec.db_path) as store:
-        if store.run_finished(spec.run_id):
-            return 0
-        done, blob = store.run_state(spec.run_id)
-        if blob is not None:
-            agent.load_state_dict(_unpack(blob))
-        if agent.episodes_done != done:
-            raise RuntimeError(
-                f"run {spec.run_id}: checkpoint covers {agent.episodes_done} episodes, "
-                f"the store {done}"
-            )
-        batch: list[tuple[Any, ...]] = []
-        budget = cfg.budget_steps or None
-        while agent.episodes_done < cfg.episodes:
-            stats, _ = agent.run_episode()
-            batch.append(
-                (
-                    spec.run_id,
-                    spec.condition,
-                    spec.gng_seed,
-                    spec.run_seed,
-                    stats.episode,
-                    stats.return_,
-                    stats.steps,
-                    stats.decisions,
-                    stats.collisions,
-                    int(stats.success),
-                    int(stats.truncated),
-                    stats.wall_time,
-                )
-            )
-            played += 1
-            last = agent.episodes_done >= cfg.episodes or (
-                budget is not None and agent.steps_done >= budget
-            )
-            if len(batch) >= cfg.checkpoint_every or last:
-                store.commit_batch(
-                    spec.run_id, batch, _pack(agent), agent.episodes_done, finished=last
-                )
-                batch = []
-            if last or (stop_after is not None and played >= stop_after):
-                break
-    return played
-
-
-def run_spec(spec: RunSpec) -> int:
-    """The job of one run: a SODA agent or a stable-baselines3 agent."""
-    from .sb3 import is_sb3, run_sb3
-
-    return run_sb3(spec) if is_sb3(spec.condition) else run_agent(spec)
 
 
 # ---------------------------------------------------------------------- the pipeline
@@ -298,12 +189,3 @@ def _record_gngs(store: Store, specs: list[RunSpec]) -> None:
         seen[s.gng_seed] = {"path": s.gng_path, **f.meta}
         store.put_artifact(name, Path(s.gng_path).read_bytes())
     store.put_artifact("gngs.json", json.dumps(seen, sort_keys=True))
-
-
-def stored_features(store: Store, gng_seed: int) -> FeatureMap:
-    """The feature map of GNG ``gng_seed`` as the store holds it."""
-    blob = store.artifact(f"gng-{gng_seed}.npz")
-    if blob is None:
-        raise ValueError(f"{store.path} holds no GNG for seed {gng_seed}")
-    with np.load(io.BytesIO(blob)) as data:
-        return FeatureMap(data["prototypes"])

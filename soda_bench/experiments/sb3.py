@@ -1,10 +1,10 @@
 """stable-baselines3 agents as experiment runs: the same store, seeds and budgets as SODA.
 
-An SB3 run trains for ``budget_steps`` primitive steps (wrapper steps of the options SMDP count
-their τ primitive steps) and writes one row per finished episode. A run is committed to the
-store in one transaction when it ends: a run killed midway is redone from its seed on resume,
-which gives the same episodes (SB3 on the CPU with a fixed seed and one thread is
-deterministic).
+An SB3 run (:func:`~soda_bench.experiments.runs.run_sb3`) trains for ``budget_steps`` primitive
+steps (wrapper steps of the options SMDP count their τ primitive steps) and writes one row per
+finished episode. A run is committed to the store in one transaction when it ends: a run killed
+midway is redone from its seed on resume, which gives the same episodes (SB3 on the CPU with a
+fixed seed and one thread is deterministic).
 """
 
 from __future__ import annotations
@@ -190,55 +190,6 @@ def train_sb3(
     model.learn(total_timesteps=budget_steps, callback=recorder)
     env.close()
     return recorder.episodes
-
-
-def run_sb3(spec: Any) -> int:
-    """An SB3 experiment run: train, then commit all its episodes in one transaction."""
-    from .config import config_from_json
-    from .runner import stored_features
-    from .store import Store
-
-    cfg = config_from_json(spec.config_json)
-    with Store(spec.db_path) as store:
-        if store.run_finished(spec.run_id):
-            return 0
-        features = stored_features(store, spec.gng_seed)
-
-    def report(steps: int) -> None:
-        with Store(spec.db_path) as store:
-            store.set_steps_done(spec.run_id, steps)
-
-    episodes = train_sb3(
-        spec.condition,
-        layout=cfg.layout,
-        seed=spec.run_seed,
-        budget_steps=cfg.budget_steps,
-        max_episode_steps=cfg.max_episode_steps,
-        gng_path=features,
-        options=cfg.options,
-        gamma=cfg.sarsa.gamma,
-        report=report,
-    )
-    rows = [
-        (
-            spec.run_id,
-            spec.condition,
-            spec.gng_seed,
-            spec.run_seed,
-            i,
-            e["return"],
-            e["steps"],
-            e["decisions"],
-            e["collisions"],
-            int(e["success"]),
-            int(e["truncated"]),
-            e["wall_time"],
-        )
-        for i, e in enumerate(episodes)
-    ]
-    with Store(spec.db_path) as store:
-        store.commit_batch(spec.run_id, rows, b"", len(rows), finished=True)
-    return len(rows)
 
 
 def is_sb3(agent: str) -> bool:
