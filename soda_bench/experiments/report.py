@@ -71,21 +71,25 @@ def final_block(n: int) -> int:
     return max(1, round(FINAL_FRACTION * n))
 
 
+def _episodes_by_run(store: Store, condition: str, columns: str) -> dict[str, np.ndarray]:
+    """Per run of ``condition``, in episode order: an (episodes, k) array of ``columns``."""
+    by_run: dict[str, list[tuple[float, ...]]] = {}
+    for run_id, *values in store.conn.execute(
+        f"SELECT run_id, {columns} FROM episodes WHERE condition = ? ORDER BY run_id, episode",
+        (condition,),
+    ):
+        by_run.setdefault(run_id, []).append(tuple(values))
+    return {run_id: np.array(v, dtype=float) for run_id, v in by_run.items()}
+
+
 def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
     """Per run of ``condition``, from its own episodes (runs may differ in length, e.g. under a
     step budget): success rate, return, primitive steps and decisions over its last 10% of
     episodes, success over its first 10%, episodes played and primitive steps used."""
-    cur = store.conn.execute(
-        "SELECT run_id, return, steps, success, decisions FROM episodes WHERE condition = ?"
-        " ORDER BY run_id, episode",
-        (condition,),
-    )
-    by_run: dict[str, list[tuple[float, float, float, float]]] = {}
-    for run_id, ret, steps, success, decisions in cur:
-        by_run.setdefault(run_id, []).append((ret, steps, success, decisions))
     out = {}
-    for run_id, eps in by_run.items():
-        a = np.array(eps, dtype=float)
+    for run_id, a in _episodes_by_run(
+        store, condition, "return, steps, success, decisions"
+    ).items():
         k = final_block(len(a))
         out[run_id] = {
             "success": float(a[-k:, 2].mean()),
@@ -101,13 +105,9 @@ def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
 
 def _run_series(store: Store, condition: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """(primitive steps, success) of every episode, for each run of ``condition``."""
-    by_run: dict[str, list[tuple[float, float]]] = {}
-    for run_id, steps, success in store.conn.execute(
-        "SELECT run_id, steps, success FROM episodes WHERE condition = ? ORDER BY run_id, episode",
-        (condition,),
-    ):
-        by_run.setdefault(run_id, []).append((steps, success))
-    return [(a[:, 0], a[:, 1]) for a in (np.array(v, dtype=float) for v in by_run.values())]
+    return [
+        (a[:, 0], a[:, 1]) for a in _episodes_by_run(store, condition, "steps, success").values()
+    ]
 
 
 def _se(a: np.ndarray) -> float:
@@ -279,6 +279,7 @@ def summary(results: str | Path) -> dict[str, Any]:
         out["agent_seconds"], out["primitive_steps"] = float(wall[0] or 0), int(wall[1] or 0)
         gngs = store.artifact("gngs.json")
         out["gngs"] = json.loads(gngs) if gngs else {}
+        out["command"] = store.meta("command")
     from ..policies import plan_route
 
     route = plan_route(load_layout(cfg.layout))
@@ -303,10 +304,7 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
     results = Path(results)
     s = summary(results)
     cfg = s["config"]
-    if command is None:
-        store, _ = _open(results)
-        with store:
-            command = store.meta("command")
+    command = command or s["command"]
     lines = [
         f"# soda_bench reproduction: preset `{cfg['name']}`",
         "",
