@@ -54,6 +54,34 @@ def unpack_checkpoint(blob: bytes) -> dict[str, Any]:
         return {"Q": data["Q"], **meta}
 
 
+def _episode_row(
+    spec: RunSpec,
+    episode: int,
+    return_: float,
+    steps: int,
+    decisions: int,
+    collisions: int,
+    success: bool,
+    truncated: bool,
+    wall_time: float,
+) -> tuple[Any, ...]:
+    """One row of the store's episodes table (``EPISODE_COLUMNS`` order)."""
+    return (
+        spec.run_id,
+        spec.condition,
+        spec.gng_seed,
+        spec.run_seed,
+        episode,
+        return_,
+        steps,
+        decisions,
+        collisions,
+        int(success),
+        int(truncated),
+        wall_time,
+    )
+
+
 def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
     """Play a run's remaining episodes into the store; returns the episodes it played.
     ``stop_after`` (tests) stops after that many episodes, as a kill would."""
@@ -84,21 +112,18 @@ def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
         batch: list[tuple[Any, ...]] = []
         budget = cfg.budget_steps or None
         while agent.episodes_done < cfg.episodes:
-            stats, _ = agent.run_episode()
+            st, _ = agent.run_episode()
             batch.append(
-                (
-                    spec.run_id,
-                    spec.condition,
-                    spec.gng_seed,
-                    spec.run_seed,
-                    stats.episode,
-                    stats.return_,
-                    stats.steps,
-                    stats.decisions,
-                    stats.collisions,
-                    int(stats.success),
-                    int(stats.truncated),
-                    stats.wall_time,
+                _episode_row(
+                    spec,
+                    st.episode,
+                    st.return_,
+                    st.steps,
+                    st.decisions,
+                    st.collisions,
+                    st.success,
+                    st.truncated,
+                    st.wall_time,
                 )
             )
             played += 1
@@ -144,18 +169,15 @@ def run_sb3(spec: RunSpec) -> int:
         report=report,
     )
     rows = [
-        (
-            spec.run_id,
-            spec.condition,
-            spec.gng_seed,
-            spec.run_seed,
+        _episode_row(
+            spec,
             i,
             e["return"],
             e["steps"],
             e["decisions"],
             e["collisions"],
-            int(e["success"]),
-            int(e["truncated"]),
+            e["success"],
+            e["truncated"],
             e["wall_time"],
         )
         for i, e in enumerate(episodes)
