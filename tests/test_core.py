@@ -23,6 +23,7 @@ from soda_bench.envs.gym_env import MazeEnv
 from soda_bench.envs.layouts import ASSETS_DIR
 
 SHORTEST_ROUTE = [FORWARD] * 160 + [RIGHT] * 10 + [FORWARD] * 160
+CASTERS = ("analytic", "mujoco")
 
 
 def beam_deg(i):
@@ -59,8 +60,9 @@ def by_hand(dist):
         ((5.0, 5.0, 90), 89, 1.0 / math.cos(math.radians(0.5))),
     ],
 )
-def test_beams_match_hand_computed_distances(pose, beam, expected):
-    sim = sim_at(*pose)
+@pytest.mark.parametrize("scan", CASTERS)
+def test_beams_match_hand_computed_distances(pose, beam, expected, scan):
+    sim = sim_at(*pose, scan=scan)
     assert sim.ranges[beam] == pytest.approx(by_hand(expected), abs=0.0101)
 
 
@@ -78,12 +80,12 @@ def test_scan_shape_rounding_and_range():
 def test_beams_never_hit_the_robot_itself():
     # Rays start inside the chassis: if its own geoms were hit, readings would be ~0.2 m.
     for x in (1.0, 3.0, 5.0):
-        assert sim_at(x, 5.0, 0).ranges.min() > 0.9
+        assert sim_at(x, 5.0, 0, scan="mujoco").ranges.min() > 0.9
 
 
 def test_no_hit_reads_max_range():
     # A layout open to the sky: with the walls gone every beam misses and reads 8 m.
-    sim = MazeSim(MazeConfig(layout="corridor"))
+    sim = MazeSim(MazeConfig(layout="corridor", scan="mujoco"))
     walls = [i for i in range(sim.model.ngeom) if sim.model.geom(i).name.startswith("wall")]
     sim.model.geom_rgba[walls, 3] = 0  # MuJoCo rays skip invisible geoms
     sim.reset()
@@ -114,9 +116,10 @@ def test_one_step_short_of_the_route_is_not_success():
     assert sim.distance_to_goal == pytest.approx(0.525)
 
 
-def test_driving_into_a_wall_costs_minus_5_and_leaves_the_pose():
+@pytest.mark.parametrize("scan", CASTERS)
+def test_driving_into_a_wall_costs_minus_5_and_leaves_the_pose(scan):
     # Corridor start at (0.5, 1.0) facing west: the end wall is 0.5 m ahead.
-    sim = sim_at(0.5, 1.0, 180, layout="corridor")
+    sim = sim_at(0.5, 1.0, 180, layout="corridor", scan=scan)
     moved = 0
     while True:
         before = sim.pose
@@ -139,14 +142,16 @@ def test_driving_into_a_wall_costs_minus_5_and_leaves_the_pose():
     assert sim.pose[0] == pytest.approx(ROBOT_RADIUS + 0.05)
 
 
-def test_turning_in_place_never_collides():
-    sim = sim_at(0.201, 1.0, 180, layout="corridor")  # 1 mm from the end wall
+@pytest.mark.parametrize("scan", CASTERS)
+def test_turning_in_place_never_collides(scan):
+    sim = sim_at(0.201, 1.0, 180, layout="corridor", scan=scan)  # 1 mm from the end wall
     for a in [LEFT] * 40 + [RIGHT] * 17:
         assert not sim.step(a).collided
 
 
-def test_kinematic_moves_are_exact_and_reversible():
-    sim = MazeSim(MazeConfig())
+@pytest.mark.parametrize("scan", CASTERS)
+def test_kinematic_moves_are_exact_and_reversible(scan):
+    sim = MazeSim(MazeConfig(scan=scan))
     x0, y0, th0 = sim.pose
     sim.step(FORWARD)
     assert sim.pose[0] == pytest.approx(x0 + 0.025, abs=1e-12)
@@ -168,9 +173,10 @@ def test_kinematic_moves_are_exact_and_reversible():
     assert sim.pose == pose
 
 
-def test_kinematic_pose_is_path_independent():
-    a = MazeSim(MazeConfig())
-    b = MazeSim(MazeConfig())
+@pytest.mark.parametrize("scan", CASTERS)
+def test_kinematic_pose_is_path_independent(scan):
+    a = MazeSim(MazeConfig(scan=scan))
+    b = MazeSim(MazeConfig(scan=scan))
     for act in [FORWARD] * 10 + [LEFT] * 5 + [FORWARD] * 4 + [RIGHT] * 5:
         a.step(act)
     for act in [LEFT] * 5 + [FORWARD] * 4 + [RIGHT] * 5 + [FORWARD] * 10:
@@ -214,14 +220,15 @@ def test_physics_mode_continuous_and_discrete_agree_on_the_motor_interface():
     assert a.pose == pytest.approx(b.pose, abs=1e-9)
 
 
-def test_continuous_kinematic_arc():
-    sim = MazeSim(MazeConfig(action_type="continuous"))
+@pytest.mark.parametrize("scan", CASTERS)
+def test_continuous_kinematic_arc(scan):
+    sim = MazeSim(MazeConfig(action_type="continuous", scan=scan))
     sim.step(np.array([1.0, 0.0], dtype=np.float32))
     assert sim.pose == pytest.approx((1.025, 5.0, 0.0))
     sim.step(np.array([0.0, -1.0]))
     assert sim.pose[2] == pytest.approx(-math.radians(9))
     # A quarter circle of radius v / w in 10 steps.
-    sim = MazeSim(MazeConfig(action_type="continuous"))
+    sim = MazeSim(MazeConfig(action_type="continuous", scan=scan))
     for _ in range(10):
         sim.step([1.0, 1.0])
     radius = 0.25 / (math.pi / 2)
@@ -258,6 +265,11 @@ def test_bad_config_values_name_the_value_and_the_choices():
         MazeConfig(physics_substeps=0)
     with pytest.raises(ValueError, match="step_reward=nan"):
         MazeConfig(step_reward=float("nan"))
+    with pytest.raises(ValueError, match="scan='raytrace'.*'analytic', 'mujoco'"):
+        MazeConfig(scan="raytrace")
+    with pytest.raises(ValueError, match="scan='analytic' is not allowed with dynamics='physics'"):
+        MazeConfig(dynamics="physics", scan="analytic")
+    assert MazeConfig().scan == "analytic" and MazeConfig(dynamics="physics").scan == "mujoco"
 
 
 def test_start_noise_is_seeded_and_collision_free():
@@ -320,36 +332,18 @@ def test_continuous_mode_rejects_a_discrete_int():
         sim.step(0)
 
 
-def test_scan_cache_replays_exactly_what_mujoco_computes():
+@pytest.mark.parametrize("action_type", ["discrete", "continuous"])
+def test_the_mjdata_catches_up_with_the_analytic_pose_when_read(action_type):
+    fast = MazeSim(MazeConfig(action_type=action_type))
+    ref = MazeSim(MazeConfig(action_type=action_type, scan="mujoco"))
     rng = np.random.default_rng(0)
-    plain = MazeSim(MazeConfig())
-    cached = MazeSim(MazeConfig(), scan_cache=50_000)
-    for _ in range(3):
-        plain.reset()
-        cached.reset()
-        # Hill-climbing-like probing: many poses are visited again.
-        for a in rng.integers(0, 4, 1500):
-            ra, rb = plain.step(int(a)), cached.step(int(a))
-            assert ra == rb
-            assert plain.pose == cached.pose
-            assert np.array_equal(plain.ranges, cached.ranges)
-    assert cached.cache_hits > 1000
-    # After hits the MjData lags the pose; sync() (renderers call it) catches it up.
-    cached.sync()
-    assert np.array_equal(cached.data.qpos, plain.data.qpos)
-    assert np.allclose(cached.data.sensordata, plain.data.sensordata)
-
-
-def test_scan_cache_is_dropped_when_the_lattice_changes():
-    cfg = MazeConfig(start_position_noise=0.3)
-    a, b = MazeSim(cfg, scan_cache=10_000), MazeSim(cfg)
-    rng_a, rng_b = np.random.default_rng(1), np.random.default_rng(1)
-    for _ in range(3):  # every noisy start is a new lattice
-        a.reset(rng_a)
-        b.reset(rng_b)
-        for act in [0] * 20 + [1] * 20 + [2] * 5 + [0] * 10:
-            a.step(act)
-            b.step(act)
-            assert np.array_equal(a.ranges, b.ranges) and a.pose == b.pose
-    with pytest.raises(ValueError, match="scan_cache=-1"):
-        MazeSim(MazeConfig(), scan_cache=-1)
+    for _ in range(50):
+        a = int(rng.integers(4)) if action_type == "discrete" else rng.uniform(-1, 1, 2)
+        fast.step(a)
+        ref.step(a)
+    assert fast.bound_data.qpos[0] != ref.bound_data.qpos[0]  # left behind for speed
+    # Reading .data (renderers, dm-control readers) brings qpos, kinematics and sensors up.
+    assert np.array_equal(fast.data.qpos, ref.data.qpos)
+    assert np.allclose(fast.data.site_xpos, ref.data.site_xpos, atol=1e-12)
+    assert np.allclose(fast.data.sensordata, ref.data.sensordata, atol=1e-9)
+    assert fast.data.time == ref.data.time

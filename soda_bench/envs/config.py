@@ -43,8 +43,10 @@ from ..protocol import (  # noqa: E402, F401 - re-exported for the envs
 
 Dynamics = Literal["kinematic", "physics"]
 ActionType = Literal["discrete", "continuous"]
+Scan = Literal["analytic", "mujoco"]
 DYNAMICS = ("kinematic", "physics")
 ACTION_TYPES = ("discrete", "continuous")
+SCANS = ("analytic", "mujoco")
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,11 @@ class MazeConfig:
         step_reward / collision_reward / goal_reward: the reward of an ordinary step, of a step
             that collided, and of the step that reaches the goal.
         physics_substeps: MuJoCo steps per 0.1 s control step in physics mode.
+        scan: the kinematic mode's caster and collision test: ``"analytic"`` (compiled 2-D
+            ray cast and disk-box test against the wall boxes the MJCF is built from, held beam
+            for beam against MuJoCo by the tests) or ``"mujoco"`` (MuJoCo's rangefinders and
+            collision, the reference). ``None`` picks ``"analytic"`` in kinematic mode and
+            ``"mujoco"`` in physics mode, which has no other caster.
     """
 
     layout: str | Path | Layout = "tmaze"
@@ -74,6 +81,7 @@ class MazeConfig:
     collision_reward: float = -5.0
     goal_reward: float = 0.0
     physics_substeps: int = 20
+    scan: Scan | None = None
     maze: Layout = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -94,4 +102,14 @@ class MazeConfig:
         value = self.physics_substeps
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"physics_substeps={value!r} is not allowed; use an integer >= 1")
+        if self.scan is None:
+            default = "analytic" if self.dynamics == "kinematic" else "mujoco"
+            object.__setattr__(self, "scan", default)
+        elif self.scan not in SCANS:
+            raise ValueError(f"scan={self.scan!r} is not allowed; use one of {SCANS} or None")
+        elif self.scan == "analytic" and self.dynamics == "physics":
+            raise ValueError(
+                "scan='analytic' is not allowed with dynamics='physics': the physics mode casts "
+                "with MuJoCo (the robot may tilt); use scan='mujoco' or None"
+            )
         object.__setattr__(self, "maze", load_layout(self.layout, robot_radius=ROBOT_RADIUS))

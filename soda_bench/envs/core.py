@@ -1,10 +1,14 @@
 """The one simulation core: pose, A0 and continuous steps in both dynamics modes, collisions,
 the 180-beam scan, reward and success. The Gymnasium env and the dm-control task both wrap it.
 
-Kinematic mode keeps the pose on an exact lattice while discrete actions are used: the heading
-is an integer count of 9 deg steps and the position is the start plus integer counts of 25 mm
-moves along each of the 20 lattice directions. A probe followed by its reverse therefore returns
-to the bit-identical pose, and so to the identical scan, whatever the order of moves.
+Kinematic mode steps through the compiled world of :mod:`soda_bench.world`: the pose lives on an
+exact lattice while discrete actions are used (the heading an integer count of 9 deg turns, the
+position the start plus integer counts of 25 mm moves along the 20 lattice directions), so a
+probe followed by its reverse returns to the bit-identical pose and scan. The caster and the
+collision test are the analytic ones (``scan="analytic"``, the default) or MuJoCo's
+(``scan="mujoco"``, the reference). With the analytic caster the MjData is brought up to date
+only when something reads it: :attr:`MazeSim.data`, :meth:`MazeSim.sync` (renderers, the
+dm-control Physics' readers). Physics mode is all MuJoCo.
 """
 
 from __future__ import annotations
@@ -13,31 +17,52 @@ import math
 from typing import Any, NamedTuple
 
 import mujoco
+import numba
 import numpy as np
 
+from .. import world as kw
 from .config import (
     ACTION_NAMES,
     BACKWARD,
     CONTROL_DT,
     DRIVE_SPEED,
-    DRIVE_STEP,
     FORWARD,
-    HEADING_STEPS,
     LEFT,
     MAX_RANGE,
     NUM_ACTIONS,
     NUM_BEAMS,
-    RANGE_RESOLUTION,
     RIGHT,
+    ROBOT_RADIUS,
     SUCCESS_TOL,
     TURN_RATE,
-    TURN_STEP,
     MazeConfig,
 )
-from .mjcf import build_mjcf
+from .mjcf import beam_angles, build_mjcf, wall_boxes
 
-_HALF = HEADING_STEPS // 2
 _START_TRIES = 1000
+
+
+def make_world(config: MazeConfig) -> kw.World:
+    """The compiled world of a maze task: the MJCF's wall boxes, the beams, goal and rewards."""
+    layout = config.maze
+    return kw.make_world(
+        wall_boxes(layout),
+        np.array(beam_angles()),
+        robot_radius=ROBOT_RADIUS,
+        goal=layout.goal,
+        success_radius=layout.goal_radius + SUCCESS_TOL,
+        start_heading=layout.start[2],
+        step_reward=config.step_reward,
+        collision_reward=config.collision_reward,
+        goal_reward=config.goal_reward,
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _analytic_step(boxes, beam_cos, beam_sin, lattice_dirs, params, state, a, raw, ranges):
+    # The one Python -> compiled call of an analytic A0 step (plain arrays unbox fastest).
+    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params)
+    return kw.step(world, state, a, raw, ranges)
 
 
 class StepResult(NamedTuple):
@@ -52,7 +77,7 @@ class MazeSim:
     """A robot in a maze, stepped at 10 Hz; owns no RNG and no episode bookkeeping.
 
     ``model`` and ``data`` may be given (the dm-control Physics owns its own); otherwise they
-    are compiled from the config's layout.
+    are compiled from the config's layout. The caster is ``config.scan``.
     """
 
     def __init__(
@@ -62,19 +87,19 @@ class MazeSim:
         model: mujoco.MjModel | None = None,
         data: mujoco.MjData | None = None,
         reset: bool = True,
-        scan_cache: int = 0,
     ) -> None:
         self.config = config
         self.layout = config.maze
         if model is None:
             model = mujoco.MjModel.from_xml_string(build_mjcf(self.layout))
         self.model = model
-        self.data = mujoco.MjData(model) if data is None else data
+        self._data = mujoco.MjData(model) if data is None else data
         m = model
         self._chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
         self.robot_radius = float(m.geom_size[self._chassis][0])
         self._physics = config.dynamics == "physics"
         self._discrete = config.action_type == "discrete"
+        self._analytic = config.scan == "analytic"
         if self._physics:
             m.opt.timestep = CONTROL_DT / config.physics_substeps
         else:
@@ -90,70 +115,75 @@ class MazeSim:
         self._sensor_flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._goal = self.layout.goal
         self._success_radius = self.layout.goal_radius + SUCCESS_TOL
-        self._sensordata = self.data.sensordata[:NUM_BEAMS]
-        self._buf = np.empty(NUM_BEAMS, dtype=np.float64)
+        self.world = make_world(config)
+        self._world_args = tuple(self.world)
+        self._state = kw.new_state()
+        self._raw = np.empty(NUM_BEAMS, dtype=np.float64)  # unrounded ranges
         self._ranges = np.empty(NUM_BEAMS, dtype=np.float32)
-        # Kinematic lattice poses are exact, so a pose's scan (or its collision) can be
-        # remembered and replayed bit for bit: hill-climbing probes and their reverses, and
-        # the corridors every episode drives again, skip MuJoCo entirely.
-        if isinstance(scan_cache, bool) or not isinstance(scan_cache, int) or scan_cache < 0:
-            raise ValueError(f"scan_cache={scan_cache!r} is not allowed; use an integer >= 0")
-        self._cache_size = 0 if self._physics else scan_cache
-        self._cache: dict[tuple[int, bytes], np.ndarray | None] = {}
-        self._cache_origin: tuple[float, float, float] | None = None
-        self._stale = False  # data's kinematics lag the pose after a cache hit; see sync()
-        self.cache_hits = self.cache_misses = 0
+        self._stale = False  # the MjData lags the pose (analytic caster); see sync()
         if reset:
             self.reset()
         else:  # bind to data that already holds a state (a copy); see restore_state
-            self._set_lattice_origin(*self.layout.start)
-            np.copyto(self._ranges, self._sensordata, casting="same_kind")
-
-    _POSE_FIELDS = (
-        "_origin",
-        "_theta0",
-        "_k",
-        "_counts",
-        "_dirs",
-        "_quats",
-        "_lattice",
-        "_x",
-        "_y",
-        "_th",
-    )
+            kw.set_origin(self._state, *self.layout.start)
+            np.copyto(self._ranges, self._data.sensordata[:NUM_BEAMS], casting="same_kind")
 
     def state(self) -> dict[str, Any]:
-        """The pose bookkeeping that MjData does not hold (the kinematic lattice) and the scan."""
-        out = {f: getattr(self, f) for f in self._POSE_FIELDS}
-        out["_counts"] = self._counts.copy()
-        out["_ranges"] = self._ranges.copy()
-        return out
+        """What MjData does not hold: the world state (pose and lattice) and the scan."""
+        return {
+            "world": self._state.copy(),
+            "raw": self._raw.copy(),
+            "ranges": self._ranges.copy(),
+            "stale": self._stale,
+        }
 
     def restore_state(self, state: dict[str, Any]) -> None:
         """Take over :meth:`state` from another sim whose MjData this sim's data copies."""
-        for f in self._POSE_FIELDS:
-            setattr(self, f, state[f])
-        self._counts = state["_counts"].copy()
-        self._ranges[:] = state["_ranges"]
-        self._cache.clear()
-        self._cache_origin = (*self._origin, self._theta0)
+        self._state[:] = state["world"]
+        self._raw[:] = state["raw"]
+        self._ranges[:] = state["ranges"]
+        self._stale = state["stale"]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        del state["_sensordata"]  # a view into data: rebuilt on the other side
-        state["_cache"] = {}  # a cache, not state: do not ship it to other processes
-        state["_cache_origin"] = None
+        del state["_world_args"]  # rebuilt from the world on the other side
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._sensordata = self.data.sensordata[:NUM_BEAMS]
+        self._world_args = tuple(self.world)
+
+    # ------------------------------------------------------------------ MjData
+    @property
+    def bound_data(self) -> mujoco.MjData:
+        """The MjData this sim steps, as it is (it may lag the pose; see :attr:`data`)."""
+        return self._data
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The MjData, brought up to date with the pose first (see :meth:`sync`)."""
+        if self._stale:
+            self.sync()
+        return self._data
+
+    def sync(self) -> None:
+        """Bring the MjData's pose, kinematics and rangefinders up to the core's pose. The
+        analytic caster leaves them behind for speed; renderers and readers call this."""
+        if self._stale:
+            self._write_pose(*self._pose3())
+            mujoco.mj_kinematics(self.model, self._data)
+            mujoco.mj_camlight(self.model, self._data)  # the tracking and top cameras
+            mujoco.mj_sensorPos(self.model, self._data)
+            self._stale = False
+
+    def _pose3(self) -> tuple[float, float, float]:
+        s = self._state
+        return float(s[kw.X]), float(s[kw.Y]), float(s[kw.TH])
 
     # ------------------------------------------------------------------ state
     def reset(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Put the robot at the start pose (perturbed when the config has noise and ``rng``
         is given), zero the clock and return the scan (a view; copy it to keep it)."""
-        m, d = self.model, self.data
+        m, d = self.model, self._data
         mujoco.mj_resetData(m, d)
         x0, y0, th0 = self.layout.start
         cfg = self.config
@@ -165,9 +195,7 @@ class MazeSim:
                 x += dx * cfg.start_position_noise
                 y += dy * cfg.start_position_noise
                 th += dth * cfg.start_heading_noise
-            self._set_lattice_origin(x, y, th)
-            self._write_pose(x, y, th)
-            if not self._collides():
+            if not self._collides_at(x, y, th):
                 break
         else:
             raise ValueError(
@@ -175,30 +203,19 @@ class MazeSim:
                 f"{cfg.start_position_noise} m of {self.layout.start[:2]} in {_START_TRIES} "
                 "tries; lower the noise"
             )
+        kw.set_origin(self._state, x, y, th)
         d.time = 0.0
-        mujoco.mj_forward(m, d)
-        return self._scan()
-
-    def _set_lattice_origin(self, x: float, y: float, th: float) -> None:
-        """Start a new exact lattice at (x, y, th): heading index 0, all move counts 0."""
-        self._origin = (x, y)
-        self._theta0 = th
-        self._k = 0
-        self._counts = np.zeros(_HALF, dtype=np.float64)
-        angles = th + np.arange(HEADING_STEPS) * TURN_STEP
-        self._dirs = DRIVE_STEP * np.stack([np.cos(angles[:_HALF]), np.sin(angles[:_HALF])], 1)
-        self._quats = np.stack(
-            [np.cos(angles / 2), np.zeros_like(angles), np.zeros_like(angles), np.sin(angles / 2)],
-            1,
-        )
-        self._lattice = True
-        self._x, self._y, self._th = x, y, th
-        if self._cache_origin != (x, y, th):  # cached scans belong to one lattice
-            self._cache.clear()
-            self._cache_origin = (x, y, th)
+        self._write_pose(x, y, th)
+        if self._analytic:
+            kw.reset_scan(self.world, self._state, self._raw, self._ranges)
+            self._stale = True
+        else:
+            mujoco.mj_forward(m, d)
+            self._read_sensors()
+        return self._ranges
 
     def _write_pose(self, x: float, y: float, th: float) -> None:
-        qpos = self.data.qpos
+        qpos = self._data.qpos
         qpos[0] = x
         qpos[1] = y
         qpos[2] = 0.0
@@ -206,9 +223,16 @@ class MazeSim:
         qpos[4] = qpos[5] = 0.0
         qpos[6] = math.sin(th / 2)
 
-    def _collides(self) -> bool:
-        """Compute kinematics and contacts at the current qpos; True if the chassis touches."""
-        m, d = self.model, self.data
+    def _collides_at(self, x: float, y: float, th: float) -> bool:
+        """Would the chassis touch a wall at (x, y, th)? Leaves qpos at that pose."""
+        if self._analytic:
+            return bool(kw.disk_collides(self.world.boxes, x, y, self.robot_radius))
+        self._write_pose(x, y, th)
+        return self._mujoco_collides()
+
+    def _mujoco_collides(self) -> bool:
+        """MuJoCo's kinematics and contacts at the current qpos; True if the chassis touches."""
+        m, d = self.model, self._data
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         if not self._physics:
@@ -216,35 +240,58 @@ class MazeSim:
         return self._chassis_contact()
 
     def _chassis_contact(self) -> bool:
-        n = self.data.ncon
-        return n > 0 and bool((self.data.contact.geom[:n] == self._chassis).any())
+        n = self._data.ncon
+        return n > 0 and bool((self._data.contact.geom[:n] == self._chassis).any())
 
-    def _scan(self) -> np.ndarray:
-        """Cast the beams from the current kinematics; round to 10 mm, no hit -> 8 m.
+    def _read_sensors(self) -> np.ndarray:
+        """MuJoCo's rangefinders at the current kinematics; round to 10 mm, no hit -> 8 m.
 
         The rangefinders' cutoff already clamps far hits to 8 m; only MuJoCo's -1 for a beam
-        that hits nothing (possible in a user's layout open to the sky) needs mapping.
+        that hits nothing (possible in a user's layout open to the sky) needs mapping. The
+        rounding is the same arithmetic as the analytic caster's.
         """
-        mujoco.mj_sensorPos(self.model, self.data)
-        self._stale = False
-        b = self._buf
-        np.multiply(self._sensordata, 1.0 / RANGE_RESOLUTION, out=b)
-        np.rint(b, out=b)
-        if b[b.argmin()] < 0:
-            np.copyto(b, MAX_RANGE / RANGE_RESOLUTION, where=b < 0)
-        np.multiply(b, RANGE_RESOLUTION, out=self._ranges, casting="same_kind")
+        mujoco.mj_sensorPos(self.model, self._data)
+        raw = self._raw
+        raw[:] = self._data.sensordata[:NUM_BEAMS]
+        np.copyto(raw, MAX_RANGE, where=raw < 0)
+        kw.round_scan(raw, self._ranges)
         return self._ranges
 
-    def scan_at(self, x: float, y: float, th: float) -> np.ndarray:
-        """The scan (a copy) the robot would read at (x, y, th); the robot stays where it is."""
-        qpos = self.data.qpos.copy()
-        self._write_pose(x, y, th)
-        mujoco.mj_kinematics(self.model, self.data)
-        scan = self._scan().copy()
-        self.data.qpos[:] = qpos
-        mujoco.mj_kinematics(self.model, self.data)
-        self._scan()
-        return scan
+    def scan_at(self, x: float, y: float, th: float, *, raw: bool = False) -> np.ndarray:
+        """The scan (a copy) the robot would read at (x, y, th), rounded unless ``raw``; the
+        robot stays where it is. Uses the config's caster."""
+        if self._analytic:
+            out = np.empty(NUM_BEAMS)
+            kw.cast(self.world, x, y, th, out)
+        else:
+            d = self._data
+            saved = d.qpos.copy()
+            self._write_pose(x, y, th)
+            mujoco.mj_kinematics(self.model, d)
+            mujoco.mj_sensorPos(self.model, d)
+            out = d.sensordata[:NUM_BEAMS].copy()
+            out[out < 0] = MAX_RANGE
+            d.qpos[:] = saved
+            mujoco.mj_kinematics(self.model, d)
+            mujoco.mj_sensorPos(self.model, d)
+        if raw:
+            return out
+        rounded = np.empty(NUM_BEAMS, dtype=np.float32)
+        kw.round_scan(out, rounded)
+        return rounded
+
+    def collides_at(self, x: float, y: float, th: float = 0.0) -> bool:
+        """Would the robot at (x, y) touch a wall? Uses the config's collision test; the robot
+        stays where it is."""
+        if self._analytic:
+            return self._collides_at(x, y, th)
+        d = self._data
+        saved = d.qpos.copy()
+        try:
+            return self._collides_at(x, y, th)
+        finally:
+            d.qpos[:] = saved
+            mujoco.mj_kinematics(self.model, d)
 
     # ------------------------------------------------------------------ readers
     @property
@@ -253,14 +300,19 @@ class MazeSim:
         return self._ranges
 
     @property
+    def raw_ranges(self) -> np.ndarray:
+        """The latest scan before rounding (float64[180], a view)."""
+        return self._raw
+
+    @property
     def pose(self) -> tuple[float, float, float]:
         """(x, y, heading) in metres and radians, heading wrapped to [-pi, pi)."""
         if self._physics:
-            q = self.data.qpos
+            q = self._data.qpos
             x, y = float(q[0]), float(q[1])
             th = math.atan2(2 * (q[3] * q[6] + q[4] * q[5]), 1 - 2 * (q[5] ** 2 + q[6] ** 2))
         else:
-            x, y, th = self._x, self._y, self._th
+            x, y, th = self._pose3()
         return x, y, (th + math.pi) % (2 * math.pi) - math.pi
 
     def _within_goal(self, x: float, y: float) -> bool:
@@ -278,7 +330,7 @@ class MazeSim:
 
     @property
     def time(self) -> float:
-        return float(self.data.time)
+        return float(self._data.time)
 
     # ------------------------------------------------------------------ stepping
     def check_action(self, action: Any) -> int | np.ndarray:
@@ -324,6 +376,8 @@ class MazeSim:
             if self._discrete and type(action) is int and 0 <= action < NUM_ACTIONS
             else self.check_action(action)
         )
+        d = self._data
+        cfg = self.config
         if self._physics:
             if type(a) is int:
                 v = DRIVE_SPEED * ((a == FORWARD) - (a == BACKWARD))
@@ -331,101 +385,42 @@ class MazeSim:
             else:
                 v, w = a[0] * DRIVE_SPEED, a[1] * TURN_RATE
             collided = self._physics_step(v, w)
-            x, y = float(self.data.qpos[0]), float(self.data.qpos[1])
+            x, y = float(d.qpos[0]), float(d.qpos[1])
+        elif type(a) is int and self._analytic:
+            code = _analytic_step(*self._world_args, self._state, a, self._raw, self._ranges)
+            self._stale = True
+            d.time += CONTROL_DT
+            if code & 2:
+                return StepResult(cfg.goal_reward, bool(code & 1), True)
+            return StepResult(cfg.collision_reward if code else cfg.step_reward, code == 1, False)
         else:
             if type(a) is int:
-                collided = self._lattice_step(a)
+                collided = self._mujoco_lattice_step(a)
             else:
                 collided = self._arc_step(float(a[0]), float(a[1]))
-            self.data.time += CONTROL_DT
-            x, y = self._x, self._y
-        cfg = self.config
+            d.time += CONTROL_DT
+            x, y = float(self._state[kw.X]), float(self._state[kw.Y])
         if self._within_goal(x, y):
             return StepResult(cfg.goal_reward, collided, True)
         return StepResult(cfg.collision_reward if collided else cfg.step_reward, collided, False)
 
-    def _lattice_step(self, a: int) -> bool:
-        m, d = self.model, self.data
-        if not self._lattice:
-            self._set_lattice_origin(self._x, self._y, self._th)
-        cache = self._cache if self._cache_size else None
-        if a >= LEFT:  # turning in place never collides: the robot is a disk
-            k = self._k = (self._k + (1 if a == LEFT else -1)) % HEADING_STEPS
-            self._th = self._theta0 + k * TURN_STEP
-            d.qpos[3:7] = self._quats[k]
-            if cache is not None:
-                key = (k, self._counts.tobytes())
-                hit = cache.get(key)
-                if hit is not None:
-                    self.cache_hits += 1
-                    self._ranges[:] = hit
-                    self._stale = True
-                    return False
-            mujoco.mj_kinematics(m, d)
-            self._scan()
-            if cache is not None:
-                self._remember(key, self._ranges.copy())
-            return False
-        k = self._k
-        j, sign = (k, 1.0) if k < _HALF else (k - _HALF, -1.0)
-        if a == BACKWARD:
-            sign = -sign
-        counts = self._counts
-        counts[j] += sign
-        qpos = d.qpos
-        if cache is not None:
-            key = (k, counts.tobytes())
-            if key in cache:
-                self.cache_hits += 1
-                hit = cache[key]
-                if hit is None:  # a remembered collision
-                    counts[j] -= sign
-                    return True
-                x, y = counts @ self._dirs
-                self._x, self._y = float(x + self._origin[0]), float(y + self._origin[1])
-                qpos[0] = self._x
-                qpos[1] = self._y
-                self._ranges[:] = hit
-                self._stale = True
-                return False
-        x, y = counts @ self._dirs
-        x += self._origin[0]
-        y += self._origin[1]
-        qpos[0] = x
-        qpos[1] = y
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_collision(m, d)
-        if d.ncon:  # the floor is off in kinematic mode: every contact is chassis-wall
-            counts[j] -= sign
-            qpos[0] = self._x
-            qpos[1] = self._y
-            self._stale = True  # the scan is unchanged: the robot did not move
-            if cache is not None:
-                self._remember(key, None)
-            return True
-        self._x, self._y = float(x), float(y)
-        self._scan()
-        if cache is not None:
-            self._remember(key, self._ranges.copy())
+    def _mujoco_lattice_step(self, a: int) -> bool:
+        """The reference A0 step: the same lattice pose, MuJoCo's collision and rangefinders."""
+        self.sync()
+        token = kw.advance(self._state, a)
+        self._write_pose(*self._pose3())
+        if token >= 0 and self._mujoco_collides():
+            kw.undo(self._state, token)
+            self._write_pose(*self._pose3())
+            mujoco.mj_kinematics(self.model, self._data)
+            return True  # the scan is unchanged: the robot did not move
+        mujoco.mj_kinematics(self.model, self._data)
+        self._read_sensors()
         return False
-
-    def _remember(self, key: tuple[int, bytes], value: np.ndarray | None) -> None:
-        self.cache_misses += 1
-        if len(self._cache) >= self._cache_size:
-            self._cache.clear()  # simple and amortised; the hot poses come back at once
-        self._cache[key] = value
-
-    def sync(self) -> None:
-        """Bring the MjData's kinematics and sensors up to the pose (after cache hits), for
-        anything that reads the data itself, such as a renderer."""
-        if self._stale:
-            mujoco.mj_kinematics(self.model, self.data)
-            mujoco.mj_sensorPos(self.model, self.data)
-            self._stale = False
 
     def _arc_step(self, u: float, s: float) -> bool:
         """A continuous step: the exact unicycle arc of (u * 0.25 m/s, s * 90 deg/s) for 0.1 s."""
-        x, y, th = self._x, self._y, self._th
+        x, y, th = self._pose3()
         v, w = u * DRIVE_SPEED, s * TURN_RATE
         if abs(w) > 1e-12:
             nx = x + v / w * (math.sin(th + w * CONTROL_DT) - math.sin(th))
@@ -433,19 +428,28 @@ class MazeSim:
         else:
             nx, ny = x + v * CONTROL_DT * math.cos(th), y + v * CONTROL_DT * math.sin(th)
         nth = th + w * CONTROL_DT
-        self._write_pose(nx, ny, nth)
-        if v != 0.0 and self._collides():
-            self._write_pose(x, y, th)
-            mujoco.mj_kinematics(self.model, self.data)
+        if not self._analytic:
+            self.sync()
+        if v != 0.0 and self._collides_at(nx, ny, nth):
+            if not self._analytic:
+                self._write_pose(x, y, th)
+                mujoco.mj_kinematics(self.model, self._data)
             return True
-        mujoco.mj_kinematics(self.model, self.data)
-        self._lattice = False
-        self._x, self._y, self._th = nx, ny, nth
-        self._scan()
+        st = self._state
+        st[kw.X], st[kw.Y], st[kw.TH] = nx, ny, nth
+        st[kw.LATTICE] = 0.0  # the next discrete step starts a new lattice here
+        if self._analytic:
+            kw.cast(self.world, nx, ny, nth, self._raw)
+            kw.round_scan(self._raw, self._ranges)
+            self._stale = True
+        else:
+            self._write_pose(nx, ny, nth)
+            mujoco.mj_kinematics(self.model, self._data)
+            self._read_sensors()
         return False
 
     def _physics_step(self, v: float, w: float) -> bool:
-        m, d = self.model, self.data
+        m, d = self.model, self._data
         r, b = self._wheel_radius, self._half_track
         d.ctrl[0] = (v - w * b) / r
         d.ctrl[1] = (v + w * b) / r
@@ -460,7 +464,7 @@ class MazeSim:
         finally:
             m.opt.disableflags &= ~self._sensor_flag
         mujoco.mj_kinematics(m, d)
-        self._scan()
+        self._read_sensors()
         return collided
 
     def info(self, result: StepResult | None = None) -> dict[str, Any]:
@@ -478,7 +482,7 @@ class MazeSim:
             "collided": collided,
             "distance_to_goal": dist,
             "is_success": success,
-            "time": float(self.data.time),
+            "time": float(self._data.time),
             "reward_time": cfg.step_reward if stepped and not success else 0.0,
             "reward_collision": (
                 cfg.collision_reward - cfg.step_reward if collided and not success else 0.0

@@ -51,7 +51,7 @@ class MazePhysics(dm_mujoco.Physics):
 
     @property
     def sim(self) -> MazeSim:
-        if self._sim is None or self._sim.data is not self.data.ptr:
+        if self._sim is None or self._sim.bound_data is not self.data.ptr:
             self.bind(self._config)  # after copy() or unpickling: new data
         return self._sim
 
@@ -78,6 +78,13 @@ class MazePhysics(dm_mujoco.Physics):
     def render(self, *args: Any, **kwargs: Any) -> Any:
         self.sim.sync()
         return super().render(*args, **kwargs)
+
+    @property
+    def named(self) -> Any:
+        # The analytic caster leaves MjData behind the pose: bring it up to date for readers.
+        if self._sim is not None:
+            self._sim.sync()
+        return super().named
 
     def set_action(self, action: Any) -> None:
         self._action = self.sim.check_action(action)

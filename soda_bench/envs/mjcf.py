@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
+import numpy as np
+
 from .config import (
     BEAM_HEIGHT,
     BEAM_START_DEG,
@@ -25,7 +27,19 @@ def beam_angles() -> list[float]:
 
 
 def _fmt(*values: float) -> str:
-    return " ".join(f"{v:.9g}" for v in values)
+    # Shortest round-trip repr: MuJoCo parses back the very doubles the analytic caster uses.
+    return " ".join(repr(float(v)) for v in values)
+
+
+def wall_boxes(layout: Layout) -> np.ndarray:
+    """The wall boxes (n, 4) as ``x0, y0, x1, y1``, computed the way MuJoCo sees the MJCF's
+    boxes (centre -+ half-size), so that the analytic caster and MuJoCo share one geometry."""
+    out = []
+    for r in layout.wall_rects(WALL_BORDER):
+        cx, cy = (r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2
+        hx, hy = (r.x1 - r.x0) / 2, (r.y1 - r.y0) / 2
+        out.append((cx - hx, cy - hy, cx + hx, cy + hy))
+    return np.array(out, dtype=np.float64)
 
 
 def build_mjcf(layout: Layout) -> str:

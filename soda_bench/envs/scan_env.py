@@ -26,8 +26,6 @@ class ScanEnv:
         config: the maze task (defaults to the paper's T-maze).
         max_episode_steps: steps after which ``truncated`` is set.
         track_coverage: record which ``COVERAGE_BIN`` bins the robot centre visits.
-        scan_cache: remember the scans of up to this many kinematic lattice poses (about
-            1 KB each) and replay them instead of casting rays again; 0 turns it off.
     """
 
     def __init__(
@@ -36,7 +34,6 @@ class ScanEnv:
         *,
         max_episode_steps: int = MAX_EPISODE_STEPS,
         track_coverage: bool = False,
-        scan_cache: int = 200_000,
         **config_kwargs: Any,
     ) -> None:
         if config is None:
@@ -48,7 +45,7 @@ class ScanEnv:
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps={max_episode_steps!r}: use an integer >= 1")
         self.config = config
-        self.sim = MazeSim(config, scan_cache=scan_cache)
+        self.sim = MazeSim(config)
         self.max_episode_steps = max_episode_steps
         self.steps = 0
         self._rng = np.random.default_rng()

@@ -1,0 +1,320 @@
+"""The compiled kinematic world: the lattice step, disk-versus-wall collision and the 180-beam
+scan as an exact 2-D ray cast against the layout's wall boxes.
+
+This layer sits below both faces of the maze: :mod:`soda_bench.envs.core` steps through it (and
+keeps MuJoCo as the reference caster and the physics mode), and the compiled agent loops in
+:mod:`soda_bench.agents.fast` call the same functions, so the agents never need MuJoCo. It holds
+arrays and numbers only: no files, no processes, no config parsing.
+
+Why numba: it compiles these loops to machine code from wheels on every platform the rest of the
+stack supports, with no compiler on the user's machine, and ``cache=True`` keeps the machine
+code on disk so that a second process (a pool worker, the next run) starts in milliseconds.
+
+A robot's state is one float64 vector (``STATE_SIZE``) so that it is plain data to copy,
+pickle and checkpoint, and so that N robots are one (N, STATE_SIZE) array:
+
+* ``X, Y, TH``: the pose (metres, radians, heading unwrapped);
+* ``OX, OY, TH0``: the lattice origin (the episode's start pose);
+* ``K``: the heading as a count of 9 deg turns from ``TH0`` (0..39);
+* ``LATTICE``: 1 while the pose is on the lattice (0 after a continuous step);
+* ``COUNTS``: 20 counts of 25 mm moves along the lattice directions ``TH0 + j * 9 deg``
+  (moves along ``j + 20`` are negative counts of ``j``), exact small integers;
+* ``STEPS``: the lattice step vectors of the origin, (dx_j, dy_j) for j = 0..19.
+
+Positions are ``origin + sum_j counts_j * step_j`` summed in a fixed order: a probe followed by
+its reverse returns to the bit-identical pose, and so to the bit-identical scan.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+# Kept equal to soda_bench.envs.config (a test checks); this module imports nothing of the envs.
+NUM_BEAMS = 180
+HEADING_STEPS = 40
+HALF_HEADINGS = HEADING_STEPS // 2
+TURN_STEP = math.pi / 2 * 0.1  # 9 deg
+DRIVE_STEP = 0.25 * 0.1  # 25 mm
+MAX_RANGE = 8.0
+INV_RESOLUTION = 1.0 / 0.01  # readings are rounded to 10 mm
+RESOLUTION = 0.01
+FORWARD, BACKWARD, LEFT, RIGHT = 0, 1, 2, 3
+
+X, Y, TH, OX, OY, TH0, K, LATTICE = range(8)
+COUNTS = 8
+STEPS = COUNTS + HALF_HEADINGS
+STATE_SIZE = STEPS + 2 * HALF_HEADINGS
+
+# params: the scalars of a world
+(
+    P_RADIUS,
+    P_GOAL_X,
+    P_GOAL_Y,
+    P_SUCCESS_R,
+    P_STEP_REWARD,
+    P_COLLISION_REWARD,
+    P_GOAL_REWARD,
+    P_TH0,
+) = range(8)
+NUM_PARAMS = 8
+LATTICE_DIRS = 9 * (HEADING_STEPS - 1) + NUM_BEAMS
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+class World(NamedTuple):
+    """A maze as the kernels see it.
+
+    Attributes:
+        boxes: (n, 4) wall boxes ``x0, y0, x1, y1`` (metres), the ones the MJCF is built from.
+        beam_cos, beam_sin: cos and sin of each beam's angle relative to the heading.
+        lattice_dirs: (531, 4) beam directions dx, dy, 1/dx, 1/dy at ``TH0 + (q - 89.5) deg``:
+            the lattice of the start heading has no other directions (see :func:`cast_state`).
+        params: ``NUM_PARAMS`` scalars (robot radius, goal, squared success radius, rewards).
+    """
+
+    boxes: np.ndarray
+    beam_cos: np.ndarray
+    beam_sin: np.ndarray
+    lattice_dirs: np.ndarray
+    params: np.ndarray
+
+
+def make_world(
+    boxes: np.ndarray,
+    beam_angles: np.ndarray,
+    *,
+    robot_radius: float,
+    goal: tuple[float, float],
+    success_radius: float,
+    start_heading: float = 0.0,
+    step_reward: float = -1.0,
+    collision_reward: float = -5.0,
+    goal_reward: float = 0.0,
+) -> World:
+    """A :class:`World` from wall boxes and beam angles (radians, relative to the heading)."""
+    boxes = np.ascontiguousarray(boxes, dtype=np.float64)
+    if boxes.ndim != 2 or boxes.shape[1] != 4 or len(boxes) == 0:
+        raise ValueError(f"boxes must have shape (n, 4) with n >= 1, got {boxes.shape}")
+    if not (boxes[:, 0] < boxes[:, 2]).all() or not (boxes[:, 1] < boxes[:, 3]).all():
+        raise ValueError("every box needs x0 < x1 and y0 < y1")
+    angles = np.asarray(beam_angles, dtype=np.float64)
+    if angles.shape != (NUM_BEAMS,):
+        raise ValueError(f"beam_angles must have shape ({NUM_BEAMS},), got {angles.shape}")
+    params = np.zeros(NUM_PARAMS)
+    params[P_RADIUS] = robot_radius
+    params[P_GOAL_X], params[P_GOAL_Y] = goal
+    params[P_SUCCESS_R] = success_radius
+    params[P_STEP_REWARD] = step_reward
+    params[P_COLLISION_REWARD] = collision_reward
+    params[P_GOAL_REWARD] = goal_reward
+    params[P_TH0] = start_heading
+    if not np.allclose(np.diff(np.degrees(angles)), 1.0):
+        raise ValueError("the lattice direction table needs beams 1 deg apart")
+    q = np.arange(LATTICE_DIRS)
+    table = start_heading + np.radians(np.degrees(angles[0]) + q)
+    dx, dy = np.cos(table), np.sin(table)
+    with np.errstate(divide="ignore"):
+        lattice_dirs = np.stack([dx, dy, 1.0 / dx, 1.0 / dy], 1)
+    return World(boxes, np.cos(angles), np.sin(angles), lattice_dirs, params)
+
+
+# ---------------------------------------------------------------------------- geometry
+@_jit
+def disk_collides(boxes: np.ndarray, x: float, y: float, r: float) -> bool:
+    """True if the disk of radius ``r`` at (x, y) overlaps a box (touching counts)."""
+    r2 = r * r
+    for b in range(boxes.shape[0]):
+        dx = max(boxes[b, 0] - x, 0.0, x - boxes[b, 2])
+        dy = max(boxes[b, 1] - y, 0.0, y - boxes[b, 3])
+        if dx * dx + dy * dy <= r2:
+            return True
+    return False
+
+
+@_jit
+def _slabs(boxes: np.ndarray, x: float, y: float, th: float, dirs: np.ndarray, out: np.ndarray):
+    """Nearest slab-test hit of each beam (rows of ``dirs``: dx, dy, 1/dx, 1/dy), capped at 8 m.
+
+    The loop over beams is innermost and branch-free so that it vectorises. A beam parallel to
+    a slab has an infinite inverse, which puts it inside the slab for all t or never, as it
+    should. A box wholly behind the robot (the beams cover only the forward half-plane) is
+    skipped.
+    """
+    hx, hy = math.cos(th), math.sin(th)
+    for i in range(NUM_BEAMS):
+        out[i] = MAX_RANGE
+    for b in range(boxes.shape[0]):
+        x0 = boxes[b, 0] - x
+        y0 = boxes[b, 1] - y
+        x1 = boxes[b, 2] - x
+        y1 = boxes[b, 3] - y
+        if max(x0 * hx, x1 * hx) + max(y0 * hy, y1 * hy) < 0.0:
+            continue
+        for i in range(NUM_BEAMS):
+            ta = x0 * dirs[i, 2]
+            tb = x1 * dirs[i, 2]
+            lo = min(ta, tb)
+            hi = max(ta, tb)
+            ta = y0 * dirs[i, 3]
+            tb = y1 * dirs[i, 3]
+            lo = max(lo, min(ta, tb))
+            hi = min(hi, max(ta, tb))
+            t = lo if (lo <= hi and lo >= 0.0) else MAX_RANGE
+            out[i] = min(out[i], t)
+
+
+@_jit
+def beam_dirs(world: World, th: float, out: np.ndarray) -> None:
+    """Beam directions at heading ``th`` as rows dx, dy, 1/dx, 1/dy."""
+    c, s = math.cos(th), math.sin(th)
+    for i in range(NUM_BEAMS):
+        dx = c * world.beam_cos[i] - s * world.beam_sin[i]
+        dy = s * world.beam_cos[i] + c * world.beam_sin[i]
+        out[i, 0] = dx
+        out[i, 1] = dy
+        out[i, 2] = 1.0 / dx
+        out[i, 3] = 1.0 / dy
+
+
+@_jit
+def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
+    """Unrounded ranges of the 180 beams from the pose (x, y, th), capped at 8 m."""
+    dirs = np.empty((NUM_BEAMS, 4))
+    beam_dirs(world, th, dirs)
+    _slabs(world.boxes, x, y, th, dirs, out)
+
+
+@_jit
+def cast_state(world: World, state: np.ndarray, out: np.ndarray) -> None:
+    """The ranges at a robot's pose. On the lattice of the world's start heading the beam
+    directions come from a table (heading k's beam i is row 9 k + i: the beams and the turns
+    are whole degrees apart), which spares 360 divisions a scan."""
+    x, y, th = state[X], state[Y], state[TH]
+    if state[LATTICE] != 0.0 and state[TH0] == world.params[P_TH0]:
+        q = 9 * int(state[K])
+        _slabs(world.boxes, x, y, th, world.lattice_dirs[q : q + NUM_BEAMS], out)
+    else:
+        cast(world, x, y, th, out)
+
+
+@_jit
+def round_scan(raw: np.ndarray, out: np.ndarray) -> None:
+    """Round ranges to 10 mm into ``out`` (float32), the same arithmetic as the MuJoCo path."""
+    for i in range(raw.shape[0]):
+        out[i] = np.float32(np.rint(raw[i] * INV_RESOLUTION) * RESOLUTION)
+
+
+# ---------------------------------------------------------------------------- lattice
+@_jit
+def set_origin(state: np.ndarray, x: float, y: float, th: float) -> None:
+    """Start a new lattice at (x, y, th): heading count 0, all move counts 0."""
+    state[X], state[Y], state[TH] = x, y, th
+    state[OX], state[OY], state[TH0] = x, y, th
+    state[K] = 0.0
+    state[LATTICE] = 1.0
+    for j in range(HALF_HEADINGS):
+        a = th + j * TURN_STEP
+        state[COUNTS + j] = 0.0
+        state[STEPS + 2 * j] = DRIVE_STEP * math.cos(a)
+        state[STEPS + 2 * j + 1] = DRIVE_STEP * math.sin(a)
+
+
+@_jit
+def lattice_xy(state: np.ndarray) -> tuple[float, float]:
+    sx = 0.0
+    sy = 0.0
+    for j in range(HALF_HEADINGS):
+        n = state[COUNTS + j]
+        if n != 0.0:
+            sx += n * state[STEPS + 2 * j]
+            sy += n * state[STEPS + 2 * j + 1]
+    return state[OX] + sx, state[OY] + sy
+
+
+@_jit
+def advance(state: np.ndarray, a: int) -> int:
+    """Apply A0 action ``a`` to the lattice pose with no collision check; return what
+    :func:`undo` needs to take a move back (-1 for a turn, which never collides)."""
+    if state[LATTICE] == 0.0:  # after a continuous step: a new lattice from here
+        set_origin(state, state[X], state[Y], state[TH])
+    k = int(state[K])
+    if a >= LEFT:
+        k = (k + (1 if a == LEFT else -1)) % HEADING_STEPS
+        state[K] = k
+        state[TH] = state[TH0] + k * TURN_STEP
+        return -1
+    if k < HALF_HEADINGS:
+        j, sign = k, 1
+    else:
+        j, sign = k - HALF_HEADINGS, -1
+    if a == BACKWARD:
+        sign = -sign
+    state[COUNTS + j] += sign
+    state[X], state[Y] = lattice_xy(state)
+    return 2 * j + (1 if sign > 0 else 0)
+
+
+@_jit
+def undo(state: np.ndarray, token: int) -> None:
+    """Take back the move :func:`advance` returned ``token`` for."""
+    if token < 0:
+        return
+    state[COUNTS + token // 2] -= 1.0 if token % 2 else -1.0
+    state[X], state[Y] = lattice_xy(state)
+
+
+@_jit
+def move(world: World, state: np.ndarray, a: int) -> bool:
+    """Apply A0 action ``a`` to the pose (not the scan); True if it collided (no move)."""
+    token = advance(state, a)
+    if token >= 0 and disk_collides(world.boxes, state[X], state[Y], world.params[P_RADIUS]):
+        undo(state, token)
+        return True
+    return False
+
+
+@_jit
+def within_goal(world: World, x: float, y: float) -> bool:
+    p = world.params
+    return math.hypot(x - p[P_GOAL_X], y - p[P_GOAL_Y]) <= p[P_SUCCESS_R]
+
+
+@_jit
+def step(world: World, state: np.ndarray, a: int, raw: np.ndarray, ranges: np.ndarray) -> int:
+    """One kinematic A0 step with the analytic caster: moves the pose, updates the unrounded
+    (``raw``) and rounded (``ranges``) scan when the robot moved, and returns a code:
+    bit 0 collided, bit 1 reached the goal."""
+    collided = move(world, state, a)
+    if not collided:
+        cast_state(world, state, raw)
+        round_scan(raw, ranges)
+    code = 1 if collided else 0
+    if within_goal(world, state[X], state[Y]):
+        code |= 2
+    return code
+
+
+@_jit
+def reward_of(world: World, code: int) -> float:
+    p = world.params
+    if code & 2:
+        return p[P_GOAL_REWARD]
+    if code & 1:
+        return p[P_COLLISION_REWARD]
+    return p[P_STEP_REWARD]
+
+
+@_jit
+def reset_scan(world: World, state: np.ndarray, raw: np.ndarray, ranges: np.ndarray) -> None:
+    """The scan at the state's pose (after :func:`set_origin` or a restore)."""
+    cast_state(world, state, raw)
+    round_scan(raw, ranges)
+
+
+def new_state() -> np.ndarray:
+    return np.zeros(STATE_SIZE)
