@@ -84,6 +84,23 @@ class World(NamedTuple):
     params: np.ndarray
 
 
+class Robot(NamedTuple):
+    """One robot as a compiled loop takes it: its world and views of an env's own buffers, so
+    that the loop steps the env itself (pose and scan) and the env reads on where it stopped.
+
+    Attributes:
+        world: the maze.
+        state: float64[STATE_SIZE], the pose and lattice (see the module docstring).
+        raw: float64[180], the latest unrounded ranges.
+        ranges: float32[180], the latest scan as the env reports it (10 mm, 8 m cap).
+    """
+
+    world: World
+    state: np.ndarray
+    raw: np.ndarray
+    ranges: np.ndarray
+
+
 def make_world(
     boxes: np.ndarray,
     beam_angles: np.ndarray,

@@ -404,6 +404,23 @@ class MazeSim:
             return StepResult(cfg.goal_reward, collided, True)
         return StepResult(cfg.collision_reward if collided else cfg.step_reward, collided, False)
 
+    def robot(self) -> kw.Robot | None:
+        """This sim as a compiled loop steps it (views of its own buffers), or None when its
+        steps are not the analytic kinematic A0 steps (physics, ``scan="mujoco"``, continuous
+        actions). A loop that stepped it must call :meth:`advance_clock` with its steps."""
+        if self._physics or not self._analytic or not self._discrete:
+            return None
+        return kw.Robot(self.world, self._state, self._raw, self._ranges)
+
+    def advance_clock(self, steps: int) -> None:
+        """Account for ``steps`` A0 steps that a compiled loop took on :meth:`robot`."""
+        d = self._data
+        t = d.time
+        for _ in range(steps):  # the same float sums as stepping one at a time
+            t += CONTROL_DT
+        d.time = t
+        self._stale = True
+
     def _mujoco_lattice_step(self, a: int) -> bool:
         """The reference A0 step: the same lattice pose, MuJoCo's collision and rangefinders."""
         self.sync()

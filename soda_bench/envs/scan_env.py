@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..protocol import Transition
+from ..world import Robot
 from .config import MAX_EPISODE_STEPS, MazeConfig
 from .core import MazeSim
 
@@ -85,6 +86,19 @@ class ScanEnv:
             result.collided,
             self.sim.pose,
         )
+
+    def kernel(self) -> Robot | None:
+        """The compiled world this env steps through, with views of its buffers, for compiled
+        agent loops; None when the env steps otherwise (physics, ``scan="mujoco"``, continuous
+        actions). A loop that stepped it reports its steps through :meth:`advance`."""
+        if self._track:
+            return None  # coverage is recorded step by step
+        return self.sim.robot()
+
+    def advance(self, steps: int) -> None:
+        """Account for ``steps`` primitive steps a compiled loop took on :meth:`kernel`."""
+        self.steps += steps
+        self.sim.advance_clock(steps)
 
     def random_scans(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Scans (n, 180) at uniformly random collision-free poses; the robot does not move."""
