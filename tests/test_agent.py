@@ -15,6 +15,7 @@ from soda_bench.agents.options import (
     OptionConfig,
     OptionRunner,
 )
+from soda_bench.agents.rng import TieRng
 from soda_bench.agents.sarsa import SarsaConfig, SmdpSarsa
 from soda_bench.agents.soda import SodaAgent
 
@@ -137,7 +138,7 @@ def test_option_config_validation():
 # ---------------------------------------------------------------- SMDP Sarsa(λ)
 def test_sarsa_updates_by_hand_with_a_multi_step_option():
     cfg = SarsaConfig(lam=0.9, alpha=0.2, gamma=0.9)
-    L = SmdpSarsa(2, 2, cfg, rng=np.random.default_rng(0))
+    L = SmdpSarsa(2, 2, cfg, rng=TieRng(0))
     # Episode 1: s0 --o1 (ρ = -3, τ = 3)--> s1 --o' (ρ = -1)--> terminal.
     L.begin_episode(0)
     o_next = L.update(0, 1, -3.0, 3, 1)
@@ -171,7 +172,7 @@ def test_truncation_bootstraps_or_is_terminal_by_switch():
 
 
 def test_greedy_breaks_ties_at_random():
-    L = SmdpSarsa(1, 4, rng=np.random.default_rng(0))
+    L = SmdpSarsa(1, 4, rng=TieRng(0))
     picks = {L.greedy(0) for _ in range(100)}
     assert picks == {0, 1, 2, 3}
     L.Q[0, 2] = 1.0
@@ -180,7 +181,7 @@ def test_greedy_breaks_ties_at_random():
 
 def test_sarsa_solves_a_chain():
     n, goal = 12, 11
-    L = SmdpSarsa(n, 2, rng=np.random.default_rng(0))
+    L = SmdpSarsa(n, 2, rng=TieRng(0))
     lengths = []
     for _ in range(60):
         s, o, steps = 0, L.begin_episode(0), 0

@@ -178,6 +178,17 @@ def test_another_config_in_the_same_directory_is_refused(finished, cache):
         reproduce(tiny(episodes=7), finished, cache_dir=cache, progress=False)
 
 
+def test_a_store_of_another_results_version_is_refused(finished, cache, tmp_path):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(finished, old)
+    with Store(old / DB_NAME) as s:
+        s.set_meta("results_version", "1")
+    with pytest.raises(ValueError, match="results version 1; this soda_bench makes version 2"):
+        reproduce(tiny(), old, cache_dir=cache, progress=False)
+
+
 def test_kill_minus_9_and_the_same_command_again(finished, cache, tmp_path):
     out = tmp_path / "killed"
     args = [

@@ -8,9 +8,56 @@ winner, argmax_j f_j = the nearest prototype, is the SMDP state.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 RESPONSE_EXPONENT = 4.0  # z
+
+
+@numba.njit(cache=True, nogil=True)
+def sq_distances(Wt: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """‖x − w_j‖² for every unit j into ``out``; ``Wt`` holds the prototypes as columns (D, n).
+
+    Summed beam by beam in order, all units at once: the inner loop over units vectorises with
+    no reordering of any unit's sum, so every caller (the Python agent, the compiled loops)
+    gets the same bits, and an input equal to a prototype gives exactly 0.
+    """
+    n = Wt.shape[1]
+    for j in range(n):
+        out[j] = 0.0
+    for i in range(Wt.shape[0]):
+        xi = x[i]
+        for j in range(n):
+            d = xi - Wt[i, j]
+            out[j] += d * d
+
+
+@numba.njit(cache=True, nogil=True)
+def argmin(d: np.ndarray) -> int:
+    """The first index of the smallest value (numpy's argmin tie rule)."""
+    best = 0
+    for j in range(1, d.shape[0]):
+        if d[j] < d[best]:
+            best = j
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def activation_of(d: np.ndarray, unit: int, half_z: float) -> float:
+    """f_unit from the squared distances ``d`` (eq. 5): (d_min / d_j)^(z/2) normalised, which
+    keeps d^(-z/2) from underflowing; one-hot on an exact match (d_min == 0)."""
+    j = argmin(d)
+    if d[j] == 0.0:
+        return 1.0 if unit == j else 0.0
+    total = 0.0
+    mine = 0.0
+    for k in range(d.shape[0]):
+        r = d[j] / d[k]
+        r = r * r if half_z == 2.0 else r**half_z
+        total += r
+        if k == unit:
+            mine = r
+    return mine / total
 
 
 class FeatureMap:
@@ -23,49 +70,31 @@ class FeatureMap:
         if not z > 0:
             raise ValueError(f"response exponent z={z!r} is not allowed; use a number > 0")
         self.W = W
+        self.Wt = np.ascontiguousarray(W.T)  # (D, n): the layout sq_distances reads fastest
         self.z = float(z)
-        self._half_z = self.z / 2.0
-        self._sqn = np.einsum("ij,ij->i", W, W)
+        self.half_z = self.z / 2.0
+        self._d = np.empty(W.shape[0])
 
     @property
     def n_units(self) -> int:
         return self.W.shape[0]
 
     def sq_distances(self, x: np.ndarray) -> np.ndarray:
-        """‖x − w_j‖² for every unit (clipped at 0 against rounding)."""
-        d = self._sqn - 2.0 * (self.W @ x)
-        d += x @ x
-        return np.maximum(d, 0.0, out=d)
+        """‖x − w_j‖² for every unit (a new array)."""
+        out = np.empty(self.n_units)
+        sq_distances(self.Wt, np.asarray(x, dtype=np.float64), out)
+        return out
 
     def winner(self, x: np.ndarray) -> int:
-        return int((self._sqn - 2.0 * (self.W @ x)).argmin())
-
-    def _ratios(self, x: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """(d_min / d_j)^(z/2) for every unit, or None on an exact match; and the winner."""
-        d = self.sq_distances(x)
-        j = int(d.argmin())
-        # An exact match computes as 0 or a rounding residue far below any real distance.
-        if d[j] <= 1e-12 * (self._sqn[j] + 1.0) and (d[j] == 0.0 or np.array_equal(x, self.W[j])):
-            return None, j
-        r = np.divide(d[j], d, out=d)  # scaling by d_min keeps d^(-z/2) from underflowing
-        if self._half_z == 2.0:
-            r *= r
-        else:
-            r **= self._half_z
-        return r, j
+        sq_distances(self.Wt, x, self._d)
+        return argmin(self._d)
 
     def activations(self, x: np.ndarray) -> np.ndarray:
         """All n normalised activations of input ``x`` (they sum to 1)."""
-        r, j = self._ratios(x)
-        if r is None:  # an exact match: one-hot
-            out = np.zeros(self.n_units)
-            out[j] = 1.0
-            return out
-        return r / r.sum()
+        d = self.sq_distances(x)
+        return np.array([activation_of(d, k, self.half_z) for k in range(self.n_units)])
 
     def activation(self, x: np.ndarray, unit: int) -> float:
         """f_unit(x), the quantity hill-climbing climbs."""
-        r, j = self._ratios(x)
-        if r is None:
-            return 1.0 if unit == j else 0.0
-        return float(r[unit] / r.sum())
+        sq_distances(self.Wt, x, self._d)
+        return activation_of(self._d, unit, self.half_z)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .rng import TieRng
+
 
 @dataclass(frozen=True)
 class SarsaConfig:
@@ -51,7 +53,7 @@ class SmdpSarsa:
         n_actions: int,
         config: SarsaConfig | None = None,
         *,
-        rng: np.random.Generator | None = None,
+        rng: TieRng | None = None,
     ) -> None:
         if n_states < 1 or n_actions < 1:
             raise ValueError(f"need n_states >= 1 and n_actions >= 1, got {n_states}, {n_actions}")
@@ -59,14 +61,14 @@ class SmdpSarsa:
         self.Q = np.full((n_states, n_actions), float(self.config.q_init))
         self.e = np.zeros_like(self.Q)
         self._last_tau = 0
-        self.rng = rng if rng is not None else np.random.default_rng()
+        self.rng = rng if rng is not None else TieRng()
 
     def greedy(self, s: int) -> int:
         """argmax_o Q(s, o), ties broken uniformly at random."""
         q = self.Q[s].tolist()  # a handful of values: plain Python beats numpy here
         top = max(q)
         best = [i for i, v in enumerate(q) if v == top]
-        return best[0] if len(best) == 1 else best[int(self.rng.integers(len(best)))]
+        return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
 
     def begin_episode(self, s: int) -> int:
         """Clear the traces and choose the first option."""

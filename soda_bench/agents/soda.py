@@ -9,9 +9,11 @@ from typing import Any, Literal
 import numpy as np
 
 from ..protocol import NUM_ACTIONS
+from .fast import CompiledLoops
 from .features import FeatureMap
 from .interface import AgentEnv
 from .options import OptionConfig, OptionRunner
+from .rng import TieRng
 from .sarsa import SarsaConfig, SmdpSarsa
 
 Condition = Literal["A0", "A1"]
@@ -53,6 +55,10 @@ class SodaAgent:
         options: control-law settings.
         seed: seeds the env's starts (each episode's from (seed, episode)) and the learner's
             tie-breaking.
+        compiled: run unrecorded episodes through the compiled loops of
+            :mod:`soda_bench.agents.fast` when the env hands out a kernel (``env.kernel()``);
+            they give the same results as the Python reference path, which runs otherwise
+            (``False``, recorded episodes, envs without a kernel).
     """
 
     def __init__(
@@ -64,6 +70,7 @@ class SodaAgent:
         sarsa: SarsaConfig | None = None,
         options: OptionConfig | None = None,
         seed: int | None = None,
+        compiled: bool = True,
     ) -> None:
         if condition not in CONDITIONS:
             raise ValueError(f"condition={condition!r} is not allowed; use one of {CONDITIONS}")
@@ -76,10 +83,12 @@ class SodaAgent:
             env, features, gamma=self.sarsa_config.gamma, config=options or OptionConfig()
         )
         self.seed = seed
-        rng = np.random.default_rng(None if seed is None else [seed, 1])
+        rng = TieRng(None if seed is None else [seed, 1])
         self.learner = SmdpSarsa(features.n_units, NUM_ACTIONS, self.sarsa_config, rng=rng)
         self.episodes_done = 0
         self.steps_done = 0  # primitive steps over all episodes
+        self.compiled = compiled
+        self.env = env
 
     @property
     def Q(self) -> np.ndarray:
@@ -96,7 +105,7 @@ class SodaAgent:
         """Everything that carries over between episodes (traces are cleared at each start)."""
         return {
             "Q": self.learner.Q.copy(),
-            "rng": self.learner.rng.bit_generator.state,
+            "rng": self.learner.rng.get_state(),
             "episodes_done": self.episodes_done,
             "steps_done": self.steps_done,
         }
@@ -106,12 +115,93 @@ class SodaAgent:
         if Q.shape != self.learner.Q.shape:
             raise ValueError(f"checkpoint Q has shape {Q.shape}, this agent {self.learner.Q.shape}")
         self.learner.Q[:] = Q
-        self.learner.rng.bit_generator.state = state["rng"]
+        self.learner.rng.set_state(state["rng"])
         self.episodes_done = int(state["episodes_done"])
         self.steps_done = int(state.get("steps_done", 0))
 
     def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
         """Run and learn from one episode; optionally record its decisions and path."""
+        kernel = getattr(self.env, "kernel", None)
+        if self.compiled and not record and kernel is not None and kernel() is not None:
+            return self._run_episode_compiled(), None
+        return self._run_episode_python(record)
+
+    def _run_episode_compiled(self) -> EpisodeStats:
+        """:meth:`_run_episode_python` with the primitive steps in compiled code: one call per
+        A0 episode, one per A1 option (the Sarsa update between options stays in Python)."""
+        t0 = time.perf_counter()
+        runner, learner, env = self.runner, self.learner, self.env
+        s = runner.reset(seed=self.episode_seed(self.episodes_done))
+        loops = CompiledLoops(
+            env.kernel(),
+            self.features.Wt,
+            half_z=self.features.half_z,
+            config=runner.config,
+            gamma=runner.gamma,
+        )
+        loops.load_scan()
+        env_steps, max_steps = env.steps, env.max_episode_steps
+        steps = collisions = decisions = 0
+        ret = 0.0
+        terminated = truncated = False
+        if runner.config.initial_hill_climb:
+            res = loops.option(-1, env_steps, max_steps)
+            env_steps += res.tau
+            steps, ret, collisions = res.tau, res.rho, res.collisions
+            terminated, truncated = res.terminated, res.truncated
+            s = res.winner
+        if not (terminated or truncated) and self.condition == "A0":
+            n, ret, decisions, hits, terminated, truncated = loops.a0_episode(
+                learner, s, env_steps, max_steps, ret
+            )
+            env_steps += n
+            steps += n
+            collisions += hits
+        elif not (terminated or truncated):
+            o = learner.begin_episode(s)
+            while o is not None:
+                res = loops.option(o, env_steps, max_steps)
+                env_steps += res.tau
+                decisions += 1
+                steps += res.tau
+                ret += res.rho
+                collisions += res.collisions
+                terminated, truncated = res.terminated, res.truncated
+                o = learner.update(
+                    s, o, res.rho, res.tau, res.winner, terminated=terminated, truncated=truncated
+                )
+                s = res.winner
+        env.advance(env_steps - env.steps)
+        runner.x = loops.x.copy()
+        runner.pose = getattr(env, "pose", None)
+        return self._finish_episode(t0, ret, steps, decisions, collisions, terminated, truncated)
+
+    def _finish_episode(
+        self,
+        t0: float,
+        ret: float,
+        steps: int,
+        decisions: int,
+        collisions: int,
+        terminated: bool,
+        truncated: bool,
+    ) -> EpisodeStats:
+        stats = EpisodeStats(
+            episode=self.episodes_done,
+            return_=ret,
+            steps=steps,
+            decisions=decisions,
+            collisions=collisions,
+            success=terminated,
+            truncated=truncated and not terminated,
+            wall_time=time.perf_counter() - t0,
+        )
+        self.episodes_done += 1
+        self.steps_done += steps
+        return stats
+
+    def _run_episode_python(self, record: bool) -> tuple[EpisodeStats, EpisodeTrace | None]:
+        """The readable reference: control laws and learner in plain Python, step by step."""
         t0 = time.perf_counter()
         runner, learner = self.runner, self.learner
         s = runner.reset(seed=self.episode_seed(self.episodes_done))
@@ -155,16 +245,5 @@ class SodaAgent:
                 s, o, res.rho, res.tau, res.winner, terminated=terminated, truncated=truncated
             )
             s = res.winner
-        stats = EpisodeStats(
-            episode=self.episodes_done,
-            return_=ret,
-            steps=steps,
-            decisions=decisions,
-            collisions=collisions,
-            success=terminated,
-            truncated=truncated and not terminated,
-            wall_time=time.perf_counter() - t0,
-        )
-        self.episodes_done += 1
-        self.steps_done += steps
+        stats = self._finish_episode(t0, ret, steps, decisions, collisions, terminated, truncated)
         return stats, trace

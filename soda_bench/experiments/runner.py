@@ -16,7 +16,7 @@ from ..agents.gng import gng_config, load_gng
 from ..envs.layouts import load_layout
 from .config import ExperimentConfig, config_from_json
 from .runs import DB_NAME, RunSpec
-from .store import LEARNED_EPISODE, Store
+from .store import LEARNED_EPISODE, RESULTS_VERSION, Store
 
 
 def default_cache_dir() -> Path:
@@ -30,6 +30,8 @@ def gng_cache_key(cfg: ExperimentConfig, gng_seed: int) -> str:
         "gng": asdict(gng_config(cfg.gng_config)),
         "steps": cfg.gng_steps,
         "seed": gng_seed,
+        # A new results version may train other networks from the same walk: retrain.
+        "results_version": RESULTS_VERSION,
     }
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -83,12 +85,24 @@ def open_store(cfg: ExperimentConfig, out: Path) -> Store:
     """The store of ``out``, created for ``cfg`` or checked to belong to it."""
     store = Store(out / DB_NAME)
     known = store.meta("config_hash")
+    version = store.meta("results_version")
     if known is None:
-        with store.transaction() as c:  # both or neither: a kill between them must not matter
+        with store.transaction() as c:  # all or none: a kill between them must not matter
             c.execute(
                 "INSERT INTO meta (key, value) VALUES (?, ?)", ("config_hash", cfg.config_hash())
             )
             c.execute("INSERT INTO meta (key, value) VALUES (?, ?)", ("config", cfg.to_json()))
+            c.execute(
+                "INSERT INTO meta (key, value) VALUES (?, ?)",
+                ("results_version", str(RESULTS_VERSION)),
+            )
+    elif version != str(RESULTS_VERSION):
+        store.close()
+        raise ValueError(
+            f"{out} holds results of soda_bench results version {version or 1}; this soda_bench "
+            f"makes version {RESULTS_VERSION}, whose runs would not continue them (see "
+            "CHANGELOG.md); give another --out, or rerun into an empty one"
+        )
     elif known != cfg.config_hash():
         store.close()
         raise ValueError(

@@ -59,6 +59,11 @@ CREATE TABLE IF NOT EXISTS artifacts (
 );
 """
 
+# Bumped whenever the same config would store other results, so that an old store is refused
+# rather than resumed into a mix. 2: the compiled kinematic world (analytic caster, lattice
+# sums in a fixed order) and the learner's counter-based tie-breaking stream.
+RESULTS_VERSION = 2
+
 LEARNED_EPISODE = "learned_a1_episode.json"  # artifact: the replayed learned A1 episode
 
 EPISODE_COLUMNS = (

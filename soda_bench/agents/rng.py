@@ -1,0 +1,52 @@
+"""The learner's tie-breaking RNG: a counter-based SplitMix64 stream.
+
+Draw n of a stream is a pure function of (key, n), so the readable Python agent and the
+compiled loops (which both call :func:`draw_index`) make exactly the same draws, and a
+checkpoint stores the whole generator as two integers.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11, _S53 = (np.uint64(v) for v in (30, 27, 31, 11, 53))
+KEY, COUNTER = 0, 1
+
+
+@numba.njit(cache=True, nogil=True)
+def draw_index(rng: np.ndarray, n: int) -> int:
+    """The next draw of stream ``rng`` (uint64[2]: key, counter) as an index in [0, n)."""
+    rng[COUNTER] += np.uint64(1)
+    z = rng[KEY] + rng[COUNTER] * _GOLDEN
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    z = z ^ (z >> _S31)
+    # The top 53 bits as a fraction of 2^53, times n: unbiased to 2^-53 for the n <= 4 here.
+    return int(((z >> _S11) * np.uint64(n)) >> _S53)
+
+
+class TieRng:
+    """A tie-breaking stream: ``integers(n)`` like numpy's, state ``(key, counter)``."""
+
+    def __init__(self, seed: int | list[int] | None = None) -> None:
+        key = np.random.SeedSequence(seed).generate_state(1, np.uint64)[0]
+        self.state = np.array([key, 0], dtype=np.uint64)
+
+    def integers(self, n: int) -> int:
+        return draw_index(self.state, n)
+
+    def get_state(self) -> dict[str, int]:
+        return {"key": int(self.state[KEY]), "counter": int(self.state[COUNTER])}
+
+    def set_state(self, state: dict[str, int]) -> None:
+        try:
+            self.state[:] = (int(state["key"]), int(state["counter"]))
+        except (KeyError, TypeError, ValueError, OverflowError):
+            raise ValueError(
+                f"tie-breaking RNG state {state!r} is not allowed: it must be "
+                "{'key': int, 'counter': int} (a checkpoint of another soda_bench version?)"
+            ) from None
