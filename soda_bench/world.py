@@ -72,7 +72,7 @@ class World(NamedTuple):
     Attributes:
         boxes: (n, 4) wall boxes ``x0, y0, x1, y1`` (metres), the ones the MJCF is built from.
         beam_cos, beam_sin: cos and sin of each beam's angle relative to the heading.
-        lattice_dirs: (531, 4) beam directions dx, dy, 1/dx, 1/dy at ``TH0 + (q - 89.5) deg``:
+        lattice_dirs: (4, 531) beam directions dx, dy, 1/dx, 1/dy at ``TH0 + (q - 89.5) deg``:
             the lattice of the start heading has no other directions (see :func:`cast_state`).
         params: ``NUM_PARAMS`` scalars (robot radius, goal, squared success radius, rewards).
     """
@@ -136,7 +136,7 @@ def make_world(
     table = start_heading + np.radians(np.degrees(angles[0]) + q)
     dx, dy = np.cos(table), np.sin(table)
     with np.errstate(divide="ignore"):
-        lattice_dirs = np.stack([dx, dy, 1.0 / dx, 1.0 / dy], 1)
+        lattice_dirs = np.stack([dx, dy, 1.0 / dx, 1.0 / dy])
     return World(boxes, np.cos(angles), np.sin(angles), lattice_dirs, params)
 
 
@@ -154,13 +154,16 @@ def disk_collides(boxes: np.ndarray, x: float, y: float, r: float) -> bool:
 
 
 @_jit
-def _slabs(boxes: np.ndarray, x: float, y: float, th: float, dirs: np.ndarray, out: np.ndarray):
-    """Nearest slab-test hit of each beam (rows of ``dirs``: dx, dy, 1/dx, 1/dy), capped at 8 m.
+def _faces(boxes: np.ndarray, x: float, y: float, th: float, dirs: np.ndarray, q: int, out):
+    """Nearest wall hit of each beam, capped at 8 m; beam i's direction is column ``q + i``
+    of ``dirs`` (rows dx, dy, 1/dx, 1/dy).
 
-    The loop over beams is innermost and branch-free so that it vectorises. A beam parallel to
-    a slab has an infinite inverse, which puts it inside the slab for all t or never, as it
-    should. A box wholly behind the robot (the beams cover only the forward half-plane) is
-    skipped.
+    From outside a box only the faces turned towards the robot can be hit first: at most one
+    x-face and one y-face. A beam hits the x-face at X at t = X / dx if the hit's y lies on
+    the face; this is the slab test's entry parameter, computed the same way, and it skips the
+    faces that cannot count. A box wholly behind the robot (the beams cover only the forward
+    half-plane) is skipped. The loops over beams are branch-free so that they vectorise; a
+    beam parallel to a face has an infinite inverse and never hits it.
     """
     hx, hy = math.cos(th), math.sin(th)
     for i in range(NUM_BEAMS):
@@ -172,49 +175,51 @@ def _slabs(boxes: np.ndarray, x: float, y: float, th: float, dirs: np.ndarray, o
         y1 = boxes[b, 3] - y
         if max(x0 * hx, x1 * hx) + max(y0 * hy, y1 * hy) < 0.0:
             continue
-        for i in range(NUM_BEAMS):
-            ta = x0 * dirs[i, 2]
-            tb = x1 * dirs[i, 2]
-            lo = min(ta, tb)
-            hi = max(ta, tb)
-            ta = y0 * dirs[i, 3]
-            tb = y1 * dirs[i, 3]
-            lo = max(lo, min(ta, tb))
-            hi = min(hi, max(ta, tb))
-            t = lo if (lo <= hi and lo >= 0.0) else MAX_RANGE
-            out[i] = min(out[i], t)
+        if x0 > 0.0 or x1 < 0.0:
+            face = x0 if x0 > 0.0 else x1
+            for i in range(NUM_BEAMS):
+                t = face * dirs[2, q + i]
+                h = t * dirs[1, q + i]
+                hit = (t >= 0.0) & (h >= y0) & (h <= y1)
+                out[i] = min(out[i], t if hit else MAX_RANGE)
+        if y0 > 0.0 or y1 < 0.0:
+            face = y0 if y0 > 0.0 else y1
+            for i in range(NUM_BEAMS):
+                t = face * dirs[3, q + i]
+                h = t * dirs[0, q + i]
+                hit = (t >= 0.0) & (h >= x0) & (h <= x1)
+                out[i] = min(out[i], t if hit else MAX_RANGE)
 
 
 @_jit
 def beam_dirs(world: World, th: float, out: np.ndarray) -> None:
-    """Beam directions at heading ``th`` as rows dx, dy, 1/dx, 1/dy."""
+    """Beam directions at heading ``th`` as rows dx, dy, 1/dx, 1/dy of ``out`` (4, 180)."""
     c, s = math.cos(th), math.sin(th)
     for i in range(NUM_BEAMS):
         dx = c * world.beam_cos[i] - s * world.beam_sin[i]
         dy = s * world.beam_cos[i] + c * world.beam_sin[i]
-        out[i, 0] = dx
-        out[i, 1] = dy
-        out[i, 2] = 1.0 / dx
-        out[i, 3] = 1.0 / dy
+        out[0, i] = dx
+        out[1, i] = dy
+        out[2, i] = 1.0 / dx
+        out[3, i] = 1.0 / dy
 
 
 @_jit
 def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
     """Unrounded ranges of the 180 beams from the pose (x, y, th), capped at 8 m."""
-    dirs = np.empty((NUM_BEAMS, 4))
+    dirs = np.empty((4, NUM_BEAMS))
     beam_dirs(world, th, dirs)
-    _slabs(world.boxes, x, y, th, dirs, out)
+    _faces(world.boxes, x, y, th, dirs, 0, out)
 
 
 @_jit
 def cast_state(world: World, state: np.ndarray, out: np.ndarray) -> None:
     """The ranges at a robot's pose. On the lattice of the world's start heading the beam
-    directions come from a table (heading k's beam i is row 9 k + i: the beams and the turns
-    are whole degrees apart), which spares 360 divisions a scan."""
+    directions come from a table (heading k's beam i is column 9 k + i: the beams and the
+    turns are whole degrees apart), which spares 360 divisions a scan."""
     x, y, th = state[X], state[Y], state[TH]
     if state[LATTICE] != 0.0 and state[TH0] == world.params[P_TH0]:
-        q = 9 * int(state[K])
-        _slabs(world.boxes, x, y, th, world.lattice_dirs[q : q + NUM_BEAMS], out)
+        _faces(world.boxes, x, y, th, world.lattice_dirs, 9 * int(state[K]), out)
     else:
         cast(world, x, y, th, out)
 
