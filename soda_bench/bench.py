@@ -1,15 +1,30 @@
-"""Speed figures: µs per env step in both dynamics modes against the raw MuJoCo floor.
+"""Speed figures, all against the raw MuJoCo floor measured in the same run.
 
-The floor replays the very poses a random walk visited in the same model and does only what
-any implementation must: write the pose, mj_kinematics, mj_collision and the 180-beam
+The floor replays the very poses a random walk visited in the same model and does only what any
+MuJoCo implementation must: write the pose, mj_kinematics, mj_collision and the 180-beam
 mj_sensorPos (no rounding, no reward, no Python wrapper). Variants are timed in interleaved
-rounds and each reports its median round, because these machines are shared and noisy.
+rounds and each reports its median round, because these machines are shared and noisy: only
+ratios measured in one run mean anything.
+
+Sections (``soda-bench bench [SECTION ...]``):
+
+* ``env``: the floor; the core step with each caster; ``gymnasium.make`` steps; physics mode.
+* ``vector``: the native vector env per robot-step for several N.
+* ``agent``: a primitive step of A0 and A1 runs all-in (fresh learners over real episodes,
+  learning included), compiled and, for scale, the Python reference; GNG training per walk
+  step.
+* ``compile``: first-call compile time in a process with an empty numba cache, and in a second
+  process that reuses it.
 """
 
 from __future__ import annotations
 
+import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 from typing import Any
@@ -21,6 +36,18 @@ import numpy as np
 from .envs.config import MazeConfig
 from .envs.core import MazeSim
 from .envs.registration import ENV_IDS
+
+SECTIONS = ("env", "vector", "agent", "compile")
+FLOOR = "mujoco floor (kinematics+collision+180 rays)"
+# The speed targets of the compiled fast path, as ratios to the floor (docs/speed.md).
+TARGETS = {
+    "env kinematic analytic (gymnasium.make)": 0.5,
+    "vector env N=1 (per robot-step)": 0.1,
+    "vector env N=16 (per robot-step)": 0.1,
+    "vector env N=256 (per robot-step)": 0.1,
+    "A0 primitive step all-in (compiled)": 0.2,
+    "A1 primitive step all-in (compiled)": 0.15,
+}
 
 
 def _random_actions(n: int, seed: int) -> list[int]:
@@ -60,7 +87,7 @@ def _core_runner(sim: MazeSim, actions: list[int]) -> Callable[[], int]:
 
 def _floor_runner(layout: str, actions: list[int]) -> Callable[[], int]:
     """Raw MuJoCo on the same model and the same visited poses."""
-    sim = MazeSim(MazeConfig(layout=layout))
+    sim = MazeSim(MazeConfig(layout=layout, scan="mujoco"))
     poses = []
     for a in actions:
         sim.step(a)
@@ -84,143 +111,195 @@ def _floor_runner(layout: str, actions: list[int]) -> Callable[[], int]:
     return run
 
 
-def bench_env(
+def _vector_runner(env_id: str, n: int, robot_steps: int, seed: int) -> Callable[[], int]:
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    steps = max(1, robot_steps // n)
+    actions = np.random.default_rng(seed).integers(0, 4, (steps, n))
+
+    def run() -> int:
+        env.reset(seed=seed)
+        step = env.step
+        for a in actions:
+            step(a)
+        return steps * n
+
+    return run
+
+
+def _agent_runner(
+    features: Any, condition: str, steps: int, seed: int, *, compiled: bool
+) -> Callable[[], int]:
+    """A fresh learner (Q = 0) playing whole episodes until ``steps`` primitive steps: what a
+    run's first episodes cost, learning included."""
+    from .agents.soda import SodaAgent
+    from .envs.scan_env import ScanEnv
+
+    def run() -> int:
+        agent = SodaAgent(ScanEnv(), features, condition=condition, seed=seed, compiled=compiled)
+        done = 0
+        while done < steps:
+            done += agent.run_episode()[0].steps
+        return done
+
+    return run
+
+
+def _rows(samples: dict[str, list[float]], floor: float) -> list[dict[str, Any]]:
+    rows = []
+    for name, xs in samples.items():
+        us = statistics.median(xs)
+        row = {"variant": name, "us_per_step": us, "steps_per_s": 1e6 / us, "ratio": us / floor}
+        if name in TARGETS:
+            row["target"] = TARGETS[name]
+        rows.append(row)
+    return rows
+
+
+def _compile_seconds(cache_dir: str) -> float:
+    """Seconds for a new process to import soda_bench and run every compiled function once."""
+    code = (
+        "import time; t = time.perf_counter(); "
+        "from soda_bench.bench import warm_up; warm_up(); "
+        "print(time.perf_counter() - t)"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True
+    )
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def warm_up() -> None:
+    """Run every compiled kernel once (compiling it, or loading it from numba's cache)."""
+    from .agents import FeatureMap, SodaAgent, gng_config, train_gng
+    from .envs.scan_env import ScanEnv
+
+    env = ScanEnv(max_episode_steps=50)
+    gng = train_gng(env, gng_config("literal", lam=20), steps=100, seed=0)
+    for condition in ("A0", "A1"):
+        SodaAgent(env, FeatureMap(gng.W), condition=condition, seed=0).run_episode()
+    gym.make("soda_bench/TMaze-v0").reset(seed=0)
+    vec = gym.make_vec("soda_bench/TMaze-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    vec.step(np.zeros(2, dtype=np.int64))
+
+
+def bench(
+    sections: tuple[str, ...] = SECTIONS,
     *,
     layout: str = "tmaze",
     steps: int = 5000,
     physics_steps: int = 500,
-    rounds: int = 7,
+    vector_sizes: tuple[int, ...] = (1, 16, 256),
+    agent_steps: int = 100_000,
+    python_agent_steps: int = 10_000,
+    gng_steps: int = 500_000,
+    rounds: int = 5,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Median µs per step of each variant over ``rounds`` interleaved rounds."""
-    actions = _random_actions(steps, seed)
+    """Median µs per step of each variant of ``sections`` over ``rounds`` interleaved rounds,
+    with the floor measured in the same rounds; plus GNG training and compile times (measured
+    once each: they are long, or once per process)."""
+    unknown = [s for s in sections if s not in SECTIONS]
+    if unknown:
+        raise ValueError(f"unknown bench sections {unknown}; use some of {SECTIONS}")
+    for name, value in (("steps", steps), ("rounds", rounds), ("agent_steps", agent_steps)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name}={value!r} is not allowed; use an integer >= 1")
     MazeConfig(layout=layout)  # a bad layout fails here, with the shipped names
     env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])  # any layout runs through the T-maze id
-    variants: dict[str, Callable[[], int]] = {
-        "mujoco floor (kinematics+collision+180 rays)": _floor_runner(layout, actions),
-        "core kinematic (MazeSim.step)": _core_runner(MazeSim(MazeConfig(layout=layout)), actions),
-        "env kinematic (gymnasium.make)": _env_runner(gym.make(env_id, layout=layout), actions),
-        "env kinematic (unwrapped)": _env_runner(
-            gym.make(env_id, layout=layout).unwrapped, actions
-        ),
-        "env physics (gymnasium.make)": _env_runner(
+    actions = _random_actions(steps, seed)
+    variants: dict[str, Callable[[], int]] = {FLOOR: _floor_runner(layout, actions)}
+    extra: dict[str, Any] = {}
+    if "env" in sections:
+        for scan in ("analytic", "mujoco"):
+            sim = MazeSim(MazeConfig(layout=layout, scan=scan))
+            variants[f"core kinematic {scan} (MazeSim.step)"] = _core_runner(sim, actions)
+            variants[f"env kinematic {scan} (gymnasium.make)"] = _env_runner(
+                gym.make(env_id, layout=layout, scan=scan), actions
+            )
+        variants["env physics (gymnasium.make)"] = _env_runner(
             gym.make(env_id, layout=layout, dynamics="physics"), actions[:physics_steps]
-        ),
-    }
-    for run in variants.values():  # warm up
+        )
+    if "vector" in sections:
+        for n in vector_sizes:
+            variants[f"vector env N={n} (per robot-step)"] = _vector_runner(
+                env_id, n, 4 * steps, seed
+            )
+    if "agent" in sections:
+        from .agents.features import FeatureMap
+        from .experiments.gng_train import train_feature_map
+
+        network, stats = train_feature_map(
+            config="calibrated", seed=seed, steps=gng_steps, layout=layout, progress=False
+        )
+        extra["gng"] = {
+            "steps": gng_steps,
+            "units": network.n_units,
+            "seconds": stats["train_seconds"],
+            "us_per_step": stats["us_per_step"],
+        }
+        features = FeatureMap(network.W)
+        for condition in ("A0", "A1"):
+            variants[f"{condition} primitive step all-in (compiled)"] = _agent_runner(
+                features, condition, agent_steps, seed, compiled=True
+            )
+            variants[f"{condition} primitive step all-in (Python reference)"] = _agent_runner(
+                features, condition, python_agent_steps, seed, compiled=False
+            )
+    for run in variants.values():  # warm up (and compile)
         run()
     samples: dict[str, list[float]] = {name: [] for name in variants}
     for _ in range(rounds):
         for name, run in variants.items():
             samples[name].append(_time_round(run))
-    floor = statistics.median(samples["mujoco floor (kinematics+collision+180 rays)"])
-    rows = []
-    for name, xs in samples.items():
-        us = statistics.median(xs)
-        rows.append(
-            {"variant": name, "us_per_step": us, "steps_per_s": 1e6 / us, "ratio": us / floor}
-        )
+    floor = statistics.median(samples[FLOOR])
+    if "agent" in sections:
+        extra["gng"]["ratio"] = extra["gng"]["us_per_step"] / floor
+    if "compile" in sections:
+        with tempfile.TemporaryDirectory(prefix="soda-bench-numba-") as cache:
+            extra["compile"] = {
+                "cold_cache_s": _compile_seconds(cache),
+                "warm_cache_s": _compile_seconds(cache),
+            }
     return {
         "layout": layout,
         "steps": steps,
-        "physics_steps": physics_steps,
         "rounds": rounds,
-        "machine": f"{platform.machine()}, {platform.processor() or platform.system()}",
+        "agent_steps": agent_steps,
+        "machine": f"{platform.machine()}, {platform.processor() or platform.system()}, "
+        f"{os.cpu_count()} cores",
         "mujoco": mujoco.__version__,
-        "rows": rows,
+        "rows": _rows(samples, floor),
+        **extra,
     }
 
 
 def format_table(result: dict[str, Any]) -> str:
     lines = [
-        f"soda-bench bench env: layout={result['layout']} steps={result['steps']} "
-        f"(physics {result['physics_steps']}) rounds={result['rounds']} mujoco={result['mujoco']}",
-        f"{'variant':48s} {'µs/step':>9s} {'steps/s':>10s} {'× floor':>8s}",
+        f"soda-bench bench: layout={result['layout']} steps={result['steps']} "
+        f"rounds={result['rounds']} mujoco={result['mujoco']} ({result['machine']})",
+        f"{'variant':52s} {'µs/step':>9s} {'steps/s':>11s} {'× floor':>8s} {'target':>7s}",
     ]
     for r in result["rows"]:
+        target = ""
+        if "target" in r:
+            target = f"≤{r['target']:g} " + ("ok" if r["ratio"] <= r["target"] else "MISS")
         lines.append(
-            f"{r['variant']:48s} {r['us_per_step']:9.1f} {r['steps_per_s']:10.0f} {r['ratio']:8.2f}"
+            f"{r['variant']:52s} {r['us_per_step']:9.2f} {r['steps_per_s']:11.0f} "
+            f"{r['ratio']:8.3f} {target:>7s}"
         )
-    return "\n".join(lines)
-
-
-def bench_agent(
-    *, gng: str | None = None, steps: int = 20_000, rounds: int = 5, seed: int = 0
-) -> dict[str, Any]:
-    """µs per winner lookup, per activation and per primitive step inside A1 options.
-
-    Without ``gng`` a calibrated GNG is trained on a 100 000-step walk first (about 45 units
-    is what a full 500 000-step calibrated walk gives; this one is smaller).
-    """
-    from .agents.features import FeatureMap
-    from .agents.gng import load_gng
-    from .agents.interface import scan_to_mm
-    from .agents.options import OptionRunner
-    from .envs.scan_env import ScanEnv
-    from .experiments.gng_train import train_feature_map
-
-    if gng is None:
-        network, _ = train_feature_map(
-            config="calibrated", seed=seed, steps=100_000, progress=False
+    if "gng" in result:
+        g = result["gng"]
+        lines.append(
+            f"GNG training (calibrated, {g['steps']} walk steps, {g['units']} units): "
+            f"{g['seconds']:.1f} s, {g['us_per_step']:.2f} µs per walk step "
+            f"({g['ratio']:.3f} × floor)"
         )
-    else:
-        network = load_gng(gng).gng
-    fm = FeatureMap(network.W)
-    env = ScanEnv()
-    rng = np.random.default_rng(seed)
-    scans = [scan_to_mm(s) for s in env.random_scans(500, rng)]
-
-    def lookups() -> int:
-        for x in scans:
-            fm.winner(x)
-        return len(scans)
-
-    def activations() -> int:
-        for x in scans:
-            fm.activation(x, 0)
-        return len(scans)
-
-    options = [int(k) for k in rng.integers(0, 4, 100_000)]
-
-    def option_steps(runner: OptionRunner) -> Callable[[], int]:
-        def run() -> int:
-            runner.reset(seed=seed)
-            done, i = 0, 0
-            while done < steps:
-                res = runner.option(options[i % len(options)])
-                i += 1
-                done += res.tau
-                if res.episode_over:
-                    runner.reset()
-            return done
-
-        return run
-
-    # Every round replays the same steps, so a scan cache would hold them all after the first:
-    # the cold rows cast every ray; the warm row is the upper bound the cache can give.
-    cold = ScanEnv(scan_cache=0)
-    variants = {
-        "winner lookup": lookups,
-        "activation (eq. 5)": activations,
-        "env primitive step (core, no scan cache)": _core_runner(
-            cold.sim, _random_actions(steps, seed)
-        ),
-        "primitive step in an A1 option, no cache": option_steps(OptionRunner(cold, fm)),
-        "same, every scan cached (warm)": option_steps(OptionRunner(env, fm)),
-    }
-    for run in variants.values():
-        run()
-    samples: dict[str, list[float]] = {k: [] for k in variants}
-    for _ in range(rounds):
-        for name, run in variants.items():
-            samples[name].append(_time_round(run))
-    return {
-        "units": fm.n_units,
-        "rows": [{"variant": k, "us": statistics.median(v)} for k, v in samples.items()],
-    }
-
-
-def format_agent_table(result: dict[str, Any]) -> str:
-    lines = [f"soda-bench bench agent: {result['units']} GNG units", f"{'what':40s} {'µs':>8s}"]
-    lines += [f"{r['variant']:40s} {r['us']:8.1f}" for r in result["rows"]]
+    if "compile" in result:
+        c = result["compile"]
+        lines.append(
+            f"compile: {c['cold_cache_s']:.1f} s in a process with an empty numba cache, "
+            f"{c['warm_cache_s']:.1f} s in the next process (cache reused)"
+        )
     return "\n".join(lines)

@@ -63,10 +63,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench_env, format_table
+    from .bench import SECTIONS, bench, format_table
 
-    result = bench_env(
-        layout=args.layout, steps=args.steps, physics_steps=args.physics_steps, rounds=args.rounds
+    result = bench(
+        tuple(args.sections) or SECTIONS,
+        layout=args.layout,
+        steps=args.steps,
+        physics_steps=args.physics_steps,
+        vector_sizes=tuple(args.vector_sizes),
+        agent_steps=args.agent_steps,
+        gng_steps=args.gng_steps,
+        rounds=args.rounds,
     )
     print(format_table(result))
     if args.json:
@@ -124,13 +131,6 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"primitive steps={last.steps} return={last.return_:g}"
     )
     print(f"wrote {args.out}/episodes.csv, q_table.npz, last_episode.json, run.json")
-    return 0
-
-
-def cmd_bench_agent(args: argparse.Namespace) -> int:
-    from .bench import bench_agent, format_agent_table
-
-    print(format_agent_table(bench_agent(gng=args.gng, steps=args.steps, rounds=args.rounds)))
     return 0
 
 
@@ -241,21 +241,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--random-steps", type=_positive_int, default=600)
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser("bench", help="speed figures")
-    bench = p.add_subparsers(dest="what", required=True)
-    b = bench.add_parser("env", help="µs per env step vs the raw MuJoCo floor")
-    b.add_argument("--layout", default="tmaze")
-    b.add_argument("--steps", type=_positive_int, default=5000)
-    b.add_argument("--physics-steps", type=_positive_int, default=500)
-    b.add_argument("--rounds", type=_positive_int, default=7)
-    b.add_argument("--json", help="also write the figures to this JSON file")
-    b.set_defaults(func=cmd_bench)
-
-    b = bench.add_parser("agent", help="µs per winner lookup and per primitive step in an option")
-    b.add_argument("--gng", help="a GNG file (default: train a small one first)")
-    b.add_argument("--steps", type=_positive_int, default=20_000)
-    b.add_argument("--rounds", type=_positive_int, default=5)
-    b.set_defaults(func=cmd_bench_agent)
+    p = sub.add_parser(
+        "bench",
+        help="speed figures against the raw MuJoCo floor, in interleaved rounds",
+        description="Sections: env (core and Gymnasium steps, both casters, physics), vector "
+        "(the native vector env per robot-step), agent (A0/A1 primitive steps all-in, GNG "
+        "training), compile (numba compile time, cold and cached). Default: all.",
+    )
+    p.add_argument("sections", nargs="*", metavar="SECTION", help="env, vector, agent, compile")
+    p.add_argument("--layout", default="tmaze")
+    p.add_argument("--steps", type=_positive_int, default=5000, help="env steps per round")
+    p.add_argument("--physics-steps", type=_positive_int, default=500)
+    p.add_argument("--agent-steps", type=_positive_int, default=100_000)
+    p.add_argument("--gng-steps", type=_positive_int, default=500_000)
+    p.add_argument("--vector-sizes", type=_positive_int, nargs="+", default=[1, 16, 256])
+    p.add_argument("--rounds", type=_positive_int, default=5)
+    p.add_argument("--json", help="also write the figures to this JSON file")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("gng", help="train, inspect and calibrate GNG feature maps")
     gng = p.add_subparsers(dest="what", required=True)
