@@ -14,6 +14,7 @@ dm-control Physics' readers). Physics mode is all MuJoCo.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import mujoco
@@ -40,6 +41,37 @@ from .config import (
 from .mjcf import beam_angles, build_mjcf, wall_boxes
 
 _START_TRIES = 1000
+
+
+def sample_start(
+    config: MazeConfig,
+    rng: np.random.Generator | None,
+    collides: Callable[[float, float, float], bool],
+) -> tuple[float, float, float]:
+    """An episode's start pose (x, y, heading): the layout's start, perturbed by the config's
+    start noise when ``rng`` is given, redrawn until ``collides(x, y, heading)`` is False.
+
+    The one place the start is drawn, so that every env that steps this task (the single env,
+    the native vector env) draws the same start from the same generator: one
+    ``rng.uniform(-1, 1, size=3)`` per try, up to 1000 tries. Without noise (or ``rng``) the
+    start is checked once and nothing is drawn. Raises ValueError when no try is free.
+    """
+    x0, y0, th0 = config.maze.start
+    noisy = rng is not None and (config.start_position_noise > 0 or config.start_heading_noise > 0)
+    for _ in range(_START_TRIES if noisy else 1):
+        x, y, th = x0, y0, th0
+        if noisy:
+            dx, dy, dth = rng.uniform(-1.0, 1.0, size=3)
+            x += dx * config.start_position_noise
+            y += dy * config.start_position_noise
+            th += dth * config.start_heading_noise
+        if not collides(x, y, th):
+            return x, y, th
+    raise ValueError(
+        f"no collision-free start pose within start_position_noise="
+        f"{config.start_position_noise} m of {config.maze.start[:2]} in {_START_TRIES} "
+        "tries; lower the noise"
+    )
 
 
 def make_world(config: MazeConfig) -> kw.World:
@@ -185,24 +217,7 @@ class MazeSim:
         is given), zero the clock and return the scan (a view; copy it to keep it)."""
         m, d = self.model, self._data
         mujoco.mj_resetData(m, d)
-        x0, y0, th0 = self.layout.start
-        cfg = self.config
-        noisy = rng is not None and (cfg.start_position_noise > 0 or cfg.start_heading_noise > 0)
-        for _ in range(_START_TRIES if noisy else 1):
-            x, y, th = x0, y0, th0
-            if noisy:
-                dx, dy, dth = rng.uniform(-1.0, 1.0, size=3)
-                x += dx * cfg.start_position_noise
-                y += dy * cfg.start_position_noise
-                th += dth * cfg.start_heading_noise
-            if not self._collides_at(x, y, th):
-                break
-        else:
-            raise ValueError(
-                f"no collision-free start pose within start_position_noise="
-                f"{cfg.start_position_noise} m of {self.layout.start[:2]} in {_START_TRIES} "
-                "tries; lower the noise"
-            )
+        x, y, th = sample_start(self.config, rng, self._collides_at)
         kw.set_origin(self._state, x, y, th)
         d.time = 0.0
         self._write_pose(x, y, th)

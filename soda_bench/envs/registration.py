@@ -28,6 +28,9 @@ def register_envs() -> None:
             gym.register(
                 id=env_id,
                 entry_point="soda_bench.envs.gym_env:MazeEnv",
+                # make_vec(..., vectorization_mode="vector_entry_point") (and make_vec's
+                # default): N robots stepped by one compiled call, kinematic A0 only.
+                vector_entry_point="soda_bench.envs.vector_env:MazeVectorEnv",
                 kwargs={"layout": layout},
                 max_episode_steps=MAX_EPISODE_STEPS,
             )

@@ -1,0 +1,498 @@
+"""N robots in one maze task stepped by one compiled call: the native Gymnasium vector env.
+
+``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` builds a
+:class:`MazeVectorEnv`. A :class:`~gymnasium.vector.SyncVectorEnv` of N :class:`MazeEnv` pays a
+Python round trip per robot per step (wrappers, the env, the core, info dicts, batching); here
+the N world states are rows of one (N, STATE_SIZE) array and one numba function steps them all,
+applies the time limit and Gymnasium's next-step autoreset and writes the batched outputs, so
+the per-robot cost is the compiled step of :mod:`soda_bench.world` itself.
+
+It is the kinematic A0 task with the analytic caster only, the same compiled functions
+:class:`~soda_bench.envs.core.MazeSim` steps through, and for one seed and one action sequence
+it returns what the SyncVectorEnv of the same id returns: the same observations, rewards,
+terminated, truncated and info (the start noise is drawn by the same function from the same
+per-sub-env generators). ``distance_to_goal`` is the one exception, by at most an ulp: the
+single env takes CPython's correctly rounded ``math.hypot``, the compiled code libm's. Physics
+dynamics, continuous actions, ``scan="mujoco"`` and rendering stay with
+``vectorization_mode="sync"``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import fields
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numba
+import numpy as np
+from gymnasium import error, spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .. import world as kw
+from .config import (
+    CONTROL_DT,
+    MAX_EPISODE_STEPS,
+    MAX_RANGE,
+    NUM_ACTIONS,
+    NUM_BEAMS,
+    ActionType,
+    Dynamics,
+    MazeConfig,
+    Scan,
+)
+from .core import make_world, sample_start
+from .gym_env import MazeEnv
+from .layouts import Layout
+
+# Rows of the float64 (6, N) and bool (4, N) output blocks that one compiled call fills: one
+# allocation each per step, handed out as row views (contiguous arrays, as SyncVectorEnv's).
+_REWARD, _DISTANCE, _TIME, _REWARD_TIME, _REWARD_COLLISION, _REWARD_GOAL = range(6)
+_TERMINATED, _TRUNCATED, _COLLIDED, _SUCCESS = range(4)
+_NUM_FLOATS, _NUM_FLAGS = 6, 4
+# Columns of the per-sub-env bookkeeping (N, 6) float64 array: the next start pose, the clock,
+# the steps taken in the episode (exact small integers) and whether it ended (1.0: reset next).
+_START_X, _START_Y, _START_TH, _CLOCK, _ELAPSED, _DONE = range(6)
+_NUM_BOOK = 6
+# The info keys in the order MazeEnv's info has them (SyncVectorEnv's infos follow it).
+INFO_KEYS = (
+    "pose",
+    "collided",
+    "distance_to_goal",
+    "is_success",
+    "time",
+    "reward_time",
+    "reward_collision",
+    "reward_goal",
+)
+_NO_LIMIT = float(2**62)  # max_episode_steps=None: never truncate
+_SYNC_HINT = "use gymnasium.make_vec(..., vectorization_mode='sync') (a SyncVectorEnv) for it"
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def _write_pose(world, s, i, floats, pose):
+    """Sub-env ``i``'s pose and distance to the goal as MazeSim's readers give them (the
+    heading wrapped to [-pi, pi) by the same float arithmetic)."""
+    p = world.params
+    x, y = s[kw.X], s[kw.Y]
+    pose[i, 0] = x
+    pose[i, 1] = y
+    pose[i, 2] = (s[kw.TH] + math.pi) % (2 * math.pi) - math.pi
+    floats[_DISTANCE, i] = math.hypot(x - p[kw.P_GOAL_X], y - p[kw.P_GOAL_Y])
+
+
+@_jit
+def _start_episode(world, states, raw, ranges, book, i, floats, flags, pose):
+    """Put sub-env ``i`` at its start pose (book columns 0-2), zero its clock and steps, and
+    write its reset outputs: the info MazeSim.info() gives with no step result."""
+    s = states[i]
+    kw.set_origin(s, book[i, _START_X], book[i, _START_Y], book[i, _START_TH])
+    kw.reset_scan(world, s, raw[i], ranges[i])
+    book[i, _CLOCK] = 0.0
+    book[i, _ELAPSED] = 0.0
+    book[i, _DONE] = 0.0
+    _write_pose(world, s, i, floats, pose)
+    floats[_REWARD, i] = 0.0
+    floats[_TIME, i] = 0.0
+    floats[_REWARD_TIME, i] = 0.0
+    floats[_REWARD_COLLISION, i] = 0.0
+    floats[_REWARD_GOAL, i] = 0.0
+    flags[_TERMINATED, i] = False
+    flags[_TRUNCATED, i] = False
+    flags[_COLLIDED, i] = False
+    flags[_SUCCESS, i] = kw.within_goal(world, s[kw.X], s[kw.Y])
+
+
+@_jit
+def _reset_kernel(
+    boxes, beam_cos, beam_sin, lattice_dirs, params, states, raw, ranges, book, mask, obs,
+    floats, flags, pose,
+):  # fmt: skip
+    """Start an episode in every sub-env where ``mask``; ``obs`` gets every sub-env's scan."""
+    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params)
+    for i in range(states.shape[0]):
+        if mask[i]:
+            _start_episode(world, states, raw, ranges, book, i, floats, flags, pose)
+        obs[i] = ranges[i]
+
+
+@_jit
+def _step_kernel(
+    boxes, beam_cos, beam_sin, lattice_dirs, params, states, raw, ranges, book, actions,
+    max_steps, obs, floats, flags, pose,
+):  # fmt: skip
+    """One step of every sub-env, next-step autoreset included (a sub-env whose episode ended
+    on the previous step starts its next one and ignores its action). Returns how many
+    episodes ended on this step, or -(i + 1) for an action out of range at index i (then
+    nothing has moved)."""
+    n = states.shape[0]
+    for i in range(n):
+        if actions[i] < 0 or actions[i] >= NUM_ACTIONS:
+            return -(i + 1)
+    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params)
+    step_r = params[kw.P_STEP_REWARD]
+    collision_r = params[kw.P_COLLISION_REWARD]
+    goal_r = params[kw.P_GOAL_REWARD]
+    ended = 0
+    for i in range(n):
+        if book[i, _DONE] != 0.0:
+            _start_episode(world, states, raw, ranges, book, i, floats, flags, pose)
+            obs[i] = ranges[i]
+            continue
+        s = states[i]
+        code = kw.step(world, s, actions[i], raw[i], ranges[i])
+        obs[i] = ranges[i]
+        t = book[i, _CLOCK] + CONTROL_DT  # the same float sums as MazeSim's clock
+        book[i, _CLOCK] = t
+        steps = book[i, _ELAPSED] + 1.0
+        book[i, _ELAPSED] = steps
+        collided = (code & 1) != 0
+        success = (code & 2) != 0
+        truncated = steps >= max_steps  # as TimeLimit: also on the step that terminates
+        _write_pose(world, s, i, floats, pose)
+        floats[_REWARD, i] = kw.reward_of(world, code)
+        floats[_TIME, i] = t
+        floats[_REWARD_TIME, i] = 0.0 if success else step_r
+        floats[_REWARD_COLLISION, i] = collision_r - step_r if collided and not success else 0.0
+        floats[_REWARD_GOAL, i] = goal_r if success else 0.0
+        flags[_TERMINATED, i] = success
+        flags[_TRUNCATED, i] = truncated
+        flags[_COLLIDED, i] = collided
+        flags[_SUCCESS, i] = success
+        if success or truncated:
+            book[i, _DONE] = 1.0
+            ended += 1
+    return ended
+
+
+def _maze_env_options() -> frozenset[str]:
+    """MazeEnv's keyword arguments (its own and MazeConfig's), to tell an option that only the
+    single env has from a typo."""
+    own = set(inspect.signature(MazeEnv.__init__).parameters) - {"self", "config"}
+    return frozenset(own | {f.name for f in fields(MazeConfig) if f.init})
+
+
+class MazeVectorEnv(VectorEnv):
+    """``num_envs`` robots in the maze of :class:`~soda_bench.envs.gym_env.MazeEnv`, kinematic
+    A0, stepped together by one compiled call per :meth:`step`.
+
+    Observations are ``float32[num_envs, 180]``, actions an integer array of ``num_envs`` A0
+    actions (``MultiDiscrete([4] * num_envs)``); rewards, terminated and truncated are arrays,
+    and ``info`` holds MazeEnv's keys as Gymnasium vector infos (an array per key and a
+    ``_key`` mask, all True after a step). Autoreset is Gymnasium's default
+    :attr:`~gymnasium.vector.AutoresetMode.NEXT_STEP`: the step after a sub-env's episode ended
+    resets it, ignores its action and returns its reset observation and info with reward 0 and
+    terminated and truncated False.
+
+    Seeding follows SyncVectorEnv: ``reset(seed=s)`` seeds sub-env i's generator with s + i (a
+    list seeds each), ``seed=None`` keeps the generators, and an autoreset draws from them, so
+    the noisy start poses are those of N single envs.
+
+    Args:
+        num_envs: the number of robots (sub-envs), >= 1.
+        layout: a shipped layout name, a layout file path, a layout string, or a Layout.
+        dynamics: only ``"kinematic"``; physics needs a SyncVectorEnv.
+        action_type: only ``"discrete"``; continuous actions need a SyncVectorEnv.
+        scan: ``None`` or ``"analytic"``; the MuJoCo caster needs a SyncVectorEnv.
+        start_position_noise: half-width (m) of uniform noise on the start position.
+        start_heading_noise: half-width (rad) of uniform noise on the start heading.
+        step_reward / collision_reward / goal_reward: as :class:`MazeConfig`.
+        max_episode_steps: truncate an episode after this many steps (default 10 000, the
+            registered limit; ``make_vec`` passes the id's own); ``None`` or -1 never truncates.
+        render_mode: only ``None``; frames need a SyncVectorEnv of ``render_mode="rgb_array"``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": [],
+        "render_fps": 10,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        layout: str | Path | Layout = "tmaze",
+        dynamics: Dynamics = "kinematic",
+        action_type: ActionType = "discrete",
+        scan: Scan | None = None,
+        start_position_noise: float = 0.0,
+        start_heading_noise: float = 0.0,
+        step_reward: float = -1.0,
+        collision_reward: float = -5.0,
+        goal_reward: float = 0.0,
+        max_episode_steps: int | None = MAX_EPISODE_STEPS,
+        render_mode: str | None = None,
+        **unsupported: Any,
+    ) -> None:
+        if unsupported:
+            names = sorted(unsupported)
+            single = [k for k in names if k in _maze_env_options()]
+            if single:
+                raise ValueError(
+                    f"MazeVectorEnv does not take {', '.join(single)} (options of the single "
+                    f"MazeEnv outside the kinematic analytic A0 task); {_SYNC_HINT}"
+                )
+            raise TypeError(f"MazeVectorEnv got unexpected keyword arguments {names}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs={num_envs!r} is not allowed; use an integer >= 1")
+        if num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} is not allowed; use an integer >= 1")
+        if max_episode_steps is None or max_episode_steps == -1:
+            limit = _NO_LIMIT
+        elif (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps={max_episode_steps!r} is not allowed; use an integer >= 1, "
+                "or None (or -1) for no time limit"
+            )
+        else:
+            limit = float(max_episode_steps)
+        self.config = MazeConfig(
+            layout=layout,
+            dynamics=dynamics,
+            action_type=action_type,
+            scan=scan,
+            start_position_noise=start_position_noise,
+            start_heading_noise=start_heading_noise,
+            step_reward=step_reward,
+            collision_reward=collision_reward,
+            goal_reward=goal_reward,
+        )
+        if self.config.dynamics != "kinematic":
+            raise ValueError(
+                f"dynamics={dynamics!r} is not supported by the native vector env (kinematic "
+                f"only); {_SYNC_HINT}"
+            )
+        if self.config.action_type != "discrete":
+            raise ValueError(
+                f"action_type={action_type!r} is not supported by the native vector env "
+                f"(discrete A0 only); {_SYNC_HINT}"
+            )
+        if self.config.scan != "analytic":
+            raise ValueError(
+                f"scan={scan!r} is not supported by the native vector env (the analytic caster "
+                f"only); {_SYNC_HINT}"
+            )
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode={render_mode!r} is not supported by the native vector env (it "
+                f"renders nothing); {_SYNC_HINT}"
+            )
+        n = int(num_envs)
+        self.num_envs = n
+        self.max_episode_steps = None if limit == _NO_LIMIT else int(limit)
+        self.render_mode = None
+        self.metadata = dict(self.metadata)
+        self.world = make_world(self.config)
+        self._world_args = tuple(self.world)
+        self._radius = float(self.world.params[kw.P_RADIUS])
+        self._limit = limit
+        self._noisy = self.config.start_position_noise > 0 or self.config.start_heading_noise > 0
+
+        self.single_observation_space = spaces.Box(
+            0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32
+        )
+        self.single_action_space = spaces.Discrete(NUM_ACTIONS)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+
+        self._states = np.zeros((n, kw.STATE_SIZE))
+        self._raw = np.zeros((n, NUM_BEAMS))
+        self._ranges = np.zeros((n, NUM_BEAMS), dtype=np.float32)
+        self._book = np.zeros((n, _NUM_BOOK))
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._all_true = tuple(np.ones(n, dtype=np.bool_) for _ in INFO_KEYS)
+        for m in self._all_true:
+            m.flags.writeable = False
+        self._pending = False  # some episode ended: start poses to draw before the next step
+        self._ready = False  # reset() was called and close() was not
+
+    @property
+    def layout(self) -> Layout:
+        return self.config.maze
+
+    @property
+    def np_random(self) -> tuple[np.random.Generator, ...]:
+        """The sub-envs' generators (the start-noise draws), as SyncVectorEnv's np_random."""
+        return tuple(self._rng(i) for i in range(self.num_envs))
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:  # as Env.np_random: seeded from entropy on first use
+            self._rngs[i] = seeding.np_random()[0]
+        return self._rngs[i]
+
+    def _collides(self, x: float, y: float, th: float) -> bool:
+        """The start's collision test: the world's compiled disk-versus-wall test, which the
+        single env's analytic caster uses too."""
+        return bool(kw.disk_collides(self.world.boxes, x, y, self._radius))
+
+    def _draw_start(self, i: int) -> None:
+        self._book[i, :3] = sample_start(self.config, self._rng(i), self._collides)
+
+    # ------------------------------------------------------------------ reset
+    def reset(
+        self,
+        *,
+        seed: int | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode in every sub-env (or in those of ``options["reset_mask"]``).
+
+        ``seed`` as SyncVectorEnv: ``None`` keeps the generators, an int ``s`` seeds sub-env i
+        with ``s + i``, a list gives each its own (``None`` entries keep theirs).
+        """
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(
+                    f"If seeds are passed as a list the length must match num_envs={n} but got "
+                    f"length={len(seeds)}."
+                )
+        mask = self._reset_mask(options)
+        full = mask is None
+        if full:
+            mask = np.ones(n, dtype=np.bool_)
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+            self._draw_start(i)
+        obs = np.empty((n, NUM_BEAMS), dtype=np.float32)
+        floats = np.zeros((_NUM_FLOATS, n))
+        flags = np.zeros((_NUM_FLAGS, n), dtype=np.bool_)
+        pose = np.zeros((n, 3))
+        _reset_kernel(
+            *self._world_args, self._states, self._raw, self._ranges, self._book, mask, obs,
+            floats, flags, pose,
+        )  # fmt: skip
+        self._pending = bool(self._book[:, _DONE].any())
+        self._ready = True
+        return obs, self._infos(floats, flags, pose, mask if not full else None)
+
+    def _reset_mask(self, options: dict[str, Any] | None) -> np.ndarray | None:
+        """``options["reset_mask"]``, checked as SyncVectorEnv checks it (None: all)."""
+        if options is None or "reset_mask" not in options:
+            return None
+        mask = options["reset_mask"]
+        n = self.num_envs
+        if not isinstance(mask, np.ndarray):
+            raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
+        if mask.shape != (n,):
+            raise ValueError(f"`options['reset_mask']` must have shape `({n},)`, got {mask.shape}")
+        if mask.dtype != np.bool_:
+            raise TypeError(f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}")
+        if not mask.any():
+            raise ValueError(
+                "`options['reset_mask']` must contain a boolean array with at least one True "
+                f"value, got reset_mask={mask}"
+            )
+        return np.ascontiguousarray(mask)
+
+    # ------------------------------------------------------------------ step
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env by its A0 action (an integer array of ``num_envs`` in 0..3)."""
+        if not self._ready:
+            if self.closed:
+                raise error.ClosedEnvironmentError("step() called on a closed MazeVectorEnv")
+            raise error.ResetNeeded("Cannot call MazeVectorEnv.step() before calling reset()")
+        n = self.num_envs
+        a = actions
+        if not (type(a) is np.ndarray and a.dtype == np.int64 and a.shape == (n,)):
+            a = self._check_actions(actions)
+        if self._pending and self._noisy:  # draw the starts of the sub-envs that reset now
+            if ((a < 0) | (a >= NUM_ACTIONS)).any():  # refuse before a generator moves
+                self._bad_action(actions, int(np.flatnonzero((a < 0) | (a >= NUM_ACTIONS))[0]))
+            for i in np.flatnonzero(self._book[:, _DONE]):
+                self._draw_start(i)
+        obs = np.empty((n, NUM_BEAMS), dtype=np.float32)
+        floats = np.empty((_NUM_FLOATS, n))
+        flags = np.empty((_NUM_FLAGS, n), dtype=np.bool_)
+        pose = np.empty((n, 3))
+        ended = _step_kernel(
+            *self._world_args, self._states, self._raw, self._ranges, self._book, a,
+            self._limit, obs, floats, flags, pose,
+        )  # fmt: skip
+        if ended < 0:
+            self._bad_action(actions, -ended - 1)
+        self._pending = ended > 0
+        return (
+            obs,
+            floats[_REWARD],
+            flags[_TERMINATED],
+            flags[_TRUNCATED],
+            self._infos(floats, flags, pose, None),
+        )
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        """The actions as the kernel takes them (C-contiguous int64, shape (num_envs,)), or a
+        ValueError that says what is allowed. Values are checked in the kernel."""
+        arr = np.asarray(actions)
+        n = self.num_envs
+        if arr.shape != (n,) or arr.dtype.kind not in "iu":
+            raise ValueError(
+                f"actions {actions!r} are not allowed: give an integer array of shape ({n},), "
+                "one A0 action 0..3 per sub-env"
+            )
+        return np.ascontiguousarray(arr, dtype=np.int64)
+
+    def _bad_action(self, actions: Any, i: int) -> None:
+        a = np.asarray(actions)[i]
+        raise ValueError(
+            f"action {a!r} of sub-env {i} is not allowed: discrete actions are the integers "
+            "0..3 (0 forward, 1 backward, 2 left, 3 right); nothing was stepped"
+        )
+
+    def _infos(
+        self, floats: np.ndarray, flags: np.ndarray, pose: np.ndarray, mask: np.ndarray | None
+    ) -> dict[str, Any]:
+        """Vector infos from the output blocks (row views). After a step every key's mask is
+        all True: those are built once, read-only, so that a step allocates none; a partial
+        reset gives each key its own copy of the reset mask."""
+        masks = self._all_true if mask is None else tuple(mask.copy() for _ in INFO_KEYS)
+        return {
+            "pose": pose,
+            "_pose": masks[0],
+            "collided": flags[_COLLIDED],
+            "_collided": masks[1],
+            "distance_to_goal": floats[_DISTANCE],
+            "_distance_to_goal": masks[2],
+            "is_success": flags[_SUCCESS],
+            "_is_success": masks[3],
+            "time": floats[_TIME],
+            "_time": masks[4],
+            "reward_time": floats[_REWARD_TIME],
+            "_reward_time": masks[5],
+            "reward_collision": floats[_REWARD_COLLISION],
+            "_reward_collision": masks[6],
+            "reward_goal": floats[_REWARD_GOAL],
+            "_reward_goal": masks[7],
+        }
+
+    # ------------------------------------------------------------------ rest
+    def render(self) -> None:
+        """Renders nothing (render_mode is always None): a SyncVectorEnv renders frames."""
+        gym.logger.warn(f"MazeVectorEnv renders nothing; {_SYNC_HINT}")
+        return None
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release (no MuJoCo model, no GL context); later steps are refused."""
+        self._ready = False
+
+    def __repr__(self) -> str:
+        return f"MazeVectorEnv({self.layout.name!r}, num_envs={self.num_envs})"
