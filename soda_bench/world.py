@@ -154,9 +154,10 @@ def disk_collides(boxes: np.ndarray, x: float, y: float, r: float) -> bool:
 
 
 @_jit
-def _faces(boxes: np.ndarray, x: float, y: float, th: float, dirs: np.ndarray, q: int, out):
-    """Nearest wall hit of each beam, capped at 8 m; beam i's direction is column ``q + i``
-    of ``dirs`` (rows dx, dy, 1/dx, 1/dy).
+def _faces(boxes, x, y, th, dirs, q, out, lo=0, hi=NUM_BEAMS):
+    """Nearest wall hit of beams ``lo..hi-1``, capped at 8 m; beam i's direction is column
+    ``q + i`` of ``dirs`` (rows dx, dy, 1/dx, 1/dy). Each beam's range depends on its own
+    direction only, so a part of a scan is computed exactly as in the whole one.
 
     From outside a box only the faces turned towards the robot can be hit first: at most one
     x-face and one y-face. A beam hits the x-face at X at t = X / dx if the hit's y lies on
@@ -166,7 +167,7 @@ def _faces(boxes: np.ndarray, x: float, y: float, th: float, dirs: np.ndarray, q
     beam parallel to a face has an infinite inverse and never hits it.
     """
     hx, hy = math.cos(th), math.sin(th)
-    for i in range(NUM_BEAMS):
+    for i in range(lo, hi):
         out[i] = MAX_RANGE
     for b in range(boxes.shape[0]):
         x0 = boxes[b, 0] - x
@@ -177,14 +178,14 @@ def _faces(boxes: np.ndarray, x: float, y: float, th: float, dirs: np.ndarray, q
             continue
         if x0 > 0.0 or x1 < 0.0:
             face = x0 if x0 > 0.0 else x1
-            for i in range(NUM_BEAMS):
+            for i in range(lo, hi):
                 t = face * dirs[2, q + i]
                 h = t * dirs[1, q + i]
                 hit = (t >= 0.0) & (h >= y0) & (h <= y1)
                 out[i] = min(out[i], t if hit else MAX_RANGE)
         if y0 > 0.0 or y1 < 0.0:
             face = y0 if y0 > 0.0 else y1
-            for i in range(NUM_BEAMS):
+            for i in range(lo, hi):
                 t = face * dirs[3, q + i]
                 h = t * dirs[0, q + i]
                 hit = (t >= 0.0) & (h >= x0) & (h <= x1)
@@ -213,12 +214,18 @@ def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
 
 
 @_jit
+def on_table(world: World, state: np.ndarray) -> bool:
+    """Does the state cast with the lattice direction table (see :func:`cast_state`)?"""
+    return state[LATTICE] != 0.0 and state[TH0] == world.params[P_TH0]
+
+
+@_jit
 def cast_state(world: World, state: np.ndarray, out: np.ndarray) -> None:
     """The ranges at a robot's pose. On the lattice of the world's start heading the beam
     directions come from a table (heading k's beam i is column 9 k + i: the beams and the
     turns are whole degrees apart), which spares 360 divisions a scan."""
     x, y, th = state[X], state[Y], state[TH]
-    if state[LATTICE] != 0.0 and state[TH0] == world.params[P_TH0]:
+    if on_table(world, state):
         _faces(world.boxes, x, y, th, world.lattice_dirs, 9 * int(state[K]), out)
     else:
         cast(world, x, y, th, out)
@@ -307,14 +314,47 @@ def within_goal(world: World, x: float, y: float) -> bool:
 
 
 @_jit
+def _turn_scan(world: World, state: np.ndarray, k_old: int, raw: np.ndarray, ranges: np.ndarray):
+    """The scan after a 9 deg turn on the table lattice: beam i at heading k + 1 is column
+    9 k + i + 9 of the table, the very direction of beam i + 9 at heading k, from the same
+    position, so 171 of the beams are the old scan shifted by 9 (bit for bit) and only 9 are
+    cast. Across the wrap from heading 39 to 0 the columns differ (by 360 deg): cast all."""
+    k = int(state[K])
+    turn = 9 * (k - k_old)
+    if turn != 9 and turn != -9:
+        cast_state(world, state, raw)
+        round_scan(raw, ranges)
+        return
+    n = NUM_BEAMS - 9
+    if turn == 9:  # left: beams move right by 9, new ones on the left end
+        for i in range(n):
+            raw[i] = raw[i + 9]
+            ranges[i] = ranges[i + 9]
+        lo, hi = n, NUM_BEAMS
+    else:
+        for i in range(NUM_BEAMS - 1, 8, -1):
+            raw[i] = raw[i - 9]
+            ranges[i] = ranges[i - 9]
+        lo, hi = 0, 9
+    _faces(world.boxes, state[X], state[Y], state[TH], world.lattice_dirs, 9 * k, raw, lo, hi)
+    for i in range(lo, hi):
+        ranges[i] = np.float32(np.rint(raw[i] * INV_RESOLUTION) * RESOLUTION)
+
+
+@_jit
 def step(world: World, state: np.ndarray, a: int, raw: np.ndarray, ranges: np.ndarray) -> int:
     """One kinematic A0 step with the analytic caster: moves the pose, updates the unrounded
     (``raw``) and rounded (``ranges``) scan when the robot moved, and returns a code:
     bit 0 collided, bit 1 reached the goal."""
+    k_old = int(state[K])
+    table = on_table(world, state)
     collided = move(world, state, a)
     if not collided:
-        cast_state(world, state, raw)
-        round_scan(raw, ranges)
+        if a >= LEFT and table:
+            _turn_scan(world, state, k_old, raw, ranges)
+        else:
+            cast_state(world, state, raw)
+            round_scan(raw, ranges)
     code = 1 if collided else 0
     if within_goal(world, state[X], state[Y]):
         code |= 2

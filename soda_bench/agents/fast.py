@@ -6,10 +6,10 @@ They are the readable Python of :mod:`soda_bench.agents.options` and
 operation, so that a test holds them to the same decisions, τ, ρ, Q-tables, RNG draws and
 episode records. They step the env through the compiled world it hands out
 (``env.kernel()``, a :class:`soda_bench.world.Robot`): the world's arrays and functions, never
-MuJoCo. Two exact shortcuts keep them fast: the scan a probe's reverse returns to is the
-saved one (kinematic lattice poses are bit-identical after a probe and its reverse, so casting
-again would give the same bits), and f_ds before each probe of a round is computed once (the
-scan is the same before each).
+MuJoCo. Exact shortcuts keep them fast, all resting on kinematic lattice poses being
+bit-identical whatever the path (so casting again would give the same bits): a probe's reverse
+returns to the saved scan of the pose before it, the best move of a hill-climbing round goes to
+the saved scan of its probe, and f_ds is computed once per pose.
 """
 
 from __future__ import annotations
@@ -70,7 +70,9 @@ def _activation(Wt: np.ndarray, x: np.ndarray, d: np.ndarray, unit: int, half_z:
 @_jit
 def _act(robot, a, gamma, max_steps, ctr, rho, x, saved) -> bool:
     """One env step inside an option (OptionRunner._act over ScanEnv.step). ``saved``, when it
-    has rows, is the scan (raw, ranges, mm) to restore: the step is a probe's reverse."""
+    has rows, is the scan (raw, ranges, mm) of the pose the step returns to (a probe's
+    reverse) or goes to again (the best move after its probe): kinematic lattice poses are
+    bit-identical whatever the path, so it is the scan a cast would give."""
     world, state, raw, ranges = robot
     if saved.shape[0]:
         collided = kw.move(world, state, a)
@@ -130,20 +132,27 @@ def trajectory_follow(robot, Wt, a, tf_max, gamma, max_steps, ctr, rho, x, d) ->
 
 
 @_jit
-def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, saved) -> None:
-    """OptionRunner.hill_climb; ``saved`` (3, 180) is scratch for the pre-probe scan."""
+def _save(saved, raw, ranges, x) -> None:
+    saved[0] = raw
+    for i in range(ranges.shape[0]):
+        saved[1, i] = ranges[i]
+    saved[2] = x
+
+
+@_jit
+def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, saved, acts) -> None:
+    """OptionRunner.hill_climb. ``saved`` (5, 3, 180) is scratch for the scans (raw, ranges,
+    mm) of the pose before the probes (row 0) and after probe j (row 1 + j), ``acts`` (4,) for
+    f_ds after each probe: the best move goes where its probe went, so its scan, and the
+    next round's f_ds before probing, are the probe's."""
     none = np.empty((0, 0))
     _, _, raw, ranges = robot
     ds = _winner(Wt, x, d)
     cap = ctr[TAU] + hc_max
+    before = _activation(Wt, x, d, ds, half_z)
     while True:
         best, best_delta = -1, 0.0
-        # Every probe of a round starts from the same pose and scan (its reverse returns there).
-        saved[0] = raw
-        for i in range(ranges.shape[0]):
-            saved[1, i] = ranges[i]
-        saved[2] = x
-        before = _activation(Wt, x, d, ds, half_z)
+        _save(saved[0], raw, ranges, x)  # every probe of a round starts from here
         for j in range(NUM_ACTIONS):
             if ctr[TAU] >= cap:
                 _finish(Wt, x, d, ctr, _HC_CAP)
@@ -154,8 +163,10 @@ def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, save
                 return
             if collided:
                 continue  # it did not move: Δ = −∞, nothing to reverse
-            delta = _activation(Wt, x, d, ds, half_z) - before
-            _act(robot, _REVERSE[j], gamma, max_steps, ctr, rho, x, saved)
+            acts[j] = _activation(Wt, x, d, ds, half_z)
+            delta = acts[j] - before
+            _save(saved[1 + j], raw, ranges, x)
+            _act(robot, _REVERSE[j], gamma, max_steps, ctr, rho, x, saved[0])
             if _over(ctr):
                 _finish(Wt, x, d, ctr, _EPISODE_END)
                 return
@@ -167,14 +178,15 @@ def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, save
         if ctr[TAU] >= cap:
             _finish(Wt, x, d, ctr, _HC_CAP)
             return
-        _act(robot, best, gamma, max_steps, ctr, rho, x, none)
+        _act(robot, best, gamma, max_steps, ctr, rho, x, saved[1 + best])
         if _over(ctr):
             _finish(Wt, x, d, ctr, _EPISODE_END)
             return
+        before = acts[best]
 
 
 @_jit
-def option(robot, Wt, half_z, k, tf_max, hc_max, gamma, max_steps, ctr, rho, x, d, saved):
+def option(robot, Wt, half_z, k, tf_max, hc_max, gamma, max_steps, ctr, rho, x, d, saved, acts):
     """OptionRunner.option: TF on a_k, then HC on the winner it ended in; ``k < 0`` is HC
     alone (the initial hill-climb)."""
     ctr[TAU] = ctr[COLLISIONS] = ctr[TERMINATED] = ctr[TRUNCATED] = 0
@@ -185,7 +197,7 @@ def option(robot, Wt, half_z, k, tf_max, hc_max, gamma, max_steps, ctr, rho, x, 
         ctr[TF_REASON] = ctr[REASON]
         if _over(ctr):
             return
-    hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, saved)
+    hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, saved, acts)
 
 
 @_jit
@@ -308,7 +320,8 @@ class CompiledLoops:
         dim, n = Wt.shape
         self.x = np.empty(dim)
         self.d = np.empty(n)
-        self.saved = np.empty((3, dim))
+        self.saved = np.empty((1 + NUM_ACTIONS, 3, dim))
+        self.acts = np.empty(NUM_ACTIONS)
         self.ctr = np.zeros(N_COUNTERS, dtype=np.int64)
         self.rho = np.zeros(1)
         self.totals = np.zeros(1)
@@ -336,6 +349,7 @@ class CompiledLoops:
             self.x,
             self.d,
             self.saved,
+            self.acts,
         )
         return OptionResult(
             tau=int(ctr[TAU]),

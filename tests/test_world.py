@@ -1,0 +1,94 @@
+"""The compiled world's own invariants: its constants, and its fast paths against a plain cast."""
+
+import math
+
+import numpy as np
+import pytest
+
+from soda_bench import world as kw
+from soda_bench.envs import config as env_config
+from soda_bench.envs.config import MazeConfig
+from soda_bench.envs.core import MazeSim, make_world
+
+
+def test_constants_agree_with_the_env_config():
+    assert kw.NUM_BEAMS == env_config.NUM_BEAMS
+    assert kw.HEADING_STEPS == env_config.HEADING_STEPS
+    assert kw.TURN_STEP == env_config.TURN_STEP
+    assert kw.DRIVE_STEP == env_config.DRIVE_STEP
+    assert kw.MAX_RANGE == env_config.MAX_RANGE
+    assert kw.RESOLUTION == env_config.RANGE_RESOLUTION
+    assert (kw.FORWARD, kw.BACKWARD, kw.LEFT, kw.RIGHT) == (
+        env_config.FORWARD,
+        env_config.BACKWARD,
+        env_config.LEFT,
+        env_config.RIGHT,
+    )
+
+
+@pytest.mark.parametrize("heading_noise", [0.0, 0.3])
+def test_every_step_scan_equals_a_plain_cast_at_its_pose(heading_noise):
+    """The step's shortcuts (the direction table, turns as shifted scans) give the bits a plain
+    cast with directions from cos/sin gives, up to the table's rounding of the directions,
+    and exactly what a whole cast of the table gives."""
+    cfg = MazeConfig(layout="plus", start_heading_noise=heading_noise)
+    world = make_world(cfg)
+    sim = MazeSim(cfg)
+    rng = np.random.default_rng(0)
+    full = np.empty(kw.NUM_BEAMS)
+    plain = np.empty(kw.NUM_BEAMS)
+    rounded = np.empty(kw.NUM_BEAMS, dtype=np.float32)
+    turns = 0
+    for episode in range(3):
+        sim.reset(np.random.default_rng(episode))
+        state = sim.robot().state
+        # Long runs of turns cross the heading wrap (39 -> 0) both ways.
+        actions = np.concatenate([rng.integers(0, 4, 1500), np.full(45, 2), np.full(45, 3)])
+        for a in actions:
+            sim.step(int(a))
+            turns += a >= 2
+            kw.cast_state(world, state, full)
+            assert np.array_equal(sim.raw_ranges, full)
+            kw.round_scan(full, rounded)
+            assert np.array_equal(sim.ranges, rounded)
+            kw.cast(world, state[kw.X], state[kw.Y], state[kw.TH], plain)
+            assert np.abs(plain - full).max() < 1e-12
+    assert turns > 2000
+
+
+def test_a_probe_and_its_reverse_return_the_same_bits():
+    world = make_world(MazeConfig())
+    state = kw.new_state()
+    kw.set_origin(state, 1.0, 5.0, 0.0)
+    raw, ranges = np.empty(kw.NUM_BEAMS), np.empty(kw.NUM_BEAMS, dtype=np.float32)
+    rng = np.random.default_rng(1)
+    for a in rng.integers(0, 4, 400):
+        kw.step(world, state, int(a), raw, ranges)
+        before = (state.copy(), raw.copy(), ranges.copy())
+        for probe, reverse in ((0, 1), (1, 0), (2, 3), (3, 2)):
+            if kw.step(world, state, probe, raw, ranges) & 1:
+                continue
+            kw.step(world, state, reverse, raw, ranges)
+            assert np.array_equal(state, before[0])
+            assert np.array_equal(raw, before[1]) and np.array_equal(ranges, before[2])
+
+
+def test_make_world_checks_its_inputs():
+    angles = np.radians(-89.5 + np.arange(180))
+    with pytest.raises(ValueError, match="shape \\(n, 4\\)"):
+        kw.make_world(np.zeros((0, 4)), angles, robot_radius=0.2, goal=(0, 0), success_radius=1)
+    with pytest.raises(ValueError, match="x0 < x1"):
+        kw.make_world(
+            np.array([[1.0, 0, 0, 1]]), angles, robot_radius=0.2, goal=(0, 0), success_radius=1
+        )
+    with pytest.raises(ValueError, match="beam_angles"):
+        kw.make_world(
+            np.array([[0, 0, 1.0, 1]]), angles[:10], robot_radius=0.2, goal=(0, 0), success_radius=1
+        )
+    # A beam with no wall in front reads the 8 m cap.
+    w = kw.make_world(
+        np.array([[-3, -3, -2, -2.0]]), angles, robot_radius=0.2, goal=(0, 0), success_radius=1
+    )
+    out = np.empty(180)
+    kw.cast(w, 0.0, 0.0, math.pi / 4, out)
+    assert (out == kw.MAX_RANGE).all()
