@@ -1,14 +1,21 @@
+import math
+
 import numpy as np
 import pytest
 from reference_gng import ReferenceGNG
 
+from soda_bench.agents import walk
 from soda_bench.agents.gng import (
     CALIBRATED_THRESHOLD,
     EquilibriumGNG,
     GNGConfig,
     gng_config,
     load_gng,
+    pairwise_sum,
 )
+from soda_bench.agents.interface import scan_to_mm
+from soda_bench.envs.config import SUCCESS_TOL
+from soda_bench.envs.scan_env import ScanEnv
 
 
 def ring(n, rng, noise=0.02):
@@ -25,38 +32,74 @@ def edge_set(fast):
     return {(int(i), int(j)): int(a) for i, j, a in fast.edges()}
 
 
+def walk_scans(n, seed=0):
+    """n scans (mm) of a uniformly random walk in the T-maze: the GNG's real inputs."""
+    env = ScanEnv()
+    env.reset(seed=seed)
+    actions = np.random.default_rng(seed).integers(4, size=n).tolist()
+    return np.stack([scan_to_mm(env.step(a).scan) for a in actions])
+
+
 @pytest.mark.parametrize(
     ("data", "cfg"),
     [
         ("ring", GNGConfig(lam=50, age_max=30, error_threshold=0.0, eps_b=0.1, eps_n=0.01)),
         ("clusters", GNGConfig(lam=40, age_max=15, error_threshold=0.5, eps_b=0.2, eps_n=0.02)),
         ("scans", GNGConfig(lam=100, age_max=40, error_threshold=0.0)),
+        ("walk", gng_config("literal", lam=40, age_max=8)),
+        # A faster error decay, so that the calibrated threshold stops growth within the test.
+        ("walk", gng_config("calibrated", lam=40, age_max=8, beta=0.005)),
     ],
 )
-def test_fast_gng_matches_the_reference_step_for_step(data, cfg):
+def test_compiled_gng_matches_the_reference_step_for_step(data, cfg):
     rng = np.random.default_rng(3)
     # The input distribution moves halfway, so that units are stranded and deleted.
     if data == "ring":
         xs = np.vstack([ring(1500, rng), ring(1500, rng) + np.array([3.0, 0.0])])
     elif data == "clusters":
         xs = np.vstack([clusters(1500, rng), clusters(1500, rng, centres=((20, 20), (30, 20)))])
-    else:  # scan-like: 180-d, millimetres
+    elif data == "scans":  # scan-like: 180-d, millimetres
         xs = rng.uniform(300, 8000, (1500, 180))
+    else:  # the maze's own scans, with the growth threshold of a preset
+        xs = walk_scans(2500)
     fast = EquilibriumGNG(cfg, xs[:2])
     ref = ReferenceGNG(cfg, xs[:2])
-    deletions_seen = 0
     for t, x in enumerate(xs[2:]):
         fast.step(x)
         ref.step(x)
+        # Distances and sums follow numpy's order: the same bits, not just close.
         assert fast.n_units == len(ref.W), f"unit count differs at input {t}"
-        if t % 50 == 0 or fast.deletions != deletions_seen:
-            deletions_seen = fast.deletions
-            assert np.allclose(fast.W, np.array(ref.W), rtol=1e-12, atol=1e-12)
-            assert np.allclose(fast.E, ref.E, rtol=1e-9)
-            assert edge_set(fast) == ref.edges
+        assert np.array_equal(fast.W, np.array(ref.W)), f"prototypes differ at input {t}"
+        assert np.array_equal(fast.E, np.array(ref.E)), f"errors differ at input {t}"
+        assert edge_set(fast) == ref.edges, f"edges differ at input {t}"
+    assert fast.t == ref.t == len(xs) - 2
     assert fast.insertions > 5
     if data != "scans":
         assert fast.deletions > 0, "the test should exercise unit deletion"
+    if cfg.error_threshold == CALIBRATED_THRESHOLD:
+        assert fast.insertions < (len(xs) - 2) // cfg.lam, "the threshold should stop growth"
+    # The bulk path is the same compiled step.
+    bulk = EquilibriumGNG(cfg, xs[:2])
+    bulk.fit(xs[2:])
+    assert np.array_equal(bulk.W, fast.W) and np.array_equal(bulk.ages, fast.ages)
+    assert np.array_equal(bulk.E, fast.E)
+    assert (bulk.t, bulk.insertions, bulk.deletions) == (fast.t, fast.insertions, fast.deletions)
+
+
+def test_sums_and_ties_follow_numpy_and_the_reference():
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 7, 8, 9, 127, 128, 129, 180, 257, 1000):
+        a = rng.uniform(0, 1e9, n)
+        assert pairwise_sum(a, n) == np.sum(a)
+    # Equal distances: the lower index wins, first for q1 and then for q2.
+    g = EquilibriumGNG.from_arrays(
+        GNGConfig(),
+        np.array([[5.0], [1.0], [-1.0], [1.0]]),
+        np.zeros(4),
+        np.full((4, 4), -1),
+    )
+    assert g.nearest_two(np.array([0.0])) == (1, 2)
+    assert g.nearest_two(np.array([1.0])) == (1, 3)
 
 
 def test_ring_is_covered_with_bounded_error_and_a_sensible_topology():
@@ -116,13 +159,10 @@ def test_threshold_zero_grows_one_unit_per_lambda():
 
 def test_old_edges_and_the_units_they_isolate_are_removed():
     cfg = GNGConfig(lam=10**6, age_max=5, error_threshold=1e30, eps_b=0.0, eps_n=0.0)
-    g = EquilibriumGNG(cfg, np.array([[0.0], [1.0]]))
-    # Add a far unit 2 connected only to unit 0, with an edge about to expire.
-    g.W = np.array([[0.0], [1.0], [10.0]])
-    g.E = np.zeros(3)
-    g.sqn = (g.W**2).ravel()
-    g.ages = np.full((3, 3), -1)
-    g.ages[0, 2] = g.ages[2, 0] = 5
+    # A far unit 2 connected only to unit 0, with an edge about to expire.
+    ages = np.full((3, 3), -1)
+    ages[0, 2] = ages[2, 0] = 5
+    g = EquilibriumGNG.from_arrays(cfg, np.array([[0.0], [1.0], [10.0]]), np.zeros(3), ages)
     g.step(np.array([0.1]))  # q1 = 0, q2 = 1: edge 0-2 ages to 6 > 5 and goes, and unit 2
     assert g.n_units == 2
     assert edge_set(g) == {(0, 1): 0}
@@ -185,3 +225,60 @@ def test_bad_inputs_name_the_problem(tmp_path):
     np.save(tmp_path / "a.npy", np.zeros(3))
     with pytest.raises(ValueError, match="a single .npy array"):
         load_gng(tmp_path / "a.npy")
+
+
+class PlainEnv:
+    """A ScanEnv seen only through the agent protocol (no kernel()): train_gng's Python loop."""
+
+    def __init__(self, env):
+        self.env = env
+
+    def reset(self, *, seed=None):
+        return self.env.reset(seed=seed)
+
+    def step(self, action):
+        return self.env.step(action)
+
+    def random_scans(self, n, rng):
+        return self.env.random_scans(n, rng)
+
+
+def test_the_compiled_walk_trains_the_network_and_records_the_coverage_of_the_python_walk(
+    monkeypatch,
+):
+    monkeypatch.setattr(walk, "_CHUNK", 700)  # several chunks and a short last one
+    cfg = gng_config("literal", lam=60, age_max=8)
+    compiled_env = ScanEnv(track_coverage=True)
+    assert compiled_env.kernel() is None  # it would miss poses
+    assert compiled_env.kernel(records_poses=True) is not None
+    done = []
+    fast = walk.train_gng(compiled_env, cfg, steps=3000, seed=2, progress=done.append)
+    python_env = ScanEnv(track_coverage=True)
+    slow = walk.train_gng(PlainEnv(python_env), cfg, steps=3000, seed=2)
+    assert done == [700, 700, 700, 700, 200]
+    assert fast.insertions > 5 and fast.deletions > 0
+    assert np.array_equal(fast.W, slow.W) and np.array_equal(fast.E, slow.E)
+    assert np.array_equal(fast.ages, slow.ages)
+    assert (fast.t, fast.insertions, fast.deletions) == (slow.t, slow.insertions, slow.deletions)
+    # The env is where the Python walk left it: pose, scan, clock, step count, coverage.
+    assert compiled_env.pose == python_env.pose and compiled_env.steps == python_env.steps == 3000
+    assert np.array_equal(compiled_env.sim.ranges, python_env.sim.ranges)
+    assert compiled_env.sim.time == python_env.sim.time
+    assert compiled_env.visited == python_env.visited
+    assert compiled_env.coverage() == python_env.coverage()
+
+
+def test_record_poses_matches_recording_step_by_step():
+    env = ScanEnv(track_coverage=True)
+    gx, gy = env.layout.goal
+    r = env.layout.goal_radius + SUCCESS_TOL
+    # Poses on both sides of bin edges and of the goal boundary, the last one in the goal.
+    xs = np.array([0.1, 0.2 - 1e-17, 0.3, -0.05, gx + r + 1e-12, gx, gx + r * (1 - 1e-15)])
+    ys = np.array([0.7, 0.7, 1e-9, -0.1, gy, gy + 1.0, gy])
+    expected = set(env.visited)
+    for x, y in zip(xs, ys):
+        expected.add((math.floor(x / 0.1), math.floor(y / 0.1)))
+    env.record_poses(xs[:6], ys[:6])
+    assert not env.entered_goal
+    env.record_poses(xs[6:], ys[6:])
+    assert env.visited == expected and env.entered_goal

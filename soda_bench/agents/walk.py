@@ -1,14 +1,23 @@
-"""Training the features: a seeded random walk of uniformly random A0 actions feeds the GNG."""
+"""Training the features: a seeded random walk of uniformly random A0 actions feeds the GNG.
+
+When the env hands out its compiled world (``kernel()``, see :mod:`soda_bench.world`), each
+chunk of the walk is one compiled call that steps the robot and adapts the GNG with no Python
+per step; otherwise (any :class:`AgentEnv`) the walk goes through ``env.step``. Both feed the
+GNG the same inputs in the same order, so they train the same network.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
+import numba
 import numpy as np
 
+from .. import world as kw
 from ..protocol import NUM_ACTIONS
-from .gng import EquilibriumGNG, GNGConfig
-from .interface import AgentEnv, scan_to_mm
+from .gng import EquilibriumGNG, GNGArrays, GNGConfig, gng_step
+from .interface import MM_PER_M, AgentEnv, scan_to_mm
 
 _CHUNK = 10_000
 
@@ -21,6 +30,41 @@ def initial_units(env: AgentEnv, rng: np.random.Generator) -> np.ndarray:
     first = scan_to_mm(env.reset())
     second = scan_to_mm(env.step(int(rng.integers(NUM_ACTIONS))).scan)
     return np.stack([first, second])
+
+
+@numba.njit(cache=True, nogil=True)
+def _walk_chunk(
+    world: kw.World,
+    state: np.ndarray,
+    raw: np.ndarray,
+    ranges: np.ndarray,
+    actions: np.ndarray,
+    net: GNGArrays,
+    x: np.ndarray,
+    xs: np.ndarray,
+    ys: np.ndarray,
+) -> None:
+    # One walk step and one GNG input per action; the robot centre of each step goes to
+    # (xs, ys) for the env's coverage record. The input is scan_to_mm's arithmetic: the float32
+    # reading widened to float64, times 1000.
+    for i in range(actions.shape[0]):
+        kw.step(world, state, actions[i], raw, ranges)
+        xs[i] = state[kw.X]
+        ys[i] = state[kw.Y]
+        for j in range(x.shape[0]):
+            x[j] = np.float64(ranges[j]) * MM_PER_M
+        gng_step(net, x)
+
+
+def _robot_of(env: Any) -> kw.Robot | None:
+    """The env's compiled world, if it has one this walk may step: an env that records
+    coverage hands it out only to a loop that reports every pose (``record_poses``)."""
+    kernel = getattr(env, "kernel", None)
+    if kernel is None:
+        return None
+    if hasattr(env, "record_poses"):
+        return kernel(records_poses=True)
+    return kernel()
 
 
 def train_gng(
@@ -40,11 +84,35 @@ def train_gng(
     rng = np.random.default_rng(seed)
     gng = EquilibriumGNG(config, initial_units(env, rng))
     env.reset(seed=seed)
+    robot = _robot_of(env)
+    if robot is not None:
+        net = gng.arrays(steps)  # room for every insertion of the walk: one call per chunk
+        x = np.empty(gng.dim)
+        xs = np.empty(min(_CHUNK, steps))
+        ys = np.empty_like(xs)
+        record = getattr(env, "record_poses", None)
     done = 0
     while done < steps:
         n = min(_CHUNK, steps - done)
-        for a in rng.integers(NUM_ACTIONS, size=n).tolist():
-            gng.step(scan_to_mm(env.step(a).scan))
+        actions = rng.integers(NUM_ACTIONS, size=n)
+        if robot is None:
+            for a in actions.tolist():
+                gng.step(scan_to_mm(env.step(a).scan))
+        else:
+            _walk_chunk(
+                robot.world,
+                robot.state,
+                robot.raw,
+                robot.ranges,
+                actions,
+                net,
+                x,
+                xs[:n],
+                ys[:n],
+            )
+            env.advance(n)
+            if record is not None:
+                record(xs[:n], ys[:n])
         done += n
         if progress is not None:
             progress(n)

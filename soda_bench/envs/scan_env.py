@@ -14,7 +14,7 @@ import numpy as np
 
 from ..protocol import Transition
 from ..world import Robot
-from .config import MAX_EPISODE_STEPS, MazeConfig
+from .config import MAX_EPISODE_STEPS, SUCCESS_TOL, MazeConfig
 from .core import MazeSim
 
 COVERAGE_BIN = 0.1  # m: the bins in which a walk's coverage of the free area is counted
@@ -87,12 +87,17 @@ class ScanEnv:
             self.sim.pose,
         )
 
-    def kernel(self) -> Robot | None:
+    def kernel(self, *, records_poses: bool = False) -> Robot | None:
         """The compiled world this env steps through, with views of its buffers, for compiled
         agent loops; None when the env steps otherwise (physics, ``scan="mujoco"``, continuous
-        actions). A loop that stepped it reports its steps through :meth:`advance`."""
-        if self._track:
-            return None  # coverage is recorded step by step
+        actions). A loop that stepped it reports its steps through :meth:`advance`.
+
+        With ``track_coverage`` the env must see every pose, so it hands the world only to a
+        loop that says (``records_poses=True``) it passes the robot centre of each of its steps
+        to :meth:`record_poses`.
+        """
+        if self._track and not records_poses:
+            return None
         return self.sim.robot()
 
     def advance(self, steps: int) -> None:
@@ -111,6 +116,28 @@ class ScanEnv:
         self.visited.add((math.floor(x / COVERAGE_BIN), math.floor(y / COVERAGE_BIN)))
         if not self.entered_goal and self.sim.is_success:
             self.entered_goal = True
+
+    def record_poses(self, xs: np.ndarray, ys: np.ndarray) -> None:
+        """Add the robot centres (metres) of steps a compiled loop took on :meth:`kernel` to
+        the coverage record, as :meth:`step` would have one by one; nothing without
+        ``track_coverage``."""
+        if not self._track:
+            return
+        xs = np.asarray(xs, dtype=np.float64)
+        ys = np.asarray(ys, dtype=np.float64)
+        # The same bins as _record: x / 0.1 is the same division, floor the same floor.
+        bins = np.stack([np.floor(xs / COVERAGE_BIN), np.floor(ys / COVERAGE_BIN)], 1)
+        self.visited.update(map(tuple, np.unique(bins, axis=0).astype(np.int64).tolist()))
+        if not self.entered_goal:
+            # np.hypot may differ from math.hypot in the last bit: take every pose near or in
+            # the goal as a candidate and decide with the sim's own test, first to last.
+            gx, gy = self.layout.goal
+            radius = self.layout.goal_radius + SUCCESS_TOL
+            near = np.hypot(xs - gx, ys - gy) <= radius * (1.0 + 1e-9)
+            for i in np.flatnonzero(near).tolist():
+                if self.sim._within_goal(float(xs[i]), float(ys[i])):
+                    self.entered_goal = True
+                    break
 
     def coverage(self) -> dict[str, Any]:
         """The fraction of the reachable free area (in ``COVERAGE_BIN`` bins) visited so far,
