@@ -156,6 +156,18 @@ def _experiment_config(args: argparse.Namespace) -> Any:
     return resolve(preset_name=args.preset, file=args.config, overrides=overrides)
 
 
+def cmd_project(args: argparse.Namespace) -> int:
+    from .experiments.config import parse_assignments, resolve
+    from .experiments.projection import format_projection, project
+
+    preset = args.preset or (None if args.config else "paper")
+    target = resolve(
+        preset_name=preset, file=args.config, overrides=parse_assignments(args.set or [])
+    )
+    print(format_projection(project(args.results, target, tuple(args.workers))))
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments.runner import reproduce
 
@@ -306,6 +318,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cache", help="GNG cache directory (default ~/.cache/soda_bench)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser(
+        "project",
+        help="project an experiment's wall time from a measured results store",
+        description="Agent time per primitive step and episode lengths come from --results; "
+        "the target is a preset or config (default: paper). Wall time on W workers is "
+        "max(total / W, longest run).",
+    )
+    p.add_argument("--results", required=True, help="a results directory that holds runs")
+    p.add_argument("--preset", choices=("smoke", "demo", "quick", "paper", "paper-literal"))
+    p.add_argument("--config", help="a TOML or YAML experiment file (may name a preset)")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field")
+    p.add_argument("--workers", type=_positive_int, nargs="+", default=[2, 16, 64, 240])
+    p.set_defaults(func=cmd_project)
 
     p = sub.add_parser("plot", help="figures 3-7 from a results directory's store")
     p.add_argument("--results", required=True)

@@ -178,6 +178,33 @@ def test_another_config_in_the_same_directory_is_refused(finished, cache):
         reproduce(tiny(episodes=7), finished, cache_dir=cache, progress=False)
 
 
+def test_projection_extends_measured_runs_to_the_target(finished):
+    from soda_bench.experiments.projection import format_projection, project
+
+    target = with_overrides(PRESETS["paper"], {"episodes": 20})
+    p = project(finished, target, workers=(1, 4, 1000))
+    with Store(finished / DB_NAME) as s:
+        for c in p["conditions"]:
+            eps = s.episodes(condition=c["condition"])
+            by_run = {}
+            for e in eps:
+                by_run.setdefault(e["run_id"], []).append(e["steps"])
+            # 6 measured episodes a run: their mean profile, then 14 at the mean of the last one
+            profile = np.mean(list(by_run.values()), axis=0)
+            tail = np.mean([v[-1] for v in by_run.values()])
+            assert c["steps_per_run"] == pytest.approx(profile.sum() + 14 * tail)
+            us = sum(e["wall_time"] for e in eps) / sum(e["steps"] for e in eps) * 1e6
+            assert c["us_per_step"] == pytest.approx(us)
+            assert c["runs"] == 120
+    hours = p["wall_hours"]
+    assert hours[1] == pytest.approx(p["total_core_hours"])
+    assert hours[4] == pytest.approx(hours[1] / 4)
+    assert hours[1000] == pytest.approx(p["longest_run_hours"])  # one run per worker
+    assert "1000 workers" in format_projection(p)
+    with pytest.raises(ValueError, match="no results store"):
+        project(finished / "nope", target)
+
+
 def test_a_store_of_another_results_version_is_refused(finished, cache, tmp_path):
     import shutil
 
