@@ -117,3 +117,21 @@ def test_the_tie_breaking_stream_is_uniform_seeded_and_checkpointable():
     assert TieRng([6, 1]).get_state() != TieRng([5, 1]).get_state()
     with pytest.raises(ValueError, match="tie-breaking RNG state"):
         c.set_state({"bit_generator": "PCG64"})
+
+
+@pytest.mark.parametrize(("n", "dim"), [(1, 3), (7, 5), (49, 180), (50, 181)])
+def test_distances_are_the_plain_in_order_sums(n, dim):
+    from soda_bench.agents.features import sq_distances
+
+    rng = np.random.default_rng(n)
+    W = rng.uniform(0, 8000, (n, dim))
+    x = rng.uniform(0, 8000, dim)
+    out = np.empty(n)
+    sq_distances(np.ascontiguousarray(W.T), x, out)
+    for j in range(n):
+        total = 0.0
+        for i in range(dim):
+            total += (x[i] - W[j, i]) ** 2
+        assert out[j] == total
+    sq_distances(np.ascontiguousarray(W.T), W[n // 2].copy(), out)
+    assert out[n // 2] == 0.0

@@ -18,18 +18,31 @@ RESPONSE_EXPONENT = 4.0  # z
 def sq_distances(Wt: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """‖x − w_j‖² for every unit j into ``out``; ``Wt`` holds the prototypes as columns (D, n).
 
-    Summed beam by beam in order, all units at once: the inner loop over units vectorises with
-    no reordering of any unit's sum, so every caller (the Python agent, the compiled loops)
-    gets the same bits, and an input equal to a prototype gives exactly 0.
+    Each unit's sum runs over the beams in order, for all units at once: the inner loop over
+    units vectorises with no reordering of any unit's sum, and four beams a pass (still added
+    one after the other) cut the loads and stores of ``out`` by four. Every caller (the Python
+    agent, the compiled loops) gets the same bits, and an input equal to a prototype exactly 0.
     """
-    n = Wt.shape[1]
+    dim, n = Wt.shape
     for j in range(n):
         out[j] = 0.0
-    for i in range(Wt.shape[0]):
+    i = 0
+    while i + 4 <= dim:
+        x0, x1, x2, x3 = x[i], x[i + 1], x[i + 2], x[i + 3]
+        r0, r1, r2, r3 = Wt[i], Wt[i + 1], Wt[i + 2], Wt[i + 3]
+        for j in range(n):
+            d0 = x0 - r0[j]
+            d1 = x1 - r1[j]
+            d2 = x2 - r2[j]
+            d3 = x3 - r3[j]
+            out[j] = (((out[j] + d0 * d0) + d1 * d1) + d2 * d2) + d3 * d3
+        i += 4
+    while i < dim:
         xi = x[i]
         for j in range(n):
             d = xi - Wt[i, j]
             out[j] += d * d
+        i += 1
 
 
 @numba.njit(cache=True, nogil=True)
