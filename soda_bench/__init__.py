@@ -5,8 +5,12 @@ layout) and, if ``MUJOCO_GL`` is unset, picks a headless rendering backend (see
 :mod:`soda_bench.envs.gl`). The dm-control face is :mod:`soda_bench.dmc`.
 """
 
-from .envs import MazeConfig, builtin_layouts, load_layout  # first: sets MUJOCO_GL
-from .envs.registration import ENV_IDS, register_envs
+from . import jit
+
+jit.configure()  # before any compiled module: numba's cache keyed by the compiled sources
+
+from .envs import MazeConfig, builtin_layouts, load_layout  # noqa: E402 - sets MUJOCO_GL
+from .envs.registration import ENV_IDS, register_envs  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -92,3 +92,21 @@ def test_make_world_checks_its_inputs():
     out = np.empty(180)
     kw.cast(w, 0.0, 0.0, math.pi / 4, out)
     assert (out == kw.MAX_RANGE).all()
+
+
+def test_every_compiled_module_keys_the_numba_cache():
+    from pathlib import Path
+
+    import numba
+
+    from soda_bench import jit
+
+    pkg = Path(jit.__file__).parent
+    using = {
+        str(p.relative_to(pkg))
+        for p in pkg.rglob("*.py")
+        if "numba.njit" in p.read_text() and p.name != "jit.py"
+    }
+    assert using <= set(jit.COMPILED_SOURCES)
+    assert str(jit.cache_dir()) == numba.config.CACHE_DIR
+    assert jit.sources_digest() in numba.config.CACHE_DIR
