@@ -23,6 +23,7 @@ _PKG = Path(__file__).resolve().parent
 # Every module with numba-compiled functions (a test checks that none is missing).
 COMPILED_SOURCES = (
     "world.py",
+    "verify.py",
     "agents/fast.py",
     "agents/features.py",
     "agents/gng.py",

@@ -70,11 +70,14 @@ class World(NamedTuple):
     """A maze as the kernels see it.
 
     Attributes:
-        boxes: (n, 4) wall boxes ``x0, y0, x1, y1`` (metres), the ones the MJCF is built from.
+        boxes: (n, 4) wall boxes ``x0, y0, x1, y1`` (metres): ``walls`` as extents.
         beam_cos, beam_sin: cos and sin of each beam's angle relative to the heading.
         lattice_dirs: (4, 531) beam directions dx, dy, 1/dx, 1/dy at ``TH0 + (q - 89.5) deg``:
             the lattice of the start heading has no other directions (see :func:`cast_state`).
-        params: ``NUM_PARAMS`` scalars (robot radius, goal, squared success radius, rewards).
+        params: ``NUM_PARAMS`` scalars (robot radius, goal, success radius, rewards, the start
+            heading of the direction table).
+        walls: (n, 4) the MJCF's wall boxes as MuJoCo holds them: centre ``cx, cy`` and
+            half-sizes ``hx, hy``.
     """
 
     boxes: np.ndarray
@@ -82,6 +85,7 @@ class World(NamedTuple):
     beam_sin: np.ndarray
     lattice_dirs: np.ndarray
     params: np.ndarray
+    walls: np.ndarray
 
 
 class Robot(NamedTuple):
@@ -102,7 +106,7 @@ class Robot(NamedTuple):
 
 
 def make_world(
-    boxes: np.ndarray,
+    walls: np.ndarray,
     beam_angles: np.ndarray,
     *,
     robot_radius: float,
@@ -113,12 +117,15 @@ def make_world(
     collision_reward: float = -5.0,
     goal_reward: float = 0.0,
 ) -> World:
-    """A :class:`World` from wall boxes and beam angles (radians, relative to the heading)."""
-    boxes = np.ascontiguousarray(boxes, dtype=np.float64)
-    if boxes.ndim != 2 or boxes.shape[1] != 4 or len(boxes) == 0:
-        raise ValueError(f"boxes must have shape (n, 4) with n >= 1, got {boxes.shape}")
-    if not (boxes[:, 0] < boxes[:, 2]).all() or not (boxes[:, 1] < boxes[:, 3]).all():
-        raise ValueError("every box needs x0 < x1 and y0 < y1")
+    """A :class:`World` from wall boxes (centres and half-sizes, as in the MJCF) and beam
+    angles (radians, relative to the heading)."""
+    walls = np.ascontiguousarray(walls, dtype=np.float64)
+    if walls.ndim != 2 or walls.shape[1] != 4 or len(walls) == 0:
+        raise ValueError(f"walls must have shape (n, 4) with n >= 1, got {walls.shape}")
+    if not (walls[:, 2] > 0).all() or not (walls[:, 3] > 0).all():
+        raise ValueError("every wall needs half-sizes hx > 0 and hy > 0")
+    cx, cy, hx, hy = walls.T
+    boxes = np.ascontiguousarray(np.stack([cx - hx, cy - hy, cx + hx, cy + hy], 1))
     angles = np.asarray(beam_angles, dtype=np.float64)
     if angles.shape != (NUM_BEAMS,):
         raise ValueError(f"beam_angles must have shape ({NUM_BEAMS},), got {angles.shape}")
@@ -137,18 +144,26 @@ def make_world(
     dx, dy = np.cos(table), np.sin(table)
     with np.errstate(divide="ignore"):
         lattice_dirs = np.stack([dx, dy, 1.0 / dx, 1.0 / dy])
-    return World(boxes, np.cos(angles), np.sin(angles), lattice_dirs, params)
+    return World(boxes, np.cos(angles), np.sin(angles), lattice_dirs, params, walls)
 
 
 # ---------------------------------------------------------------------------- geometry
 @_jit
-def disk_collides(boxes: np.ndarray, x: float, y: float, r: float) -> bool:
-    """True if the disk of radius ``r`` at (x, y) overlaps a box (touching counts)."""
-    r2 = r * r
-    for b in range(boxes.shape[0]):
-        dx = max(boxes[b, 0] - x, 0.0, x - boxes[b, 2])
-        dy = max(boxes[b, 1] - y, 0.0, y - boxes[b, 3])
-        if dx * dx + dy * dy <= r2:
+def disk_collides(walls: np.ndarray, x: float, y: float, r: float) -> bool:
+    """True if the disk of radius ``r`` at (x, y) overlaps a wall (touching counts).
+
+    MuJoCo's sphere-box test (``mjraw_SphereBox``) in its own arithmetic: the centre in box
+    coordinates, clamped to the half-sizes, the norm of the difference against the radius. An
+    exact test from the box edges decides touching poses differently by a rounding (the robot
+    reaches some lattice poses 5e-17 m inside a wall face); this one agrees with the
+    reference bit for bit. ``walls`` is :attr:`World.walls`.
+    """
+    for b in range(walls.shape[0]):
+        px = x - walls[b, 0]
+        py = y - walls[b, 1]
+        tx = min(max(px, -walls[b, 2]), walls[b, 2]) - px
+        ty = min(max(py, -walls[b, 3]), walls[b, 3]) - py
+        if math.sqrt(tx * tx + ty * ty + 0.0) - r <= 0.0:
             return True
     return False
 
@@ -301,7 +316,7 @@ def undo(state: np.ndarray, token: int) -> None:
 def move(world: World, state: np.ndarray, a: int) -> bool:
     """Apply A0 action ``a`` to the pose (not the scan); True if it collided (no move)."""
     token = advance(state, a)
-    if token >= 0 and disk_collides(world.boxes, state[X], state[Y], world.params[P_RADIUS]):
+    if token >= 0 and disk_collides(world.walls, state[X], state[Y], world.params[P_RADIUS]):
         undo(state, token)
         return True
     return False

@@ -77,7 +77,7 @@ def test_make_world_checks_its_inputs():
     angles = np.radians(-89.5 + np.arange(180))
     with pytest.raises(ValueError, match="shape \\(n, 4\\)"):
         kw.make_world(np.zeros((0, 4)), angles, robot_radius=0.2, goal=(0, 0), success_radius=1)
-    with pytest.raises(ValueError, match="x0 < x1"):
+    with pytest.raises(ValueError, match="half-sizes hx > 0"):
         kw.make_world(
             np.array([[1.0, 0, 0, 1]]), angles, robot_radius=0.2, goal=(0, 0), success_radius=1
         )
@@ -85,10 +85,11 @@ def test_make_world_checks_its_inputs():
         kw.make_world(
             np.array([[0, 0, 1.0, 1]]), angles[:10], robot_radius=0.2, goal=(0, 0), success_radius=1
         )
-    # A beam with no wall in front reads the 8 m cap.
+    # A beam with no wall in front reads the 8 m cap (one wall behind, centre (-2.5, -2.5)).
     w = kw.make_world(
-        np.array([[-3, -3, -2, -2.0]]), angles, robot_radius=0.2, goal=(0, 0), success_radius=1
+        np.array([[-2.5, -2.5, 0.5, 0.5]]), angles, robot_radius=0.2, goal=(0, 0), success_radius=1
     )
+    assert np.array_equal(w.boxes, [[-3.0, -3.0, -2.0, -2.0]])
     out = np.empty(180)
     kw.cast(w, 0.0, 0.0, math.pi / 4, out)
     assert (out == kw.MAX_RANGE).all()

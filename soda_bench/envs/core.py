@@ -38,7 +38,7 @@ from .config import (
     TURN_RATE,
     MazeConfig,
 )
-from .mjcf import beam_angles, build_mjcf, wall_boxes
+from .mjcf import beam_angles, build_mjcf, wall_geoms
 
 _START_TRIES = 1000
 
@@ -78,7 +78,7 @@ def make_world(config: MazeConfig) -> kw.World:
     """The compiled world of a maze task: the MJCF's wall boxes, the beams, goal and rewards."""
     layout = config.maze
     return kw.make_world(
-        wall_boxes(layout),
+        wall_geoms(layout),
         np.array(beam_angles()),
         robot_radius=ROBOT_RADIUS,
         goal=layout.goal,
@@ -91,9 +91,9 @@ def make_world(config: MazeConfig) -> kw.World:
 
 
 @numba.njit(cache=True, nogil=True)
-def _analytic_step(boxes, beam_cos, beam_sin, lattice_dirs, params, state, a, raw, ranges):
+def _analytic_step(boxes, beam_cos, beam_sin, lattice_dirs, params, walls, state, a, raw, ranges):
     # The one Python -> compiled call of an analytic A0 step (plain arrays unbox fastest).
-    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params)
+    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
     return kw.step(world, state, a, raw, ranges)
 
 
@@ -241,7 +241,7 @@ class MazeSim:
     def _collides_at(self, x: float, y: float, th: float) -> bool:
         """Would the chassis touch a wall at (x, y, th)? Leaves qpos at that pose."""
         if self._analytic:
-            return bool(kw.disk_collides(self.world.boxes, x, y, self.robot_radius))
+            return bool(kw.disk_collides(self.world.walls, x, y, self.robot_radius))
         self._write_pose(x, y, th)
         return self._mujoco_collides()
 

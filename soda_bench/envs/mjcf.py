@@ -31,15 +31,19 @@ def _fmt(*values: float) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-def wall_boxes(layout: Layout) -> np.ndarray:
-    """The wall boxes (n, 4) as ``x0, y0, x1, y1``, computed the way MuJoCo sees the MJCF's
-    boxes (centre -+ half-size), so that the analytic caster and MuJoCo share one geometry."""
+def wall_geoms(layout: Layout) -> np.ndarray:
+    """The wall boxes (n, 4) as the MJCF writes them and MuJoCo holds them: centre ``cx, cy``
+    and half-sizes ``hx, hy``. The analytic caster and collision test use these very numbers."""
     out = []
     for r in layout.wall_rects(WALL_BORDER):
-        cx, cy = (r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2
-        hx, hy = (r.x1 - r.x0) / 2, (r.y1 - r.y0) / 2
-        out.append((cx - hx, cy - hy, cx + hx, cy + hy))
+        out.append(((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, (r.x1 - r.x0) / 2, (r.y1 - r.y0) / 2))
     return np.array(out, dtype=np.float64)
+
+
+def wall_boxes(layout: Layout) -> np.ndarray:
+    """The wall boxes (n, 4) as extents ``x0, y0, x1, y1`` (centre -+ half-size)."""
+    cx, cy, hx, hy = wall_geoms(layout).T
+    return np.stack([cx - hx, cy - hy, cx + hx, cy + hy], 1)
 
 
 def build_mjcf(layout: Layout) -> str:
@@ -51,14 +55,14 @@ def build_mjcf(layout: Layout) -> str:
     robot.set("pos", _fmt(*layout.start[:2], 0.0))
 
     # Walls: static boxes on contact channel 2 (the chassis' channel), never the floor's.
-    for i, r in enumerate(layout.wall_rects(WALL_BORDER)):
+    for i, (cx, cy, hx, hy) in enumerate(wall_geoms(layout)):
         ET.SubElement(
             world,
             "geom",
             name=f"wall{i}",
             type="box",
-            pos=_fmt((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, WALL_HEIGHT / 2),
-            size=_fmt((r.x1 - r.x0) / 2, (r.y1 - r.y0) / 2, WALL_HEIGHT / 2),
+            pos=_fmt(cx, cy, WALL_HEIGHT / 2),
+            size=_fmt(hx, hy, WALL_HEIGHT / 2),
             contype="2",
             conaffinity="2",
             rgba="0.45 0.42 0.38 1",

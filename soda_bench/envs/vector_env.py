@@ -111,11 +111,11 @@ def _start_episode(world, states, raw, ranges, book, i, floats, flags, pose):
 
 @_jit
 def _reset_kernel(
-    boxes, beam_cos, beam_sin, lattice_dirs, params, states, raw, ranges, book, mask, obs,
+    boxes, beam_cos, beam_sin, lattice_dirs, params, walls, states, raw, ranges, book, mask, obs,
     floats, flags, pose,
 ):  # fmt: skip
     """Start an episode in every sub-env where ``mask``; ``obs`` gets every sub-env's scan."""
-    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params)
+    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
     for i in range(states.shape[0]):
         if mask[i]:
             _start_episode(world, states, raw, ranges, book, i, floats, flags, pose)
@@ -124,7 +124,7 @@ def _reset_kernel(
 
 @_jit
 def _step_kernel(
-    boxes, beam_cos, beam_sin, lattice_dirs, params, states, raw, ranges, book, actions,
+    boxes, beam_cos, beam_sin, lattice_dirs, params, walls, states, raw, ranges, book, actions,
     max_steps, obs, floats, flags, pose,
 ):  # fmt: skip
     """One step of every sub-env, next-step autoreset included (a sub-env whose episode ended
@@ -135,7 +135,7 @@ def _step_kernel(
     for i in range(n):
         if actions[i] < 0 or actions[i] >= NUM_ACTIONS:
             return -(i + 1)
-    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params)
+    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
     step_r = params[kw.P_STEP_REWARD]
     collision_r = params[kw.P_COLLISION_REWARD]
     goal_r = params[kw.P_GOAL_REWARD]
@@ -334,7 +334,7 @@ class MazeVectorEnv(VectorEnv):
     def _collides(self, x: float, y: float, th: float) -> bool:
         """The start's collision test: the world's compiled disk-versus-wall test, which the
         single env's analytic caster uses too."""
-        return bool(kw.disk_collides(self.world.boxes, x, y, self._radius))
+        return bool(kw.disk_collides(self.world.walls, x, y, self._radius))
 
     def _draw_start(self, i: int) -> None:
         self._book[i, :3] = sample_start(self.config, self._rng(i), self._collides)
