@@ -135,3 +135,22 @@ def test_distances_are_the_plain_in_order_sums(n, dim):
         assert out[j] == total
     sq_distances(np.ascontiguousarray(W.T), W[n // 2].copy(), out)
     assert out[n // 2] == 0.0
+
+
+def test_a0_winner_cache_hits_and_clears_without_changing_anything(features):
+    from soda_bench.agents.fast import new_winner_cache
+
+    fast, ref = (
+        SodaAgent(ScanEnv(max_episode_steps=900), features, condition="A0", seed=4, compiled=c)
+        for c in (True, False)
+    )
+    fast.run_episode(), ref.run_episode()
+    fast._loops.cache = new_winner_cache(64)  # clears every 32 new poses
+    for _ in range(3):
+        assert _stats(fast.run_episode()[0]) == _stats(ref.run_episode()[0])
+        assert np.array_equal(fast.Q, ref.Q)
+        assert np.array_equal(fast.env.sim.ranges, ref.env.sim.ranges)
+        assert np.array_equal(fast.runner.x, ref.runner.x)
+    assert 0 < fast._loops.cache[2][0] <= 32
+    with pytest.raises(ValueError, match="power of two"):
+        new_winner_cache(100)

@@ -251,44 +251,137 @@ def sarsa_update(Q, e, rng, sarsa, last_tau, s, o, rho, tau, s_next, terminated,
     return -1 if end else o_next
 
 
+# The winner cache of A0 episodes: lattice state -> winner, open addressing over int16 keys.
+_KEY = 1 + kw.HALF_HEADINGS  # the heading count and the 20 move counts
+_EMPTY = -1
+_FNV_OFFSET = np.uint64(0xCBF29CE484222325)
+_FNV_PRIME = np.uint64(0x100000001B3)
+_MAX_COUNT = 30_000  # keys are int16: a state with a larger count is not cached
+
+
 @_jit
-def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d) -> None:
+def _slot(keys, vals, state) -> tuple[int, bool]:
+    """The table slot of ``state``'s lattice key and whether it holds it (else: where it
+    goes; -1 when the key does not fit in int16)."""
+    h = _FNV_OFFSET
+    for c in range(_KEY):
+        v = int(state[kw.K + c if c == 0 else kw.COUNTS + c - 1])
+        if v > _MAX_COUNT or v < -_MAX_COUNT:
+            return -1, False
+        h = (h ^ np.uint64(v & 0xFFFF)) * _FNV_PRIME
+    mask = keys.shape[0] - 1
+    i = np.int64(h & np.uint64(mask))
+    while vals[i] != _EMPTY:
+        same = True
+        for c in range(_KEY):
+            v = int(state[kw.K + c if c == 0 else kw.COUNTS + c - 1])
+            if keys[i, c] != v:
+                same = False
+                break
+        if same:
+            return i, True
+        i = (i + 1) & mask
+    return i, False
+
+
+@_jit
+def _a0_env_step(robot, a, Wt, x, d, keys, vals, fill, fresh) -> tuple[int, int]:
+    """One A0 env step and the winner after it, as ``_act`` then ``_winner`` would give them.
+    The winner is a function of the lattice pose alone (pose -> scan -> winner), so a pose seen
+    before takes it from the cache and casts nothing; the env's scan buffers are then behind
+    the pose (``fresh[0]`` False) until the next cast. Returns (step code, winner)."""
+    world, state, raw, ranges = robot
+    k_old = int(state[kw.K])
+    table = kw.on_table(world, state)
+    collided = kw.move(world, state, a)
+    code = 1 if collided else 0
+    if kw.within_goal(world, state[kw.X], state[kw.Y]):
+        code |= 2
+    if collided and fresh[0]:
+        return code, argmin(d)  # not moved: the same scan, the same distances
+    i, hit = _slot(keys, vals, state)
+    if hit:
+        fresh[0] = False
+        return code, vals[i]
+    if a >= kw.LEFT and table and fresh[0]:
+        kw._turn_scan(world, state, k_old, raw, ranges)
+    else:
+        kw.cast_state(world, state, raw)
+        kw.round_scan(raw, ranges)
+    fresh[0] = True
+    _to_mm(ranges, x)
+    w = _winner(Wt, x, d)
+    if i >= 0:
+        if 2 * (fill[0] + 1) > keys.shape[0]:  # half full: start again (the hot poses return)
+            vals[:] = _EMPTY
+            fill[0] = 0
+            i, _ = _slot(keys, vals, state)
+        for c in range(_KEY):
+            keys[i, c] = int(state[kw.K + c if c == 0 else kw.COUNTS + c - 1])
+        vals[i] = w
+        fill[0] += 1
+    return code, w
+
+
+@_jit
+def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache) -> None:
     """The rest of an A0 episode from state ``s``: begin_episode, then one-step options and
     Sarsa updates until the episode ends. ``ctr[ENV_STEPS]`` is the env's step count and
     ``totals[0]`` the return so far on entry; on exit ``ctr[TAU]`` holds the primitive steps,
     ``ctr[COLLISIONS]`` the collisions, ``ctr[DECISIONS]`` the decisions, and ``totals[0]``
-    the return (summed on from its entry value, in the Python agent's order)."""
-    none = np.empty((0, 0))
-    one_step = np.zeros(N_COUNTERS, dtype=np.int64)
-    rho = np.zeros(1)
-    one_step[ENV_STEPS] = ctr[ENV_STEPS]
+    the return (summed on from its entry value, in the Python agent's order). ``cache`` is
+    the winner cache (keys, winners, fill) of the agent's lattice; the env's scan and ``x``
+    are brought up to the final pose at the end."""
+    keys, vals, fill = cache
+    world, state, raw, ranges = robot
+    fresh = np.ones(1, dtype=np.bool_)
+    gamma = sarsa[2]
+    env_steps = ctr[ENV_STEPS]
+    sq_distances(Wt, x, d)  # the distances of the current scan, for a first collided step
     e[:, :] = 0.0
     last_tau = 0
     o = greedy(Q, s, rng)
     ret = totals[0]
     steps = collisions = decisions = 0
+    terminated = truncated = False
     while o >= 0:
-        one_step[TAU] = one_step[COLLISIONS] = 0
-        rho[0] = 0.0
-        _act(robot, o, sarsa[2], max_steps, one_step, rho, x, none)
-        s_next = _winner(Wt, x, d)
+        code, s_next = _a0_env_step(robot, o, Wt, x, d, keys, vals, fill, fresh)
+        r = kw.reward_of(world, code)
+        rho = 0.0 + (math.pow(gamma, 0.0) * r if gamma != 1.0 else r)  # _act's ρ of one step
+        env_steps += 1
         decisions += 1
         steps += 1
-        ret += rho[0]
-        collisions += one_step[COLLISIONS]
-        terminated = one_step[TERMINATED] != 0
-        truncated = one_step[TRUNCATED] != 0
-        o = sarsa_update(Q, e, rng, sarsa, last_tau, s, o, rho[0], 1, s_next, terminated, truncated)
+        ret += rho
+        collisions += code & 1
+        terminated = (code & 2) != 0
+        truncated = env_steps >= max_steps
+        o = sarsa_update(Q, e, rng, sarsa, last_tau, s, o, rho, 1, s_next, terminated, truncated)
         last_tau = 1
         s = s_next
+    if not fresh[0]:
+        kw.cast_state(world, state, raw)
+        kw.round_scan(raw, ranges)
+        _to_mm(ranges, x)
     ctr[TAU] = steps
     ctr[COLLISIONS] = collisions
     ctr[DECISIONS] = decisions
-    ctr[TERMINATED] = one_step[TERMINATED]
-    ctr[TRUNCATED] = one_step[TRUNCATED]
-    ctr[ENV_STEPS] = one_step[ENV_STEPS]
+    ctr[TERMINATED] = 1 if terminated else 0
+    ctr[TRUNCATED] = 1 if truncated else 0
+    ctr[ENV_STEPS] = env_steps
     ctr[WINNER] = s
     totals[0] = ret
+
+
+def new_winner_cache(capacity: int = 1 << 18) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An empty winner cache for :func:`a0_episode` (``capacity`` a power of two; about
+    46 bytes an entry)."""
+    if capacity < 2 or capacity & (capacity - 1):
+        raise ValueError(f"capacity={capacity!r} is not allowed; use a power of two >= 2")
+    return (
+        np.zeros((capacity, _KEY), dtype=np.int16),
+        np.full(capacity, _EMPTY, dtype=np.int32),
+        np.zeros(1, dtype=np.int64),
+    )
 
 
 class CompiledLoops:
@@ -323,6 +416,8 @@ class CompiledLoops:
         self.saved = np.empty((1 + NUM_ACTIONS, 3, dim))
         self.acts = np.empty(NUM_ACTIONS)
         self.ctr = np.zeros(N_COUNTERS, dtype=np.int64)
+        self.cache = new_winner_cache()
+        self._origin: tuple[float, ...] | None = None
         self.rho = np.zeros(1)
         self.totals = np.zeros(1)
 
@@ -373,6 +468,12 @@ class CompiledLoops:
         ctr = self.ctr
         ctr[ENV_STEPS] = env_steps
         self.totals[0] = ret
+        state = self.robot.state
+        origin = (state[kw.OX], state[kw.OY], state[kw.TH0], state[kw.LATTICE])
+        if origin != self._origin:  # cached winners belong to one lattice
+            self.cache[1][:] = _EMPTY
+            self.cache[2][0] = 0
+            self._origin = origin
         a0_episode(
             self.robot,
             self.Wt,
@@ -386,6 +487,7 @@ class CompiledLoops:
             self.totals,
             self.x,
             self.d,
+            self.cache,
         )
         if ctr[DECISIONS]:
             learner._last_tau = 1

@@ -89,6 +89,7 @@ class SodaAgent:
         self.steps_done = 0  # primitive steps over all episodes
         self.compiled = compiled
         self.env = env
+        self._loops: CompiledLoops | None = None
 
     @property
     def Q(self) -> np.ndarray:
@@ -132,13 +133,16 @@ class SodaAgent:
         t0 = time.perf_counter()
         runner, learner, env = self.runner, self.learner, self.env
         s = runner.reset(seed=self.episode_seed(self.episodes_done))
-        loops = CompiledLoops(
-            env.kernel(),
-            self.features.Wt,
-            half_z=self.features.half_z,
-            config=runner.config,
-            gamma=runner.gamma,
-        )
+        robot = env.kernel()
+        loops = self._loops
+        if loops is None or loops.robot.state is not robot.state:  # kept: its winner cache
+            loops = self._loops = CompiledLoops(
+                robot,
+                self.features.Wt,
+                half_z=self.features.half_z,
+                config=runner.config,
+                gamma=runner.gamma,
+            )
         loops.load_scan()
         env_steps, max_steps = env.steps, env.max_episode_steps
         steps = collisions = decisions = 0
