@@ -33,6 +33,7 @@ from soda_bench.envs.layouts import builtin_layouts, load_layout
 from soda_bench.envs.mjcf import wall_boxes, wall_geoms
 from soda_bench.envs.registration import ENV_IDS
 from soda_bench.verify import (
+    TIE_BAND,
     _box_distance,
     _mujoco_ranges,
     compare_casters,
@@ -59,9 +60,13 @@ TOL = 1e-9
 LAYOUTS = builtin_layouts()
 
 
-def _assert_agree(res, *, poses, collision_checks):
+def _assert_agree(res, *, poses, collision_checks, ties=False):
     """What every comparison must show: ranges within TOL, rounded readings equal but on
-    boundary beams, collision verdicts equal, and that it looked at enough."""
+    boundary beams, collision verdicts equal, and that it looked at enough. With ``ties``
+    (random layouts, whose box coordinates are not exact binary numbers) a verdict may differ
+    at a pose within TIE_BAND of touching: on 100 random layouts MuJoCo's contact code decided
+    2 of 93 692 lattice moves, 6e-17 and 3e-16 m inside a wall, otherwise than the sphere-box
+    arithmetic the analytic test mirrors (`python -m soda_bench.verify --random-layouts 100`)."""
     assert res["poses"] >= poses
     # a walk compares the scans of every step but those whose verdicts (and so poses) differed
     skipped = res["collision_disagreements"] + res["step_mismatches"] if "steps" in res else 0
@@ -71,7 +76,10 @@ def _assert_agree(res, *, poses, collision_checks):
     assert res["unexplained_mismatches"] == 0
     assert res["rounded_mismatches"] <= res["boundary_beams"]
     assert res["collision_checks"] >= collision_checks
-    assert res["collision_disagreements"] == 0, res["disagreements"]
+    if not ties:
+        assert res["collision_disagreements"] == 0, res["disagreements"]
+    assert res["max_tie_gap"] <= TIE_BAND, res["disagreements"]
+    assert res["collision_disagreements"] <= 1e-4 * res["collision_checks"]
 
 
 # ---------------------------------------------------------------------------- random poses
@@ -264,10 +272,10 @@ def test_a_million_poses_over_shipped_and_random_layouts():
     shipped = compare_casters(600_000, LAYOUTS, seed=100, tol=TOL)
     _assert_agree(shipped, poses=600_000, collision_checks=150_000)
     other = compare_casters(400_000, rand, seed=101, tol=TOL)
-    _assert_agree(other, poses=400_000, collision_checks=100_000)
+    _assert_agree(other, poses=400_000, collision_checks=100_000, ties=True)
     walks = compare_walks(LAYOUTS, 20_000, seed=102, tol=TOL)
     _assert_agree(walks, poses=120_000, collision_checks=60_000)
     assert walks["step_mismatches"] == 0
     walks = compare_walks(rand, 1_000, seed=103, tol=TOL)
-    _assert_agree(walks, poses=100_000, collision_checks=50_000)
+    _assert_agree(walks, poses=100_000, collision_checks=50_000, ties=True)
     assert walks["step_mismatches"] == 0

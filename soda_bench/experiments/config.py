@@ -133,10 +133,11 @@ PRESETS: dict[str, ExperimentConfig] = {
         max_episode_steps=1500,
         video_frames=40,
     ),
-    # The README's main command: at most ~10 minutes on 2 cores, A1 ahead of A0. A1 agents
-    # learn the T-maze after 300-450 episodes (docs/agent.md); A0 agents take thousands.
-    "demo": ExperimentConfig(name="demo", n_gngs=1, runs_per_gng=2, episodes=500),
-    # About half an hour on 2 cores (docs/experiments.md has the measured time).
+    # The README's main command: at most 10 minutes on 2 cores from a fresh clone, install
+    # included, with A1's 95% interval above A0's. A1 agents learn the T-maze after 300-450
+    # episodes (docs/agent.md); A0 agents take thousands.
+    "demo": ExperimentConfig(name="demo", n_gngs=2, runs_per_gng=4, episodes=500),
+    # A few minutes on 2 cores (docs/experiments.md has the measured time).
     "quick": ExperimentConfig(name="quick", n_gngs=2, runs_per_gng=3, episodes=500),
     # The paper: 10 GNGs x 12 runs x 5000 episodes x {A0, A1}.
     "paper": ExperimentConfig(name="paper"),

@@ -239,6 +239,14 @@ def plot(results: str | Path) -> list[Path]:
     return written
 
 
+def _mean_ci(scores: np.ndarray) -> list[float]:
+    """95% percentile-bootstrap interval of the mean over runs (the run is the unit)."""
+    from .stats import bootstrap_ci
+
+    ci = bootstrap_ci(scores, np.mean)
+    return [ci.low, ci.high]
+
+
 def summary(results: str | Path) -> dict[str, Any]:
     """The headline numbers of an experiment, from the store."""
     store, cfg = _open(results)
@@ -266,6 +274,7 @@ def summary(results: str | Path) -> dict[str, Any]:
                 "success_first_se": _se(first),
                 "success_last": float(last.mean()),
                 "success_last_se": _se(last),
+                "success_last_ci": _mean_ci(last),
                 "smoothing_window": window,
                 "first_episode_50": first_crossing(smooth, 0.5),
                 "first_episode_90": first_crossing(smooth, 0.9),
@@ -332,6 +341,20 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
             f"{c['first_episode_50'] or '—'} | {c['first_episode_90'] or '—'} | "
             f"{c['mean_steps_last']:.0f} | {c['mean_decisions_last']:.1f} |"
         )
+    conds = s["conditions"]
+    if {"A0", "A1"} <= set(conds):
+        (a_lo, a_hi), (b_lo, b_hi) = conds["A1"]["success_last_ci"], conds["A0"]["success_last_ci"]
+        verdict = (
+            "A1's interval lies above A0's"
+            if a_lo > b_hi
+            else "the intervals overlap: more runs are needed to tell A1 from A0"
+        )
+        lines += [
+            "",
+            f"Completing over the last 10% of episodes, mean over runs with a 95% bootstrap "
+            f"interval: A1 {conds['A1']['success_last']:.2f} [{a_lo:.2f}, {a_hi:.2f}], "
+            f"A0 {conds['A0']['success_last']:.2f} [{b_lo:.2f}, {b_hi:.2f}]: {verdict}.",
+        ]
     lines += [
         "",
         "First and last 10% are of each run's own episodes (runs under a step budget play "
