@@ -137,20 +137,21 @@ def test_distances_are_the_plain_in_order_sums(n, dim):
     assert out[n // 2] == 0.0
 
 
-def test_a0_winner_cache_hits_and_clears_without_changing_anything(features):
-    from soda_bench.agents.fast import new_winner_cache
+@pytest.mark.parametrize("condition", ["A0", "A1"])
+def test_the_pose_cache_hits_and_clears_without_changing_anything(features, condition):
+    from soda_bench.agents.fast import new_pose_cache
 
     fast, ref = (
-        SodaAgent(ScanEnv(max_episode_steps=900), features, condition="A0", seed=4, compiled=c)
+        SodaAgent(ScanEnv(max_episode_steps=900), features, condition=condition, seed=4, compiled=c)
         for c in (True, False)
     )
     fast.run_episode(), ref.run_episode()
-    fast._loops.cache = new_winner_cache(64)  # clears every 32 new poses
+    fast._loops.cache = new_pose_cache(features.n_units, 64)  # clears every 32 new poses
     for _ in range(3):
         assert _stats(fast.run_episode()[0]) == _stats(ref.run_episode()[0])
         assert np.array_equal(fast.Q, ref.Q)
         assert np.array_equal(fast.env.sim.ranges, ref.env.sim.ranges)
         assert np.array_equal(fast.runner.x, ref.runner.x)
-    assert 0 < fast._loops.cache[2][0] <= 32
+    assert 0 < fast._loops.cache[3][0] <= 32
     with pytest.raises(ValueError, match="power of two"):
-        new_winner_cache(100)
+        new_pose_cache(3, 100)

@@ -6,10 +6,13 @@ They are the readable Python of :mod:`soda_bench.agents.options` and
 operation, so that a test holds them to the same decisions, τ, ρ, Q-tables, RNG draws and
 episode records. They step the env through the compiled world it hands out
 (``env.kernel()``, a :class:`soda_bench.world.Robot`): the world's arrays and functions, never
-MuJoCo. Exact shortcuts keep them fast, all resting on kinematic lattice poses being
-bit-identical whatever the path (so casting again would give the same bits): a probe's reverse
-returns to the saved scan of the pose before it, the best move of a hill-climbing round goes to
-the saved scan of its probe, and f_ds is computed once per pose.
+MuJoCo. They are fast because every decision they take depends on the scan only through the
+distances to the prototypes, and a kinematic lattice pose gives bit-identical distances
+whatever the path to it (pose -> scan -> distances is a function): a pose cache keyed by the
+lattice state (the heading count and the 20 move counts) keeps the distances of every pose
+seen, so a probe's reverse, the best move after its probe, and the corridors and
+hill-climbing probes that every episode of a run visits again cost a lookup instead of a cast
+and 50 x 180 distances. The env's scan is brought up to date before Python sees the env.
 """
 
 from __future__ import annotations
@@ -48,6 +51,15 @@ N_COUNTERS = 9
 
 _jit = numba.njit(cache=True, nogil=True)
 
+# The pose cache: open addressing over int16 keys (heading count, 20 move counts), a row of
+# distances per slot.
+_KEY = 1 + kw.HALF_HEADINGS
+_KEY_SLOTS = np.array([kw.K, *range(kw.COUNTS, kw.COUNTS + kw.HALF_HEADINGS)], dtype=np.int64)
+_FNV_OFFSET = np.uint64(0xCBF29CE484222325)
+_FNV_PRIME = np.uint64(0x100000001B3)
+_MAX_COUNT = 30_000  # keys are int16: a state with a larger count is not cached
+CACHE_BYTES = 32 << 20  # the distance rows of one agent's cache
+
 
 @_jit
 def _to_mm(ranges: np.ndarray, x: np.ndarray) -> None:
@@ -56,38 +68,88 @@ def _to_mm(ranges: np.ndarray, x: np.ndarray) -> None:
 
 
 @_jit
-def _winner(Wt: np.ndarray, x: np.ndarray, d: np.ndarray) -> int:
-    sq_distances(Wt, x, d)
-    return argmin(d)
+def _slot(keys, used, state) -> tuple[int, bool]:
+    """The cache slot of ``state``'s lattice key and whether it holds it (else the free slot
+    where it goes; -1 when a count does not fit in int16)."""
+    h = _FNV_OFFSET
+    for c in range(_KEY):
+        v = int(state[_KEY_SLOTS[c]])
+        if v > _MAX_COUNT or v < -_MAX_COUNT:
+            return -1, False
+        h = (h ^ np.uint64(v & 0xFFFF)) * _FNV_PRIME
+    mask = keys.shape[0] - 1
+    i = np.int64(h & np.uint64(mask))
+    while used[i]:
+        same = True
+        for c in range(_KEY):
+            if keys[i, c] != int(state[_KEY_SLOTS[c]]):
+                same = False
+                break
+        if same:
+            return i, True
+        i = (i + 1) & mask
+    return i, False
 
 
 @_jit
-def _activation(Wt: np.ndarray, x: np.ndarray, d: np.ndarray, unit: int, half_z: float) -> float:
-    sq_distances(Wt, x, d)
-    return activation_of(d, unit, half_z)
-
-
-@_jit
-def _act(robot, a, gamma, max_steps, ctr, rho, x, saved) -> bool:
-    """One env step inside an option (OptionRunner._act over ScanEnv.step). ``saved``, when it
-    has rows, is the scan (raw, ranges, mm) of the pose the step returns to (a probe's
-    reverse) or goes to again (the best move after its probe): kinematic lattice poses are
-    bit-identical whatever the path, so it is the scan a cast would give."""
-    world, state, raw, ranges = robot
-    if saved.shape[0]:
-        collided = kw.move(world, state, a)
-        if not collided:  # back on the pose before the probe: its scan, bit for bit
-            raw[:] = saved[0]
-            for i in range(ranges.shape[0]):
-                ranges[i] = np.float32(saved[1, i])
-            x[:] = saved[2]
-        code = 1 if collided else 0
-        if kw.within_goal(world, state[kw.X], state[kw.Y]):
-            code |= 2
-    else:
-        code = kw.step(world, state, a, raw, ranges)
+def _sync_scan(robot, x, fresh) -> None:
+    """Cast the scan of the current pose into the env's buffers (and ``x``) if it is behind."""
+    if not fresh[0]:
+        world, state, raw, ranges = robot
+        kw.cast_state(world, state, raw)
+        kw.round_scan(raw, ranges)
         _to_mm(ranges, x)
-    r = kw.reward_of(world, code)
+        fresh[0] = True
+
+
+@_jit
+def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
+    """One A0 env step (ScanEnv.step), leaving in ``d`` the distances of the scan after it, as
+    ``sq_distances`` gives them; returns the step code (bit 0 collided, bit 1 goal). A pose in
+    the cache casts nothing: the env's scan is then behind the pose (``fresh[0]`` False) until
+    :func:`_sync_scan`."""
+    keys, rows, used, fill = cache
+    world, state, raw, ranges = robot
+    k_old = int(state[kw.K])
+    table = kw.on_table(world, state)
+    collided = kw.move(world, state, a)
+    code = 1 if collided else 0
+    if kw.within_goal(world, state[kw.X], state[kw.Y]):
+        code |= 2
+    if collided:
+        return code  # it did not move: the same scan, the same distances
+    i, hit = _slot(keys, used, state)
+    if hit:
+        d[:] = rows[i]
+        fresh[0] = False
+        return code
+    if a >= kw.LEFT and table and fresh[0]:
+        kw._turn_scan(world, state, k_old, raw, ranges)
+    else:
+        kw.cast_state(world, state, raw)
+        kw.round_scan(raw, ranges)
+    fresh[0] = True
+    _to_mm(ranges, x)
+    sq_distances(Wt, x, d)
+    if i >= 0:
+        if 2 * (fill[0] + 1) > keys.shape[0]:  # half full: start again (the hot poses return)
+            used[:] = False
+            fill[0] = 0
+            i, _ = _slot(keys, used, state)
+        for c in range(_KEY):
+            keys[i, c] = int(state[_KEY_SLOTS[c]])
+        rows[i] = d
+        used[i] = True
+        fill[0] += 1
+    return code
+
+
+@_jit
+def _act(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh) -> bool:
+    """One env step inside an option (OptionRunner._act over ScanEnv.step): ρ, τ, the
+    counters, the episode's end; ``d`` the distances after it."""
+    code = _pose_step(robot, a, Wt, x, d, cache, fresh)
+    r = kw.reward_of(robot[0], code)
     tau = ctr[TAU]
     if gamma != 1.0:
         rho[0] += math.pow(gamma, float(tau)) * r
@@ -102,9 +164,9 @@ def _act(robot, a, gamma, max_steps, ctr, rho, x, saved) -> bool:
 
 
 @_jit
-def _finish(Wt, x, d, ctr, reason) -> None:
+def _finish(d, ctr, reason) -> None:
     ctr[REASON] = reason
-    ctr[WINNER] = _winner(Wt, x, d)
+    ctr[WINNER] = argmin(d)
 
 
 @_jit
@@ -113,91 +175,76 @@ def _over(ctr) -> bool:
 
 
 @_jit
-def trajectory_follow(robot, Wt, a, tf_max, gamma, max_steps, ctr, rho, x, d) -> None:
+def trajectory_follow(robot, Wt, a, tf_max, gamma, max_steps, ctr, rho, x, d, cache, fresh):
     """OptionRunner.trajectory_follow."""
-    none = np.empty((0, 0))
-    w = _winner(Wt, x, d)
+    w = argmin(d)
     for _ in range(tf_max):
-        collided = _act(robot, a, gamma, max_steps, ctr, rho, x, none)
+        collided = _act(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
         if _over(ctr):
-            _finish(Wt, x, d, ctr, _EPISODE_END)
+            _finish(d, ctr, _EPISODE_END)
             return
         if collided:
-            _finish(Wt, x, d, ctr, _COLLISION)
+            _finish(d, ctr, _COLLISION)
             return
-        if _winner(Wt, x, d) != w:
-            _finish(Wt, x, d, ctr, _WINNER_CHANGED)
+        if argmin(d) != w:
+            _finish(d, ctr, _WINNER_CHANGED)
             return
-    _finish(Wt, x, d, ctr, _TF_CAP)
+    _finish(d, ctr, _TF_CAP)
 
 
 @_jit
-def _save(saved, raw, ranges, x) -> None:
-    saved[0] = raw
-    for i in range(ranges.shape[0]):
-        saved[1, i] = ranges[i]
-    saved[2] = x
-
-
-@_jit
-def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, saved, acts) -> None:
-    """OptionRunner.hill_climb. ``saved`` (5, 3, 180) is scratch for the scans (raw, ranges,
-    mm) of the pose before the probes (row 0) and after probe j (row 1 + j), ``acts`` (4,) for
-    f_ds after each probe: the best move goes where its probe went, so its scan, and the
-    next round's f_ds before probing, are the probe's."""
-    none = np.empty((0, 0))
-    _, _, raw, ranges = robot
-    ds = _winner(Wt, x, d)
+def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cache, fresh):
+    """OptionRunner.hill_climb (f_ds before each probe of a round is the same number: computed
+    once a round)."""
+    ds = argmin(d)
     cap = ctr[TAU] + hc_max
-    before = _activation(Wt, x, d, ds, half_z)
     while True:
         best, best_delta = -1, 0.0
-        _save(saved[0], raw, ranges, x)  # every probe of a round starts from here
+        before = activation_of(d, ds, half_z)
         for j in range(NUM_ACTIONS):
             if ctr[TAU] >= cap:
-                _finish(Wt, x, d, ctr, _HC_CAP)
+                _finish(d, ctr, _HC_CAP)
                 return
-            collided = _act(robot, j, gamma, max_steps, ctr, rho, x, none)
+            collided = _act(robot, j, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
             if _over(ctr):
-                _finish(Wt, x, d, ctr, _EPISODE_END)
+                _finish(d, ctr, _EPISODE_END)
                 return
             if collided:
                 continue  # it did not move: Δ = −∞, nothing to reverse
-            acts[j] = _activation(Wt, x, d, ds, half_z)
-            delta = acts[j] - before
-            _save(saved[1 + j], raw, ranges, x)
-            _act(robot, _REVERSE[j], gamma, max_steps, ctr, rho, x, saved[0])
+            delta = activation_of(d, ds, half_z) - before
+            _act(robot, _REVERSE[j], gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
             if _over(ctr):
-                _finish(Wt, x, d, ctr, _EPISODE_END)
+                _finish(d, ctr, _EPISODE_END)
                 return
             if delta > best_delta:
                 best, best_delta = j, delta
         if best < 0:
-            _finish(Wt, x, d, ctr, _CONVERGED)
+            _finish(d, ctr, _CONVERGED)
             return
         if ctr[TAU] >= cap:
-            _finish(Wt, x, d, ctr, _HC_CAP)
+            _finish(d, ctr, _HC_CAP)
             return
-        _act(robot, best, gamma, max_steps, ctr, rho, x, saved[1 + best])
+        _act(robot, best, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
         if _over(ctr):
-            _finish(Wt, x, d, ctr, _EPISODE_END)
+            _finish(d, ctr, _EPISODE_END)
             return
-        before = acts[best]
 
 
 @_jit
-def option(robot, Wt, half_z, k, tf_max, hc_max, gamma, max_steps, ctr, rho, x, d, saved, acts):
+def option(robot, Wt, half_z, k, tf_max, hc_max, gamma, max_steps, ctr, rho, x, d, cache):
     """OptionRunner.option: TF on a_k, then HC on the winner it ended in; ``k < 0`` is HC
-    alone (the initial hill-climb)."""
+    alone (the initial hill-climb). ``d`` holds the distances of the current scan on entry;
+    the env's scan is up to date on exit."""
+    fresh = np.ones(1, dtype=np.bool_)
     ctr[TAU] = ctr[COLLISIONS] = ctr[TERMINATED] = ctr[TRUNCATED] = 0
     ctr[TF_REASON] = -1
     rho[0] = 0.0
     if k >= 0:
-        trajectory_follow(robot, Wt, k, tf_max, gamma, max_steps, ctr, rho, x, d)
+        trajectory_follow(robot, Wt, k, tf_max, gamma, max_steps, ctr, rho, x, d, cache, fresh)
         ctr[TF_REASON] = ctr[REASON]
-        if _over(ctr):
-            return
-    hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, saved, acts)
+    if not _over(ctr):
+        hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cache, fresh)
+    _sync_scan(robot, x, fresh)
 
 
 @_jit
@@ -251,93 +298,18 @@ def sarsa_update(Q, e, rng, sarsa, last_tau, s, o, rho, tau, s_next, terminated,
     return -1 if end else o_next
 
 
-# The winner cache of A0 episodes: lattice state -> winner, open addressing over int16 keys.
-_KEY = 1 + kw.HALF_HEADINGS  # the heading count and the 20 move counts
-_EMPTY = -1
-_FNV_OFFSET = np.uint64(0xCBF29CE484222325)
-_FNV_PRIME = np.uint64(0x100000001B3)
-_MAX_COUNT = 30_000  # keys are int16: a state with a larger count is not cached
-
-
-@_jit
-def _slot(keys, vals, state) -> tuple[int, bool]:
-    """The table slot of ``state``'s lattice key and whether it holds it (else: where it
-    goes; -1 when the key does not fit in int16)."""
-    h = _FNV_OFFSET
-    for c in range(_KEY):
-        v = int(state[kw.K + c if c == 0 else kw.COUNTS + c - 1])
-        if v > _MAX_COUNT or v < -_MAX_COUNT:
-            return -1, False
-        h = (h ^ np.uint64(v & 0xFFFF)) * _FNV_PRIME
-    mask = keys.shape[0] - 1
-    i = np.int64(h & np.uint64(mask))
-    while vals[i] != _EMPTY:
-        same = True
-        for c in range(_KEY):
-            v = int(state[kw.K + c if c == 0 else kw.COUNTS + c - 1])
-            if keys[i, c] != v:
-                same = False
-                break
-        if same:
-            return i, True
-        i = (i + 1) & mask
-    return i, False
-
-
-@_jit
-def _a0_env_step(robot, a, Wt, x, d, keys, vals, fill, fresh) -> tuple[int, int]:
-    """One A0 env step and the winner after it, as ``_act`` then ``_winner`` would give them.
-    The winner is a function of the lattice pose alone (pose -> scan -> winner), so a pose seen
-    before takes it from the cache and casts nothing; the env's scan buffers are then behind
-    the pose (``fresh[0]`` False) until the next cast. Returns (step code, winner)."""
-    world, state, raw, ranges = robot
-    k_old = int(state[kw.K])
-    table = kw.on_table(world, state)
-    collided = kw.move(world, state, a)
-    code = 1 if collided else 0
-    if kw.within_goal(world, state[kw.X], state[kw.Y]):
-        code |= 2
-    if collided and fresh[0]:
-        return code, argmin(d)  # not moved: the same scan, the same distances
-    i, hit = _slot(keys, vals, state)
-    if hit:
-        fresh[0] = False
-        return code, vals[i]
-    if a >= kw.LEFT and table and fresh[0]:
-        kw._turn_scan(world, state, k_old, raw, ranges)
-    else:
-        kw.cast_state(world, state, raw)
-        kw.round_scan(raw, ranges)
-    fresh[0] = True
-    _to_mm(ranges, x)
-    w = _winner(Wt, x, d)
-    if i >= 0:
-        if 2 * (fill[0] + 1) > keys.shape[0]:  # half full: start again (the hot poses return)
-            vals[:] = _EMPTY
-            fill[0] = 0
-            i, _ = _slot(keys, vals, state)
-        for c in range(_KEY):
-            keys[i, c] = int(state[kw.K + c if c == 0 else kw.COUNTS + c - 1])
-        vals[i] = w
-        fill[0] += 1
-    return code, w
-
-
 @_jit
 def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache) -> None:
     """The rest of an A0 episode from state ``s``: begin_episode, then one-step options and
     Sarsa updates until the episode ends. ``ctr[ENV_STEPS]`` is the env's step count and
     ``totals[0]`` the return so far on entry; on exit ``ctr[TAU]`` holds the primitive steps,
     ``ctr[COLLISIONS]`` the collisions, ``ctr[DECISIONS]`` the decisions, and ``totals[0]``
-    the return (summed on from its entry value, in the Python agent's order). ``cache`` is
-    the winner cache (keys, winners, fill) of the agent's lattice; the env's scan and ``x``
-    are brought up to the final pose at the end."""
-    keys, vals, fill = cache
-    world, state, raw, ranges = robot
+    the return (summed on from its entry value, in the Python agent's order). ``d`` holds the
+    distances of the current scan on entry; the env's scan is up to date on exit."""
+    world = robot[0]
     fresh = np.ones(1, dtype=np.bool_)
     gamma = sarsa[2]
     env_steps = ctr[ENV_STEPS]
-    sq_distances(Wt, x, d)  # the distances of the current scan, for a first collided step
     e[:, :] = 0.0
     last_tau = 0
     o = greedy(Q, s, rng)
@@ -345,7 +317,8 @@ def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cac
     steps = collisions = decisions = 0
     terminated = truncated = False
     while o >= 0:
-        code, s_next = _a0_env_step(robot, o, Wt, x, d, keys, vals, fill, fresh)
+        code = _pose_step(robot, o, Wt, x, d, cache, fresh)
+        s_next = argmin(d)
         r = kw.reward_of(world, code)
         rho = 0.0 + (math.pow(gamma, 0.0) * r if gamma != 1.0 else r)  # _act's ρ of one step
         env_steps += 1
@@ -358,10 +331,7 @@ def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cac
         o = sarsa_update(Q, e, rng, sarsa, last_tau, s, o, rho, 1, s_next, terminated, truncated)
         last_tau = 1
         s = s_next
-    if not fresh[0]:
-        kw.cast_state(world, state, raw)
-        kw.round_scan(raw, ranges)
-        _to_mm(ranges, x)
+    _sync_scan(robot, x, fresh)
     ctr[TAU] = steps
     ctr[COLLISIONS] = collisions
     ctr[DECISIONS] = decisions
@@ -372,14 +342,19 @@ def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cac
     totals[0] = ret
 
 
-def new_winner_cache(capacity: int = 1 << 18) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """An empty winner cache for :func:`a0_episode` (``capacity`` a power of two; about
-    46 bytes an entry)."""
+def new_pose_cache(
+    n_units: int, capacity: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """An empty pose cache (keys, distance rows, used, fill) for ``n_units`` prototypes;
+    ``capacity`` a power of two, by default the largest whose rows fit in ``CACHE_BYTES``."""
+    if capacity is None:
+        capacity = 1 << max(1, (CACHE_BYTES // (8 * n_units)).bit_length() - 1)
     if capacity < 2 or capacity & (capacity - 1):
         raise ValueError(f"capacity={capacity!r} is not allowed; use a power of two >= 2")
     return (
         np.zeros((capacity, _KEY), dtype=np.int16),
-        np.full(capacity, _EMPTY, dtype=np.int32),
+        np.zeros((capacity, n_units)),
+        np.zeros(capacity, dtype=np.bool_),
         np.zeros(1, dtype=np.int64),
     )
 
@@ -413,17 +388,24 @@ class CompiledLoops:
         dim, n = Wt.shape
         self.x = np.empty(dim)
         self.d = np.empty(n)
-        self.saved = np.empty((1 + NUM_ACTIONS, 3, dim))
-        self.acts = np.empty(NUM_ACTIONS)
         self.ctr = np.zeros(N_COUNTERS, dtype=np.int64)
-        self.cache = new_winner_cache()
+        self.cache = new_pose_cache(n)
         self._origin: tuple[float, ...] | None = None
         self.rho = np.zeros(1)
         self.totals = np.zeros(1)
 
     def load_scan(self) -> None:
-        """Take the env's current scan as the loops' input (after a Python-side reset)."""
+        """Take the env's current scan as the loops' input (after a Python-side reset). The
+        cached distances belong to one lattice: a new origin (a noisy start) empties the
+        cache."""
+        state = self.robot.state
+        origin = (state[kw.OX], state[kw.OY], state[kw.TH0], state[kw.LATTICE])
+        if origin != self._origin:
+            self.cache[2][:] = False
+            self.cache[3][0] = 0
+            self._origin = origin
         _to_mm(self.robot.ranges, self.x)
+        sq_distances(self.Wt, self.x, self.d)
 
     def option(self, k: int, env_steps: int, max_steps: int) -> OptionResult:
         """A1 option k (``k = -1``: hill-climbing alone) from the env's current state."""
@@ -443,8 +425,7 @@ class CompiledLoops:
             self.rho,
             self.x,
             self.d,
-            self.saved,
-            self.acts,
+            self.cache,
         )
         return OptionResult(
             tau=int(ctr[TAU]),
@@ -468,12 +449,6 @@ class CompiledLoops:
         ctr = self.ctr
         ctr[ENV_STEPS] = env_steps
         self.totals[0] = ret
-        state = self.robot.state
-        origin = (state[kw.OX], state[kw.OY], state[kw.TH0], state[kw.LATTICE])
-        if origin != self._origin:  # cached winners belong to one lattice
-            self.cache[1][:] = _EMPTY
-            self.cache[2][0] = 0
-            self._origin = origin
         a0_episode(
             self.robot,
             self.Wt,
