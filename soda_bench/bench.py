@@ -39,12 +39,11 @@ from .envs.registration import ENV_IDS
 
 SECTIONS = ("env", "vector", "agent", "compile")
 FLOOR = "mujoco floor (kinematics+collision+180 rays)"
-# The speed targets of the compiled fast path, as ratios to the floor (docs/speed.md).
+# The speed targets of the compiled fast path, as ratios to the floor (docs/speed.md), by the
+# start of a row's name.
 TARGETS = {
     "env kinematic analytic (gymnasium.make)": 0.5,
-    "vector env N=1 (per robot-step)": 0.1,
-    "vector env N=16 (per robot-step)": 0.1,
-    "vector env N=256 (per robot-step)": 0.1,
+    "vector env N=": 0.1,
     "A0 primitive step all-in (compiled)": 0.2,
     "A1 primitive step all-in (compiled)": 0.15,
 }
@@ -149,8 +148,9 @@ def _rows(samples: dict[str, list[float]], floor: float) -> list[dict[str, Any]]
     for name, xs in samples.items():
         us = statistics.median(xs)
         row = {"variant": name, "us_per_step": us, "steps_per_s": 1e6 / us, "ratio": us / floor}
-        if name in TARGETS:
-            row["target"] = TARGETS[name]
+        target = next((t for start, t in TARGETS.items() if name.startswith(start)), None)
+        if target is not None:
+            row["target"] = target
         rows.append(row)
     return rows
 

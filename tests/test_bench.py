@@ -26,7 +26,13 @@ def test_bench_prints_every_row_against_the_floor():
     table = format_table(result)
     assert "GNG training" in table and "× floor" in table
     assert all(name in table for name in names)
-    assert set(TARGETS) & set(names)
+    with_target = {r["variant"] for r in result["rows"] if "target" in r}
+    assert with_target == {
+        "env kinematic analytic (gymnasium.make)",
+        "A0 primitive step all-in (compiled)",
+        "A1 primitive step all-in (compiled)",
+    }
+    assert {r["target"] for r in result["rows"] if "target" in r} <= set(TARGETS.values())
 
 
 def test_bench_refuses_bad_sections(capsys):

@@ -2,7 +2,6 @@ import json
 
 import pytest
 
-from soda_bench.bench import bench_env, format_table
 from soda_bench.cli import main
 from soda_bench.video import count_mp4_frames
 
@@ -42,11 +41,18 @@ def test_layouts_and_mjcf_commands(capsys):
     assert xml.count("<rangefinder") == 180 and 'model="soda_plus"' in xml
 
 
-def test_bench_reports_every_variant_and_the_ratio():
-    result = bench_env(steps=200, physics_steps=20, rounds=1)
+def test_bench_command_prints_and_writes_the_vector_rows(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    args = ["bench", "vector", "--steps", "40", "--rounds", "1", "--vector-sizes", "1", "4"]
+    assert main([*args, "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "vector env N=4 (per robot-step)" in table and "× floor" in table
+    result = json.loads(out.read_text())
     names = [r["variant"] for r in result["rows"]]
-    assert names[0].startswith("mujoco floor")
-    assert any("physics" in n for n in names) and any("kinematic" in n for n in names)
+    assert names == [
+        "mujoco floor (kinematics+collision+180 rays)",
+        "vector env N=1 (per robot-step)",
+        "vector env N=4 (per robot-step)",
+    ]
     assert result["rows"][0]["ratio"] == 1.0
-    assert all(r["us_per_step"] > 0 for r in result["rows"])
-    assert "× floor" in format_table(result)
+    assert all(r["us_per_step"] > 0 and r["target"] == 0.1 for r in result["rows"][1:])
