@@ -64,6 +64,9 @@ NUM_PARAMS = 8
 LATTICE_DIRS = 9 * (HEADING_STEPS - 1) + NUM_BEAMS
 
 _jit = numba.njit(cache=True, nogil=True)
+# Small functions the hot loops call many times a step: inlined into their callers (numba's
+# IR inlining), so that the World tuple is not copied into every call.
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 
 class World(NamedTuple):
@@ -228,13 +231,13 @@ def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
     _faces(world.boxes, x, y, th, dirs, 0, out)
 
 
-@_jit
+@_inline
 def on_table(world: World, state: np.ndarray) -> bool:
     """Does the state cast with the lattice direction table (see :func:`cast_state`)?"""
     return state[LATTICE] != 0.0 and state[TH0] == world.params[P_TH0]
 
 
-@_jit
+@_inline
 def cast_state(world: World, state: np.ndarray, out: np.ndarray) -> None:
     """The ranges at a robot's pose. On the lattice of the world's start heading the beam
     directions come from a table (heading k's beam i is column 9 k + i: the beams and the
@@ -268,7 +271,7 @@ def set_origin(state: np.ndarray, x: float, y: float, th: float) -> None:
         state[STEPS + 2 * j + 1] = DRIVE_STEP * math.sin(a)
 
 
-@_jit
+@_inline
 def lattice_xy(state: np.ndarray) -> tuple[float, float]:
     sx = 0.0
     sy = 0.0
@@ -280,7 +283,7 @@ def lattice_xy(state: np.ndarray) -> tuple[float, float]:
     return state[OX] + sx, state[OY] + sy
 
 
-@_jit
+@_inline
 def advance(state: np.ndarray, a: int) -> int:
     """Apply A0 action ``a`` to the lattice pose with no collision check; return what
     :func:`undo` needs to take a move back (-1 for a turn, which never collides)."""
@@ -303,7 +306,7 @@ def advance(state: np.ndarray, a: int) -> int:
     return 2 * j + (1 if sign > 0 else 0)
 
 
-@_jit
+@_inline
 def undo(state: np.ndarray, token: int) -> None:
     """Take back the move :func:`advance` returned ``token`` for."""
     if token < 0:
@@ -312,7 +315,7 @@ def undo(state: np.ndarray, token: int) -> None:
     state[X], state[Y] = lattice_xy(state)
 
 
-@_jit
+@_inline
 def move(world: World, state: np.ndarray, a: int) -> bool:
     """Apply A0 action ``a`` to the pose (not the scan); True if it collided (no move)."""
     token = advance(state, a)
@@ -322,7 +325,7 @@ def move(world: World, state: np.ndarray, a: int) -> bool:
     return False
 
 
-@_jit
+@_inline
 def within_goal(world: World, x: float, y: float) -> bool:
     p = world.params
     return math.hypot(x - p[P_GOAL_X], y - p[P_GOAL_Y]) <= p[P_SUCCESS_R]
@@ -376,7 +379,7 @@ def step(world: World, state: np.ndarray, a: int, raw: np.ndarray, ranges: np.nd
     return code
 
 
-@_jit
+@_inline
 def reward_of(world: World, code: int) -> float:
     p = world.params
     if code & 2:

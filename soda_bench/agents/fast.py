@@ -291,13 +291,14 @@ def sarsa_update(Q, e, rng, sarsa, last_tau, s, o, rho, tau, s_next, terminated,
     delta = target - Q[s, o]
     decay = lam if gamma == 1.0 else math.pow(gamma, float(last_tau)) * lam
     step = alpha * delta
-    for i in range(Q.shape[0]):
-        for j in range(Q.shape[1]):
-            e[i, j] *= decay
+    # Over the tables as flat vectors: the same elementwise operations as numpy's, vectorised.
+    ef = e.reshape(-1)
+    for i in range(ef.shape[0]):
+        ef[i] *= decay
     e[s, o] = 1.0
-    for i in range(Q.shape[0]):
-        for j in range(Q.shape[1]):
-            Q[i, j] += e[i, j] * step
+    qf = Q.reshape(-1)
+    for i in range(qf.shape[0]):
+        qf[i] += ef[i] * step
     return -1 if end else o_next
 
 
