@@ -59,8 +59,9 @@ STATE_SIZE = STEPS + 2 * HALF_HEADINGS
     P_COLLISION_REWARD,
     P_GOAL_REWARD,
     P_TH0,
-) = range(8)
-NUM_PARAMS = 8
+    P_BEAM0_DEG,
+) = range(9)
+NUM_PARAMS = 9
 LATTICE_DIRS = 9 * (HEADING_STEPS - 1) + NUM_BEAMS
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -140,6 +141,7 @@ def make_world(
     params[P_COLLISION_REWARD] = collision_reward
     params[P_GOAL_REWARD] = goal_reward
     params[P_TH0] = start_heading
+    params[P_BEAM0_DEG] = np.degrees(angles[0])
     if not np.allclose(np.diff(np.degrees(angles)), 1.0):
         raise ValueError("the lattice direction table needs beams 1 deg apart")
     q = np.arange(LATTICE_DIRS)
@@ -171,18 +173,60 @@ def disk_collides(walls: np.ndarray, x: float, y: float, r: float) -> bool:
     return False
 
 
+_SPAN_MIN = 30
+
+
 @_jit
-def _faces(boxes, x, y, th, dirs, q, out, lo=0, hi=NUM_BEAMS):
+def _angle(y: float, x: float) -> float:
+    """atan2(y, x) to within 1e-5 rad (a polynomial; it only bounds which beams a face can
+    stop, with a whole beam of margin, so it never decides a range)."""
+    ax, ay = abs(x), abs(y)
+    if ax == 0.0 and ay == 0.0:
+        return 0.0
+    a = min(ax, ay) / max(ax, ay)
+    s = a * a
+    r = ((-0.0464964749 * s + 0.15931422) * s - 0.327622764) * s * a + a
+    if ay > ax:
+        r = 1.5707963267948966 - r
+    if x < 0.0:
+        r = math.pi - r
+    return -r if y < 0.0 else r
+
+
+@_jit
+def _beam_span(hx, hy, ax, ay, bx, by, beam0, lo, hi) -> tuple[int, int]:
+    """The beams (an index range within lo..hi-1) whose direction can meet the segment from
+    (ax, ay) to (bx, by) (relative to the robot; heading (hx, hy); beam i at beam0 + i deg):
+    the segment's angular span as seen from the robot, one beam wider on each side. A few
+    beams (a turn's 9) are cheaper to test than to bound."""
+    if hi - lo <= _SPAN_MIN:
+        return lo, hi
+    a = _angle(hx * ay - hy * ax, hx * ax + hy * ay)
+    b = _angle(hx * by - hy * bx, hx * bx + hy * by)
+    if a > b:
+        a, b = b, a
+    if b - a > math.pi:  # the span wraps behind the robot: no culling
+        return lo, hi
+    i0 = math.floor(math.degrees(a) - beam0) - 1
+    i1 = math.ceil(math.degrees(b) - beam0) + 2
+    return max(lo, i0), min(hi, i1)
+
+
+@_jit
+def _faces(boxes, x, y, th, dirs, q, beam0, out, lo=0, hi=NUM_BEAMS):
     """Nearest wall hit of beams ``lo..hi-1``, capped at 8 m; beam i's direction is column
-    ``q + i`` of ``dirs`` (rows dx, dy, 1/dx, 1/dy). Each beam's range depends on its own
-    direction only, so a part of a scan is computed exactly as in the whole one.
+    ``q + i`` of ``dirs`` (rows dx, dy, 1/dx, 1/dy), at ``beam0 + i`` degrees from the
+    heading. Each beam's range depends on its own direction only, so a part of a scan is
+    computed exactly as in the whole one.
 
     From outside a box only the faces turned towards the robot can be hit first: at most one
     x-face and one y-face. A beam hits the x-face at X at t = X / dx if the hit's y lies on
     the face; this is the slab test's entry parameter, computed the same way, and it skips the
-    faces that cannot count. A box wholly behind the robot (the beams cover only the forward
-    half-plane) is skipped. The loops over beams are branch-free so that they vectorise; a
-    beam parallel to a face has an infinite inverse and never hits it.
+    faces that cannot count. A face is tested only against the beams within its angular span
+    (a beam outside it cannot hit it, so skipping it changes nothing), and a box wholly behind
+    the robot (the beams cover only the forward half-plane) not at all. The loops over beams
+    are branch-free so that they vectorise; a beam parallel to a face has an infinite inverse
+    and never hits it.
     """
     hx, hy = math.cos(th), math.sin(th)
     for i in range(lo, hi):
@@ -196,14 +240,16 @@ def _faces(boxes, x, y, th, dirs, q, out, lo=0, hi=NUM_BEAMS):
             continue
         if x0 > 0.0 or x1 < 0.0:
             face = x0 if x0 > 0.0 else x1
-            for i in range(lo, hi):
+            i0, i1 = _beam_span(hx, hy, face, y0, face, y1, beam0, lo, hi)
+            for i in range(i0, i1):
                 t = face * dirs[2, q + i]
                 h = t * dirs[1, q + i]
                 hit = (t >= 0.0) & (h >= y0) & (h <= y1)
                 out[i] = min(out[i], t if hit else MAX_RANGE)
         if y0 > 0.0 or y1 < 0.0:
             face = y0 if y0 > 0.0 else y1
-            for i in range(lo, hi):
+            i0, i1 = _beam_span(hx, hy, x0, face, x1, face, beam0, lo, hi)
+            for i in range(i0, i1):
                 t = face * dirs[3, q + i]
                 h = t * dirs[0, q + i]
                 hit = (t >= 0.0) & (h >= x0) & (h <= x1)
@@ -228,7 +274,7 @@ def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
     """Unrounded ranges of the 180 beams from the pose (x, y, th), capped at 8 m."""
     dirs = np.empty((4, NUM_BEAMS))
     beam_dirs(world, th, dirs)
-    _faces(world.boxes, x, y, th, dirs, 0, out)
+    _faces(world.boxes, x, y, th, dirs, 0, world.params[P_BEAM0_DEG], out)
 
 
 @_inline
@@ -244,7 +290,8 @@ def cast_state(world: World, state: np.ndarray, out: np.ndarray) -> None:
     turns are whole degrees apart), which spares 360 divisions a scan."""
     x, y, th = state[X], state[Y], state[TH]
     if on_table(world, state):
-        _faces(world.boxes, x, y, th, world.lattice_dirs, 9 * int(state[K]), out)
+        q = 9 * int(state[K])
+        _faces(world.boxes, x, y, th, world.lattice_dirs, q, world.params[P_BEAM0_DEG], out)
     else:
         cast(world, x, y, th, out)
 
@@ -354,7 +401,10 @@ def _turn_scan(world: World, state: np.ndarray, k_old: int, raw: np.ndarray, ran
             raw[i] = raw[i - 9]
             ranges[i] = ranges[i - 9]
         lo, hi = 0, 9
-    _faces(world.boxes, state[X], state[Y], state[TH], world.lattice_dirs, 9 * k, raw, lo, hi)
+    beam0 = world.params[P_BEAM0_DEG]
+    _faces(
+        world.boxes, state[X], state[Y], state[TH], world.lattice_dirs, 9 * k, beam0, raw, lo, hi
+    )
     for i in range(lo, hi):
         ranges[i] = np.float32(np.rint(raw[i] * INV_RESOLUTION) * RESOLUTION)
 

@@ -111,3 +111,37 @@ def test_every_compiled_module_keys_the_numba_cache():
     assert using <= set(jit.COMPILED_SOURCES)
     assert str(jit.cache_dir()) == numba.config.CACHE_DIR
     assert jit.sources_digest() in numba.config.CACHE_DIR
+
+
+def _plain_cast(world, x, y, th):
+    """The faces cast with no culling at all, in numpy: every visible face against every
+    beam, the same float operations as the compiled one."""
+    c, s = math.cos(th), math.sin(th)
+    dx = c * world.beam_cos - s * world.beam_sin
+    dy = s * world.beam_cos + c * world.beam_sin
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ix, iy = 1.0 / dx, 1.0 / dy
+        out = np.full(kw.NUM_BEAMS, kw.MAX_RANGE)
+        for bx0, by0, bx1, by1 in world.boxes:
+            x0, y0, x1, y1 = bx0 - x, by0 - y, bx1 - x, by1 - y
+            if x0 > 0.0 or x1 < 0.0:
+                t = (x0 if x0 > 0.0 else x1) * ix
+                h = t * dy
+                out = np.minimum(out, np.where((t >= 0) & (h >= y0) & (h <= y1), t, kw.MAX_RANGE))
+            if y0 > 0.0 or y1 < 0.0:
+                t = (y0 if y0 > 0.0 else y1) * iy
+                h = t * dx
+                out = np.minimum(out, np.where((t >= 0) & (h >= x0) & (h <= x1), t, kw.MAX_RANGE))
+    return out
+
+
+@pytest.mark.parametrize("layout", ["tmaze", "plus", "loop", "l"])
+def test_culling_faces_by_angle_and_boxes_behind_changes_no_bit(layout):
+    cfg = MazeConfig(layout=layout)
+    world = make_world(cfg)
+    rng = np.random.default_rng(7)
+    out = np.empty(kw.NUM_BEAMS)
+    for _ in range(3000):
+        x, y, th = cfg.maze.sample_free_pose(rng, robot_radius=0.2)
+        kw.cast(world, x, y, th, out)
+        assert np.array_equal(out, _plain_cast(world, x, y, th))
