@@ -208,6 +208,7 @@ def bench(
             raise ValueError(f"{name}={value!r} is not allowed; use an integer >= 1")
     MazeConfig(layout=layout)  # a bad layout fails here, with the shipped names
     env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])  # any layout runs through the T-maze id
+    warm_up()  # nothing timed below includes numba's compile (the compile section times it)
     actions = _random_actions(steps, seed)
     variants: dict[str, Callable[[], int]] = {FLOOR: _floor_runner(layout, actions)}
     extra: dict[str, Any] = {}

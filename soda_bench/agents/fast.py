@@ -398,6 +398,24 @@ class CompiledLoops:
         self.rho = np.zeros(1)
         self.totals = np.zeros(1)
 
+    def warm_up(self) -> None:
+        """Run both loops once on scratch copies of the env's buffers and a scratch learner,
+        so that numba compiles them (or loads them from its disk cache) now: a first episode's
+        recorded wall time is then the episode's, not the compiler's. Changes nothing else."""
+        from .sarsa import SmdpSarsa
+
+        r = self.robot
+        scratch = CompiledLoops(
+            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy()),
+            self.Wt,
+            half_z=self.half_z,
+            config=self.config,
+            gamma=self.gamma,
+        )
+        scratch.load_scan()
+        scratch.option(0, 0, 3)
+        scratch.a0_episode(SmdpSarsa(self.Wt.shape[1], NUM_ACTIONS), 0, 0, 3)
+
     def load_scan(self) -> None:
         """Take the env's current scan as the loops' input (after a Python-side reset). The
         cached distances belong to one lattice: a new origin (a noisy start) empties the

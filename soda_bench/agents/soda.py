@@ -130,12 +130,10 @@ class SodaAgent:
     def _run_episode_compiled(self) -> EpisodeStats:
         """:meth:`_run_episode_python` with the primitive steps in compiled code: one call per
         A0 episode, one per A1 option (the Sarsa update between options stays in Python)."""
-        t0 = time.perf_counter()
         runner, learner, env = self.runner, self.learner, self.env
-        s = runner.reset(seed=self.episode_seed(self.episodes_done))
         robot = env.kernel()
         loops = self._loops
-        if loops is None or loops.robot.state is not robot.state:  # kept: its winner cache
+        if loops is None or loops.robot.state is not robot.state:  # kept: its pose cache
             loops = self._loops = CompiledLoops(
                 robot,
                 self.features.Wt,
@@ -143,6 +141,9 @@ class SodaAgent:
                 config=runner.config,
                 gamma=runner.gamma,
             )
+            loops.warm_up()  # compiles (or loads) the loops before an episode's clock starts
+        t0 = time.perf_counter()
+        s = runner.reset(seed=self.episode_seed(self.episodes_done))
         loops.load_scan()
         env_steps, max_steps = env.steps, env.max_episode_steps
         steps = collisions = decisions = 0
