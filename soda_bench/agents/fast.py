@@ -59,9 +59,10 @@ _FNV_OFFSET = np.uint64(0xCBF29CE484222325)
 _FNV_PRIME = np.uint64(0x100000001B3)
 _MAX_COUNT = 30_000  # keys are int16: a state with a larger count is not cached
 # The distance rows of one agent's cache: small enough to stay in the CPU's cache (a measured
-# choice: A0 ran 3.39 / 3.51 / 3.62 / 3.78 µs a step with 2^12 / 2^14 / 2^16 / 2^18 slots of
-# 50 units, A1 the same 3.0 µs with all of them; the poses that come back come back soon).
-CACHE_BYTES = 2 << 20
+# choice, 50 units: A0 ran 2.82 / 2.84 / 2.94 / 2.88 / 3.51 / 3.78 µs a step with 2^9 / 2^10 /
+# 2^11 / 2^12 / 2^14 / 2^18 slots, A1 2.59-2.66 µs with 2^9-2^12; the poses that come back
+# come back soon).
+CACHE_BYTES = 512 << 10
 
 
 @_jit
