@@ -46,8 +46,9 @@ _WINNER_CHANGED, _COLLISION, _TF_CAP, _CONVERGED, _HC_CAP, _EPISODE_END, _PRIMIT
 _REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
 
 # Slots of the int64 counters of one option (or one A0 episode).
-TAU, COLLISIONS, TERMINATED, TRUNCATED, ENV_STEPS, REASON, TF_REASON, WINNER, DECISIONS = range(9)
-N_COUNTERS = 9
+(TAU, COLLISIONS, TERMINATED, TRUNCATED, ENV_STEPS, REASON, TF_REASON, WINNER, DECISIONS,
+ LAST_TAU) = range(10)  # fmt: skip
+N_COUNTERS = 10
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -347,6 +348,49 @@ def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cac
     totals[0] = ret
 
 
+@_jit
+def a1_episode(
+    robot, Wt, half_z, tf_max, hc_max, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache
+) -> None:
+    """The rest of an A1 episode from state ``s``: begin_episode, then options and SMDP Sarsa
+    updates until the episode ends (SodaAgent's loop over OptionRunner.option and
+    SmdpSarsa.update). Entry and exit as :func:`a0_episode`; ``ctr[LAST_TAU]`` is the last
+    option's τ (the learner's trace decay reads it)."""
+    gamma = sarsa[2]
+    opt = np.zeros(N_COUNTERS, dtype=np.int64)
+    opt[ENV_STEPS] = ctr[ENV_STEPS]
+    rho = np.zeros(1)
+    e[:, :] = 0.0
+    last_tau = 0
+    o = greedy(Q, s, rng)
+    ret = totals[0]
+    steps = collisions = decisions = 0
+    while o >= 0:
+        option(robot, Wt, half_z, o, tf_max, hc_max, gamma, max_steps, opt, rho, x, d, cache)
+        tau = opt[TAU]
+        decisions += 1
+        steps += tau
+        ret += rho[0]
+        collisions += opt[COLLISIONS]
+        terminated = opt[TERMINATED] != 0
+        truncated = opt[TRUNCATED] != 0
+        s_next = opt[WINNER]
+        o = sarsa_update(
+            Q, e, rng, sarsa, last_tau, s, o, rho[0], tau, s_next, terminated, truncated
+        )
+        last_tau = tau
+        s = s_next
+    ctr[TAU] = steps
+    ctr[COLLISIONS] = collisions
+    ctr[DECISIONS] = decisions
+    ctr[TERMINATED] = opt[TERMINATED]
+    ctr[TRUNCATED] = opt[TRUNCATED]
+    ctr[ENV_STEPS] = opt[ENV_STEPS]
+    ctr[WINNER] = s
+    ctr[LAST_TAU] = last_tau
+    totals[0] = ret
+
+
 def new_pose_cache(
     n_units: int, capacity: int | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -415,7 +459,8 @@ class CompiledLoops:
         )
         scratch.load_scan()
         scratch.option(0, 0, 3)
-        scratch.a0_episode(SmdpSarsa(self.Wt.shape[1], NUM_ACTIONS), 0, 0, 3)
+        for condition in ("A0", "A1"):
+            scratch.episode(condition, SmdpSarsa(self.Wt.shape[1], NUM_ACTIONS), 0, 0, 3)
 
     def load_scan(self) -> None:
         """Take the env's current scan as the loops' input (after a Python-side reset). The
@@ -461,34 +506,36 @@ class CompiledLoops:
             truncated=bool(ctr[TRUNCATED]),
         )
 
-    def a0_episode(
-        self, learner: Any, s: int, env_steps: int, max_steps: int, ret: float = 0.0
+    def episode(
+        self, condition: str, learner: Any, s: int, env_steps: int, max_steps: int, ret: float = 0.0
     ) -> tuple[int, float, int, int, bool, bool]:
-        """The rest of an A0 episode from state ``s`` and return ``ret``; returns (steps,
-        return, decisions, collisions, terminated, truncated) and leaves the learner (Q,
-        traces, RNG) where the Python learner would."""
+        """The rest of an A0 or A1 episode from state ``s`` and return ``ret`` in one compiled
+        call; returns (steps, return, decisions, collisions, terminated, truncated) and leaves
+        the learner (Q, traces, RNG, last τ) where the Python learner would."""
         cfg = learner.config
         sarsa = np.array([cfg.lam, cfg.alpha, cfg.gamma, float(cfg.truncation_is_terminal)])
         ctr = self.ctr
         ctr[ENV_STEPS] = env_steps
         self.totals[0] = ret
-        a0_episode(
-            self.robot,
-            self.Wt,
-            learner.Q,
-            learner.e,
-            learner.rng.state,
-            sarsa,
-            s,
-            max_steps,
-            ctr,
-            self.totals,
-            self.x,
-            self.d,
-            self.cache,
-        )
-        if ctr[DECISIONS]:
-            learner._last_tau = 1
+        common = (learner.Q, learner.e, learner.rng.state, sarsa, s, max_steps, ctr, self.totals)
+        if condition == "A0":
+            a0_episode(self.robot, self.Wt, *common, self.x, self.d, self.cache)
+            last_tau = 1
+        else:
+            c = self.config
+            a1_episode(
+                self.robot,
+                self.Wt,
+                self.half_z,
+                c.tf_max_steps,
+                c.hc_max_steps,
+                *common,
+                self.x,
+                self.d,
+                self.cache,
+            )
+            last_tau = int(ctr[LAST_TAU])
+        learner._last_tau = last_tau if ctr[DECISIONS] else 0
         return (
             int(ctr[TAU]),
             float(self.totals[0]),

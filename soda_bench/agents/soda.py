@@ -128,8 +128,8 @@ class SodaAgent:
         return self._run_episode_python(record)
 
     def _run_episode_compiled(self) -> EpisodeStats:
-        """:meth:`_run_episode_python` with the primitive steps in compiled code: one call per
-        A0 episode, one per A1 option (the Sarsa update between options stays in Python)."""
+        """:meth:`_run_episode_python` with the primitive steps, the options and the learning in
+        compiled code: one call per episode (and one for an initial hill-climb)."""
         runner, learner, env = self.runner, self.learner, self.env
         robot = env.kernel()
         loops = self._loops
@@ -155,27 +155,13 @@ class SodaAgent:
             steps, ret, collisions = res.tau, res.rho, res.collisions
             terminated, truncated = res.terminated, res.truncated
             s = res.winner
-        if not (terminated or truncated) and self.condition == "A0":
-            n, ret, decisions, hits, terminated, truncated = loops.a0_episode(
-                learner, s, env_steps, max_steps, ret
+        if not (terminated or truncated):
+            n, ret, decisions, hits, terminated, truncated = loops.episode(
+                self.condition, learner, s, env_steps, max_steps, ret
             )
             env_steps += n
             steps += n
             collisions += hits
-        elif not (terminated or truncated):
-            o = learner.begin_episode(s)
-            while o is not None:
-                res = loops.option(o, env_steps, max_steps)
-                env_steps += res.tau
-                decisions += 1
-                steps += res.tau
-                ret += res.rho
-                collisions += res.collisions
-                terminated, truncated = res.terminated, res.truncated
-                o = learner.update(
-                    s, o, res.rho, res.tau, res.winner, terminated=terminated, truncated=truncated
-                )
-                s = res.winner
         env.advance(env_steps - env.steps)
         runner.x = loops.x.copy()
         runner.pose = getattr(env, "pose", None)
