@@ -1,5 +1,6 @@
-"""SODA's hot loops in compiled code: a whole A0 episode, or one A1 option (TF then HC), on
-preallocated buffers, entering Python once per episode (A0) or per option (A1).
+"""SODA's hot loops in compiled code: a whole A0 or A1 episode (A1: its options, TF then HC,
+and the SMDP Sarsa updates between them) on preallocated buffers, entering Python once per
+episode (and once for an optional initial hill-climb).
 
 They are the readable Python of :mod:`soda_bench.agents.options` and
 :mod:`soda_bench.agents.sarsa` written again over arrays, step for step and operation for
