@@ -297,9 +297,10 @@ def cast_state(world: World, state: np.ndarray, out: np.ndarray) -> None:
 
 
 @_jit
-def round_scan(raw: np.ndarray, out: np.ndarray) -> None:
-    """Round ranges to 10 mm into ``out`` (float32), the same arithmetic as the MuJoCo path."""
-    for i in range(raw.shape[0]):
+def round_scan(raw: np.ndarray, out: np.ndarray, lo: int = 0, hi: int = -1) -> None:
+    """Round ranges ``lo..hi-1`` (default: all) to 10 mm into ``out`` (float32), the same
+    arithmetic as the MuJoCo path."""
+    for i in range(lo, raw.shape[0] if hi < 0 else hi):
         out[i] = np.float32(np.rint(raw[i] * INV_RESOLUTION) * RESOLUTION)
 
 
@@ -387,8 +388,7 @@ def _turn_scan(world: World, state: np.ndarray, k_old: int, raw: np.ndarray, ran
     k = int(state[K])
     turn = 9 * (k - k_old)
     if turn != 9 and turn != -9:
-        cast_state(world, state, raw)
-        round_scan(raw, ranges)
+        reset_scan(world, state, raw, ranges)
         return
     n = NUM_BEAMS - 9
     if turn == 9:  # left: beams move right by 9, new ones on the left end
@@ -405,28 +405,40 @@ def _turn_scan(world: World, state: np.ndarray, k_old: int, raw: np.ndarray, ran
     _faces(
         world.boxes, state[X], state[Y], state[TH], world.lattice_dirs, 9 * k, beam0, raw, lo, hi
     )
-    for i in range(lo, hi):
-        ranges[i] = np.float32(np.rint(raw[i] * INV_RESOLUTION) * RESOLUTION)
+    round_scan(raw, ranges, lo, hi)
+
+
+@_inline
+def rescan(world: World, state: np.ndarray, a: int, k_old: int, shift: bool, raw, ranges):
+    """The scan after A0 action ``a`` moved the robot from heading count ``k_old``: a turn
+    shifts the old scan when ``shift`` (the old scan is in ``raw``/``ranges`` and the step
+    started on the direction table), else a whole cast."""
+    if a >= LEFT and shift:
+        _turn_scan(world, state, k_old, raw, ranges)
+    else:
+        reset_scan(world, state, raw, ranges)
+
+
+@_inline
+def step_code(world: World, state: np.ndarray, collided: bool) -> int:
+    """What a step did, as one code: bit 0 collided, bit 1 reached the goal."""
+    code = 1 if collided else 0
+    if within_goal(world, state[X], state[Y]):
+        code |= 2
+    return code
 
 
 @_jit
 def step(world: World, state: np.ndarray, a: int, raw: np.ndarray, ranges: np.ndarray) -> int:
     """One kinematic A0 step with the analytic caster: moves the pose, updates the unrounded
-    (``raw``) and rounded (``ranges``) scan when the robot moved, and returns a code:
-    bit 0 collided, bit 1 reached the goal."""
+    (``raw``) and rounded (``ranges``) scan when the robot moved, and returns its
+    :func:`step_code`."""
     k_old = int(state[K])
     table = on_table(world, state)
     collided = move(world, state, a)
     if not collided:
-        if a >= LEFT and table:
-            _turn_scan(world, state, k_old, raw, ranges)
-        else:
-            cast_state(world, state, raw)
-            round_scan(raw, ranges)
-    code = 1 if collided else 0
-    if within_goal(world, state[X], state[Y]):
-        code |= 2
-    return code
+        rescan(world, state, a, k_old, table, raw, ranges)
+    return step_code(world, state, collided)
 
 
 @_inline

@@ -102,8 +102,7 @@ def _sync_scan(robot, x, fresh) -> None:
     """Cast the scan of the current pose into the env's buffers (and ``x``) if it is behind."""
     if not fresh[0]:
         world, state, raw, ranges = robot
-        kw.cast_state(world, state, raw)
-        kw.round_scan(raw, ranges)
+        kw.reset_scan(world, state, raw, ranges)
         _to_mm(ranges, x)
         fresh[0] = True
 
@@ -119,9 +118,7 @@ def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
     k_old = int(state[kw.K])
     table = kw.on_table(world, state)
     collided = kw.move(world, state, a)
-    code = 1 if collided else 0
-    if kw.within_goal(world, state[kw.X], state[kw.Y]):
-        code |= 2
+    code = kw.step_code(world, state, collided)
     if collided:
         return code  # it did not move: the same scan, the same distances
     i, hit = _slot(keys, used, state)
@@ -129,11 +126,7 @@ def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
         d[:] = rows[i]
         fresh[0] = False
         return code
-    if a >= kw.LEFT and table and fresh[0]:
-        kw._turn_scan(world, state, k_old, raw, ranges)
-    else:
-        kw.cast_state(world, state, raw)
-        kw.round_scan(raw, ranges)
+    kw.rescan(world, state, a, k_old, table and fresh[0], raw, ranges)
     fresh[0] = True
     _to_mm(ranges, x)
     sq_distances(Wt, x, d)

@@ -146,7 +146,7 @@ class MazeSim:
         self._wheel_radius = float(m.geom_size[wheel][0])
         self._sensor_flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self._goal = self.layout.goal
-        self._success_radius = self.layout.goal_radius + SUCCESS_TOL
+        self.success_radius = self.layout.goal_radius + SUCCESS_TOL  # m, inclusive
         self.world = make_world(config)
         self._world_args = tuple(self.world)
         self._state = kw.new_state()
@@ -330,8 +330,9 @@ class MazeSim:
             x, y, th = self._pose3()
         return x, y, (th + math.pi) % (2 * math.pi) - math.pi
 
-    def _within_goal(self, x: float, y: float) -> bool:
-        return math.hypot(x - self._goal[0], y - self._goal[1]) <= self._success_radius
+    def within_goal(self, x: float, y: float) -> bool:
+        """Is (x, y) in the goal region (the success test of every step)?"""
+        return math.hypot(x - self._goal[0], y - self._goal[1]) <= self.success_radius
 
     @property
     def distance_to_goal(self) -> float:
@@ -341,7 +342,7 @@ class MazeSim:
     @property
     def is_success(self) -> bool:
         x, y, _ = self.pose
-        return self._within_goal(x, y)
+        return self.within_goal(x, y)
 
     @property
     def time(self) -> float:
@@ -415,7 +416,7 @@ class MazeSim:
                 collided = self._arc_step(float(a[0]), float(a[1]))
             d.time += CONTROL_DT
             x, y = float(self._state[kw.X]), float(self._state[kw.Y])
-        if self._within_goal(x, y):
+        if self.within_goal(x, y):
             return StepResult(cfg.goal_reward, collided, True)
         return StepResult(cfg.collision_reward if collided else cfg.step_reward, collided, False)
 
@@ -471,8 +472,7 @@ class MazeSim:
         st[kw.X], st[kw.Y], st[kw.TH] = nx, ny, nth
         st[kw.LATTICE] = 0.0  # the next discrete step starts a new lattice here
         if self._analytic:
-            kw.cast(self.world, nx, ny, nth, self._raw)
-            kw.round_scan(self._raw, self._ranges)
+            kw.reset_scan(self.world, st, self._raw, self._ranges)  # off the lattice: cos/sin
             self._stale = True
         else:
             self._write_pose(nx, ny, nth)
@@ -507,7 +507,7 @@ class MazeSim:
         dist = math.hypot(x - self._goal[0], y - self._goal[1])
         cfg = self.config
         collided = result is not None and result.collided
-        success = result.success if result is not None else self._within_goal(x, y)
+        success = result.success if result is not None else self.within_goal(x, y)
         stepped = result is not None
         return {
             "pose": np.array([x, y, th]),

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..protocol import Transition
 from ..world import Robot
-from .config import MAX_EPISODE_STEPS, SUCCESS_TOL, MazeConfig
+from .config import MAX_EPISODE_STEPS, MazeConfig
 from .core import MazeSim
 
 COVERAGE_BIN = 0.1  # m: the bins in which a walk's coverage of the free area is counted
@@ -132,10 +132,9 @@ class ScanEnv:
             # np.hypot may differ from math.hypot in the last bit: take every pose near or in
             # the goal as a candidate and decide with the sim's own test, first to last.
             gx, gy = self.layout.goal
-            radius = self.layout.goal_radius + SUCCESS_TOL
-            near = np.hypot(xs - gx, ys - gy) <= radius * (1.0 + 1e-9)
+            near = np.hypot(xs - gx, ys - gy) <= self.sim.success_radius * (1.0 + 1e-9)
             for i in np.flatnonzero(near).tolist():
-                if self.sim._within_goal(float(xs[i]), float(ys[i])):
+                if self.sim.within_goal(float(xs[i]), float(ys[i])):
                     self.entered_goal = True
                     break
 
