@@ -296,12 +296,19 @@ def cast_state(world: World, state: np.ndarray, out: np.ndarray) -> None:
         cast(world, x, y, th, out)
 
 
-@_jit
-def round_scan(raw: np.ndarray, out: np.ndarray, lo: int = 0, hi: int = -1) -> None:
-    """Round ranges ``lo..hi-1`` (default: all) to 10 mm into ``out`` (float32), the same
-    arithmetic as the MuJoCo path."""
-    for i in range(lo, raw.shape[0] if hi < 0 else hi):
+@_inline
+def round_beams(raw: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
+    """Round ranges ``lo..hi-1`` to 10 mm into ``out`` (float32), the same arithmetic as the
+    MuJoCo path."""
+    for i in range(lo, hi):
         out[i] = np.float32(np.rint(raw[i] * INV_RESOLUTION) * RESOLUTION)
+
+
+@_jit
+def round_scan(raw: np.ndarray, out: np.ndarray) -> None:
+    """Round every range to 10 mm into ``out`` (float32). No default arguments: numba's
+    dispatch from Python is slow (about 100 µs) when one is left out."""
+    round_beams(raw, out, 0, raw.shape[0])
 
 
 # ---------------------------------------------------------------------------- lattice
@@ -405,7 +412,7 @@ def _turn_scan(world: World, state: np.ndarray, k_old: int, raw: np.ndarray, ran
     _faces(
         world.boxes, state[X], state[Y], state[TH], world.lattice_dirs, 9 * k, beam0, raw, lo, hi
     )
-    round_scan(raw, ranges, lo, hi)
+    round_beams(raw, ranges, lo, hi)
 
 
 @_inline
