@@ -9,7 +9,9 @@ ratios measured in one run mean anything.
 Sections (``soda-bench bench [SECTION ...]``):
 
 * ``env``: the floor; the core step with each caster; ``gymnasium.make`` steps; physics mode.
-* ``vector``: the native vector env per robot-step for several N.
+* ``vector``: the native vector env per robot-step for several N, returning the same arrays
+  every step (``copy=False``: what a learner that copies into its own buffer needs) and new
+  ones (the default, whose allocations dominate at N = 1).
 * ``agent``: a primitive step of A0 and A1 runs all-in (fresh learners over real episodes,
   learning included), compiled and, for scale, the Python reference; GNG training per walk
   step.
@@ -43,7 +45,7 @@ FLOOR = "mujoco floor (kinematics+collision+180 rays)"
 # start of a row's name.
 TARGETS = {
     "env kinematic analytic (gymnasium.make)": 0.5,
-    "vector env N=": 0.1,
+    "vector env copy=False N=": 0.1,
     "A0 primitive step all-in (compiled)": 0.2,
     "A1 primitive step all-in (compiled)": 0.15,
 }
@@ -110,8 +112,10 @@ def _floor_runner(layout: str, actions: list[int]) -> Callable[[], int]:
     return run
 
 
-def _vector_runner(env_id: str, n: int, robot_steps: int, seed: int) -> Callable[[], int]:
-    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+def _vector_runner(
+    env_id: str, n: int, robot_steps: int, seed: int, *, copy: bool
+) -> Callable[[], int]:
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", copy=copy)
     steps = max(1, robot_steps // n)
     actions = np.random.default_rng(seed).integers(0, 4, (steps, n))
 
@@ -223,10 +227,11 @@ def bench(
             gym.make(env_id, layout=layout, dynamics="physics"), actions[:physics_steps]
         )
     if "vector" in sections:
-        for n in vector_sizes:
-            variants[f"vector env N={n} (per robot-step)"] = _vector_runner(
-                env_id, n, 4 * steps, seed
-            )
+        for copy in (False, True):
+            for n in vector_sizes:
+                variants[f"vector env copy={copy} N={n} (per robot-step)"] = _vector_runner(
+                    env_id, n, 4 * steps, seed, copy=copy
+                )
     if "agent" in sections:
         from .agents.features import FeatureMap
         from .experiments.gng_train import train_feature_map

@@ -152,6 +152,42 @@ def make_world(
     return World(boxes, np.cos(angles), np.sin(angles), lattice_dirs, params, walls)
 
 
+def pack_world(world: World) -> np.ndarray:
+    """The world as one float64 array (the wall count first) for a kernel called from Python
+    at every step: numba's dispatch costs about 0.1 µs an argument, and a World is six.
+    :func:`unpack_world` gives the World back inside compiled code, without copying."""
+    return np.concatenate(
+        [
+            [len(world.walls)],
+            world.boxes.ravel(),
+            world.beam_cos,
+            world.beam_sin,
+            world.lattice_dirs.ravel(),
+            world.params,
+            world.walls.ravel(),
+        ]
+    )
+
+
+@_inline
+def unpack_world(flat: np.ndarray) -> World:
+    """The :class:`World` of :func:`pack_world`'s array: views of it."""
+    n = int(flat[0])
+    o = 1
+    boxes = flat[o : o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    beam_cos = flat[o : o + NUM_BEAMS]
+    o += NUM_BEAMS
+    beam_sin = flat[o : o + NUM_BEAMS]
+    o += NUM_BEAMS
+    lattice_dirs = flat[o : o + 4 * LATTICE_DIRS].reshape((4, LATTICE_DIRS))
+    o += 4 * LATTICE_DIRS
+    params = flat[o : o + NUM_PARAMS]
+    o += NUM_PARAMS
+    walls = flat[o : o + 4 * n].reshape((n, 4))
+    return World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
+
+
 # ---------------------------------------------------------------------------- geometry
 @_jit
 def disk_collides(walls: np.ndarray, x: float, y: float, r: float) -> bool:

@@ -46,13 +46,17 @@ def test_bench_command_prints_and_writes_the_vector_rows(tmp_path, capsys):
     args = ["bench", "vector", "--steps", "40", "--rounds", "1", "--vector-sizes", "1", "4"]
     assert main([*args, "--json", str(out)]) == 0
     table = capsys.readouterr().out
-    assert "vector env N=4 (per robot-step)" in table and "× floor" in table
+    assert "vector env copy=False N=4 (per robot-step)" in table and "× floor" in table
     result = json.loads(out.read_text())
     names = [r["variant"] for r in result["rows"]]
     assert names == [
         "mujoco floor (kinematics+collision+180 rays)",
-        "vector env N=1 (per robot-step)",
-        "vector env N=4 (per robot-step)",
+        "vector env copy=False N=1 (per robot-step)",
+        "vector env copy=False N=4 (per robot-step)",
+        "vector env copy=True N=1 (per robot-step)",
+        "vector env copy=True N=4 (per robot-step)",
     ]
     assert result["rows"][0]["ratio"] == 1.0
-    assert all(r["us_per_step"] > 0 and r["target"] == 0.1 for r in result["rows"][1:])
+    assert all(r["us_per_step"] > 0 for r in result["rows"][1:])
+    # The target is on the copy=False rows; the default's fresh arrays are shown beside them.
+    assert [r.get("target") for r in result["rows"][1:]] == [0.1, 0.1, None, None]

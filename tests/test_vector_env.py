@@ -199,3 +199,30 @@ def test_bad_actions_and_call_order_are_refused_clearly():
     env.close()
     with pytest.raises(gym.error.ClosedEnvironmentError):
         env.step(np.array([0, 0]))
+
+
+def test_copy_false_returns_the_same_arrays_with_the_same_values():
+    kwargs = dict(num_envs=3, vectorization_mode="vector_entry_point", max_episode_steps=30)
+    fresh = gym.make_vec("soda_bench/ShortCorridor-v0", **kwargs, start_position_noise=0.2)
+    shared = gym.make_vec(
+        "soda_bench/ShortCorridor-v0", **kwargs, start_position_noise=0.2, copy=False
+    )
+    assert fresh.copy and not shared.copy
+    mask = np.array([True, False, True])
+    for options in (None, {"reset_mask": mask}):
+        obs_a, info_a = fresh.reset(seed=4, options=options)
+        obs_b, info_b = shared.reset(seed=4, options=options)
+        assert np.array_equal(obs_a, obs_b)
+        assert_same_infos(info_a, info_b)
+    first = None
+    for actions in forward_biased_actions(3, 80):
+        a, b = fresh.step(actions), shared.step(actions)
+        assert_same_step(a, b)
+        if first is None:
+            first = b
+            continue
+        # The same buffers, overwritten: a learner copies what it keeps.
+        assert all(x is y for x, y in zip(first[:4], b[:4], strict=True))
+        assert first[4] is not b[4] and first[4]["pose"] is b[4]["pose"]
+    with pytest.raises(TypeError, match="copy='no' is not allowed"):
+        MazeVectorEnv(2, copy="no")

@@ -91,10 +91,9 @@ def make_world(config: MazeConfig) -> kw.World:
 
 
 @numba.njit(cache=True, nogil=True)
-def _analytic_step(boxes, beam_cos, beam_sin, lattice_dirs, params, walls, state, a, raw, ranges):
-    # The one Python -> compiled call of an analytic A0 step (plain arrays unbox fastest).
-    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
-    return kw.step(world, state, a, raw, ranges)
+def _analytic_step(flat_world, state, a, raw, ranges):
+    # The one Python -> compiled call of an analytic A0 step (few plain arrays dispatch fastest).
+    return kw.step(kw.unpack_world(flat_world), state, a, raw, ranges)
 
 
 class StepResult(NamedTuple):
@@ -148,7 +147,7 @@ class MazeSim:
         self._goal = self.layout.goal
         self.success_radius = self.layout.goal_radius + SUCCESS_TOL  # m, inclusive
         self.world = make_world(config)
-        self._world_args = tuple(self.world)
+        self._flat_world = kw.pack_world(self.world)
         self._state = kw.new_state()
         self._raw = np.empty(NUM_BEAMS, dtype=np.float64)  # unrounded ranges
         self._ranges = np.empty(NUM_BEAMS, dtype=np.float32)
@@ -177,12 +176,12 @@ class MazeSim:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        del state["_world_args"]  # rebuilt from the world on the other side
+        del state["_flat_world"]  # rebuilt from the world on the other side
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._world_args = tuple(self.world)
+        self._flat_world = kw.pack_world(self.world)
 
     # ------------------------------------------------------------------ MjData
     @property
@@ -403,7 +402,7 @@ class MazeSim:
             collided = self._physics_step(v, w)
             x, y = float(d.qpos[0]), float(d.qpos[1])
         elif type(a) is int and self._analytic:
-            code = _analytic_step(*self._world_args, self._state, a, self._raw, self._ranges)
+            code = _analytic_step(self._flat_world, self._state, a, self._raw, self._ranges)
             self._stale = True
             d.time += CONTROL_DT
             if code & 2:

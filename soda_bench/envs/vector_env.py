@@ -73,6 +73,7 @@ _NO_LIMIT = float(2**62)  # max_episode_steps=None: never truncate
 _SYNC_HINT = "use gymnasium.make_vec(..., vectorization_mode='sync') (a SyncVectorEnv) for it"
 
 _jit = numba.njit(cache=True, nogil=True)
+_INT64 = np.dtype(np.int64)  # builtin dtypes are singletons: ``is`` is the cheap test
 
 
 @_jit
@@ -110,12 +111,9 @@ def _start_episode(world, states, raw, ranges, book, i, floats, flags, pose):
 
 
 @_jit
-def _reset_kernel(
-    boxes, beam_cos, beam_sin, lattice_dirs, params, walls, states, raw, ranges, book, mask, obs,
-    floats, flags, pose,
-):  # fmt: skip
+def _reset_kernel(flat_world, states, raw, ranges, book, mask, obs, floats, flags, pose):
     """Start an episode in every sub-env where ``mask``; ``obs`` gets every sub-env's scan."""
-    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
+    world = kw.unpack_world(flat_world)
     for i in range(states.shape[0]):
         if mask[i]:
             _start_episode(world, states, raw, ranges, book, i, floats, flags, pose)
@@ -124,9 +122,8 @@ def _reset_kernel(
 
 @_jit
 def _step_kernel(
-    boxes, beam_cos, beam_sin, lattice_dirs, params, walls, states, raw, ranges, book, actions,
-    max_steps, obs, floats, flags, pose,
-):  # fmt: skip
+    flat_world, states, raw, ranges, book, actions, max_steps, obs, floats, flags, pose
+):
     """One step of every sub-env, next-step autoreset included (a sub-env whose episode ended
     on the previous step starts its next one and ignores its action). Returns how many
     episodes ended on this step, or -(i + 1) for an action out of range at index i (then
@@ -135,7 +132,8 @@ def _step_kernel(
     for i in range(n):
         if actions[i] < 0 or actions[i] >= NUM_ACTIONS:
             return -(i + 1)
-    world = kw.World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
+    world = kw.unpack_world(flat_world)
+    params = world.params
     step_r = params[kw.P_STEP_REWARD]
     collision_r = params[kw.P_COLLISION_REWARD]
     goal_r = params[kw.P_GOAL_REWARD]
@@ -206,6 +204,12 @@ class MazeVectorEnv(VectorEnv):
         max_episode_steps: truncate an episode after this many steps (default 10 000, the
             registered limit; ``make_vec`` passes the id's own); ``None`` or -1 never truncates.
         render_mode: only ``None``; frames need a SyncVectorEnv of ``render_mode="rgb_array"``.
+        copy: ``True`` (default): every :meth:`step` and :meth:`reset` returns new arrays, as
+            SyncVectorEnv's default. ``False``: they return the same arrays every call
+            (observations, rewards, terminated, truncated and the info arrays; the info dict
+            itself is new), overwritten by the next call, as SyncVectorEnv's ``copy=False``
+            does for observations: the fastest mode for a learner that copies what it keeps
+            (a rollout or replay buffer). ``make_vec(..., copy=False)`` passes it.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -229,6 +233,7 @@ class MazeVectorEnv(VectorEnv):
         goal_reward: float = 0.0,
         max_episode_steps: int | None = MAX_EPISODE_STEPS,
         render_mode: str | None = None,
+        copy: bool = True,
         **unsupported: Any,
     ) -> None:
         if unsupported:
@@ -288,13 +293,16 @@ class MazeVectorEnv(VectorEnv):
                 f"render_mode={render_mode!r} is not supported by the native vector env (it "
                 f"renders nothing); {_SYNC_HINT}"
             )
+        if not isinstance(copy, (bool, np.bool_)):
+            raise TypeError(f"copy={copy!r} is not allowed; use True or False")
         n = int(num_envs)
         self.num_envs = n
+        self.copy = bool(copy)
         self.max_episode_steps = None if limit == _NO_LIMIT else int(limit)
         self.render_mode = None
         self.metadata = dict(self.metadata)
         self.world = make_world(self.config)
-        self._world_args = tuple(self.world)
+        self._flat_world = kw.pack_world(self.world)
         self._radius = float(self.world.params[kw.P_RADIUS])
         self._limit = limit
         self._noisy = self.config.start_position_noise > 0 or self.config.start_heading_noise > 0
@@ -314,6 +322,16 @@ class MazeVectorEnv(VectorEnv):
         self._all_true = tuple(np.ones(n, dtype=np.bool_) for _ in INFO_KEYS)
         for m in self._all_true:
             m.flags.writeable = False
+        # copy=False: the one set of output blocks every call fills, and the step's returns
+        # (row views of them) built once.
+        self._blocks = self._new_blocks()
+        self._step_out = (
+            self._blocks[0],
+            self._blocks[1][_REWARD],
+            self._blocks[2][_TERMINATED],
+            self._blocks[2][_TRUNCATED],
+            self._infos(*self._blocks[1:], None),
+        )
         self._pending = False  # some episode ended: start poses to draw before the next step
         self._ready = False  # reset() was called and close() was not
 
@@ -335,6 +353,16 @@ class MazeVectorEnv(VectorEnv):
         """The start's collision test: the world's compiled disk-versus-wall test, which the
         single env's analytic caster uses too."""
         return bool(kw.disk_collides(self.world.walls, x, y, self._radius))
+
+    def _new_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Output blocks for one call: observations, the float and flag rows, the poses."""
+        n = self.num_envs
+        return (
+            np.empty((n, NUM_BEAMS), dtype=np.float32),
+            np.empty((_NUM_FLOATS, n)),
+            np.empty((_NUM_FLAGS, n), dtype=np.bool_),
+            np.empty((n, 3)),
+        )
 
     def _draw_start(self, i: int) -> None:
         self._book[i, :3] = sample_start(self.config, self._rng(i), self._collides)
@@ -371,12 +399,11 @@ class MazeVectorEnv(VectorEnv):
             if seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
             self._draw_start(i)
-        obs = np.empty((n, NUM_BEAMS), dtype=np.float32)
-        floats = np.zeros((_NUM_FLOATS, n))
-        flags = np.zeros((_NUM_FLAGS, n), dtype=np.bool_)
-        pose = np.zeros((n, 3))
+        obs, floats, flags, pose = self._new_blocks() if self.copy else self._blocks
+        for block in (floats, flags, pose):  # sub-envs outside the mask: zeros, as SyncVectorEnv
+            block.fill(0)
         _reset_kernel(
-            *self._world_args, self._states, self._raw, self._ranges, self._book, mask, obs,
+            self._flat_world, self._states, self._raw, self._ranges, self._book, mask, obs,
             floats, flags, pose,
         )  # fmt: skip
         self._pending = bool(self._book[:, _DONE].any())
@@ -413,24 +440,24 @@ class MazeVectorEnv(VectorEnv):
             raise error.ResetNeeded("Cannot call MazeVectorEnv.step() before calling reset()")
         n = self.num_envs
         a = actions
-        if not (type(a) is np.ndarray and a.dtype == np.int64 and a.shape == (n,)):
+        if not (type(a) is np.ndarray and a.dtype is _INT64 and a.shape == (n,)):
             a = self._check_actions(actions)
         if self._pending and self._noisy:  # draw the starts of the sub-envs that reset now
             if ((a < 0) | (a >= NUM_ACTIONS)).any():  # refuse before a generator moves
                 self._bad_action(actions, int(np.flatnonzero((a < 0) | (a >= NUM_ACTIONS))[0]))
             for i in np.flatnonzero(self._book[:, _DONE]):
                 self._draw_start(i)
-        obs = np.empty((n, NUM_BEAMS), dtype=np.float32)
-        floats = np.empty((_NUM_FLOATS, n))
-        flags = np.empty((_NUM_FLAGS, n), dtype=np.bool_)
-        pose = np.empty((n, 3))
+        obs, floats, flags, pose = self._new_blocks() if self.copy else self._blocks
         ended = _step_kernel(
-            *self._world_args, self._states, self._raw, self._ranges, self._book, a,
+            self._flat_world, self._states, self._raw, self._ranges, self._book, a,
             self._limit, obs, floats, flags, pose,
         )  # fmt: skip
         if ended < 0:
             self._bad_action(actions, -ended - 1)
         self._pending = ended > 0
+        if not self.copy:
+            out = self._step_out
+            return out[0], out[1], out[2], out[3], out[4].copy()
         return (
             obs,
             floats[_REWARD],
