@@ -38,6 +38,7 @@ import numpy as np
 from .envs.config import MazeConfig
 from .envs.core import MazeSim
 from .envs.registration import ENV_IDS
+from .errors import ConfigError
 
 SECTIONS = ("env", "vector", "agent", "compile")
 FLOOR = "mujoco floor (kinematics+collision+180 rays)"
@@ -188,6 +189,45 @@ def warm_up() -> None:
     vec.step(np.zeros(2, dtype=np.int64))
 
 
+# Bounds on the bench's sizes: a long bench is minutes; these are hours, or memory it lacks.
+MAX_STEPS = 10**8
+MAX_ROUNDS = 1000
+MAX_VECTOR_SIZE = 65_536
+
+
+def _check_bench_args(
+    sections: Any,
+    *,
+    layout: Any,
+    counts: dict[str, Any],
+    vector_sizes: Any,
+    seed: Any,
+) -> None:
+    """Every argument of :func:`bench`, checked before anything is timed."""
+    from .agents.checks import check_int, check_layout, shown
+
+    if isinstance(sections, str) or not isinstance(sections, (tuple, list)):
+        raise ConfigError(f"sections={shown(sections)} is not allowed; use a list of {SECTIONS}")
+    if not sections:
+        raise ConfigError(f"sections={shown(sections)} is not allowed; give some of {SECTIONS}")
+    unknown = [s for s in sections if s not in SECTIONS]
+    if unknown:
+        raise ConfigError(f"unknown bench sections {unknown}; use some of {SECTIONS}")
+    for name, value in counts.items():
+        hi = MAX_ROUNDS if name == "rounds" else MAX_STEPS
+        check_int(name, value, lo=1, hi=hi)
+    if isinstance(vector_sizes, str) or not isinstance(vector_sizes, (tuple, list)):
+        raise ConfigError(
+            f"vector_sizes={shown(vector_sizes)} is not allowed; use a list of integers"
+        )
+    if not vector_sizes and "vector" in sections:
+        raise ConfigError("vector_sizes=() is not allowed with the vector section; give sizes")
+    for n in vector_sizes:
+        check_int("vector size", n, lo=1, hi=MAX_VECTOR_SIZE)
+    check_int("seed", seed, lo=0, hi=2**32 - 1)
+    check_layout(layout)  # a bad layout fails here, naming the file and the problem
+
+
 def bench(
     sections: tuple[str, ...] = SECTIONS,
     *,
@@ -204,13 +244,20 @@ def bench(
     """Median µs per step of each variant of ``sections`` over ``rounds`` interleaved rounds,
     with the floor measured in the same rounds; plus GNG training and compile times (measured
     once each: they are long, or once per process)."""
-    unknown = [s for s in sections if s not in SECTIONS]
-    if unknown:
-        raise ValueError(f"unknown bench sections {unknown}; use some of {SECTIONS}")
-    for name, value in (("steps", steps), ("rounds", rounds), ("agent_steps", agent_steps)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name}={value!r} is not allowed; use an integer >= 1")
-    MazeConfig(layout=layout)  # a bad layout fails here, with the shipped names
+    _check_bench_args(
+        sections,
+        layout=layout,
+        counts={
+            "steps": steps,
+            "physics_steps": physics_steps,
+            "agent_steps": agent_steps,
+            "python_agent_steps": python_agent_steps,
+            "gng_steps": gng_steps,
+            "rounds": rounds,
+        },
+        vector_sizes=vector_sizes,
+        seed=seed,
+    )
     env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])  # any layout runs through the T-maze id
     warm_up()  # nothing timed below includes numba's compile (the compile section times it)
     actions = _random_actions(steps, seed)

@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import signal
 import sys
 from pathlib import Path
 from typing import Any
 
+from . import atomic
 from .envs.config import DYNAMICS
+from .errors import ConfigError, Interrupted, RunFailed, SodaBenchError
 
 
 def _positive_int(text: str) -> int:
@@ -77,7 +80,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     )
     print(format_table(result))
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=2))
+        atomic.write_text(args.json, json.dumps(result, indent=2))
     return 0
 
 
@@ -109,7 +112,7 @@ def cmd_gng_calibrate(args: argparse.Namespace) -> int:
     )
     print(calibration_table(rows))
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=2))
+        atomic.write_text(args.json, json.dumps(rows, indent=2))
     return 0
 
 
@@ -141,6 +144,11 @@ def _experiment_config(args: argparse.Namespace) -> Any:
     for flag in ("workers", "backend", "episodes"):
         value = getattr(args, flag, None)
         if value is not None:
+            if flag in overrides:
+                raise ConfigError(
+                    f"--{flag} {value} and --set {flag}={overrides[flag]!r} both set {flag}; "
+                    "give one of them"
+                )
             overrides[flag] = value
     if getattr(args, "agents", None):
         from .experiments.sb3 import SB3_AGENTS
@@ -149,7 +157,7 @@ def _experiment_config(args: argparse.Namespace) -> Any:
         names.update({a: a for a in SB3_AGENTS})
         bad = [a for a in args.agents if a.lower() not in names]
         if bad:
-            raise ValueError(
+            raise ConfigError(
                 f"unknown agent(s) {bad}; available: soda-a0, soda-a1, {', '.join(SB3_AGENTS)}"
             )
         overrides["conditions"] = ",".join(names[a.lower()] for a in args.agents)
@@ -206,6 +214,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for p in result["figures"]:
         print(f"wrote {p}")
     return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from .experiments.check import check, format_check
+
+    result = check(args.results, repair=args.repair)
+    print(format_check(result))
+    return 0 if result.ok or result.repaired else 1
 
 
 def cmd_layouts(args: argparse.Namespace) -> int:
@@ -347,6 +363,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_compare)
 
+    p = sub.add_parser(
+        "check",
+        help="check a results store (SQLite integrity, runs, checkpoints, GNGs); --repair",
+        description="Exit status 0: the store is whole (or was repaired); 1: problems found.",
+    )
+    p.add_argument("--results", required=True)
+    p.add_argument(
+        "--repair", action="store_true", help="reset inconsistent runs so they are redone"
+    )
+    p.set_defaults(func=cmd_check)
+
     p = sub.add_parser("layouts", help="list the shipped layouts and their Gymnasium ids")
     p.set_defaults(func=cmd_layouts)
 
@@ -362,7 +389,15 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = argv  # the command as given, for the report
     try:
         return args.func(args)
-    except ValueError as err:
+    except (Interrupted, KeyboardInterrupt) as err:
+        # Stopping: more Ctrl-Cs must not turn the exit into a traceback.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print(f"soda-bench: {err or 'interrupted'}", file=sys.stderr)
+        return 130
+    except RunFailed as err:
+        print(f"soda-bench: error: {err}", file=sys.stderr)
+        return 1
+    except SodaBenchError as err:  # the user's to fix; anything else is a bug: a traceback
         print(f"soda-bench: error: {err}", file=sys.stderr)
         return 2
 

@@ -31,6 +31,9 @@ class StoreError(SodaBenchError):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
 
+    def __reduce__(self) -> tuple[type, tuple[Path, str]]:  # crosses processes (Ray) whole
+        return (type(self), (self.path, self.problem))
+
 
 class RunFailed(SodaBenchError):
     """A run of an experiment raised: the message names the run and the cause, and where the

@@ -40,6 +40,7 @@ import numba
 import numpy as np
 
 from . import world as kw
+from .agents.checks import check_int, check_layout, check_number, shown
 from .envs.config import (
     LEFT,
     MAX_RANGE,
@@ -50,8 +51,9 @@ from .envs.config import (
     MazeConfig,
 )
 from .envs.core import MazeSim
-from .envs.layouts import Layout, builtin_layouts, load_layout, parse_layout
+from .envs.layouts import Layout, builtin_layouts, parse_layout
 from .envs.mjcf import wall_boxes
+from .errors import ConfigError, SodaBenchError
 
 #: The default tolerance (m) on unrounded ranges; tests/test_casters.py says how it was chosen.
 TOL = 1e-9
@@ -61,6 +63,9 @@ TOL = 1e-9
 TIE_BAND = 1e-14
 
 _CHUNK = 4096  # poses per batch: bounded memory at 10^6 poses
+# Argument bounds: 10^9 poses is hours of MuJoCo; beyond that a typo, not a measurement.
+MAX_POSES = 10**9
+MAX_RANDOM_LAYOUTS = 100_000
 _KEEP = 20  # disagreements kept verbatim per call (all are counted)
 
 
@@ -179,6 +184,8 @@ def random_layout(rng: np.random.Generator, *, name: str = "random") -> Layout:
 
 def random_layouts(n: int, seed: int) -> list[Layout]:
     """``n`` random valid layouts (see :func:`random_layout`), reproducible from ``seed``."""
+    n = check_int("n", n, lo=0, hi=MAX_RANDOM_LAYOUTS)
+    seed = check_int("seed", seed, lo=0, hi=2**63 - 1)
     rng = np.random.default_rng(seed)
     return [random_layout(rng, name=f"random{i}") for i in range(n)]
 
@@ -283,7 +290,30 @@ def _rounded(raw: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- comparisons
 def _as_layouts(layouts: Iterable[str | Layout]) -> list[Layout]:
-    return [load_layout(x, robot_radius=ROBOT_RADIUS) for x in layouts]
+    """The layouts, each loaded and checked; a ConfigError names a bad one (and its file)."""
+    if isinstance(layouts, (str, Layout)):  # a string is iterable: its letters are no layouts
+        raise ConfigError(f"layouts={shown(layouts)} is not allowed; use a list of layouts")
+    try:
+        items = list(layouts)
+    except TypeError:
+        raise ConfigError(
+            f"layouts={shown(layouts)} is not allowed; use a list of layouts"
+        ) from None
+    out = []
+    for x in items:
+        # the same checks and messages as an experiment's layout
+        out.append(check_layout(x, robot_radius=ROBOT_RADIUS))
+    return out
+
+
+def _check_sizes(**counts: Any) -> None:
+    for name, value in counts.items():
+        if value is not None:
+            check_int(name, value, lo=0, hi=MAX_POSES)
+
+
+def _check_tol(tol: Any) -> float:
+    return check_number("tol", tol, lo=0.0, hi=1.0, allowed="a finite number of metres in [0, 1]")
 
 
 def _new_stats(name: str) -> dict[str, Any]:
@@ -442,9 +472,12 @@ def compare_casters(
         largest range error), ``disagreements`` (the first collision disagreements, each with
         its exact gap), ``tol`` and ``seconds``.
     """
+    _check_sizes(n_poses=n_poses, collision_poses=collision_poses)
+    seed = check_int("seed", seed, lo=0, hi=2**63 - 1)
+    tol = _check_tol(tol)
     lays = _as_layouts(layouts)
     if not lays:
-        raise ValueError("compare_casters needs at least one layout")
+        raise ConfigError("compare_casters needs at least one layout")
     n_coll = n_poses // 4 if collision_poses is None else collision_poses
     per_pose = max(1, -(-n_poses // len(lays)))
     per_coll = -(-n_coll // len(lays))
@@ -530,11 +563,15 @@ def compare_walks(
         were compared, but for those with differing verdicts), plus ``steps`` and
         ``step_mismatches``.
     """
+    _check_sizes(n_steps=n_steps)
+    seed = check_int("seed", seed, lo=0, hi=2**63 - 1)
+    tol = _check_tol(tol)
+    lays = _as_layouts(layouts)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     per_layout, disagreements = [], []
     worst: dict[str, Any] = {"error": -1.0}
-    for lay in _as_layouts(layouts):
+    for lay in lays:
         sims = [MazeSim(MazeConfig(layout=lay, scan=s)) for s in ("analytic", "mujoco")]
         ana, ref = sims
         walls = mujoco_walls(ref.model)
@@ -640,17 +677,44 @@ def main(argv: Sequence[str] | None = None) -> None:
         prog="python -m soda_bench.verify",
         description="Compare the analytic caster and collision test with MuJoCo's (spec §2).",
     )
-    p.add_argument("--poses", type=int, default=100_000, help="random poses over the layouts")
+    count = _count_arg
+    p.add_argument("--poses", type=count, default=100_000, help="random poses over the layouts")
     p.add_argument("--layouts", nargs="*", default=None, help="default: every shipped layout")
-    p.add_argument("--random-layouts", type=int, default=0, help="also this many random ones")
-    p.add_argument("--random-poses", type=int, default=None, help="poses over the random ones")
-    p.add_argument("--walk-steps", type=int, default=0, help="A0 walk steps per shipped layout")
+    p.add_argument("--random-layouts", type=count, default=0, help="also this many random ones")
+    p.add_argument("--random-poses", type=count, default=None, help="poses over the random ones")
+    p.add_argument("--walk-steps", type=count, default=0, help="A0 walk steps per shipped layout")
     p.add_argument(
-        "--random-walk-steps", type=int, default=1000, help="A0 walk steps per random layout"
+        "--random-walk-steps", type=count, default=1000, help="A0 walk steps per random layout"
     )
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--tol", type=float, default=TOL)
+    p.add_argument("--seed", type=count, default=0)
+    p.add_argument("--tol", type=_tol_arg, default=TOL)
     args = p.parse_args(argv)
+    try:
+        _main(args)
+    except SodaBenchError as err:
+        p.error(str(err))  # one line and exit status 2, as for a bad option
+
+
+def _count_arg(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value <= MAX_POSES:
+        raise argparse.ArgumentTypeError(f"{value} is not allowed; use 0 to {MAX_POSES}")
+    return value
+
+
+def _tol_arg(text: str) -> float:
+    try:
+        return _check_tol(float(text))
+    except ValueError:  # ConfigError included
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not allowed; use a finite number of metres in [0, 1]"
+        ) from None
+
+
+def _main(args: argparse.Namespace) -> None:
     names = args.layouts or builtin_layouts()
     res = compare_casters(args.poses, names, args.seed, tol=args.tol)
     print(format_table(res, f"random poses, shipped layouts (seed {args.seed})"))

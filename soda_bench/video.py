@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -9,27 +10,72 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .atomic import atomic_path
+from .envs.config import is_integer, is_number
+from .envs.layouts import describe
+from .errors import ConfigError, StoreError
 
-def write_mp4(frames: list[np.ndarray], out: str | Path, *, fps: int = 10) -> Path:
-    """Write RGB frames to an H.264 mp4; the size should be a multiple of 16 on each side."""
+
+def write_mp4(frames: list[np.ndarray], out: str | Path, *, fps: float = 10) -> Path:
+    """Write RGB frames to an H.264 mp4, whole or not at all (a temporary file renamed onto
+    ``out``: a killed or failed write leaves no truncated video). The size should be a
+    multiple of 16 on each side (imageio pads it otherwise)."""
     import imageio.v2 as imageio
 
-    if not frames:
-        raise ValueError("no frames to write")
+    frames = _check_frames(frames)
+    if not (is_number(fps) and math.isfinite(fps) and fps > 0):
+        raise ConfigError(f"fps={describe(fps)} is not allowed; use a number > 0")
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with imageio.get_writer(out, fps=fps, codec="libx264", macro_block_size=16) as writer:
+    # The temporary file ends in .mp4 whatever ``out`` is called (ffmpeg picks the container
+    # from the name), and the writer closes, the file complete, before the rename.
+    with (
+        atomic_path(out, suffix=".mp4") as tmp,
+        imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=16) as writer,
+    ):
         for frame in frames:
             writer.append_data(frame)
     return out
+
+
+def _check_frames(frames: Any) -> list[np.ndarray]:
+    """``frames`` as a list of equal (height, width, 3) uint8 arrays, or a ConfigError."""
+    if isinstance(frames, np.ndarray) and frames.ndim == 4:
+        frames = list(frames)
+    if not isinstance(frames, (list, tuple)) or not frames:
+        raise ConfigError(
+            f"frames={describe(frames)} is not allowed: no frames to write; use a non-empty "
+            "list of (height, width, 3) uint8 RGB arrays"
+        )
+    first = frames[0]
+    for i, frame in enumerate(frames):
+        if not (
+            isinstance(frame, np.ndarray)
+            and frame.dtype == np.uint8
+            and frame.ndim == 3
+            and frame.shape[2] == 3
+            and frame.shape == getattr(first, "shape", None)
+        ):
+            shape = getattr(frame, "shape", None)
+            raise ConfigError(
+                f"frame {i} ({type(frame).__name__}, shape {shape}) is not allowed; every frame "
+                "is a (height, width, 3) uint8 RGB array of the first frame's size"
+            )
+    return list(frames)
 
 
 def count_mp4_frames(path: str | Path) -> int:
     """Decode ``path`` and count its frames (the reader's nframes metadata is unreliable)."""
     import imageio.v2 as imageio
 
-    with imageio.get_reader(path) as reader:
-        return sum(1 for _ in reader)
+    path = Path(path)
+    if not path.is_file():
+        raise StoreError(path, "video file does not exist")
+    try:
+        with imageio.get_reader(path) as reader:
+            return sum(1 for _ in reader)
+    except (OSError, RuntimeError, ValueError) as err:
+        reason = " ".join(str(err).split())[:200]
+        raise StoreError(path, f"is not a readable video ({reason})") from None
 
 
 def record_episode(
@@ -43,7 +89,17 @@ def record_episode(
     """Run one episode (or ``max_steps`` steps) and return every ``every``-th frame plus a
     summary: steps, return, collisions, success. The first and last frames are always kept."""
     if getattr(env, "render_mode", None) != "rgb_array":
-        raise ValueError("record_episode needs an env made with render_mode='rgb_array'")
+        raise ConfigError("record_episode needs an env made with render_mode='rgb_array'")
+    if not callable(policy):
+        raise ConfigError(
+            f"policy={describe(policy)} is not allowed; use a callable (obs, info) -> action"
+        )
+    if max_steps is not None and not (is_integer(max_steps) and max_steps >= 0):
+        raise ConfigError(
+            f"max_steps={describe(max_steps)} is not allowed; use None or an integer >= 0"
+        )
+    if not (is_integer(every) and every >= 1):
+        raise ConfigError(f"every={describe(every)} is not allowed; use an integer >= 1")
     obs, info = env.reset(seed=seed)
     if hasattr(policy, "reset"):
         policy.reset()

@@ -301,8 +301,10 @@ def beam_dirs(world: World, th: float, out: np.ndarray) -> None:
         dy = s * world.beam_cos[i] + c * world.beam_sin[i]
         out[0, i] = dx
         out[1, i] = dy
-        out[2, i] = 1.0 / dx
-        out[3, i] = 1.0 / dy
+        # A beam along an axis: IEEE's signed infinity, as the lattice table holds it (numba
+        # raises on a float division by zero where numpy would give it).
+        out[2, i] = 1.0 / dx if dx != 0.0 else math.copysign(math.inf, dx)
+        out[3, i] = 1.0 / dy if dy != 0.0 else math.copysign(math.inf, dy)
 
 
 @_jit

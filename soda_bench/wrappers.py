@@ -22,10 +22,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .agents.checks import check_number
 from .agents.features import FeatureMap
 from .agents.gng import load_gng
 from .agents.interface import GymScanEnv
 from .agents.options import OptionConfig, OptionRunner
+from .envs.config import NUM_BEAMS
+from .envs.layouts import describe
+from .errors import ConfigError
 from .protocol import NUM_ACTIONS
 
 OBSERVATIONS = ("activations", "onehot")
@@ -54,15 +58,30 @@ class SodaOptionsEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.utils.RecordConstructorArgs.__init__(
             self, gng=gng, observation=observation, options=options, gamma=gamma
         )
-        gym.Wrapper.__init__(self, env)
-        if observation not in OBSERVATIONS:
-            raise ValueError(
-                f"observation={observation!r} is not allowed; use one of {OBSERVATIONS}"
+        if not isinstance(env, gym.Env):
+            raise ConfigError(
+                f"env={describe(env)} is not allowed; use a Gymnasium maze env, e.g. "
+                "gymnasium.make('soda_bench/TMaze-v0')"
             )
+        if env.action_space != spaces.Discrete(NUM_ACTIONS):
+            raise ConfigError(
+                f"env with action space {env.action_space} is not allowed: the options step A0, "
+                "Discrete(4) (make the env with action_type='discrete')"
+            )
+        gym.Wrapper.__init__(self, env)
+        if not (isinstance(observation, str) and observation in OBSERVATIONS):
+            raise ConfigError(
+                f"observation={describe(observation)} is not allowed; use one of {OBSERVATIONS}"
+            )
+        if options is not None and not isinstance(options, OptionConfig):
+            raise ConfigError(
+                f"options={describe(options)} is not allowed; use None or an OptionConfig"
+            )
+        gamma = check_number("gamma", gamma, lo=0.0, hi=1.0, allowed="a number in [0, 1]")
         if isinstance(gng, (str, Path)):
             gng = FeatureMap(load_gng(gng).gng.W)
         elif not isinstance(gng, FeatureMap):
-            gng = FeatureMap(np.asarray(gng))
+            gng = FeatureMap(gng, beams=NUM_BEAMS)  # checks the array and names what is wrong
         self.features = gng
         self.observation = observation
         self.runner = OptionRunner(GymScanEnv(env), gng, gamma=gamma, config=options)
@@ -83,8 +102,11 @@ class SodaOptionsEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self._obs(), {"winner": winner, "pose": self.runner.pose}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if not self.action_space.contains(action):
-            raise ValueError(f"action {action!r} is not allowed: options are the integers 0..3")
+        # Discrete.contains takes True for 1: a bool is no option.
+        if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):
+            raise ConfigError(
+                f"action {describe(action)} is not allowed: options are the integers 0..3"
+            )
         res = self.runner.option(int(action))
         info = {
             "tau": res.tau,

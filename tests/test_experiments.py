@@ -10,7 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from experiment_helpers import TINY, rows, tiny
 
+from soda_bench.errors import StoreError
 from soda_bench.experiments.config import (
     PRESETS,
     config_from_json,
@@ -19,28 +21,8 @@ from soda_bench.experiments.config import (
     with_overrides,
 )
 from soda_bench.experiments.runner import plan, reproduce
-from soda_bench.experiments.runs import DB_NAME, run_agent
+from soda_bench.experiments.runs import DB_NAME, Batch, gng_prototypes, play_batch
 from soda_bench.experiments.store import Store
-
-TINY = {
-    "name": "tiny",
-    "n_gngs": 1,
-    "gng_steps": 3000,
-    "runs_per_gng": 2,
-    "episodes": 6,
-    "max_episode_steps": 300,
-    "checkpoint_every": 2,
-    "video_frames": 8,
-}
-
-
-def tiny(**kw):
-    return with_overrides(PRESETS["smoke"], {**TINY, **kw})
-
-
-def rows(out):
-    with Store(Path(out) / DB_NAME) as s:
-        return [{k: v for k, v in r.items() if k != "wall_time"} for r in s.episodes()]
 
 
 # ---------------------------------------------------------------- configs
@@ -159,22 +141,29 @@ def test_the_same_results_whatever_the_worker_count(finished, cache, tmp_path):
 
 def test_a_run_stopped_midway_resumes_to_the_same_episodes(finished, cache, tmp_path):
     cfg = tiny()
-    specs = plan(cfg, tmp_path, cache)
+    spec = plan(cfg)[0]
     reproduce(cfg, tmp_path, cache_dir=cache, progress=False, outputs=False)  # registers
     with sqlite3.connect(tmp_path / DB_NAME) as c:  # forget everything but the registration
         c.execute("DELETE FROM episodes")
         c.execute("UPDATE runs SET episodes_done = 0, checkpoint = NULL, finished = NULL")
-    spec = specs[0]
-    assert run_agent(spec, stop_after=3) == 3  # stops between checkpoints (every 2)
     with Store(tmp_path / DB_NAME) as s:
-        assert s.run_state(spec.run_id)[0] == 2  # the episode after the checkpoint is lost
-    assert run_agent(spec) == 4  # redoes episode 3, then 4..6
+        name = f"gng-{spec.gng_seed}.npz"
+        prototypes = gng_prototypes(s.artifact(name), name=name, store_path=s.path)
+        first = play_batch(Batch(spec, prototypes, 0, None))
+        assert first.episodes_done == len(first.rows) == 2 and not first.finished  # every 2
+        s.commit_batch(spec.run_id, first.rows, first.checkpoint, first.episodes_done)
+        # The next batch is played but never committed, as when the driver is killed.
+        lost = play_batch(Batch(spec, prototypes, 2, first.checkpoint))
+        assert lost.episodes_done == 4
+        assert s.run_state(spec.run_id) == (2, first.checkpoint)
+        with pytest.raises(StoreError, match="does not continue the stored run"):
+            s.commit_batch(spec.run_id, lost.rows[1:], lost.checkpoint, lost.episodes_done)
     reproduce(cfg, tmp_path, cache_dir=cache, progress=False, outputs=False)
-    assert rows(tmp_path) == rows(finished)
+    assert rows(tmp_path) == rows(finished)  # episodes 2 and 3 replayed, bit for bit
 
 
 def test_another_config_in_the_same_directory_is_refused(finished, cache):
-    with pytest.raises(ValueError, match="holds results of another experiment config"):
+    with pytest.raises(StoreError, match="holds results of another experiment config"):
         reproduce(tiny(episodes=7), finished, cache_dir=cache, progress=False)
 
 
@@ -212,7 +201,7 @@ def test_a_store_of_another_results_version_is_refused(finished, cache, tmp_path
     shutil.copytree(finished, old)
     with Store(old / DB_NAME) as s:
         s.set_meta("results_version", "1")
-    with pytest.raises(ValueError, match="results version 1; this soda_bench makes version 2"):
+    with pytest.raises(StoreError, match="results version 1; this soda_bench makes version 2"):
         reproduce(tiny(), old, cache_dir=cache, progress=False)
 
 
@@ -353,7 +342,7 @@ def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, ca
 
 
 def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
-    from soda_bench.experiments.backends import _Progress
+    from soda_bench.experiments.driver import _Progress
 
     with Store(tmp_path / DB_NAME) as s:
         s.set_meta("config", tiny(budget_steps=2_000_000).to_json())
@@ -364,7 +353,8 @@ def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
                 {**base, "run_id": "dqn-g0-r0", "condition": "dqn", "episodes_target": 0},
             ]
         )
-        s.commit_batch("A1-g0-r0", [], b"", 4, finished=True)  # ended by its step budget
+        episodes = [("A1-g0-r0", "A1", 0, 0, i, -1.0, 1, 1, 0, 0, 0, 0.0) for i in range(4)]
+        s.commit_batch("A1-g0-r0", episodes, b"", 4, finished=True)  # ended by its step budget
         s.set_steps_done("dqn-g0-r0", 500_000)
         bar = _Progress(s, ["A1-g0-r0", "dqn-g0-r0"], enabled=False)
         bar.update()

@@ -16,6 +16,7 @@ from soda_bench.agents.gng import (
 from soda_bench.agents.interface import scan_to_mm
 from soda_bench.envs.config import SUCCESS_TOL
 from soda_bench.envs.scan_env import ScanEnv
+from soda_bench.errors import ConfigError, StoreError
 
 
 def ring(n, rng, noise=0.02):
@@ -174,11 +175,13 @@ def test_presets_and_validation():
     assert gng_config("literal").error_threshold == 37_500.0
     assert gng_config("calibrated").error_threshold == CALIBRATED_THRESHOLD
     assert gng_config("calibrated", lam=10).lam == 10
-    with pytest.raises(ValueError, match="unknown GNG configuration 'big'"):
+    with pytest.raises(ConfigError, match="unknown GNG configuration 'big'"):
         gng_config("big")
-    with pytest.raises(ValueError, match="GNG lam=0"):
+    with pytest.raises(ConfigError, match="GNG lam=0"):
         GNGConfig(lam=0)
-    with pytest.raises(ValueError, match=r"GNG eps_b=1.5 is not allowed; use a number in \[0, 1\]"):
+    with pytest.raises(
+        ConfigError, match=r"GNG eps_b=1.5 is not allowed; use a number in \[0, 1\]"
+    ):
         GNGConfig(eps_b=1.5)
 
 
@@ -189,41 +192,65 @@ def test_save_load_round_trip_and_clear_errors(tmp_path):
     for x in xs:
         g.step(x)
     path = g.save(tmp_path / "g.npz", seed=7, meta={"walk": {"coverage": 0.5}})
-    f = load_gng(path)
+    f = load_gng(path, beams=None)  # a network of 2-D inputs, not of 180-beam scans
     assert f.seed == 7 and f.meta == {"walk": {"coverage": 0.5}}
     assert np.array_equal(f.gng.W, g.W) and np.array_equal(f.gng.E, g.E)
     assert edge_set(f.gng) == edge_set(g) and f.gng.config == g.config and f.gng.t == g.t
+    assert [p.name for p in tmp_path.iterdir()] == ["g.npz"]  # no temporary file left behind
     # The loaded network continues exactly like the original.
     for x in ring(300, np.random.default_rng(5)):
         g.step(x)
         f.gng.step(x)
     assert np.array_equal(f.gng.W, g.W)
+    # A file is checked against the sensor by default: these prototypes have 2 "beams".
+    with pytest.raises(StoreError, match="prototypes have 2 beams, the sensor has 180"):
+        load_gng(path)
 
-    with pytest.raises(ValueError, match="does not exist"):
+    with pytest.raises(StoreError, match="does not exist"):
         load_gng(tmp_path / "missing.npz")
     (tmp_path / "junk.npz").write_text("hello")
-    with pytest.raises(ValueError, match="not a GNG file"):
+    with pytest.raises(StoreError, match="not a GNG file"):
         load_gng(tmp_path / "junk.npz")
     np.savez(tmp_path / "foreign.npz", weights=np.zeros(3))
-    with pytest.raises(ValueError, match="not a soda_bench GNG file.*weights"):
+    with pytest.raises(StoreError, match="not a soda_bench GNG file.*weights"):
         load_gng(tmp_path / "foreign.npz")
     data = dict(np.load(path))
     data["errors"] = np.zeros(3)
     np.savez(tmp_path / "bad.npz", **data)
-    with pytest.raises(ValueError, match=r"errors have shape \(3,\)"):
-        load_gng(tmp_path / "bad.npz")
+    with pytest.raises(StoreError, match=r"errors have shape \(3,\)"):
+        load_gng(tmp_path / "bad.npz", beams=None)
     data = dict(np.load(path))
     data["format_version"] = np.array(99)
     np.savez(tmp_path / "future.npz", **data)
-    with pytest.raises(ValueError, match="format version 99"):
-        load_gng(tmp_path / "future.npz")
+    with pytest.raises(StoreError, match="format version 99"):
+        load_gng(tmp_path / "future.npz", beams=None)
+
+
+def test_concurrent_saves_of_one_file_never_mix(tmp_path):
+    # Two writers of a shared cache entry: each writes its own temporary file and renames it,
+    # so the file is always one whole network, and no temporary file is left.
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(1)
+    nets = [EquilibriumGNG(GNGConfig(), rng.uniform(0, 5000, (2, 180))) for _ in range(2)]
+    path = tmp_path / "shared.npz"
+
+    def save(k):
+        for _ in range(20):
+            nets[k].save(path, seed=k)
+            f = load_gng(path)
+            assert np.array_equal(f.gng.W, nets[f.seed].W)
+
+    with ThreadPoolExecutor(2) as pool:
+        list(pool.map(save, range(2)))
+    assert [p.name for p in tmp_path.iterdir()] == ["shared.npz"]
 
 
 def test_bad_inputs_name_the_problem(tmp_path):
-    with pytest.raises(ValueError, match=r"unknown GNG config fields \['lamda'\]"):
+    with pytest.raises(ConfigError, match=r"unknown GNG config fields \['lamda'\]"):
         gng_config("literal", lamda=10)
     np.save(tmp_path / "a.npy", np.zeros(3))
-    with pytest.raises(ValueError, match="a single .npy array"):
+    with pytest.raises(StoreError, match="a single .npy array"):
         load_gng(tmp_path / "a.npy")
 
 

@@ -1,10 +1,14 @@
+import math
 import pickle
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
+from conftest import layout_with_start
 from gymnasium.utils.env_checker import check_env
 
+from soda_bench.envs.config import ROBOT_RADIUS
 from soda_bench.envs.gym_env import MazeEnv
 from soda_bench.envs.registration import ENV_IDS
 
@@ -124,3 +128,67 @@ def test_env_pickles_before_and_after_rendering_and_continues_identically():
     assert clone.render().shape == (480, 640, 3)
     env.close()
     clone.close()
+
+
+@pytest.mark.parametrize("noise", [2.0, 50.0])
+def test_noisy_starts_are_poses_the_robot_can_be_in(noise):
+    # Issue 9: noise 50 started the robot at (14.7, -18.0), and 2.0 beyond the walls in 93 of
+    # 200 T-maze resets. Every start now lies in the start's free region, clear of the walls
+    # and outside the goal, and is drawn from the whole of that region when the noise is big.
+    env = MazeEnv(start_position_noise=noise, start_heading_noise=math.pi)
+    lay = env.layout
+    xs = []
+    for seed in range(200):
+        x, y, _ = env.reset(seed=seed)[1]["pose"]
+        assert lay.cell_of(x, y) in lay.start_region
+        assert lay.clearance(x, y) > ROBOT_RADIUS
+        assert math.hypot(x - lay.goal[0], y - lay.goal[1]) > lay.goal_radius
+        xs.append((x, y))
+    xs = np.array(xs)
+    if noise == 50.0:
+        assert xs[:, 0].min() < 2 and xs[:, 0].max() > 8 and xs[:, 1].min() < 2  # all of it
+
+
+def test_noisy_starts_never_land_in_a_walled_off_room():
+    env = MazeEnv(layout="name: two\ngrid:\nS.G#..\n", start_position_noise=10.0)
+    for seed in range(100):
+        assert env.reset(seed=seed)[1]["pose"][0] < 3.0 - ROBOT_RADIUS  # the room is x > 4
+
+
+def test_small_start_noise_draws_what_it_always_drew():
+    # The clipping to the start region only acts where the noise square sticks out of it.
+    env = MazeEnv(start_position_noise=0.3, start_heading_noise=0.5)
+    rng = np.random.default_rng(5)
+    env.reset(seed=5)
+    pose = env.sim.pose
+    dx, dy, dth = rng.uniform(-1.0, 1.0, size=3)
+    assert pose[:2] == (1.0 + dx * 0.3, 5.0 + dy * 0.3) and pose[2] == pytest.approx(dth * 0.5)
+
+
+def _chassis_contact_at(sim):
+    """An independent check of the state a step ended in: MuJoCo's full forward pass on a
+    copy of its data, then a contact involving the chassis."""
+    m = sim.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = sim.bound_data.qpos
+    d.qvel[:] = sim.bound_data.qvel
+    mujoco.mj_forward(m, d)
+    chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
+    return bool((d.contact.geom[: d.ncon] == chassis).any())
+
+
+@pytest.mark.parametrize("substeps", [2, 5, 20])
+def test_physics_collision_flag_belongs_to_the_step_that_ended_in_contact(substeps):
+    # Issue 9: mj_step's contacts are those of the state it started from, so a contact at the
+    # end of step t was billed to t + 1 (and a step that backed away from the wall was
+    # flagged). Driving into the corridor's west wall and back out, the steps flagged are
+    # exactly those that ended touching it (no contact here is a passing one inside a step).
+    text = layout_with_start("corridor", 0.45, 1.0, 180)
+    env = MazeEnv(layout=text, dynamics="physics", physics_substeps=substeps)
+    env.reset(seed=0)
+    flags, ends = [], []
+    for a in [0] * 12 + [1] * 12:
+        flags.append(env.step(a)[4]["collided"])
+        ends.append(_chassis_contact_at(env.sim))
+    assert 0 < sum(ends) < 5
+    assert flags == ends

@@ -124,3 +124,37 @@ def test_coverage_bins_count_only_the_start_region():
     lay = load_layout("name: two\ngrid:\nS.G#..\n")
     bins = lay.reachable_bins(robot_radius=0.2, bin_size=0.1)
     assert bins and max(i for i, _ in bins) < 30  # nothing beyond the wall at x = 3
+
+
+def test_the_start_region_is_the_cells_connected_to_the_start():
+    lay = load_layout("name: two\ngrid:\nS.G#..\n")
+    assert lay.start_region == {(0, 0), (0, 1), (0, 2)}
+    assert lay.start_region_bounds == (0.0, 0.0, 3.0, 1.0)
+    tmaze = load_layout("tmaze")
+    assert len(tmaze.start_region) == len(tmaze.free_cells()) == 28
+    assert tmaze.start_region_bounds == (0.0, 0.0, 10.0, 6.0)
+
+
+def test_layouts_success_tolerance_is_the_configs():
+    from soda_bench.envs import config, layouts
+
+    assert layouts._SUCCESS_TOL == config.SUCCESS_TOL
+
+
+def test_big_maze_mjcf_compiles_on_its_own_and_any_name_is_safe_xml():
+    import mujoco
+
+    from soda_bench.envs.mjcf import build_mjcf, compile_model, top_camera_fovy
+
+    text = "name: <big> & \x01 wide\ngrid:\nS" + "." * 250 + "G\n"
+    lay = parse_layout(text)
+    model = mujoco.MjModel.from_xml_string(build_mjcf(lay))  # the MJCF alone: fovy capped
+    assert model.names.startswith(b"soda__big______wide\x00")
+    top = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+    assert model.cam_fovy[top] < 180
+    fitted = compile_model(lay)
+    assert top_camera_fovy(lay) > 180
+    assert fitted.cam_fovy[top] == pytest.approx(top_camera_fovy(lay))
+    assert compile_model(load_layout("tmaze")).cam_fovy[top] == pytest.approx(
+        mujoco.MjModel.from_xml_string(build_mjcf(load_layout("tmaze"))).cam_fovy[top]
+    )  # the shipped mazes' camera is the MJCF's

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from soda_bench.envs import gl
+from soda_bench.envs.render import MazeRenderer
+from soda_bench.errors import ConfigError, SodaBenchError
 from soda_bench.policies import ScriptedPolicy
 from soda_bench.video import count_mp4_frames, record_episode, write_mp4
 
@@ -42,11 +44,16 @@ def test_beams_can_be_switched_and_the_robot_moves_in_the_frame():
     without.close()
 
 
-def test_render_size_is_checked():
-    env = gym.make("soda_bench/TMaze-v0", render_mode="rgb_array", render_size=(10, 10))
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match="render height=10 is not allowed"):
-        env.render()
+@pytest.mark.parametrize("size", [(10, 10), (0, 640), (480, 10**6), "big", (480,), (480.0, 640)])
+def test_render_size_is_checked_when_the_env_is_made(size):
+    with pytest.raises(ConfigError, match=r"render_size=.* is not allowed.*16\.\.1280"):
+        gym.make("soda_bench/TMaze-v0", render_mode="rgb_array", render_size=size)
+
+
+def test_the_renderer_checks_its_size_too():
+    model = gym.make("soda_bench/TMaze-v0").unwrapped.sim.model
+    with pytest.raises(ConfigError, match=r"render height=10 is not allowed.*16\.\.1280"):
+        MazeRenderer(model, 10, 64)
 
 
 def test_mp4_decodes_to_the_expected_number_of_frames(tmp_path):
@@ -92,3 +99,90 @@ def test_import_sets_a_headless_default_only_when_unset():
     env["MUJOCO_GL"] = "glfw"
     user = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert user.stdout.strip() == "glfw"
+
+
+def test_missing_backend_error_is_one_line_and_the_users_to_fix(monkeypatch):
+    def broken(backend):
+        raise ImportError(f"cannot load the {backend} library\nsecond line")
+
+    monkeypatch.setattr(gl, "_context_class", broken)
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    with pytest.raises(SodaBenchError) as err:
+        gl.make_context(64, 64)
+    assert isinstance(err.value, RuntimeError) and "\n" not in str(err.value)
+    assert "MUJOCO_GL=egl failed" in str(err.value) and "libegl1" in str(err.value)
+
+
+def test_exit_without_close_after_rendering_prints_nothing():
+    # Envs that rendered and were never closed: freed at interpreter exit, without a traceback
+    # (MuJoCo's GL context and this module's globals are half torn down by then).
+    code = (
+        "import gymnasium as gym, soda_bench\n"
+        "envs = [gym.make('soda_bench/TMaze-v0', render_mode='rgb_array') for _ in range(3)]\n"
+        "for e in envs:\n"
+        "    e.reset(seed=0)\n"
+        "    assert e.render().shape == (480, 640, 3)\n"
+        "envs[0].close()\n"
+        "print('rendered')\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and run.stdout.strip() == "rendered", run.stderr
+    assert "Traceback" not in run.stderr and "Exception ignored" not in run.stderr, run.stderr
+
+
+def test_a_maze_bigger_than_mujocos_fovy_limit_builds_and_renders():
+    # A 200 x 200 grid of 1 m cells: MuJoCo refuses a camera fovy >= 180 in the MJCF, so the
+    # compiled model gets the true view height; its frame shows walls and floor.
+    n = 200
+    rows = ["#" * n] + ["#" + "." * (n - 2) + "#" for _ in range(n - 2)] + ["#" * n]
+    rows[n // 2] = "#" * (n // 2) + "." * (n // 2 - 1) + "#"
+    text = "start: 1.5 1.5 0\ngoal: 5.5 1.5\ngrid:\n" + "\n".join(rows)
+    env = gym.make("soda_bench/TMaze-v0", layout=text, render_mode="rgb_array")
+    env.reset(seed=0)
+    model = env.unwrapped.sim.model
+    top = mujoco_camera(model)
+    assert model.cam_fovy[top] > 200  # beyond what the MJCF may say
+    frame = env.render()
+    wall = frame.mean(axis=2) < 140  # walls are darker than the floor
+    assert 0.02 < wall.mean() < 0.5 and wall[frame.shape[0] // 2].mean() > 0.3  # the middle wall
+    env.close()
+    from soda_bench import dmc  # the dm-control Physics of such a maze builds too
+
+    assert dmc.MazePhysics.from_config(env.unwrapped.config).model.cam_fovy[top] > 200
+
+
+def mujoco_camera(model):
+    import mujoco
+
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+
+
+def test_mp4_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
+    import imageio.v2 as imageio
+
+    frames = [np.zeros((32, 48, 3), dtype=np.uint8) for _ in range(3)]
+    out = tmp_path / "sub" / "clip.mp4"
+    real = imageio.get_writer
+
+    class Failing:
+        def __init__(self, *args, **kwargs):
+            self.inner = real(*args, **kwargs)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.inner.close()
+
+        def append_data(self, frame):
+            raise OSError("disk full")
+
+    monkeypatch.setattr(imageio, "get_writer", Failing)
+    with pytest.raises((OSError, SodaBenchError), match="disk full"):  # atomic.py may wrap it
+        write_mp4(frames, out)
+    assert not out.exists() and list(out.parent.iterdir()) == []  # no temp file left either
+    monkeypatch.setattr(imageio, "get_writer", real)
+    write_mp4(frames, tmp_path / "clip.video")  # an mp4 whatever the name
+    assert (tmp_path / "clip.video").read_bytes()[4:8] == b"ftyp"
+    write_mp4(frames, out)
+    assert count_mp4_frames(out) == 3 and [p.name for p in out.parent.iterdir()] == ["clip.mp4"]

@@ -44,7 +44,11 @@ def forward_biased_actions(seed, steps, num_envs=NUM_ENVS):
     return np.random.default_rng(seed).choice(4, size=(steps, num_envs), p=[0.55, 0.05, 0.2, 0.2])
 
 
-@pytest.mark.parametrize("noise", [(0.0, 0.0), (0.25, 0.5)], ids=["no-noise", "start-noise"])
+@pytest.mark.parametrize(
+    "noise",
+    [(0.0, 0.0), (0.25, 0.5), (50.0, 3.0)],
+    ids=["no-noise", "start-noise", "noise-beyond-the-maze"],
+)
 @pytest.mark.parametrize("env_id", ALL_IDS)
 def test_native_vector_env_matches_sync_vector_env(env_id, noise):
     position, heading = noise
@@ -175,7 +179,26 @@ def test_unsupported_arguments_point_to_the_sync_vector_env():
         MazeVectorEnv(0)
     with pytest.raises(ValueError, match="max_episode_steps=0"):
         MazeVectorEnv(2, max_episode_steps=0)
-    assert MazeVectorEnv(2, max_episode_steps=None).max_episode_steps is None
+    # gymnasium.make's meanings: None the registered limit, -1 none at all.
+    assert MazeVectorEnv(2, max_episode_steps=None).max_episode_steps == 10_000
+    assert MazeVectorEnv(2, max_episode_steps=-1).max_episode_steps is None
+
+
+@pytest.mark.parametrize("limit", [None, -1, 7])
+def test_max_episode_steps_means_the_same_in_both_vectorization_modes(limit):
+    def steps_to_truncation(mode):
+        env = gym.make_vec(
+            "soda_bench/TMaze-v0", num_envs=1, vectorization_mode=mode, max_episode_steps=limit
+        )
+        env.reset(seed=0)
+        for t in range(1, 30):
+            if env.step(np.array([2]))[3][0]:
+                return t
+        return None  # not within 30 steps: 10 000 or no limit
+
+    assert steps_to_truncation("sync") == steps_to_truncation("vector_entry_point")
+    if limit == 7:
+        assert steps_to_truncation("sync") == 7
 
 
 def test_bad_actions_and_call_order_are_refused_clearly():

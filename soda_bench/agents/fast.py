@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from .. import world as kw
+from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS
 from .features import activation_of, argmin, sq_distances
 from .interface import MM_PER_M
@@ -393,7 +394,7 @@ def new_pose_cache(
     if capacity is None:
         capacity = 1 << max(1, (CACHE_BYTES // (8 * n_units)).bit_length() - 1)
     if capacity < 2 or capacity & (capacity - 1):
-        raise ValueError(f"capacity={capacity!r} is not allowed; use a power of two >= 2")
+        raise ConfigError(f"capacity={capacity!r} is not allowed; use a power of two >= 2")
     return (
         np.zeros((capacity, _KEY), dtype=np.int16),
         np.zeros((capacity, n_units)),

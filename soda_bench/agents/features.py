@@ -11,6 +11,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..errors import ConfigError
+from .checks import check_number
+
 RESPONSE_EXPONENT = 4.0  # z
 
 
@@ -76,12 +79,31 @@ def activation_of(d: np.ndarray, unit: int, half_z: float) -> float:
 class FeatureMap:
     """Frozen prototypes (n, D) in millimetres with fast winner and activation lookups."""
 
-    def __init__(self, prototypes: np.ndarray, *, z: float = RESPONSE_EXPONENT) -> None:
-        W = np.array(prototypes, dtype=np.float64)
-        if W.ndim != 2 or W.shape[0] < 1 or not np.isfinite(W).all():
-            raise ValueError(f"prototypes must be a finite (n, D) array, got shape {W.shape}")
-        if not z > 0:
-            raise ValueError(f"response exponent z={z!r} is not allowed; use a number > 0")
+    def __init__(
+        self, prototypes: np.ndarray, *, z: float = RESPONSE_EXPONENT, beams: int | None = None
+    ) -> None:
+        """``beams``, when given, is the scan length the prototypes must have (the sensor's):
+        a network of another sensor fails here, not as a numpy broadcast error later."""
+        try:
+            if np.iscomplexobj(prototypes):
+                raise TypeError
+            W = np.array(prototypes, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"prototypes must be a finite (n, D) array of numbers, got {type(prototypes)}"
+            ) from None
+        if W.ndim != 2 or W.shape[0] < 1 or W.shape[1] < 1:
+            raise ConfigError(f"prototypes must be a finite (n, D) array, got shape {W.shape}")
+        if not np.isfinite(W).all():
+            raise ConfigError(
+                f"prototypes must be a finite (n, D) array: {int((~np.isfinite(W)).sum())} "
+                "values are NaN or infinite"
+            )
+        if beams is not None and W.shape[1] != beams:
+            raise ConfigError(f"prototypes have {W.shape[1]} beams, the sensor has {beams}")
+        z = check_number("response exponent z", z, lo=0.0, allowed="a finite number > 0")
+        if z <= 0:
+            raise ConfigError(f"response exponent z={z!r} is not allowed; use a number > 0")
         self.W = W
         self.Wt = np.ascontiguousarray(W.T)  # (D, n): the layout sq_distances reads fastest
         self.z = float(z)

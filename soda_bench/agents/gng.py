@@ -19,6 +19,7 @@ Distances and the mean error are summed in numpy's order, so the two agree bit f
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from dataclasses import asdict, dataclass, fields
@@ -27,6 +28,11 @@ from typing import Any, NamedTuple
 
 import numba
 import numpy as np
+
+from ..atomic import write_with
+from ..envs.config import NUM_BEAMS
+from ..errors import ConfigError, StoreError
+from .checks import check_int, check_number, shown
 
 FORMAT = "soda_bench.gng"
 FORMAT_VERSION = 1
@@ -51,28 +57,38 @@ class GNGConfig:
     error_threshold: float = 37_500.0  # grow only while the mean accumulated error exceeds it
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ConfigError(f"GNG name={shown(self.name)} is not allowed; use a non-empty string")
         for name in ("lam", "age_max"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"GNG {name}={v!r} is not allowed; use an integer >= 1")
+            object.__setattr__(self, name, check_int(f"GNG {name}", getattr(self, name), lo=1))
         for name in ("alpha", "beta", "eps_b", "eps_n"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
-                raise ValueError(f"GNG {name}={v!r} is not allowed; use a number in [0, 1]")
-        v = self.error_threshold
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-            raise ValueError(f"GNG error_threshold={v!r} is not allowed; use a finite number >= 0")
+            v = check_number(
+                f"GNG {name}", getattr(self, name), lo=0.0, hi=1.0, allowed="a number in [0, 1]"
+            )
+            object.__setattr__(self, name, v)
+        v = check_number(
+            "GNG error_threshold", self.error_threshold, lo=0.0, allowed="a finite number >= 0"
+        )
+        object.__setattr__(self, "error_threshold", v)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str) -> GNGConfig:
-        data = json.loads(text)
+        """The inverse of :meth:`to_json`; ConfigError says what is wrong."""
+        try:
+            data = json.loads(text)
+        except (TypeError, ValueError) as err:
+            raise ConfigError(f"the GNG config is not JSON ({err})") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"the GNG config must be a JSON object of fields, got {shown(data)}")
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:
-            raise ValueError(f"unknown GNG config fields {sorted(unknown)}; known: {sorted(known)}")
+            raise ConfigError(
+                f"unknown GNG config fields {sorted(unknown)}; known: {sorted(known)}"
+            )
         return cls(**data)
 
 
@@ -84,12 +100,12 @@ PRESETS = {
 
 def gng_config(name: str, **overrides: Any) -> GNGConfig:
     """A named configuration (``literal`` or ``calibrated``), optionally with overrides."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown GNG configuration {name!r}; use one of {sorted(PRESETS)}")
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ConfigError(f"unknown GNG configuration {name!r}; use one of {sorted(PRESETS)}")
     base = asdict(PRESETS[name])
     unknown = sorted(set(overrides) - set(base))
     if unknown:
-        raise ValueError(f"unknown GNG config fields {unknown}; known: {sorted(base)}")
+        raise ConfigError(f"unknown GNG config fields {unknown}; known: {sorted(base)}")
     base.update(overrides)
     return GNGConfig(**base)
 
@@ -445,9 +461,16 @@ class EquilibriumGNG:
     """
 
     def __init__(self, config: GNGConfig, initial: np.ndarray) -> None:
+        if not isinstance(config, GNGConfig):
+            raise ConfigError(f"config={shown(config)} is not allowed; use a GNGConfig")
         initial = np.array(initial, dtype=np.float64)
-        if initial.ndim != 2 or initial.shape[0] != 2 or not np.isfinite(initial).all():
-            raise ValueError(f"initial units must be a finite (2, D) array, got {initial.shape}")
+        if (
+            initial.ndim != 2
+            or initial.shape[0] != 2
+            or initial.shape[1] < 1
+            or not np.isfinite(initial).all()
+        ):
+            raise ConfigError(f"initial units must be a finite (2, D) array, got {initial.shape}")
         self.config = config
         dim = initial.shape[1]
         plan = np.zeros((plan_rows(dim), 3), dtype=np.int64)
@@ -504,9 +527,9 @@ class EquilibriumGNG:
         W = np.asarray(W, dtype=np.float64)
         E = np.asarray(E, dtype=np.float64)
         ages = np.asarray(ages, dtype=np.int64)
-        n = W.shape[0]
+        n = W.shape[0] if W.ndim else 0
         if W.ndim != 2 or n < 2 or E.shape != (n,) or ages.shape != (n, n):
-            raise ValueError(
+            raise ConfigError(
                 f"inconsistent GNG arrays: W {W.shape}, E {E.shape}, ages {ages.shape}"
             )
         gng = cls(config, W[:2])
@@ -589,7 +612,7 @@ class EquilibriumGNG:
     def _input(self, x: np.ndarray) -> np.ndarray:
         x = np.ascontiguousarray(x, dtype=np.float64)
         if x.shape != (self.dim,):
-            raise ValueError(f"a GNG input must have shape ({self.dim},), got {x.shape}")
+            raise ConfigError(f"a GNG input must have shape ({self.dim},), got {x.shape}")
         return x
 
     def nearest_two(self, x: np.ndarray) -> tuple[int, int]:
@@ -607,7 +630,7 @@ class EquilibriumGNG:
         as :meth:`step` on each row."""
         xs = np.ascontiguousarray(xs, dtype=np.float64)
         if xs.ndim != 2 or xs.shape[1] != self.dim:
-            raise ValueError(f"GNG inputs must have shape (m, {self.dim}), got {xs.shape}")
+            raise ConfigError(f"GNG inputs must have shape (m, {self.dim}), got {xs.shape}")
         gng_run(self.arrays(len(xs)), xs)
 
     def quantization_error(self, xs: np.ndarray) -> dict[str, float]:
@@ -621,24 +644,32 @@ class EquilibriumGNG:
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path, *, seed: int | None = None, meta: dict | None = None) -> Path:
-        """Write the network and what made it to one ``.npz`` file."""
+        """Write the network and what made it to one ``.npz`` file, atomically: a unique
+        temporary file then a rename, so that processes sharing a cache never read (or
+        truncate) each other's half-written file."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(
-            tmp,
-            format=np.array(FORMAT),
-            format_version=np.array(FORMAT_VERSION),
-            prototypes=self.W,
-            errors=self.E,
-            edges=self.edges(),
-            config=np.array(self.config.to_json()),
-            seed=np.array(-1 if seed is None else seed),
-            steps=np.array(self.t),
-            counters=np.array([self.insertions, self.deletions]),
-            meta=np.array(json.dumps(meta or {}, sort_keys=True)),
-        )
-        tmp.replace(path)  # never leave a half-written file under the real name
+        if seed is not None:
+            check_int("seed", seed, lo=0)
+        if meta is not None and not isinstance(meta, dict):
+            raise ConfigError(f"meta={shown(meta)} is not allowed; use a dict (JSON) or None")
+        arrays = {
+            "format": np.array(FORMAT),
+            "format_version": np.array(FORMAT_VERSION),
+            "prototypes": self.W,
+            "errors": self.E,
+            "edges": self.edges(),
+            "config": np.array(self.config.to_json()),
+            "seed": np.array(-1 if seed is None else int(seed)),
+            "steps": np.array(self.t),
+            "counters": np.array([self.insertions, self.deletions]),
+            "meta": np.array(json.dumps(meta or {}, sort_keys=True)),
+        }
+
+        def write(tmp: Path) -> None:
+            with tmp.open("wb") as fh:  # a file object: np.savez appends no ".npz" to it
+                np.savez(fh, **arrays)
+
+        write_with(path, write)
         return path
 
 
@@ -652,63 +683,155 @@ class GNGFile:
 
 
 _REQUIRED = ("format", "format_version", "prototypes", "errors", "edges", "config", "seed", "meta")
+# A file this soda_bench writes has tens to a few thousand units; the (n, n) edge-age matrix
+# of more than this would take gigabytes, so such a file is refused as damaged.
+MAX_UNITS = 20_000
+_MAX_COUNTER = 2**62  # inputs, insertions, edge ages: int64 in the compiled code, with room
 
 
-def load_gng(path: str | Path) -> GNGFile:
-    """Load a file written by :meth:`EquilibriumGNG.save`; ValueError says what is wrong."""
+def load_gng(path: str | Path, *, beams: int | None = NUM_BEAMS) -> GNGFile:
+    """Load a file written by :meth:`EquilibriumGNG.save`; every array is checked (keys,
+    shapes, dtypes, finite values, edges, config), so a damaged or foreign file raises
+    :class:`~soda_bench.errors.StoreError` naming the file and what is wrong.
+
+    ``beams``: the scan length the prototypes must have, the sensor's by default (``None``:
+    any, for networks of other inputs).
+    """
     path = Path(path)
+    _check_beams(beams)
+    if path.is_dir():
+        raise StoreError(path, "is a directory, not a GNG file")
     if not path.is_file():
-        raise ValueError(f"GNG file {str(path)!r} does not exist")
+        raise StoreError(path, "GNG file does not exist (train one with `soda-bench gng train`)")
     try:
-        data = np.load(path, allow_pickle=False)
-    except Exception as err:
-        raise ValueError(f"{path}: not a GNG file (not a readable .npz archive: {err})") from None
+        with path.open("rb") as fh:
+            return _read_gng(fh, path, beams)
+    except OSError as err:
+        raise StoreError(path, f"cannot be read ({err.strerror or err})") from None
+
+
+def load_gng_bytes(data: bytes, *, source: str | Path, beams: int | None = NUM_BEAMS) -> GNGFile:
+    """:func:`load_gng` of a file's bytes (e.g. a results store's copy); errors name ``source``."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise StoreError(source, f"not a GNG file (a {type(data).__name__}, not bytes)")
+    _check_beams(beams)
+    return _read_gng(io.BytesIO(bytes(data)), Path(source), beams)
+
+
+def _read_gng(fh: Any, path: Path, beams: int | None) -> GNGFile:
+    def bad(problem: str) -> StoreError:
+        return StoreError(path, f"{problem}; retrain it (soda-bench gng train) or remove it")
+
+    try:
+        data = np.load(fh, allow_pickle=False)
+    except Exception as err:  # numpy raises many kinds for bytes that are no archive
+        raise bad(f"not a GNG file (not a readable .npz archive: {err})") from None
     if not isinstance(data, np.lib.npyio.NpzFile):
-        raise ValueError(f"{path}: not a GNG file (a single .npy array, not an .npz archive)")
+        raise bad("not a GNG file (a single .npy array, not an .npz archive)")
     with data:
-        missing = [k for k in _REQUIRED if k not in data.files]
-        if "format" not in data.files or str(data["format"]) != FORMAT:
-            raise ValueError(
-                f"{path}: not a soda_bench GNG file (format tag missing or wrong; "
-                f"expected {FORMAT!r}, keys present: {sorted(data.files)})"
-            )
-        if missing:
-            raise ValueError(f"{path}: GNG file is missing {missing}")
-        version = int(data["format_version"])
-        if version != FORMAT_VERSION:
-            raise ValueError(
-                f"{path}: GNG file format version {version}; this soda_bench reads {FORMAT_VERSION}"
-            )
-        W = np.asarray(data["prototypes"], dtype=np.float64)
-        E = np.asarray(data["errors"], dtype=np.float64)
-        edges = np.asarray(data["edges"])
-        if W.ndim != 2 or W.shape[0] < 2 or not np.isfinite(W).all():
-            raise ValueError(
-                f"{path}: prototypes must be a finite (n >= 2, D) array, got {W.shape}"
-            )
-        n = W.shape[0]
-        if E.shape != (n,):
-            raise ValueError(f"{path}: errors have shape {E.shape}, expected ({n},)")
-        if edges.ndim != 2 or edges.shape[1] != 3 or (len(edges) and edges[:, :2].max() >= n):
-            raise ValueError(f"{path}: edges must be (m, 3) rows (i, j, age) with i, j < {n}")
         try:
-            config = GNGConfig.from_json(str(data["config"]))
-            meta = json.loads(str(data["meta"]))
-        except (ValueError, TypeError) as err:
-            raise ValueError(f"{path}: bad GNG config or metadata: {err}") from None
-        seed = int(data["seed"])
-        ages = np.full((n, n), -1, dtype=np.int64)
-        for i, j, age in edges:
-            ages[i, j] = ages[j, i] = age
-        counters = (int(c) for c in data["counters"]) if "counters" in data.files else (0, 0)
-        insertions, deletions = counters
-        gng = EquilibriumGNG.from_arrays(
-            config,
-            W,
-            E,
-            ages,
-            t=int(data["steps"]) if "steps" in data.files else 0,
-            insertions=insertions,
-            deletions=deletions,
+            arrays = {k: data[k] for k in data.files if k in (*_REQUIRED, "steps", "counters")}
+        except Exception as err:  # a damaged member: bad CRC, truncated, pickled objects
+            raise bad(f"not a readable GNG file (a damaged .npz archive: {err})") from None
+        if "format" not in arrays or _text(arrays["format"]) != FORMAT:
+            raise StoreError(
+                path,
+                f"not a soda_bench GNG file (format tag missing or wrong; expected {FORMAT!r}, "
+                f"keys present: {sorted(data.files)})",
+            )
+    missing = [k for k in _REQUIRED if k not in arrays]
+    if missing:
+        raise bad(f"not a soda_bench GNG file: missing {', '.join(map(repr, missing))}")
+    version = _integer(arrays["format_version"])
+    if version != FORMAT_VERSION:
+        raise StoreError(
+            path,
+            f"GNG file format version {_shown(arrays['format_version'])}; this soda_bench reads "
+            f"{FORMAT_VERSION} (retrain it with this version's `soda-bench gng train`)",
         )
+    W = arrays["prototypes"]
+    if W.dtype.kind not in "fiu" or W.ndim != 2:
+        raise bad(f"prototypes must be a 2-D array of numbers, got {W.dtype} {W.shape}")
+    n, dim = W.shape
+    if not 2 <= n <= MAX_UNITS or dim < 1:
+        raise bad(f"prototypes have shape {W.shape}; a network has 2 to {MAX_UNITS} units")
+    W = W.astype(np.float64)
+    if not np.isfinite(W).all():
+        raise bad(f"prototypes hold {int((~np.isfinite(W)).sum())} NaN or infinite values")
+    if beams is not None and dim != beams:
+        raise bad(f"prototypes have {dim} beams, the sensor has {beams}")
+    E = arrays["errors"]
+    if E.dtype.kind not in "fiu" or E.shape != (n,):
+        raise bad(f"errors have shape {E.shape} ({E.dtype}), expected ({n},) numbers")
+    E = E.astype(np.float64)
+    if not (np.isfinite(E).all() and (E >= 0).all()):
+        raise bad("errors must be finite and >= 0")
+    edges = arrays["edges"]
+    if edges.dtype.kind not in "iu" or edges.ndim != 2 or edges.shape[1] != 3:
+        raise bad(f"edges must be (m, 3) integer rows (i, j, age), got {edges.dtype} {edges.shape}")
+    edges = edges.astype(np.int64)
+    if len(edges):
+        i, j, age = edges.T
+        if i.min() < 0 or j.min() < 0 or max(i.max(), j.max()) >= n or (i == j).any():
+            raise bad(f"edges must join two different units of 0..{n - 1}")
+        if age.min() < 0 or age.max() > _MAX_COUNTER:
+            raise bad(f"edge ages must be integers from 0 to {_MAX_COUNTER}")
+    try:
+        config = GNGConfig.from_json(_text(arrays["config"]))
+    except ConfigError as err:
+        raise bad(f"bad GNG config: {err}") from None
+    try:
+        meta = json.loads(_text(arrays["meta"]))
+    except (TypeError, ValueError) as err:
+        raise bad(f"bad metadata (not JSON: {err})") from None
+    if not isinstance(meta, dict):
+        raise bad("bad metadata (not a JSON object)")
+    seed = _integer(arrays["seed"])
+    if seed is None or seed < -1:
+        raise bad(f"seed must be an integer >= 0 (or -1: none), got {_shown(arrays['seed'])}")
+    steps = _integer(arrays.get("steps", np.array(0)))
+    if steps is None or not 0 <= steps <= _MAX_COUNTER:
+        raise bad(f"steps must be an integer >= 0, got {_shown(arrays['steps'])}")
+    counters = arrays.get("counters", np.zeros(2, dtype=np.int64))
+    if (
+        counters.dtype.kind not in "iu"
+        or counters.shape != (2,)
+        or (counters < 0).any()
+        or (counters > _MAX_COUNTER).any()
+    ):
+        raise bad(
+            f"counters must be 2 integers >= 0 (insertions, deletions), got {_shown(counters)}"
+        )
+    ages = np.full((n, n), -1, dtype=np.int64)
+    for a, b, age in edges.tolist():
+        ages[a, b] = ages[b, a] = age
+    gng = EquilibriumGNG.from_arrays(
+        config,
+        W,
+        E,
+        ages,
+        t=steps,
+        insertions=int(counters[0]),
+        deletions=int(counters[1]),
+    )
     return GNGFile(gng=gng, seed=None if seed < 0 else seed, meta=meta)
+
+
+def _check_beams(beams: int | None) -> None:
+    if beams is not None:
+        check_int("beams", beams, lo=1)
+
+
+def _shown(a: np.ndarray) -> str:
+    """A stored value as a message shows it: its value, or its dtype and shape if large."""
+    return repr(a.tolist()) if a.size <= 4 else f"a {a.dtype} array of shape {a.shape}"
+
+
+def _text(a: np.ndarray) -> str | None:
+    """A 0-d string array's text (None for anything else)."""
+    return str(a[()]) if a.dtype.kind == "U" and a.ndim == 0 else None
+
+
+def _integer(a: np.ndarray) -> int | None:
+    """A 0-d integer array's value (None for anything else)."""
+    return int(a[()]) if a.dtype.kind in "iu" and a.ndim == 0 else None

@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS, REVERSE
+from .checks import check_bool, check_int
 from .features import FeatureMap
 from .interface import AgentEnv, scan_to_mm
 
@@ -50,11 +52,9 @@ class OptionConfig:
 
     def __post_init__(self) -> None:
         for name in ("tf_max_steps", "hc_max_steps"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}={v!r} is not allowed; use an integer >= 1")
-        if not isinstance(self.initial_hill_climb, bool):
-            raise ValueError(f"initial_hill_climb={self.initial_hill_climb!r}: use True or False")
+            object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
+        hc = check_bool("initial_hill_climb", self.initial_hill_climb)
+        object.__setattr__(self, "initial_hill_climb", hc)
 
 
 @dataclass
@@ -101,7 +101,7 @@ class OptionRunner:
         """Start an episode; the winner at the start pose."""
         self.x = scan_to_mm(self.env.reset(seed=seed))
         if self.x.shape != self.features.W.shape[1:]:
-            raise ValueError(
+            raise ConfigError(
                 f"the env's scans have shape {self.x.shape}; the GNG's prototypes expect "
                 f"{self.features.W.shape[1:]} (one value per beam, metres from the env)"
             )
@@ -195,4 +195,4 @@ class OptionRunner:
             return self.option(k)
         if condition == "A0":
             return self.primitive(k)
-        raise ValueError(f"condition={condition!r} is not allowed; use 'A0' or 'A1'")
+        raise ConfigError(f"condition={condition!r} is not allowed; use 'A0' or 'A1'")

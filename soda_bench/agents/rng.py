@@ -7,8 +7,14 @@ checkpoint stores the whole generator as two integers.
 
 from __future__ import annotations
 
+import numbers
+from typing import Any
+
 import numba
 import numpy as np
+
+from ..errors import ConfigError
+from .checks import shown
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -43,10 +49,23 @@ class TieRng:
         return {"key": int(self.state[KEY]), "counter": int(self.state[COUNTER])}
 
     def set_state(self, state: dict[str, int]) -> None:
-        try:
-            self.state[:] = (int(state["key"]), int(state["counter"]))
-        except (KeyError, TypeError, ValueError, OverflowError):
-            raise ValueError(
-                f"tie-breaking RNG state {state!r} is not allowed: it must be "
-                "{'key': int, 'counter': int} (a checkpoint of another soda_bench version?)"
-            ) from None
+        self.state[:] = self.checked_state(state)
+
+    @staticmethod
+    def checked_state(state: Any) -> tuple[int, int]:
+        """(key, counter) of a :meth:`get_state` dict, or a ConfigError saying what is wrong."""
+        ok = (
+            isinstance(state, dict)
+            and set(state) == {"key", "counter"}
+            and all(
+                isinstance(v, numbers.Integral) and not isinstance(v, bool) and 0 <= v < 2**64
+                for v in state.values()
+            )
+        )
+        if not ok:
+            raise ConfigError(
+                f"tie-breaking RNG state {shown(state)} is not allowed: it must be "
+                "{'key': int, 'counter': int}, each in [0, 2**64) "
+                "(a checkpoint of another soda_bench version?)"
+            )
+        return int(state["key"]), int(state["counter"])

@@ -13,12 +13,14 @@ treats it as terminal instead. The A0 condition is this learner with one-step op
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import check_bool, check_int, check_number
 from .rng import TieRng
+
+Q_INIT_LIMIT = 1e9  # |q_init|: returns are -1 and -5 a step, so any real start value is small
 
 
 @dataclass(frozen=True)
@@ -32,16 +34,19 @@ class SarsaConfig:
     truncation_is_terminal: bool = False
 
     def __post_init__(self) -> None:
+        # Stored as floats, so that 1 and 1.0 hash and serialise alike.
         for name in ("lam", "alpha", "gamma"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
-                raise ValueError(f"Sarsa {name}={v!r} is not allowed; use a number in [0, 1]")
-        if not isinstance(self.truncation_is_terminal, bool):
-            raise ValueError(
-                f"Sarsa truncation_is_terminal={self.truncation_is_terminal!r}: use True or False"
+            v = check_number(
+                f"Sarsa {name}", getattr(self, name), lo=0.0, hi=1.0, allowed="a number in [0, 1]"
             )
-        if not (isinstance(self.q_init, (int, float)) and math.isfinite(self.q_init)):
-            raise ValueError(f"Sarsa q_init={self.q_init!r} is not allowed; use a finite number")
+            object.__setattr__(self, name, v)
+        allowed = f"a finite number in [-{Q_INIT_LIMIT:g}, {Q_INIT_LIMIT:g}]"
+        q = check_number(
+            "Sarsa q_init", self.q_init, lo=-Q_INIT_LIMIT, hi=Q_INIT_LIMIT, allowed=allowed
+        )
+        object.__setattr__(self, "q_init", q)
+        t = check_bool("Sarsa truncation_is_terminal", self.truncation_is_terminal)
+        object.__setattr__(self, "truncation_is_terminal", t)
 
 
 class SmdpSarsa:
@@ -55,8 +60,8 @@ class SmdpSarsa:
         *,
         rng: TieRng | None = None,
     ) -> None:
-        if n_states < 1 or n_actions < 1:
-            raise ValueError(f"need n_states >= 1 and n_actions >= 1, got {n_states}, {n_actions}")
+        check_int("n_states", n_states, lo=1)
+        check_int("n_actions", n_actions, lo=1)
         self.config = config or SarsaConfig()
         self.Q = np.full((n_states, n_actions), float(self.config.q_init))
         self.e = np.zeros_like(self.Q)

@@ -8,7 +8,9 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS
+from .checks import check_bool, check_int, shown
 from .fast import CompiledLoops
 from .features import FeatureMap
 from .interface import AgentEnv
@@ -18,6 +20,8 @@ from .sarsa import SarsaConfig, SmdpSarsa
 
 Condition = Literal["A0", "A1"]
 CONDITIONS = ("A0", "A1")
+MAX_SEED = 2**63 - 1  # run seeds are 1000 * GNG seed + run: beyond int32, within SQLite's int64
+MAX_COUNT = 2**62  # episodes and primitive steps a checkpoint may count: an int64, with room
 
 
 @dataclass
@@ -72,10 +76,21 @@ class SodaAgent:
         seed: int | None = None,
         compiled: bool = True,
     ) -> None:
-        if condition not in CONDITIONS:
-            raise ValueError(f"condition={condition!r} is not allowed; use one of {CONDITIONS}")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-            raise ValueError(f"seed={seed!r} is not allowed; use an integer >= 0 or None")
+        if not isinstance(condition, str) or condition not in CONDITIONS:
+            raise ConfigError(
+                f"condition={shown(condition)} is not allowed; use one of {CONDITIONS}"
+            )
+        if seed is not None:
+            seed = check_int("seed", seed, lo=0, hi=MAX_SEED, what=" or None")
+        if not isinstance(features, FeatureMap):
+            raise ConfigError(f"features={shown(features)} is not allowed; use a FeatureMap")
+        if sarsa is not None and not isinstance(sarsa, SarsaConfig):
+            raise ConfigError(f"sarsa={shown(sarsa)} is not allowed; use a SarsaConfig or None")
+        if options is not None and not isinstance(options, OptionConfig):
+            raise ConfigError(
+                f"options={shown(options)} is not allowed; use an OptionConfig or None"
+            )
+        compiled = check_bool("compiled", compiled)
         self.condition = condition
         self.features = features
         self.sarsa_config = sarsa or SarsaConfig()
@@ -112,13 +127,36 @@ class SodaAgent:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        Q = np.asarray(state["Q"], dtype=np.float64)
-        if Q.shape != self.learner.Q.shape:
-            raise ValueError(f"checkpoint Q has shape {Q.shape}, this agent {self.learner.Q.shape}")
+        """Restore :meth:`state_dict`'s output (a checkpoint). Everything is checked before
+        anything changes: a damaged or foreign checkpoint raises ConfigError saying what is
+        wrong, and leaves the agent as it was (the caller names the run and the store)."""
+        if not isinstance(state, dict):
+            raise ConfigError(f"checkpoint is {type(state).__name__}, not a dict of agent state")
+        known = {"Q", "rng", "episodes_done", "steps_done"}
+        missing = sorted({"Q", "rng", "episodes_done"} - set(state))
+        unknown = sorted(set(state) - known, key=str)
+        if missing or unknown:
+            raise ConfigError(
+                f"checkpoint has keys {sorted(state, key=str)}; an agent's are {sorted(known)} "
+                "(steps_done optional): a checkpoint of another soda_bench version?"
+            )
+        want = self.learner.Q.shape
+        Q = state["Q"]
+        if not isinstance(Q, np.ndarray) or Q.dtype.kind != "f" or Q.shape != want:
+            got = f"{Q.dtype} {Q.shape}" if isinstance(Q, np.ndarray) else type(Q).__name__
+            raise ConfigError(
+                f"checkpoint Q is {got}; this agent's is float64 {want} (units x options): "
+                "a checkpoint of another GNG?"
+            )
+        if not np.isfinite(Q).all():
+            raise ConfigError(f"checkpoint Q holds {int((~np.isfinite(Q)).sum())} NaN/inf values")
+        rng = TieRng.checked_state(state["rng"])
+        done = check_int("checkpoint episodes_done", state["episodes_done"], lo=0, hi=MAX_COUNT)
+        steps = check_int("checkpoint steps_done", state.get("steps_done", 0), lo=0, hi=MAX_COUNT)
         self.learner.Q[:] = Q
-        self.learner.rng.set_state(state["rng"])
-        self.episodes_done = int(state["episodes_done"])
-        self.steps_done = int(state.get("steps_done", 0))
+        self.learner.rng.state[:] = rng
+        self.episodes_done = done
+        self.steps_done = steps
 
     def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
         """Run and learn from one episode; optionally record its decisions and path."""

@@ -15,7 +15,9 @@ import numba
 import numpy as np
 
 from .. import world as kw
+from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS
+from .checks import check_int
 from .gng import EquilibriumGNG, GNGArrays, GNGConfig, gng_step
 from .interface import MM_PER_M, AgentEnv, scan_to_mm
 
@@ -77,10 +79,10 @@ def train_gng(
 ) -> EquilibriumGNG:
     """One continuous walk of ``steps`` uniformly random A0 actions from the start pose; every
     scan is one GNG input. ``progress(n)`` is called with the number of steps just done."""
-    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
-        raise ValueError(f"steps={steps!r} is not allowed; use an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed={seed!r} is not allowed; use an integer >= 0")
+    steps = check_int("steps", steps, lo=1)
+    seed = check_int("seed", seed, lo=0, hi=2**63 - 1)
+    if not isinstance(config, GNGConfig):
+        raise ConfigError(f"config={config!r} is not allowed; use a GNGConfig")
     rng = np.random.default_rng(seed)
     gng = EquilibriumGNG(config, initial_units(env, rng))
     env.reset(seed=seed)

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from .layouts import Layout, load_layout
+import numpy as np
+
+from ..errors import ConfigError
+from .layouts import Layout, describe, load_layout
 
 # Robot and sensor (spec §2). robot.xml must agree with ROBOT_RADIUS (a test checks).
 ROBOT_RADIUS = 0.2  # m
@@ -26,6 +30,10 @@ TURN_RATE = math.pi / 2  # rad/s
 CONTROL_DT = 0.1  # s
 SUCCESS_TOL = 1e-9  # m: success is distance <= goal radius + this (the shortest route ends on it)
 MAX_EPISODE_STEPS = 10_000  # truncation: 1000 s of simulated time (Gymnasium and dm-control)
+# Physics substeps per control step: beyond 1000 (a 0.1 ms MuJoCo timestep, 50 times finer
+# than the default) a step costs more without being more accurate, and a huge count would
+# simply hang the first step.
+MAX_PHYSICS_SUBSTEPS = 1000
 HEADING_STEPS = 40  # 360 / 9 deg: the kinematic heading lattice of the discrete actions
 DRIVE_STEP = DRIVE_SPEED * CONTROL_DT  # 0.025 m
 TURN_STEP = TURN_RATE * CONTROL_DT  # 9 deg
@@ -60,11 +68,14 @@ class MazeConfig:
             simulator) or ``"physics"`` (wheel velocity actuators, 0.1 s of MuJoCo time a step).
         action_type: ``"discrete"`` (Discrete(4), A0) or ``"continuous"`` (Box([-1, 1]^2):
             fractions of the drive speed and of the turn rate, applied together for 0.1 s).
-        start_position_noise: half-width (m) of a uniform square around the start position.
-        start_heading_noise: half-width (rad) of a uniform interval around the start heading.
+        start_position_noise: half-width (m) of a uniform square around the start position;
+            any finite size (a start is drawn where the robot can be: see
+            :func:`~soda_bench.envs.core.sample_start`).
+        start_heading_noise: half-width (rad) of a uniform interval around the start heading,
+            at most pi (any heading).
         step_reward / collision_reward / goal_reward: the reward of an ordinary step, of a step
             that collided, and of the step that reaches the goal.
-        physics_substeps: MuJoCo steps per 0.1 s control step in physics mode.
+        physics_substeps: MuJoCo steps per 0.1 s control step in physics mode (1..1000).
         scan: the kinematic mode's caster and collision test: ``"analytic"`` (compiled 2-D
             ray cast and disk-box test against the wall boxes the MJCF is built from, held beam
             for beam against MuJoCo by the tests) or ``"mujoco"`` (MuJoCo's rangefinders and
@@ -85,31 +96,83 @@ class MazeConfig:
     maze: Layout = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.dynamics not in DYNAMICS:
-            raise ValueError(f"dynamics={self.dynamics!r} is not allowed; use one of {DYNAMICS}")
-        if self.action_type not in ACTION_TYPES:
-            raise ValueError(
-                f"action_type={self.action_type!r} is not allowed; use one of {ACTION_TYPES}"
-            )
-        for name in ("start_position_noise", "start_heading_noise"):
+        # The one place a task's values are checked; every face (Gymnasium, vector, dm-control,
+        # ScanEnv) builds a MazeConfig, so each refuses the same values with the same message.
+        for name, choices in (("dynamics", DYNAMICS), ("action_type", ACTION_TYPES)):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}={value!r} is not allowed; use a finite number >= 0")
+            if not (isinstance(value, str) and value in choices):
+                raise ConfigError(f"{name}={describe(value)} is not allowed; use one of {choices}")
+        value = self.start_position_noise
+        if not (is_number(value) and math.isfinite(value) and value >= 0):
+            raise ConfigError(
+                f"start_position_noise={describe(value)} is not allowed; use a finite number >= 0"
+            )
+        object.__setattr__(self, "start_position_noise", float(value))
+        value = self.start_heading_noise
+        # Wider than pi covers headings twice (and a huge one turns the 9 deg lattice to noise).
+        if not (is_number(value) and 0 <= value <= math.pi):
+            raise ConfigError(
+                f"start_heading_noise={describe(value)} is not allowed; use a number in "
+                "[0, pi] (pi: any heading)"
+            )
+        object.__setattr__(self, "start_heading_noise", float(value))
         for name in ("step_reward", "collision_reward", "goal_reward"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"{name}={value!r} is not allowed; use a finite number")
+            if not (is_number(value) and math.isfinite(value)):
+                raise ConfigError(f"{name}={describe(value)} is not allowed; use a finite number")
+            object.__setattr__(self, name, float(value))
         value = self.physics_substeps
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"physics_substeps={value!r} is not allowed; use an integer >= 1")
+        if not is_integer(value) or not 1 <= value <= MAX_PHYSICS_SUBSTEPS:
+            raise ConfigError(
+                f"physics_substeps={describe(value)} is not allowed; use an integer in "
+                f"1..{MAX_PHYSICS_SUBSTEPS}"
+            )
+        object.__setattr__(self, "physics_substeps", int(value))
         if self.scan is None:
             default = "analytic" if self.dynamics == "kinematic" else "mujoco"
             object.__setattr__(self, "scan", default)
-        elif self.scan not in SCANS:
-            raise ValueError(f"scan={self.scan!r} is not allowed; use one of {SCANS} or None")
+        elif not (isinstance(self.scan, str) and self.scan in SCANS):
+            raise ConfigError(
+                f"scan={describe(self.scan)} is not allowed; use one of {SCANS} or None"
+            )
         elif self.scan == "analytic" and self.dynamics == "physics":
-            raise ValueError(
+            raise ConfigError(
                 "scan='analytic' is not allowed with dynamics='physics': the physics mode casts "
                 "with MuJoCo (the robot may tilt); use scan='mujoco' or None"
             )
         object.__setattr__(self, "maze", load_layout(self.layout, robot_radius=ROBOT_RADIUS))
+
+
+CONFIG_FIELDS = tuple(f.name for f in fields(MazeConfig) if f.init)
+
+
+def is_number(value: Any) -> bool:
+    """A real number (Python's or numpy's), not a bool: ``True`` is no reward."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def is_integer(value: Any) -> bool:
+    """An integer (Python's or numpy's), not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def config_from(
+    owner: str,
+    options: Mapping[str, Any],
+    *,
+    also: Iterable[str] = (),
+    fixed: Mapping[str, Any] | None = None,
+) -> MazeConfig:
+    """``MazeConfig(**fixed, **options)``, with an unknown option named next to the allowed
+    ones (the ``also`` options are the caller's own; ``fixed`` fields are the caller's to set)
+    instead of Python's bare TypeError."""
+    fixed = dict(fixed or {})
+    unknown = [k for k in options if k not in CONFIG_FIELDS or k in fixed]
+    if unknown:
+        allowed = ", ".join([*also, *(f for f in CONFIG_FIELDS if f not in fixed)])
+        raise ConfigError(
+            f"{owner} got an unknown option {describe(unknown[0])}; allowed: {allowed}"
+        )
+    return MazeConfig(**fixed, **options)

@@ -22,6 +22,7 @@ import numba
 import numpy as np
 
 from .. import world as kw
+from ..errors import ConfigError
 from .config import (
     ACTION_NAMES,
     BACKWARD,
@@ -38,9 +39,10 @@ from .config import (
     TURN_RATE,
     MazeConfig,
 )
-from .mjcf import beam_angles, build_mjcf, wall_geoms
+from .layouts import describe
+from .mjcf import beam_angles, compile_model, wall_geoms
 
-_START_TRIES = 1000
+_START_TRIES = 10_000
 
 
 def sample_start(
@@ -49,28 +51,51 @@ def sample_start(
     collides: Callable[[float, float, float], bool],
 ) -> tuple[float, float, float]:
     """An episode's start pose (x, y, heading): the layout's start, perturbed by the config's
-    start noise when ``rng`` is given, redrawn until ``collides(x, y, heading)`` is False.
+    start noise when ``rng`` is given, redrawn until it is a pose the robot can be in.
+
+    A noisy start is uniform over the poses within the noise of the layout's start that lie in
+    the start's connected free region (:attr:`Layout.start_region`), outside the goal region
+    and clear of the walls (``collides(x, y, heading)`` False): a start beyond the walls, in a
+    walled-off room or already at the goal is drawn again. The square of the position noise is
+    first clipped to the region's bounding box (where it sticks out), so that a noise far
+    larger than the maze still finds a start in a few draws.
 
     The one place the start is drawn, so that every env that steps this task (the single env,
     the native vector env) draws the same start from the same generator: one
-    ``rng.uniform(-1, 1, size=3)`` per try, up to 1000 tries. Without noise (or ``rng``) the
-    start is checked once and nothing is drawn. Raises ValueError when no try is free.
+    ``rng.uniform(-1, 1, size=3)`` per try, up to 10 000 tries. Without noise (or ``rng``) the
+    start is checked once and nothing is drawn. Raises ConfigError when no try is a start.
     """
-    x0, y0, th0 = config.maze.start
-    noisy = rng is not None and (config.start_position_noise > 0 or config.start_heading_noise > 0)
+    layout = config.maze
+    x0, y0, th0 = layout.start
+    noise = config.start_position_noise
+    noisy = rng is not None and (noise > 0 or config.start_heading_noise > 0)
+    # Per axis: x0 + u * noise while the noise interval lies inside the region's box (the
+    # draws of a small noise are unchanged by the clipping), else uniform over their overlap.
+    bx0, by0, bx1, by1 = layout.start_region_bounds
+    x_lo, x_hi = max(x0 - noise, bx0), min(x0 + noise, bx1)
+    y_lo, y_hi = max(y0 - noise, by0), min(y0 + noise, by1)
+    clip_x = (x_lo, x_hi) != (x0 - noise, x0 + noise)
+    clip_y = (y_lo, y_hi) != (y0 - noise, y0 + noise)
+    gx, gy = layout.goal
+    goal_r = layout.goal_radius + SUCCESS_TOL
+    region = layout.start_region
     for _ in range(_START_TRIES if noisy else 1):
         x, y, th = x0, y0, th0
         if noisy:
             dx, dy, dth = rng.uniform(-1.0, 1.0, size=3)
-            x += dx * config.start_position_noise
-            y += dy * config.start_position_noise
+            x = x_lo + (dx + 1.0) * 0.5 * (x_hi - x_lo) if clip_x else x0 + dx * noise
+            y = y_lo + (dy + 1.0) * 0.5 * (y_hi - y_lo) if clip_y else y0 + dy * noise
             th += dth * config.start_heading_noise
-        if not collides(x, y, th):
-            return x, y, th
-    raise ValueError(
-        f"no collision-free start pose within start_position_noise="
-        f"{config.start_position_noise} m of {config.maze.start[:2]} in {_START_TRIES} "
-        "tries; lower the noise"
+        if (
+            layout.cell_of(x, y) in region
+            and math.hypot(x - gx, y - gy) > goal_r
+            and not collides(x, y, th)
+        ):
+            return float(x), float(y), float(th)
+    raise ConfigError(
+        f"start_position_noise={noise:g}: no start pose clear of the walls, in the start's free "
+        f"region and outside the goal found within {noise:g} m of {layout.start[:2]} in "
+        f"{_START_TRIES} draws; use a smaller start_position_noise"
     )
 
 
@@ -119,10 +144,12 @@ class MazeSim:
         data: mujoco.MjData | None = None,
         reset: bool = True,
     ) -> None:
+        if not isinstance(config, MazeConfig):
+            raise ConfigError(f"config={describe(config)} is not allowed; use a MazeConfig")
         self.config = config
         self.layout = config.maze
         if model is None:
-            model = mujoco.MjModel.from_xml_string(build_mjcf(self.layout))
+            model = compile_model(self.layout)
         self.model = model
         self._data = mujoco.MjData(model) if data is None else data
         m = model
@@ -349,7 +376,7 @@ class MazeSim:
 
     # ------------------------------------------------------------------ stepping
     def check_action(self, action: Any) -> int | np.ndarray:
-        """The action in canonical form, or a ValueError that says what is allowed."""
+        """The action in canonical form, or a ConfigError that says what is allowed."""
         if self._discrete:
             if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
                 a = int(action)
@@ -362,14 +389,18 @@ class MazeSim:
             else:
                 a = -1
             if not 0 <= a < NUM_ACTIONS:
-                raise ValueError(
-                    f"action {action!r} is not allowed: discrete actions are the integers 0..3 "
-                    f"({', '.join(f'{i} {n}' for i, n in enumerate(ACTION_NAMES))})"
+                raise ConfigError(
+                    f"action {describe(action)} is not allowed: discrete actions are the "
+                    "integers 0..3 ("
+                    + ", ".join(f"{i} {n}" for i, n in enumerate(ACTION_NAMES))
+                    + ")"
                 )
             return a
         try:
-            arr = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
+            arr = np.asarray(action)
+            # Numbers only: numpy would read "0.5" or True as 0.5 and 1.0.
+            arr = arr.astype(np.float64) if arr.dtype.kind in "iuf" else None
+        except (TypeError, ValueError, OverflowError):
             arr = None
         if (
             arr is None
@@ -377,9 +408,9 @@ class MazeSim:
             or not np.isfinite(arr).all()
             or np.abs(arr).max() > 1.0
         ):
-            raise ValueError(
-                f"action {action!r} is not allowed: continuous actions are 2 finite numbers in "
-                "[-1, 1] (fraction of the drive speed, fraction of the turn rate)"
+            raise ConfigError(
+                f"action {describe(action)} is not allowed: continuous actions are 2 finite "
+                "numbers in [-1, 1] (fraction of the drive speed, fraction of the turn rate)"
             )
         return arr
 
@@ -488,13 +519,19 @@ class MazeSim:
         m.opt.disableflags |= self._sensor_flag
         collided = False
         try:
-            for _ in range(self.config.physics_substeps):
+            for k in range(self.config.physics_substeps):
                 mujoco.mj_step(m, d)
-                if not collided and self._chassis_contact():
+                # mj_step's contacts are those of the state it started from: from the second
+                # substep on that is the state the previous substep ended in. The first one
+                # started from the previous step's end, which that step already checked.
+                if k and not collided and self._chassis_contact():
                     collided = True
         finally:
             m.opt.disableflags &= ~self._sensor_flag
+        # The state the step ended in, which no mj_step looked at: its contact is this step's.
         mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        collided = collided or self._chassis_contact()
         self._read_sensors()
         return collided
 

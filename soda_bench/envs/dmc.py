@@ -14,6 +14,7 @@ Both this and the Gymnasium env step the same :class:`~soda_bench.envs.core.Maze
 from __future__ import annotations
 
 import collections
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -23,12 +24,24 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
-from .config import CONTROL_DT, MAX_EPISODE_STEPS, NUM_ACTIONS, MazeConfig
+from ..errors import ConfigError
+from .config import (
+    CONTROL_DT,
+    MAX_EPISODE_STEPS,
+    NUM_ACTIONS,
+    MazeConfig,
+    config_from,
+    is_integer,
+    is_number,
+)
 from .core import MazeSim, StepResult
-from .layouts import builtin_layouts
-from .mjcf import build_mjcf
+from .layouts import builtin_layouts, describe
+from .mjcf import build_mjcf, fit_top_camera
 
 TASK_NAMES = ("navigate",)
+# control.Environment's options that mean something here. ``n_sub_steps`` does not: one
+# control step is one core step, whatever dm-control asks of the Physics.
+ENVIRONMENT_KWARGS = ("time_limit", "control_timestep", "flat_observation", "legacy_step")
 
 
 class MazePhysics(dm_mujoco.Physics):
@@ -41,6 +54,7 @@ class MazePhysics(dm_mujoco.Physics):
     @classmethod
     def from_config(cls, config: MazeConfig) -> MazePhysics:
         physics = cls.from_xml_string(build_mjcf(config.maze))
+        fit_top_camera(physics.model.ptr, config.maze)
         physics.bind(config)
         return physics
 
@@ -117,6 +131,15 @@ class Navigate(base.Task):
     """Drive from the start pose to the goal: -1 a step, -5 a collision, 0 at the goal."""
 
     def __init__(self, config: MazeConfig, random: int | np.random.RandomState | None = None):
+        if not (
+            random is None
+            or isinstance(random, np.random.RandomState)
+            or (is_integer(random) and 0 <= random < 2**32)
+        ):
+            raise ConfigError(
+                f"random={describe(random)} is not allowed; use None, an integer seed in "
+                "0..2**32-1 or a numpy RandomState"
+            )
         super().__init__(random=random)
         self.config = config
         # Start noise comes from a numpy Generator seeded like Gymnasium's reset(seed=...), so
@@ -149,6 +172,46 @@ class Navigate(base.Task):
         return 0.0 if physics.last_result is not None and physics.last_result.success else None
 
 
+def _environment_kwargs(given: Any) -> dict[str, Any]:
+    """control.Environment's keyword arguments: the task's defaults with ``given`` (checked)
+    on top."""
+    kwargs: dict[str, Any] = {
+        "time_limit": MAX_EPISODE_STEPS * CONTROL_DT,
+        "control_timestep": CONTROL_DT,
+    }
+    if given is None:
+        return kwargs
+    if not isinstance(given, dict):
+        raise ConfigError(
+            f"environment_kwargs={describe(given)} is not allowed; use None or a dict of "
+            f"{', '.join(ENVIRONMENT_KWARGS)}"
+        )
+    for key, value in given.items():
+        if key not in ENVIRONMENT_KWARGS:
+            raise ConfigError(
+                f"environment_kwargs key {describe(key)} is not allowed; allowed: "
+                f"{', '.join(ENVIRONMENT_KWARGS)}"
+            )
+        if key == "time_limit" and not (is_number(value) and value > 0):  # NaN fails too
+            raise ConfigError(
+                f"time_limit={describe(value)} is not allowed; use a number of seconds > 0 "
+                "(float('inf') for none; each step is 0.1 s)"
+            )
+        if key == "control_timestep" and not (
+            is_number(value) and math.isclose(value, CONTROL_DT, rel_tol=1e-9)
+        ):
+            # The core's step is 0.1 s whatever dm-control asks; another value would only
+            # make the time limit count wrongly.
+            raise ConfigError(
+                f"control_timestep={describe(value)} is not allowed; the task's control step "
+                f"is {CONTROL_DT} s (use time_limit to shorten episodes)"
+            )
+        if key in ("flat_observation", "legacy_step") and not isinstance(value, (bool, np.bool_)):
+            raise ConfigError(f"{key}={describe(value)} is not allowed; use True or False")
+        kwargs[key] = value
+    return kwargs
+
+
 def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
     def make(
         random: int | np.random.RandomState | None = None,
@@ -156,15 +219,15 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
         **config: Any,
     ) -> control.Environment:
         if "layout" in config:
-            raise ValueError(
+            raise ConfigError(
                 f"task_kwargs may not set layout: the domain names it (domain {layout!r}); "
                 f"use another domain of {sorted(SUITE)}"
             )
-        cfg = MazeConfig(layout=layout, **config)
+        env_kwargs = _environment_kwargs(environment_kwargs)
+        cfg = config_from("task_kwargs", config, also=("random",), fixed={"layout": layout})
+        task = Navigate(cfg, random=random)
         physics = MazePhysics.from_config(cfg)
-        kwargs = {"time_limit": MAX_EPISODE_STEPS * CONTROL_DT, "control_timestep": CONTROL_DT}
-        kwargs.update(environment_kwargs or {})
-        return control.Environment(physics, Navigate(cfg, random=random), **kwargs)
+        return control.Environment(physics, task, **env_kwargs)
 
     make.__name__ = f"{layout}_navigate"
     return make
@@ -191,15 +254,25 @@ def load(
         task_name: ``navigate``.
         task_kwargs: ``random`` (seed or RandomState) and any MazeConfig field, e.g.
             ``dynamics``, ``action_type``, ``start_position_noise``.
-        environment_kwargs: passed to ``control.Environment`` (``time_limit`` in seconds,
-            default 1000 s = 10 000 steps; ``control_timestep`` 0.1 s; ``flat_observation``).
+        environment_kwargs: passed to ``control.Environment``: ``time_limit`` in seconds (> 0,
+            ``float('inf')`` for none; default 1000 s = 10 000 steps), ``flat_observation``,
+            ``legacy_step``; ``control_timestep`` may only be the task's 0.1 s.
     """
-    if domain_name not in SUITE:
-        raise ValueError(f"unknown domain {domain_name!r}; available: {sorted(SUITE)}")
-    if task_name not in SUITE[domain_name]:
-        raise ValueError(
-            f"unknown task {task_name!r} for domain {domain_name!r}; "
+    if not (isinstance(domain_name, str) and domain_name in SUITE):
+        raise ConfigError(f"unknown domain {describe(domain_name)}; available: {sorted(SUITE)}")
+    if not (isinstance(task_name, str) and task_name in SUITE[domain_name]):
+        raise ConfigError(
+            f"unknown task {describe(task_name)} for domain {domain_name!r}; "
             f"available: {sorted(SUITE[domain_name])}"
+        )
+    if task_kwargs is not None and not isinstance(task_kwargs, dict):
+        raise ConfigError(
+            f"task_kwargs={describe(task_kwargs)} is not allowed; use None or a dict of "
+            "'random' and MazeConfig fields"
+        )
+    if task_kwargs is not None and "environment_kwargs" in task_kwargs:
+        raise ConfigError(
+            "task_kwargs may not hold environment_kwargs; pass load(..., environment_kwargs=...)"
         )
     kwargs = dict(task_kwargs or {})
     if environment_kwargs is not None:

@@ -13,6 +13,14 @@ import os
 import sys
 from typing import Any
 
+from ..errors import SodaBenchError
+
+
+class RenderBackendError(SodaBenchError, RuntimeError):
+    """No offscreen OpenGL backend works: a system library to install (the message names it),
+    or ``MUJOCO_GL`` to change. A RuntimeError, as it always was."""
+
+
 _PACKAGES = {
     "egl": "libEGL (Debian/Ubuntu: apt-get install -y libegl1; Fedora: mesa-libEGL)",
     "osmesa": "libOSMesa (Debian/Ubuntu: apt-get install -y libosmesa6; Fedora: mesa-libOSMesa)",
@@ -36,8 +44,8 @@ def set_default_backend() -> str | None:
 def make_context(width: int, height: int) -> tuple[Any, str]:
     """An OpenGL context for offscreen rendering and the backend that made it.
 
-    Tries ``MUJOCO_GL`` if set, else EGL then OSMesa on Linux; raises RuntimeError naming the
-    system package each failed backend needs.
+    Tries ``MUJOCO_GL`` if set, else EGL then OSMesa on Linux; raises
+    :class:`RenderBackendError` (one line) naming the system package each failed backend needs.
     """
     chosen = os.environ.get("MUJOCO_GL", "").lower().strip()
     if chosen:
@@ -49,16 +57,22 @@ def make_context(width: int, height: int) -> tuple[Any, str]:
     failures = []
     for backend in candidates:
         try:
-            ctx = _context_class(backend)(width, height)
+            cls = _context_class(backend)
+            # MuJoCo's contexts free themselves in __del__, which reads ``_context``: set it
+            # first, so that one whose __init__ failed is collected without a traceback.
+            ctx = cls.__new__(cls)
+            ctx._context = None
+            ctx.__init__(width, height)
             ctx.make_current()
             return ctx, backend
         except Exception as err:
-            failures.append(f"  MUJOCO_GL={backend}: {type(err).__name__}: {err}")
-            failures.append(f"    needs {_PACKAGES.get(backend, 'a working OpenGL driver')}")
-    raise RuntimeError(
-        "no offscreen OpenGL backend works for rendering:\n"
-        + "\n".join(failures)
-        + "\nInstall the package named above (scripts/setup.sh does on Debian/Ubuntu), or set "
+            reason = " ".join(f"{type(err).__name__}: {err}".split())
+            needs = _PACKAGES.get(backend, "a working OpenGL driver")
+            failures.append(f"MUJOCO_GL={backend} failed ({reason}) and needs {needs}")
+    raise RenderBackendError(
+        "no offscreen OpenGL backend works for rendering: "
+        + "; ".join(failures)
+        + ". Install the package named (scripts/setup.sh does on Debian/Ubuntu), or set "
         "MUJOCO_GL to a working backend before importing mujoco."
     )
 

@@ -7,11 +7,22 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
+from gymnasium import error, spaces
 
-from .config import MAX_RANGE, NUM_ACTIONS, NUM_BEAMS, ActionType, Dynamics, MazeConfig
+from ..errors import ConfigError
+from .config import (
+    MAX_RANGE,
+    NUM_ACTIONS,
+    NUM_BEAMS,
+    ActionType,
+    Dynamics,
+    config_from,
+    is_integer,
+)
 from .core import MazeSim
-from .layouts import Layout
+from .layouts import Layout, describe
+
+MIN_RENDER_SIZE = 16  # pixels a side: smaller frames show nothing of the maze
 
 
 class MazeEnv(gym.Env[np.ndarray, Any]):
@@ -25,8 +36,10 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
     90 deg/s applied together for 0.1 s.
 
     Reward: -1 a step, -5 for a step that collided (the robot then stays where it was in
-    kinematic mode), 0 for the step that reaches the goal, which terminates the episode.
-    Registered ids truncate after 10 000 steps. ``info`` carries ``pose`` (x, y, heading),
+    kinematic mode), 0 for the step that reaches the goal, which terminates the episode:
+    stepping on after that raises ``gymnasium.error.ResetNeeded`` until :meth:`reset`.
+    Registered ids truncate after 10 000 steps (``gym.make(id, max_episode_steps=-1)``, as
+    Gymnasium documents it, makes no time limit). ``info`` carries ``pose`` (x, y, heading),
     ``collided``, ``distance_to_goal``, ``is_success``, ``time`` and the reward terms
     ``reward_time``, ``reward_collision`` and ``reward_goal``, which sum to the reward.
 
@@ -35,8 +48,10 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         dynamics: ``"kinematic"`` (default) or ``"physics"``.
         action_type: ``"discrete"`` (default) or ``"continuous"``.
         render_mode: ``None`` or ``"rgb_array"`` (a top-down frame of the maze).
-        render_beams: draw the rangefinder beams in rendered frames.
-        render_size: (height, width) of rendered frames in pixels.
+        render_beams: draw the rangefinder beams in rendered frames (True or False).
+        render_size: (height, width) of rendered frames in pixels, each at least 16 and at
+            most the model's offscreen buffer (1280, robot.xml's ``<global offwidth
+            offheight>``); checked when the env is made.
         start_position_noise: half-width (m) of uniform noise on the start position.
         start_heading_noise: half-width (rad) of uniform noise on the start heading.
         **config: further :class:`~soda_bench.envs.config.MazeConfig` fields (rewards, ...).
@@ -57,28 +72,61 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         start_heading_noise: float = 0.0,
         **config: Any,
     ) -> None:
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode={render_mode!r} is not allowed; use None or 'rgb_array'")
-        self.config = MazeConfig(
-            layout=layout,
-            dynamics=dynamics,
-            action_type=action_type,
-            start_position_noise=start_position_noise,
-            start_heading_noise=start_heading_noise,
-            **config,
+        if render_mode is not None and not (
+            isinstance(render_mode, str) and render_mode in self.metadata["render_modes"]
+        ):
+            raise ConfigError(
+                f"render_mode={describe(render_mode)} is not allowed; use None or 'rgb_array'"
+            )
+        if not isinstance(render_beams, (bool, np.bool_)):
+            raise ConfigError(
+                f"render_beams={describe(render_beams)} is not allowed; use True or False"
+            )
+        self.config = config_from(
+            "MazeEnv",
+            dict(
+                layout=layout,
+                dynamics=dynamics,
+                action_type=action_type,
+                start_position_noise=start_position_noise,
+                start_heading_noise=start_heading_noise,
+                **config,
+            ),
+            also=("render_mode", "render_beams", "render_size"),
         )
         self.sim = MazeSim(self.config)
         self.render_mode = render_mode
-        self.render_beams = render_beams
-        self.render_size = tuple(render_size)
+        self.render_beams = bool(render_beams)
+        self.render_size = self._check_render_size(render_size)
         self._renderer = None
+        self._terminated = False  # the last step reached the goal: reset before stepping on
         # Poses (x, y, heading) drawn as red arrows in rendered frames (e.g. decision points).
         self.render_markers: list[tuple[float, float, float]] = []
         self.observation_space = spaces.Box(0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32)
-        if action_type == "discrete":
+        if self.config.action_type == "discrete":
             self.action_space = spaces.Discrete(NUM_ACTIONS)
         else:
             self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def _check_render_size(self, size: Any) -> tuple[int, int]:
+        """``size`` as (height, width), refused now rather than at the first frame: MuJoCo
+        renders into the model's offscreen buffer, which bounds each side."""
+        m = self.sim.model.vis.global_
+        high, wide = int(m.offheight), int(m.offwidth)
+        ok = (
+            (isinstance(size, (tuple, list)) or (isinstance(size, np.ndarray) and size.ndim == 1))
+            and len(size) == 2
+            and all(is_integer(v) for v in size)
+            and MIN_RENDER_SIZE <= size[0] <= high
+            and MIN_RENDER_SIZE <= size[1] <= wide
+        )
+        if not ok:
+            raise ConfigError(
+                f"render_size={describe(size)} is not allowed; use a (height, width) pair of "
+                f"integers, height in {MIN_RENDER_SIZE}..{high} and width in "
+                f"{MIN_RENDER_SIZE}..{wide} (MuJoCo's offscreen buffer)"
+            )
+        return int(size[0]), int(size[1])
 
     @property
     def layout(self) -> Layout:
@@ -87,12 +135,44 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; ``seed`` (an integer >= 0) reseeds the start noise.
+
+        MazeEnv takes no reset options; a SyncVectorEnv's ``reset_mask``, which it forwards to
+        every sub-env it resets, is ignored.
+        """
+        if seed is not None:
+            if not is_integer(seed) or seed < 0:
+                raise ConfigError(
+                    f"seed={describe(seed)} is not allowed; use None or an integer >= 0"
+                )
+            seed = int(seed)
+        if options is not None:
+            if not isinstance(options, dict):
+                raise ConfigError(
+                    f"options={describe(options)} is not allowed; use None (MazeEnv.reset "
+                    "takes no options)"
+                )
+            extra = [k for k in options if k != "reset_mask"]
+            if extra:
+                raise ConfigError(
+                    f"reset option {describe(extra[0])} is not allowed; MazeEnv.reset takes no "
+                    "options (use None)"
+                )
         super().reset(seed=seed)
+        self._terminated = False
         obs = self.sim.reset(self.np_random).copy()
         return obs, self.sim.info()
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._terminated:
+            # Stepping on would run an episode past its goal (rewards after the end): a
+            # learner's bookkeeping bug that Gymnasium leaves undefined, refused here.
+            raise error.ResetNeeded(
+                "MazeEnv.step() called after the episode terminated (the robot reached the "
+                "goal); call reset() first"
+            )
         result = self.sim.step(action)
+        self._terminated = result.success
         return self.sim.ranges.copy(), result.reward, result.success, False, self.sim.info(result)
 
     def render(self) -> np.ndarray | None:

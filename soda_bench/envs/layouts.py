@@ -15,7 +15,11 @@ A layout file is a few ``key: value`` header lines followed by ``grid:`` and the
 or the goal at the cell's centre. The top row is the largest y; x grows to the right; the
 grid's lower-left corner is the origin. Everything outside the grid is wall. A bare grid
 without header lines is accepted too. Lines starting with ``#`` before the grid, and text
-after `` #`` in a header value, are comments; grid rows take no comments.
+after `` #`` in a header value, are comments; grid rows take no comments. Each header key is
+given at most once; headings are taken modulo 360 degrees.
+
+Every malformed layout is refused with a :class:`~soda_bench.errors.ConfigError` that names
+the source (file, ``<string>``), the line and what is allowed.
 """
 
 from __future__ import annotations
@@ -23,9 +27,13 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from ..errors import ConfigError
 
 FREE = "."
 WALL = "#"
@@ -33,6 +41,12 @@ START = "S"
 GOAL = "G"
 ALLOWED = (FREE, WALL, START, GOAL)
 _HEADER_KEYS = ("name", "cell_size", "start", "goal", "goal_radius")
+# The largest maze side (m): MuJoCo resets a simulation whose positions exceed mjMAXVAL
+# (1e10), so a maze wider or taller than that cannot be simulated.
+MAX_EXTENT = 1e10
+# The success tolerance (m) of soda_bench.envs.config.SUCCESS_TOL, which imports this module
+# (a test keeps the two equal): a start this close to the goal region is inside it.
+_SUCCESS_TOL = 1e-9
 
 # Where `assets/` lives: inside the package in a wheel, beside it in a source checkout.
 _PKG_DIR = Path(__file__).resolve().parent.parent
@@ -41,6 +55,16 @@ ASSETS_DIR = next(
     _PKG_DIR.parent / "assets",
 )
 LAYOUTS_DIR = ASSETS_DIR / "layouts"
+
+
+def describe(value: Any, *, limit: int = 60) -> str:
+    """``repr(value)`` for a one-line message: whitespace runs (an array's line breaks)
+    collapsed, cut to about ``limit`` characters."""
+    try:
+        text = " ".join(repr(value).split())
+    except Exception:  # a repr that raises must not hide the error being reported
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -102,6 +126,25 @@ class Layout:
 
     def free_area(self) -> float:
         return len(self.free_cells()) * self.cell_size**2
+
+    @cached_property
+    def start_region(self) -> frozenset[tuple[int, int]]:
+        """The free cells (row, col) connected to the start's cell: where the robot can go.
+
+        The robot fits through any one-cell corridor (the cell size exceeds its diameter), so
+        a collision-free pose in one of these cells is reachable from the start and no other
+        collision-free pose is.
+        """
+        return frozenset(_reachable(self, self.cell_of(*self.start[:2])))
+
+    @cached_property
+    def start_region_bounds(self) -> tuple[float, float, float, float]:
+        """The bounding box (x0, y0, x1, y1) in metres of :attr:`start_region`."""
+        rows = [r for r, _ in self.start_region]
+        cols = [c for _, c in self.start_region]
+        low = self.cell_rect(max(rows), min(cols))  # the lowest row, leftmost column
+        high = self.cell_rect(min(rows), max(cols))
+        return low.x0, low.y0, high.x1, high.y1
 
     def wall_rects(self, border: float) -> list[Rect]:
         """Boxes covering every wall cell plus a ``border``-thick frame around the grid.
@@ -173,12 +216,15 @@ class Layout:
             if self.clearance(x, y, limit=2 * robot_radius) > robot_radius:
                 th = rng.uniform(-math.pi, math.pi)
                 return float(x), float(y), float(th)
-        raise ValueError(f"layout {self.name!r}: no free pose found in {tries} tries")
+        raise ConfigError(
+            f"layout {self.name!r}: no collision-free pose found in {tries} random draws; the "
+            "free cells are too few or too narrow for the robot"
+        )
 
     def reachable_bins(self, *, robot_radius: float, bin_size: float) -> set[tuple[int, int]]:
         """Square bins (ix, iy) of side ``bin_size`` whose centre the robot's centre can
         occupy in the start's connected free region: the denominator of a walk's coverage."""
-        connected = _reachable(self, self.cell_of(*self.start[:2]))
+        connected = self.start_region
         nx, ny = math.ceil(self.width / bin_size), math.ceil(self.height / bin_size)
         out = set()
         for i in range(nx):
@@ -192,13 +238,14 @@ class Layout:
         return out
 
     def to_text(self) -> str:
-        x, y, th = self.start
+        x, y, th = (float(v) for v in self.start)  # numpy scalars' repr is not a number
+        gx, gy = (float(v) for v in self.goal)
         lines = [
             f"name: {self.name}",
-            f"cell_size: {self.cell_size!r}",
+            f"cell_size: {float(self.cell_size)!r}",
             f"start: {x!r} {y!r} {math.degrees(th)!r}",
-            f"goal: {self.goal[0]!r} {self.goal[1]!r}",
-            f"goal_radius: {self.goal_radius!r}",
+            f"goal: {gx!r} {gy!r}",
+            f"goal_radius: {float(self.goal_radius)!r}",
             "grid:",
             *self.grid,
         ]
@@ -211,33 +258,101 @@ def builtin_layouts() -> list[str]:
 
 
 def load_layout(spec: str | Path | Layout, *, robot_radius: float = 0.2) -> Layout:
-    """A layout from a shipped name, a file path, a layout string, or a Layout (returned as is).
+    """A layout from a shipped name, a file path, a layout string, or a Layout (checked as a
+    parsed one is, returned as is).
 
-    Raises ValueError naming what is wrong and where for a malformed layout.
+    Raises :class:`~soda_bench.errors.ConfigError` naming what is wrong and where.
     """
     if isinstance(spec, Layout):
+        _check_layout(spec, robot_radius=robot_radius)
         return spec
     if isinstance(spec, Path):
-        if not spec.is_file():
-            raise ValueError(f"layout file {str(spec)!r} does not exist")
-        return parse_layout(spec.read_text(), robot_radius=robot_radius, source=str(spec))
+        return _parse_file(spec, robot_radius=robot_radius)
     if not isinstance(spec, str):
-        raise TypeError(
-            f"layout must be a shipped name, a path, a layout string or a Layout, got {spec!r}"
+        raise ConfigError(
+            f"layout={describe(spec)} is not allowed; use a shipped layout name "
+            f"({', '.join(builtin_layouts())}), a path to a layout file, a layout string or "
+            "a Layout"
         )
-    if "\n" in spec or spec.strip().startswith("grid:"):
+    if "\n" in spec or "\r" in spec or spec.strip().startswith("grid:"):
         return parse_layout(spec, robot_radius=robot_radius, source="<string>")
-    if (LAYOUTS_DIR / f"{spec}.txt").is_file():
-        path = LAYOUTS_DIR / f"{spec}.txt"
-        return parse_layout(path.read_text(), robot_radius=robot_radius, source=str(path))
-    if Path(spec).is_file():
-        return parse_layout(Path(spec).read_text(), robot_radius=robot_radius, source=spec)
+    shipped = LAYOUTS_DIR / f"{spec}.txt"
+    if "/" not in spec and _is_file(shipped):
+        return _parse_file(shipped, robot_radius=robot_radius)
+    if _is_file(Path(spec)):
+        return _parse_file(Path(spec), robot_radius=robot_radius)
     if _looks_like_row(spec.strip()):  # a one-line grid
         return parse_layout(spec, robot_radius=robot_radius, source="<string>")
-    raise ValueError(
-        f"unknown layout {spec!r}: not a shipped layout ({', '.join(builtin_layouts())}), "
-        "not an existing file, and not a layout string (one with a newline)"
+    raise ConfigError(
+        f"unknown layout {describe(spec)}: not a shipped layout ({', '.join(builtin_layouts())}),"
+        " not an existing file, and not a layout string (one with a newline)"
     )
+
+
+def _is_file(path: Path) -> bool:
+    # A string that is a grid or garbage rather than a path (a NUL byte, a name too long for
+    # the file system) is simply not a file.
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def _parse_file(path: Path, *, robot_radius: float) -> Layout:
+    """Read and parse a layout file; a missing, unreadable or binary file is named."""
+    name = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"layout file {name!r} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"layout file {name!r} is a directory, not a layout file") from None
+    except (OSError, ValueError) as err:
+        reason = getattr(err, "strerror", None) or err
+        raise ConfigError(f"layout file {name!r} cannot be read ({reason})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"layout file {name!r} is not a UTF-8 text file (byte {raw[err.start]:#04x} at "
+            f"offset {err.start}); a layout is text: header lines, 'grid:' and rows of '.#SG'"
+        ) from None
+    if "\x00" in text:
+        raise ConfigError(
+            f"layout file {name!r} holds NUL bytes: it is a binary file, not a layout (header "
+            "lines, 'grid:' and rows of '.#SG')"
+        )
+    return parse_layout(text, robot_radius=robot_radius, source=name)
+
+
+def _check_layout(layout: Layout, *, robot_radius: float) -> None:
+    """A Layout built directly (not parsed) gets the parser's checks, through its text."""
+
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+    ok = (
+        isinstance(layout.name, str)
+        and len(layout.name.splitlines()) <= 1
+        and isinstance(layout.grid, tuple)
+        and len(layout.grid) > 0
+        and all(isinstance(row, str) and row and set(row) <= {FREE, WALL} for row in layout.grid)
+        and number(layout.cell_size)
+        and isinstance(layout.start, tuple)
+        and len(layout.start) == 3
+        and all(number(v) for v in layout.start)
+        and isinstance(layout.goal, tuple)
+        and len(layout.goal) == 2
+        and all(number(v) for v in layout.goal)
+        and number(layout.goal_radius)
+    )
+    if not ok:
+        raise ConfigError(
+            f"Layout {describe(layout.name)} is malformed: a Layout holds a name, grid rows of "
+            "'.' and '#' (a tuple of equal-length strings), a cell_size, start (x, y, heading), "
+            "goal (x, y) and goal_radius, all numbers; or pass layout text to load_layout"
+        )
+    parse_layout(layout.to_text(), robot_radius=robot_radius, source=f"Layout {layout.name!r}")
 
 
 def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string>") -> Layout:
@@ -257,9 +372,14 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
                 key, _, value = line.partition(":")
                 key = key.strip()
                 if key not in _HEADER_KEYS:
-                    raise ValueError(
-                        f"{source} line {lineno}: unknown header key {key!r}; "
+                    raise ConfigError(
+                        f"{source} line {lineno}: unknown header key {describe(key)}; "
                         f"allowed: {', '.join(_HEADER_KEYS)} and 'grid:'"
+                    )
+                if key in header:  # silently keeping the last one would hide a typo
+                    raise ConfigError(
+                        f"{source} line {lineno}: duplicate header key {key!r} (first on line "
+                        f"{header[key][0]}); give each key once"
                     )
                 header[key] = (lineno, value.split(" #")[0].strip())
                 continue
@@ -278,41 +398,48 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
         try:
             values = [float(p) for p in parts]
         except ValueError:
-            raise ValueError(
-                f"{where(key)}: {key} must be numbers, got {header[key][1]!r}"
+            raise ConfigError(
+                f"{where(key)}: {key} must be numbers, got {describe(header[key][1])}"
             ) from None
         if len(values) not in count or not all(math.isfinite(v) for v in values):
             want = " or ".join(str(n) for n in count)
-            raise ValueError(
-                f"{where(key)}: {key} takes {want} finite numbers, got {header[key][1]!r}"
+            raise ConfigError(
+                f"{where(key)}: {key} takes {want} finite numbers, got {describe(header[key][1])}"
             )
         return values
 
     if not rows:
-        raise ValueError(f"{source}: the layout has no grid rows")
+        raise ConfigError(f"{source}: the layout has no grid rows")
     width = len(rows[0][1])
     for lineno, line in rows:
         if len(line) != width:
-            raise ValueError(
-                f"{source} line {lineno}: ragged row {line!r} has {len(line)} cells, expected "
-                f"{width} like the first row (all rows must have the same length)"
+            raise ConfigError(
+                f"{source} line {lineno}: ragged row {describe(line)} has {len(line)} cells, "
+                f"expected {width} like the first row (all rows must have the same length)"
             )
         for col, ch in enumerate(line):
             if ch not in ALLOWED:
-                raise ValueError(
+                raise ConfigError(
                     f"{source} line {lineno} column {col + 1}: unknown character {ch!r}; "
                     f"allowed: '.' free, '#' wall, 'S' start, 'G' goal"
                 )
     grid = [line for _, line in rows]
     if not any(ch != WALL for line in grid for ch in line):
-        raise ValueError(f"{source}: the grid has no free cell ('.', 'S' or 'G')")
+        raise ConfigError(f"{source}: the grid has no free cell ('.', 'S' or 'G')")
 
     cell = numbers("cell_size", (1,))
     cell_size = cell[0] if cell else 1.0
     if cell_size <= 2 * robot_radius:
-        raise ValueError(
+        raise ConfigError(
             f"{source}: cell_size {cell_size} must exceed the robot's diameter {2 * robot_radius} "
             "so that the robot fits through a one-cell corridor"
+        )
+    width, height = len(grid[0]) * cell_size, len(grid) * cell_size
+    if max(width, height) > MAX_EXTENT:
+        raise ConfigError(
+            f"{source}: the maze would be {width:g} m x {height:g} m ({len(grid[0])} x "
+            f"{len(grid)} cells of cell_size {cell_size:g}); each side may be at most "
+            f"{MAX_EXTENT:g} m (MuJoCo's largest position, mjMAXVAL)"
         )
 
     def marker(ch: str) -> list[tuple[int, int]]:
@@ -323,9 +450,9 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
 
     for ch, key in ((START, "start"), (GOAL, "goal")):
         if len(marker(ch)) > 1:
-            raise ValueError(f"{source}: the grid has {len(marker(ch))} '{ch}' cells; at most one")
+            raise ConfigError(f"{source}: the grid has {len(marker(ch))} '{ch}' cells; at most one")
         if marker(ch) and key in header:
-            raise ValueError(
+            raise ConfigError(
                 f"{where(key)}: give the {key} either as '{ch}' in the grid or as "
                 f"'{key}:', not both"
             )
@@ -333,18 +460,21 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
     start_v = numbers("start", (2, 3))
     if start_v is None:
         if not marker(START):
-            raise ValueError(f"{source}: no start: add 'start: x y [heading_deg]' or an 'S' cell")
+            raise ConfigError(f"{source}: no start: add 'start: x y [heading_deg]' or an 'S' cell")
         start_v = [*centre(marker(START)[0]), 0.0]
-    start = (start_v[0], start_v[1], math.radians(start_v[2] if len(start_v) == 3 else 0.0))
+    # fmod is exact and keeps every heading in (-360, 360): a huge one would lose the 9 deg
+    # turns to rounding.
+    heading = math.fmod(start_v[2], 360.0) if len(start_v) == 3 else 0.0
+    start = (start_v[0], start_v[1], math.radians(heading))
     goal_v = numbers("goal", (2,))
     if goal_v is None:
         if not marker(GOAL):
-            raise ValueError(f"{source}: no goal: add 'goal: x y' or a 'G' cell")
+            raise ConfigError(f"{source}: no goal: add 'goal: x y' or a 'G' cell")
         goal_v = list(centre(marker(GOAL)[0]))
     radius_v = numbers("goal_radius", (1,))
     goal_radius = radius_v[0] if radius_v else 0.5
     if goal_radius <= 0:
-        raise ValueError(f"{source}: goal_radius must be > 0, got {goal_radius}")
+        raise ConfigError(f"{source}: goal_radius must be > 0, got {goal_radius}")
     name = header["name"][1] if "name" in header else "custom"
 
     layout = Layout(
@@ -359,7 +489,7 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
     gap = layout.clearance(sx, sy, limit=2 * robot_radius)
     if gap <= robot_radius:  # touching a wall is a contact, so the start must clear it
         r, c = layout.cell_of(sx, sy)
-        raise ValueError(
+        raise ConfigError(
             f"{source}: start ({sx}, {sy}) is inside a wall or closer than the robot radius "
             f"{robot_radius} m to one (clearance {max(gap, 0.0):.3f} m, "
             f"cell row {r + 1} col {c + 1})"
@@ -367,14 +497,21 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
     gx, gy = layout.goal
     g_cell = layout.cell_of(gx, gy)
     if not layout.is_free_cell(*g_cell):
-        raise ValueError(
+        raise ConfigError(
             f"{source}: goal ({gx}, {gy}) is inside a wall or outside the grid "
             f"(cell row {g_cell[0] + 1} col {g_cell[1] + 1})"
         )
-    if g_cell not in _reachable(layout, layout.cell_of(sx, sy)):
-        raise ValueError(
+    if g_cell not in layout.start_region:
+        raise ConfigError(
             f"{source}: goal ({gx}, {gy}) is unreachable: its cell (row {g_cell[0] + 1}, "
             f"col {g_cell[1] + 1}) is not connected to the start's cell through free cells"
+        )
+    to_goal = math.hypot(sx - gx, sy - gy)
+    if to_goal <= goal_radius + _SUCCESS_TOL:  # every episode would succeed before its first step
+        raise ConfigError(
+            f"{source}: goal_radius {goal_radius:g} puts the start ({sx}, {sy}) inside the goal "
+            f"region around ({gx}, {gy}); use a goal_radius < {to_goal:g} m (the start's "
+            "distance to the goal)"
         )
     return layout
 

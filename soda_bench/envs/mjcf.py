@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 
+import mujoco
 import numpy as np
 
 from .config import (
@@ -19,6 +21,11 @@ from .config import (
 from .layouts import ASSETS_DIR, Layout
 
 ROBOT_XML = ASSETS_DIR / "robot.xml"
+# MuJoCo's compiler refuses a camera fovy >= 180 even for an orthographic camera, whose fovy
+# is the view's height in metres: the MJCF caps it and fit_top_camera sets the true one on the
+# compiled model, so a maze taller than ~175 m (a 180 x 180 grid of 1 m cells) still builds.
+_MJCF_MAX_FOVY = 179.0
+TOP_CAMERA_HEIGHT = 10.0  # m above the floor
 
 
 def beam_angles() -> list[float]:
@@ -46,10 +53,46 @@ def wall_boxes(layout: Layout) -> np.ndarray:
     return np.stack([cx - hx, cy - hy, cx + hx, cy + hy], 1)
 
 
+def top_camera_fovy(layout: Layout) -> float:
+    """The top camera's view height (m) that frames the maze and its frame at 4:3."""
+    w, h = layout.width + 2 * WALL_BORDER, layout.height + 2 * WALL_BORDER
+    return max(h, w * 3 / 4) * 1.02
+
+
+def fit_top_camera(model: mujoco.MjModel, layout: Layout) -> None:
+    """Give a compiled model of ``layout`` the top camera's true view height (the MJCF caps
+    it below 180) and, for a big maze, a near clipping plane that keeps the maze in view.
+
+    MuJoCo puts the near plane at ``znear`` times the model's extent, which grows with the
+    maze (about twice its longer side): beyond ~500 m the plane would lie lower than the
+    camera's 10 m height and cut the maze away, so past a 1 m distance it is held at 1 m. The
+    far plane (``zfar`` times the extent) also sizes the drawn floor and keeps growing. The
+    shipped mazes (extents below 20 m) keep robot.xml's planes.
+    """
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+    model.cam_fovy[cam] = top_camera_fovy(layout)
+    extent = float(model.stat.extent)
+    if model.vis.map.znear * extent > 1.0:
+        model.vis.map.znear = 1.0 / extent  # 1 m below the camera
+
+
+def compile_model(layout: Layout) -> mujoco.MjModel:
+    """The compiled MuJoCo model of ``layout`` (:func:`build_mjcf`, then
+    :func:`fit_top_camera`)."""
+    model = mujoco.MjModel.from_xml_string(build_mjcf(layout))
+    fit_top_camera(model, layout)
+    return model
+
+
 def build_mjcf(layout: Layout) -> str:
-    """The complete MJCF model of ``layout`` as an XML string."""
+    """The complete MJCF model of ``layout`` as an XML string.
+
+    The top camera's fovy is capped below 180 (MuJoCo's limit): a model compiled from this
+    text alone frames at most ~175 m of a bigger maze; :func:`compile_model` fits it.
+    """
     root = ET.parse(ROBOT_XML).getroot()
-    root.set("model", f"soda_{layout.name}")
+    # Any text may name a layout; a model name is kept to characters every XML parser takes.
+    root.set("model", "soda_" + re.sub(r"[^A-Za-z0-9_.-]", "_", layout.name))
     world = root.find("worldbody")
     robot = world.find("body[@name='robot']")
     robot.set("pos", _fmt(*layout.start[:2], 0.0))
@@ -80,15 +123,14 @@ def build_mjcf(layout: Layout) -> str:
         rgba="0.2 0.8 0.3 0.6",
     )
     # A top-down orthographic camera that frames the whole maze.
-    w, h = layout.width + 2 * WALL_BORDER, layout.height + 2 * WALL_BORDER
     ET.SubElement(
         world,
         "camera",
         name="top",
-        pos=_fmt(layout.width / 2, layout.height / 2, 10.0),
+        pos=_fmt(layout.width / 2, layout.height / 2, TOP_CAMERA_HEIGHT),
         xyaxes="1 0 0 0 1 0",
         projection="orthographic",
-        fovy=_fmt(max(h, w * 3 / 4) * 1.02),
+        fovy=_fmt(min(top_camera_fovy(layout), _MJCF_MAX_FOVY)),
     )
 
     # One site per beam at the robot centre; a rangefinder casts along the site's +z axis and

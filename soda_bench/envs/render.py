@@ -2,14 +2,42 @@
 
 from __future__ import annotations
 
-import contextlib
+import atexit
+import weakref
 from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 
-from .config import WALL_BORDER
+from ..errors import ConfigError
+from .config import WALL_BORDER, is_integer
 from .gl import make_context
+from .layouts import describe
+
+MIN_SIZE = 16  # pixels a side
+
+# Renderers not yet closed. At interpreter exit they are closed by an atexit hook, while the
+# modules and the GL library are still whole: a renderer freed later by the garbage collector
+# (an env never closed) would find them half torn down and print a traceback.
+_LIVE: weakref.WeakSet[MazeRenderer] = weakref.WeakSet()
+_hooked = False
+
+
+def _close_all() -> None:
+    for renderer in list(_LIVE):
+        try:  # noqa: SIM105 - at exit a GL error has no one to tell, and must print nothing
+            renderer.close()
+        except Exception:
+            pass
+
+
+def _hook_exit() -> None:
+    # Registered after the first GL context exists: atexit runs hooks last-in first-out, so
+    # this one runs before the hook MuJoCo's EGL module registers to close the display.
+    global _hooked
+    if not _hooked:
+        atexit.register(_close_all)
+        _hooked = True
 
 
 class MazeRenderer:
@@ -24,14 +52,17 @@ class MazeRenderer:
             ("height", height, model.vis.global_.offheight),
             ("width", width, model.vis.global_.offwidth),
         ):
-            if not isinstance(value, (int, np.integer)) or not 16 <= value <= limit:
-                raise ValueError(
-                    f"render {name}={value!r} is not allowed; use an integer in [16, {limit}] "
-                    "(the model's offscreen buffer)"
+            if not is_integer(value) or not MIN_SIZE <= value <= limit:
+                raise ConfigError(
+                    f"render {name}={describe(value)} is not allowed; use an integer in "
+                    f"{MIN_SIZE}..{limit} (MuJoCo's offscreen buffer)"
                 )
         self.model = model
         self.height, self.width = int(height), int(width)
+        self._ctx = None
         self._ctx, self.backend = make_context(self.width, self.height)
+        _hook_exit()
+        _LIVE.add(self)
         self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
@@ -97,11 +128,20 @@ class MazeRenderer:
         scn.ngeom += 1
 
     def close(self) -> None:
-        if self._ctx is not None:
+        """Free the GL context and MuJoCo's GPU objects; idempotent."""
+        ctx, self._ctx = self._ctx, None
+        if ctx is None:
+            return
+        _LIVE.discard(self)
+        try:
+            ctx.make_current()  # MuJoCo frees its textures and buffers in the current context
             self._con.free()
-            self._ctx.free()
-            self._ctx = None
+        finally:
+            ctx.free()
 
     def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # at interpreter shutdown GL may be gone already
+        # No module globals (contextlib.suppress): at interpreter shutdown they may be None.
+        try:  # noqa: SIM105
             self.close()
+        except Exception:
+            pass

@@ -12,10 +12,12 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..protocol import Transition
 from ..world import Robot
-from .config import MAX_EPISODE_STEPS, MazeConfig
+from .config import MAX_EPISODE_STEPS, MazeConfig, config_from, is_integer
 from .core import MazeSim
+from .layouts import describe
 
 COVERAGE_BIN = 0.1  # m: the bins in which a walk's coverage of the free area is counted
 
@@ -38,13 +40,20 @@ class ScanEnv:
         **config_kwargs: Any,
     ) -> None:
         if config is None:
-            config = MazeConfig(**config_kwargs)
+            config = config_from("ScanEnv", config_kwargs, also=("config", "max_episode_steps"))
         elif config_kwargs:
-            raise TypeError("pass either a MazeConfig or its fields, not both")
-        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int):
-            raise ValueError(f"max_episode_steps={max_episode_steps!r}: use an integer >= 1")
-        if max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps={max_episode_steps!r}: use an integer >= 1")
+            raise ConfigError(
+                f"ScanEnv got both a MazeConfig and the field {describe(next(iter(config_kwargs)))}"
+                "; pass either a MazeConfig or its fields, not both"
+            )
+        elif not isinstance(config, MazeConfig):
+            raise ConfigError(f"config={describe(config)} is not allowed; use a MazeConfig or None")
+        if not is_integer(max_episode_steps) or max_episode_steps < 1:
+            raise ConfigError(
+                f"max_episode_steps={describe(max_episode_steps)} is not allowed; use an "
+                "integer >= 1"
+            )
+        max_episode_steps = int(max_episode_steps)
         self.config = config
         self.sim = MazeSim(config)
         self.max_episode_steps = max_episode_steps
@@ -66,7 +75,11 @@ class ScanEnv:
 
     def reset(self, *, seed: int | None = None) -> np.ndarray:
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
+            if not is_integer(seed) or seed < 0:
+                raise ConfigError(
+                    f"seed={describe(seed)} is not allowed; use None or an integer >= 0"
+                )
+            self._rng = np.random.default_rng(int(seed))
         self.steps = 0
         scan = self.sim.reset(self._rng).copy()
         if self._track:

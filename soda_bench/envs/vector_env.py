@@ -34,6 +34,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import world as kw
+from ..errors import ConfigError
 from .config import (
     CONTROL_DT,
     MAX_EPISODE_STEPS,
@@ -44,10 +45,11 @@ from .config import (
     Dynamics,
     MazeConfig,
     Scan,
+    is_integer,
 )
 from .core import make_world, sample_start
 from .gym_env import MazeEnv
-from .layouts import Layout
+from .layouts import Layout, describe
 
 # Rows of the float64 (6, N) and bool (4, N) output blocks that one compiled call fills: one
 # allocation each per step, handed out as row views (contiguous arrays, as SyncVectorEnv's).
@@ -69,7 +71,7 @@ INFO_KEYS = (
     "reward_collision",
     "reward_goal",
 )
-_NO_LIMIT = float(2**62)  # max_episode_steps=None: never truncate
+_NO_LIMIT = float(2**62)  # max_episode_steps=-1: never truncate
 _SYNC_HINT = "use gymnasium.make_vec(..., vectorization_mode='sync') (a SyncVectorEnv) for it"
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -201,8 +203,10 @@ class MazeVectorEnv(VectorEnv):
         start_position_noise: half-width (m) of uniform noise on the start position.
         start_heading_noise: half-width (rad) of uniform noise on the start heading.
         step_reward / collision_reward / goal_reward: as :class:`MazeConfig`.
-        max_episode_steps: truncate an episode after this many steps (default 10 000, the
-            registered limit; ``make_vec`` passes the id's own); ``None`` or -1 never truncates.
+        max_episode_steps: truncate an episode after this many steps: an integer >= 1, -1 for
+            no time limit, ``None`` (the default) for the registered 10 000. The same meanings
+            as ``gymnasium.make``'s and ``make_vec``'s (whose ``max_episode_steps=-1`` makes
+            the single env, or a SyncVectorEnv of them, without a TimeLimit).
         render_mode: only ``None``; frames need a SyncVectorEnv of ``render_mode="rgb_array"``.
         copy: ``True`` (default): every :meth:`step` and :meth:`reset` returns new arrays, as
             SyncVectorEnv's default. ``False``: they return the same arrays every call
@@ -231,7 +235,7 @@ class MazeVectorEnv(VectorEnv):
         step_reward: float = -1.0,
         collision_reward: float = -5.0,
         goal_reward: float = 0.0,
-        max_episode_steps: int | None = MAX_EPISODE_STEPS,
+        max_episode_steps: int | None = None,
         render_mode: str | None = None,
         copy: bool = True,
         **unsupported: Any,
@@ -240,28 +244,28 @@ class MazeVectorEnv(VectorEnv):
             names = sorted(unsupported)
             single = [k for k in names if k in _maze_env_options()]
             if single:
-                raise ValueError(
+                raise ConfigError(
                     f"MazeVectorEnv does not take {', '.join(single)} (options of the single "
                     f"MazeEnv outside the kinematic analytic A0 task); {_SYNC_HINT}"
                 )
-            raise TypeError(f"MazeVectorEnv got unexpected keyword arguments {names}")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise TypeError(f"num_envs={num_envs!r} is not allowed; use an integer >= 1")
-        if num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r} is not allowed; use an integer >= 1")
-        if max_episode_steps is None or max_episode_steps == -1:
-            limit = _NO_LIMIT
-        elif (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, (int, np.integer))
-            or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"max_episode_steps={max_episode_steps!r} is not allowed; use an integer >= 1, "
-                "or None (or -1) for no time limit"
+            own = [p for p in inspect.signature(MazeVectorEnv).parameters if p != "unsupported"]
+            raise ConfigError(
+                f"MazeVectorEnv got an unknown option {describe(names[0])}; allowed: "
+                + ", ".join(own)
             )
-        else:
+        if not is_integer(num_envs) or num_envs < 1:
+            raise ConfigError(f"num_envs={describe(num_envs)} is not allowed; use an integer >= 1")
+        if max_episode_steps is None:
+            limit = float(MAX_EPISODE_STEPS)
+        elif is_integer(max_episode_steps) and max_episode_steps == -1:
+            limit = _NO_LIMIT
+        elif is_integer(max_episode_steps) and max_episode_steps >= 1:
             limit = float(max_episode_steps)
+        else:
+            raise ConfigError(
+                f"max_episode_steps={describe(max_episode_steps)} is not allowed; use an integer "
+                f">= 1, -1 for no time limit, or None for the registered {MAX_EPISODE_STEPS}"
+            )
         self.config = MazeConfig(
             layout=layout,
             dynamics=dynamics,
@@ -274,27 +278,27 @@ class MazeVectorEnv(VectorEnv):
             goal_reward=goal_reward,
         )
         if self.config.dynamics != "kinematic":
-            raise ValueError(
+            raise ConfigError(
                 f"dynamics={dynamics!r} is not supported by the native vector env (kinematic "
                 f"only); {_SYNC_HINT}"
             )
         if self.config.action_type != "discrete":
-            raise ValueError(
+            raise ConfigError(
                 f"action_type={action_type!r} is not supported by the native vector env "
                 f"(discrete A0 only); {_SYNC_HINT}"
             )
         if self.config.scan != "analytic":
-            raise ValueError(
+            raise ConfigError(
                 f"scan={scan!r} is not supported by the native vector env (the analytic caster "
                 f"only); {_SYNC_HINT}"
             )
         if render_mode is not None:
-            raise ValueError(
-                f"render_mode={render_mode!r} is not supported by the native vector env (it "
-                f"renders nothing); {_SYNC_HINT}"
+            raise ConfigError(
+                f"render_mode={describe(render_mode)} is not supported by the native vector env "
+                f"(it renders nothing); {_SYNC_HINT}"
             )
         if not isinstance(copy, (bool, np.bool_)):
-            raise TypeError(f"copy={copy!r} is not allowed; use True or False")
+            raise ConfigError(f"copy={describe(copy)} is not allowed; use True or False")
         n = int(num_envs)
         self.num_envs = n
         self.copy = bool(copy)
@@ -307,6 +311,19 @@ class MazeVectorEnv(VectorEnv):
         self._limit = limit
         self._noisy = self.config.start_position_noise > 0 or self.config.start_heading_noise > 0
 
+        try:
+            self._allocate(n)
+        except MemoryError:
+            gb = n * (8 * (kw.STATE_SIZE + 3 * NUM_BEAMS + 3 * _NUM_BOOK) + 1000) / 1e9
+            raise ConfigError(
+                f"num_envs={n} is not allowed: the sub-envs' arrays (about {gb:.3g} GB) do not "
+                "fit in memory; use fewer sub-envs"
+            ) from None
+        self._pending = False  # some episode ended: start poses to draw before the next step
+        self._ready = False  # reset() was called and close() was not
+
+    def _allocate(self, n: int) -> None:
+        """The spaces and the arrays of ``n`` sub-envs."""
         self.single_observation_space = spaces.Box(
             0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32
         )
@@ -332,8 +349,6 @@ class MazeVectorEnv(VectorEnv):
             self._blocks[2][_TRUNCATED],
             self._infos(*self._blocks[1:], None),
         )
-        self._pending = False  # some episode ended: start poses to draw before the next step
-        self._ready = False  # reset() was called and close() was not
 
     @property
     def layout(self) -> Layout:
@@ -382,15 +397,22 @@ class MazeVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        elif is_integer(seed) and seed >= 0:
             seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
+        elif isinstance(seed, (list, tuple)) and all(
+            s is None or (is_integer(s) and s >= 0) for s in seed
+        ):
+            seeds = [None if s is None else int(s) for s in seed]
             if len(seeds) != n:
-                raise ValueError(
-                    f"If seeds are passed as a list the length must match num_envs={n} but got "
-                    f"length={len(seeds)}."
+                raise ConfigError(
+                    f"seed={describe(seed)} is not allowed: a list of seeds has one per sub-env, "
+                    f"num_envs={n}, not {len(seeds)}"
                 )
+        else:
+            raise ConfigError(
+                f"seed={describe(seed)} is not allowed; use None, an integer >= 0 or a list of "
+                f"{n} (integers >= 0 or None)"
+            )
         mask = self._reset_mask(options)
         full = mask is None
         if full:
@@ -411,21 +433,33 @@ class MazeVectorEnv(VectorEnv):
         return obs, self._infos(floats, flags, pose, mask if not full else None)
 
     def _reset_mask(self, options: dict[str, Any] | None) -> np.ndarray | None:
-        """``options["reset_mask"]``, checked as SyncVectorEnv checks it (None: all)."""
-        if options is None or "reset_mask" not in options:
+        """``options["reset_mask"]``, checked as SyncVectorEnv checks it (None: all). Other
+        options are refused: the sub-envs take none."""
+        if options is None:
+            return None
+        if not isinstance(options, dict):
+            raise ConfigError(
+                f"options={describe(options)} is not allowed; use None or a dict with 'reset_mask'"
+            )
+        extra = [k for k in options if k != "reset_mask"]
+        if extra:
+            raise ConfigError(
+                f"reset option {describe(extra[0])} is not allowed; MazeVectorEnv.reset takes "
+                "only 'reset_mask'"
+            )
+        if "reset_mask" not in options:
             return None
         mask = options["reset_mask"]
         n = self.num_envs
-        if not isinstance(mask, np.ndarray):
-            raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
-        if mask.shape != (n,):
-            raise ValueError(f"`options['reset_mask']` must have shape `({n},)`, got {mask.shape}")
-        if mask.dtype != np.bool_:
-            raise TypeError(f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}")
-        if not mask.any():
-            raise ValueError(
-                "`options['reset_mask']` must contain a boolean array with at least one True "
-                f"value, got reset_mask={mask}"
+        if not (
+            isinstance(mask, np.ndarray)
+            and mask.shape == (n,)
+            and mask.dtype == np.bool_
+            and mask.any()
+        ):
+            raise ConfigError(
+                f"options['reset_mask']={describe(mask)} is not allowed; use a numpy bool array "
+                f"of shape ({n},) with at least one True"
             )
         return np.ascontiguousarray(mask)
 
@@ -468,21 +502,24 @@ class MazeVectorEnv(VectorEnv):
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         """The actions as the kernel takes them (C-contiguous int64, shape (num_envs,)), or a
-        ValueError that says what is allowed. Values are checked in the kernel."""
-        arr = np.asarray(actions)
+        ConfigError that says what is allowed. Values are checked in the kernel."""
         n = self.num_envs
-        if arr.shape != (n,) or arr.dtype.kind not in "iu":
-            raise ValueError(
-                f"actions {actions!r} are not allowed: give an integer array of shape ({n},), "
-                "one A0 action 0..3 per sub-env"
+        try:
+            arr = np.asarray(actions)
+        except (TypeError, ValueError, OverflowError):  # e.g. a ragged list
+            arr = None
+        if arr is None or arr.shape != (n,) or arr.dtype.kind not in "iu":
+            raise ConfigError(
+                f"actions {describe(actions)} are not allowed: give an integer array of shape "
+                f"({n},), one A0 action 0..3 per sub-env"
             )
         return np.ascontiguousarray(arr, dtype=np.int64)
 
     def _bad_action(self, actions: Any, i: int) -> None:
         a = np.asarray(actions)[i]
-        raise ValueError(
-            f"action {a!r} of sub-env {i} is not allowed: discrete actions are the integers "
-            "0..3 (0 forward, 1 backward, 2 left, 3 right); nothing was stepped"
+        raise ConfigError(
+            f"action {describe(a)} of sub-env {i} is not allowed: discrete actions are the "
+            "integers 0..3 (0 forward, 1 backward, 2 left, 3 right); nothing was stepped"
         )
 
     def _infos(

@@ -1,127 +1,198 @@
-"""Where agent runs execute: a local process pool (default) or a Ray cluster.
+"""Where jobs execute: a pool of worker processes on this machine (default) or a Ray cluster.
 
-Both run the same :func:`~soda_bench.experiments.runs.run_spec` on the same specs, and
-each run is seeded on its own, so results do not depend on the backend or the worker count.
-Progress is read from the store, which the workers write.
+A backend runs jobs ``fn(arg, report)`` and hands back :class:`Event`s: a job's result, its
+error, its death (a killed worker process, a lost node) or a progress report. It knows nothing
+of stores or runs: the driver (:mod:`.driver`) decides what to submit and commits what comes
+back, so workers never touch the results directory. Both backends run the same jobs on the
+same arguments, and each run is seeded on its own, so results depend on neither the backend
+nor the worker count.
 """
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing as mp
 import os
-import time
+import signal
+import traceback
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Any
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
+from typing import Any, Literal
 
-from .store import Store
+from ..errors import ConfigError
 
-_POLL = 0.5  # s between progress reads
+Job = Callable[[Any, Callable[[Any], None]], Any]
+_KILL_WAIT = 1.5  # s a stopped worker gets to exit before it is killed
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A job's exception, as one line and as the traceback text (it crossed a process)."""
+
+    summary: str
+    traceback: str
+
+
+@dataclass(frozen=True)
+class Event:
+    """What a backend reports about job ``task`` (the id :meth:`submit` gave).
+
+    ``kind``: ``done`` (``value`` is the result), ``error`` (``value`` is a :class:`Failure`),
+    ``died`` (the process or node running it is gone; ``value`` says how) or ``progress``
+    (``value`` is what the job reported). ``worker`` identifies where it ran, for affinity.
+    """
+
+    kind: Literal["done", "error", "died", "progress"]
+    task: int
+    value: Any = None
+    worker: int | None = None
 
 
 def _workers(n: int) -> int:
     return n if n > 0 else (os.cpu_count() or 1)
 
 
-class _Progress:
-    """Overall and per-run progress with episodes/s and the time left, from the store."""
-
-    def __init__(self, store: Store, run_ids: list[str], enabled: bool) -> None:
-        from tqdm.auto import tqdm
-
-        self.store, self.run_ids = store, set(run_ids)
-        rows = store.progress()
-        self.total = sum(t for _, _, t, _ in rows)  # SB3 runs (target 0) count when they end
-        self.start_done = sum(_done(d, t, f) for _, d, t, f in rows)
-        self.t0 = time.perf_counter()
-        cfg = store.config_json() or {}
-        self.budget = int(cfg.get("budget_steps", 0))
-        self.bar = tqdm(
-            total=self.total,
-            initial=self.start_done,
-            unit="ep",
-            disable=not enabled,
-            desc="episodes",
-            dynamic_ncols=True,
-        )
-
-    def update(self) -> None:
-        rows = self.store.progress()
-        done = sum(_done(d, t, f) for _, d, t, f in rows)
-        self.bar.update(done - self.bar.n)
-        running = [
-            f"{r} {d}/{t}" for r, d, t, f in rows if r in self.run_ids and not f and 0 < d < t
-        ]
-        for r, _, t, f in rows:  # SB3 runs (no episode target) publish primitive steps instead
-            if t == 0 and not f and r in self.run_ids:
-                steps = self.store.steps_done(r)
-                if steps is not None:
-                    running.append(f"{r} {steps / 1e6:.2f}M/{self.budget / 1e6:.2f}M steps")
-        rate = (done - self.start_done) / max(time.perf_counter() - self.t0, 1e-9)
-        left = (self.total - done) / rate if rate > 0 else float("inf")
-        self.bar.set_postfix_str(
-            f"{rate:.1f} ep/s, ~{_fmt_time(left)} left | "
-            + " ".join(running[:4])
-            + (" ..." if len(running) > 4 else "")
-        )
-
-    def close(self) -> None:
-        self.update()
-        self.bar.close()
+def _failure(err: BaseException) -> Failure:
+    summary = f"{type(err).__name__}: {err}".strip().splitlines()[0]
+    return Failure(summary, "".join(traceback.format_exception(err)))
 
 
-def _done(done: int, target: int, finished: bool) -> int:
-    """Episodes a run counts for in the bar: all of its target once it has finished (a run
-    under a step budget may end before its target)."""
-    return target if finished else min(done, target)
+def _worker_main(conn: Connection) -> None:
+    # Ctrl-C reaches every process of the terminal's group: the driver alone decides what it
+    # means (stop everything, commit nothing half-done), so workers ignore it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def report(value: Any) -> None:
+        conn.send(("progress", value))
+
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        fn, arg = job
+        try:
+            reply = ("done", fn(arg, report))
+        except BaseException as err:
+            reply = ("error", _failure(err))
+        conn.send(reply)
 
 
-def _fmt_time(s: float) -> str:
-    if s == float("inf"):
-        return "?"
-    h, rem = divmod(int(s), 3600)
-    m, sec = divmod(rem, 60)
-    return f"{h}h{m:02d}m" if h else f"{m}m{sec:02d}s"
+@dataclass
+class _Worker:
+    index: int
+    process: mp.process.BaseProcess
+    conn: Connection
+    task: int | None = None
 
 
+@dataclass
 class LocalBackend:
-    """A process pool on this machine (``workers`` processes; 0 = one per core)."""
+    """``workers`` worker processes on this machine (0: one per core), started by
+    :meth:`start` (forked: they inherit the compiled code) and stopped by :meth:`shutdown`."""
 
-    name = "local"
+    workers: int = 0
+    name: str = field(default="local", init=False)
 
-    def __init__(self, workers: int = 0) -> None:
-        self.workers = _workers(workers)
+    def __post_init__(self) -> None:
+        self.workers = _workers(self.workers)
+        self._pool: list[_Worker] = []
+        self._next_task = 0
 
     def describe(self) -> str:
         return f"local process pool, {self.workers} workers"
 
-    def map(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
-        if self.workers == 1 or len(items) == 1:
-            return [fn(i) for i in items]
-        with ProcessPoolExecutor(max_workers=min(self.workers, len(items))) as pool:
-            return list(pool.map(fn, items))
+    def start(self, jobs: int | None = None) -> None:
+        """Start the worker processes (no more than ``jobs``, if given)."""
+        if self._pool:
+            return
+        n = self.workers if jobs is None else max(1, min(self.workers, jobs))
+        ctx = mp.get_context("fork") if hasattr(os, "fork") else mp.get_context()
+        for i in range(n):
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_worker_main, args=(child,), daemon=True)
+            p.start()
+            child.close()
+            self._pool.append(_Worker(i, p, parent))
 
-    def run_agents(self, specs: list[Any], *, store: Store, progress: bool) -> None:
-        from .runs import run_spec
+    def free_slots(self) -> int:
+        return sum(1 for w in self._pool if w.task is None and w.process.is_alive())
 
-        bar = _Progress(store, [s.run_id for s in specs], progress)
+    def submit(self, fn: Job, arg: Any, *, worker: int | None = None) -> int:
+        """Run ``fn(arg, report)`` on a free worker (``worker``, if it is free)."""
+        idle = [w for w in self._pool if w.task is None and w.process.is_alive()]
+        if not idle:
+            raise RuntimeError("submit() with no free worker: check free_slots() first")
+        w = next((x for x in idle if x.index == worker), idle[0])
+        self._next_task += 1
+        w.task = self._next_task
+        w.conn.send((fn, arg))
+        return w.task
+
+    def poll(self, timeout: float) -> list[Event]:
+        """Events of the jobs that moved within ``timeout`` seconds."""
+        busy = [w for w in self._pool if w.task is not None]
+        if not busy:
+            return []
+        handles: dict[Any, _Worker] = {}
+        for w in busy:
+            handles[w.conn] = w
+            handles[w.process.sentinel] = w
+        events: list[Event] = []
+        for ready in wait(list(handles), timeout):
+            w = handles[ready]
+            if w.task is None:
+                continue
+            if ready is w.conn:
+                try:
+                    kind, value = w.conn.recv()
+                except (EOFError, OSError):
+                    continue  # its sentinel says why
+                events.append(Event(kind, w.task, value, w.index))
+                if kind != "progress":
+                    w.task = None
+            elif not w.process.is_alive():
+                events.append(Event("died", w.task, _death(w.process), w.index))
+                w.task = None
+        return events
+
+    def shutdown(self, *, kill: bool = False) -> None:
+        """Stop the workers: after their jobs (``kill=False``), or at once."""
+        for w in self._pool:
+            if kill:
+                w.process.terminate()
+            else:
+                with contextlib.suppress(OSError):  # a dead worker's pipe is closed
+                    w.conn.send(None)
+        for w in self._pool:
+            w.process.join(_KILL_WAIT if kill else None)
+            if w.process.is_alive():
+                w.process.kill()
+                w.process.join()
+            w.conn.close()
+        self._pool = []
+
+
+def _death(p: mp.process.BaseProcess) -> str:
+    code = p.exitcode
+    if code is not None and code < 0:
         try:
-            with ProcessPoolExecutor(max_workers=min(self.workers, len(specs))) as pool:
-                futures = {pool.submit(run_spec, s) for s in specs}
-                while futures:
-                    finished, futures = wait(futures, timeout=_POLL, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        f.result()  # re-raise a worker's error here
-                    bar.update()
-        finally:
-            bar.close()
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"its worker process (pid {p.pid}) was killed by {name}"
+    return f"its worker process (pid {p.pid}) exited with code {code}"
+
+
+def _ray_call(fn: Job, arg: Any) -> Any:
+    return fn(arg, lambda value: None)  # no progress channel from a Ray task
 
 
 class RayBackend:
-    """Ray tasks on the cluster ``RAY_ADDRESS`` points at (or a local Ray instance).
-
-    The results directory must be on storage every node can reach (the workers write the
-    SQLite store directly and read the GNGs from it), e.g. a shared NFS path.
-    """
+    """Ray tasks on the cluster ``RAY_ADDRESS`` points at (or a local Ray instance)."""
 
     name = "ray"
 
@@ -129,7 +200,7 @@ class RayBackend:
         try:
             import ray
         except ImportError:
-            raise ValueError(
+            raise ConfigError(
                 "backend='ray' needs Ray: pip install 'soda_bench[ray]' (or pip install ray)"
             ) from None
         self.ray = ray
@@ -140,27 +211,50 @@ class RayBackend:
             )
             ray.init(ignore_reinit_error=True, log_to_driver=False, **kwargs)
         self.workers = workers
+        self._remote = ray.remote(_ray_call)
+        self._refs: dict[Any, int] = {}
+        self._next_task = 0
 
     def describe(self) -> str:
-        return f"ray, {int(self.ray.cluster_resources().get('CPU', 0))} CPUs"
+        return f"ray, {self._cpus()} CPUs"
 
-    def map(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
-        remote = self.ray.remote(fn)
-        return self.ray.get([remote.remote(i) for i in items])
+    def _cpus(self) -> int:
+        return max(1, int(self.ray.cluster_resources().get("CPU", 1)))
 
-    def run_agents(self, specs: list[Any], *, store: Store, progress: bool) -> None:
-        from .runs import run_spec
+    def start(self, jobs: int | None = None) -> None:
+        pass
 
-        remote = self.ray.remote(run_spec)
-        pending = [remote.remote(s) for s in specs]
-        bar = _Progress(store, [s.run_id for s in specs], progress)
-        try:
-            while pending:
-                ready, pending = self.ray.wait(pending, timeout=_POLL)
-                self.ray.get(ready)  # re-raise a task's error here
-                bar.update()
-        finally:
-            bar.close()
+    def free_slots(self) -> int:
+        return max(0, self._cpus() - len(self._refs))
+
+    def submit(self, fn: Job, arg: Any, *, worker: int | None = None) -> int:
+        self._next_task += 1
+        self._refs[self._remote.remote(fn, arg)] = self._next_task
+        return self._next_task
+
+    def poll(self, timeout: float) -> list[Event]:
+        if not self._refs:
+            return []
+        ready, _ = self.ray.wait(list(self._refs), num_returns=len(self._refs), timeout=timeout)
+        events = []
+        for ref in ready:
+            task = self._refs.pop(ref)
+            try:
+                events.append(Event("done", task, self.ray.get(ref)))
+            except self.ray.exceptions.RayTaskError as err:
+                cause = err.cause if isinstance(err.cause, BaseException) else err
+                events.append(Event("error", task, _failure(cause)))
+            except self.ray.exceptions.RayError as err:  # a lost worker or node
+                events.append(
+                    Event("died", task, f"its Ray worker was lost ({type(err).__name__})")
+                )
+        return events
+
+    def shutdown(self, *, kill: bool = False) -> None:
+        if kill:
+            for ref in self._refs:
+                self.ray.cancel(ref, force=True)
+        self._refs = {}
 
 
 def get_backend(name: str, *, workers: int = 0) -> LocalBackend | RayBackend:
@@ -168,4 +262,4 @@ def get_backend(name: str, *, workers: int = 0) -> LocalBackend | RayBackend:
         return LocalBackend(workers)
     if name == "ray":
         return RayBackend(workers)
-    raise ValueError(f"backend={name!r} is not allowed; use 'local' or 'ray'")
+    raise ConfigError(f"backend={name!r} is not allowed; use 'local' or 'ray'")

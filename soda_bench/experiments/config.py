@@ -1,7 +1,16 @@
 """Experiments as typed configs: presets, TOML/YAML files and ``field=value`` overrides.
 
-Every value is validated here, before anything runs; a bad one raises ValueError naming the
-field and what is allowed.
+Every value is validated in :meth:`ExperimentConfig.__post_init__` (and the nested configs'
+own), before anything runs; a bad one raises :class:`~soda_bench.errors.ConfigError` naming the
+field, the value and what is allowed. A bad file (missing, binary, not TOML/YAML, a key set
+twice, the wrong shape) raises ConfigError naming the file.
+
+Values have two sources, converted differently before that one validation:
+
+* the command line (``--set FIELD=VALUE``): text, parsed as the field's type (``"12"`` for an
+  integer, ``"0.1"`` for a number, ``true``/``false``, ``A0,A1`` for a list);
+* files and stored JSON: already typed, and taken only as the field's type (``episodes =
+  "12"`` or ``episodes = 12.0`` in a file is refused, as is ``true`` for a number).
 """
 
 from __future__ import annotations
@@ -9,22 +18,34 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
+import numbers
+import re
 import types
 import typing
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from ..agents.checks import check_int, check_layout, shown
 from ..agents.options import OptionConfig
 from ..agents.sarsa import SarsaConfig
 from ..agents.soda import CONDITIONS
 from ..envs.config import MAX_EPISODE_STEPS
-from ..envs.layouts import load_layout
-from .sb3 import SB3_AGENTS, hyperparams, sb3_env_id
+from ..errors import ConfigError, StoreError
+from .sb3 import MAX_SB3_SEED, SB3_AGENTS, hyperparams, sb3_env_id
 
 BACKENDS = ("local", "ray")
 GNG_CONFIGS = ("literal", "calibrated")
+
+# Bounds on counts: far beyond any real experiment, low enough that no counter, seed or
+# SQLite integer overflows and that a typo (an extra zero or six) is caught before it runs.
+MAX_BUDGET_STEPS = 10**12
+MAX_RUNS = 1_000_000  # total runs of a config: the runner plans them all up front
+# Run r of GNG g has seed 1000 * g + r: more runs per GNG would share seeds across GNGs.
+MAX_RUNS_PER_GNG = 1000
+MAX_WORKERS = 4096
+MAX_VIDEO_FRAMES = 100_000
+MAX_NAME_LENGTH = 200
 
 
 @dataclass(frozen=True)
@@ -56,48 +77,100 @@ class ExperimentConfig:
     budget_steps: int = 0
 
     def __post_init__(self) -> None:
-        def positive_int(name: str) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}={v!r} is not allowed; use an integer >= 1")
+        # The one place every value is checked; numpy integers are stored as ints, so that
+        # to_json and config_hash see one spelling of each value.
+        def setf(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
 
-        for name in ("n_gngs", "gng_steps", "runs_per_gng", "episodes", "max_episode_steps"):
-            positive_int(name)
-        positive_int("checkpoint_every")
-        v = self.video_frames
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ValueError(f"video_frames={v!r} is not allowed; use an integer >= 0 (0: none)")
-        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
-            raise ValueError(f"workers={self.workers!r} is not allowed; use 0 (all cores) or more")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed={self.seed!r} is not allowed; use an integer >= 0")
-        if self.gng_config not in GNG_CONFIGS:
-            raise ValueError(
-                f"gng_config={self.gng_config!r} is not allowed; use one of {GNG_CONFIGS}"
+        if isinstance(self.layout, Path):
+            setf("layout", str(self.layout))
+        n = self.name
+        if (
+            not isinstance(n, str)
+            or not n.strip()
+            or len(n) > MAX_NAME_LENGTH
+            or any(not c.isprintable() for c in n)
+        ):
+            raise ConfigError(
+                f"name={shown(n)} is not allowed; use a one-line string of 1 to {MAX_NAME_LENGTH} "
+                "printable characters"
             )
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend={self.backend!r} is not allowed; use one of {BACKENDS}")
-        conds = tuple(self.conditions)
+        for name in ("n_gngs", "gng_steps", "episodes", "max_episode_steps", "checkpoint_every"):
+            setf(name, check_int(name, getattr(self, name), lo=1))
+        setf(
+            "runs_per_gng",
+            check_int(
+                "runs_per_gng",
+                self.runs_per_gng,
+                lo=1,
+                hi=MAX_RUNS_PER_GNG,
+                what=" (run seeds are 1000 * GNG seed + run)",
+            ),
+        )
+        setf("seed", check_int("seed", self.seed, lo=0))
+        setf(
+            "workers",
+            check_int("workers", self.workers, lo=0, hi=MAX_WORKERS, what=" (0: all cores)"),
+        )
+        setf(
+            "video_frames",
+            check_int(
+                "video_frames", self.video_frames, lo=0, hi=MAX_VIDEO_FRAMES, what=" (0: none)"
+            ),
+        )
+        setf(
+            "budget_steps",
+            check_int(
+                "budget_steps", self.budget_steps, lo=0, hi=MAX_BUDGET_STEPS, what=" (0: none)"
+            ),
+        )
+        for name, allowed in (("gng_config", GNG_CONFIGS), ("backend", BACKENDS)):
+            v = getattr(self, name)
+            if not isinstance(v, str) or v not in allowed:
+                raise ConfigError(f"{name}={shown(v)} is not allowed; use one of {allowed}")
+        if not isinstance(self.sarsa, SarsaConfig):
+            raise ConfigError(f"sarsa={shown(self.sarsa)} is not allowed; use a SarsaConfig")
+        if not isinstance(self.options, OptionConfig):
+            raise ConfigError(f"options={shown(self.options)} is not allowed; use an OptionConfig")
         allowed = CONDITIONS + tuple(SB3_AGENTS)
-        if not conds or any(c not in allowed for c in conds) or len(set(conds)) != len(conds):
-            raise ValueError(
-                f"conditions={self.conditions!r} is not allowed; use distinct values of {allowed}"
+        conds = self.conditions
+        if (
+            not isinstance(conds, (tuple, list))
+            or not conds
+            or any(not isinstance(c, str) or c not in allowed for c in conds)
+            or len(set(conds)) != len(conds)
+        ):
+            raise ConfigError(
+                f"conditions={shown(conds)} is not allowed; use a list of distinct values of "
+                f"{allowed}"
             )
-        b = self.budget_steps
-        if isinstance(b, bool) or not isinstance(b, int) or b < 0:
-            raise ValueError(f"budget_steps={b!r} is not allowed; use an integer >= 0")
-        if b == 0 and any(c in SB3_AGENTS for c in conds):
-            raise ValueError(
+        conds = tuple(conds)
+        setf("conditions", conds)
+        total = self.n_gngs * self.runs_per_gng * len(conds)
+        if total > MAX_RUNS:
+            raise ConfigError(
+                f"n_gngs={self.n_gngs} x runs_per_gng={self.runs_per_gng} x {len(conds)} "
+                f"conditions = {total} runs is not allowed; at most {MAX_RUNS}"
+            )
+        if self.budget_steps == 0 and any(c in SB3_AGENTS for c in conds):
+            raise ConfigError(
                 "stable-baselines3 agents need a primitive-step budget: set budget_steps "
                 "(e.g. --set budget_steps=2000000); SODA runs then get the same budget"
             )
+        last_seed = self.run_seed(self.seed + self.n_gngs - 1, self.runs_per_gng - 1)
+        if last_seed > MAX_SB3_SEED and any(c in SB3_AGENTS for c in conds):
+            raise ConfigError(
+                f"seed={self.seed} is not allowed with stable-baselines3 agents: the last run's "
+                f"seed would be {last_seed}, and SB3 takes seeds up to {MAX_SB3_SEED}"
+            )
+        if not isinstance(self.layout, str):  # stored as text: the config is JSON
+            raise ConfigError(
+                f"layout={shown(self.layout)} is not allowed; use a shipped layout name, a layout "
+                "file or layout text"
+            )
+        check_layout(self.layout)
         for agent in (c for c in conds if c in SB3_AGENTS):
             hyperparams(agent, sb3_env_id(self.layout))  # a missing entry fails here, not later
-        object.__setattr__(self, "conditions", conds)
-        try:
-            load_layout(self.layout)
-        except ValueError as err:
-            raise ValueError(f"layout={self.layout!r} is not allowed: {err}") from None
 
     # ------------------------------------------------------------------ derived
     def gng_seeds(self) -> list[int]:
@@ -112,7 +185,7 @@ class ExperimentConfig:
         data = asdict(self)
         for k in ("name", "workers", "backend", "video_frames", "checkpoint_every"):
             data.pop(k)
-        data["layout"] = load_layout(self.layout).to_text()
+        data["layout"] = check_layout(self.layout).to_text()
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
     def to_json(self) -> str:
@@ -146,152 +219,339 @@ PRESETS: dict[str, ExperimentConfig] = {
 
 
 def preset(name: str) -> ExperimentConfig:
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; use one of {sorted(PRESETS)}")
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}; use one of {sorted(PRESETS)}")
     return PRESETS[name]
 
 
 # ---------------------------------------------------------------------- overrides and files
-def _coerce(value: Any, typ: Any, where: str) -> Any:
-    """``value`` (from a file or the command line) as the field's type."""
+_INT_TEXT = re.compile(r"[+-]?\d+(_\d+)*")
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+def _type_name(value: Any) -> str:
+    if value is None:
+        return "null"
+    return {bool: "a boolean", int: "an integer", float: "a float", str: "a string"}.get(
+        type(value), f"a {type(value).__name__}"
+    )
+
+
+def _coerce(value: Any, typ: Any, where: str, *, text: bool) -> Any:
+    """``value`` as the field's type: parsed if it is command-line text (``text`` and a
+    string), else taken only if it already is of that type (a file's or stored JSON's value).
+    Only the type is checked here; the dataclasses check the values."""
     origin = typing.get_origin(typ)
     if dataclasses.is_dataclass(typ):
         if isinstance(value, typ):
             return value
-        if not isinstance(value, dict):
-            raise ValueError(f"{where} must be a table of fields, got {value!r}")
-        return _build(typ, value, where)
+        known = ", ".join(f"{where}.{f.name}" for f in fields(typ))
+        raise ConfigError(
+            f"{where}={shown(value)} is not allowed: {where} is a table of fields ({known})"
+        )
     if origin is tuple:
-        if isinstance(value, str):
+        if isinstance(value, str):  # "A0,A1" (also accepted from a file: a list in one string)
             value = [v.strip() for v in value.split(",") if v.strip()]
         if not isinstance(value, (list, tuple)):
-            raise ValueError(f"{where} must be a list, got {value!r}")
+            raise ConfigError(f"{where}={shown(value)} is not allowed; use a list")
         (item,) = {a for a in typing.get_args(typ) if a is not Ellipsis}
-        return tuple(_coerce(v, item, where) for v in value)
+        if item is str and not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{where}={shown(value)} is not allowed; use a list of strings")
+        return tuple(_coerce(v, item, where, text=text) for v in value)
     if origin in (typing.Union, types.UnionType):
-        last: ValueError | None = None
+        last: ConfigError | None = None
         for t in typing.get_args(typ):
             try:
-                return _coerce(value, t, where)
-            except ValueError as err:
+                return _coerce(value, t, where, text=text)
+            except ConfigError as err:
                 last = err
-        raise last or ValueError(f"{where}: bad value {value!r}")
+        raise last or ConfigError(f"{where}={shown(value)} is not allowed")
+    from_text = text and isinstance(value, str)
     if typ is bool:
         if isinstance(value, bool):
             return value
-        if isinstance(value, str) and value.lower() in ("true", "1", "yes", "on"):
-            return True
-        if isinstance(value, str) and value.lower() in ("false", "0", "no", "off"):
-            return False
-        raise ValueError(f"{where}={value!r} is not allowed; use true or false")
+        if from_text and value.strip().lower() in _TRUE + _FALSE:
+            return value.strip().lower() in _TRUE
+        raise ConfigError(f"{where}={shown(value)} is not allowed; use true or false")
     if typ is int:
-        if isinstance(value, bool):
-            raise ValueError(f"{where}={value!r} is not allowed; use an integer")
-        if isinstance(value, int):
-            return value
-        try:
-            f = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{where}={value!r} is not allowed; use an integer") from None
-        if not math.isfinite(f) or f != int(f):
-            raise ValueError(f"{where}={value!r} is not allowed; use an integer")
-        return int(f)
+        if from_text and _INT_TEXT.fullmatch(value.strip()):
+            return int(value.strip())
+        if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+            return int(value)
+        got = "" if from_text else f", not {_type_name(value)}"
+        raise ConfigError(f"{where}={shown(value)} is not allowed; use an integer{got}")
     if typ is float:
-        try:
+        if from_text:
+            try:
+                return float(value.strip())
+            except ValueError:
+                pass
+        elif isinstance(value, numbers.Real) and not isinstance(value, bool):
             return float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{where}={value!r} is not allowed; use a number") from None
+        got = "" if from_text else f", not {_type_name(value)}"
+        raise ConfigError(f"{where}={shown(value)} is not allowed; use a number{got}")
     if typ is str:
         if not isinstance(value, str):
-            raise ValueError(f"{where}={value!r} is not allowed; use a string")
+            raise ConfigError(f"{where}={shown(value)} is not allowed; use a string")
         return value
-    return value
+    raise AssertionError(f"no conversion to {shown(typ)} for {where}")  # a new field type: a bug
 
 
-def _build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
-    hints = typing.get_type_hints(cls)
-    known = {f.name for f in fields(cls) if f.init}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        where = f"{prefix}." if prefix else ""
-        raise ValueError(f"unknown field(s) {[where + u for u in unknown]}; known: {sorted(known)}")
-    kwargs = {
-        k: _coerce(v, hints[k], f"{prefix + '.' if prefix else ''}{k}") for k, v in data.items()
-    }
-    return cls(**kwargs)
+def _layer(base: ExperimentConfig, data: dict[str, Any], *, text: bool) -> dict[str, Any]:
+    """Dotted-key values (``episodes``, ``sarsa.alpha``) converted to fields: top-level values
+    as their type, nested ones as dicts of converted values (merged into ``base``'s later)."""
+    grouped: dict[str, Any] = {}
+    for key, value in data.items():
+        if not isinstance(key, str):
+            raise ConfigError(f"field names must be strings, got {shown(key)}")
+        head, _, rest = key.partition(".")
+        if rest:
+            value = {rest: value}
+        if head not in grouped:
+            grouped[head] = dict(value) if isinstance(value, dict) else value
+            continue
+        prev = grouped[head]
+        twice = (
+            set(prev) & set(value) if isinstance(prev, dict) and isinstance(value, dict) else {""}
+        )
+        if twice:
+            sub = sorted(f"{head}.{k}" if k else head for k in twice)
+            raise ConfigError(
+                f"{', '.join(sub)} is set twice (as a whole and by field?); set it once"
+            )
+        prev.update(value)
+    hints = typing.get_type_hints(ExperimentConfig)
+    out: dict[str, Any] = {}
+    for key, value in grouped.items():
+        if key not in hints:
+            known = sorted(f.name for f in fields(ExperimentConfig))
+            hint = " (name the preset with --preset, or in a file)" if key == "preset" else ""
+            raise ConfigError(f"unknown field {shown(key)}{hint}; known: {known}")
+        current = getattr(base, key)
+        if dataclasses.is_dataclass(current):
+            if isinstance(value, dict):
+                sub_hints = typing.get_type_hints(type(current))
+                known_sub = sorted(f.name for f in fields(current))
+                for k in value:
+                    if not isinstance(k, str) or k not in sub_hints:
+                        raise ConfigError(f"unknown field(s) ['{key}.{k}']; known: {known_sub}")
+                out[key] = {
+                    k: _coerce(v, sub_hints[k], f"{key}.{k}", text=text) for k, v in value.items()
+                }
+                continue
+            out[key] = _coerce(value, hints[key], key, text=text)
+        elif isinstance(value, dict):
+            raise ConfigError(f"{key} is not a table of fields: set it as {key} = VALUE")
+        else:
+            out[key] = _coerce(value, hints[key], key, text=text)
+    return out
+
+
+def _apply(base: ExperimentConfig, layers: list[dict[str, Any]]) -> ExperimentConfig:
+    """``base`` with every layer's converted fields, later layers winning, built (and so
+    validated) once: a combination is checked whole, never one layer at a time."""
+    merged: dict[str, Any] = {}
+    for layer in layers:
+        for key, value in layer.items():
+            if isinstance(value, dict):
+                prev = merged.get(key)
+                start = asdict(prev) if dataclasses.is_dataclass(prev) else prev
+                merged[key] = {**(start or asdict(getattr(base, key))), **value}
+            else:
+                merged[key] = value
+    for key, value in merged.items():
+        if isinstance(value, dict):
+            merged[key] = type(getattr(base, key))(**value)
+    return replace(base, **merged) if merged else base
 
 
 def with_overrides(base: ExperimentConfig, overrides: dict[str, Any]) -> ExperimentConfig:
-    """``base`` with dotted-key overrides (``episodes=100``, ``sarsa.alpha=0.1``) applied."""
-    data: dict[str, Any] = {}
-    for key, value in overrides.items():
-        head, _, rest = key.partition(".")
-        if rest:
-            data.setdefault(head, {})
-            if not isinstance(data[head], dict):
-                raise ValueError(f"{head} is set both as a whole and by field")
-            data[head][rest] = value
-        else:
-            data[head] = value
-    hints = typing.get_type_hints(ExperimentConfig)
-    merged: dict[str, Any] = {}
-    for key, value in data.items():
-        if key not in hints:
-            known = sorted(f.name for f in fields(ExperimentConfig))
-            raise ValueError(f"unknown field {key!r}; known: {known}")
-        current = getattr(base, key)
-        if isinstance(value, dict) and dataclasses.is_dataclass(current):
-            merged[key] = _build(type(current), {**asdict(current), **value}, key)
-        else:
-            merged[key] = _coerce(value, hints[key], key)
-    return replace(base, **merged)
+    """``base`` with dotted-key overrides (``episodes=100``, ``sarsa.alpha=0.1``) applied;
+    string values are parsed as command-line text (see the module docstring)."""
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"overrides must be a mapping of FIELD to VALUE, got {shown(overrides)}")
+    return _apply(base, [_layer(base, overrides, text=True)])
 
 
-def config_from_json(text: str) -> ExperimentConfig:
-    """The inverse of :meth:`ExperimentConfig.to_json` (validated like any other input)."""
-    return with_overrides(ExperimentConfig(), json.loads(text))
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise ConfigError(f"the key {k!r} is set twice")
+        out[k] = v
+    return out
+
+
+def config_from_json(text: str, *, source: str | Path | None = None) -> ExperimentConfig:
+    """The inverse of :meth:`ExperimentConfig.to_json`, validated like any other input.
+
+    A bad document raises :class:`StoreError` naming ``source`` (the store or file it came
+    from) when given, else :class:`ConfigError`; both say what is wrong."""
+
+    def fail(problem: str) -> Exception:
+        if source is not None:
+            return StoreError(
+                source,
+                f"its stored experiment config is damaged ({problem}); rerun into an empty --out",
+            )
+        return ConfigError(f"the experiment config JSON is not valid: {problem}")
+
+    if isinstance(text, bytes):
+        try:
+            text = text.decode("utf-8")
+        except UnicodeDecodeError:
+            raise fail("not UTF-8 text") from None
+    if not isinstance(text, str):
+        raise fail(f"a {type(text).__name__}, not JSON text")
+    try:
+        data = json.loads(text, object_pairs_hook=_no_duplicates)
+    except json.JSONDecodeError as err:
+        raise fail(f"not JSON: {err.msg} at line {err.lineno} column {err.colno}") from None
+    except ConfigError as err:
+        raise fail(str(err)) from None
+    except RecursionError:
+        raise fail("nested too deeply") from None
+    if not isinstance(data, dict):
+        raise fail(f"the top level is {_type_name(data)}, not an object of fields")
+    try:
+        return _apply(ExperimentConfig(), [_layer(ExperimentConfig(), data, text=False)])
+    except ConfigError as err:
+        raise fail(str(err)) from None
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:
-    """``["episodes=100", "sarsa.alpha=0.1"]`` -> a dict; a malformed item is an error."""
-    out = {}
+    """``["episodes=100", "sarsa.alpha=0.1"]`` -> a dict; a malformed item, or a field given
+    twice, is an error."""
+    if not isinstance(items, (list, tuple)):
+        raise ConfigError(f"overrides must be a list of FIELD=VALUE items, got {shown(items)}")
+    out: dict[str, str] = {}
     for item in items:
+        if not isinstance(item, str):
+            raise ConfigError(f"override {item!r} is not FIELD=VALUE text")
         key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ValueError(f"override {item!r} is not FIELD=VALUE (e.g. episodes=100)")
-        out[key.strip()] = value.strip()
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"override {item!r} is not FIELD=VALUE (e.g. episodes=100)")
+        if key in out:
+            raise ConfigError(
+                f"override {item!r}: {key} is already set to {out[key]!r}; set each field once"
+            )
+        out[key] = value.strip()
     return out
+
+
+# ---------------------------------------------------------------------- files
+def _strict_yaml_loader() -> type:
+    """PyYAML's SafeLoader, refusing a mapping key given twice (PyYAML keeps the last)."""
+    import yaml
+
+    class StrictLoader(yaml.SafeLoader):
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":  # "<<" keys may be overridden
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:  # an unhashable key: the constructor refuses it below
+                    continue
+                line = key_node.start_mark.line + 1
+                if first is not None:
+                    raise yaml.constructor.ConstructorError(
+                        None,
+                        None,
+                        f"the key {key!r} is set twice (lines {first} and {line}); set it once",
+                    )
+                seen[key] = line
+            return super().construct_mapping(node, deep=deep)
+
+    return StrictLoader
+
+
+def load_yaml_strict(text: str) -> Any:
+    """``yaml.safe_load(text)``, but a mapping key given twice raises ``yaml.YAMLError``."""
+    import yaml
+
+    return yaml.load(text, Loader=_strict_yaml_loader())  # a SafeLoader: no Python objects
+
+
+def yaml_problem(err: Exception) -> str:
+    """A YAML error in one line: what is wrong and where (PyYAML's own text spans lines)."""
+    mark = getattr(err, "problem_mark", None)
+    problem = getattr(err, "problem", None)
+    if mark is None or problem is None:
+        return " ".join(str(err).split())
+    context = getattr(err, "context", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}"
+    return f"{context + ': ' if context else ''}{problem} at {where}"
+
+
+CONFIG_SUFFIXES = (".toml", ".yaml", ".yml")
 
 
 def load_config_file(path: str | Path) -> dict[str, Any]:
     """A TOML or YAML experiment file as a dict (``preset = "quick"`` may name the base)."""
+    if not isinstance(path, (str, Path)) or not str(path).strip():
+        raise ConfigError(f"config file {path!r} is not allowed; use a .toml or .yaml file path")
     path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in CONFIG_SUFFIXES:
+        raise ConfigError(f"config file {str(path)!r}: use a .toml, .yaml or .yml file")
+    if path.is_dir():
+        raise ConfigError(f"config file {str(path)!r} is a directory, not a file")
     if not path.is_file():
-        raise ValueError(f"config file {str(path)!r} does not exist")
-    text = path.read_text()
-    if path.suffix == ".toml":
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(
+            f"{path}: the config file cannot be read ({err.strerror or err})"
+        ) from None
+    if b"\x00" in raw:
+        raise ConfigError(f"{path}: not a UTF-8 text file (it holds NUL bytes: a binary file?)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"{path}: not a UTF-8 text file (byte {err.start} is {raw[err.start]:#04x})"
+        ) from None
+    text = text.removeprefix("\ufeff")  # a byte-order mark some editors write
+    if suffix == ".toml":
         try:
             import tomllib
         except ImportError:  # Python 3.10
             import tomli as tomllib
 
         try:
-            return tomllib.loads(text)
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"{path}: not valid TOML: {err}") from None
-    if path.suffix in (".yaml", ".yml"):
+            twice = "a key set twice? " if "overwrite" in str(err) else ""
+            raise ConfigError(f"{path}: not valid TOML ({twice}{err})") from None
+        except RecursionError:
+            raise ConfigError(f"{path}: not valid TOML (nested too deeply)") from None
+    else:
         try:
             import yaml
         except ImportError:
-            raise ValueError("YAML config files need PyYAML: pip install pyyaml") from None
+            raise ConfigError("YAML config files need PyYAML: pip install pyyaml") from None
         try:
-            data = yaml.safe_load(text) or {}
+            data = load_yaml_strict(text)
         except yaml.YAMLError as err:
-            raise ValueError(f"{path}: not valid YAML: {err}") from None
+            raise ConfigError(f"{path}: not valid YAML ({yaml_problem(err)})") from None
+        except RecursionError:
+            raise ConfigError(f"{path}: not valid YAML (nested too deeply)") from None
+        if data is None:
+            data = {}
         if not isinstance(data, dict):
-            raise ValueError(f"{path}: the top level must be a mapping of fields")
-        return data
-    raise ValueError(f"config file {str(path)!r}: use a .toml, .yaml or .yml file")
+            raise ConfigError(
+                f"{path}: the top level must be a mapping of fields, not {_type_name(data)}"
+            )
+    if not data:
+        raise ConfigError(
+            f'{path}: the file sets nothing; give a preset (preset = "quick") or fields'
+        )
+    return data
 
 
 def resolve(
@@ -300,16 +560,31 @@ def resolve(
     file: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> ExperimentConfig:
-    """Preset, then file, then command-line overrides, each on top of the previous."""
+    """Preset, then file, then command-line overrides, each on top of the previous; the
+    result is validated once, as a whole. ``preset_name`` (``--preset``) wins over the file's
+    ``preset``, as the command line wins over the file everywhere."""
     data = load_config_file(file) if file is not None else {}
     file_preset = data.pop("preset", None)
-    name = preset_name or file_preset or "quick"
-    base = preset(name)
-    flat: dict[str, Any] = {}
-    for k, v in data.items():
-        if isinstance(v, dict):
-            flat.update({f"{k}.{kk}": vv for kk, vv in v.items()})
-        else:
-            flat[k] = v
-    cfg = with_overrides(base, flat) if flat else base
-    return with_overrides(cfg, overrides or {}) if overrides else cfg
+    if preset_name is None and file_preset is not None:
+        try:
+            base = preset(file_preset)
+        except ConfigError as err:
+            raise ConfigError(f"{file}: {err}") from None
+    else:
+        base = preset(preset_name or "quick")
+    layers, blame = [], None
+    if data:
+        try:
+            layers.append(_layer(base, data, text=False))
+        except ConfigError as err:
+            raise ConfigError(f"{file}: {err}") from None
+        blame = file
+    if overrides:
+        layers.append(_layer(base, overrides, text=True))
+        blame = None  # a value of either may be the bad one: the message names it
+    try:
+        return _apply(base, layers)
+    except ConfigError as err:
+        if blame is None:
+            raise
+        raise ConfigError(f"{blame}: {err}") from None

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import atomic
 from ..agents.interface import MM_PER_M
 from ..envs.config import BEAM_START_DEG, BEAM_STEP_DEG, NUM_BEAMS
 
@@ -56,10 +57,9 @@ def plot_prototypes(
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     paths = [out, out.with_suffix(".pdf")] if pdf and out.suffix != ".pdf" else [out]
     for p in paths:
-        fig.savefig(p, dpi=110)
+        atomic.write_with(p, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
     return paths
 
@@ -74,11 +74,10 @@ def moving_average(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def _save(fig: Any, out: Path) -> list[Path]:
-    out.parent.mkdir(parents=True, exist_ok=True)
     paths = []
     for ext in (".png", ".pdf"):
         p = out.with_suffix(ext)
-        fig.savefig(p, dpi=110)
+        atomic.write_with(p, lambda tmp: fig.savefig(tmp, dpi=110))
         paths.append(p)
     return paths
 
@@ -86,9 +85,12 @@ def _save(fig: Any, out: Path) -> list[Path]:
 def plot_reward_curves(
     curves: dict[str, list[np.ndarray]], out: Path, *, every: int = 5, window: int = 100
 ) -> list[Path]:
-    """Figure 4: reward per episode of every ``every``-th agent, moving average, A0 above A1."""
+    """Figure 4: reward per episode of every ``every``-th agent, moving average: A0 above A1,
+    then any other agent of the experiment (none drawn if no agent has episodes)."""
+    conds = [c for c in ("A0", "A1") if c in curves] + [c for c in curves if c not in ("A0", "A1")]
+    if not conds:
+        return []
     plt = _pyplot()
-    conds = [c for c in ("A0", "A1") if c in curves]
     fig, axes = plt.subplots(
         len(conds), 1, figsize=(7, 2.6 * len(conds)), sharex=True, squeeze=False
     )

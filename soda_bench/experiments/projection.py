@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ..agents.checks import check_int, shown
+from ..errors import ConfigError
 from .config import ExperimentConfig
 from .store import Store
 
@@ -44,7 +46,10 @@ def _episode_lengths(store: Store, condition: str) -> tuple[np.ndarray, float, f
         (condition,),
     ).fetchall()
     if not rows:
-        raise ValueError(f"{store.path}: no episodes of condition {condition!r} to project from")
+        raise ConfigError(
+            f"{store.path} holds no episodes of condition {condition!r} to project from; "
+            "project a target whose conditions the measured runs have (--set conditions=...)"
+        )
     runs: dict[str, list[int]] = {}
     secs = steps = 0.0
     for run_id, _, n, wall in rows:
@@ -66,16 +71,20 @@ def project(
     results: str | Path, target: ExperimentConfig, workers: tuple[int, ...] = (2, 16, 64, 240)
 ) -> dict[str, Any]:
     """Projected wall time of ``target`` on each worker count in ``workers``."""
+    if not isinstance(results, (str, Path)) or not str(results).strip():
+        raise ConfigError(f"results={shown(results)} is not allowed; use a results directory")
+    if not isinstance(target, ExperimentConfig):
+        raise ConfigError(f"target={shown(target)} is not allowed; use an ExperimentConfig")
+    if isinstance(workers, (str, bytes)) or not isinstance(workers, (list, tuple)) or not workers:
+        raise ConfigError(f"workers={shown(workers)} is not allowed; use a list of integers >= 1")
+    workers = tuple(check_int("workers", w, lo=1, hi=10**6) for w in workers)
     path = Path(results)
     db = path / "results.sqlite" if path.is_dir() else path
     if not db.is_file():
-        raise ValueError(f"no results store at {db} (run `soda-bench reproduce` first)")
-    bad = [w for w in workers if isinstance(w, bool) or not isinstance(w, int) or w < 1]
-    if bad:
-        raise ValueError(f"workers {bad} are not allowed; use integers >= 1")
+        raise ConfigError(f"no results store at {db} (run `soda-bench reproduce` first)")
     per_condition_runs = target.n_gngs * target.runs_per_gng
     costs = []
-    with Store(db) as store:
+    with Store(db, create=False) as store:
         for condition in target.conditions:
             profile, tail, us = _episode_lengths(store, condition)
             n = target.episodes

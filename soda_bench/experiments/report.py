@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import itertools
 import json
 from pathlib import Path
@@ -10,28 +9,59 @@ from typing import Any
 
 import numpy as np
 
+from .. import atomic
 from ..agents.features import FeatureMap
 from ..agents.soda import SodaAgent
 from ..envs.config import MazeConfig
 from ..envs.layouts import load_layout
 from ..envs.scan_env import ScanEnv
+from ..errors import StoreError
 from . import figures
 from .config import ExperimentConfig, config_from_json
-from .runs import DB_NAME, unpack_checkpoint
+from .runs import DB_NAME, gng_prototypes, unpack_checkpoint
 from .store import LEARNED_EPISODE, Store
 
 
 def _open(results: str | Path) -> tuple[Store, ExperimentConfig]:
-    results = Path(results)
-    db = results / DB_NAME
-    if not db.is_file():
-        raise ValueError(f"{results} holds no results store ({DB_NAME}); run soda-bench reproduce")
-    store = Store(db)
-    text = store.meta("config")
-    if text is None:
+    """The store of a results directory and its experiment config, or a StoreError that
+    names the file and what is wrong with it."""
+    db = Path(results) / DB_NAME
+    store = Store(db, create=False)
+    try:
+        text = store.meta("config")
+        if text is None:
+            raise StoreError(db, "has no experiment config: not a soda_bench results store")
+        try:
+            cfg = config_from_json(text)
+        except (ValueError, TypeError) as err:
+            raise StoreError(
+                db, f"its stored experiment config is damaged ({err}); `soda-bench check`"
+            ) from None
+        _refuse_missing_episodes(store)
+    except BaseException:
         store.close()
-        raise ValueError(f"{db} has no experiment config: not a soda-bench results store")
-    return store, config_from_json(text)
+        raise
+    return store, cfg
+
+
+def _refuse_missing_episodes(store: Store) -> None:
+    """Runs whose committed count their episode rows do not match: reporting them as they
+    are would show lost data as a result (a run fewer, or shorter)."""
+    bad = store.conn.execute(
+        "SELECT r.run_id FROM runs r LEFT JOIN"
+        " (SELECT run_id, COUNT(*) AS n FROM episodes GROUP BY run_id) e"
+        " ON e.run_id = r.run_id WHERE COALESCE(e.n, 0) != r.episodes_done"
+        " OR (r.finished IS NOT NULL AND r.episodes_target > 0 AND COALESCE(e.n, 0) = 0)"
+        " ORDER BY r.run_id"
+    ).fetchall()
+    if bad:
+        ids = [r[0] for r in bad]
+        raise StoreError(
+            store.path,
+            f"{len(ids)} run(s) miss committed episode rows ({', '.join(ids[:5])}"
+            f"{', ...' if len(ids) > 5 else ''}); `soda-bench check --results "
+            f"{store.path.parent}` says more, `--repair` resets them so that they are redone",
+        )
 
 
 def curves(store: Store, cfg: ExperimentConfig) -> dict[str, dict[str, np.ndarray]]:
@@ -146,7 +176,14 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
         options=cfg.options,
         seed=best["run_seed"],
     )
-    agent.load_state_dict(unpack_checkpoint(blob))
+    try:
+        agent.load_state_dict(unpack_checkpoint(blob))
+    except Exception as err:
+        raise StoreError(
+            store.path,
+            f"the checkpoint of run {best['run_id']} is damaged ({err}); `soda-bench check "
+            f"--results {store.path.parent} --repair` resets the run so that it is redone",
+        ) from None
     stats, trace = agent.run_episode(record=True)
     if not trace.decisions:
         return None
@@ -173,11 +210,11 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
 
 
 def _gng_prototypes(store: Store, gng_seed: int) -> np.ndarray:
-    blob = store.artifact(f"gng-{gng_seed}.npz")
+    name = f"gng-{gng_seed}.npz"
+    blob = store.artifact(name)
     if blob is None:
-        raise ValueError(f"the store has no GNG for seed {gng_seed}")
-    with np.load(io.BytesIO(blob)) as data:
-        return data["prototypes"]
+        raise StoreError(store.path, f"holds no GNG for seed {gng_seed} (artifact {name})")
+    return gng_prototypes(blob, name=name, store_path=store.path)
 
 
 def plot(results: str | Path) -> list[Path]:
@@ -421,8 +458,8 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
     if (results / "learned_a1.mp4").is_file():
         lines += ["Video of the learned A1 episode: `learned_a1.mp4`.", ""]
     out = results / "report.md"
-    out.write_text("\n".join(lines))
-    (results / "summary.json").write_text(json.dumps(s, indent=2, default=str))
+    atomic.write_text(out, "\n".join(lines))
+    atomic.write_text(results / "summary.json", json.dumps(s, indent=2, default=str))
     return out
 
 

@@ -1,5 +1,6 @@
 """The experiment pipeline: GNGs (cached), the runs of a config on a backend, the store,
-resume. What one run does is in :mod:`.runs`."""
+resume. What one run does is in :mod:`.runs`; how batches reach workers and come back, in
+:mod:`.driver`."""
 
 from __future__ import annotations
 
@@ -12,11 +13,14 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from .. import atomic
 from ..agents.gng import gng_config, load_gng
 from ..envs.layouts import load_layout
+from ..errors import StoreError
 from .config import ExperimentConfig, config_from_json
+from .driver import run_batches, run_jobs
 from .runs import DB_NAME, RunSpec
-from .store import LEARNED_EPISODE, RESULTS_VERSION, Store
+from .store import LEARNED_EPISODE, RESULTS_VERSION, DirectoryLock, Store, check_writable_dir
 
 
 def default_cache_dir() -> Path:
@@ -40,45 +44,46 @@ def gng_path(cfg: ExperimentConfig, gng_seed: int, cache_dir: Path) -> Path:
     return cache_dir / "gng" / f"{cfg.gng_config}-s{gng_seed}-{gng_cache_key(cfg, gng_seed)}.npz"
 
 
-def _train_gng_job(args: tuple[str, int, str]) -> str:
+def _train_gng_job(args: tuple[str, int], report: object = None) -> bytes:
+    """Train one GNG in a worker; its file's bytes come back to the driver, which caches and
+    stores them (no worker needs the driver's cache directory)."""
+    import tempfile
+
     from .gng_train import train_feature_map
 
-    cfg_json, seed, out = args
+    cfg_json, seed = args
     cfg = config_from_json(cfg_json)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the walk statistics record it; the report says it
-        train_feature_map(
-            config=cfg.gng_config,
-            seed=seed,
-            steps=cfg.gng_steps,
-            layout=cfg.layout,
-            out=out,
-            progress=False,
-        )
-    return out
+    with tempfile.TemporaryDirectory(prefix="soda-bench-gng-") as tmp:
+        out = Path(tmp) / "gng.npz"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the walk statistics record it; the report says it
+            train_feature_map(
+                config=cfg.gng_config,
+                seed=seed,
+                steps=cfg.gng_steps,
+                layout=cfg.layout,
+                out=out,
+                progress=False,
+            )
+        return out.read_bytes()
 
 
 # ---------------------------------------------------------------------- the pipeline
-def plan(cfg: ExperimentConfig, out: Path, cache_dir: Path) -> list[RunSpec]:
-    db = str(out / DB_NAME)
+def plan(cfg: ExperimentConfig) -> list[RunSpec]:
     cfg_json = cfg.to_json()
-    specs = []
-    for condition in cfg.conditions:
-        for g in cfg.gng_seeds():
-            for r in range(cfg.runs_per_gng):
-                specs.append(
-                    RunSpec(
-                        run_id=f"{condition}-g{g}-r{r}",
-                        condition=condition,
-                        gng_seed=g,
-                        run_index=r,
-                        run_seed=cfg.run_seed(g, r),
-                        gng_path=str(gng_path(cfg, g, cache_dir)),
-                        db_path=db,
-                        config_json=cfg_json,
-                    )
-                )
-    return specs
+    return [
+        RunSpec(
+            run_id=f"{condition}-g{g}-r{r}",
+            condition=condition,
+            gng_seed=g,
+            run_index=r,
+            run_seed=cfg.run_seed(g, r),
+            config_json=cfg_json,
+        )
+        for condition in cfg.conditions
+        for g in cfg.gng_seeds()
+        for r in range(cfg.runs_per_gng)
+    ]
 
 
 def open_store(cfg: ExperimentConfig, out: Path) -> Store:
@@ -98,16 +103,18 @@ def open_store(cfg: ExperimentConfig, out: Path) -> Store:
             )
     elif version != str(RESULTS_VERSION):
         store.close()
-        raise ValueError(
-            f"{out} holds results of soda_bench results version {version or 1}; this soda_bench "
+        raise StoreError(
+            out,
+            f"holds results of soda_bench results version {version or 1}; this soda_bench "
             f"makes version {RESULTS_VERSION}, whose runs would not continue them (see "
-            "CHANGELOG.md); give another --out, or rerun into an empty one"
+            "CHANGELOG.md); give another --out, or rerun into an empty one",
         )
     elif known != cfg.config_hash():
         store.close()
-        raise ValueError(
-            f"{out} holds results of another experiment config (hash {known}, this one "
-            f"{cfg.config_hash()}); give another --out, or the same config to resume"
+        raise StoreError(
+            out,
+            f"holds results of another experiment config (hash {known}, this one "
+            f"{cfg.config_hash()}); give another --out, or the same config to resume",
         )
     return store
 
@@ -122,16 +129,20 @@ def reproduce(
     command: str | None = None,
 ) -> dict[str, Any]:
     """Run the whole experiment into ``out`` (resuming whatever is there), then write the
-    figures, the report and the video."""
+    figures, the report and the video.
+
+    Raises :class:`~soda_bench.errors.Interrupted` on Ctrl-C and
+    :class:`~soda_bench.errors.RunFailed` when a run fails; either way what was committed is
+    kept and the same call resumes. A second process on the same ``out`` is refused at once.
+    """
     from .backends import get_backend
     from .sb3 import is_sb3
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_writable_dir(out, what="results directory (--out)")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     t0 = time.perf_counter()
-    specs = plan(cfg, out, cache)
-    with open_store(cfg, out) as store:
+    specs = plan(cfg)
+    with DirectoryLock(out), open_store(cfg, out) as store:
         store.ensure_runs(
             {
                 "run_id": s.run_id,
@@ -145,61 +156,73 @@ def reproduce(
             }
             for s in specs
         )
-        backend = get_backend(cfg.backend, workers=cfg.workers)
-        missing = sorted(
-            {
-                s.gng_path
-                for s in specs
-                if not Path(s.gng_path).is_file()
-                and store.artifact(f"gng-{s.gng_seed}.npz") is None
-            }
-        )
-        if missing:
-            seeds = {s.gng_path: s.gng_seed for s in specs}
-            jobs = [(cfg.to_json(), seeds[p], p) for p in missing]
-            print(f"[reproduce] training {len(jobs)} GNG(s) into {cache / 'gng'}", flush=True)
-            backend.map(_train_gng_job, jobs)
-        _record_gngs(store, specs)
+        seeds = sorted({s.gng_seed for s in specs})
+        missing = [g for g in seeds if store.artifact(f"gng-{g}.npz") is None]
+        to_train = [g for g in missing if not gng_path(cfg, g, cache).is_file()]
+        if to_train:  # before any run starts: a cache that cannot be written fails now
+            check_writable_dir(cache, what="GNG cache directory (--cache)")
+            check_writable_dir(cache / "gng", what="GNG cache directory (--cache)")
         # Longest runs first, so that no core idles at the end while one long run finishes:
         # an SB3 step costs ~10x a SODA step, and A0 runs use their whole episode budget.
         pending = sorted(
             (s for s in specs if not store.run_finished(s.run_id)),
             key=lambda s: 0 if is_sb3(s.condition) else (1 if s.condition == "A0" else 2),
         )
-        left = {r: t - d for r, d, t, _ in store.progress() if t > 0}
-        soda_left = sum(left.get(s.run_id, 0) for s in pending)
-        print(
-            f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do "
-            f"(at most {soda_left} SODA episodes; SB3 runs: "
-            f"{sum(1 for s in pending if s.run_id not in left)}) on {backend.describe()}",
-            flush=True,
-        )
-        if pending:
-            store.delete_artifact(LEARNED_EPISODE)  # it follows the final Q-tables
-            backend.run_agents(pending, store=store, progress=progress)
+        backend = get_backend(cfg.backend, workers=cfg.workers)
+        if to_train or pending:  # forked now, before any thread of the progress bar
+            backend.start(max(len(to_train), len(pending)))
+        try:
+            if to_train:
+                print(
+                    f"[reproduce] training {len(to_train)} GNG(s) into {cache / 'gng'}",
+                    flush=True,
+                )
+                networks = run_jobs(
+                    backend,
+                    _train_gng_job,
+                    [(cfg.to_json(), g) for g in to_train],
+                    describe=lambda job: f"GNG training (seed {job[1]})",
+                    logs=out / "logs",
+                )
+                for g, blob in zip(to_train, networks, strict=True):
+                    atomic.write_bytes(gng_path(cfg, g, cache), blob)
+            _record_gngs(store, cfg, missing, cache)
+            left = {r: t - d for r, d, t, _ in store.progress() if t > 0}
+            soda_left = sum(left.get(s.run_id, 0) for s in pending)
+            print(
+                f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do "
+                f"(at most {soda_left} SODA episodes; SB3 runs: "
+                f"{sum(1 for s in pending if s.run_id not in left)}) on {backend.describe()}",
+                flush=True,
+            )
+            if pending:
+                store.delete_artifact(LEARNED_EPISODE)  # it follows the final Q-tables
+                run_batches(
+                    pending, store=store, backend=backend, progress=progress, logs=out / "logs"
+                )
+        finally:
+            backend.shutdown()
         store.set_meta("last_reproduce_seconds", f"{time.perf_counter() - t0:.1f}")
         if command:
             store.set_meta("command", command)
-    result: dict[str, Any] = {"out": str(out), "runs": len(specs)}
-    if outputs:
-        from .report import write_outputs
+        result: dict[str, Any] = {"out": str(out), "runs": len(specs)}
+        if outputs:  # under the lock: a second process must not rewrite them meanwhile
+            from .report import write_outputs
 
-        result.update(write_outputs(out, video_frames=cfg.video_frames, command=command))
+            result.update(write_outputs(out, video_frames=cfg.video_frames, command=command))
     return result
 
 
-def _record_gngs(store: Store, specs: list[RunSpec]) -> None:
+def _record_gngs(store: Store, cfg: ExperimentConfig, seeds: list[int], cache: Path) -> None:
     """Copy each GNG (file and statistics) into the store once. Workers, figures and reports
     read the GNG from the store, so a rebuilt cache can never swap a run's features."""
     seen: dict[int, dict[str, Any]] = {}
     known = store.artifact("gngs.json")
     if known is not None:
         seen = {int(k): v for k, v in json.loads(known).items()}
-    for s in specs:
-        name = f"gng-{s.gng_seed}.npz"
-        if store.artifact(name) is not None:
-            continue
-        f = load_gng(s.gng_path)
-        seen[s.gng_seed] = {"path": s.gng_path, **f.meta}
-        store.put_artifact(name, Path(s.gng_path).read_bytes())
+    for g in seeds:
+        path = gng_path(cfg, g, cache)
+        f = load_gng(path)
+        seen[g] = {"path": str(path), **f.meta}
+        store.put_artifact(f"gng-{g}.npz", path.read_bytes())
     store.put_artifact("gngs.json", json.dumps(seen, sort_keys=True))

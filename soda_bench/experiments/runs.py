@@ -1,18 +1,23 @@
-"""What one run does, in whichever worker process runs it.
+"""What one run does, in whichever worker process (or Ray node) runs it.
 
-A run is one (agent, GNG seed, run index). A SODA run restores its last checkpoint from the
-store, plays the remaining episodes and commits them in batches together with a new
-checkpoint, so that a run killed at any moment resumes where its last batch ended and ends with
-exactly the episodes an uninterrupted run has: the same ones, bit for bit (episode starts are
-seeded by (run seed, episode), the learner's RNG state is in the checkpoint). A
-stable-baselines3 run trains from its seed and commits all its episodes when it ends.
+A run is one (agent, GNG seed, run index). Workers never open the store or the results
+directory: the driver sends a :class:`Batch` (the run, its GNG's prototypes, its last
+checkpoint) and gets back a :class:`BatchResult` (the next ``checkpoint_every`` episodes and the
+checkpoint after them), which it commits in one transaction. So a run killed at any moment
+resumes where its last committed batch ended and ends with exactly the episodes an
+uninterrupted run has: the same ones, bit for bit (episode starts are seeded by (run seed,
+episode), the learner's RNG state is in the checkpoint). A stable-baselines3 run is one batch:
+it trains from its seed and returns all its episodes when it ends.
 """
 
 from __future__ import annotations
 
 import io
 import json
+from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,9 +26,9 @@ from ..agents.features import FeatureMap
 from ..agents.soda import SodaAgent
 from ..envs.config import MazeConfig
 from ..envs.scan_env import ScanEnv
+from ..errors import StoreError
 from .config import config_from_json
 from .sb3 import is_sb3, train_sb3
-from .store import Store
 
 DB_NAME = "results.sqlite"
 
@@ -35,9 +40,29 @@ class RunSpec:
     gng_seed: int
     run_index: int
     run_seed: int
-    gng_path: str
-    db_path: str
     config_json: str
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A run's next batch, as a worker gets it: everything it needs, no paths."""
+
+    spec: RunSpec
+    prototypes: np.ndarray  # the run's GNG, as the store holds it
+    episodes_done: int
+    checkpoint: bytes | None
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch played: episode rows (``store.EPISODE_COLUMNS``) and the checkpoint
+    after them."""
+
+    run_id: str
+    rows: list[tuple[Any, ...]]
+    checkpoint: bytes
+    episodes_done: int
+    finished: bool
 
 
 def pack_checkpoint(agent: SodaAgent) -> bytes:
@@ -82,88 +107,96 @@ def _episode_row(
     )
 
 
-def run_agent(spec: RunSpec, *, stop_after: int | None = None) -> int:
-    """Play a run's remaining episodes into the store; returns the episodes it played.
-    ``stop_after`` (tests) stops after that many episodes, as a kill would."""
+# A worker keeps the agents of its last few runs, so that the next batch of a run it just
+# played continues the same agent (its caches warm) instead of rebuilding it from the
+# checkpoint; the result is the same either way (tests/test_experiments.py).
+_AGENTS: OrderedDict[str, tuple[SodaAgent, bytes]] = OrderedDict()
+_KEEP_AGENTS = 4
+
+
+def _agent_for(batch: Batch) -> SodaAgent:
+    spec = batch.spec
+    kept = _AGENTS.pop(spec.run_id, None)
+    if kept is not None and batch.checkpoint is not None and kept[1] == batch.checkpoint:
+        _AGENTS[spec.run_id] = kept
+        return kept[0]
     cfg = config_from_json(spec.config_json)
-    with Store(spec.db_path) as store:
-        features = stored_features(store, spec.gng_seed)
     env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
     agent = SodaAgent(
         env,
-        features,
+        FeatureMap(batch.prototypes),
         condition=spec.condition,
         sarsa=cfg.sarsa,
         options=cfg.options,
         seed=spec.run_seed,
     )
-    played = 0
-    with Store(spec.db_path) as store:
-        if store.run_finished(spec.run_id):
-            return 0
-        done, blob = store.run_state(spec.run_id)
-        if blob is not None:
-            agent.load_state_dict(unpack_checkpoint(blob))
-        if agent.episodes_done != done:
-            raise RuntimeError(
-                f"run {spec.run_id}: checkpoint covers {agent.episodes_done} episodes, "
-                f"the store {done}"
-            )
-        batch: list[tuple[Any, ...]] = []
-        budget = cfg.budget_steps or None
-        while agent.episodes_done < cfg.episodes:
-            st, _ = agent.run_episode()
-            batch.append(
-                _episode_row(
-                    spec,
-                    st.episode,
-                    st.return_,
-                    st.steps,
-                    st.decisions,
-                    st.collisions,
-                    st.success,
-                    st.truncated,
-                    st.wall_time,
-                )
-            )
-            played += 1
-            last = agent.episodes_done >= cfg.episodes or (
-                budget is not None and agent.steps_done >= budget
-            )
-            if len(batch) >= cfg.checkpoint_every or last:
-                store.commit_batch(
-                    spec.run_id, batch, pack_checkpoint(agent), agent.episodes_done, finished=last
-                )
-                batch = []
-            if last or (stop_after is not None and played >= stop_after):
-                break
-    return played
+    if batch.checkpoint is not None:
+        try:
+            agent.load_state_dict(unpack_checkpoint(batch.checkpoint))
+        except Exception as err:  # a damaged store: say which run, and how to recover
+            raise StoreError(
+                DB_NAME,
+                f"the checkpoint of run {spec.run_id} is damaged ({err}); "
+                "`soda-bench check --results DIR --repair` resets the run so that it is redone",
+            ) from None
+    if agent.episodes_done != batch.episodes_done:
+        raise StoreError(
+            DB_NAME,
+            f"run {spec.run_id}: its checkpoint covers {agent.episodes_done} episodes, the store "
+            f"{batch.episodes_done}; `soda-bench check --results DIR --repair` resets the run",
+        )
+    return agent
 
 
-def run_spec(spec: RunSpec) -> int:
-    """The job of one run: a SODA agent or a stable-baselines3 agent."""
-    return run_sb3(spec) if is_sb3(spec.condition) else run_agent(spec)
-
-
-def run_sb3(spec: RunSpec) -> int:
-    """An SB3 experiment run: train, then commit all its episodes in one transaction."""
+def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> BatchResult:
+    """Play a run's next batch: ``checkpoint_every`` episodes of a SODA run (fewer at its end),
+    or a whole SB3 run (``report`` is called now and then with its primitive steps)."""
+    if is_sb3(batch.spec.condition):
+        return _train_sb3(batch, report)
+    spec = batch.spec
     cfg = config_from_json(spec.config_json)
-    with Store(spec.db_path) as store:
-        if store.run_finished(spec.run_id):
-            return 0
-        features = stored_features(store, spec.gng_seed)
+    agent = _agent_for(batch)
+    rows: list[tuple[Any, ...]] = []
+    budget = cfg.budget_steps or None
+    last = False
+    while not last and len(rows) < cfg.checkpoint_every:
+        st, _ = agent.run_episode()
+        rows.append(
+            _episode_row(
+                spec,
+                st.episode,
+                st.return_,
+                st.steps,
+                st.decisions,
+                st.collisions,
+                st.success,
+                st.truncated,
+                st.wall_time,
+            )
+        )
+        last = agent.episodes_done >= cfg.episodes or (
+            budget is not None and agent.steps_done >= budget
+        )
+    checkpoint = pack_checkpoint(agent)
+    if last:
+        _AGENTS.pop(spec.run_id, None)
+    else:
+        _AGENTS[spec.run_id] = (agent, checkpoint)
+        while len(_AGENTS) > _KEEP_AGENTS:
+            _AGENTS.popitem(last=False)
+    return BatchResult(spec.run_id, rows, checkpoint, agent.episodes_done, last)
 
-    def report(steps: int) -> None:
-        with Store(spec.db_path) as store:
-            store.set_steps_done(spec.run_id, steps)
 
+def _train_sb3(batch: Batch, report: Callable[[int], None] | None) -> BatchResult:
+    spec = batch.spec
+    cfg = config_from_json(spec.config_json)
     episodes = train_sb3(
         spec.condition,
         layout=cfg.layout,
         seed=spec.run_seed,
         budget_steps=cfg.budget_steps,
         max_episode_steps=cfg.max_episode_steps,
-        gng_path=features,
+        gng_path=FeatureMap(batch.prototypes),
         options=cfg.options,
         gamma=cfg.sarsa.gamma,
         report=report,
@@ -182,15 +215,22 @@ def run_sb3(spec: RunSpec) -> int:
         )
         for i, e in enumerate(episodes)
     ]
-    with Store(spec.db_path) as store:
-        store.commit_batch(spec.run_id, rows, b"", len(rows), finished=True)
-    return len(rows)
+    return BatchResult(spec.run_id, rows, b"", len(rows), True)
 
 
-def stored_features(store: Store, gng_seed: int) -> FeatureMap:
-    """The feature map of GNG ``gng_seed`` as the store holds it."""
-    blob = store.artifact(f"gng-{gng_seed}.npz")
-    if blob is None:
-        raise ValueError(f"{store.path} holds no GNG for seed {gng_seed}")
-    with np.load(io.BytesIO(blob)) as data:
-        return FeatureMap(data["prototypes"])
+def gng_prototypes(blob: bytes, *, name: str, store_path: str | Path) -> np.ndarray:
+    """The prototypes of a stored GNG file's bytes (artifact ``name`` of the store at
+    ``store_path``), or a StoreError that says so."""
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as data:
+            W = np.array(data["prototypes"], dtype=np.float64)
+        if W.ndim != 2 or len(W) == 0 or not np.isfinite(W).all():
+            raise ValueError(f"prototypes of shape {W.shape} or not finite")
+    except Exception as err:
+        why = f"{type(err).__name__}: {err}".splitlines()[0][:120]
+        raise StoreError(
+            store_path,
+            f"its artifact {name} is not a readable GNG file ({why}); the runs of that GNG "
+            "cannot be resumed or reported: rerun into an empty directory",
+        ) from None
+    return W

@@ -13,7 +13,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ..agents.checks import check_int, check_layout
+from ..errors import ConfigError, StoreError
+
 REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
+MAX_ENVS = 1024  # n_envs of a hyperparameter entry: environments stepped side by side
+MAX_SB3_SEED = 2**32 - 1  # SB3 seeds numpy's legacy global generator, which takes 32 bits
 
 # agent name -> (SB3 class, action space of the env it learns on)
 SB3_AGENTS: dict[str, tuple[str, str]] = {
@@ -33,7 +38,10 @@ def baselines_dir() -> Path:
     for p in (pkg / "baselines", pkg.parent / "baselines"):
         if p.is_dir():
             return p
-    raise FileNotFoundError("the baselines/ hyperparameter files are missing from this install")
+    raise StoreError(
+        pkg / "baselines",
+        "the baselines/ hyperparameter files are missing from this install; reinstall soda_bench",
+    )
 
 
 def sb3_env_id(layout: str) -> str:
@@ -44,19 +52,66 @@ def sb3_env_id(layout: str) -> str:
     return ENV_IDS.get(layout, ENV_IDS["tmaze"])
 
 
-def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
-    """The YAML entry for ``agent`` on ``env_id`` (rl-zoo style keys, see baselines/README)."""
-    import yaml
+def check_agent(agent: Any) -> str:
+    """``agent`` if it names an SB3 agent, else a ConfigError listing them."""
+    if not isinstance(agent, str) or agent not in SB3_AGENTS:
+        raise ConfigError(f"unknown SB3 agent {agent!r}; available: {sorted(SB3_AGENTS)}")
+    return agent
 
-    if agent not in SB3_AGENTS:
-        raise ValueError(f"unknown SB3 agent {agent!r}; available: {sorted(SB3_AGENTS)}")
+
+def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
+    """The YAML entry for ``agent`` on ``env_id`` (rl-zoo style keys, see baselines/README).
+
+    The file is read like an experiment file (UTF-8, a key given twice refused) and the entry
+    checked: a mapping of names to values, ``policy`` a string, ``n_envs`` a count. Names
+    SB3 does not know are refused when a run builds its model (:func:`check_hyperparams`).
+    """
+    from .config import load_yaml_strict, yaml_problem
+
+    check_agent(agent)
     algo, space = SB3_AGENTS[agent]
     path = baselines_dir() / f"{algo.lower()}.yml"
-    table = yaml.safe_load(path.read_text()) or {}
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as err:
+        raise StoreError(path, f"cannot be read ({err.strerror or err})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    try:
+        table = load_yaml_strict(text) or {}
+    except Exception as err:  # yaml.YAMLError, or RecursionError for absurd nesting
+        raise ConfigError(f"{path}: not valid YAML ({yaml_problem(err)})") from None
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of env ids to entries")
     key = env_id if space == "discrete" else f"{env_id}/{space}"
     if key not in table:
-        raise ValueError(f"{path} has no entry {key!r} for agent {agent!r}; it has {sorted(table)}")
-    return dict(table[key])
+        raise ConfigError(
+            f"{path} has no entry {key!r} for agent {agent!r}; it has {sorted(map(str, table))}"
+        )
+    entry = table[key]
+    if not isinstance(entry, dict) or not all(isinstance(k, str) for k in entry):
+        raise ConfigError(f"{path}: entry {key!r} must be a mapping of hyperparameter names")
+    if not isinstance(entry.get("policy", "MlpPolicy"), str):
+        raise ConfigError(f"{path}: entry {key!r}: policy={entry['policy']!r}; use a name")
+    if "n_envs" in entry:
+        check_int("n_envs", entry["n_envs"], lo=1, hi=MAX_ENVS, what=f" ({path}, entry {key!r})")
+    return dict(entry)
+
+
+def check_hyperparams(agent: str, params: dict[str, Any], model_class: Any) -> None:
+    """Refuse hyperparameter names ``model_class`` (the SB3 algorithm) does not take: SB3
+    would raise a bare TypeError from deep inside its constructor."""
+    import inspect
+
+    taken = set(inspect.signature(model_class.__init__).parameters) - {"self", "env", "seed"}
+    taken -= {"device", "verbose"}  # set by the runner
+    unknown = sorted(set(params) - taken)
+    if unknown:
+        algo, _ = SB3_AGENTS[agent]
+        raise ConfigError(
+            f"{baselines_dir() / (algo.lower() + '.yml')}: unknown {algo} hyperparameter(s) "
+            f"{unknown} for agent {agent!r}; {algo} takes {sorted(taken)}"
+        )
 
 
 def make_env(
@@ -74,7 +129,7 @@ def make_env(
 
     from ..wrappers import SodaOptionsEnv
 
-    _, space = SB3_AGENTS[agent]
+    _, space = SB3_AGENTS[check_agent(agent)]
     env_id = sb3_env_id(layout)
     kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
     if space == "continuous":
@@ -82,7 +137,7 @@ def make_env(
     env = gym.make(env_id, **kwargs)
     if space == "options":
         if features is None:
-            raise ValueError(f"agent {agent!r} needs a GNG")
+            raise ConfigError(f"agent {agent!r} needs a GNG (a GNG file or a FeatureMap)")
         env = SodaOptionsEnv(env, features, options=options, gamma=gamma)
     return env
 
@@ -164,6 +219,14 @@ def train_sb3(
     """Train one SB3 agent; return its finished episodes (dicts of the episode metrics).
     ``gng_path`` (a file or a FeatureMap) is needed by the options agents; ``report``, if
     given, is called now and then with the primitive steps trained so far."""
+    check_agent(agent)
+    check_layout(layout)
+    seed = check_int("seed", seed, lo=0, hi=MAX_SB3_SEED, what=" (SB3 seeds are 32-bit)")
+    budget_steps = check_int("budget_steps", budget_steps, lo=1, hi=10**12)
+    max_episode_steps = check_int("max_episode_steps", max_episode_steps, lo=1)
+    if SB3_AGENTS[agent][1] == "options" and gng_path is None:
+        raise ConfigError(f"agent {agent!r} needs a GNG: give gng_path (a GNG file or FeatureMap)")
+
     import stable_baselines3 as sb3
     import torch
 
@@ -172,8 +235,8 @@ def train_sb3(
     params = hyperparams(agent, sb3_env_id(layout))
     policy = params.pop("policy", "MlpPolicy")
     n_envs = params.pop("n_envs", 1)
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"n_envs={n_envs!r} in the {agent} hyperparameters: use an integer >= 1")
+    n_envs = check_int("n_envs", n_envs, lo=1, hi=MAX_ENVS, what=f" (the {agent} hyperparameters)")
+    check_hyperparams(agent, params, getattr(sb3, algo))
 
     def one_env() -> Any:
         return make_env(agent, layout, max_episode_steps, gng_path, options=options, gamma=gamma)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import time
 from dataclasses import asdict, fields
 from pathlib import Path
@@ -12,15 +13,34 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..agents.checks import check_bool, check_int, check_layout, shown
 from ..agents.features import FeatureMap
 from ..agents.gng import load_gng
 from ..agents.options import OptionConfig
 from ..agents.sarsa import SarsaConfig
-from ..agents.soda import EpisodeStats, EpisodeTrace, SodaAgent
-from ..envs.config import MazeConfig
+from ..agents.soda import CONDITIONS, EpisodeStats, EpisodeTrace, SodaAgent
+from ..atomic import atomic_path, write_text, write_with
+from ..envs.config import NUM_BEAMS, MazeConfig
 from ..envs.scan_env import ScanEnv
+from ..errors import ConfigError, StoreError
 
 EPISODE_FIELDS = [f.name for f in fields(EpisodeStats)]
+
+
+def _output_dir(out: Any) -> Path:
+    """``out`` as a folder the run's files can be written to (made if missing)."""
+    if not isinstance(out, (str, Path)) or not str(out).strip():
+        raise ConfigError(f"out={shown(out)} is not allowed; use a folder path")
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise StoreError(path, "is a file; give a folder for the run's files")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StoreError(path, f"cannot be created ({err.strerror or err})") from None
+    if not os.access(path, os.W_OK):
+        raise StoreError(path, "cannot be written (the folder is not writable)")
+    return path
 
 
 def train_agent(
@@ -37,20 +57,25 @@ def train_agent(
 ) -> list[EpisodeStats]:
     """Train one agent; write ``episodes.csv``, ``q_table.npz``, ``last_episode.json`` and
     ``run.json`` (the config) under ``out``."""
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r} is not allowed; use an integer >= 1")
+    # Everything is checked before the first episode: bad values, the GNG file, the layout
+    # and the output folder.
+    episodes = check_int("episodes", episodes, lo=1)
+    if not isinstance(condition, str) or condition not in CONDITIONS:
+        raise ConfigError(f"condition={condition!r} is not allowed; use one of {CONDITIONS}")
+    progress = check_bool("progress", progress)
+    maze = check_layout(layout)
+    layout = str(layout)
+    out = _output_dir(out)
     gng_file = load_gng(gng)
     trained_in = gng_file.meta.get("layout")
     if trained_in is not None and trained_in != layout:
-        raise ValueError(
+        raise ConfigError(
             f"the GNG {str(gng)!r} was trained in layout {trained_in!r}, not {layout!r}; "
             f"train one in {layout!r} with soda-bench gng train --layout {layout}"
         )
-    features = FeatureMap(gng_file.gng.W)
-    env = ScanEnv(MazeConfig(layout=layout))
+    features = FeatureMap(gng_file.gng.W, beams=NUM_BEAMS)
+    env = ScanEnv(MazeConfig(layout=maze))
     agent = SodaAgent(env, features, condition=condition, sarsa=sarsa, options=options, seed=seed)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     run_info = {
         "condition": condition,
         "gng": str(gng),
@@ -63,14 +88,17 @@ def train_agent(
         "options": asdict(agent.runner.config),
         "soda_bench": __version__,
     }
-    (out / "run.json").write_text(json.dumps(run_info, indent=2))
+    # Every file is written whole or not at all (a temporary file, then a rename): a killed
+    # run leaves the previous run's files, never half of a new one.
+    write_text(out / "run.json", json.dumps(run_info, indent=2))
     from tqdm.auto import tqdm
 
     history: list[EpisodeStats] = []
     trace: EpisodeTrace | None = None
     t0 = time.perf_counter()
     with (
-        (out / "episodes.csv").open("w", newline="") as fh,
+        atomic_path(out / "episodes.csv") as csv_tmp,
+        csv_tmp.open("w", newline="") as fh,
         tqdm(
             total=episodes, desc=f"{condition} seed {seed}", unit="ep", disable=not progress
         ) as bar,
@@ -88,10 +116,15 @@ def train_agent(
                 decisions=stats.decisions,
             )
             bar.update()
-    np.savez(out / "q_table.npz", Q=agent.Q, condition=np.array(condition), seed=np.array(seed))
-    (out / "last_episode.json").write_text(json.dumps(_trace_json(trace, history[-1]), indent=1))
+
+    def q_table(tmp: Path) -> None:
+        with tmp.open("wb") as qfh:  # a file object: np.savez appends no ".npz"
+            np.savez(qfh, Q=agent.Q, condition=np.array(condition), seed=np.array(seed))
+
+    write_with(out / "q_table.npz", q_table)
+    write_text(out / "last_episode.json", json.dumps(_trace_json(trace, history[-1]), indent=1))
     run_info["wall_seconds"] = time.perf_counter() - t0
-    (out / "run.json").write_text(json.dumps(run_info, indent=2))
+    write_text(out / "run.json", json.dumps(run_info, indent=2))
     return history
 
 

@@ -3,20 +3,27 @@
 Every write is one transaction: a batch of episode rows goes in together with the agent's
 checkpoint at the end of the batch, so the store never holds episodes the checkpoint does not
 cover, and a process killed at any moment leaves either the whole batch or none of it (SQLite's
-journal guarantees the rest). WAL mode lets many worker processes append while one reads.
+journal guarantees the rest). Only the driver writes (:mod:`.driver`), and it holds the
+directory's lock (:class:`DirectoryLock`) while it does; readers (report, plot, compare) may
+read at the same time (WAL mode).
+
+Every SQLite error is raised as a :class:`~soda_bench.errors.StoreError` naming the file and
+pointing to ``soda-bench check``: a damaged store is the user's to repair, not a traceback.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import time
 from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from ..errors import StoreError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (
@@ -82,17 +89,110 @@ EPISODE_COLUMNS = (
 )
 
 
-class Store:
-    """A handle on ``results.sqlite``; cheap to open in every worker."""
+def _store_error(path: Path, err: sqlite3.Error) -> StoreError:
+    text = str(err)
+    if "readonly" in text or "read-only" in text:
+        problem = f"cannot be written ({text}): make it writable, or give another --out"
+    elif isinstance(err, sqlite3.DatabaseError) and not isinstance(err, sqlite3.OperationalError):
+        problem = (
+            f"is damaged or not a soda_bench results store (SQLite: {text}); "
+            f"`soda-bench check --results {path.parent}` says what can be recovered"
+        )
+    else:
+        problem = f"SQLite error: {text}"
+    return StoreError(path, problem)
 
-    def __init__(self, path: str | Path) -> None:
+
+class _Rows:
+    """A query's rows, all read inside the error translation (SQLite reads pages lazily, so a
+    damaged page may only show while iterating)."""
+
+    def __init__(self, cur: sqlite3.Cursor) -> None:
+        self.description = cur.description
+        self.rowcount = cur.rowcount
+        self._rows = cur.fetchall()
+
+    def fetchone(self) -> Any:
+        return self._rows[0] if self._rows else None
+
+    def fetchall(self) -> list[Any]:
+        return self._rows
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter(self._rows)
+
+
+class _Connection:
+    """``sqlite3.Connection``'s execute family, with errors as StoreErrors naming the file."""
+
+    def __init__(self, path: Path, conn: sqlite3.Connection) -> None:
+        self.path, self._conn = path, conn
+
+    def execute(self, sql: str, args: Any = ()) -> _Rows:
+        try:
+            return _Rows(self._conn.execute(sql, args))
+        except sqlite3.Error as err:
+            raise _store_error(self.path, err) from None
+
+    def executemany(self, sql: str, rows: Iterable[Any]) -> _Rows:
+        try:
+            return _Rows(self._conn.executemany(sql, rows))
+        except sqlite3.Error as err:
+            raise _store_error(self.path, err) from None
+
+    def executescript(self, sql: str) -> None:
+        try:
+            self._conn.executescript(sql)
+        except sqlite3.Error as err:
+            raise _store_error(self.path, err) from None
+
+    def close(self) -> None:
+        self._conn.close()
+
+
+class Store:
+    """A handle on ``results.sqlite``.
+
+    ``create=False`` (readers: report, plot, compare, check) refuses a directory with no store
+    instead of creating an empty one.
+    """
+
+    def __init__(self, path: str | Path, *, create: bool = True) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.conn = sqlite3.connect(self.path, timeout=120.0, isolation_level=None)
-        self.conn.execute("PRAGMA journal_mode=WAL")
-        self.conn.execute("PRAGMA synchronous=NORMAL")
-        self.conn.execute("PRAGMA busy_timeout=120000")
-        self.conn.executescript(SCHEMA)
+        if not create and not self.path.is_file():
+            where = self.path.parent
+            raise StoreError(
+                self.path,
+                "no results store here"
+                + ("" if where.is_dir() else f" ({where} is not a directory)")
+                + f"; run `soda-bench reproduce --out {where} ...` first",
+            )
+        if create:
+            check_writable_dir(self.path.parent, what="results directory")
+        try:
+            raw = sqlite3.connect(self.path, timeout=120.0, isolation_level=None)
+        except sqlite3.Error as err:
+            raise _store_error(self.path, err) from None
+        self.conn = _Connection(self.path, raw)
+        try:
+            self.conn.execute("PRAGMA busy_timeout=120000")
+            if create:
+                self.conn.execute("PRAGMA journal_mode=WAL")
+                self.conn.execute("PRAGMA synchronous=NORMAL")
+                self.conn.executescript(SCHEMA)
+            else:
+                self.conn.execute("SELECT count(*) FROM sqlite_master")  # a header check
+                tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master")}
+                missing = {"meta", "runs", "episodes", "artifacts"} - tables
+                if missing:
+                    raise StoreError(
+                        self.path,
+                        f"is a SQLite file but not a soda_bench results store (no table "
+                        f"{', '.join(sorted(missing))})",
+                    )
+        except BaseException:
+            raw.close()
+            raise
 
     def close(self) -> None:
         self.conn.close()
@@ -104,7 +204,7 @@ class Store:
         self.close()
 
     @contextmanager
-    def transaction(self) -> Iterator[sqlite3.Connection]:
+    def transaction(self) -> Iterator[_Connection]:
         self.conn.execute("BEGIN IMMEDIATE")
         try:
             yield self.conn
@@ -173,18 +273,33 @@ class Store:
         *,
         finished: bool = False,
     ) -> None:
-        """Episode rows, the checkpoint after them and the new count, atomically."""
+        """Episode rows, the checkpoint after them and the new count, atomically. The batch
+        must continue the run where the store has it (``episodes_done - len(episodes)``)."""
         with self.transaction() as c:
             c.executemany(
                 f"INSERT INTO episodes ({', '.join(EPISODE_COLUMNS)}) VALUES "
                 f"({', '.join('?' * len(EPISODE_COLUMNS))})",
                 episodes,
             )
-            c.execute(
+            updated = c.execute(
                 "UPDATE runs SET episodes_done = ?, checkpoint = ?,"
-                " started = COALESCE(started, ?), finished = ? WHERE run_id = ?",
-                (episodes_done, checkpoint, time.time(), time.time() if finished else None, run_id),
-            )
+                " started = COALESCE(started, ?), finished = ?"
+                " WHERE run_id = ? AND episodes_done = ? AND finished IS NULL",
+                (
+                    episodes_done,
+                    checkpoint,
+                    time.time(),
+                    time.time() if finished else None,
+                    run_id,
+                    episodes_done - len(episodes),
+                ),
+            ).rowcount
+            if updated != 1:  # rolled back: a batch that does not continue the run
+                raise StoreError(
+                    self.path,
+                    f"run {run_id}: a batch ending at episode {episodes_done} does not continue "
+                    "the stored run (is another process writing this store?)",
+                )
 
     # ------------------------------------------------------------------ reading
     def progress(self) -> list[tuple[str, int, int, bool]]:
@@ -230,3 +345,86 @@ class Store:
     def config_json(self) -> dict[str, Any] | None:
         text = self.meta("config")
         return None if text is None else json.loads(text)
+
+
+def check_writable_dir(path: str | Path, *, what: str) -> Path:
+    """``path`` as a directory this process can write (created if need be), or a StoreError
+    naming it: before any run starts, not hours into one."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise StoreError(path, f"the {what} is a file, not a directory; give a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StoreError(path, f"the {what} cannot be created ({err.strerror or err})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise StoreError(path, f"the {what} is not writable; make it writable or give another")
+    return path
+
+
+# Lock descriptors this process holds. A forked worker closes its copies at once: the flock
+# belongs to the open file, so a worker that outlived a killed driver would otherwise keep
+# the directory locked.
+_HELD: set[int] = set()
+
+
+def _close_held_locks_in_child() -> None:
+    for fd in _HELD:
+        with suppress(OSError):
+            os.close(fd)
+    _HELD.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_held_locks_in_child)
+
+
+class DirectoryLock:
+    """An exclusive lock on a results directory, held while a process writes its store: a
+    second ``reproduce`` into the same directory is refused at once, naming the holder.
+
+    ``flock`` on ``DIR/.lock``; the kernel releases it when the holder dies, so a killed run
+    never leaves a stale lock behind.
+    """
+
+    NAME = ".lock"
+
+    def __init__(self, directory: str | Path) -> None:
+        self.directory = Path(directory)
+        self._fd: int | None = None
+
+    def acquire(self) -> DirectoryLock:
+        import fcntl
+
+        path = self.directory / self.NAME
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as err:
+            raise StoreError(path, f"cannot be created ({err.strerror or err})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise StoreError(
+                self.directory,
+                f"results directory is in use by PID {holder} (another soda-bench writing "
+                "it); wait for it to end, or give another --out",
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self._fd = fd
+        _HELD.add(fd)
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            _HELD.discard(self._fd)
+            os.close(self._fd)  # closing the descriptor drops the flock
+            self._fd = None
+
+    def __enter__(self) -> DirectoryLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()

@@ -1,0 +1,177 @@
+"""``soda-bench check``: is a results store whole, and what would a repair redo?
+
+SQLite's own integrity check, then the store's consistency: the config and its hash, the
+results version, every GNG artifact, and for every run that its episode rows are exactly
+episodes 0..n-1 of its count, that its checkpoint loads and covers that count, and that a run
+marked finished has its episodes. A run that fails is reported with what is wrong; ``repair``
+resets it (its episodes deleted, its checkpoint and finish cleared) so that the next
+``reproduce`` redoes it from the start, the only state that is certainly consistent.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import StoreError
+from .config import config_from_json
+from .runs import DB_NAME, unpack_checkpoint
+from .store import RESULTS_VERSION, DirectoryLock, Store
+
+
+@dataclass
+class CheckResult:
+    path: Path
+    problems: list[str] = field(default_factory=list)  # whole-store problems
+    bad_runs: dict[str, str] = field(default_factory=dict)  # run id -> what is wrong
+    runs: int = 0
+    finished: int = 0
+    episodes: int = 0
+    repaired: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems and not self.bad_runs
+
+
+def _check_gngs(store: Store, seeds: set[int], problems: list[str]) -> None:
+    for g in sorted(seeds):
+        name = f"gng-{g}.npz"
+        blob = store.artifact(name)
+        if blob is None:
+            continue  # trained and stored by the next reproduce
+        try:
+            with np.load(io.BytesIO(blob)) as data:
+                W = np.asarray(data["prototypes"])
+            if W.ndim != 2 or W.shape[0] < 1 or not np.isfinite(W).all():
+                raise ValueError(f"prototypes of shape {W.shape}, or not finite")
+        except Exception as err:
+            problems.append(
+                f"artifact {name} is damaged ({err}): runs of GNG seed {g} cannot be "
+                f"resumed; delete the results directory's runs of that seed, or start over"
+            )
+
+
+def check(results: str | Path, *, repair: bool = False) -> CheckResult:
+    """Check the store of ``results``; with ``repair``, reset every inconsistent run."""
+    db = Path(results) / DB_NAME
+    out = CheckResult(db)
+    lock = DirectoryLock(db.parent).acquire() if repair else None  # no writer meanwhile
+    try:
+        store = Store(db, create=False)
+    except StoreError as err:
+        if lock is not None:
+            lock.release()
+        if not db.is_file():
+            raise
+        out.problems.append(err.problem)
+        return out
+    try:
+        try:
+            rows = store.conn.execute("PRAGMA integrity_check").fetchall()
+        except StoreError as err:
+            rows = [(err.problem,)]
+        if [r[0] for r in rows] != ["ok"]:
+            detail = "; ".join(str(r[0]) for r in rows[:3])
+            out.problems.append(
+                f"SQLite integrity check failed ({detail}): move the file away and rerun "
+                "(every run is redone), or try `sqlite3 results.sqlite .recover`"
+            )
+            return out
+        text = store.meta("config")
+        cfg = None
+        if text is None:
+            out.problems.append("no experiment config in the store: not a soda_bench store")
+        else:
+            try:
+                cfg = config_from_json(text)
+            except Exception as err:
+                out.problems.append(f"the stored experiment config is damaged ({err})")
+        version = store.meta("results_version")
+        if version != str(RESULTS_VERSION):
+            out.problems.append(
+                f"results version {version or 1}, this soda_bench makes {RESULTS_VERSION}: "
+                "its runs cannot be continued; rerun into an empty directory"
+            )
+        if cfg is not None and store.meta("config_hash") != cfg.config_hash():
+            out.problems.append("the stored config hash does not match the stored config")
+        counts = {
+            r[0]: (int(r[1]), int(r[2]), int(r[3]))
+            for r in store.conn.execute(
+                "SELECT run_id, COUNT(*), MIN(episode), MAX(episode) FROM episodes GROUP BY run_id"
+            )
+        }
+        runs = store.conn.execute(
+            "SELECT run_id, condition, gng_seed, episodes_target, episodes_done, checkpoint,"
+            " finished FROM runs ORDER BY run_id"
+        ).fetchall()
+        _check_gngs(store, {int(r[2]) for r in runs}, out.problems)
+        out.runs = len(runs)
+        for run_id, _condition, _g, target, done, blob, finished in runs:
+            n, lo, hi = counts.get(run_id, (0, 0, -1))
+            out.episodes += n
+            out.finished += finished is not None
+            problem = None
+            if n != done or (n and (lo != 0 or hi != n - 1)):
+                problem = f"{n} episode rows for {done} episodes committed"
+            elif finished is not None and n == 0 and target > 0:  # an SB3 run may have none
+                problem = "marked finished with no episodes"
+            elif target > 0 and done > target:
+                problem = f"{done} episodes, more than its target {target}"
+            elif target > 0 and done > 0:  # a SODA run: its checkpoint must cover its episodes
+                try:
+                    state = unpack_checkpoint(blob or b"")
+                    covered = int(state["episodes_done"])
+                except Exception as err:
+                    problem = f"its checkpoint is damaged ({type(err).__name__}: {err})"
+                else:
+                    if covered != done:
+                        problem = f"its checkpoint covers {covered} episodes, the store {done}"
+            if problem is not None:
+                out.bad_runs[run_id] = problem
+        if repair and out.bad_runs and not out.problems:
+            with store.transaction() as c:
+                for run_id in out.bad_runs:
+                    c.execute("DELETE FROM episodes WHERE run_id = ?", (run_id,))
+                    c.execute(
+                        "UPDATE runs SET episodes_done = 0, checkpoint = NULL, started = NULL,"
+                        " finished = NULL WHERE run_id = ?",
+                        (run_id,),
+                    )
+                    c.execute("DELETE FROM meta WHERE key = ?", (f"steps_done:{run_id}",))
+            out.repaired = sorted(out.bad_runs)
+    finally:
+        store.close()
+        if lock is not None:
+            lock.release()
+    return out
+
+
+def format_check(result: CheckResult) -> str:
+    lines = [
+        f"{result.path}: {result.runs} runs ({result.finished} finished), "
+        f"{result.episodes} episodes"
+    ]
+    lines += [f"  problem: {p}" for p in result.problems]
+    lines += [f"  run {r}: {why}" for r, why in result.bad_runs.items()]
+    if result.problems:
+        lines.append(
+            "  recover: the store cannot be repaired in place; move "
+            f"{result.path} away and run the same reproduce command (every run is redone)"
+        )
+    elif result.ok:
+        lines.append("  ok: the store is whole; reproduce resumes it as it is")
+    elif result.repaired:
+        lines.append(
+            f"  repaired: reset {len(result.repaired)} run(s) ({', '.join(result.repaired)}); "
+            "the next reproduce redoes them from the start"
+        )
+    elif result.bad_runs and not result.problems:
+        lines.append(
+            f"  recover: `soda-bench check --results {result.path.parent} --repair` resets "
+            f"the {len(result.bad_runs)} run(s) above; the next reproduce redoes them"
+        )
+    return "\n".join(lines)

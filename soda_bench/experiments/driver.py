@@ -1,0 +1,249 @@
+"""The driver: the one process that writes the results store.
+
+It sends each pending run's next batch to a backend (:mod:`.backends`), commits each batch
+that comes back in one transaction together with the run's new checkpoint, and sends the run's
+next batch to the worker that just played it (its agent is still warm there). Workers never
+open the store, so the results directory can be where only the driver sees it.
+
+Faults end cleanly:
+
+* Ctrl-C (or SIGTERM) stops every worker at once; what was committed is kept, nothing
+  half-done is (a batch in flight is dropped and replayed on resume), and
+  :class:`~soda_bench.errors.Interrupted` says how many runs are complete.
+* A run that raises, or whose worker dies, stops the experiment: no queued run starts, the
+  runs in flight commit their current batch and stop, the traceback goes to
+  ``DIR/logs/errors.log`` and :class:`~soda_bench.errors.RunFailed` names the run and the cause.
+
+Either way the same command resumes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from ..errors import Interrupted, RunFailed
+from .backends import Event, Failure, Job, LocalBackend, RayBackend
+from .runs import Batch, BatchResult, RunSpec, gng_prototypes, play_batch
+from .store import Store
+
+_POLL = 0.5  # s between progress reads
+Backend = LocalBackend | RayBackend
+
+
+class _Progress:
+    """Overall and per-run progress with episodes/s and the time left, from the store."""
+
+    def __init__(self, store: Store, run_ids: list[str], enabled: bool) -> None:
+        from tqdm.auto import tqdm
+
+        self.store, self.run_ids = store, set(run_ids)
+        rows = store.progress()
+        self.total = sum(t for _, _, t, _ in rows)  # SB3 runs (target 0) count when they end
+        self.start_done = sum(_done(d, t, f) for _, d, t, f in rows)
+        self.t0 = time.perf_counter()
+        cfg = store.config_json() or {}
+        self.budget = int(cfg.get("budget_steps", 0))
+        self.bar = tqdm(
+            total=self.total,
+            initial=self.start_done,
+            unit="ep",
+            disable=not enabled,
+            desc="episodes",
+            dynamic_ncols=True,
+        )
+
+    def update(self) -> None:
+        rows = self.store.progress()
+        done = sum(_done(d, t, f) for _, d, t, f in rows)
+        self.bar.update(done - self.bar.n)
+        running = [
+            f"{r} {d}/{t}" for r, d, t, f in rows if r in self.run_ids and not f and 0 < d < t
+        ]
+        for r, _, t, f in rows:  # SB3 runs (no episode target) publish primitive steps instead
+            if t == 0 and not f and r in self.run_ids:
+                steps = self.store.steps_done(r)
+                if steps is not None:
+                    running.append(f"{r} {steps / 1e6:.2f}M/{self.budget / 1e6:.2f}M steps")
+        rate = (done - self.start_done) / max(time.perf_counter() - self.t0, 1e-9)
+        left = (self.total - done) / rate if rate > 0 else float("inf")
+        self.bar.set_postfix_str(
+            f"{rate:.1f} ep/s, ~{_fmt_time(left)} left | "
+            + " ".join(running[:4])
+            + (" ..." if len(running) > 4 else "")
+        )
+
+    def close(self) -> None:
+        self.update()
+        self.bar.close()
+
+
+def _done(done: int, target: int, finished: bool) -> int:
+    """Episodes a run counts for in the bar: all of its target once it has finished (a run
+    under a step budget may end before its target)."""
+    return target if finished else min(done, target)
+
+
+def _fmt_time(s: float) -> str:
+    if s == float("inf"):
+        return "?"
+    h, rem = divmod(int(s), 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}h{m:02d}m" if h else f"{m}m{sec:02d}s"
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a scheduler ending the job, ``kill``) stops the driver as Ctrl-C does."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def _no_interrupts() -> Iterator[None]:
+    """More Ctrl-Cs while the workers are being stopped change nothing (and orphan none)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _log_failure(logs: Path | None, what: str, cause: Failure | str) -> str:
+    """Append a failure's traceback to ``logs/errors.log``; the path, for the message."""
+    if logs is None:
+        return ""
+    logs.mkdir(parents=True, exist_ok=True)
+    path = logs / "errors.log"
+    text = cause.traceback if isinstance(cause, Failure) else f"{cause}\n"
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {what}\n{text}\n")
+    return f" (traceback in {path})"
+
+
+def _failed(what: str, ev: Event, logs: Path | None) -> RunFailed:
+    cause = ev.value
+    summary = cause.summary if isinstance(cause, Failure) else str(cause)
+    where = _log_failure(logs, what, cause)
+    return RunFailed(f"{what} failed: {summary}{where}; run the same command to resume")
+
+
+def run_jobs(
+    backend: Backend,
+    fn: Job,
+    items: list[Any],
+    *,
+    describe: Callable[[Any], str],
+    logs: Path | None = None,
+) -> list[Any]:
+    """``[fn(item) for item in items]`` on the backend, in order; the first failure stops the
+    rest (:class:`RunFailed`), Ctrl-C stops all (:class:`Interrupted`)."""
+    results: dict[int, Any] = {}
+    queue = deque(enumerate(items))
+    inflight: dict[int, int] = {}
+    failure: RunFailed | None = None
+    try:
+        with _sigterm_as_interrupt():
+            while (queue and failure is None) or inflight:
+                while failure is None and queue and backend.free_slots() > 0:
+                    i, item = queue.popleft()
+                    inflight[backend.submit(fn, item)] = i
+                for ev in backend.poll(_POLL):
+                    if ev.kind == "progress":
+                        continue
+                    i = inflight.pop(ev.task)
+                    if ev.kind == "done":
+                        results[i] = ev.value
+                    elif failure is None:
+                        failure = _failed(describe(items[i]), ev, logs)
+    except KeyboardInterrupt:
+        with _no_interrupts():
+            backend.shutdown(kill=True)
+        raise Interrupted("interrupted; run the same command to resume") from None
+    if failure is not None:
+        raise failure
+    return [results[i] for i in range(len(items))]
+
+
+def run_batches(
+    specs: list[RunSpec],
+    *,
+    store: Store,
+    backend: Backend,
+    progress: bool,
+    logs: Path | None = None,
+) -> None:
+    """Play the runs ``specs`` to their end, batch by batch, committing each batch."""
+    prototypes = {
+        g: gng_prototypes(
+            store.artifact(f"gng-{g}.npz") or b"", name=f"gng-{g}.npz", store_path=store.path
+        )
+        for g in sorted({s.gng_seed for s in specs})
+    }
+    queue = deque(specs)  # longest first: the caller's order
+    inflight: dict[int, RunSpec] = {}
+    failure: RunFailed | None = None
+
+    def submit(spec: RunSpec, worker: int | None = None) -> None:
+        done, checkpoint = store.run_state(spec.run_id)
+        batch = Batch(spec, prototypes[spec.gng_seed], done, checkpoint)
+        inflight[backend.submit(play_batch, batch, worker=worker)] = spec
+
+    bar = _Progress(store, [s.run_id for s in specs], progress)
+    try:
+        with _sigterm_as_interrupt():
+            while (queue and failure is None) or inflight:
+                while failure is None and queue and backend.free_slots() > 0:
+                    submit(queue.popleft())
+                for ev in backend.poll(_POLL):
+                    spec = inflight[ev.task]
+                    if ev.kind == "progress":  # an SB3 run's primitive steps so far
+                        store.set_steps_done(spec.run_id, int(ev.value))
+                        continue
+                    del inflight[ev.task]
+                    if ev.kind != "done":
+                        if failure is None:
+                            failure = _failed(f"run {spec.run_id}", ev, logs)
+                        continue
+                    result: BatchResult = ev.value
+                    store.commit_batch(
+                        result.run_id,
+                        result.rows,
+                        result.checkpoint,
+                        result.episodes_done,
+                        finished=result.finished,
+                    )
+                    if not result.finished and failure is None:
+                        submit(spec, worker=ev.worker)
+                bar.update()
+    except KeyboardInterrupt:
+        with _no_interrupts():
+            backend.shutdown(kill=True)
+            bar.close()
+        rows = store.progress()
+        complete = sum(1 for *_, finished in rows if finished)
+        raise Interrupted(
+            f"interrupted: {complete} of {len(rows)} runs complete; run the same command to resume"
+        ) from None
+    bar.close()
+    if failure is not None:
+        raise failure

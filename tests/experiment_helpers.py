@@ -1,0 +1,27 @@
+"""A tiny experiment config and readers of its store, shared by the experiment tests."""
+
+from pathlib import Path
+
+from soda_bench.experiments.config import PRESETS, with_overrides
+from soda_bench.experiments.runs import DB_NAME
+from soda_bench.experiments.store import Store
+
+TINY = {
+    "name": "tiny",
+    "n_gngs": 1,
+    "gng_steps": 3000,
+    "runs_per_gng": 2,
+    "episodes": 6,
+    "max_episode_steps": 300,
+    "checkpoint_every": 2,
+    "video_frames": 8,
+}
+
+
+def tiny(**kw):
+    return with_overrides(PRESETS["smoke"], {**TINY, **kw})
+
+
+def rows(out):
+    with Store(Path(out) / DB_NAME) as s:
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in s.episodes()]
