@@ -40,6 +40,9 @@ def start(args):
         args,
         env=env,
         start_new_session=True,  # its own process group: signals reach it and its workers
+        # A shell's background job ignores SIGINT, and the child would inherit that: give it
+        # the default, so that Python turns SIGINT into KeyboardInterrupt as in a terminal.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,

@@ -124,7 +124,7 @@ def _reset_kernel(flat_world, states, raw, ranges, book, mask, obs, floats, flag
 
 @_jit
 def _step_kernel(
-    flat_world, states, raw, ranges, book, actions, max_steps, obs, floats, flags, pose
+    actions, flat_world, states, raw, ranges, book, max_steps, obs, floats, flags, pose
 ):
     """One step of every sub-env, next-step autoreset included (a sub-env whose episode ended
     on the previous step starts its next one and ignores its action). Returns how many
@@ -342,6 +342,17 @@ class MazeVectorEnv(VectorEnv):
         # copy=False: the one set of output blocks every call fills, and the step's returns
         # (row views of them) built once.
         self._blocks = self._new_blocks()
+        # The step kernel's arguments after the actions: the state, and with copy=False the
+        # output blocks too (numba's dispatch cost is per argument; the tuple is free).
+        self._state_args = (
+            self._flat_world,
+            self._states,
+            self._raw,
+            self._ranges,
+            self._book,
+            self._limit,
+        )
+        self._shared_args = (*self._state_args, *self._blocks)
         self._step_out = (
             self._blocks[0],
             self._blocks[1][_REWARD],
@@ -481,17 +492,18 @@ class MazeVectorEnv(VectorEnv):
                 self._bad_action(actions, int(np.flatnonzero((a < 0) | (a >= NUM_ACTIONS))[0]))
             for i in np.flatnonzero(self._book[:, _DONE]):
                 self._draw_start(i)
-        obs, floats, flags, pose = self._new_blocks() if self.copy else self._blocks
-        ended = _step_kernel(
-            self._flat_world, self._states, self._raw, self._ranges, self._book, a,
-            self._limit, obs, floats, flags, pose,
-        )  # fmt: skip
+        if not self.copy:  # every argument but the actions prebuilt: one star-call
+            ended = _step_kernel(a, *self._shared_args)
+            if ended < 0:
+                self._bad_action(actions, -ended - 1)
+            self._pending = ended > 0
+            out = self._step_out
+            return out[0], out[1], out[2], out[3], out[4].copy()
+        obs, floats, flags, pose = self._new_blocks()
+        ended = _step_kernel(a, *self._state_args, obs, floats, flags, pose)
         if ended < 0:
             self._bad_action(actions, -ended - 1)
         self._pending = ended > 0
-        if not self.copy:
-            out = self._step_out
-            return out[0], out[1], out[2], out[3], out[4].copy()
         return (
             obs,
             floats[_REWARD],
