@@ -17,6 +17,9 @@ Sections (``soda-bench bench [SECTION ...]``):
   step.
 * ``compile``: first-call compile time in a process with an empty numba cache, and in a second
   process that reuses it.
+* ``runner`` (only when named): a small experiment through the whole runner on the local pool
+  and on Ray with 1 and 2 workers: primitive steps/s, the share of the wall time the agents
+  computed (parallel efficiency), and the driver's cost per committed batch.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -41,6 +45,7 @@ from .envs.registration import ENV_IDS
 from .errors import ConfigError
 
 SECTIONS = ("env", "vector", "agent", "compile")
+OPTIONAL_SECTIONS = ("runner",)  # minutes, and Ray: run only when named
 FLOOR = "mujoco floor (kinematics+collision+180 rays)"
 # The speed targets of the compiled fast path, as ratios to the floor (docs/speed.md), by the
 # start of a row's name.
@@ -210,9 +215,11 @@ def _check_bench_args(
         raise ConfigError(f"sections={shown(sections)} is not allowed; use a list of {SECTIONS}")
     if not sections:
         raise ConfigError(f"sections={shown(sections)} is not allowed; give some of {SECTIONS}")
-    unknown = [s for s in sections if s not in SECTIONS]
+    unknown = [s for s in sections if s not in SECTIONS + OPTIONAL_SECTIONS]
     if unknown:
-        raise ConfigError(f"unknown bench sections {unknown}; use some of {SECTIONS}")
+        raise ConfigError(
+            f"unknown bench sections {unknown}; use some of {SECTIONS + OPTIONAL_SECTIONS}"
+        )
     for name, value in counts.items():
         hi = MAX_ROUNDS if name == "rounds" else MAX_STEPS
         check_int(name, value, lo=1, hi=hi)
@@ -300,6 +307,8 @@ def bench(
             variants[f"{condition} primitive step all-in (Python reference)"] = _agent_runner(
                 features, condition, python_agent_steps, seed, compiled=False
             )
+    if "runner" in sections:
+        extra["runner"] = runner_scaling(seed=seed)
     for run in variants.values():  # warm up (and compile)
         run()
     samples: dict[str, list[float]] = {name: [] for name in variants}
@@ -328,6 +337,66 @@ def bench(
     }
 
 
+# The runner section's experiment: 8 runs of 150 episodes (A0 and A1 on one GNG), small
+# enough for minutes on each backend, long enough that start-up is a small share.
+RUNNER_OVERRIDES = {"name": "scaling", "runs_per_gng": 4, "episodes": 150, "video_frames": 0}
+RUNNER_BACKENDS = (("local", 1), ("local", 2), ("ray", 1), ("ray", 2))
+
+
+def runner_scaling(*, seed: int = 0) -> list[dict[str, Any]]:
+    """The same small experiment through the whole runner on each of ``RUNNER_BACKENDS``: its
+    wall time, primitive steps/s, parallel efficiency (agent seconds over wall seconds and
+    workers) and the driver's milliseconds per committed batch. Ray rows are left out where
+    Ray is not installed."""
+    import importlib.util
+
+    from .experiments.config import PRESETS, with_overrides
+    from .experiments.runner import reproduce
+    from .experiments.runs import DB_NAME
+    from .experiments.store import Store
+
+    cfg = with_overrides(PRESETS["smoke"], {**RUNNER_OVERRIDES, "seed": seed})
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="soda-bench-runner-") as tmp:
+        cache = Path(tmp) / "cache"
+        reproduce(  # trains the GNG once, and loads the compiled code
+            with_overrides(cfg, {"episodes": 1}), Path(tmp) / "warm", cache_dir=cache,
+            progress=False, outputs=False,
+        )  # fmt: skip
+        for backend, workers in RUNNER_BACKENDS:
+            if backend == "ray" and importlib.util.find_spec("ray") is None:
+                continue
+            out = Path(tmp) / f"{backend}-{workers}"
+            t = time.perf_counter()
+            result = reproduce(
+                with_overrides(cfg, {"backend": backend, "workers": workers}), out,
+                cache_dir=cache, progress=False, outputs=False,
+            )  # fmt: skip
+            wall = time.perf_counter() - t
+            if backend == "ray":
+                import ray
+
+                ray.shutdown()  # the next row starts its own instance with its own CPUs
+            with Store(out / DB_NAME, create=False) as store:
+                steps, agent_s = store.conn.execute(
+                    "SELECT SUM(steps), SUM(wall_time) FROM episodes"
+                ).fetchone()
+            driver = result["driver"]
+            rows.append(
+                {
+                    "backend": backend,
+                    "workers": workers,
+                    "wall_s": wall,
+                    "steps": int(steps),
+                    "steps_per_s": steps / wall,
+                    "efficiency": agent_s / (wall * workers),
+                    "batches": int(driver["batches"]),
+                    "driver_ms_per_batch": 1e3 * driver["commit_seconds"] / driver["batches"],
+                }
+            )
+    return rows
+
+
 def format_table(result: dict[str, Any]) -> str:
     lines = [
         f"soda-bench bench: layout={result['layout']} steps={result['steps']} "
@@ -349,6 +418,21 @@ def format_table(result: dict[str, Any]) -> str:
             f"{g['seconds']:.1f} s, {g['us_per_step']:.2f} µs per walk step "
             f"({g['ratio']:.3f} × floor)"
         )
+    if "runner" in result:
+        lines.append(
+            f"runner: {RUNNER_OVERRIDES['runs_per_gng'] * 2} runs x "
+            f"{RUNNER_OVERRIDES['episodes']} episodes (smoke GNG), whole reproduce each"
+        )
+        lines.append(
+            f"{'backend':10s} {'workers':>7s} {'wall s':>7s} {'steps/s':>10s} "
+            f"{'efficiency':>10s} {'batches':>7s} {'driver ms/batch':>15s}"
+        )
+        for r in result["runner"]:
+            lines.append(
+                f"{r['backend']:10s} {r['workers']:7d} {r['wall_s']:7.1f} "
+                f"{r['steps_per_s']:10.0f} {r['efficiency']:10.2f} {r['batches']:7d} "
+                f"{r['driver_ms_per_batch']:15.2f}"
+            )
     if "compile" in result:
         c = result["compile"]
         lines.append(

@@ -274,9 +274,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="speed figures against the raw MuJoCo floor, in interleaved rounds",
         description="Sections: env (core and Gymnasium steps, both casters, physics), vector "
         "(the native vector env per robot-step), agent (A0/A1 primitive steps all-in, GNG "
-        "training), compile (numba compile time, cold and cached). Default: all.",
+        "training), compile (numba compile time, cold and cached). Default: all of these. "
+        "runner (only when named): a small experiment through the runner on the local pool "
+        "and on Ray, 1 and 2 workers: steps/s, parallel efficiency, driver ms per batch.",
     )
-    p.add_argument("sections", nargs="*", metavar="SECTION", help="env, vector, agent, compile")
+    p.add_argument(
+        "sections", nargs="*", metavar="SECTION", help="env, vector, agent, compile; runner"
+    )
     p.add_argument("--layout", default="tmaze")
     p.add_argument("--steps", type=_positive_int, default=5000, help="env steps per round")
     p.add_argument("--physics-steps", type=_positive_int, default=500)

@@ -24,6 +24,7 @@ from ..errors import ConfigError
 
 Job = Callable[[Any, Callable[[Any], None]], Any]
 _KILL_WAIT = 1.5  # s a stopped worker gets to exit before it is killed
+_RAY_RETRIES = 5  # attempts of a Ray task after its worker or node is lost
 
 
 @dataclass(frozen=True)
@@ -206,17 +207,25 @@ class RayBackend:
         self.ray = ray
         if not ray.is_initialized():
             address = os.environ.get("RAY_ADDRESS")
+            # Without RAY_ADDRESS, a fresh local instance ("local"): ray.init() alone would
+            # join any cluster `ray start` left running on this machine.
             kwargs: dict[str, Any] = (
-                {"address": address} if address else {"num_cpus": _workers(workers)}
+                {"address": address}
+                if address
+                else {"address": "local", "num_cpus": _workers(workers)}
             )
             ray.init(ignore_reinit_error=True, log_to_driver=False, **kwargs)
         self.workers = workers
-        self._remote = ray.remote(_ray_call)
+        # A task whose worker or node is lost is run again elsewhere, from the same batch
+        # inputs, so its result is the one the lost attempt would have returned; an exception
+        # the task raises is not retried (it would raise again).
+        self._remote = ray.remote(max_retries=_RAY_RETRIES, retry_exceptions=False)(_ray_call)
         self._refs: dict[Any, int] = {}
         self._next_task = 0
 
     def describe(self) -> str:
-        return f"ray, {self._cpus()} CPUs"
+        nodes = sum(1 for n in self.ray.nodes() if n.get("Alive"))
+        return f"ray, {nodes} node(s), {self._cpus()} CPUs"
 
     def _cpus(self) -> int:
         return max(1, int(self.ray.cluster_resources().get("CPU", 1)))

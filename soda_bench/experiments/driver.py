@@ -191,8 +191,9 @@ def run_batches(
     backend: Backend,
     progress: bool,
     logs: Path | None = None,
-) -> None:
-    """Play the runs ``specs`` to their end, batch by batch, committing each batch."""
+) -> dict[str, float]:
+    """Play the runs ``specs`` to their end, batch by batch, committing each batch. Returns
+    the driver's own cost: batches committed and seconds spent committing them."""
     prototypes = {
         g: gng_prototypes(
             store.artifact(f"gng-{g}.npz") or b"", name=f"gng-{g}.npz", store_path=store.path
@@ -202,6 +203,7 @@ def run_batches(
     queue = deque(specs)  # longest first: the caller's order
     inflight: dict[int, RunSpec] = {}
     failure: RunFailed | None = None
+    cost = {"batches": 0, "commit_seconds": 0.0}
 
     def submit(spec: RunSpec, worker: int | None = None) -> None:
         done, checkpoint = store.run_state(spec.run_id)
@@ -225,6 +227,7 @@ def run_batches(
                             failure = _failed(f"run {spec.run_id}", ev, logs)
                         continue
                     result: BatchResult = ev.value
+                    t = time.perf_counter()
                     store.commit_batch(
                         result.run_id,
                         result.rows,
@@ -232,6 +235,8 @@ def run_batches(
                         result.episodes_done,
                         finished=result.finished,
                     )
+                    cost["commit_seconds"] += time.perf_counter() - t
+                    cost["batches"] += 1
                     if not result.finished and failure is None:
                         submit(spec, worker=ev.worker)
                 bar.update()
@@ -247,3 +252,4 @@ def run_batches(
     bar.close()
     if failure is not None:
         raise failure
+    return cost

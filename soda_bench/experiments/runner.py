@@ -195,17 +195,21 @@ def reproduce(
                 f"{sum(1 for s in pending if s.run_id not in left)}) on {backend.describe()}",
                 flush=True,
             )
+            cost: dict[str, float] = {}
             if pending:
                 store.delete_artifact(LEARNED_EPISODE)  # it follows the final Q-tables
-                run_batches(
+                cost = run_batches(
                     pending, store=store, backend=backend, progress=progress, logs=out / "logs"
                 )
+                if cost["batches"]:
+                    ms = 1e3 * cost["commit_seconds"] / cost["batches"]
+                    store.set_meta("driver_ms_per_batch", f"{ms:.3f}")
         finally:
             backend.shutdown()
         store.set_meta("last_reproduce_seconds", f"{time.perf_counter() - t0:.1f}")
         if command:
             store.set_meta("command", command)
-        result: dict[str, Any] = {"out": str(out), "runs": len(specs)}
+        result: dict[str, Any] = {"out": str(out), "runs": len(specs), "driver": cost}
         if outputs:  # under the lock: a second process must not rewrite them meanwhile
             from .report import write_outputs
 
