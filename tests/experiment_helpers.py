@@ -1,5 +1,6 @@
 """A tiny experiment config and readers of its store, shared by the experiment tests."""
 
+import sqlite3
 from pathlib import Path
 
 from soda_bench.experiments.config import PRESETS, with_overrides
@@ -25,3 +26,14 @@ def tiny(**kw):
 def rows(out):
     with Store(Path(out) / DB_NAME) as s:
         return [{k: v for k, v in r.items() if k != "wall_time"} for r in s.episodes()]
+
+
+def episodes_in(db):
+    """Episodes committed to the store ``db`` so far (0 while it is not there, or busy)."""
+    if not Path(db).exists():
+        return 0
+    try:
+        with sqlite3.connect(db, timeout=5) as c:
+            return c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+    except sqlite3.Error:
+        return 0

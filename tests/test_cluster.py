@@ -6,7 +6,6 @@ import os
 import shutil
 import signal
 import socket
-import sqlite3
 import subprocess
 import sys
 import tempfile
@@ -14,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from experiment_helpers import TINY, rows, tiny
+from experiment_helpers import TINY, episodes_in, rows, tiny
 
 from soda_bench.experiments.check import check
 from soda_bench.experiments.runner import reproduce
@@ -81,12 +80,8 @@ def test_a_two_node_cluster_gives_the_local_store_and_survives_a_node_kill(clust
     killed_at = None
     deadline = time.time() + 600
     while proc.poll() is None and time.time() < deadline:
-        if killed_at is None and db.exists():
-            try:
-                with sqlite3.connect(db, timeout=5) as c:
-                    n = c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
-            except sqlite3.Error:
-                n = 0
+        if killed_at is None:
+            n = episodes_in(db)
             if n >= 30:
                 pid = _raylet_of("node_b")
                 assert pid is not None, "node B's raylet is not running"

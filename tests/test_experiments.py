@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from experiment_helpers import TINY, rows, tiny
+from experiment_helpers import TINY, episodes_in, rows, tiny
 
 from soda_bench.errors import StoreError
 from soda_bench.experiments.config import (
@@ -231,14 +231,9 @@ def test_kill_minus_9_and_the_same_command_again(finished, cache, tmp_path):
     deadline = time.time() + 120
     done = 0
     while time.time() < deadline and proc.poll() is None:
-        if db.exists():
-            try:
-                with sqlite3.connect(db, timeout=5) as c:
-                    done = c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
-            except sqlite3.OperationalError:
-                done = 0
-            if done >= 20:
-                break
+        done = episodes_in(db)
+        if done >= 20:
+            break
         time.sleep(0.05)
     assert proc.poll() is None, "the run finished before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its workers, mid-write

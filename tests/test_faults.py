@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from experiment_helpers import TINY, rows, tiny
+from experiment_helpers import TINY, episodes_in, rows, tiny
 
 from soda_bench.cli import main
 from soda_bench.errors import RunFailed, StoreError
@@ -49,18 +49,10 @@ def start(args):
     )
 
 
-def episodes_in(db):
-    try:
-        with sqlite3.connect(db, timeout=5) as c:
-            return c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
-    except sqlite3.Error:
-        return 0
-
-
 def wait_for(proc, db, episodes, timeout=120):
     deadline = time.time() + timeout
     while time.time() < deadline and proc.poll() is None:
-        if Path(db).exists() and episodes_in(db) >= episodes:
+        if episodes_in(db) >= episodes:
             return
         time.sleep(0.05)
     assert proc.poll() is None, "the experiment ended before the fault could be injected"
