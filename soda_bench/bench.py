@@ -337,17 +337,18 @@ def bench(
     }
 
 
-# The runner section's experiment: 8 runs of 150 episodes (A0 and A1 on one GNG), small
+# The runner section's experiment: 8 runs of 400 episodes (A0 and A1 on one GNG), small
 # enough for minutes on each backend, long enough that start-up is a small share.
-RUNNER_OVERRIDES = {"name": "scaling", "runs_per_gng": 4, "episodes": 150, "video_frames": 0}
+RUNNER_OVERRIDES = {"name": "scaling", "runs_per_gng": 4, "episodes": 400, "video_frames": 0}
 RUNNER_BACKENDS = (("local", 1), ("local", 2), ("ray", 1), ("ray", 2))
 
 
 def runner_scaling(*, seed: int = 0) -> list[dict[str, Any]]:
     """The same small experiment through the whole runner on each of ``RUNNER_BACKENDS``: its
-    wall time, primitive steps/s, parallel efficiency (agent seconds over wall seconds and
-    workers) and the driver's milliseconds per committed batch. Ray rows are left out where
-    Ray is not installed."""
+    wall time, the time to its first committed batch (the backend's and workers' start
+    included), primitive steps/s over the whole and after that first batch, parallel
+    efficiency (agent seconds over wall seconds and workers) and the driver's milliseconds per
+    committed batch. Ray rows are left out where Ray is not installed."""
     import importlib.util
 
     from .experiments.config import PRESETS, with_overrides
@@ -367,7 +368,7 @@ def runner_scaling(*, seed: int = 0) -> list[dict[str, Any]]:
             if backend == "ray" and importlib.util.find_spec("ray") is None:
                 continue
             out = Path(tmp) / f"{backend}-{workers}"
-            t = time.perf_counter()
+            t, t_wall = time.perf_counter(), time.time()
             result = reproduce(
                 with_overrides(cfg, {"backend": backend, "workers": workers}), out,
                 cache_dir=cache, progress=False, outputs=False,
@@ -381,14 +382,18 @@ def runner_scaling(*, seed: int = 0) -> list[dict[str, Any]]:
                 steps, agent_s = store.conn.execute(
                     "SELECT SUM(steps), SUM(wall_time) FROM episodes"
                 ).fetchone()
+                first = store.conn.execute("SELECT MIN(started) FROM runs").fetchone()[0]
+            startup = first - t_wall  # backend start, worker start, first batch played
             driver = result["driver"]
             rows.append(
                 {
                     "backend": backend,
                     "workers": workers,
                     "wall_s": wall,
+                    "first_batch_s": startup,
                     "steps": int(steps),
                     "steps_per_s": steps / wall,
+                    "steady_steps_per_s": steps / max(wall - startup, 1e-9),
                     "efficiency": agent_s / (wall * workers),
                     "batches": int(driver["batches"]),
                     "driver_ms_per_batch": 1e3 * driver["commit_seconds"] / driver["batches"],
@@ -424,13 +429,15 @@ def format_table(result: dict[str, Any]) -> str:
             f"{RUNNER_OVERRIDES['episodes']} episodes (smoke GNG), whole reproduce each"
         )
         lines.append(
-            f"{'backend':10s} {'workers':>7s} {'wall s':>7s} {'steps/s':>10s} "
-            f"{'efficiency':>10s} {'batches':>7s} {'driver ms/batch':>15s}"
+            f"{'backend':8s} {'workers':>7s} {'wall s':>7s} {'1st batch s':>11s} "
+            f"{'steps/s':>9s} {'after 1st':>9s} {'efficiency':>10s} {'batches':>7s} "
+            f"{'driver ms/batch':>15s}"
         )
         for r in result["runner"]:
             lines.append(
-                f"{r['backend']:10s} {r['workers']:7d} {r['wall_s']:7.1f} "
-                f"{r['steps_per_s']:10.0f} {r['efficiency']:10.2f} {r['batches']:7d} "
+                f"{r['backend']:8s} {r['workers']:7d} {r['wall_s']:7.1f} "
+                f"{r['first_batch_s']:11.1f} {r['steps_per_s']:9.0f} "
+                f"{r['steady_steps_per_s']:9.0f} {r['efficiency']:10.2f} {r['batches']:7d} "
                 f"{r['driver_ms_per_batch']:15.2f}"
             )
     if "compile" in result:
