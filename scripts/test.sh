@@ -7,3 +7,6 @@ bash scripts/setup.sh test
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 .venv/bin/python -m pytest -q "$@"
+# The package as a user installs it: sdist, a wheel built from it, a fresh venv, the smoke
+# experiment outside the checkout (about 1.5 min on 2 cores).
+bash scripts/package_check.sh

@@ -31,6 +31,7 @@ COMPILED_SOURCES = (
     "agents/walk.py",
     "envs/core.py",
     "envs/vector_env.py",
+    "policies.py",
 )
 
 

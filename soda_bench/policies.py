@@ -1,31 +1,43 @@
-"""Reference policies for demos, videos and tests: uniform random A0, and a scripted route.
+"""Reference policies for demos, videos and tests (uniform random A0, a scripted route) and
+the shortest A0 route of a layout.
 
-The scripted policy plans the shortest A0 route on the layout (Dijkstra over a lattice of
-poses 10 drive steps apart, four headings a right angle apart, each drive or 90 deg turn
-costing 10 steps) and follows it closed-loop from ``info["pose"]``, so it also works in
-physics mode. On the T-maze it is the spec's route: 160 forward, 10 right, 160 forward.
+The scripted policy plans an axis-aligned A0 route (Dijkstra over a lattice of poses 10 drive
+steps apart, four headings a right angle apart, each drive or 90 deg turn costing 10 steps)
+and follows it closed-loop from ``info["pose"]``, so it also works in physics mode. On the
+T-maze it is the spec's route: 160 forward, 10 right, 160 forward (330 steps). It is not the
+shortest route: the kinematic lattice has 40 headings, and :func:`a0_route` searches them.
 """
 
 from __future__ import annotations
 
+import functools
 import heapq
+import itertools
 import math
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 
+from . import world as kw
 from .envs.config import (
     BACKWARD,
     DRIVE_STEP,
     FORWARD,
     LEFT,
+    MAX_EPISODE_STEPS,
     NUM_ACTIONS,
     RIGHT,
     ROBOT_RADIUS,
     SUCCESS_TOL,
     TURN_STEP,
+    WALL_BORDER,
+    MazeConfig,
 )
-from .envs.layouts import Layout
+from .envs.core import MazeSim, make_world
+from .envs.layouts import Layout, load_layout
+from .errors import ConfigError
 
 _NODE_STEPS = 10  # drive steps between lattice nodes (0.25 m)
 _TURN_COST = round(math.pi / 2 / TURN_STEP)  # 10 turn steps per right angle
@@ -132,3 +144,564 @@ def make_policy(name: str, layout: Layout, *, seed: int | None = None) -> Any:
     if name == "scripted":
         return ScriptedPolicy(layout)
     raise ValueError(f"unknown policy {name!r}; use one of {POLICIES}")
+
+
+# ---------------------------------------------------------------------------------------------
+# The shortest A0 route of a layout, and what is proven about it.
+#
+# `_lattice_search` is exhaustive: A* over lattice poses (the heading count and the 20 move
+# counts, the env's own state) through the compiled step, with a consistent lower bound (the
+# geodesic around the walls to the goal disc, in moves). Where it finishes, its route is
+# optimal; where it runs out of states, no route is shorter than the f-level it reached. It
+# finishes at once where the route is straight. Past a corner, though, the lattice holds too
+# many poses that are nearly as good (moves along two headings 9 deg apart mix in many ways that
+# end fractions of a millimetre apart): on the T-maze 400 000 states only exclude routes shorter
+# than 264 steps. Routes therefore come from `_monotone_routes`: for each heading walk that turns
+# one way (each heading driven once, forward or backward), a mixed-integer programme over the
+# drive lengths that keeps every drive clear of every wall box (both ends beyond a face, or the
+# whole box on one side of the drive's line) and ends inside the goal disc, both with a 0.5 mm
+# margin; its route is replayed in the compiled step.
+
+_MARGIN = 5e-4  # m: the route programme's clearance beyond the robot radius and inside the goal
+_MAX_WALK = 20  # turns: a monotone walk of more than half a revolution repeats its lines
+
+
+@dataclass(frozen=True)
+class A0Route:
+    """The shortest A0 route found and what is proven about it.
+
+    Attributes:
+        actions: the route, A0 actions; in the kinematic env it reaches the goal region exactly
+            at its last step without a collision (:func:`a0_route` checks this).
+        lower_bound: no route of fewer steps exists (the exhaustive search proved it).
+        states: lattice states the exhaustive search expanded.
+    """
+
+    actions: tuple[int, ...]
+    lower_bound: int
+    states: int
+
+    @property
+    def steps(self) -> int:
+        return len(self.actions)
+
+    @property
+    def proven(self) -> bool:
+        """Is the route optimal (the exhaustive search excluded every shorter one)?"""
+        return self.lower_bound >= len(self.actions)
+
+
+def _interior_boxes(layout: Layout) -> list[tuple[float, float, float, float]]:
+    """The wall boxes inside the grid (the frame around it is the rectangle constraint)."""
+    w, h = layout.width, layout.height
+    return [
+        (r.x0, r.y0, r.x1, r.y1)
+        for r in layout.wall_rects(WALL_BORDER)
+        if r.x0 >= 0 and r.y0 >= 0 and r.x1 <= w and r.y1 <= h
+    ]
+
+
+def _rounded_polygon(box: tuple[float, float, float, float], rho: float) -> np.ndarray:
+    """Vertices (counter-clockwise) of a polygon inscribed in the box grown by ``rho``: the
+    faces and 10 chords on each corner's quarter circle."""
+    x0, y0, x1, y1 = box
+    pts = []
+    for (cx, cy), a0 in (((x1, y0), -90.0), ((x1, y1), 0.0), ((x0, y1), 90.0), ((x0, y0), 180.0)):
+        for t in np.linspace(a0, a0 + 90.0, 11):
+            pts.append((cx + rho * math.cos(math.radians(t)), cy + rho * math.sin(math.radians(t))))
+    return np.array(pts)
+
+
+def _edges(poly: np.ndarray) -> np.ndarray:
+    """Per edge of a convex counter-clockwise polygon: outward normal (ax, ay) and offset c, so
+    that a point x is outside the edge when a.x >= c."""
+    out = []
+    for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        e = q - p
+        n = math.hypot(e[0], e[1])
+        if n < 1e-12:
+            continue
+        a = np.array([e[1], -e[0]]) / n
+        out.append((a[0], a[1], float(a @ p)))
+    return np.array(out)
+
+
+@numba.njit(cache=True, nogil=True)
+def _visible(px, py, qx, qy, pverts, pstart, edges, estart) -> bool:
+    """Does the segment p-q miss the interior of every polygon? Borderline cases count as
+    visible (a shorter geodesic keeps the bound a bound)."""
+    eps = 1e-9
+    nx, ny = py - qy, qx - px  # the segment's normal
+    for k in range(pstart.shape[0] - 1):
+        separated = False
+        for e in range(estart[k], estart[k + 1]):
+            ax, ay, c = edges[e, 0], edges[e, 1], edges[e, 2]
+            if ax * px + ay * py >= c - eps and ax * qx + ay * qy >= c - eps:
+                separated = True
+                break
+        if not separated:
+            lo, hi = 1e300, -1e300
+            for v in range(pstart[k], pstart[k + 1]):
+                s = nx * (pverts[v, 0] - px) + ny * (pverts[v, 1] - py)
+                lo = min(lo, s)
+                hi = max(hi, s)
+            if lo >= -eps or hi <= eps:
+                separated = True
+        if not separated:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _geodesic_moves(x, y, nodes, node_dist, pverts, pstart, edges, estart, goal, inv_step) -> int:
+    """A lower bound on the moves from (x, y) to the goal disc: the geodesic around the polygons
+    (through a visible node and its distance to the goal centre) less the radius, in steps."""
+    best = 1e300
+    for i in range(nodes.shape[0]):
+        if node_dist[i] >= 1e300:
+            continue
+        d = math.hypot(nodes[i, 0] - x, nodes[i, 1] - y) + node_dist[i]
+        if d < best and _visible(x, y, nodes[i, 0], nodes[i, 1], pverts, pstart, edges, estart):
+            best = d
+    if best >= 1e300:
+        return 0
+    # int(): numba's math.ceil returns a float
+    return max(0, int(math.ceil((best - goal[2]) * inv_step - 1e-9)))  # noqa: RUF046
+
+
+@numba.njit(cache=True, nogil=True)
+def _lattice_search(
+    flat_world, x0, y0, th0, bound, max_states, nodes, node_dist, pverts, pstart, edges, estart
+):
+    """A* over lattice poses, exhaustive up to cost ``bound`` or ``max_states`` states. Returns
+    (cost, level, states, actions): cost -1 when no route of cost <= bound was found, level the
+    f-level it completed (no route of cost < level exists) and the route's actions."""
+    w = kw.unpack_world(flat_world)
+    p = w.params
+    goal = np.array([p[kw.P_GOAL_X], p[kw.P_GOAL_Y], p[kw.P_SUCCESS_R]])
+    inv_step = 1.0 / kw.DRIVE_STEP
+    nc = kw.HALF_HEADINGS
+    counts = np.zeros((max_states, nc), np.int16)
+    heading = np.zeros(max_states, np.int8)
+    cost = np.zeros(max_states, np.int32)
+    parent = np.full(max_states, -1, np.int32)
+    action = np.zeros(max_states, np.int8)
+    closed = np.zeros(max_states, np.bool_)
+    size = 1
+    while size < 2 * max_states:
+        size *= 2
+    table = np.full(size, -1, np.int32)
+    # bucket queue by f, each bucket a stack (last in, first out: deep routes first)
+    cap = 4 * max_states
+    q_state = np.zeros(cap, np.int32)
+    q_next = np.full(cap, -1, np.int32)
+    head = np.full(bound + 2, -1, np.int32)
+    nq = 0
+    st = np.zeros(kw.STATE_SIZE)
+    kw.set_origin(st, x0, y0, th0)
+    n = 1
+    f0 = _geodesic_moves(x0, y0, nodes, node_dist, pverts, pstart, edges, estart, goal, inv_step)
+    f0 = max(f0, 1)  # the goal is only ever reached by a step
+    empty = np.zeros(0, np.int8)
+    if f0 > bound:
+        return -1, f0, 0, empty
+    q_state[0] = 0
+    head[f0] = 0
+    nq = 1
+    expanded = 0
+    f = f0
+    child = np.zeros(kw.STATE_SIZE)
+    while f <= bound:
+        e = head[f]
+        if e < 0:
+            f += 1
+            continue
+        head[f] = q_next[e]
+        i = q_state[e]
+        if closed[i]:
+            continue
+        closed[i] = True
+        expanded += 1
+        kw.set_origin(st, x0, y0, th0)
+        for j in range(nc):
+            st[kw.COUNTS + j] = counts[i, j]
+        st[kw.K] = heading[i]
+        st[kw.TH] = th0 + heading[i] * kw.TURN_STEP
+        st[kw.X], st[kw.Y] = kw.lattice_xy(st)
+        if i > 0 and kw.within_goal(w, st[kw.X], st[kw.Y]):
+            route = np.zeros(cost[i], np.int8)
+            k = i
+            while parent[k] >= 0:
+                route[cost[k] - 1] = action[k]
+                k = parent[k]
+            return cost[i], cost[i], expanded, route
+        g = cost[i] + 1
+        for a in range(4):
+            child[:] = st
+            if kw.move(w, child, a):
+                continue  # a collision changes nothing
+            hv = _geodesic_moves(
+                child[kw.X],
+                child[kw.Y],
+                nodes,
+                node_dist,
+                pverts,
+                pstart,
+                edges,
+                estart,
+                goal,
+                inv_step,
+            )
+            fc = g + hv
+            if fc > bound:
+                continue
+            kc = int(child[kw.K])
+            hsh = np.uint64(kc + 1) * np.uint64(0x9E3779B97F4A7C15)
+            for j in range(nc):
+                hsh = (hsh ^ np.uint64(int(child[kw.COUNTS + j]) & 0xFFFF)) * np.uint64(
+                    0x100000001B3
+                )
+            slot = np.int64(hsh >> np.uint64(33)) & (size - 1)
+            while True:
+                t = table[slot]
+                if t < 0:
+                    break
+                same = heading[t] == kc
+                if same:
+                    for j in range(nc):
+                        if counts[t, j] != int(child[kw.COUNTS + j]):
+                            same = False
+                            break
+                if same:
+                    break
+                slot = (slot + 1) & (size - 1)
+            t = table[slot]
+            if t >= 0:
+                if cost[t] <= g:
+                    continue
+                # A shorter way to a known state. The bound is consistent, so it was not
+                # expanded yet; reopening it and lowering the level keep the search exact
+                # should a rounding make the bound a hair inconsistent.
+                cost[t], parent[t], action[t] = g, i, a
+                closed[t] = False
+                f = min(f, fc)
+            else:
+                if n >= max_states:
+                    return -1, f, expanded, empty  # out of states: levels below f are done
+                t = n
+                n += 1
+                table[slot] = t
+                for j in range(nc):
+                    counts[t, j] = int(child[kw.COUNTS + j])
+                heading[t], cost[t], parent[t], action[t] = kc, g, i, a
+            if nq >= cap:
+                return -1, f, expanded, empty
+            q_state[nq] = t
+            q_next[nq] = head[fc]
+            head[fc] = nq
+            nq += 1
+    return -1, bound + 1, expanded, empty
+
+
+class _Geodesic(NamedTuple):
+    """The polygons and graph of the geodesic bound, as the compiled search takes them."""
+
+    nodes: np.ndarray
+    node_dist: np.ndarray
+    pverts: np.ndarray
+    pstart: np.ndarray
+    edges: np.ndarray
+    estart: np.ndarray
+
+
+def _geodesic(layout: Layout) -> _Geodesic:
+    """The lower-bound geometry: every interior wall box grown by the distance a lattice move
+    keeps from it (its two ends are more than a robot radius away, so all of it is at least
+    sqrt(r^2 - (step/2)^2)), as inscribed polygons; the graph of their vertices and the goal
+    centre with each node's shortest distance to that centre. The goal disc counts as reached
+    from its centre less its radius only when no polygon comes within the radius of the centre
+    (then every free point of the disc sees the centre); otherwise the bound ignores the walls."""
+    rho = math.sqrt(ROBOT_RADIUS**2 - (DRIVE_STEP / 2) ** 2) - 1e-7
+    polys = [_rounded_polygon(b, rho) for b in _interior_boxes(layout)]
+    gx, gy = layout.goal
+    radius = layout.goal_radius + SUCCESS_TOL
+    w, h = layout.width, layout.height
+    star = rho < gx < w - rho and rho < gy < h - rho
+    for poly in polys:
+        es = _edges(poly)
+        if (es[:, :2] @ np.array([gx, gy]) - es[:, 2]).max() < radius:
+            star = False  # the polygon reaches into the goal disc
+    if not star:
+        polys = []
+    pverts = np.concatenate(polys) if polys else np.zeros((0, 2))
+    pstart = np.cumsum([0] + [len(p) for p in polys]).astype(np.int64)
+    edge_list = [_edges(p) for p in polys]
+    edges = np.concatenate(edge_list) if edge_list else np.zeros((0, 3))
+    estart = np.cumsum([0] + [len(e) for e in edge_list]).astype(np.int64)
+    # nodes: the goal centre first, then the polygon vertices inside the rectangle
+    cand = [(gx, gy)] + [
+        (float(x), float(y)) for x, y in pverts if rho <= x <= w - rho and rho <= y <= h - rho
+    ]
+    nodes = np.array(cand)
+    dist = np.full(len(nodes), 1e300)
+    dist[0] = 0.0
+    done = np.zeros(len(nodes), bool)
+    for _ in range(len(nodes)):  # Dijkstra on the visibility graph (a few dozen nodes)
+        u = int(np.argmin(np.where(done, np.inf, dist)))
+        if done[u] or dist[u] >= 1e300:
+            break
+        done[u] = True
+        for v in range(len(nodes)):
+            if done[v]:
+                continue
+            d = dist[u] + math.dist(nodes[u], nodes[v])
+            if d < dist[v] and _visible(*nodes[u], *nodes[v], pverts, pstart, edges, estart):
+                dist[v] = d
+    return _Geodesic(nodes, dist, pverts, pstart, edges, estart)
+
+
+def _route_actions(walk: list[int], runs: list[int]) -> list[int]:
+    """A0 actions of runs along a heading walk: turn to each heading, then drive."""
+    out: list[int] = []
+    here = 0
+    for h, n in zip(walk, runs, strict=True):
+        out += [LEFT if h > here else RIGHT] * abs(h - here)
+        here = h
+        out += [FORWARD if n > 0 else BACKWARD] * abs(n)
+    return out
+
+
+def _replay(config: MazeConfig, actions: list[int]) -> list[int] | None:
+    """The route as the compiled kinematic step plays it, up to its first success; None when
+    it collides or never succeeds."""
+    world = make_world(config)
+    flat = kw.pack_world(world)
+    state = kw.new_state()
+    kw.set_origin(state, *config.maze.start)
+    for t, a in enumerate(actions):
+        code = _move_code(flat, state, a)
+        if code & 1:
+            return None
+        if code & 2:
+            return actions[: t + 1]
+    return None
+
+
+@numba.njit(cache=True, nogil=True)
+def _move_code(flat_world, state, a):
+    w = kw.unpack_world(flat_world)
+    return kw.step_code(w, state, kw.move(w, state, a))
+
+
+def _walk_programme(
+    layout: Layout, walk: list[int], cutoff: int, *, node_limit: int = 1000
+) -> list[int] | None:
+    """The shortest drives along ``walk`` (one per heading, signed, whole moves) that keep a
+    margin from every wall and end inside the goal disc, at most ``cutoff`` steps in all turns
+    included; None when there are none. Each drive's segment is kept clear of each wall box
+    by one of: both ends beyond a face, or the box wholly on one side of the drive's line."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    x0, y0, th0 = layout.start
+    w, h = layout.width, layout.height
+    rho = ROBOT_RADIUS + _MARGIN
+    m = len(walk)
+    turns = sum(abs(b - a) for a, b in itertools.pairwise([0, *walk]))
+    dirs = np.array([[math.cos(th0 + k * TURN_STEP), math.sin(th0 + k * TURN_STEP)] for k in walk])
+    lo_xy, hi_xy = np.array([rho, rho]), np.array([w - rho, h - rho])
+    corners = np.array([[lo_xy[0], lo_xy[1]], [hi_xy[0], lo_xy[1]], [lo_xy[0], hi_xy[1]], hi_xy])
+    options = []  # per box: its faces that part of the rectangle lies beyond, its corners
+    for x_0, y_0, x_1, y_1 in _interior_boxes(layout):
+        verts = np.array([[x_0, y_0], [x_1, y_0], [x_0, y_1], [x_1, y_1]])
+        faces = [
+            (a, c)
+            for a, c in (
+                (np.array([1.0, 0.0]), x_1 + rho),
+                (np.array([-1.0, 0.0]), rho - x_0),
+                (np.array([0.0, 1.0]), y_1 + rho),
+                (np.array([0.0, -1.0]), rho - y_0),
+            )
+            if (corners @ a).max() >= c  # some of the rectangle lies beyond the face
+        ]
+        options.append((faces, verts))
+    # variables: per drive n+ and n- (moves), P (its end); per drive and box one binary an option
+    nv = 0
+    col: dict[Any, int] = {}
+    for i in range(m):
+        for key, k in ((("n+", i), 1), (("n-", i), 1), (("P", i), 2)):
+            col[key] = nv
+            nv += k
+    for i in range(m):
+        for b, (faces, _) in enumerate(options):
+            col[("z", i, b)] = nv
+            nv += len(faces) + 2
+    rows: list[np.ndarray] = []
+    lo: list[float] = []
+    hi: list[float] = []
+
+    def add(coef: dict[int, float], low: float, high: float = math.inf) -> None:
+        r = np.zeros(nv)
+        for j, v in coef.items():
+            r[j] += v
+        rows.append(r)
+        lo.append(low)
+        hi.append(high)
+
+    integrality = np.zeros(nv)
+    lower = np.zeros(nv)
+    upper = np.full(nv, np.inf)
+    objective = np.zeros(nv)
+    start = np.array([x0, y0])
+
+    def big(a: np.ndarray, c: float) -> float:
+        # the least M that switches `a.P >= c` off anywhere in the rectangle (tight: HiGHS's
+        # relaxations, and so its search, depend on it)
+        return max(c - float((corners @ a).min()), 0.0) + 1e-6
+
+    for i in range(m):
+        npos, nneg, pc = col[("n+", i)], col[("n-", i)], col[("P", i)]
+        objective[[npos, nneg]] = 1.0
+        integrality[[npos, nneg]] = 1
+        upper[[npos, nneg]] = cutoff
+        lower[pc : pc + 2], upper[pc : pc + 2] = lo_xy, hi_xy
+        for ax in range(2):  # P_i = P_{i-1} + step (n+ - n-) d_i
+            coef = {pc + ax: 1.0, npos: -DRIVE_STEP * dirs[i, ax], nneg: DRIVE_STEP * dirs[i, ax]}
+            if i > 0:
+                coef[col[("P", i - 1)] + ax] = -1.0
+            b0 = start[ax] if i == 0 else 0.0
+            add(coef, b0, b0)
+        left = np.array([-dirs[i, 1], dirs[i, 0]])
+        for b, (faces, verts) in enumerate(options):
+            z = col[("z", i, b)]
+            nz = len(faces) + 2
+            integrality[z : z + nz] = 1
+            upper[z : z + nz] = 1
+            add(dict.fromkeys(range(z, z + nz), 1.0), 1.0, 1.0)
+            for k, (a, c) in enumerate(faces):  # both ends beyond the face
+                add({pc: a[0], pc + 1: a[1], z + k: -big(a, c)}, c - big(a, c))
+                if i > 0:
+                    prev = col[("P", i - 1)]
+                    add({prev: a[0], prev + 1: a[1], z + k: -big(a, c)}, c - big(a, c))
+                elif a @ start < c:
+                    upper[z + k] = 0
+            for k, sign in ((len(faces), 1.0), (len(faces) + 1, -1.0)):
+                for v in verts:  # every box corner on one side of the line, rho away
+                    a, c = -sign * left, rho - sign * (left @ v)
+                    add(
+                        {pc: -sign * left[0], pc + 1: -sign * left[1], z + k: -big(a, c)},
+                        c - big(a, c),
+                    )
+    add(
+        {col[("n+", i)]: 1.0 for i in range(m)} | {col[("n-", i)]: 1.0 for i in range(m)},
+        0.0,
+        cutoff - turns,
+    )
+    gx, gy = layout.goal
+    sides = 64
+    apothem = (layout.goal_radius - _MARGIN) * math.cos(math.pi / sides)
+    last = col[("P", m - 1)]
+    for t in range(sides):  # the end inside a polygon inside the goal disc
+        a = np.array([math.cos(2 * math.pi * t / sides), math.sin(2 * math.pi * t / sides)])
+        add({last: a[0], last + 1: a[1]}, -math.inf, a @ np.array([gx, gy]) + apothem)
+    res = milp(
+        objective,
+        constraints=LinearConstraint(np.array(rows), lo, hi),
+        integrality=integrality,
+        bounds=Bounds(lower, upper),
+        options={"node_limit": node_limit, "time_limit": 60.0},
+    )
+    if res.x is None:
+        return None
+    runs = [round(res.x[col[("n+", i)]] - res.x[col[("n-", i)]]) for i in range(m)]
+    return _route_actions(walk, runs)
+
+
+def _monotone_routes(
+    layout: Layout, config: MazeConfig, best: list[int] | None, moves_lb: int
+) -> list[int] | None:
+    """The shortest replayed route over the monotone walks, starting from ``best`` (None: no
+    route yet): walks of 0, 1, 2, ... turns each way, up to two turns past the best walk so
+    far (a longer walk only adds turns to the same drives) or until the turns alone make a
+    walk longer than the best."""
+    best_turns = None
+    for turns in range(_MAX_WALK + 1):
+        limit = MAX_EPISODE_STEPS + 1 if best is None else len(best)
+        if turns + max(moves_lb, 1) >= limit:
+            break
+        if best_turns is not None and turns > best_turns + 2:
+            break
+        for side in (-1, 1) if turns else (1,):
+            walk = [side * k for k in range(turns + 1)]
+            # fewer branch-and-bound nodes for long walks: their programmes are larger, and
+            # the search only needs good routes (what is proven comes from the lattice search)
+            nodes = 1000 if turns <= 12 else 300
+            cutoff = MAX_EPISODE_STEPS if best is None else len(best) - 1
+            route = _walk_programme(layout, walk, cutoff, node_limit=nodes)
+            played = None if route is None else _replay(config, route)
+            if played is not None and (best is None or len(played) < len(best)):
+                best, best_turns = played, turns
+    return best
+
+
+def _scripted_actions(layout: Layout, config: MazeConfig) -> list[int] | None:
+    """The actions the scripted policy takes in the kinematic env (the axis-aligned route), or
+    None where its coarse grid finds no route."""
+    try:
+        policy = ScriptedPolicy(layout)
+    except ValueError:
+        return None
+    sim = MazeSim(config)
+    actions = []
+    for _ in range(MAX_EPISODE_STEPS):
+        a = policy(sim.ranges, sim.info())
+        actions.append(a)
+        if sim.step(a).success:
+            return actions
+    return None
+
+
+@functools.lru_cache(maxsize=32)
+def _a0_route(layout: Layout, max_states: int) -> A0Route:
+    config = MazeConfig(layout=layout)
+    geo = _geodesic(layout)
+    x0, y0, th0 = layout.start
+    flat = kw.pack_world(make_world(config))
+    goal = np.array([*layout.goal, layout.goal_radius + SUCCESS_TOL])
+    moves_lb = _geodesic_moves(x0, y0, *geo, goal, 1.0 / DRIVE_STEP)
+    # The programmes give the route; the exhaustive search then excludes what it can below it
+    # (all of it on a straight layout, where the programme's route is the optimum already).
+    best = _monotone_routes(layout, config, _scripted_actions(layout, config), moves_lb)
+    bound = MAX_EPISODE_STEPS if best is None else len(best) - 1
+    found, level, states, route = _lattice_search(flat, x0, y0, th0, bound, max_states, *geo)
+    if found >= 0:  # shorter than every programme: the search's own route is the optimum
+        best, level = [int(a) for a in route], int(found)
+    if best is None:
+        raise ConfigError(
+            f"layout {layout.name!r}: no A0 route found (the lattice search stopped after "
+            f"{states} states, and no route is shorter than {level} steps)"
+        )
+    return A0Route(tuple(best), int(min(level, len(best))), int(states))
+
+
+def a0_route(layout: str | Layout = "tmaze", *, max_states: int = 400_000) -> A0Route:
+    """The shortest A0 route this module finds from the layout's start to its goal region, and
+    what is proven about it.
+
+    The route is the shortest of the monotone-walk programmes' routes (and of the scripted
+    route), replayed in the compiled step; the exhaustive lattice search (up to ``max_states``
+    states) then looks for a shorter one: it proves the route optimal where it finishes, and
+    otherwise gives :attr:`A0Route.lower_bound`. Cached per layout. A few seconds for a
+    shipped layout (the loop: about half a minute) on the first call in a process.
+    """
+    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
+        raise ConfigError(f"max_states={max_states!r} is not allowed; use an integer >= 1")
+    try:
+        maze = layout if isinstance(layout, Layout) else load_layout(layout)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(str(e)) from None
+    return _a0_route(maze, max_states)
+
+
+def shortest_a0_route(layout: str | Layout = "tmaze") -> list[int]:
+    """The A0 actions of :func:`a0_route`'s route."""
+    return list(a0_route(layout).actions)

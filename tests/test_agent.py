@@ -105,19 +105,25 @@ def test_a_probe_that_reaches_the_goal_ends_the_episode():
 
 
 def test_hill_climbing_cap_never_strands_a_probe():
-    for cap in range(1, 12):
+    # Uncapped from p = 11: four rounds of probe-and-reverse each followed by a climbing a0,
+    # then a last round at the prototype (tau 44). The cap is checked before each probe and
+    # before each climbing move, so a capped climb stops at the first such point at or past
+    # the cap: every probe it made was reversed.
+    probes = [0, 1, 1, 0, 2, 3, 3, 2]
+    full = [*probes, 0] * 4 + probes
+    checks = [9 * r + k for r in range(5) for k in (0, 2, 4, 6, 8)]
+    for cap in range(1, 46):
         env, r = runner_at(11, config=OptionConfig(hc_max_steps=cap))
         out = r.hill_climb()
-        assert out.reason == HC_CAP and cap <= out.tau <= cap + 1
-        # Every probe was reversed: the robot stands where a climbing move left it.
-        assert env.p in (11, 12)
-        moves = out.actions
-        probes_reversed = all(
-            moves[i + 1] == (1, 0, 3, 2)[moves[i]]
-            for i in range(0, 8, 2)
-            if i + 1 < len(moves) and i < 8
-        )
-        assert probes_reversed
+        if cap <= 42:
+            tau = min(c for c in checks if c >= cap)
+            assert out.reason == HC_CAP and out.tau == tau, cap
+        else:  # the last round's probes start before the cap: it converges
+            tau = 44
+            assert out.reason == CONVERGED and out.tau == tau, cap
+        assert out.actions == full[:tau], cap
+        # Every probe was reversed: the robot stands where the climbing moves left it.
+        assert env.p == 11 + out.actions.count(0) - out.actions.count(1) == 11 + tau // 9
 
 
 def test_an_a1_option_is_tf_then_hc_and_rho_is_discounted():

@@ -8,6 +8,8 @@ import pytest
 from soda_bench.agents import FeatureMap, SodaAgent, gng_config, load_gng, train_gng
 from soda_bench.agents.interface import GymScanEnv
 from soda_bench.cli import main
+from soda_bench.envs.config import MazeConfig
+from soda_bench.envs.core import MazeSim
 from soda_bench.envs.scan_env import ScanEnv
 
 
@@ -32,9 +34,17 @@ def test_both_conditions_run_in_the_tmaze(small_gng, condition):
     for _ in range(2):
         stats, trace = agent.run_episode(record=True)
         assert stats.steps <= 1500 and stats.decisions >= 1
-        assert stats.success or stats.truncated
-        assert len(trace.path) == stats.steps + 1
+        # It ends one way: in the goal, or cut off at exactly the step limit.
+        assert stats.success != stats.truncated
+        assert stats.success or stats.steps == 1500
+        assert len(trace.path) == stats.steps + 1 == len(trace.actions) + 1
         assert stats.return_ == pytest.approx(sum(d["rho"] for d in trace.decisions))
+        # The recorded actions, replayed in a fresh env, retrace the path and end the same way.
+        sim = MazeSim(MazeConfig())
+        results = [sim.step(a) for a in trace.actions]
+        assert sim.pose == pytest.approx(trace.path[-1], abs=1e-12)
+        assert [r.success for r in results] == [False] * (stats.steps - 1) + [stats.success]
+        assert sum(r.collided for r in results) == stats.collisions
     if condition == "A0":
         assert stats.decisions == stats.steps
     else:

@@ -2,6 +2,7 @@ import json
 
 import pytest
 
+from soda_bench.bench import TARGETS
 from soda_bench.cli import main
 from soda_bench.video import count_mp4_frames
 
@@ -56,7 +57,15 @@ def test_bench_command_prints_and_writes_the_vector_rows(tmp_path, capsys):
         "vector env copy=True N=1 (per robot-step)",
         "vector env copy=True N=4 (per robot-step)",
     ]
-    assert result["rows"][0]["ratio"] == 1.0
-    assert all(r["us_per_step"] > 0 for r in result["rows"][1:])
+    rows = result["rows"]
+    floor = rows[0]["us_per_step"]
+    for r in rows:  # every figure of a row derives from its median µs and the floor's
+        assert r["steps_per_s"] == pytest.approx(1e6 / r["us_per_step"], rel=1e-12)
+        assert r["ratio"] == pytest.approx(r["us_per_step"] / floor, rel=1e-12)
+        assert f"{r['variant']:52s} {r['us_per_step']:9.2f} {r['steps_per_s']:11.0f}" in table
     # The target is on the copy=False rows; the default's fresh arrays are shown beside them.
-    assert [r.get("target") for r in result["rows"][1:]] == [0.1, 0.1, None, None]
+    target = TARGETS["vector env copy=False N="]
+    assert [r.get("target") for r in rows] == [None, target, target, None, None]
+    for r in rows[1:3]:
+        verdict = "ok" if r["ratio"] <= target else "MISS"
+        assert f"{r['ratio']:8.3f} {f'≤{target:g} {verdict}':>7s}" in table

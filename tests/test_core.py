@@ -1,4 +1,4 @@
-"""The spec's physics, pinned: beams by hand, the shortest route, collisions, both dynamics."""
+"""The spec's physics, pinned: beams by hand, the routes, collisions, both dynamics."""
 
 import math
 
@@ -21,8 +21,10 @@ from soda_bench.envs.config import (
 from soda_bench.envs.core import MazeSim
 from soda_bench.envs.gym_env import MazeEnv
 from soda_bench.envs.layouts import ASSETS_DIR
+from soda_bench.policies import shortest_a0_route
 
-SHORTEST_ROUTE = [FORWARD] * 160 + [RIGHT] * 10 + [FORWARD] * 160
+# The scripted, axis-aligned route (spec §1): not the shortest one (tests/test_routes.py).
+SCRIPTED_ROUTE = [FORWARD] * 160 + [RIGHT] * 10 + [FORWARD] * 160
 CASTERS = ("analytic", "mujoco")
 
 
@@ -92,26 +94,37 @@ def test_no_hit_reads_max_range():
     assert np.all(sim.ranges == MAX_RANGE)
 
 
-def test_shortest_route_has_330_steps_and_return_minus_329():
+def play(route):
+    """Every step's reward, termination and info in the Gymnasium env."""
     env = gym.make("soda_bench/TMaze-v0")
     env.reset(seed=0)
-    total, steps = 0.0, 0
-    for a in SHORTEST_ROUTE:
-        _, reward, terminated, truncated, info = env.step(a)
-        total += reward
-        steps += 1
-        if terminated:
-            break
-    assert 300 <= steps <= 350 and steps == 330
-    assert terminated and not truncated and info["is_success"]
-    assert total == -329.0  # 329 steps at -1, 0 on the goal step
+    return [env.step(a)[1:] for a in route]
+
+
+def test_the_scripted_route_has_330_steps_and_return_minus_329():
+    out = play(SCRIPTED_ROUTE)
+    assert [terminated for _, terminated, *_ in out] == [False] * 329 + [True]
+    _, _, truncated, info = out[-1]
+    assert not truncated and info["is_success"]
+    assert sum(r for r, *_ in out) == -329.0  # 329 steps at -1, 0 on the goal step
     assert info["distance_to_goal"] == pytest.approx(0.5)
     assert info["pose"] == pytest.approx([5.0, 1.0, -math.pi / 2])
 
 
+def test_the_shortest_route_found_is_shorter_and_pays_one_reward_a_step():
+    route = shortest_a0_route("tmaze")
+    out = play(route)
+    n = len(route)
+    assert n == 271 < len(SCRIPTED_ROUTE)  # the lattice's 40 headings cut the corner
+    assert [terminated for _, terminated, *_ in out] == [False] * (n - 1) + [True]
+    assert not any(info["collided"] for *_, info in out)
+    assert sum(r for r, *_ in out) == -(n - 1)
+    assert out[-1][3]["distance_to_goal"] <= 0.5 + 1e-9
+
+
 def test_one_step_short_of_the_route_is_not_success():
     sim = MazeSim(MazeConfig())
-    for a in SHORTEST_ROUTE[:-1]:
+    for a in SCRIPTED_ROUTE[:-1]:
         assert not sim.step(a).success
     assert sim.distance_to_goal == pytest.approx(0.525)
 

@@ -44,4 +44,17 @@ def test_probability_of_improvement():
 def test_performance_profile():
     frac, lo, hi = performance_profile([0.1, 0.5, 0.9, 1.0], np.array([0.0, 0.5, 0.95]))
     assert frac.tolist() == [1.0, 0.5, 0.25]
-    assert np.all(lo <= frac) and np.all(frac <= hi)
+    # A resample of the 4 runs counts Binomial(4, frac) of them above tau. tau = 0: all, always.
+    # tau = 0.5: none or all 4 each have probability 1/16 > 2.5%, so the band is [0, 1].
+    # tau = 0.95: none has probability 0.32; 3 or more 0.051 but all 4 only 0.004: [0, 0.75].
+    assert lo.tolist() == [1.0, 0.0, 0.0] and hi.tolist() == [1.0, 1.0, 0.75]
+
+
+def test_performance_profile_band_covers_the_true_fraction_at_about_the_nominal_rate():
+    rng = np.random.default_rng(2)
+    trials, covered = 200, 0
+    for t in range(trials):
+        scores = rng.uniform(size=40)  # the true fraction above 0.3 is 0.7
+        _, lo, hi = performance_profile(scores, np.array([0.3]), reps=500, seed=t)
+        covered += bool(lo[0] <= 0.7 <= hi[0])
+    assert 0.88 <= covered / trials <= 0.99

@@ -326,11 +326,40 @@ def summary(results: str | Path) -> dict[str, Any]:
         gngs = store.artifact("gngs.json")
         out["gngs"] = json.loads(gngs) if gngs else {}
         out["command"] = store.meta("command")
-    from ..policies import plan_route
+    from ..errors import ConfigError
+    from ..policies import a0_route, plan_route
 
-    route = plan_route(load_layout(cfg.layout))
-    out["a0_shortest_route_steps"] = _route_steps(route)
+    layout = load_layout(cfg.layout)
+    try:
+        best = a0_route(layout)
+    except ConfigError:  # a user layout where no route is found: the report says nothing
+        out["a0_route"] = None
+    else:
+        try:
+            scripted = _route_steps(plan_route(layout))
+        except ValueError:  # its coarse grid finds no route where the lattice search does
+            scripted = None
+        out["a0_route"] = {
+            "steps": best.steps,
+            "lower_bound": best.lower_bound,
+            "proven": best.proven,
+            "scripted_steps": scripted,
+        }
     return out
+
+
+def _a0_route_text(route: dict[str, Any] | None) -> str:
+    """The sentence on the shortest A0 route: the optimum only where the search proved it."""
+    if route is None:
+        return "No A0 route to the goal was found"
+    steps, scripted = route["steps"], route["scripted_steps"]
+    also = "" if scripted is None else f"; the scripted route takes {scripted}"
+    if route["proven"]:
+        return f"The A0 optimum is **{steps} primitive steps** (exact lattice search){also}"
+    return (
+        f"The shortest A0 route found is **{steps} primitive steps** (no route takes fewer "
+        f"than {route['lower_bound']}: exact lattice search){also}"
+    )
 
 
 def _route_steps(waypoints: list[tuple[float, float]]) -> int:
@@ -412,8 +441,7 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
             f"{what} ({ep['run_id']}, after {ep['after_episodes']} episodes): "
             f"success {ep['success']}, "
             f"**{ep['decisions']} decisions** and **{ep['steps']} primitive steps** "
-            f"(return {ep['return']:g}). The A0 shortest route is "
-            f"**{s['a0_shortest_route_steps']} primitive steps**"
+            f"(return {ep['return']:g}). {_a0_route_text(s['a0_route'])}"
             + (
                 f"; the shortest successful A0 episode in the store took "
                 f"{s['conditions']['A0']['best_successful_steps']}."

@@ -1,0 +1,144 @@
+"""The shortest A0 route: replayed in the env, held against brute force, and what is proven."""
+
+import numpy as np
+import pytest
+
+from soda_bench import world as kw
+from soda_bench.envs.config import FORWARD, LEFT, RIGHT, MazeConfig
+from soda_bench.envs.core import MazeSim, make_world
+from soda_bench.envs.layouts import builtin_layouts, load_layout, parse_layout
+from soda_bench.errors import ConfigError
+from soda_bench.policies import (
+    _geodesic,
+    _geodesic_moves,
+    _lattice_search,
+    a0_route,
+    make_policy,
+)
+
+# An open 1 m x 1 m room whose goal is off the start's line: the shortest route must turn.
+ROOM = parse_layout(
+    "name: room\ncell_size: 0.5\nstart: 0.5 0.5 0\ngoal: 0.7 0.62\ngoal_radius: 0.1\n"
+    "grid:\n..\n..\n"
+)
+# The route the review found by hand on the T-maze (282 steps): an upper bound to beat.
+REVIEW_ROUTE = [RIGHT] + [FORWARD] * 124 + [RIGHT] * 7 + [FORWARD] * 150
+
+
+def replay(layout, actions):
+    sim = MazeSim(MazeConfig(layout=layout))
+    return sim, [sim.step(a) for a in actions]
+
+
+def assert_succeeds_exactly_at_the_last_step(layout, actions):
+    sim, results = replay(layout, actions)
+    assert not any(r.collided for r in results)
+    assert [r.success for r in results] == [False] * (len(actions) - 1) + [True]
+    return sim
+
+
+def brute_force_steps(layout, limit):
+    """Breadth-first search over every lattice pose MazeSim reaches (heading count and move
+    counts), independent of the module's search: the fewest steps to the goal."""
+    sim = MazeSim(MazeConfig(layout=layout))
+
+    def key(state):
+        w = state["world"]
+        return w[kw.K : kw.K + 1].tobytes() + w[kw.COUNTS : kw.COUNTS + 20].tobytes()
+
+    frontier = [sim.state()]
+    seen = {key(frontier[0])}
+    for depth in range(1, limit + 1):
+        nxt = []
+        for state in frontier:
+            for a in range(4):
+                sim.restore_state(state)
+                result = sim.step(a)
+                if result.success:
+                    return depth
+                after = sim.state()
+                if not result.collided and key(after) not in seen:
+                    seen.add(key(after))
+                    nxt.append(after)
+        frontier = nxt
+    return None
+
+
+def test_the_t_maze_route_takes_271_steps_and_succeeds_exactly_at_its_last_step():
+    route = a0_route("tmaze")
+    assert route.steps == 271 < len(REVIEW_ROUTE) == 282
+    sim = assert_succeeds_exactly_at_the_last_step("tmaze", route.actions)
+    assert sim.distance_to_goal <= 0.5 + 1e-9
+    # The review's route is a valid route too: the bound the search had to beat is real.
+    sim = assert_succeeds_exactly_at_the_last_step("tmaze", REVIEW_ROUTE)
+    assert sim.distance_to_goal == pytest.approx(0.49992, abs=1e-5)
+
+
+def test_what_the_exhaustive_search_proves_on_the_t_maze():
+    route = a0_route("tmaze")
+    # The geodesic around the junction corner is 6.508 m, 260.3 moves: every route takes at
+    # least 261 steps; the lattice search excludes a few more, not all the way to 271.
+    assert 261 < route.lower_bound < route.steps and not route.proven
+    layout = load_layout("tmaze")
+    flat = kw.pack_world(make_world(MazeConfig(layout=layout)))
+    found, level, states, _ = _lattice_search(
+        flat, *layout.start, route.lower_bound - 1, 400_000, *_geodesic(layout)
+    )
+    assert found == -1 and level == route.lower_bound and states > 1000
+
+
+def test_the_geodesic_bound_is_the_hand_computed_one():
+    # From (1, 5) around the corner (4, 4) grown by sqrt(0.2^2 - 0.0125^2) to the goal disc:
+    # tangent 3.1560 m + arc 0.2173 m + tangent 3.6346 m - radius 0.5 m = 6.5079 m.
+    layout = load_layout("tmaze")
+    geo = _geodesic(layout)
+    goal = np.array([*layout.goal, 0.5])
+    assert _geodesic_moves(1.0, 5.0, *geo, goal, 1.0) == 7  # metres, rounded up
+    assert _geodesic_moves(1.0, 5.0, *geo, goal, 1.0 / 0.025) == 261
+    assert _geodesic_moves(5.0, 3.0, *geo, goal, 1.0 / 0.025) == 80  # straight down the stem
+
+
+@pytest.mark.parametrize(
+    ("layout", "steps"), [(ROOM, 8), ("short", 10), ("corridor", 120)], ids=["room", "short", "c"]
+)
+def test_the_search_is_exhaustive_where_the_route_is_short(layout, steps):
+    route = a0_route(layout)
+    # proven: the exhaustive search, bounded at steps - 1, found nothing
+    assert route.steps == steps and route.proven and route.lower_bound == steps
+    assert_succeeds_exactly_at_the_last_step(layout, route.actions)
+
+
+def test_brute_force_agrees_on_a_route_that_must_turn():
+    route = a0_route(ROOM)
+    assert route.actions[0] in (LEFT, RIGHT)  # the goal is off the start's line
+    assert brute_force_steps(ROOM, route.steps) == route.steps
+    assert brute_force_steps(ROOM, route.steps - 1) is None
+
+
+def scripted_steps(name):
+    sim = MazeSim(MazeConfig(layout=name))
+    policy = make_policy("scripted", load_layout(name))
+    steps = 0
+    while not sim.step(policy(sim.ranges, sim.info())).success:
+        steps += 1
+    return steps + 1
+
+
+def test_the_scripted_policy_still_takes_the_axis_aligned_330_steps():
+    assert scripted_steps("tmaze") == 330 > a0_route("tmaze").steps
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ConfigError, match="max_states=0 is not allowed"):
+        a0_route("tmaze", max_states=0)
+    with pytest.raises(ConfigError, match="unknown layout 'nowhere'"):
+        a0_route("nowhere")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", builtin_layouts())
+def test_every_shipped_layout_has_a_route_no_longer_than_the_scripted_one(name):
+    route = a0_route(name)
+    assert_succeeds_exactly_at_the_last_step(name, route.actions)
+    assert route.lower_bound <= route.steps
+    assert route.steps <= scripted_steps(name)
