@@ -247,20 +247,13 @@ DAMAGE = {
 }
 
 
-@pytest.fixture(scope="module")
-def finished_store(tmp_path_factory, cache):
-    out = tmp_path_factory.mktemp("finished")
-    reproduce(tiny(episodes=EPISODES), out, cache_dir=cache, progress=False, outputs=False)
-    return out
-
-
 @pytest.mark.parametrize("command", ["report", "plot", "compare", "reproduce", "check"])
 @pytest.mark.parametrize("damage", sorted(DAMAGE))
 def test_a_damaged_store_gives_one_line_naming_the_file(
-    damage, command, finished_store, cache, tmp_path, capsys
+    damage, command, whole, cache, tmp_path, capsys
 ):
     out = tmp_path / "out"
-    shutil.copytree(finished_store, out)
+    shutil.copytree(whole, out)
     for wal in out.glob(f"{DB_NAME}-*"):  # the damage goes to the main file itself
         wal.unlink()
     DAMAGE[damage](out / DB_NAME)
@@ -289,17 +282,17 @@ def test_a_damaged_store_gives_one_line_naming_the_file(
     assert str(out) in lines[0]  # names the file (or its directory)
 
 
-def test_check_finds_nothing_wrong_with_a_whole_store(finished_store, capsys):
-    assert main(["check", "--results", str(finished_store)]) == 0
+def test_check_finds_nothing_wrong_with_a_whole_store(whole, capsys):
+    assert main(["check", "--results", str(whole)]) == 0
     out = capsys.readouterr().out
     assert "4 runs (4 finished)" in out and f"{4 * EPISODES} episodes" in out and "ok:" in out
 
 
 def test_check_repairs_missing_episodes_and_reproduce_redoes_those_runs(
-    finished_store, whole, cache, tmp_path, capsys
+    whole, cache, tmp_path, capsys
 ):
     out = tmp_path / "out"
-    shutil.copytree(finished_store, out)
+    shutil.copytree(whole, out)
     DAMAGE["missing-episodes"](out / DB_NAME)
     assert main(["check", "--results", str(out)]) == 1
     text = capsys.readouterr().out

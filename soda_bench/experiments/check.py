@@ -10,15 +10,12 @@ resets it (its episodes deleted, its checkpoint and finish cleared) so that the 
 
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import StoreError
 from .config import config_from_json
-from .runs import DB_NAME, unpack_checkpoint
+from .runs import DB_NAME, gng_prototypes, unpack_checkpoint
 from .store import RESULTS_VERSION, DirectoryLock, Store
 
 
@@ -38,21 +35,16 @@ class CheckResult:
 
 
 def _check_gngs(store: Store, seeds: set[int], problems: list[str]) -> None:
+    """Every stored GNG through the loader the driver and the reports use."""
     for g in sorted(seeds):
         name = f"gng-{g}.npz"
         blob = store.artifact(name)
         if blob is None:
             continue  # trained and stored by the next reproduce
         try:
-            with np.load(io.BytesIO(blob)) as data:
-                W = np.asarray(data["prototypes"])
-            if W.ndim != 2 or W.shape[0] < 1 or not np.isfinite(W).all():
-                raise ValueError(f"prototypes of shape {W.shape}, or not finite")
-        except Exception as err:
-            problems.append(
-                f"artifact {name} is damaged ({err}): runs of GNG seed {g} cannot be "
-                f"resumed; delete the results directory's runs of that seed, or start over"
-            )
+            gng_prototypes(blob, name=name, store_path=store.path)
+        except StoreError as err:
+            problems.append(err.problem)
 
 
 def check(results: str | Path, *, repair: bool = False) -> CheckResult:
