@@ -151,17 +151,48 @@ def _experiment_config(args: argparse.Namespace) -> Any:
                 )
             overrides[flag] = value
     if getattr(args, "agents", None):
-        from .experiments.sb3 import SB3_AGENTS
-
-        names = {"soda-a0": "A0", "soda-a1": "A1", "a0": "A0", "a1": "A1"}
-        names.update({a: a for a in SB3_AGENTS})
-        bad = [a for a in args.agents if a.lower() not in names]
-        if bad:
+        if "conditions" in overrides:
             raise ConfigError(
-                f"unknown agent(s) {bad}; available: soda-a0, soda-a1, {', '.join(SB3_AGENTS)}"
+                f"--agents and --set conditions={overrides['conditions']!r} both set the "
+                "agents; give one of them"
             )
-        overrides["conditions"] = ",".join(names[a.lower()] for a in args.agents)
-    return resolve(preset_name=args.preset, file=args.config, overrides=overrides)
+        overrides["conditions"] = ",".join(args.agents)
+    cfg = resolve(preset_name=args.preset, file=args.config, overrides=overrides)
+    if getattr(args, "hyperparams", None):
+        cfg = _with_hyperparams(cfg, args.hyperparams)
+    return cfg
+
+
+def _with_hyperparams(cfg: Any, items: list[str]) -> Any:
+    """``cfg`` with the entries of the ``--hyperparams [AGENT=]FILE`` files (rl-zoo style:
+    the entry for the layout's env id) for the agents given by import path or entry point; a
+    plain FILE applies to each of them, AGENT=FILE to that one."""
+    from dataclasses import replace
+
+    from .experiments.agent_env import sb3_env_id
+    from .experiments.registry import canonical, resolve
+    from .experiments.sb3 import zoo_entry
+
+    imported = [e for e in map(resolve, cfg.conditions) if e.imported]
+    table = dict(cfg.hyperparams)
+    for item in items:
+        agent, sep, path = item.partition("=")
+        if not sep:
+            agent, path = "", item
+        targets = [e for e in imported if not agent or e.name == canonical(agent)]
+        if not targets:
+            given = [e.name for e in imported] or "none"
+            raise ConfigError(
+                f"--hyperparams {item}: "
+                + (f"{agent!r} is not" if agent else "no agent here is")
+                + f" an agent given by import path or entry point (those here: {given}); the "
+                "shipped baselines' hyperparameters are in baselines/"
+            )
+        for e in targets:
+            table[e.name] = zoo_entry(
+                path, env_id=sb3_env_id(cfg.layout), space=e.space, agent=e.name, shipped=False
+            )
+    return replace(cfg, hyperparams=table)
 
 
 def cmd_project(args: argparse.Namespace) -> int:
@@ -333,7 +364,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--agents",
         type=lambda t: [a.strip() for a in t.split(",") if a.strip()],
-        help="comma-separated agents (soda-a0 = A0, soda-a1 = A1)",
+        help="comma-separated agents: soda-a0, soda-a1, the SB3 baselines (dqn, ppo, ...), "
+        "MODULE:ATTR or FILE.py:ATTR (an SB3 algorithm class or an agent factory), or a "
+        "soda_bench.agents entry point (docs/plugins.md)",
+    )
+    p.add_argument(
+        "--hyperparams",
+        action="append",
+        metavar="[AGENT=]FILE",
+        help="an rl-zoo-style YAML file of hyperparameters for the agents given by import path "
+        "or entry point (AGENT=FILE: for that agent only); repeatable",
     )
     p.add_argument("--cache", help="GNG cache directory (default ~/.cache/soda_bench)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

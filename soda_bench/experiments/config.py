@@ -32,7 +32,9 @@ from ..agents.sarsa import SarsaConfig
 from ..agents.soda import CONDITIONS
 from ..envs.config import MAX_EPISODE_STEPS
 from ..errors import ConfigError, StoreError
-from .sb3 import MAX_SB3_SEED, SB3_AGENTS, hyperparams, sb3_env_id
+from . import registry
+from .agent_env import sb3_env_id
+from .sb3 import MAX_SB3_SEED, hyperparams
 
 BACKENDS = ("local", "ray")
 GNG_CONFIGS = ("literal", "calibrated")
@@ -53,7 +55,10 @@ class ExperimentConfig:
     """The paper's experiment (spec §6) and its smaller siblings.
 
     Runs are (condition, GNG seed, run index); each GNG is trained on its own seeded random
-    walk of ``gng_steps`` steps and shared by the ``runs_per_gng`` runs of both conditions.
+    walk of ``gng_steps`` steps and shared by the ``runs_per_gng`` runs of every condition.
+    A condition is an agent name (:mod:`.registry`): SODA's A0 and A1, a shipped SB3 baseline,
+    or an agent given by import path or entry point, whose keyword arguments are its entry in
+    ``hyperparams``.
     """
 
     name: str = "custom"
@@ -75,6 +80,13 @@ class ExperimentConfig:
     # Primitive steps per run (0: no step budget). Required for stable-baselines3 agents; a
     # SODA run then also stops at the first episode end past it, so budgets are equal.
     budget_steps: int = 0
+    # Agent name -> hyperparameters, for agents given by import path or entry point (the
+    # shipped baselines' are in baselines/); results depend on them, so they are part of the
+    # config (and its hash) rather than a file path that only the driver's machine has.
+    hyperparams: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def __hash__(self) -> int:  # the dict field: hash what the config says, as JSON
+        return hash(self.to_json())
 
     def __post_init__(self) -> None:
         # The one place every value is checked; numpy integers are stored as ints, so that
@@ -132,36 +144,42 @@ class ExperimentConfig:
             raise ConfigError(f"sarsa={shown(self.sarsa)} is not allowed; use a SarsaConfig")
         if not isinstance(self.options, OptionConfig):
             raise ConfigError(f"options={shown(self.options)} is not allowed; use an OptionConfig")
-        allowed = CONDITIONS + tuple(SB3_AGENTS)
         conds = self.conditions
-        if (
-            not isinstance(conds, (tuple, list))
-            or not conds
-            or any(not isinstance(c, str) or c not in allowed for c in conds)
-            or len(set(conds)) != len(conds)
-        ):
+        if not isinstance(conds, (tuple, list)) or not conds:
             raise ConfigError(
-                f"conditions={shown(conds)} is not allowed; use a list of distinct values of "
-                f"{allowed}"
+                f"conditions={shown(conds)} is not allowed; use a list of distinct agent names: "
+                f"{registry.known_names()}"
             )
-        conds = tuple(conds)
+        try:  # each check names the bad agent and what an agent name may be
+            entries = [registry.resolve(c) for c in conds]
+        except ConfigError as err:
+            raise ConfigError(f"conditions={shown(conds)} is not allowed: {err}") from None
+        conds = tuple(e.name for e in entries)
+        if len(set(conds)) != len(conds):
+            raise ConfigError(
+                f"conditions={shown(self.conditions)} is not allowed; use a list of distinct "
+                "agent names (each is run once per GNG and run index)"
+            )
         setf("conditions", conds)
+        self._check_hyperparams(entries)
         total = self.n_gngs * self.runs_per_gng * len(conds)
         if total > MAX_RUNS:
             raise ConfigError(
                 f"n_gngs={self.n_gngs} x runs_per_gng={self.runs_per_gng} x {len(conds)} "
                 f"conditions = {total} runs is not allowed; at most {MAX_RUNS}"
             )
-        if self.budget_steps == 0 and any(c in SB3_AGENTS for c in conds):
+        others = [e.name for e in entries if e.one_batch]
+        if self.budget_steps == 0 and others:
             raise ConfigError(
-                "stable-baselines3 agents need a primitive-step budget: set budget_steps "
-                "(e.g. --set budget_steps=2000000); SODA runs then get the same budget"
+                f"stable-baselines3 and plugin agents ({', '.join(others)}) need a primitive-step "
+                "budget: set budget_steps (e.g. --set budget_steps=2000000); SODA runs then get "
+                "the same budget"
             )
         last_seed = self.run_seed(self.seed + self.n_gngs - 1, self.runs_per_gng - 1)
-        if last_seed > MAX_SB3_SEED and any(c in SB3_AGENTS for c in conds):
+        if last_seed > MAX_SB3_SEED and others:
             raise ConfigError(
-                f"seed={self.seed} is not allowed with stable-baselines3 agents: the last run's "
-                f"seed would be {last_seed}, and SB3 takes seeds up to {MAX_SB3_SEED}"
+                f"seed={self.seed} is not allowed with stable-baselines3 or plugin agents: the "
+                f"last run's seed would be {last_seed}, and they take seeds up to {MAX_SB3_SEED}"
             )
         if not isinstance(self.layout, str):  # stored as text: the config is JSON
             raise ConfigError(
@@ -169,8 +187,43 @@ class ExperimentConfig:
                 "file or layout text"
             )
         check_layout(self.layout)
-        for agent in (c for c in conds if c in SB3_AGENTS):
-            hyperparams(agent, sb3_env_id(self.layout))  # a missing entry fails here, not later
+        for e in entries:
+            if e.kind == "sb3" and not e.imported:  # a missing entry fails here, not later
+                hyperparams(e.name, sb3_env_id(self.layout))
+
+    def _check_hyperparams(self, entries: list[registry.AgentEntry]) -> None:
+        table = self.hyperparams
+        if not isinstance(table, dict) or not all(isinstance(k, str) for k in table):
+            raise ConfigError(
+                f"hyperparams={shown(table)} is not allowed; use a mapping of agent names to "
+                "their hyperparameters"
+            )
+        imported = {e.name: e for e in entries if e.imported}
+        clean: dict[str, dict[str, Any]] = {}
+        for name, params in table.items():
+            agent = registry.canonical(name)
+            if agent not in imported:
+                why = (
+                    "its hyperparameters are in baselines/ (see baselines/README.md)"
+                    if agent in self.conditions
+                    else "it is not one of the conditions"
+                )
+                raise ConfigError(
+                    f"hyperparams[{name!r}] is not allowed: {why}; hyperparams are for agents "
+                    f"given by import path or entry point ({sorted(imported) or 'none here'})"
+                )
+            params = registry.check_hyperparams(imported[agent], params)
+            try:  # stored as JSON: the values must survive it unchanged
+                same = json.loads(json.dumps(params)) == params
+            except (TypeError, ValueError):
+                same = False
+            if not same:
+                raise ConfigError(
+                    f"hyperparams[{name!r}]={shown(params)} is not allowed; use values that "
+                    "JSON holds (numbers, strings, booleans, null, lists and mappings)"
+                )
+            clean[agent] = params
+        object.__setattr__(self, "hyperparams", clean)
 
     # ------------------------------------------------------------------ derived
     def gng_seeds(self) -> list[int]:
@@ -249,6 +302,15 @@ def _coerce(value: Any, typ: Any, where: str, *, text: bool) -> Any:
         raise ConfigError(
             f"{where}={shown(value)} is not allowed: {where} is a table of fields ({known})"
         )
+    if origin is dict:  # hyperparams: a table in a file; not command-line text
+        if text and isinstance(value, str):
+            raise ConfigError(
+                f"{where} cannot be set with --set; give --hyperparams FILE, or a {where} "
+                "table in a config file"
+            )
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}={shown(value)} is not allowed; use a table (a mapping)")
+        return value
     if origin is tuple:
         if isinstance(value, str):  # "A0,A1" (also accepted from a file: a list in one string)
             value = [v.strip() for v in value.split(",") if v.strip()]
@@ -328,7 +390,9 @@ def _layer(base: ExperimentConfig, data: dict[str, Any], *, text: bool) -> dict[
             hint = " (name the preset with --preset, or in a file)" if key == "preset" else ""
             raise ConfigError(f"unknown field {shown(key)}{hint}; known: {known}")
         current = getattr(base, key)
-        if dataclasses.is_dataclass(current):
+        if typing.get_origin(hints[key]) is dict:  # a value that is itself a mapping
+            out[key] = _coerce(value, hints[key], key, text=text)
+        elif dataclasses.is_dataclass(current):
             if isinstance(value, dict):
                 sub_hints = typing.get_type_hints(type(current))
                 known_sub = sorted(f.name for f in fields(current))
@@ -353,14 +417,14 @@ def _apply(base: ExperimentConfig, layers: list[dict[str, Any]]) -> ExperimentCo
     merged: dict[str, Any] = {}
     for layer in layers:
         for key, value in layer.items():
-            if isinstance(value, dict):
+            if dataclasses.is_dataclass(getattr(base, key)) and isinstance(value, dict):
                 prev = merged.get(key)
                 start = asdict(prev) if dataclasses.is_dataclass(prev) else prev
                 merged[key] = {**(start or asdict(getattr(base, key))), **value}
             else:
                 merged[key] = value
     for key, value in merged.items():
-        if isinstance(value, dict):
+        if dataclasses.is_dataclass(getattr(base, key)) and isinstance(value, dict):
             merged[key] = type(getattr(base, key))(**value)
     return replace(base, **merged) if merged else base
 

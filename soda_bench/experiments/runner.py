@@ -136,7 +136,10 @@ def reproduce(
     kept and the same call resumes. A second process on the same ``out`` is refused at once.
     """
     from .backends import get_backend
-    from .sb3 import is_sb3
+    from .registry import resolve
+
+    def one_batch(condition: str) -> bool:
+        return resolve(condition).one_batch
 
     out = check_writable_dir(out, what="results directory (--out)")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
@@ -150,7 +153,7 @@ def reproduce(
                 "gng_seed": s.gng_seed,
                 "run_index": s.run_index,
                 "run_seed": s.run_seed,
-                "episodes_target": 0 if is_sb3(s.condition) else cfg.episodes,
+                "episodes_target": 0 if one_batch(s.condition) else cfg.episodes,
                 "config": s.config_json,
                 "config_hash": cfg.config_hash(),
             }
@@ -163,10 +166,11 @@ def reproduce(
             check_writable_dir(cache, what="GNG cache directory (--cache)")
             check_writable_dir(cache / "gng", what="GNG cache directory (--cache)")
         # Longest runs first, so that no core idles at the end while one long run finishes:
-        # an SB3 step costs ~10x a SODA step, and A0 runs use their whole episode budget.
+        # an SB3 (or plugin) step costs ~10x a SODA step, and A0 runs use their whole episode
+        # budget.
         pending = sorted(
             (s for s in specs if not store.run_finished(s.run_id)),
-            key=lambda s: 0 if is_sb3(s.condition) else (1 if s.condition == "A0" else 2),
+            key=lambda s: 0 if one_batch(s.condition) else (1 if s.condition == "A0" else 2),
         )
         backend = get_backend(cfg.backend, workers=cfg.workers)
         if to_train or pending:  # forked now, before any thread of the progress bar
@@ -191,7 +195,7 @@ def reproduce(
             soda_left = sum(left.get(s.run_id, 0) for s in pending)
             print(
                 f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do "
-                f"(at most {soda_left} SODA episodes; SB3 runs: "
+                f"(at most {soda_left} SODA episodes; runs of other agents: "
                 f"{sum(1 for s in pending if s.run_id not in left)}) on {backend.describe()}",
                 flush=True,
             )

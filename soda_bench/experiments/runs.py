@@ -7,7 +7,8 @@ checkpoint after them), which it commits in one transaction. So a run killed at 
 resumes where its last committed batch ended and ends with exactly the episodes an
 uninterrupted run has: the same ones, bit for bit (episode starts are seeded by (run seed,
 episode), the learner's RNG state is in the checkpoint). A stable-baselines3 run is one batch:
-it trains from its seed and returns all its episodes when it ends.
+it trains from its seed and returns all its episodes when it ends, and so does a plugin
+agent's (:mod:`.plugins`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ..envs.config import MazeConfig
 from ..envs.scan_env import ScanEnv
 from ..errors import StoreError
 from .config import config_from_json
-from .sb3 import is_sb3, train_sb3
+from .registry import resolve
 
 DB_NAME = "results.sqlite"
 
@@ -150,9 +151,10 @@ def _agent_for(batch: Batch) -> SodaAgent:
 
 def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> BatchResult:
     """Play a run's next batch: ``checkpoint_every`` episodes of a SODA run (fewer at its end),
-    or a whole SB3 run (``report`` is called now and then with its primitive steps)."""
-    if is_sb3(batch.spec.condition):
-        return _train_sb3(batch, report)
+    or a whole SB3 or plugin run (``report`` is called now and then with its primitive
+    steps)."""
+    if resolve(batch.spec.condition).one_batch:
+        return _train_one_batch(batch, report)
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
     agent = _agent_for(batch)
@@ -187,20 +189,28 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
     return BatchResult(spec.run_id, rows, checkpoint, agent.episodes_done, last)
 
 
-def _train_sb3(batch: Batch, report: Callable[[int], None] | None) -> BatchResult:
+def _train_one_batch(batch: Batch, report: Callable[[int], None] | None) -> BatchResult:
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
-    episodes = train_sb3(
-        spec.condition,
-        layout=cfg.layout,
-        seed=spec.run_seed,
-        budget_steps=cfg.budget_steps,
-        max_episode_steps=cfg.max_episode_steps,
-        gng_path=FeatureMap(batch.prototypes),
-        options=cfg.options,
-        gamma=cfg.sarsa.gamma,
-        report=report,
-    )
+    kwargs: dict[str, Any] = {
+        "layout": cfg.layout,
+        "seed": spec.run_seed,
+        "budget_steps": cfg.budget_steps,
+        "max_episode_steps": cfg.max_episode_steps,
+        "options": cfg.options,
+        "gamma": cfg.sarsa.gamma,
+        "hyperparameters": cfg.hyperparams.get(spec.condition),
+        "report": report,
+    }
+    gng = FeatureMap(batch.prototypes)
+    if resolve(spec.condition).kind == "sb3":
+        from .sb3 import train_sb3
+
+        episodes = train_sb3(spec.condition, gng_path=gng, **kwargs)
+    else:
+        from .plugins import train_plugin
+
+        episodes = train_plugin(spec.condition, gng=gng, **kwargs)
     rows = [
         _episode_row(
             spec,

@@ -1,6 +1,6 @@
 """stable-baselines3 agents as experiment runs: the same store, seeds and budgets as SODA.
 
-An SB3 run (:func:`~soda_bench.experiments.runs.run_sb3`) trains for ``budget_steps`` primitive
+An SB3 run (:func:`train_sb3`) trains for ``budget_steps`` primitive
 steps (wrapper steps of the options SMDP count their τ primitive steps) and writes one row per
 finished episode. A run is committed to the store in one transaction when it ends: a run killed
 midway is redone from its seed on resume, which gives the same episodes (SB3 on the CPU with a
@@ -44,14 +44,6 @@ def baselines_dir() -> Path:
     )
 
 
-def sb3_env_id(layout: str) -> str:
-    """The Gymnasium id whose hyperparameters a layout uses: its own id if it is a shipped
-    layout, else the T-maze's."""
-    from ..envs.registration import ENV_IDS
-
-    return ENV_IDS.get(layout, ENV_IDS["tmaze"])
-
-
 def check_agent(agent: Any) -> str:
     """``agent`` if it names an SB3 agent, else a ConfigError listing them."""
     if not isinstance(agent, str) or agent not in SB3_AGENTS:
@@ -60,21 +52,38 @@ def check_agent(agent: Any) -> str:
 
 
 def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
-    """The YAML entry for ``agent`` on ``env_id`` (rl-zoo style keys, see baselines/README).
+    """The ``baselines/`` entry of shipped agent ``agent`` on ``env_id`` (see
+    :func:`zoo_entry`)."""
+    check_agent(agent)
+    algo, space = SB3_AGENTS[agent]
+    return zoo_entry(
+        baselines_dir() / f"{algo.lower()}.yml", env_id=env_id, space=space, agent=agent
+    )
+
+
+def zoo_entry(
+    path: str | Path, *, env_id: str, space: str, agent: str, shipped: bool = True
+) -> dict[str, Any]:
+    """The entry of an rl-zoo-style hyperparameter file (env id -> hyperparameters; the
+    continuous and options envs under ``<env id>/continuous`` and ``<env id>/options``) for
+    ``agent`` on ``env_id``'s ``space`` env.
 
     The file is read like an experiment file (UTF-8, a key given twice refused) and the entry
-    checked: a mapping of names to values, ``policy`` a string, ``n_envs`` a count. Names
-    SB3 does not know are refused when a run builds its model (:func:`check_hyperparams`).
+    checked: a mapping of names to values, ``policy`` a string, ``n_envs`` a count. Names the
+    agent does not take are refused when its run is configured. A file that cannot be read is
+    a broken install if ``shipped`` (a StoreError), else the user's mistake (a ConfigError).
     """
     from .config import load_yaml_strict, yaml_problem
 
-    check_agent(agent)
-    algo, space = SB3_AGENTS[agent]
-    path = baselines_dir() / f"{algo.lower()}.yml"
+    path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
     except OSError as err:
-        raise StoreError(path, f"cannot be read ({err.strerror or err})") from None
+        if shipped:
+            raise StoreError(path, f"cannot be read ({err.strerror or err})") from None
+        raise ConfigError(
+            f"hyperparameter file {str(path)!r} cannot be read ({err.strerror or err})"
+        ) from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a UTF-8 text file") from None
     try:
@@ -98,13 +107,19 @@ def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
     return dict(entry)
 
 
+def sb3_parameters(model_class: Any) -> set[str]:
+    """The hyperparameter names an SB3 algorithm class takes (the runner sets the env, seed,
+    device and verbosity)."""
+    import inspect
+
+    taken = set(inspect.signature(model_class.__init__).parameters)
+    return taken - {"self", "env", "seed", "device", "verbose"}
+
+
 def check_hyperparams(agent: str, params: dict[str, Any], model_class: Any) -> None:
     """Refuse hyperparameter names ``model_class`` (the SB3 algorithm) does not take: SB3
     would raise a bare TypeError from deep inside its constructor."""
-    import inspect
-
-    taken = set(inspect.signature(model_class.__init__).parameters) - {"self", "env", "seed"}
-    taken -= {"device", "verbose"}  # set by the runner
+    taken = sb3_parameters(model_class)
     unknown = sorted(set(params) - taken)
     if unknown:
         algo, _ = SB3_AGENTS[agent]
@@ -114,40 +129,10 @@ def check_hyperparams(agent: str, params: dict[str, Any], model_class: Any) -> N
         )
 
 
-def make_env(
-    agent: str,
-    layout: str,
-    max_episode_steps: int,
-    features: Any = None,
-    *,
-    options: Any = None,
-    gamma: float = 1.0,
-) -> Any:
-    """The env an SB3 agent learns on; options agents get ``SodaOptionsEnv`` over
-    ``features`` (a FeatureMap or GNG file) with the experiment's control-law settings."""
-    import gymnasium as gym
-
-    from ..wrappers import SodaOptionsEnv
-
-    _, space = SB3_AGENTS[check_agent(agent)]
-    env_id = sb3_env_id(layout)
-    kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
-    if space == "continuous":
-        kwargs["action_type"] = "continuous"
-    env = gym.make(env_id, **kwargs)
-    if space == "options":
-        if features is None:
-            raise ConfigError(f"agent {agent!r} needs a GNG (a GNG file or a FeatureMap)")
-        env = SodaOptionsEnv(env, features, options=options, gamma=gamma)
-    return env
-
-
-def _fresh() -> dict[str, float]:
-    return {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
-
-
 def _callback_class() -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
+
+    from .agent_env import EpisodeTally
 
     class EpisodeRecorder(BaseCallback):
         """Per-episode metrics from the env's infos; stops at the primitive-step budget."""
@@ -157,49 +142,34 @@ def _callback_class() -> Any:
             self.budget = budget
             self.report = report  # called with the primitive steps so far, every few seconds
             self._last_report = time.perf_counter()
-            self.steps_total = 0
-            self.episodes: list[dict[str, Any]] = []
-            self._cur: list[dict[str, float]] = []  # the running episode of each env
-            self._t0: list[float] = []
+            self.tally: EpisodeTally | None = None
+
+        @property
+        def steps_total(self) -> int:
+            return self.tally.steps_total if self.tally is not None else 0
+
+        @property
+        def episodes(self) -> list[dict[str, Any]]:
+            return self.tally.episodes if self.tally is not None else []
 
         def _on_step(self) -> bool:
             loc = self.locals
             infos, rewards, dones = loc["infos"], loc["rewards"], loc["dones"]
-            if not self._cur:
-                self._cur = [_fresh() for _ in infos]
-                self._t0 = [time.perf_counter()] * len(infos)
+            if self.tally is None:
+                self.tally = EpisodeTally(len(infos))
             for i, info in enumerate(infos):
-                tau = int(info.get("tau", 1))
-                c = self._cur[i]
-                c["return"] += float(rewards[i])
-                c["steps"] += tau
-                c["decisions"] += 1
-                c["collisions"] += int(info.get("collisions", info.get("collided", 0)))
-                self.steps_total += tau
-                if dones[i]:
-                    success = bool(info.get("is_success", False))
-                    now = time.perf_counter()
-                    self.episodes.append(
-                        {
-                            **c,
-                            "success": success,
-                            "truncated": not success,
-                            "wall_time": now - self._t0[i],
-                        }
-                    )
-                    self._t0[i] = now
-                    self._cur[i] = _fresh()
+                self.tally.add(i, rewards[i], info, dones[i])
             # SB3's schedules (DQN's epsilon decay, learning-rate and clip-range schedules) run
             # on num_timesteps / _total_timesteps. Make that the share of the primitive-step
             # budget spent, so that an options agent, whose steps are options of ~100
             # primitive steps, explores over the same share of its budget as any other.
-            n = self.model.num_timesteps
-            if self.steps_total and n:
-                self.model._total_timesteps = max(n, round(n * self.budget / self.steps_total))
+            n, steps = self.model.num_timesteps, self.tally.steps_total
+            if steps and n:
+                self.model._total_timesteps = max(n, round(n * self.budget / steps))
             if self.report is not None and time.perf_counter() - self._last_report > REPORT_EVERY_S:
                 self._last_report = time.perf_counter()
-                self.report(self.steps_total)
-            return self.steps_total < self.budget
+                self.report(steps)
+            return steps < self.budget
 
     return EpisodeRecorder
 
@@ -214,32 +184,55 @@ def train_sb3(
     gng_path: Any = None,
     options: Any = None,
     gamma: float = 1.0,
+    hyperparameters: dict[str, Any] | None = None,
     report: Any = None,
 ) -> list[dict[str, Any]]:
-    """Train one SB3 agent; return its finished episodes (dicts of the episode metrics).
-    ``gng_path`` (a file or a FeatureMap) is needed by the options agents; ``report``, if
+    """Train one SB3 agent (a shipped baseline's name, or an SB3 class's import path, see
+    :mod:`.registry`); return its finished episodes (dicts of the episode metrics).
+
+    ``gng_path`` (a file or a FeatureMap) is needed on the options env; ``hyperparameters``
+    are an imported class's (the shipped baselines' come from ``baselines/``); ``report``, if
     given, is called now and then with the primitive steps trained so far."""
-    check_agent(agent)
+    from .agent_env import make_env, sb3_env_id
+    from .registry import check_hyperparams as check_imported
+    from .registry import resolve
+
+    entry = resolve(agent)
+    if entry.kind != "sb3":
+        raise ConfigError(f"agent {agent!r} is not a stable-baselines3 agent")
     check_layout(layout)
     seed = check_int("seed", seed, lo=0, hi=MAX_SB3_SEED, what=" (SB3 seeds are 32-bit)")
     budget_steps = check_int("budget_steps", budget_steps, lo=1, hi=10**12)
     max_episode_steps = check_int("max_episode_steps", max_episode_steps, lo=1)
-    if SB3_AGENTS[agent][1] == "options" and gng_path is None:
+    if entry.space == "options" and gng_path is None:
         raise ConfigError(f"agent {agent!r} needs a GNG: give gng_path (a GNG file or FeatureMap)")
 
     import stable_baselines3 as sb3
     import torch
 
     torch.set_num_threads(1)  # as fast as two threads here, and runs side by side instead
-    algo, _ = SB3_AGENTS[agent]
-    params = hyperparams(agent, sb3_env_id(layout))
+    if entry.imported:
+        model_class = entry.target
+        params = check_imported(entry, dict(hyperparameters or {}))
+    else:
+        model_class = getattr(sb3, SB3_AGENTS[agent][0])
+        params = hyperparams(agent, sb3_env_id(layout))
     policy = params.pop("policy", "MlpPolicy")
-    n_envs = params.pop("n_envs", 1)
-    n_envs = check_int("n_envs", n_envs, lo=1, hi=MAX_ENVS, what=f" (the {agent} hyperparameters)")
-    check_hyperparams(agent, params, getattr(sb3, algo))
+    n_envs = check_int(
+        "n_envs", params.pop("n_envs", 1), lo=1, hi=MAX_ENVS, what=f" (the {agent} hyperparameters)"
+    )
+    if not entry.imported:
+        check_hyperparams(agent, params, model_class)
 
     def one_env() -> Any:
-        return make_env(agent, layout, max_episode_steps, gng_path, options=options, gamma=gamma)
+        return make_env(
+            entry.space,
+            layout=layout,
+            max_episode_steps=max_episode_steps,
+            gng=gng_path,
+            options=options,
+            gamma=gamma,
+        )
 
     if n_envs == 1:
         env = one_env()
@@ -247,13 +240,16 @@ def train_sb3(
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         env = DummyVecEnv([one_env] * n_envs)
-    model = getattr(sb3, algo)(policy, env, seed=seed, device="cpu", verbose=0, **params)
+    try:
+        model = model_class(policy, env, seed=seed, device="cpu", verbose=0, **params)
+    except (AssertionError, TypeError, ValueError) as err:  # SB3's checks of env and settings
+        env.close()
+        raise ConfigError(
+            f"agent {agent!r}: {model_class.__name__} cannot be built on the {entry.space} env "
+            f"with these hyperparameters ({type(err).__name__}: {str(err).strip()[:200]})"
+        ) from err
     recorder = _callback_class()(budget_steps, report)
     # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.
     model.learn(total_timesteps=budget_steps, callback=recorder)
     env.close()
     return recorder.episodes
-
-
-def is_sb3(agent: str) -> bool:
-    return agent in SB3_AGENTS

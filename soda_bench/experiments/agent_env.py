@@ -1,0 +1,97 @@
+"""The env a non-SODA agent learns on, and the one tally of its episodes.
+
+Every agent that is not SODA's own (the SB3 baselines, imported SB3 classes, plugin factories)
+learns on the maze env of its *space*:
+
+* ``discrete``: ``gymnasium.make(<layout's id>)``, the A0 actions, observation = the 180
+  ranges in metres;
+* ``continuous``: the same env with ``action_type="continuous"``;
+* ``options``: :class:`~soda_bench.wrappers.SodaOptionsEnv` over the discrete env and the run's
+  GNG (the A1 options, observation = GNG activations, ``info["tau"]`` primitive steps a step).
+
+Its episodes are counted by :class:`EpisodeTally` from each step's reward, info and end, so
+every agent counts primitive steps (τ per options step) and episode metrics the same way.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from ..errors import ConfigError
+
+
+def sb3_env_id(layout: str) -> str:
+    """The Gymnasium id of a layout: its own id if it is a shipped layout, else the T-maze's
+    (whose id also keys the hyperparameter files)."""
+    from ..envs.registration import ENV_IDS
+
+    return ENV_IDS.get(layout, ENV_IDS["tmaze"])
+
+
+def make_env(
+    space: str,
+    *,
+    layout: str,
+    max_episode_steps: int,
+    gng: Any = None,
+    options: Any = None,
+    gamma: float = 1.0,
+) -> Any:
+    """The Gymnasium env of ``space`` (see the module docstring); ``gng`` (a FeatureMap or
+    GNG file) and the control-law ``options`` are used by the options space only."""
+    import gymnasium as gym
+
+    from ..wrappers import SodaOptionsEnv
+
+    kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
+    if space == "continuous":
+        kwargs["action_type"] = "continuous"
+    env = gym.make(sb3_env_id(layout), **kwargs)
+    if space == "options":
+        if gng is None:
+            raise ConfigError("an agent on the options env needs a GNG (a file or FeatureMap)")
+        env = SodaOptionsEnv(env, gng, options=options, gamma=gamma)
+    return env
+
+
+def _fresh() -> dict[str, float]:
+    return {"return": 0.0, "steps": 0, "decisions": 0, "collisions": 0}
+
+
+class EpisodeTally:
+    """Per-episode metrics of ``n`` envs stepped side by side.
+
+    :meth:`add` takes one env's step; a finished episode becomes a dict of the store's episode
+    metrics in :attr:`episodes`, in the order episodes end. :attr:`steps_total` counts
+    primitive steps over all envs, finished episodes or not.
+    """
+
+    def __init__(self, n: int = 1) -> None:
+        self.steps_total = 0
+        self.episodes: list[dict[str, Any]] = []
+        self._cur = [_fresh() for _ in range(n)]
+        self._t0 = [time.perf_counter()] * n
+
+    def add(self, i: int, reward: float, info: dict[str, Any], done: bool) -> None:
+        tau = int(info.get("tau", 1))
+        c = self._cur[i]
+        c["return"] += float(reward)
+        c["steps"] += tau
+        c["decisions"] += 1
+        c["collisions"] += int(info.get("collisions", info.get("collided", 0)))
+        self.steps_total += tau
+        if done:
+            success = bool(info.get("is_success", False))
+            now = time.perf_counter()
+            self.episodes.append(
+                {**c, "success": success, "truncated": not success, "wall_time": now - self._t0[i]}
+            )
+            self._t0[i] = now
+            self._cur[i] = _fresh()
+
+    def abandon(self, i: int) -> None:
+        """Env ``i`` was reset mid-episode: its steps stay spent, the episode is not stored
+        (only finished episodes are)."""
+        self._cur[i] = _fresh()
+        self._t0[i] = time.perf_counter()
