@@ -129,6 +129,25 @@ class StepResult(NamedTuple):
     success: bool
 
 
+def reward_for(config: MazeConfig, collided: bool, success: bool) -> float:
+    """The reward of a control step (spec §4): the goal reward on the step that reaches the
+    goal (whether or not it collided), else the collision reward if it collided, else the step
+    reward. The one formula of the Python faces: :meth:`MazeSim.step` and the dm-control
+    task's ``get_reward`` both call it (compiled loops use its twin, ``world.reward_of``)."""
+    if success:
+        return config.goal_reward
+    return config.collision_reward if collided else config.step_reward
+
+
+def _step_results(config: MazeConfig) -> tuple[StepResult, ...]:
+    """The four results a step can have, indexed by its step code (bit 0 collided, bit 1
+    reached the goal): built once per sim, so that a step only picks one."""
+    return tuple(
+        StepResult(reward_for(config, bool(c & 1), bool(c & 2)), bool(c & 1), bool(c & 2))
+        for c in range(4)
+    )
+
+
 class MazeSim:
     """A robot in a maze, stepped at 10 Hz; owns no RNG and no episode bookkeeping.
 
@@ -174,6 +193,7 @@ class MazeSim:
         self._goal = self.layout.goal
         self.success_radius = self.layout.goal_radius + SUCCESS_TOL  # m, inclusive
         self.world = make_world(config)
+        self._results = _step_results(config)
         self._flat_world = kw.pack_world(self.world)
         self._state = kw.new_state()
         self._raw = np.empty(NUM_BEAMS, dtype=np.float64)  # unrounded ranges
@@ -204,11 +224,13 @@ class MazeSim:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         del state["_flat_world"]  # rebuilt from the world on the other side
+        state.pop("_results", None)  # and from the config
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._flat_world = kw.pack_world(self.world)
+        self._results = _step_results(self.config)
 
     # ------------------------------------------------------------------ MjData
     @property
@@ -423,7 +445,6 @@ class MazeSim:
             else self.check_action(action)
         )
         d = self._data
-        cfg = self.config
         if self._physics:
             if type(a) is int:
                 v = DRIVE_SPEED * ((a == FORWARD) - (a == BACKWARD))
@@ -436,9 +457,7 @@ class MazeSim:
             code = _analytic_step(self._flat_world, self._state, a, self._raw, self._ranges)
             self._stale = True
             d.time += CONTROL_DT
-            if code & 2:
-                return StepResult(cfg.goal_reward, bool(code & 1), True)
-            return StepResult(cfg.collision_reward if code else cfg.step_reward, code == 1, False)
+            return self._results[code]
         else:
             if type(a) is int:
                 collided = self._mujoco_lattice_step(a)
@@ -446,9 +465,7 @@ class MazeSim:
                 collided = self._arc_step(float(a[0]), float(a[1]))
             d.time += CONTROL_DT
             x, y = float(self._state[kw.X]), float(self._state[kw.Y])
-        if self.within_goal(x, y):
-            return StepResult(cfg.goal_reward, collided, True)
-        return StepResult(cfg.collision_reward if collided else cfg.step_reward, collided, False)
+        return self._results[bool(collided) | (self.within_goal(x, y) << 1)]
 
     def robot(self) -> kw.Robot | None:
         """This sim as a compiled loop steps it (views of its own buffers), or None when its

@@ -8,7 +8,11 @@ environment_kwargs)`` with one domain per shipped layout and the task ``navigate
     ts = env.reset()
     ts = env.step(0)            # A0: 0 forward, 1 backward, 2 left, 3 right
 
-Both this and the Gymnasium env step the same :class:`~soda_bench.envs.core.MazeSim`.
+Both this and the Gymnasium env step the same :class:`~soda_bench.envs.core.MazeSim`. As in
+``dm_control.suite``'s ``cartpole.py``: the Physics has named readers (``ranges``, ``pose``,
+``distance_to_goal``, ``in_goal``, ``collided``), the task computes its observation, reward and
+termination from them, and each domain's tasks are a ``containers.TaggedTasks`` (``SUITE``;
+``ALL_TASKS``, ``BENCHMARKING``, ``EXTRA`` and ``TASKS_BY_DOMAIN`` list them).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
+from dm_control.utils import containers
 from dm_env import specs
 
 from ..errors import ConfigError
@@ -34,22 +39,29 @@ from .config import (
     is_integer,
     is_number,
 )
-from .core import MazeSim, StepResult
+from .core import MazeSim, StepResult, reward_for
 from .layouts import builtin_layouts, describe
 from .mjcf import build_mjcf, fit_top_camera
 
 TASK_NAMES = ("navigate",)
-# control.Environment's options that mean something here. ``n_sub_steps`` does not: one
-# control step is one core step, whatever dm-control asks of the Physics.
+# control.Environment's options that mean something here. ``n_sub_steps`` is not one: it would
+# repeat an action for n control steps (Physics.step(n)) and pay one step's reward for them all.
 ENVIRONMENT_KWARGS = ("time_limit", "control_timestep", "flat_observation", "legacy_step")
 
 
 class MazePhysics(dm_mujoco.Physics):
-    """dm-control Physics of a maze: one control step is one core step, whatever ``nstep``."""
+    """dm-control Physics of a maze, with named readers of the robot and its scan.
+
+    ``step(nstep)`` applies the action set by :meth:`set_action` for ``nstep`` control steps
+    of the core, each 0.1 s of simulated time (in physics mode each is ``physics_substeps``
+    MuJoCo steps, taken by the core). One unit of ``nstep`` is one control step, and
+    :meth:`timestep` says so: it is 0.1 s in both dynamics modes, so ``control.Environment``'s
+    0.1 s control step is ``step(1)``. ``legacy_step`` is not read: the core steps itself.
+    """
 
     _sim: MazeSim | None = None
     _action: Any = None
-    last_result: StepResult | None = None
+    _collided: bool = False
 
     @classmethod
     def from_config(cls, config: MazeConfig) -> MazePhysics:
@@ -64,6 +76,10 @@ class MazePhysics(dm_mujoco.Physics):
         self._sim = MazeSim(config, model=self.model.ptr, data=self.data.ptr)
 
     @property
+    def config(self) -> MazeConfig:
+        return self._config
+
+    @property
     def sim(self) -> MazeSim:
         if self._sim is None or self._sim.bound_data is not self.data.ptr:
             self.bind(self._config)  # after copy() or unpickling: new data
@@ -71,23 +87,25 @@ class MazePhysics(dm_mujoco.Physics):
 
     def copy(self, share_model: bool = False) -> MazePhysics:
         new = super().copy(share_model=share_model)
-        new._adopt(self._config, self.sim.state(), self._action, self.last_result)
+        new._adopt(self._config, self.sim.state(), self._action, self._collided)
         return new
 
-    def _adopt(self, config: MazeConfig, state: dict, action: Any, last: Any) -> None:
+    def _adopt(self, config: MazeConfig, state: dict, action: Any, collided: bool) -> None:
         self._config = config
         self._sim = MazeSim(config, model=self.model.ptr, data=self.data.ptr, reset=False)
         self._sim.restore_state(state)
-        self._action, self.last_result = action, last
+        self._action, self._collided = action, collided
 
     def __getstate__(self) -> tuple:
         # dm-control pickles only MjData; the core's lattice pose and config must travel too.
-        return (self.data, self._config, self.sim.state(), self._action, self.last_result)
+        return (self.data, self._config, self.sim.state(), self._action, self._collided)
 
     def __setstate__(self, state: tuple) -> None:
-        data, config, sim_state, action, last = state
+        data, config, sim_state, action, collided = state
+        if collided is None or isinstance(collided, tuple):  # an older pickle's StepResult
+            collided = collided is not None and bool(collided.collided)
         super().__setstate__(data)
-        self._adopt(config, sim_state, action, last)
+        self._adopt(config, sim_state, action, collided)
 
     def render(self, *args: Any, **kwargs: Any) -> Any:
         self.sim.sync()
@@ -100,35 +118,94 @@ class MazePhysics(dm_mujoco.Physics):
             self._sim.sync()
         return super().named
 
+    def position(self) -> np.ndarray:
+        """dm-control's reader of the generalized positions (qpos, a copy), brought up to the
+        robot's pose first (the analytic caster leaves MjData behind it)."""
+        self.sim.sync()
+        return super().position()
+
+    def reset_robot(self, rng: np.random.Generator | None = None) -> None:
+        """Put the robot at an episode's start (:meth:`MazeSim.reset`; noisy with ``rng``),
+        clear :meth:`collided` and the held action."""
+        self.sim.reset(rng)
+        self._action, self._collided = None, False
+
     def set_action(self, action: Any) -> None:
+        """Hold ``action`` (checked: a one-line ConfigError names a bad one) for :meth:`step`."""
         self._action = self.sim.check_action(action)
 
-    def step(self, nstep: int = 1) -> None:
-        # control.Environment asks for control_timestep / timestep substeps; the core's
-        # step already covers one 0.1 s control step (with its own substeps in physics mode).
-        self.last_result = self.sim.step(self._action)
+    def timestep(self) -> float:
+        """Seconds of simulated time in one unit of :meth:`step`'s ``nstep``: the 0.1 s control
+        step (not ``model.opt.timestep``, the MuJoCo substep of physics mode)."""
+        return CONTROL_DT
 
-    # Named readers.
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` control steps (0.1 s each) with the action held by
+        :meth:`set_action`. :meth:`collided` then tells whether any of them collided."""
+        if not (is_integer(nstep) and nstep >= 1):
+            raise ConfigError(
+                f"nstep={describe(nstep)} is not allowed; use an integer >= 1 (control steps "
+                f"of {CONTROL_DT} s)"
+            )
+        if self._action is None:
+            raise ConfigError("MazePhysics.step() called before set_action(); set an action first")
+        sim, action = self.sim, self._action
+        collided = False
+        for _ in range(int(nstep)):
+            collided = sim.step(action).collided or collided
+        self._collided = collided
+
+    # Named readers: what the task's reward, termination and observation are computed from.
     def ranges(self) -> np.ndarray:
-        """float32[180] beam ranges in metres (a copy)."""
+        """float32[180] beam ranges in metres, beam order right to left (a copy)."""
         return self.sim.ranges.copy()
 
     def pose(self) -> np.ndarray:
-        """(x, y, heading) in metres and radians."""
+        """(x, y, heading) in metres and radians, heading in [-pi, pi)."""
         return np.array(self.sim.pose)
 
+    def robot_position(self) -> np.ndarray:
+        """(x, y) of the robot in metres."""
+        return self.pose()[:2]
+
+    def heading(self) -> float:
+        """The robot's heading in radians, in [-pi, pi)."""
+        return self.sim.pose[2]
+
     def distance_to_goal(self) -> float:
+        """Metres from the robot's centre to the goal's."""
         return self.sim.distance_to_goal
 
-    def collided(self) -> bool:
-        return self.last_result is not None and self.last_result.collided
+    def in_goal(self) -> bool:
+        """Is the robot in the goal region (within the goal radius, + 1e-9 m)?"""
+        return self.sim.is_success
 
     def is_success(self) -> bool:
-        return self.sim.is_success
+        """The same as :meth:`in_goal`."""
+        return self.in_goal()
+
+    def collided(self) -> bool:
+        """Did the chassis hit a wall during the last :meth:`step` (a latch, like a touch
+        sensor's; False after a reset)? A colliding A0 step does not move the robot."""
+        return self._collided
+
+    @property
+    def last_result(self) -> StepResult | None:
+        """The last step's reward, collision and success from the readers (None after a reset).
+        Kept for old callers; read :meth:`collided` and :meth:`in_goal`."""
+        if self._action is None:
+            return None
+        collided, success = self.collided(), self.in_goal()
+        return StepResult(reward_for(self._config, collided, success), collided, success)
 
 
 class Navigate(base.Task):
-    """Drive from the start pose to the goal: -1 a step, -5 a collision, 0 at the goal."""
+    """Drive from the start pose to the goal: -1 a step, -5 a collision, 0 at the goal.
+
+    The reward and the termination are computed from the Physics' readers
+    (:meth:`MazePhysics.collided`, :meth:`MazePhysics.in_goal`) by the core's reward formula
+    (:func:`~soda_bench.envs.core.reward_for`), as ``dm_control.suite``'s tasks do.
+    """
 
     def __init__(self, config: MazeConfig, random: int | np.random.RandomState | None = None):
         if not (
@@ -155,8 +232,7 @@ class Navigate(base.Task):
         return specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="action")
 
     def initialize_episode(self, physics: MazePhysics) -> None:
-        physics.sim.reset(self._rng)
-        physics.last_result = None
+        physics.reset_robot(self._rng)
         super().initialize_episode(physics)
 
     def before_step(self, action: Any, physics: MazePhysics) -> None:
@@ -166,10 +242,10 @@ class Navigate(base.Task):
         return collections.OrderedDict(ranges=physics.ranges())
 
     def get_reward(self, physics: MazePhysics) -> float:
-        return physics.last_result.reward
+        return reward_for(self.config, physics.collided(), physics.in_goal())
 
     def get_termination(self, physics: MazePhysics) -> float | None:
-        return 0.0 if physics.last_result is not None and physics.last_result.success else None
+        return 0.0 if physics.in_goal() else None
 
 
 def _environment_kwargs(given: Any) -> dict[str, Any]:
@@ -213,11 +289,12 @@ def _environment_kwargs(given: Any) -> dict[str, Any]:
 
 
 def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
-    def make(
+    def navigate(
         random: int | np.random.RandomState | None = None,
         environment_kwargs: dict[str, Any] | None = None,
         **config: Any,
     ) -> control.Environment:
+        """Returns the navigate task of this domain's layout."""
         if "layout" in config:
             raise ConfigError(
                 f"task_kwargs may not set layout: the domain names it (domain {layout!r}); "
@@ -229,16 +306,43 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
         physics = MazePhysics.from_config(cfg)
         return control.Environment(physics, task, **env_kwargs)
 
-    make.__name__ = f"{layout}_navigate"
-    return make
+    navigate.__qualname__ = f"{layout}.navigate"  # the TaggedTasks key is __name__: navigate
+    return navigate
 
 
-SUITE: dict[str, dict[str, Callable[..., control.Environment]]] = {
-    name: {"navigate": _navigate_factory(name)} for name in builtin_layouts()
+# The layout of the SODA experiment; the other shipped layouts are extra tasks.
+BENCHMARK_DOMAINS = ("tmaze",)
+
+
+def _domain_suite(layout: str) -> containers.TaggedTasks:
+    """One domain's tasks, as a ``dm_control.suite`` domain module's ``SUITE``."""
+    suite = containers.TaggedTasks()
+    tags = ("benchmarking",) if layout in BENCHMARK_DOMAINS else ()
+    suite.add(*tags)(_navigate_factory(layout))
+    return suite
+
+
+# Domain name -> its tasks (a containers.TaggedTasks, as each dm_control.suite domain's SUITE):
+# SUITE["tmaze"]["navigate"](random=0) is an environment, SUITE["tmaze"].tagged("benchmarking")
+# its benchmark tasks.
+SUITE: dict[str, containers.TaggedTasks] = {name: _domain_suite(name) for name in builtin_layouts()}
+
+
+def _get_tasks(tag: str | None) -> tuple[tuple[str, str], ...]:
+    """(domain, task) pairs, sorted, of every task or of those with ``tag``."""
+    return tuple(
+        (domain, task)
+        for domain in sorted(SUITE)
+        for task in sorted(SUITE[domain] if tag is None else SUITE[domain].tagged(tag))
+    )
+
+
+ALL_TASKS: tuple[tuple[str, str], ...] = _get_tasks(None)
+BENCHMARKING: tuple[tuple[str, str], ...] = _get_tasks("benchmarking")
+EXTRA: tuple[tuple[str, str], ...] = tuple(t for t in ALL_TASKS if t not in BENCHMARKING)
+TASKS_BY_DOMAIN: dict[str, tuple[str, ...]] = {
+    domain: tuple(sorted(SUITE[domain])) for domain in sorted(SUITE)
 }
-ALL_TASKS: tuple[tuple[str, str], ...] = tuple(
-    (domain, task) for domain, tasks in SUITE.items() for task in tasks
-)
 
 
 def load(
