@@ -9,15 +9,34 @@ import numpy as np
 
 from . import figures
 from .report import _open, run_scores
-from .stats import bootstrap_ci, iqm, performance_profile, probability_of_improvement_ci
+from .sb3 import SB3_AGENTS
+from .stats import (
+    bootstrap_ci,
+    iqm,
+    performance_profile,
+    probability_of_improvement_ci,
+    two_level_bootstrap_ci,
+)
+
+RUNS = "runs"  # the one-level interval's label: runs resampled as independent
+GNGS = "GNGs→runs"  # the two-level one: GNGs resampled, then the runs within each
+
+
+def uses_gng(agent: str) -> bool:
+    """Whether an agent's runs depend on their GNG: SODA's (its winner is the state) and the
+    options baselines (their options and observations are built on it) do; the shipped SB3
+    baselines on primitive actions do not. Any other agent is given its GNG, so its runs are
+    grouped by it."""
+    return agent not in SB3_AGENTS or SB3_AGENTS[agent][1] == "options"
 
 
 def final_scores(results: str | Path) -> dict[str, dict[str, np.ndarray]]:
     """Per agent: each run's final success rate and mean return (its last 10% of episodes),
-    its episode count and the primitive steps it used."""
+    its episode count, the primitive steps it used and its GNG seed (runs in run-id order)."""
     store, cfg = _open(results)
     out = {}
     with store:
+        gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
         for agent in cfg.conditions:
             runs = run_scores(store, agent)
             if runs:
@@ -25,7 +44,30 @@ def final_scores(results: str | Path) -> dict[str, dict[str, np.ndarray]]:
                     key: np.array([r[key] for _, r in sorted(runs.items())])
                     for key in ("success", "return", "episodes", "steps")
                 }
+                out[agent]["gng_seed"] = np.array([gng_of[k] for k in sorted(runs)], dtype=int)
     return out
+
+
+def groups(agent: str, s: dict[str, np.ndarray]) -> np.ndarray:
+    """The group of each run for the two-level bootstrap: its GNG seed, or, for an agent that
+    uses no GNG, the run itself (its runs are independent: run r of seed group g has seed
+    1000 * g + r, whatever g)."""
+    return s["gng_seed"] if uses_gng(agent) else np.arange(len(s["gng_seed"]))
+
+
+def _basis(agent: str, s: dict[str, np.ndarray]) -> str:
+    """What an agent's two intervals rest on, in words."""
+    n = len(s["success"])
+    runs = _count(n, "run")
+    if not uses_gng(agent):
+        return f"{runs}, no GNG: independent runs (each its own group), {GNGS} = {RUNS}"
+    seeds, counts = np.unique(s["gng_seed"], return_counts=True)
+    if len(seeds) == 1:
+        return f"{runs} on 1 GNG (seed {seeds[0]}): {GNGS} = {RUNS}, for this GNG only"
+    each = f"{counts[0]} each" if (counts == counts[0]).all() else f"{counts.min()}–{counts.max()}"
+    if counts.max() == 1:
+        return f"{runs} on {len(seeds)} GNGs, one each: the runs are independent, {GNGS} = {RUNS}"
+    return f"{runs} on {len(seeds)} GNGs ({each})"
 
 
 def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[str, Any]:
@@ -33,12 +75,17 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
     scores = final_scores(results)
     rows = []
     for agent, s in scores.items():
+        g = groups(agent, s)
         rows.append(
             {
                 "agent": agent,
                 "runs": len(s["success"]),
+                "gngs": len(np.unique(s["gng_seed"])) if uses_gng(agent) else 0,
+                "basis": _basis(agent, s),
                 "success": bootstrap_ci(s["success"], iqm, seed=seed),
+                "success_gng": two_level_bootstrap_ci(s["success"], g, iqm, seed=seed),
                 "return": bootstrap_ci(s["return"], iqm, seed=seed),
+                "return_gng": two_level_bootstrap_ci(s["return"], g, iqm, seed=seed),
                 "success_mean": float(s["success"].mean()),
                 "steps": float(s["steps"].mean()),
                 "episodes": float(s["episodes"].mean()),
@@ -48,14 +95,21 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
     ref = "A1" if "A1" in scores else next(iter(scores))
     pairs = []
     for a, b in ((ref, other) for other in scores if other != ref):
+        sa, sb = scores[a], scores[b]
+        ga, gb = groups(a, sa), groups(b, sb)
+        # Agents on the same GNGs resample the same GNGs together, as the design drew them.
+        paired = uses_gng(a) and uses_gng(b) and set(ga.tolist()) == set(gb.tolist())
         pairs.append(
             {
                 "x": a,
                 "y": b,
-                "n": (len(scores[a]["success"]), len(scores[b]["success"])),
-                "p": probability_of_improvement_ci(
-                    scores[a]["success"], scores[b]["success"], seed=seed
+                "n": (len(sa["success"]), len(sb["success"])),
+                "p": probability_of_improvement_ci(sa["success"], sb["success"], seed=seed),
+                "p_gng": probability_of_improvement_ci(
+                    sa["success"], sb["success"], groups_x=ga, groups_y=gb, paired=paired, seed=seed
                 ),
+                "paired": paired,
+                "how": _pair_basis(a, b, sa, sb, paired),
             }
         )
     written = []
@@ -64,27 +118,76 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
     return {"rows": rows, "pairs": pairs, "figures": [str(p) for p in written]}
 
 
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}{'s' * (n != 1)}"
+
+
+def _trivial(agent: str, s: dict[str, np.ndarray]) -> bool:
+    """Whether an agent's runs have no GNG structure to resample: no GNG, one GNG, or one run
+    per GNG (then its two-level interval is its one-level one)."""
+    if not uses_gng(agent):
+        return True
+    _, counts = np.unique(s["gng_seed"], return_counts=True)
+    return len(counts) == 1 or counts.max() == 1
+
+
+def _pair_basis(a: str, b: str, sa: dict, sb: dict, paired: bool) -> str:
+    """How the two-level interval of P(a > b) resamples, in words."""
+    seeds = np.unique(sa["gng_seed"])
+    if paired and len(seeds) == 1:
+        return f"one GNG (seed {seeds[0]}) for both: the same as {RUNS}"
+    if paired:
+        return f"the same {len(seeds)} GNGs for both, resampled together"
+    what = [
+        f"{x}'s {_count(len(np.unique(s['gng_seed'])), 'GNG') if uses_gng(x) else 'runs'}"
+        for x, s in ((a, sa), (b, sb))
+    ]
+    same = f": the same as {RUNS}" if _trivial(a, sa) and _trivial(b, sb) else ""
+    return f"{what[0]} and {what[1]} resampled separately{same}"
+
+
 def format_comparison(result: dict[str, Any]) -> str:
     lines = [
-        "Final performance: each run's mean over its last 10% of episodes; IQM over runs with "
-        "95% stratified-bootstrap intervals; n = runs per agent. Runs that share a GNG are "
-        "resampled as independent, so with few GNGs the intervals understate GNG-to-GNG spread.",
-        f"{'agent':12s} {'n':>3s}  {'IQM success [95% CI]':28s} {'IQM return [95% CI]':32s}"
-        f" {'steps/run':>11s} {'episodes':>8s}",
+        "Final performance: each run's mean over its last 10% of episodes. Per agent, the IQM "
+        "over its",
+        "runs with two 95% percentile-bootstrap intervals (2000 resamples, seeded):",
+        f"  {RUNS:9s}  the agent's runs resampled as if independent (rliable's stratified "
+        "bootstrap);",
+        f"  {GNGS:9s}  its GNGs resampled, then the runs within each chosen GNG: runs that share "
+        "a GNG",
+        f"  {'':9s}  are correlated, and this interval is for another draw of GNGs (the wider "
+        "where",
+        f"  {'':9s}  GNGs differ; conservative where they do not).",
+        "The two are one interval for an agent with no GNG, one GNG or one run per GNG "
+        '("rests on" says',
+        "which). P(A1 > X) has both; the performance-profile bands (figure) resample runs.",
+        f"{'agent':12s} {'GNGs':>4s} {'runs':>4s}  {'IQM success':>11s}  "
+        f"{'95% CI, ' + RUNS:17s} {'95% CI, ' + GNGS:19s} {'steps/run':>9s} {'episodes':>8s}",
     ]
     for r in result["rows"]:
-        s, g = r["success"], r["return"]
+        s, s2 = r["success"], r["success_gng"]
         lines.append(
-            f"{r['agent']:12s} {r['runs']:3d}  {s.estimate:6.3f} [{s.low:6.3f}, {s.high:6.3f}]"
-            f"{'':6s} {g.estimate:9.1f} [{g.low:9.1f}, {g.high:9.1f}]"
-            f" {r['steps']:11.3g} {r['episodes']:8.0f}"
+            f"{r['agent']:12s} {r['gngs'] or '—':>4} {r['runs']:4d}  {s.estimate:11.3f}  "
+            f"[{s.low:6.3f}, {s.high:6.3f}]  [{s2.low:6.3f}, {s2.high:6.3f}]    "
+            f"{r['steps']:9.3g} {r['episodes']:8.0f}"
         )
+    lines.append(f"{'agent':12s} {'IQM return':>11s}  {'95% CI, ' + RUNS:23s} 95% CI, {GNGS}")
+    for r in result["rows"]:
+        g, g2 = r["return"], r["return_gng"]
+        lines.append(
+            f"{r['agent']:12s} {g.estimate:11.1f}  [{g.low:9.1f}, {g.high:9.1f}]  "
+            f"[{g2.low:9.1f}, {g2.high:9.1f}]"
+        )
+    lines.append("Rests on:")
+    lines += [f"  {r['agent']:12s} {r['basis']}" for r in result["rows"]]
     for p in result["pairs"]:
-        i = p["p"]
+        i, j = p["p"], p["p_gng"]
         lines.append(
-            f"P({p['x']} > {p['y']}) on final success = {i.estimate:.3f} "
-            f"[{i.low:.3f}, {i.high:.3f}] (n = {p['n'][0]} and {p['n'][1]} runs)"
+            f"P({p['x']} > {p['y']}) on final success = {i.estimate:.3f}; 95% CI, {RUNS} "
+            f"[{i.low:.3f}, {i.high:.3f}]; {GNGS} [{j.low:.3f}, {j.high:.3f}] "
+            f"(n = {p['n'][0]} and {p['n'][1]} runs)"
         )
+        lines.append(f"    {GNGS}: {p['how']}")
     return "\n".join(lines)
 
 
@@ -105,18 +208,25 @@ def _plots(figdir: Path, scores: dict[str, dict[str, np.ndarray]], seed: int) ->
     ax1.set_title("Performance profile", fontsize=9)
     ax1.legend(fontsize=8)
     for k, agent in enumerate(agents):
-        ci = bootstrap_ci(scores[agent]["success"], iqm, seed=seed)
-        ax2.errorbar(
-            [ci.estimate],
-            [k],
-            xerr=[[ci.estimate - ci.low], [ci.high - ci.estimate]],
-            fmt="o",
-            capsize=4,
-            color=colors[agent],
-        )
+        s = scores[agent]
+        one = bootstrap_ci(s["success"], iqm, seed=seed)
+        two = two_level_bootstrap_ci(s["success"], groups(agent, s), iqm, seed=seed)
+        for ci, dy, style in ((one, 0.12, "o"), (two, -0.12, "s")):
+            ax2.errorbar(
+                [ci.estimate],
+                [k + dy],
+                xerr=[[ci.estimate - ci.low], [ci.high - ci.estimate]],
+                fmt=style,
+                capsize=4,
+                color=colors[agent],
+                alpha=1.0 if style == "o" else 0.6,
+            )
     ax2.set_yticks(range(len(agents)), agents)
     ax2.set_xlim(-0.02, 1.02)
-    ax2.set_xlabel("IQM of final success (95% CI)")
+    ax2.set_xlabel("IQM of final success (95% CIs)")
+    for style, what in (("o", RUNS), ("s", GNGS)):  # the legend in grey: every agent's
+        ax2.errorbar([], [], xerr=[[], []], fmt=style, capsize=4, color="0.4", label=what)
+    ax2.legend(title="95% CI", fontsize=7, title_fontsize=7)
     ax2.set_title("Interquartile mean", fontsize=9)
     fig.tight_layout()
     paths = figures._save(fig, figdir / "compare_final")
