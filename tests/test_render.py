@@ -44,6 +44,75 @@ def test_beams_can_be_switched_and_the_robot_moves_in_the_frame():
     without.close()
 
 
+def red(frame):
+    return (frame[..., 0] > 180) & (frame[..., 1] < 110) & (frame[..., 2] < 110)
+
+
+def test_beams_and_decision_markers_are_drawn_where_they_belong():
+    # mujoco.Renderer's scene takes the 180 rangefinder rays and the markers added to it.
+    env = gym.make("soda_bench/TMaze-v0", render_mode="rgb_array", render_beams=False)
+    env.reset(seed=0)
+    base = env.unwrapped
+    plain = env.render()
+    assert not red(plain).any()  # no beams, no markers: nothing red in the maze
+    base.render_markers.append((3.0, 2.0, 0.0))  # a decision pose, heading +x
+    marked = env.render()
+    changed = np.abs(marked.astype(int) - plain.astype(int)).sum(axis=2) > 0
+    assert changed.sum() > 50 and red(marked)[changed].mean() > 0.8  # the arrow, in red
+    # Where the top camera puts (3, 2): its centre and view height are the model's.
+    model, cam = base.sim.model, mujoco_camera(base.sim.model)
+    (cx, cy), px = model.cam_pos[cam, :2], marked.shape[0] / model.cam_fovy[cam]
+    col, row = 320 + (3.0 - cx) * px, 240 - (2.0 - cy) * px
+    rows, cols = np.nonzero(changed)
+    assert abs(rows.mean() - row) < 0.2 * px and 0 <= cols.min() - col < 0.2 * px
+    base.render_beams = True
+    beamed = env.render()
+    assert red(beamed).sum() > red(marked).sum() + 1000  # the beams fan out from the robot
+    scene = base._renderer._renderer.scene
+    assert scene.ngeom == model.ngeom + model.nsensor + 1 - hidden_geoms(model)
+    base.render_markers[:] = [(1.5 + 0.01 * i, 1.5, 0.0) for i in range(3000)]
+    env.render()  # more markers than the scene holds: the first MAX_MARKERS are drawn
+    assert scene.ngeom == scene.maxgeom
+    env.close()
+
+
+def hidden_geoms(model):
+    # Geoms of the groups MuJoCo hides by default (3 and up): not in the scene.
+    return int((model.geom_group >= 3).sum())
+
+
+def test_a_closed_renderer_refuses_to_render_and_closes_again_quietly():
+    env = gym.make("soda_bench/TMaze-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    renderer = env.unwrapped._renderer
+    assert renderer.backend == os.environ["MUJOCO_GL"]
+    renderer.close()
+    renderer.close()
+    with pytest.raises(RuntimeError, match="after close"):
+        renderer.render(env.unwrapped.sim.data)
+    env.close()
+
+
+def test_renders_on_soda_benchs_backend_when_mujoco_was_imported_first():
+    # MuJoCo picks its GL class from MUJOCO_GL when first imported: unset, that is glfw, which
+    # has no display here. The renderer still gets the backend soda_bench picked after.
+    code = (
+        "import mujoco, os\n"
+        "import gymnasium as gym, soda_bench\n"
+        "e = gym.make('soda_bench/TMaze-v0', render_mode='rgb_array')\n"
+        "e.reset(seed=0)\n"
+        "assert e.render().std() > 20\n"
+        "print(e.unwrapped._renderer.backend, os.environ['MUJOCO_GL'])\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    backend, chosen = run.stdout.split()
+    assert backend == chosen and backend in ("egl", "osmesa")
+    assert "Traceback" not in run.stderr and "Exception ignored" not in run.stderr, run.stderr
+
+
 @pytest.mark.parametrize("size", [(10, 10), (0, 640), (480, 10**6), "big", (480,), (480.0, 640)])
 def test_render_size_is_checked_when_the_env_is_made(size):
     with pytest.raises(ConfigError, match=r"render_size=.* is not allowed.*16\.\.1280"):
@@ -74,9 +143,45 @@ def test_missing_backend_error_names_the_package(monkeypatch):
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     monkeypatch.setattr(gl.sys, "platform", "linux")
     with pytest.raises(RuntimeError) as err:
-        gl.make_context(64, 64)
+        gl.make_renderer(tiny_model(), 64, 64, max_geom=100)
     text = str(err.value)
     assert "libegl1" in text and "libosmesa6" in text
+
+
+def tiny_model():
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+
+
+def test_backends_are_tried_egl_then_osmesa_and_mujocos_own_choice_is_left_as_it_was(
+    monkeypatch,
+):
+    import mujoco
+
+    real, working = gl._context_class, os.environ["MUJOCO_GL"]  # the one import picked
+    tried = []
+
+    def egl_broken(backend):
+        tried.append(backend)
+        if backend == "egl":
+            raise ImportError("cannot load the EGL library")
+        return real(working)  # whichever library this machine has stands in for OSMesa
+
+    module = sys.modules[mujoco.Renderer.__module__].gl_context
+    before = getattr(module, "GLContext", None)
+    monkeypatch.setattr(gl, "_context_class", egl_broken)
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setattr(gl.sys, "platform", "linux")
+    renderer, backend = gl.make_renderer(tiny_model(), 32, 48, max_geom=10)
+    try:
+        assert tried == ["egl", "osmesa"] and backend == "osmesa"
+        assert isinstance(renderer, mujoco.Renderer) and renderer.scene.maxgeom == 10
+        assert isinstance(renderer._gl_context, real(working))
+        assert renderer.render().shape == (32, 48, 3)
+    finally:
+        renderer.close()
+    assert getattr(module, "GLContext", None) is before
 
 
 def test_default_backend_respects_the_user_and_picks_egl_then_osmesa(monkeypatch):
@@ -108,7 +213,7 @@ def test_missing_backend_error_is_one_line_and_the_users_to_fix(monkeypatch):
     monkeypatch.setattr(gl, "_context_class", broken)
     monkeypatch.setenv("MUJOCO_GL", "egl")
     with pytest.raises(SodaBenchError) as err:
-        gl.make_context(64, 64)
+        gl.make_renderer(tiny_model(), 64, 64, max_geom=100)
     assert isinstance(err.value, RuntimeError) and "\n" not in str(err.value)
     assert "MUJOCO_GL=egl failed" in str(err.value) and "libegl1" in str(err.value)
 

@@ -1,4 +1,4 @@
-"""Choosing MuJoCo's offscreen OpenGL backend (``MUJOCO_GL``) and making a context.
+"""Choosing MuJoCo's offscreen OpenGL backend (``MUJOCO_GL``) and making a renderer on it.
 
 ``MUJOCO_GL`` must be set before ``mujoco`` or ``dm_control`` is imported, so importing
 ``soda_bench`` picks a default when (and only when) the user has not set one: on Linux ``egl``
@@ -8,12 +8,18 @@ if libEGL is installed, else ``osmesa`` if libOSMesa is; elsewhere MuJoCo's own 
 
 from __future__ import annotations
 
+import contextlib
 import ctypes.util
+import functools
 import os
 import sys
-from typing import Any
+import threading
+from typing import TYPE_CHECKING, Any
 
 from ..errors import SodaBenchError
+
+if TYPE_CHECKING:  # not at run time: this module is imported before mujoco, to set MUJOCO_GL
+    import mujoco
 
 
 class RenderBackendError(SodaBenchError, RuntimeError):
@@ -41,11 +47,15 @@ def set_default_backend() -> str | None:
     return None
 
 
-def make_context(width: int, height: int) -> tuple[Any, str]:
-    """An OpenGL context for offscreen rendering and the backend that made it.
+def make_renderer(
+    model: mujoco.MjModel, height: int, width: int, *, max_geom: int
+) -> tuple[mujoco.Renderer, str]:
+    """A :class:`mujoco.Renderer` of ``height`` x ``width`` pixels whose scene holds
+    ``max_geom`` geoms, and the backend of its OpenGL context.
 
     Tries ``MUJOCO_GL`` if set, else EGL then OSMesa on Linux; raises
     :class:`RenderBackendError` (one line) naming the system package each failed backend needs.
+    The size is the caller's to check (``mujoco.Renderer`` raises a multi-line ValueError).
     """
     chosen = os.environ.get("MUJOCO_GL", "").lower().strip()
     if chosen:
@@ -57,14 +67,7 @@ def make_context(width: int, height: int) -> tuple[Any, str]:
     failures = []
     for backend in candidates:
         try:
-            cls = _context_class(backend)
-            # MuJoCo's contexts free themselves in __del__, which reads ``_context``: set it
-            # first, so that one whose __init__ failed is collected without a traceback.
-            ctx = cls.__new__(cls)
-            ctx._context = None
-            ctx.__init__(width, height)
-            ctx.make_current()
-            return ctx, backend
+            return _renderer_on(_context_class(backend), model, height, width, max_geom), backend
         except Exception as err:
             reason = " ".join(f"{type(err).__name__}: {err}".split())
             needs = _PACKAGES.get(backend, "a working OpenGL driver")
@@ -75,6 +78,54 @@ def make_context(width: int, height: int) -> tuple[Any, str]:
         + ". Install the package named (scripts/setup.sh does on Debian/Ubuntu), or set "
         "MUJOCO_GL to a working backend before importing mujoco."
     )
+
+
+_SWAP = threading.Lock()
+_ABSENT = object()
+
+
+def _renderer_on(
+    context_cls: type, model: mujoco.MjModel, height: int, width: int, max_geom: int
+) -> mujoco.Renderer:
+    """A ``mujoco.Renderer`` whose GL context is a ``context_cls``.
+
+    ``mujoco.Renderer`` takes no context: it makes one of the class that its module
+    ``gl_context`` chose from ``MUJOCO_GL`` when ``mujoco`` was first imported (glfw, not EGL,
+    where ``mujoco`` came before ``soda_bench`` set a default). So for the constructor's
+    duration, under a lock, that module attribute is this backend's class, then restored.
+    """
+    import mujoco
+
+    glc = getattr(sys.modules[mujoco.Renderer.__module__], "gl_context", None)
+    with _SWAP:
+        saved = getattr(glc, "GLContext", _ABSENT)
+        if glc is not None:  # a MuJoCo without the attribute keeps its own MUJOCO_GL choice
+            glc.GLContext = _freeable(context_cls)
+        try:
+            # Renderer.__del__ closes it and reads these two: set them first, so that one whose
+            # __init__ failed is collected without a traceback (MuJoCo 3.3 sets them late).
+            renderer = mujoco.Renderer.__new__(mujoco.Renderer)
+            renderer._gl_context = renderer._mjr_context = None
+            try:
+                renderer.__init__(model, height, width, max_geom=max_geom)
+            except BaseException:
+                with contextlib.suppress(Exception):  # the error to raise is __init__'s
+                    renderer.close()
+                raise
+        finally:
+            if glc is not None:
+                if saved is _ABSENT:
+                    del glc.GLContext
+                else:
+                    glc.GLContext = saved
+    return renderer
+
+
+@functools.cache
+def _freeable(cls: type) -> type:
+    # MuJoCo's contexts free themselves in __del__, which reads ``_context``: a class default,
+    # so that one whose __init__ failed (no EGL device, say) is collected without a traceback.
+    return type(f"Freeable{cls.__name__}", (cls,), {"_context": None})
 
 
 def _context_class(backend: str) -> Any:

@@ -11,10 +11,11 @@ import numpy as np
 
 from ..errors import ConfigError
 from .config import WALL_BORDER, is_integer
-from .gl import make_context
+from .gl import make_renderer
 from .layouts import describe
 
 MIN_SIZE = 16  # pixels a side
+MAX_MARKERS = 2000  # decision markers a frame shows; later ones are left out
 
 # Renderers not yet closed. At interpreter exit they are closed by an atexit hook, while the
 # modules and the GL library are still whole: a renderer freed later by the garbage collector
@@ -59,15 +60,17 @@ class MazeRenderer:
                 )
         self.model = model
         self.height, self.width = int(height), int(width)
-        self._ctx = None
-        self._ctx, self.backend = make_context(self.width, self.height)
+        self._renderer = None
+        # The scene holds the model's geoms, one ray per rangefinder beam and the markers.
+        self._renderer, self.backend = make_renderer(
+            model,
+            self.height,
+            self.width,
+            max_geom=model.ngeom + model.nsensor + MAX_MARKERS,
+        )
         _hook_exit()
         _LIVE.add(self)
-        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
-        self._scene = mujoco.MjvScene(model, maxgeom=2000)
         self._opt = mujoco.MjvOption()
-        self._pert = mujoco.MjvPerturb()
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
@@ -78,8 +81,6 @@ class MazeRenderer:
         span = hi - lo + WALL_BORDER
         model.cam_pos[self._cam.fixedcamid, :2] = (lo + hi) / 2
         model.cam_fovy[self._cam.fixedcamid] = max(span[1], span[0] * self.height / self.width)
-        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
-        self._rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
     def render(
         self,
@@ -88,26 +89,19 @@ class MazeRenderer:
         beams: bool = True,
         markers: Sequence[tuple[float, float, float]] = (),
     ) -> np.ndarray:
-        """The frame; ``markers`` are poses (x, y, heading) drawn as red arrows."""
-        self._ctx.make_current()
+        """The frame, a new array; ``markers`` are poses (x, y, heading) drawn as red arrows
+        (the first :data:`MAX_MARKERS`)."""
+        renderer = self._renderer
+        if renderer is None:
+            raise RuntimeError("MazeRenderer.render() called after close()")
         self._opt.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = bool(beams)
-        mujoco.mjv_updateScene(
-            self.model,
-            data,
-            self._opt,
-            self._pert,
-            self._cam,
-            mujoco.mjtCatBit.mjCAT_ALL,
-            self._scene,
-        )
+        renderer.update_scene(data, camera=self._cam, scene_option=self._opt)
         for x, y, th in markers:
-            self._add_arrow(x, y, th)
-        mujoco.mjr_render(self._rect, self._scene, self._con)
-        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._con)
-        return np.flipud(self._rgb).copy()
+            self._add_arrow(renderer.scene, x, y, th)
+        return renderer.render()
 
-    def _add_arrow(self, x: float, y: float, th: float) -> None:
-        scn = self._scene
+    @staticmethod
+    def _add_arrow(scn: mujoco.MjvScene, x: float, y: float, th: float) -> None:
         if scn.ngeom >= scn.maxgeom:
             return
         c, s = np.cos(th), np.sin(th)
@@ -129,15 +123,11 @@ class MazeRenderer:
 
     def close(self) -> None:
         """Free the GL context and MuJoCo's GPU objects; idempotent."""
-        ctx, self._ctx = self._ctx, None
-        if ctx is None:
+        renderer, self._renderer = self._renderer, None
+        if renderer is None:
             return
         _LIVE.discard(self)
-        try:
-            ctx.make_current()  # MuJoCo frees its textures and buffers in the current context
-            self._con.free()
-        finally:
-            ctx.free()
+        renderer.close()
 
     def __del__(self) -> None:
         # No module globals (contextlib.suppress): at interpreter shutdown they may be None.
