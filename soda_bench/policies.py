@@ -150,17 +150,20 @@ def make_policy(name: str, layout: Layout, *, seed: int | None = None) -> Any:
 # The shortest A0 route of a layout, and what is proven about it.
 #
 # `_lattice_search` is exhaustive: A* over lattice poses (the heading count and the 20 move
-# counts, the env's own state) through the compiled step, with a consistent lower bound (the
-# geodesic around the walls to the goal disc, in moves). Where it finishes, its route is
-# optimal; where it runs out of states, no route is shorter than the f-level it reached. It
-# finishes at once where the route is straight. Past a corner, though, the lattice holds too
-# many poses that are nearly as good (moves along two headings 9 deg apart mix in many ways that
-# end fractions of a millimetre apart): on the T-maze 400 000 states only exclude routes shorter
-# than 264 steps. Routes therefore come from `_monotone_routes`: for each heading walk that turns
-# one way (each heading driven once, forward or backward), a mixed-integer programme over the
-# drive lengths that keeps every drive clear of every wall box (both ends beyond a face, or the
-# whole box on one side of the drive's line) and ends inside the goal disc, both with a 0.5 mm
-# margin; its route is replayed in the compiled step.
+# counts, the env's own state) through the compiled step, with an admissible lower bound: the
+# larger of the geodesic around the walls to the goal disc in moves (turns ignored) and a
+# turn-aware bound, the least over turn budgets t of t plus the geodesic in the norm of the
+# headings within t of the current one (a route that turns t times uses no others). Where it
+# finishes, its route is optimal; where it runs out of states, no route is shorter than the
+# f-level it reached. It finishes at once where the route is straight, and where the bound at
+# the start already equals the route (the L maze). Past a corner, though, the lattice holds
+# many poses that are nearly as good (moves along two headings 9 deg apart mix in many ways
+# that end fractions of a millimetre apart), and on the T-maze, the plus and the loop the
+# search cannot exhaust the start's own level. Routes therefore come from `_monotone_routes`:
+# for each heading walk that turns one way (each heading driven once, forward or backward), a
+# mixed-integer programme over the drive lengths that keeps every drive clear of every wall
+# box (both ends beyond a face, or the whole box on one side of the drive's line) and ends
+# inside the goal disc, both with a 0.5 mm margin; its route is replayed in the compiled step.
 
 _MARGIN = 5e-4  # m: the route programme's clearance beyond the robot radius and inside the goal
 _MAX_WALK = 20  # turns: a monotone walk of more than half a revolution repeats its lines
@@ -269,13 +272,140 @@ def _geodesic_moves(x, y, nodes, node_dist, pverts, pstart, edges, estart, goal,
     return max(0, int(math.ceil((best - goal[2]) * inv_step - 1e-9)))  # noqa: RUF046
 
 
+# With this many turns left every lattice direction is available (headings k - 10 .. k + 10 and
+# their reverses cover the circle), so more turns cannot lower the turn-aware bound further.
+_TURN_HORIZON = 10
+
+
+@numba.njit(cache=True, nogil=True)
+def _gauge(vx, vy, base, turns):
+    """The fewest moves (fractional) that displace by (vx, vy) in move lengths along the
+    headings ``base + j * 9 deg``, ``|j| <= turns``, forward or backward: the norm whose unit
+    ball is the polygon of those directions, from the two directions either side of v."""
+    n = math.hypot(vx, vy)
+    if n == 0.0:
+        return 0.0
+    psi = (math.atan2(vy, vx) - base + math.pi) % (2 * math.pi) - math.pi
+    if psi > math.pi / 2:  # a backward move: fold onto the forward half
+        psi -= math.pi
+    elif psi < -math.pi / 2:
+        psi += math.pi
+    span = turns * kw.TURN_STEP
+    if turns == 0:
+        return n if abs(psi) < 1e-12 else 1e300
+    if abs(psi) <= span:
+        j = min(math.floor(psi / kw.TURN_STEP), turns - 1)
+        a = j * kw.TURN_STEP
+        b = a + kw.TURN_STEP
+    elif psi > 0:  # between the last heading and the reverse of the first
+        a, b = span, math.pi - span
+    else:
+        a, b = -math.pi + span, -span
+    return n * (math.sin(b - psi) + math.sin(psi - a)) / math.sin(b - a)
+
+
+@numba.njit(cache=True, nogil=True)
+def _gauge_max(turns):
+    """The largest :func:`_gauge` of a unit vector: 1 / cos(half the widest gap between
+    directions)."""
+    gap = max(kw.TURN_STEP, math.pi - 2 * turns * kw.TURN_STEP)
+    return 1.0 / math.cos(gap / 2)
+
+
+@numba.njit(cache=True, nogil=True)
+def _gauge_tables(nodes, pverts, pstart, edges, estart, th0):
+    """Per heading k and turn budget t (1.._TURN_HORIZON): each node's shortest distance to the
+    goal centre (node 0) over the visibility graph, in the :func:`_gauge` of the headings
+    within t of k."""
+    nn = nodes.shape[0]
+    vis = np.zeros((nn, nn), np.bool_)
+    for i in range(nn):
+        for j in range(i + 1, nn):
+            vis[i, j] = vis[j, i] = _visible(
+                nodes[i, 0], nodes[i, 1], nodes[j, 0], nodes[j, 1], pverts, pstart, edges, estart
+            )
+    out = np.full((kw.HEADING_STEPS, _TURN_HORIZON + 1, nn), 1e300)
+    for k in range(kw.HEADING_STEPS):
+        base = th0 + k * kw.TURN_STEP
+        for t in range(1, _TURN_HORIZON + 1):
+            dist = out[k, t]
+            dist[0] = 0.0
+            done = np.zeros(nn, np.bool_)
+            for _ in range(nn):  # Dijkstra (a few dozen nodes)
+                u, best = -1, 1e300
+                for v in range(nn):
+                    if not done[v] and dist[v] < best:
+                        u, best = v, dist[v]
+                if u < 0:
+                    break
+                done[u] = True
+                for v in range(nn):
+                    if not done[v] and vis[u, v]:
+                        d = dist[u] + _gauge(
+                            nodes[u, 0] - nodes[v, 0], nodes[u, 1] - nodes[v, 1], base, t
+                        )
+                        dist[v] = min(dist[v], d)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _turn_moves(x, y, k, th0, nodes, tables, pverts, pstart, edges, estart, goal, inv_step):
+    """A lower bound on the steps (turns and moves) from heading count k at (x, y) to the goal
+    disc: the least over turn budgets t of t plus the moves of a route that only uses the
+    headings within t of k. With no turn that is one straight run (walls ignored); with t
+    turns, the geodesic around the polygons in :func:`_gauge` of those headings, to the goal
+    centre, less the radius measured in the same gauge (the route may stop anywhere in the
+    disc, which holds no polygon: see :func:`_geodesic`)."""
+    base = th0 + k * kw.TURN_STEP
+    dx, dy = goal[0] - x, goal[1] - y
+    c, s = math.cos(base), math.sin(base)
+    along, lat = dx * c + dy * s, dy * c - dx * s
+    best = 1e300
+    if abs(lat) <= goal[2]:
+        best = max(0.0, abs(along) - math.sqrt(goal[2] ** 2 - lat * lat)) * inv_step
+    nn = nodes.shape[0]
+    visible = np.zeros(nn, np.bool_)
+    for i in range(nn):
+        visible[i] = _visible(x, y, nodes[i, 0], nodes[i, 1], pverts, pstart, edges, estart)
+    for t in range(1, _TURN_HORIZON + 1):
+        if t >= best:
+            break
+        m = 1e300
+        for i in range(nn):
+            if visible[i] and tables[k, t, i] < 1e299:
+                m = min(m, _gauge(nodes[i, 0] - x, nodes[i, 1] - y, base, t) + tables[k, t, i])
+        if m < 1e299:
+            best = min(best, t + max(0.0, m - goal[2] * _gauge_max(t)) * inv_step)
+    if best >= 1e299:
+        return 0
+    # int(): numba's math.ceil returns a float
+    return max(0, int(math.ceil(best - 1e-7)))  # noqa: RUF046
+
+
 @numba.njit(cache=True, nogil=True)
 def _lattice_search(
-    flat_world, x0, y0, th0, bound, max_states, nodes, node_dist, pverts, pstart, edges, estart
+    flat_world,
+    x0,
+    y0,
+    th0,
+    bound,
+    max_states,
+    nodes,
+    node_dist,
+    pverts,
+    pstart,
+    edges,
+    estart,
+    tables,
 ):
     """A* over lattice poses, exhaustive up to cost ``bound`` or ``max_states`` states. Returns
     (cost, level, states, actions): cost -1 when no route of cost <= bound was found, level the
-    f-level it completed (no route of cost < level exists) and the route's actions."""
+    f-level it completed (no route of cost < level exists) and the route's actions.
+
+    The bound is the larger of the geodesic (:func:`_geodesic_moves`) and the turn-aware one
+    (:func:`_turn_moves`). The latter is admissible but not consistent (a move can lower it by
+    more than one), so a state's f is at least its parent's (pathmax: every route through the
+    child runs through the parent), and the level drops back to any f pushed below it."""
     w = kw.unpack_world(flat_world)
     p = w.params
     goal = np.array([p[kw.P_GOAL_X], p[kw.P_GOAL_Y], p[kw.P_SUCCESS_R]])
@@ -287,6 +417,7 @@ def _lattice_search(
     parent = np.full(max_states, -1, np.int32)
     action = np.zeros(max_states, np.int8)
     closed = np.zeros(max_states, np.bool_)
+    f_of = np.zeros(max_states, np.int32)
     size = 1
     while size < 2 * max_states:
         size *= 2
@@ -300,12 +431,16 @@ def _lattice_search(
     st = np.zeros(kw.STATE_SIZE)
     kw.set_origin(st, x0, y0, th0)
     n = 1
-    f0 = _geodesic_moves(x0, y0, nodes, node_dist, pverts, pstart, edges, estart, goal, inv_step)
-    f0 = max(f0, 1)  # the goal is only ever reached by a step
+    f0 = max(
+        _geodesic_moves(x0, y0, nodes, node_dist, pverts, pstart, edges, estart, goal, inv_step),
+        _turn_moves(x0, y0, 0, th0, nodes, tables, pverts, pstart, edges, estart, goal, inv_step),
+        1,  # the goal is only ever reached by a step
+    )
     empty = np.zeros(0, np.int8)
     if f0 > bound:
         return -1, f0, 0, empty
     q_state[0] = 0
+    f_of[0] = f0
     head[f0] = 0
     nq = 1
     expanded = 0
@@ -352,10 +487,27 @@ def _lattice_search(
                 goal,
                 inv_step,
             )
-            fc = g + hv
+            kc = int(child[kw.K])
+            hv = max(
+                hv,
+                _turn_moves(
+                    child[kw.X],
+                    child[kw.Y],
+                    kc,
+                    th0,
+                    nodes,
+                    tables,
+                    pverts,
+                    pstart,
+                    edges,
+                    estart,
+                    goal,
+                    inv_step,
+                ),
+            )
+            fc = max(g + hv, f_of[i])
             if fc > bound:
                 continue
-            kc = int(child[kw.K])
             hsh = np.uint64(kc + 1) * np.uint64(0x9E3779B97F4A7C15)
             for j in range(nc):
                 hsh = (hsh ^ np.uint64(int(child[kw.COUNTS + j]) & 0xFFFF)) * np.uint64(
@@ -379,12 +531,10 @@ def _lattice_search(
             if t >= 0:
                 if cost[t] <= g:
                     continue
-                # A shorter way to a known state. The bound is consistent, so it was not
-                # expanded yet; reopening it and lowering the level keep the search exact
-                # should a rounding make the bound a hair inconsistent.
-                cost[t], parent[t], action[t] = g, i, a
+                # A shorter way to a known state, perhaps expanded already (the bound is not
+                # consistent): reopen it.
+                cost[t], parent[t], action[t], f_of[t] = g, i, a, fc
                 closed[t] = False
-                f = min(f, fc)
             else:
                 if n >= max_states:
                     return -1, f, expanded, empty  # out of states: levels below f are done
@@ -393,9 +543,10 @@ def _lattice_search(
                 table[slot] = t
                 for j in range(nc):
                     counts[t, j] = int(child[kw.COUNTS + j])
-                heading[t], cost[t], parent[t], action[t] = kc, g, i, a
+                heading[t], cost[t], parent[t], action[t], f_of[t] = kc, g, i, a, fc
             if nq >= cap:
                 return -1, f, expanded, empty
+            f = min(f, fc)  # no entry is ever left below the level
             q_state[nq] = t
             q_next[nq] = head[fc]
             head[fc] = nq
@@ -412,6 +563,7 @@ class _Geodesic(NamedTuple):
     pstart: np.ndarray
     edges: np.ndarray
     estart: np.ndarray
+    tables: np.ndarray  # (headings, turn budgets, nodes): see _gauge_tables
 
 
 def _geodesic(layout: Layout) -> _Geodesic:
@@ -457,7 +609,8 @@ def _geodesic(layout: Layout) -> _Geodesic:
             d = dist[u] + math.dist(nodes[u], nodes[v])
             if d < dist[v] and _visible(*nodes[u], *nodes[v], pverts, pstart, edges, estart):
                 dist[v] = d
-    return _Geodesic(nodes, dist, pverts, pstart, edges, estart)
+    tables = _gauge_tables(nodes, pverts, pstart, edges, estart, layout.start[2])
+    return _Geodesic(nodes, dist, pverts, pstart, edges, estart, tables)
 
 
 def _route_actions(walk: list[int], runs: list[int]) -> list[int]:
@@ -667,7 +820,7 @@ def _a0_route(layout: Layout, max_states: int) -> A0Route:
     x0, y0, th0 = layout.start
     flat = kw.pack_world(make_world(config))
     goal = np.array([*layout.goal, layout.goal_radius + SUCCESS_TOL])
-    moves_lb = _geodesic_moves(x0, y0, *geo, goal, 1.0 / DRIVE_STEP)
+    moves_lb = _geodesic_moves(x0, y0, *geo[:6], goal, 1.0 / DRIVE_STEP)
     # The programmes give the route; the exhaustive search then excludes what it can below it
     # (all of it on a straight layout, where the programme's route is the optimum already).
     best = _monotone_routes(layout, config, _scripted_actions(layout, config), moves_lb)
@@ -683,15 +836,15 @@ def _a0_route(layout: Layout, max_states: int) -> A0Route:
     return A0Route(tuple(best), int(min(level, len(best))), int(states))
 
 
-def a0_route(layout: str | Layout = "tmaze", *, max_states: int = 400_000) -> A0Route:
+def a0_route(layout: str | Layout = "tmaze", *, max_states: int = 50_000) -> A0Route:
     """The shortest A0 route this module finds from the layout's start to its goal region, and
     what is proven about it.
 
     The route is the shortest of the monotone-walk programmes' routes (and of the scripted
     route), replayed in the compiled step; the exhaustive lattice search (up to ``max_states``
     states) then looks for a shorter one: it proves the route optimal where it finishes, and
-    otherwise gives :attr:`A0Route.lower_bound`. Cached per layout. A few seconds for a
-    shipped layout (the loop: about half a minute) on the first call in a process.
+    otherwise gives :attr:`A0Route.lower_bound`. Cached per layout in the process. On a
+    shipped layout 3 to 15 s on the first call (the loop: about 40 s, its programmes).
     """
     if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
         raise ConfigError(f"max_states={max_states!r} is not allowed; use an integer >= 1")

@@ -9,9 +9,12 @@ from soda_bench.envs.core import MazeSim, make_world
 from soda_bench.envs.layouts import builtin_layouts, load_layout, parse_layout
 from soda_bench.errors import ConfigError
 from soda_bench.policies import (
+    _gauge,
     _geodesic,
     _geodesic_moves,
     _lattice_search,
+    _move_code,
+    _turn_moves,
     a0_route,
     make_policy,
 )
@@ -77,14 +80,63 @@ def test_the_t_maze_route_takes_271_steps_and_succeeds_exactly_at_its_last_step(
 def test_what_the_exhaustive_search_proves_on_the_t_maze():
     route = a0_route("tmaze")
     # The geodesic around the junction corner is 6.508 m, 260.3 moves: every route takes at
-    # least 261 steps; the lattice search excludes a few more, not all the way to 271.
-    assert 261 < route.lower_bound < route.steps and not route.proven
+    # least 261 steps. Counting turns, 270: the search cannot exhaust that level, so the gap
+    # to the 271 found stays open.
+    assert route.lower_bound == 270 < route.steps == 271 and not route.proven
     layout = load_layout("tmaze")
-    flat = kw.pack_world(make_world(MazeConfig(layout=layout)))
-    found, level, states, _ = _lattice_search(
-        flat, *layout.start, route.lower_bound - 1, 400_000, *_geodesic(layout)
+    geo = _geodesic(layout)
+    goal = np.array([*layout.goal, 0.5 + 1e-9])
+    assert _geodesic_moves(*layout.start[:2], *geo[:6], goal, 40.0) == 261
+    assert (
+        _turn_moves(*layout.start[:2], 0, 0.0, geo.nodes, geo.tables, *geo[2:6], goal, 40.0) == 270
     )
-    assert found == -1 and level == route.lower_bound and states > 1000
+    flat = kw.pack_world(make_world(MazeConfig(layout=layout)))
+    found, level, states, _ = _lattice_search(flat, *layout.start, 269, 1000, *geo)
+    assert (found, level, states) == (-1, 270, 0)  # the start's own bound excludes 269
+
+
+def remaining_steps_and_bounds(name):
+    """Along the layout's route: the steps left and the turn-aware bound at each pose."""
+    layout = load_layout(name)
+    geo = _geodesic(layout)
+    goal = np.array([*layout.goal, layout.goal_radius + 1e-9])
+    flat = kw.pack_world(make_world(MazeConfig(layout=layout)))
+    state = kw.new_state()
+    kw.set_origin(state, *layout.start)
+    actions = a0_route(name).actions
+    out = []
+    for t, a in enumerate(actions):
+        k = int(state[kw.K])
+        x, y = state[kw.X], state[kw.Y]
+        out.append(
+            (
+                len(actions) - t,
+                _turn_moves(x, y, k, layout.start[2], geo.nodes, geo.tables, *geo[2:6], goal, 40.0),
+            )
+        )
+        assert _move_code(flat, state, a) & 1 == 0
+    return out
+
+
+@pytest.mark.parametrize("name", ["tmaze", "plus", "l"])
+def test_the_turn_aware_bound_never_exceeds_the_steps_left_on_a_route(name):
+    pairs = remaining_steps_and_bounds(name)
+    assert all(bound <= left for left, bound in pairs)
+    assert pairs[0][1] >= pairs[0][0] - 1  # and it is close: within a step at the start
+
+
+def test_the_gauge_is_the_fewest_moves_along_the_allowed_headings():
+    from scipy.optimize import linprog
+
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        v = rng.normal(size=2)
+        base, turns = rng.uniform(-np.pi, np.pi), int(rng.integers(1, 11))
+        angles = base + np.radians(9.0) * np.arange(-turns, turns + 1)
+        dirs = np.stack([np.cos(angles), np.sin(angles)])
+        # t = t+ - t- along each heading (a backward move is a negative forward one)
+        lp = linprog(np.ones(2 * dirs.shape[1]), A_eq=np.hstack([dirs, -dirs]), b_eq=v)
+        assert _gauge(v[0], v[1], base, turns) == pytest.approx(lp.fun, rel=1e-9)
 
 
 def test_the_geodesic_bound_is_the_hand_computed_one():
@@ -93,9 +145,9 @@ def test_the_geodesic_bound_is_the_hand_computed_one():
     layout = load_layout("tmaze")
     geo = _geodesic(layout)
     goal = np.array([*layout.goal, 0.5])
-    assert _geodesic_moves(1.0, 5.0, *geo, goal, 1.0) == 7  # metres, rounded up
-    assert _geodesic_moves(1.0, 5.0, *geo, goal, 1.0 / 0.025) == 261
-    assert _geodesic_moves(5.0, 3.0, *geo, goal, 1.0 / 0.025) == 80  # straight down the stem
+    assert _geodesic_moves(1.0, 5.0, *geo[:6], goal, 1.0) == 7  # metres, rounded up
+    assert _geodesic_moves(1.0, 5.0, *geo[:6], goal, 1.0 / 0.025) == 261
+    assert _geodesic_moves(5.0, 3.0, *geo[:6], goal, 1.0 / 0.025) == 80  # straight down the stem
 
 
 @pytest.mark.parametrize(
@@ -106,6 +158,15 @@ def test_the_search_is_exhaustive_where_the_route_is_short(layout, steps):
     # proven: the exhaustive search, bounded at steps - 1, found nothing
     assert route.steps == steps and route.proven and route.lower_bound == steps
     assert_succeeds_exactly_at_the_last_step(layout, route.actions)
+
+
+def test_the_l_maze_route_is_proven_optimal_and_replays():
+    # 9 left turns and 418 moves; the turn-aware bound at the start is 427 already.
+    route = a0_route("l")
+    assert route.steps == route.lower_bound == 427 and route.proven
+    assert route.actions.count(LEFT) == 9 and RIGHT not in route.actions
+    sim = assert_succeeds_exactly_at_the_last_step("l", route.actions)
+    assert sim.distance_to_goal <= 0.5 + 1e-9
 
 
 def test_brute_force_agrees_on_a_route_that_must_turn():
