@@ -4,12 +4,16 @@ soda_bench/TMaze-v0:
   buffer_size: 100000            # 10 episodes of 10 000 steps; 72 MB of float32 scans
   learning_starts: 10000         # one full random episode before the first update
   batch_size: 64
-  gamma: 0.999                   # the task is ~330 steps long: gamma 0.99 sees only ~100 ahead
-  train_freq: 4
-  target_update_interval: 2000
+  gamma: 0.999                   # the task is ~270 steps long: gamma 0.99 sees only ~100 ahead
+  # For budgets of ~10M primitive steps on a CPU (docs/baselines.md): 16 robots on the native
+  # vector env, one gradient step per vector step (16 transitions; 4 samples per transition).
+  n_envs: 16
+  train_freq: 1
+  gradient_steps: 1
+  target_update_interval: 2000   # env steps (SB3 divides it by n_envs)
   exploration_fraction: 0.2      # long horizon: keep exploring through the first fifth
   exploration_final_eps: 0.05
-  policy_kwargs: {net_arch: [128, 128]}
+  policy_kwargs: {net_arch: [64, 64]}
 soda_bench/TMaze-v0/options:
   policy: MlpPolicy
   learning_rate: 0.0005

@@ -1,13 +1,15 @@
 soda_bench/TMaze-v0:
   policy: MlpPolicy
-  n_steps: 2048
-  batch_size: 256
-  n_epochs: 10
-  gamma: 0.999                   # long horizon (~330 steps at best)
+  # Settings for budgets of ~10M primitive steps (docs/baselines.md: A1 has learned there), on
+  # a CPU: most of PPO's cost is its gradient passes, so fewer, larger ones.
+  n_envs: 16                     # the native vector env steps 16 robots for about the cost of one
+  n_steps: 256                   # 16 x 256 = 4096 steps a rollout
+  batch_size: 1024
+  n_epochs: 4                    # 2.5x cheaper than 10 passes; 3000 rollouts in 12.5M steps
+  gamma: 0.999                   # long horizon (~270 steps at best)
   gae_lambda: 0.95
   ent_coef: 0.01                 # sparse progress signal: keep the policy stochastic for longer
-  learning_rate: 0.0003
-  policy_kwargs: {net_arch: [128, 128]}
+  learning_rate: 0.0003          # (net_arch: SB3's default [64, 64])
 soda_bench/TMaze-v0/continuous:
   policy: MlpPolicy
   n_steps: 2048

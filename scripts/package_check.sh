@@ -81,9 +81,12 @@ import soda_bench
 if not soda_bench.__file__.startswith(sys.argv[1]):
     sys.exit(f"[package] soda_bench imported from {soda_bench.__file__}, not the installed wheel")
 EOF
-# SB3 agents run on a primitive-step budget, and SODA's runs then get the same one
+# SB3 agents run on a primitive-step budget, and SODA's runs then get the same one. dqn steps
+# 16 robots side by side (baselines/dqn.yml): 4800 = 16 x 2 episodes of 150 steps, and the
+# SODA runs' 32 episodes of 150 (none reaches the goal: the route takes 271).
 SODA_BENCH_CACHE="$tmp/cache" "$tmp/venv/bin/soda-bench" reproduce --preset smoke --out out \
-  --agents soda-a0,soda-a1,dqn --set budget_steps=3000 --quiet
+  --agents soda-a0,soda-a1,dqn --set budget_steps=4800 --set max_episode_steps=150 \
+  --set episodes=40 --quiet
 say "ran the smoke experiment"
 "$tmp/venv/bin/python" - <<'EOF'
 import sqlite3
@@ -97,10 +100,10 @@ for f in ("report.md", "results.sqlite", "figures/fig5_completion.png"):
 con = sqlite3.connect(out / "results.sqlite")
 rows = dict(con.execute("SELECT condition, SUM(steps) FROM episodes GROUP BY condition"))
 runs = dict(con.execute("SELECT condition, COUNT(*) FROM runs WHERE finished GROUP BY condition"))
-# smoke: 2 finished runs of each agent, each of the 3000-step budget
+# smoke: 2 finished runs of each agent, each of the 4800-step budget
 if runs != {c: 2 for c in rows} or sorted(rows) != ["A0", "A1", "dqn"]:
     sys.exit(f"[package] finished runs per condition {runs}, primitive steps {rows}")
-if any(steps != 2 * 3000 for steps in rows.values()):
-    sys.exit(f"[package] primitive steps per condition {rows}, expected 2 x 3000 each")
+if any(steps != 2 * 4800 for steps in rows.values()):
+    sys.exit(f"[package] primitive steps per condition {rows}, expected 2 x 4800 each")
 EOF
 say "ok: report, store, figures; two finished runs each of A0, A1 and dqn"

@@ -20,6 +20,12 @@ Sections (``soda-bench bench [SECTION ...]``):
 * ``runner`` (only when named): a small experiment through the whole runner on the local pool
   and on Ray with 1 and 2 workers: primitive steps/s, the share of the wall time the agents
   computed (parallel efficiency), and the driver's cost per committed batch.
+* ``sb3`` (only when named: minutes, and stable-baselines3): SB3 PPO and DQN training
+  env-steps/s, learning included, at several ``n_envs`` on the native vector env
+  (:mod:`soda_bench.experiments.sb3_vec`) and on ``DummyVecEnv`` of ``gymnasium.make`` envs,
+  with the hyperparameters of ``baselines/`` (but ``n_envs``), and the two VecEnvs' own step;
+  the two take turns (ABBA) and the native one's speed-up is also given by CPU time, which
+  other work on a shared machine disturbs less.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +52,7 @@ from .envs.registration import ENV_IDS
 from .errors import ConfigError
 
 SECTIONS = ("env", "vector", "agent", "compile")
-OPTIONAL_SECTIONS = ("runner",)  # minutes, and Ray: run only when named
+OPTIONAL_SECTIONS = ("runner", "sb3")  # minutes, and Ray or SB3: run only when named
 FLOOR = "mujoco floor (kinematics+collision+180 rays)"
 # The speed targets of the compiled fast path, as ratios to the floor (docs/speed.md), by the
 # start of a row's name.
@@ -196,6 +203,7 @@ def warm_up() -> None:
 
 # Bounds on the bench's sizes: a long bench is minutes; these are hours, or memory it lacks.
 MAX_STEPS = 10**8
+MAX_SB3_ENVS = 1024
 MAX_ROUNDS = 1000
 MAX_VECTOR_SIZE = 65_536
 
@@ -207,6 +215,8 @@ def _check_bench_args(
     counts: dict[str, Any],
     vector_sizes: Any,
     seed: Any,
+    sb3_sizes: Any = (1,),
+    sb3_hyperparams: Any = None,
 ) -> None:
     """Every argument of :func:`bench`, checked before anything is timed."""
     from .agents.checks import check_int, check_layout, shown
@@ -221,7 +231,7 @@ def _check_bench_args(
             f"unknown bench sections {unknown}; use some of {SECTIONS + OPTIONAL_SECTIONS}"
         )
     for name, value in counts.items():
-        hi = MAX_ROUNDS if name == "rounds" else MAX_STEPS
+        hi = MAX_ROUNDS if name in ("rounds", "sb3_rounds") else MAX_STEPS
         check_int(name, value, lo=1, hi=hi)
     if isinstance(vector_sizes, str) or not isinstance(vector_sizes, (tuple, list)):
         raise ConfigError(
@@ -231,6 +241,31 @@ def _check_bench_args(
         raise ConfigError("vector_sizes=() is not allowed with the vector section; give sizes")
     for n in vector_sizes:
         check_int("vector size", n, lo=1, hi=MAX_VECTOR_SIZE)
+    if isinstance(sb3_sizes, str) or not isinstance(sb3_sizes, (tuple, list)):
+        raise ConfigError(f"sb3_sizes={shown(sb3_sizes)} is not allowed; use a list of integers")
+    if not sb3_sizes and "sb3" in sections:
+        raise ConfigError("sb3_sizes=() is not allowed with the sb3 section; give n_envs values")
+    for n in sb3_sizes:
+        check_int("sb3 n_envs", n, lo=1, hi=MAX_SB3_ENVS)
+    if len(set(sb3_sizes)) != len(sb3_sizes):
+        raise ConfigError(f"sb3_sizes={shown(sb3_sizes)} is not allowed: give each size once")
+    if sb3_hyperparams is not None and not (
+        isinstance(sb3_hyperparams, dict)
+        and set(sb3_hyperparams) <= set(SB3_ALGOS)
+        and all(isinstance(v, dict) for v in sb3_hyperparams.values())
+    ):
+        raise ConfigError(
+            f"sb3_hyperparams={shown(sb3_hyperparams)} is not allowed; use None or a mapping "
+            f"of {list(SB3_ALGOS)} to dicts of hyperparameters"
+        )
+    if "sb3" in sections:
+        import importlib.util
+
+        if importlib.util.find_spec("stable_baselines3") is None:
+            raise ConfigError(
+                "the sb3 bench section needs stable-baselines3: pip install -c constraints.txt "
+                "-e '.[sb3]'"
+            )
     check_int("seed", seed, lo=0, hi=2**32 - 1)
     check_layout(layout)  # a bad layout fails here, naming the file and the problem
 
@@ -247,10 +282,17 @@ def bench(
     gng_steps: int = 500_000,
     rounds: int = 5,
     seed: int = 0,
+    sb3_sizes: tuple[int, ...] = (1, 8, 16),
+    sb3_steps: int = 4096,
+    sb3_rounds: int = 2,
+    sb3_hyperparams: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Median µs per step of each variant of ``sections`` over ``rounds`` interleaved rounds,
     with the floor measured in the same rounds; plus GNG training and compile times (measured
-    once each: they are long, or once per process)."""
+    once each: they are long, or once per process). The sb3 rows are the median of
+    ``sb3_rounds`` timed training runs each (:func:`sb3_speed`: ``sb3_steps`` env-steps or
+    more at each of ``sb3_sizes``), against the same floor; ``sb3_hyperparams`` overrides
+    baselines/ entries (for a quick check: the figures are then not the baselines')."""
     _check_bench_args(
         sections,
         layout=layout,
@@ -261,9 +303,13 @@ def bench(
             "python_agent_steps": python_agent_steps,
             "gng_steps": gng_steps,
             "rounds": rounds,
+            "sb3_steps": sb3_steps,
+            "sb3_rounds": sb3_rounds,
         },
         vector_sizes=vector_sizes,
         seed=seed,
+        sb3_sizes=sb3_sizes,
+        sb3_hyperparams=sb3_hyperparams,
     )
     env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])  # any layout runs through the T-maze id
     warm_up()  # nothing timed below includes numba's compile (the compile section times it)
@@ -315,6 +361,17 @@ def bench(
     for _ in range(rounds):
         for name, run in variants.items():
             samples[name].append(_time_round(run))
+    if "sb3" in sections:
+        sb3_rows, extra["sb3"] = sb3_speed(
+            layout=layout,
+            sizes=tuple(sb3_sizes),
+            steps=sb3_steps,
+            rounds=sb3_rounds,
+            seed=seed,
+            hyperparams=sb3_hyperparams,
+        )
+        for name, us in sb3_rows.items():
+            samples[name] = [us]
     floor = statistics.median(samples[FLOOR])
     if "agent" in sections:
         extra["gng"]["ratio"] = extra["gng"]["us_per_step"] / floor
@@ -402,6 +459,199 @@ def runner_scaling(*, seed: int = 0) -> list[dict[str, Any]]:
     return rows
 
 
+# The sb3 section: algorithms, and the two VecEnvs each runs on (the row names' words).
+SB3_ALGOS = ("PPO", "DQN")
+SB3_NATIVE, SB3_DUMMY = "native", "DummyVecEnv"  # native: sb3_vec's MazeSB3VecEnv
+SB3_ENV_ONLY = "VecEnv.step"  # the rows of the VecEnvs' own step, without a learner
+
+
+def sb3_row(algo: str, kind: str, n: int) -> str:
+    return f"sb3 {algo} {kind} n_envs={n} (per env-step)"
+
+
+def _sb3_env(kind: str, n: int, layout: str) -> Any:
+    """``n`` robots in ``layout`` (the registered 10 000-step limit) as an SB3 VecEnv: the
+    native vector env, or DummyVecEnv of ``gymnasium.make`` envs as SB3 runs had them."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from .experiments.sb3_vec import make_sb3_vec_env
+
+    if kind == SB3_NATIVE:
+        return make_sb3_vec_env(layout=layout, max_episode_steps=None, n_envs=n)
+    env_id = ENV_IDS.get(layout, ENV_IDS["tmaze"])  # as SB3 runs: the T-maze id for others
+    return DummyVecEnv([lambda: gym.make(env_id, layout=layout)] * n)
+
+
+def _sb3_model(
+    algo: str, kind: str, n: int, *, layout: str, seed: int, overrides: dict[str, Any]
+) -> Any:
+    """An SB3 ``algo`` model on :func:`_sb3_env` with the baselines/ hyperparameters of
+    ``layout``'s id, ``n_envs`` replaced by ``n``."""
+    import stable_baselines3 as sb3
+
+    from .experiments.sb3 import hyperparams
+
+    params = hyperparams(algo.lower(), ENV_IDS.get(layout, ENV_IDS["tmaze"]))
+    params.pop("n_envs", None)
+    policy = params.pop("policy", "MlpPolicy")
+    params.update(overrides)
+    env = _sb3_env(kind, n, layout)
+    return getattr(sb3, algo)(policy, env, seed=seed, device="cpu", verbose=0, **params)
+
+
+def _env_stepper(env: Any, actions: np.ndarray) -> Callable[[], None]:
+    """``env`` (an SB3 VecEnv) stepping through ``actions`` (one row a step)."""
+
+    def run() -> None:
+        step = env.step
+        for a in actions:
+            step(a)
+
+    return run
+
+
+def _stop_after(calls: int) -> Any:
+    """An SB3 callback that stops learning after ``calls`` vectorised steps."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StopAfter(BaseCallback):
+        def _on_step(self) -> bool:
+            return self.n_calls < calls
+
+    return StopAfter()
+
+
+def _sb3_warm_up(model: Any, algo: str, n: int) -> int:
+    """Warm ``model`` up; return the env-steps of one unit of its training loop.
+
+    PPO's unit is a rollout of ``n_steps * n`` env-steps and its update (``n_epochs`` over the
+    rollout); its warm-up is 8 vectorised steps, stopped before an update, so that a timed run
+    starts a fresh rollout. DQN's unit is ``train_freq`` vectorised steps and their gradient
+    steps; its warm-up runs past ``learning_starts`` (random actions) into training, so every
+    timed step learns, with epsilon at its final value (timed runs start at or past
+    ``learning_starts`` steps, which is over ``exploration_fraction`` of what each learn call
+    counts as its total while a timed run is at most 4 times ``learning_starts``).
+    """
+    if algo == "PPO":
+        model.learn(total_timesteps=model.n_steps * n, callback=_stop_after(8))
+        return model.n_steps * n
+    unit = model.train_freq.frequency * n
+    model.learn(total_timesteps=model.learning_starts + 2 * unit)
+    return unit
+
+
+def _abba(runs: dict[str, Callable[[], Any]], rounds: int) -> dict[str, dict[str, list[float]]]:
+    """Time each of ``runs`` ``rounds`` times, taking turns (ABBA...): per run, the wall
+    seconds and this process's CPU seconds (what other processes on a shared machine disturb
+    least: torch runs on one thread) of each round."""
+    out: dict[str, dict[str, list[float]]] = {k: {"seconds": [], "cpu_seconds": []} for k in runs}
+    names = list(runs)
+    for r in range(rounds):
+        for name in names if r % 2 == 0 else names[::-1]:
+            t, c = time.perf_counter(), time.process_time()
+            runs[name]()
+            out[name]["seconds"].append(time.perf_counter() - t)
+            out[name]["cpu_seconds"].append(time.process_time() - c)
+    return out
+
+
+def sb3_speed(
+    *,
+    layout: str = "tmaze",
+    sizes: tuple[int, ...] = (1, 8, 16),
+    steps: int = 4096,
+    rounds: int = 2,
+    seed: int = 0,
+    hyperparams: dict[str, dict[str, Any]] | None = None,
+) -> tuple[dict[str, float], dict[str, Any]]:
+    """SB3 PPO and DQN training speed, learning included, on the native vector env and on
+    DummyVecEnv at each ``n_envs`` of ``sizes``, and the two VecEnvs' own step: the median µs
+    per env-step (wall time) of ``rounds`` timed runs by row name, and the details (each row's
+    env-steps a run, the wall and CPU seconds of each run, the native env's speed-up at each
+    size by wall and by CPU time).
+
+    For each algorithm and size, one model per VecEnv (seed ``seed``, the baselines/
+    hyperparameters with ``hyperparams`` over them, one torch thread as ``train_sb3``) is
+    warmed up (:func:`_sb3_warm_up`); then the two take turns (ABBA), each run training on for
+    ``steps`` env-steps rounded up to whole units of the training loop."""
+    import torch
+
+    overrides = hyperparams or {}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as train_sb3
+    try:
+        # torch's and SB3's first calls, outside every timed run
+        for algo, quick in (
+            ("PPO", {"n_steps": 16, "batch_size": 16, "n_epochs": 1}),
+            ("DQN", {"learning_starts": 16, "buffer_size": 100, "train_freq": 1}),
+        ):
+            model = _sb3_model(algo, SB3_NATIVE, 1, layout=layout, seed=seed, overrides=quick)
+            model.learn(total_timesteps=32)
+            model.env.close()
+        us: dict[str, float] = {}
+        runs: list[dict[str, Any]] = []
+        kinds = (SB3_NATIVE, SB3_DUMMY)
+
+        def record(algo: str, n: int, steps_a_run: int, timed: dict[str, Any]) -> None:
+            for kind in kinds:
+                wall = statistics.median(timed[kind]["seconds"])
+                us[sb3_row(algo, kind, n)] = 1e6 * wall / steps_a_run
+                runs.append(
+                    {"algo": algo, "env": kind, "n_envs": n, "steps": steps_a_run, **timed[kind]}
+                )
+
+        for n in sizes:
+            # the VecEnvs alone: uniformly random A0 actions, about ``steps`` env-steps a run
+            actions = np.random.default_rng(seed).integers(0, 4, (max(1, -(-steps // n)), n))
+            envs = {kind: _sb3_env(kind, n, layout) for kind in kinds}
+            for env in envs.values():
+                env.seed(seed)
+                env.reset()
+                _env_stepper(env, actions[:10])()  # warm up
+            record(
+                SB3_ENV_ONLY,
+                n,
+                actions.size,
+                _abba({kind: _env_stepper(envs[kind], actions) for kind in kinds}, rounds),
+            )
+            for env in envs.values():
+                env.close()
+            for algo in SB3_ALGOS:
+                models = {
+                    kind: _sb3_model(
+                        algo, kind, n, layout=layout, seed=seed, overrides=overrides.get(algo, {})
+                    )
+                    for kind in kinds
+                }
+                units = {kind: _sb3_warm_up(models[kind], algo, n) for kind in kinds}
+                k = units[SB3_NATIVE] * max(1, -(-steps // units[SB3_NATIVE]))
+                learners = {
+                    kind: partial(models[kind].learn, total_timesteps=k, reset_num_timesteps=False)
+                    for kind in kinds
+                }
+                record(algo, n, k, _abba(learners, rounds))
+                for model in models.values():
+                    model.env.close()
+                del models, learners
+    finally:
+        torch.set_num_threads(threads)
+
+    def ratios(key: str) -> dict[str, dict[int, float]]:
+        by = {(r["algo"], r["env"], r["n_envs"]): statistics.median(r[key]) for r in runs}
+        return {
+            algo: {n: by[algo, SB3_DUMMY, n] / by[algo, SB3_NATIVE, n] for n in sizes}
+            for algo in (SB3_ENV_ONLY, *SB3_ALGOS)
+        }
+
+    return us, {
+        "runs": runs,
+        "rounds": rounds,
+        "speedup": ratios("seconds"),
+        "speedup_cpu": ratios("cpu_seconds"),
+        "hyperparams": overrides,
+    }
+
+
 def format_table(result: dict[str, Any]) -> str:
     lines = [
         f"soda-bench bench: layout={result['layout']} steps={result['steps']} "
@@ -440,6 +690,25 @@ def format_table(result: dict[str, Any]) -> str:
                 f"{r['steady_steps_per_s']:9.0f} {r['efficiency']:10.2f} {r['batches']:7d} "
                 f"{r['driver_ms_per_batch']:15.2f}"
             )
+    if "sb3" in result:
+        lines.append(
+            "sb3 rows: PPO and DQN training, learning included (torch on one thread), and the "
+            f"VecEnvs' own step; median of {result['sb3']['rounds']} runs each"
+        )
+        lines.append(
+            "sb3 native: the native vector env as an SB3 VecEnv (soda_bench.experiments.sb3_vec)"
+        )
+        cpu = result["sb3"]["speedup_cpu"]
+        for algo, by_n in result["sb3"]["speedup"].items():
+            lines.append(
+                f"sb3 {algo}: native over DummyVecEnv "
+                + ", ".join(
+                    f"{x:.2f}x (CPU time {cpu[algo][n]:.2f}x) at n_envs={n}"
+                    for n, x in by_n.items()
+                )
+            )
+        if result["sb3"]["hyperparams"]:
+            lines.append(f"sb3 hyperparameters overridden: {result['sb3']['hyperparams']}")
     if "compile" in result:
         c = result["compile"]
         lines.append(

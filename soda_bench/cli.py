@@ -77,6 +77,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         agent_steps=args.agent_steps,
         gng_steps=args.gng_steps,
         rounds=args.rounds,
+        sb3_sizes=tuple(args.sb3_sizes),
+        sb3_steps=args.sb3_steps,
+        sb3_rounds=args.sb3_rounds,
     )
     print(format_table(result))
     if args.json:
@@ -240,7 +243,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from .experiments.compare import compare, format_comparison
 
-    result = compare(args.results, plots=not args.no_plots)
+    result = compare(args.results, plots=not args.no_plots, figures_dir=args.figures)
     print(format_comparison(result))
     for p in result["figures"]:
         print(f"wrote {p}")
@@ -307,10 +310,12 @@ def build_parser() -> argparse.ArgumentParser:
         "(the native vector env per robot-step), agent (A0/A1 primitive steps all-in, GNG "
         "training), compile (numba compile time, cold and cached). Default: all of these. "
         "runner (only when named): a small experiment through the runner on the local pool "
-        "and on Ray, 1 and 2 workers: steps/s, parallel efficiency, driver ms per batch.",
+        "and on Ray, 1 and 2 workers: steps/s, parallel efficiency, driver ms per batch. "
+        "sb3 (only when named): SB3 PPO and DQN training env-steps/s at n_envs 1, 8, 16, on the "
+        "native vector env and on DummyVecEnv.",
     )
     p.add_argument(
-        "sections", nargs="*", metavar="SECTION", help="env, vector, agent, compile; runner"
+        "sections", nargs="*", metavar="SECTION", help="env, vector, agent, compile; runner; sb3"
     )
     p.add_argument("--layout", default="tmaze")
     p.add_argument("--steps", type=_positive_int, default=5000, help="env steps per round")
@@ -319,6 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gng-steps", type=_positive_int, default=500_000)
     p.add_argument("--vector-sizes", type=_positive_int, nargs="+", default=[1, 16, 256])
     p.add_argument("--rounds", type=_positive_int, default=5)
+    p.add_argument("--sb3-sizes", type=_positive_int, nargs="+", default=[1, 8, 16])
+    p.add_argument("--sb3-steps", type=_positive_int, default=4096, help="env steps an SB3 run")
+    p.add_argument("--sb3-rounds", type=_positive_int, default=2)
     p.add_argument("--json", help="also write the figures to this JSON file")
     p.set_defaults(func=cmd_bench)
 
@@ -403,7 +411,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("compare", help="IQM, bootstrap CIs and P(improvement) per agent")
-    p.add_argument("--results", required=True)
+    p.add_argument(
+        "--results",
+        required=True,
+        action="append",
+        help="a results directory; repeat it to compare agents run into separate stores (same "
+        "maze, budget_steps and max_episode_steps)",
+    )
+    p.add_argument("--figures", help="where the figures go (default: the first --results/figures)")
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_compare)
 

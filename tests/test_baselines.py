@@ -46,11 +46,13 @@ def test_options_wrapper_is_a_valid_env_whose_steps_are_options(gng_file, observ
 
 @pytest.mark.parametrize("agent", sorted(SB3_AGENTS))
 def test_every_baseline_runs_a_few_hundred_steps(agent, gng_file):
+    # n_envs robots share the budget: enough for each to finish an episode
+    n_envs = hyperparams(agent, "soda_bench/TMaze-v0").get("n_envs", 1)
     episodes = train_sb3(
         agent,
         layout="tmaze",
         seed=0,
-        budget_steps=400,
+        budget_steps=400 + 150 * n_envs,
         max_episode_steps=150,
         gng_path=gng_file,
     )

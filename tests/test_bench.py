@@ -2,6 +2,8 @@
 the floor's (timings themselves are not tested: they fail on a shared machine; docs/speed.md
 holds measured figures)."""
 
+import statistics
+
 import pytest
 
 from soda_bench.bench import FLOOR, TARGETS, _rows, bench, format_table
@@ -70,3 +72,79 @@ def test_bench_refuses_bad_sections(capsys):
         bench(("gpu",))
     assert main(["bench", "speed"]) == 2
     assert "unknown bench sections ['speed']" in capsys.readouterr().err
+
+
+# The sb3 section on a tiny budget: PPO rollouts of 32 steps an env, DQN learning from step 32.
+TINY_SB3 = {
+    "PPO": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    "DQN": {"learning_starts": 32, "buffer_size": 1000, "train_freq": 4},
+}
+
+
+def test_sb3_section_times_ppo_and_dqn_on_both_vec_envs_against_the_floor():
+    pytest.importorskip("stable_baselines3")
+    from soda_bench.bench import OPTIONAL_SECTIONS, SECTIONS, sb3_row
+
+    assert "sb3" in OPTIONAL_SECTIONS and "sb3" not in SECTIONS  # minutes: only when named
+    result = bench(
+        ("sb3",),
+        steps=60,
+        rounds=1,
+        sb3_sizes=(1, 3),
+        sb3_steps=40,
+        sb3_rounds=3,
+        sb3_hyperparams=TINY_SB3,
+    )
+    rows = {r["variant"]: r for r in result["rows"]}
+    want = [
+        sb3_row(algo, kind, n)
+        for n in (1, 3)
+        for algo in ("VecEnv.step", "PPO", "DQN")
+        for kind in ("native", "DummyVecEnv")
+    ]
+    assert list(rows) == [FLOOR, *want]
+    floor = rows[FLOOR]["us_per_step"]
+    runs = result["sb3"]["runs"]
+    assert len(runs) == len(want)
+    for run, name in zip(runs, want):
+        r = rows[name]
+        assert name == sb3_row(run["algo"], run["env"], run["n_envs"])
+        assert len(run["seconds"]) == len(run["cpu_seconds"]) == 3  # the row: the median run
+        assert all(c > 0 for c in run["cpu_seconds"])
+        median = statistics.median(run["seconds"])
+        assert r["us_per_step"] == pytest.approx(1e6 * median / run["steps"], rel=1e-12)
+        assert r["ratio"] == pytest.approx(r["us_per_step"] / floor, rel=1e-12)
+        assert 0 < r["steps_per_s"] < 1e6 and "target" not in r
+        # whole units of each training loop: PPO rollouts (32 steps an env), DQN train_freq 4
+        unit = {"VecEnv.step": 1, "PPO": 32, "DQN": 4}[run["algo"]] * run["n_envs"]
+        assert run["steps"] >= 40 and run["steps"] % unit == 0
+    speedup, cpu = result["sb3"]["speedup"], result["sb3"]["speedup_cpu"]
+    by_cpu = {(r["algo"], r["env"], r["n_envs"]): statistics.median(r["cpu_seconds"]) for r in runs}
+    for algo in ("VecEnv.step", "PPO", "DQN"):
+        for n in (1, 3):
+            assert speedup[algo][n] == pytest.approx(
+                rows[sb3_row(algo, "DummyVecEnv", n)]["us_per_step"]
+                / rows[sb3_row(algo, "native", n)]["us_per_step"]
+            )
+            assert cpu[algo][n] == pytest.approx(
+                by_cpu[algo, "DummyVecEnv", n] / by_cpu[algo, "native", n]
+            )
+    table = format_table(result)
+    assert all(name in table for name in want)
+    assert "sb3 PPO: native over DummyVecEnv" in table
+    assert "hyperparameters overridden" in table
+
+
+def test_bench_refuses_bad_sb3_arguments():
+    with pytest.raises(ValueError, match="sb3_sizes=\\(\\) is not allowed"):
+        bench(("sb3",), sb3_sizes=())
+    with pytest.raises(ValueError, match="sb3 n_envs"):
+        bench(("sb3",), sb3_sizes=(0,))
+    with pytest.raises(ValueError, match="each size once"):
+        bench(("sb3",), sb3_sizes=(8, 8))
+    with pytest.raises(ValueError, match="sb3_hyperparams"):
+        bench(("sb3",), sb3_hyperparams={"SAC": {}})
+    with pytest.raises(ValueError, match="sb3_steps"):
+        bench(("sb3",), sb3_steps=0)
+    with pytest.raises(ValueError, match="sb3_rounds"):
+        bench(("sb3",), sb3_rounds=0)

@@ -315,7 +315,8 @@ def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, ca
     out = tmp_path / "mixed"
     argv = ["reproduce", "--preset", "smoke", "--out", str(out), "--cache", str(cache)]
     argv += ["--agents", "soda-a1,dqn,dqn-options,soda-a0", "--quiet"]
-    for k, v in {**TINY, "budget_steps": 900, "episodes": 50, "video_frames": 0}.items():
+    # dqn steps 16 robots side by side (baselines/dqn.yml): a budget for an episode each
+    for k, v in {**TINY, "budget_steps": 5000, "episodes": 50, "video_frames": 0}.items():
         argv += ["--set", f"{k}={v}"]
     assert main(argv) == 0
     with Store(out / DB_NAME) as s:
@@ -324,7 +325,7 @@ def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, ca
         assert all(r["finished"] is not None and r["episodes_done"] >= 1 for r in runs)
         for run in runs:  # every agent stops at the first episode end past the same budget
             steps = [e["steps"] for e in s.episodes() if e["run_id"] == run["run_id"]]
-            assert sum(steps) - steps[-1] < 900, run["run_id"]
+            assert sum(steps) - steps[-1] < 5000, run["run_id"]
         assert s.meta("command").startswith("soda-bench reproduce --preset smoke")
         from soda_bench.experiments.report import run_scores, summary
 

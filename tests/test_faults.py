@@ -365,7 +365,8 @@ def test_an_experiment_of_sb3_agents_only_gets_its_figures_and_report(cache, tmp
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "out"
     args = ["reproduce", "--preset", "smoke", "--agents", "dqn", "--out", str(out)]
-    args += ["--cache", str(cache), "--quiet", "--set", "budget_steps=1000"]
+    # dqn steps 16 robots side by side (baselines/dqn.yml): a budget for an episode each
+    args += ["--cache", str(cache), "--quiet", "--set", "budget_steps=3400"]
     args += ["--set", "max_episode_steps=200", "--set", "gng_steps=3000"]
     assert main(args) == 0, capsys.readouterr().err
     assert "| dqn | 2 |" in (out / "report.md").read_text()

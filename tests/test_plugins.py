@@ -248,10 +248,13 @@ def test_plugins_need_a_budget():
         with_overrides(PRESETS["smoke"], {"conditions": EXAMPLE})
 
 
+BUDGET = 5000  # ppo steps 16 robots side by side (baselines/ppo.yml): an episode each
+
+
 def _argv(out, cache, agents, *extra):
     argv = ["reproduce", "--preset", "smoke", "--out", str(out), "--cache", str(cache)]
     argv += ["--agents", agents, "--quiet", *extra]
-    for k, v in {**TINY, "budget_steps": 900, "video_frames": 0}.items():
+    for k, v in {**TINY, "budget_steps": BUDGET, "video_frames": 0}.items():
         argv += ["--set", f"{k}={v}"]
     return argv
 
@@ -272,7 +275,7 @@ def test_the_worked_example_runs_beside_soda_and_ppo_into_one_store(tmp_path, ca
     assert all(r["finished"] is not None and r["episodes_done"] >= 1 for r in runs)
     assert cfg["hyperparams"] == {EXAMPLE: {"alpha": 0.2, "epsilon": 0.05}}
     mine = [r for r in rows(out) if r["condition"] == EXAMPLE]
-    assert sum(r["steps"] for r in mine if r["run_id"].endswith("r0")) <= 900
+    assert sum(r["steps"] for r in mine if r["run_id"].endswith("r0")) <= BUDGET
     assert main(["compare", "--results", str(out)]) == 0
     text = capsys.readouterr().out
     assert f"P(A1 > {EXAMPLE})" in text and "ppo" in text
@@ -342,3 +345,49 @@ def test_an_interrupted_plugin_run_is_redone_from_its_seed(tmp_path):
     finally:
         sys.path.remove(str(tmp_path))
     assert rows(tmp_path / "a") == rows(tmp_path / "b") and rows(tmp_path / "a")
+
+
+# ------------------------------------------------------------------ reading the stores
+def _tiny_run(tmp_path, out, conditions, budget=600):
+    from soda_bench.experiments.runner import reproduce
+
+    cfg = with_overrides(
+        PRESETS["smoke"], {**TINY, "conditions": conditions, "budget_steps": budget}
+    )
+    reproduce(cfg, out, cache_dir=tmp_path / "cache", progress=False, outputs=False)
+
+
+def test_compare_and_check_need_no_plugin_and_compare_joins_stores(tmp_path):
+    from soda_bench.experiments.check import check
+    from soda_bench.experiments.compare import compare, format_comparison
+
+    path = write_plugin(
+        tmp_path, (ROOT / "examples" / "qlearning_agent.py").read_text(), name="gone"
+    )
+    name = f"{path}:QLearning"
+    _tiny_run(tmp_path, tmp_path / "mine", name)
+    _tiny_run(tmp_path, tmp_path / "soda", "A1")
+    path.unlink()  # the store is read on a machine without the plugin
+    assert check(tmp_path / "mine").ok
+    both = compare([tmp_path / "soda", tmp_path / "mine"], figures_dir=tmp_path / "figs")
+    assert [r["agent"] for r in both["rows"]] == ["A1", name]
+    assert [(p["x"], p["y"]) for p in both["pairs"]] == [("A1", name)]
+    assert (tmp_path / "figs" / "compare_curves.png").is_file()
+    text = format_comparison(both)
+    assert f"{name} " in text and f"P(A1 > {name})" in text
+    with pytest.raises(ConfigError, match="has runs in both"):
+        compare([tmp_path / "soda", tmp_path / "soda"], plots=False)
+    _tiny_run(tmp_path, tmp_path / "other", "A1", budget=700)
+    with pytest.raises(ConfigError, match=r"differ in budget_steps: 600 vs 700"):
+        compare([tmp_path / "mine", tmp_path / "other"], plots=False)
+
+
+def test_the_shipped_baselines_entries_are_part_of_the_config_hash(monkeypatch):
+    from soda_bench.experiments import config as C
+
+    cfg = with_overrides(PRESETS["smoke"], {"conditions": "A1,ppo", "budget_steps": "100"})
+    soda = with_overrides(PRESETS["smoke"], {"conditions": "A1"})
+    before = (cfg.config_hash(), soda.config_hash())
+    real = C.hyperparams
+    monkeypatch.setattr(C, "hyperparams", lambda a, e: {**real(a, e), "n_epochs": 3})
+    assert cfg.config_hash() != before[0] and soda.config_hash() == before[1]

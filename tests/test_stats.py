@@ -248,3 +248,15 @@ def test_compare_with_one_gng_says_the_two_intervals_are_one(tmp_path):
         assert (p["p"].low, p["p"].high) == (p["p_gng"].low, p["p_gng"].high)
     text = format_comparison(result)
     assert "3 runs on 1 GNG (seed 0)" in text and "for this GNG only" in text
+
+
+def test_learned_at_is_the_end_of_the_first_window_that_holds():
+    from soda_bench.experiments.learning import learned_at
+
+    steps = np.full(60, 100.0)
+    success = np.zeros(60)
+    success[30:] = 1  # episodes 30.. succeed
+    assert learned_at(steps, success) == 100.0 * 53  # 23 of 25 (0.92) first in episodes 28..52
+    assert learned_at(steps, success, level=0.5) == 100.0 * 43  # 13 of 25 successes
+    assert learned_at(steps[:20], success[:20]) is None  # fewer episodes than the window
+    assert learned_at(steps, np.zeros(60)) is None

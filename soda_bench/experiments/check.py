@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..errors import StoreError
 from .config import config_from_json
+from .registry import names_only
 from .runs import DB_NAME, gng_prototypes, unpack_checkpoint
 from .store import RESULTS_VERSION, DirectoryLock, Store
 
@@ -79,7 +80,8 @@ def check(results: str | Path, *, repair: bool = False) -> CheckResult:
             out.problems.append("no experiment config in the store: not a soda_bench store")
         else:
             try:
-                cfg = config_from_json(text)
+                with names_only():  # checking a store needs no plugin installed
+                    cfg = config_from_json(text)
             except Exception as err:
                 out.problems.append(f"the stored experiment config is damaged ({err})")
         version = store.meta("results_version")

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..agents.checks import check_layout
+from ..errors import ConfigError
 from . import figures
-from .report import _open, run_scores
+from .learning import LEVEL, WINDOW, learned_at
+from .report import _open, _run_series, run_scores
 from .sb3 import SB3_AGENTS
 from .stats import (
     bootstrap_ci,
@@ -30,21 +34,67 @@ def uses_gng(agent: str) -> bool:
     return agent not in SB3_AGENTS or SB3_AGENTS[agent][1] == "options"
 
 
-def final_scores(results: str | Path) -> dict[str, dict[str, np.ndarray]]:
+# What must agree for runs from several stores to be compared: the maze, and the budget and
+# episode limit every agent was held to. (Seeds, GNGs and run counts may differ: each agent's
+# intervals say what they rest on.)
+COMPARABLE = ("budget_steps", "max_episode_steps")
+
+
+def final_scores(
+    results: str | Path | Sequence[str | Path],
+) -> dict[str, dict[str, np.ndarray]]:
     """Per agent: each run's final success rate and mean return (its last 10% of episodes),
-    its episode count, the primitive steps it used and its GNG seed (runs in run-id order)."""
-    store, cfg = _open(results)
-    out = {}
-    with store:
-        gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
-        for agent in cfg.conditions:
-            runs = run_scores(store, agent)
-            if runs:
-                out[agent] = {
+    its episode count, the primitive steps it used and its GNG seed (runs in run-id order).
+
+    ``results`` may be several results directories of the same maze, budget and episode limit
+    (for example SODA's runs in one, each baseline's in its own); an agent in two of them is
+    refused, as are stores that do not agree."""
+    return {agent: s for agent, (s, _) in _gather(results).items()}
+
+
+def _gather(
+    results: str | Path | Sequence[str | Path],
+) -> dict[str, tuple[dict[str, np.ndarray], list[tuple[np.ndarray, np.ndarray]]]]:
+    """Per agent: its final scores and every run's (steps, success) episode series."""
+    dirs = [Path(results)] if isinstance(results, (str, Path)) else [Path(r) for r in results]
+    if not dirs:
+        raise ConfigError("compare needs at least one results directory")
+    out: dict[str, tuple[dict[str, np.ndarray], list[tuple[np.ndarray, np.ndarray]]]] = {}
+    first: tuple[Path, dict[str, Any]] | None = None
+    where: dict[str, Path] = {}
+    for results_dir in dirs:
+        store, cfg = _open(results_dir)
+        with store:
+            key = {k: getattr(cfg, k) for k in COMPARABLE}
+            key["layout"] = check_layout(cfg.layout).to_text()
+            if first is None:
+                first = (results_dir, key)
+            else:
+                for k in key:
+                    if key[k] != first[1][k]:
+                        shown_k = "the maze (layout)" if k == "layout" else k
+                        what = "" if k == "layout" else f": {first[1][k]} vs {key[k]}"
+                        raise ConfigError(
+                            f"results {str(first[0])!r} and {str(results_dir)!r} differ in "
+                            f"{shown_k}{what}; compare runs held to the same maze and budget"
+                        )
+            gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
+            for agent in cfg.conditions:
+                runs = run_scores(store, agent)
+                if not runs:
+                    continue
+                if agent in out:
+                    raise ConfigError(
+                        f"agent {agent!r} has runs in both {str(where[agent])!r} and "
+                        f"{str(results_dir)!r}; compare each agent's runs from one store"
+                    )
+                where[agent] = results_dir
+                scores = {
                     key: np.array([r[key] for _, r in sorted(runs.items())])
                     for key in ("success", "return", "episodes", "steps")
                 }
-                out[agent]["gng_seed"] = np.array([gng_of[k] for k in sorted(runs)], dtype=int)
+                scores["gng_seed"] = np.array([gng_of[k] for k in sorted(runs)], dtype=int)
+                out[agent] = (scores, _run_series(store, agent))
     return out
 
 
@@ -70,9 +120,19 @@ def _basis(agent: str, s: dict[str, np.ndarray]) -> str:
     return f"{runs} on {len(seeds)} GNGs ({each})"
 
 
-def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[str, Any]:
-    results = Path(results)
-    scores = final_scores(results)
+def compare(
+    results: str | Path | Sequence[str | Path],
+    *,
+    plots: bool = True,
+    figures_dir: str | Path | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Final-performance statistics of every agent in ``results`` (one results directory or
+    several, see :func:`final_scores`); figures go to ``figures_dir`` (default: the first
+    directory's ``figures/``)."""
+    gathered = _gather(results)
+    scores = {agent: s for agent, (s, _) in gathered.items()}
+    first = Path(results) if isinstance(results, (str, Path)) else Path(results[0])
     rows = []
     for agent, s in scores.items():
         g = groups(agent, s)
@@ -89,6 +149,7 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
                 "success_mean": float(s["success"].mean()),
                 "steps": float(s["steps"].mean()),
                 "episodes": float(s["episodes"].mean()),
+                "learned": [learned_at(steps, success) for steps, success in gathered[agent][1]],
             }
         )
     # Probability of improvement of the reference agent (SODA A1 when present) over each other.
@@ -114,7 +175,13 @@ def compare(results: str | Path, *, plots: bool = True, seed: int = 0) -> dict[s
         )
     written = []
     if plots:
-        written = _plots(results / "figures", scores, seed)
+        figdir = Path(figures_dir) if figures_dir is not None else first / "figures"
+        written = _plots(figdir, scores, seed)
+        written += figures.plot_completion_vs_steps(  # the learning curves on one step axis
+            {agent: series for agent, (_, series) in gathered.items()},
+            figdir / "compare_curves",
+            window=25,
+        )
     return {"rows": rows, "pairs": pairs, "figures": [str(p) for p in written]}
 
 
@@ -147,6 +214,7 @@ def _pair_basis(a: str, b: str, sa: dict, sb: dict, paired: bool) -> str:
 
 
 def format_comparison(result: dict[str, Any]) -> str:
+    w = max([12, *(len(r["agent"]) for r in result["rows"])])  # the agent column
     lines = [
         "Final performance: each run's mean over its last 10% of episodes. Per agent, the IQM "
         "over its",
@@ -161,25 +229,33 @@ def format_comparison(result: dict[str, Any]) -> str:
         "The two are one interval for an agent with no GNG, one GNG or one run per GNG "
         '("rests on" says',
         "which). P(A1 > X) has both; the performance-profile bands (figure) resample runs.",
-        f"{'agent':12s} {'GNGs':>4s} {'runs':>4s}  {'IQM success':>11s}  "
+        f"{'agent':{w}s} {'GNGs':>4s} {'runs':>4s}  {'IQM success':>11s}  "
         f"{'95% CI, ' + RUNS:17s} {'95% CI, ' + GNGS:19s} {'steps/run':>9s} {'episodes':>8s}",
     ]
     for r in result["rows"]:
         s, s2 = r["success"], r["success_gng"]
         lines.append(
-            f"{r['agent']:12s} {r['gngs'] or '—':>4} {r['runs']:4d}  {s.estimate:11.3f}  "
+            f"{r['agent']:{w}s} {r['gngs'] or '—':>4} {r['runs']:4d}  {s.estimate:11.3f}  "
             f"[{s.low:6.3f}, {s.high:6.3f}]  [{s2.low:6.3f}, {s2.high:6.3f}]    "
             f"{r['steps']:9.3g} {r['episodes']:8.0f}"
         )
-    lines.append(f"{'agent':12s} {'IQM return':>11s}  {'95% CI, ' + RUNS:23s} 95% CI, {GNGS}")
+    lines.append(f"{'agent':{w}s} {'IQM return':>11s}  {'95% CI, ' + RUNS:23s} 95% CI, {GNGS}")
     for r in result["rows"]:
         g, g2 = r["return"], r["return_gng"]
         lines.append(
-            f"{r['agent']:12s} {g.estimate:11.1f}  [{g.low:9.1f}, {g.high:9.1f}]  "
+            f"{r['agent']:{w}s} {g.estimate:11.1f}  [{g.low:9.1f}, {g.high:9.1f}]  "
             f"[{g2.low:9.1f}, {g2.high:9.1f}]"
         )
+    lines.append(
+        f"Learned (success over {WINDOW} consecutive episodes ≥ {LEVEL}): the primitive steps "
+        "each run had spent by then"
+    )
+    for r in result["rows"]:
+        done = sorted(x for x in r["learned"] if x is not None)
+        at = f": {', '.join(f'{x / 1e6:.2f}M' for x in done)}" if done else ""
+        lines.append(f"  {r['agent']:{w}s} {len(done)} of {len(r['learned'])} runs{at}")
     lines.append("Rests on:")
-    lines += [f"  {r['agent']:12s} {r['basis']}" for r in result["rows"]]
+    lines += [f"  {r['agent']:{w}s} {r['basis']}" for r in result["rows"]]
     for p in result["pairs"]:
         i, j = p["p"], p["p_gng"]
         lines.append(
@@ -221,7 +297,8 @@ def _plots(figdir: Path, scores: dict[str, dict[str, np.ndarray]], seed: int) ->
                 color=colors[agent],
                 alpha=1.0 if style == "o" else 0.6,
             )
-    ax2.set_yticks(range(len(agents)), agents)
+    short = [a if len(a) <= 24 else "…" + a[-23:] for a in agents]  # import paths run long
+    ax2.set_yticks(range(len(agents)), short)
     ax2.set_xlim(-0.02, 1.02)
     ax2.set_xlabel("IQM of final success (95% CIs)")
     for style, what in (("o", RUNS), ("s", GNGS)):  # the legend in grey: every agent's

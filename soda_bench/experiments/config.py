@@ -34,7 +34,7 @@ from ..envs.config import MAX_EPISODE_STEPS
 from ..errors import ConfigError, StoreError
 from . import registry
 from .agent_env import sb3_env_id
-from .sb3 import MAX_SB3_SEED, hyperparams
+from .sb3 import MAX_SB3_SEED, SB3_AGENTS, hyperparams
 
 BACKENDS = ("local", "ray")
 GNG_CONFIGS = ("literal", "calibrated")
@@ -234,11 +234,16 @@ class ExperimentConfig:
 
     def config_hash(self) -> str:
         """Hash of everything that changes results: not the name, workers, backend, video or
-        checkpoint interval; the layout by its content, not its name or path."""
+        checkpoint interval; the layout by its content, not its name or path; the shipped SB3
+        baselines' entries in ``baselines/`` (a new entry must not resume an old run)."""
         data = asdict(self)
         for k in ("name", "workers", "backend", "video_frames", "checkpoint_every"):
             data.pop(k)
         data["layout"] = check_layout(self.layout).to_text()
+        env_id = sb3_env_id(self.layout)
+        shipped = {c: hyperparams(c, env_id) for c in self.conditions if c in SB3_AGENTS}
+        if shipped:  # only then: the hashes of other experiments stay what they were
+            data["baselines"] = shipped
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
     def to_json(self) -> str:

@@ -26,12 +26,15 @@ their episodes are stored when they end, so they resume at run granularity.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import hashlib
 import importlib
 import importlib.metadata
 import importlib.util
 import inspect
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -53,25 +56,38 @@ PLUGIN_DOCS = "docs/plugins.md"
 class AgentEntry:
     """What a name stands for.
 
-    ``kind`` is ``"soda"``, ``"sb3"`` (a shipped baseline or an imported SB3 class) or
-    ``"plugin"`` (an agent factory); ``space`` the env it learns on; ``target`` the SB3 class
-    or the factory (None for SODA and the shipped baselines, which :mod:`.sb3` builds).
+    ``kind`` is ``"soda"``, ``"sb3"`` (a shipped baseline or an imported SB3 class),
+    ``"plugin"`` (an agent factory) or, read with :func:`names_only`, ``"unloaded"`` (an
+    imported name not imported); ``space`` the env it learns on; ``target`` the SB3 class or
+    the factory (None for SODA, the shipped baselines, which :mod:`.sb3` builds, and unloaded
+    names).
     """
 
     name: str
     kind: str
     space: str
     target: Any = None
+    imported: bool = False  # by import path or entry point: its hyperparameters are the config's
 
     @property
     def one_batch(self) -> bool:
         """Trained start to end in one batch (resumed at run granularity), not checkpointed."""
         return self.kind != "soda"
 
-    @property
-    def imported(self) -> bool:
-        """Given by import path or entry point: its hyperparameters are the experiment's."""
-        return self.target is not None
+
+_LOAD = contextvars.ContextVar("soda_bench_load_agents", default=True)
+
+
+@contextlib.contextmanager
+def names_only() -> Iterator[None]:
+    """Within it, :func:`resolve` checks imported names by their form and imports nothing:
+    reading a results store (report, compare, check) must not need the plugins that made it,
+    which may live on another machine."""
+    token = _LOAD.set(False)
+    try:
+        yield
+    finally:
+        _LOAD.reset(token)
 
 
 def canonical(name: Any) -> Any:
@@ -112,6 +128,8 @@ def resolve(name: Any) -> AgentEntry:
         return AgentEntry(name, "soda", "options" if name == "A1" else "discrete")
     if name in SB3_AGENTS:
         return AgentEntry(name, "sb3", SB3_AGENTS[name][1])
+    if not _LOAD.get():
+        return _unloaded(name)
     cached = _RESOLVED.get(name)
     if cached is None:
         cached = _RESOLVED[name] = _resolve_imported(name)
@@ -121,15 +139,29 @@ def resolve(name: Any) -> AgentEntry:
 _RESOLVED: dict[str, AgentEntry] = {}
 
 
-def _resolve_imported(name: str) -> AgentEntry:
+def _split_space(name: str) -> tuple[str, str]:
     where, at, space = name.rpartition("@")
     if not at:
-        where, space = name, "discrete"
+        return name, "discrete"
     if space not in SPACES:
         raise ConfigError(
             f"agent {name!r}: the env @{space} is not allowed; end the name in one of "
             f"{', '.join('@' + s for s in SPACES)} (or nothing: @discrete)"
         )
+    return where, space
+
+
+def _unloaded(name: str) -> AgentEntry:
+    where, space = _split_space(name)
+    if ":" in where:
+        module_name, _, attr = where.partition(":")
+        if not module_name or not attr:
+            raise ConfigError(f"agent {name!r} is not MODULE:ATTR or FILE.py:ATTR")
+    return AgentEntry(name, "unloaded", space, imported=True)
+
+
+def _resolve_imported(name: str) -> AgentEntry:
+    where, space = _split_space(name)
     if ":" in where:
         obj = _import_object(name, where)
     else:
@@ -144,9 +176,9 @@ def _resolve_imported(name: str) -> AgentEntry:
                 f"{eps[where].value!r} failed ({_one_line(err)})"
             ) from None
     if _is_sb3_class(obj):
-        return AgentEntry(name, "sb3", space, obj)
+        return AgentEntry(name, "sb3", space, obj, imported=True)
     check_factory(name, obj)
-    return AgentEntry(name, "plugin", space, obj)
+    return AgentEntry(name, "plugin", space, obj, imported=True)
 
 
 def _entry_points() -> list[Any]:
@@ -238,6 +270,8 @@ def check_hyperparams(entry: AgentEntry, params: Any) -> dict[str, Any]:
             f"hyperparams[{entry.name!r}]={shown(params)} is not allowed; use a mapping of "
             "hyperparameter names to values"
         )
+    if entry.target is None:  # unloaded: checked where the agent is imported to run
+        return dict(params)
     if entry.kind == "sb3":
         taken, kwargs = sb3_parameters(entry.target), False
     else:

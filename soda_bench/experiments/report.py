@@ -18,6 +18,7 @@ from ..envs.scan_env import ScanEnv
 from ..errors import StoreError
 from . import figures
 from .config import ExperimentConfig, config_from_json
+from .registry import names_only
 from .runs import DB_NAME, gng_prototypes, unpack_checkpoint
 from .store import LEARNED_EPISODE, Store
 
@@ -32,7 +33,8 @@ def _open(results: str | Path) -> tuple[Store, ExperimentConfig]:
         if text is None:
             raise StoreError(db, "has no experiment config: not a soda_bench results store")
         try:
-            cfg = config_from_json(text)
+            with names_only():  # reading needs no plugin installed
+                cfg = config_from_json(text)
         except (ValueError, TypeError) as err:
             raise StoreError(
                 db, f"its stored experiment config is damaged ({err}); `soda-bench check`"

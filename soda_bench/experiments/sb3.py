@@ -196,6 +196,7 @@ def train_sb3(
     from .agent_env import make_env, sb3_env_id
     from .registry import check_hyperparams as check_imported
     from .registry import resolve
+    from .sb3_vec import make_sb3_vec_env, supports_native
 
     entry = resolve(agent)
     if entry.kind != "sb3":
@@ -234,9 +235,12 @@ def train_sb3(
             gamma=gamma,
         )
 
+    # SB3 seeds env i with seed + i; episodes are recorded in the order they end.
     if n_envs == 1:
         env = one_env()
-    else:  # SB3 seeds env i with seed + i; episodes are recorded in the order they end
+    elif supports_native(entry.space):  # n robots in one compiled call, the same transitions
+        env = make_sb3_vec_env(layout=layout, max_episode_steps=max_episode_steps, n_envs=n_envs)
+    else:
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         env = DummyVecEnv([one_env] * n_envs)
