@@ -18,7 +18,10 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from ..agents.checks import check_int, check_layout
 from ..errors import ConfigError
+
+MAX_SEED = 2**32 - 1  # SB3 seeds numpy's legacy global generator, which takes 32 bits
 
 
 def sb3_env_id(layout: str) -> str:
@@ -53,6 +56,26 @@ def make_env(
             raise ConfigError("an agent on the options env needs a GNG (a file or FeatureMap)")
         env = SodaOptionsEnv(env, gng, options=options, gamma=gamma)
     return env
+
+
+def check_run(
+    agent: str, kind: str, *, layout: str, seed: int, budget_steps: int, max_episode_steps: int
+) -> tuple[Any, int, int, int]:
+    """The registry entry of ``agent`` (which must be of ``kind``) and its run's seed, budget
+    and episode limit, checked: a one-line ConfigError names a bad one."""
+    from .registry import resolve
+
+    entry = resolve(agent)
+    if entry.kind != kind:
+        what = {"sb3": "a stable-baselines3 agent", "plugin": "a plugin agent (a factory)"}
+        raise ConfigError(f"agent {agent!r} is not {what.get(kind, kind)}")
+    check_layout(layout)
+    return (
+        entry,
+        check_int("seed", seed, lo=0, hi=MAX_SEED, what=" (agents get 32-bit seeds)"),
+        check_int("budget_steps", budget_steps, lo=1, hi=10**12),
+        check_int("max_episode_steps", max_episode_steps, lo=1),
+    )
 
 
 def _fresh() -> dict[str, float]:

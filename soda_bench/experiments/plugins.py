@@ -23,11 +23,10 @@ from typing import Any
 
 import gymnasium as gym
 
-from ..agents.checks import check_int, check_layout
 from ..errors import ConfigError
-from .agent_env import EpisodeTally, make_env
-from .registry import PLUGIN_DOCS, check_hyperparams, resolve
-from .sb3 import MAX_SB3_SEED, REPORT_EVERY_S
+from .agent_env import EpisodeTally, check_run, make_env
+from .registry import PLUGIN_DOCS, check_hyperparams
+from .sb3 import REPORT_EVERY_S
 
 
 class RecordedEnv(gym.Wrapper):
@@ -80,13 +79,14 @@ def train_plugin(
     """Train one plugin agent for ``budget_steps`` primitive steps; return its finished
     episodes (dicts of the episode metrics). ``report``, if given, is called now and then with
     the primitive steps spent so far."""
-    entry = resolve(agent)
-    if entry.kind != "plugin":
-        raise ConfigError(f"agent {agent!r} is not a plugin agent (an agent factory)")
-    check_layout(layout)
-    seed = check_int("seed", seed, lo=0, hi=MAX_SB3_SEED, what=" (agents get 32-bit seeds)")
-    budget_steps = check_int("budget_steps", budget_steps, lo=1, hi=10**12)
-    max_episode_steps = check_int("max_episode_steps", max_episode_steps, lo=1)
+    entry, seed, budget_steps, max_episode_steps = check_run(
+        agent,
+        "plugin",
+        layout=layout,
+        seed=seed,
+        budget_steps=budget_steps,
+        max_episode_steps=max_episode_steps,
+    )
     params = check_hyperparams(entry, dict(hyperparameters or {}))
     env = make_env(
         entry.space,

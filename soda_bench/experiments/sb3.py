@@ -13,12 +13,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..agents.checks import check_int, check_layout
+from ..agents.checks import check_int
 from ..errors import ConfigError, StoreError
+from .agent_env import MAX_SEED
 
 REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
 MAX_ENVS = 1024  # n_envs of a hyperparameter entry: environments stepped side by side
-MAX_SB3_SEED = 2**32 - 1  # SB3 seeds numpy's legacy global generator, which takes 32 bits
+MAX_SB3_SEED = MAX_SEED  # SB3 and plugin agents' run seeds
 
 # agent name -> (SB3 class, action space of the env it learns on)
 SB3_AGENTS: dict[str, tuple[str, str]] = {
@@ -193,18 +194,18 @@ def train_sb3(
     ``gng_path`` (a file or a FeatureMap) is needed on the options env; ``hyperparameters``
     are an imported class's (the shipped baselines' come from ``baselines/``); ``report``, if
     given, is called now and then with the primitive steps trained so far."""
-    from .agent_env import make_env, sb3_env_id
+    from .agent_env import check_run, make_env, sb3_env_id
     from .registry import check_hyperparams as check_imported
-    from .registry import resolve
     from .sb3_vec import make_sb3_vec_env, supports_native
 
-    entry = resolve(agent)
-    if entry.kind != "sb3":
-        raise ConfigError(f"agent {agent!r} is not a stable-baselines3 agent")
-    check_layout(layout)
-    seed = check_int("seed", seed, lo=0, hi=MAX_SB3_SEED, what=" (SB3 seeds are 32-bit)")
-    budget_steps = check_int("budget_steps", budget_steps, lo=1, hi=10**12)
-    max_episode_steps = check_int("max_episode_steps", max_episode_steps, lo=1)
+    entry, seed, budget_steps, max_episode_steps = check_run(
+        agent,
+        "sb3",
+        layout=layout,
+        seed=seed,
+        budget_steps=budget_steps,
+        max_episode_steps=max_episode_steps,
+    )
     if entry.space == "options" and gng_path is None:
         raise ConfigError(f"agent {agent!r} needs a GNG: give gng_path (a GNG file or FeatureMap)")
 
