@@ -305,18 +305,98 @@ def _gauge(vx, vy, base, turns):
 
 
 @numba.njit(cache=True, nogil=True)
-def _gauge_max(turns):
-    """The largest :func:`_gauge` of a unit vector: 1 / cos(half the widest gap between
-    directions)."""
-    gap = max(kw.TURN_STEP, math.pi - 2 * turns * kw.TURN_STEP)
-    return 1.0 / math.cos(gap / 2)
+def _support(nx, ny, base, turns):
+    """The support function at the normal n of the unit ball of :func:`_gauge`: the largest
+    ``|n . d|`` over the headings d within ``turns`` of ``base``."""
+    h = 0.0
+    for j in range(-turns, turns + 1):
+        a = base + j * kw.TURN_STEP
+        h = max(h, abs(nx * math.cos(a) + ny * math.sin(a)))
+    return h
 
 
 @numba.njit(cache=True, nogil=True)
-def _gauge_tables(nodes, pverts, pstart, edges, estart, th0):
+def _gauge_to_disc(vx, vy, r, base, turns):
+    """The fewest moves (fractional, in metres) along the headings within ``turns`` of
+    ``base`` that end inside the disc of radius r around the displacement v: the least l with
+    v in l B + r D (B the gauge's unit ball), which is the largest ``(n . v - r) / h(n)`` over
+    unit normals n (h the support function of B). Any n gives a lower bound; the candidates
+    hold the maximiser: the normals of B's edges (where v - l B's nearest point lies on an
+    edge) and, per vertex w of B, the normals from the roots of |v - l w| = r (on its arc)."""
+    if vx * vx + vy * vy <= r * r:
+        return 0.0
+    best = 0.0
+    half = kw.TURN_STEP / 2
+    for j in range(-turns, turns + 1):  # edge normals: between neighbouring headings, and
+        a = base + j * kw.TURN_STEP + half  # across the gap past the last heading
+        if j == turns:
+            a = base + math.pi / 2
+        for sign in (1.0, -1.0):
+            nx, ny = sign * math.cos(a), sign * math.sin(a)
+            best = max(best, (nx * vx + ny * vy - r) / _support(nx, ny, base, turns))
+    for j in range(-turns, turns + 1):  # vertex arcs
+        a = base + j * kw.TURN_STEP
+        for sign in (1.0, -1.0):
+            wx, wy = sign * math.cos(a), sign * math.sin(a)
+            vw = vx * wx + vy * wy
+            disc = vw * vw - (vx * vx + vy * vy) + r * r
+            if disc < 0.0:
+                continue
+            for root in (vw - math.sqrt(disc), vw + math.sqrt(disc)):
+                nx, ny = vx - root * wx, vy - root * wy
+                norm = math.hypot(nx, ny)
+                if norm < 1e-12:
+                    continue
+                nx, ny = nx / norm, ny / norm
+                best = max(best, (nx * vx + ny * vy - r) / _support(nx, ny, base, turns))
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _may_see_disc(px, py, goal, pverts, pstart, edges, estart) -> bool:
+    """False only when some polygon hides the whole goal disc from p: the disc lies strictly
+    inside the polygon's angular cone from p and strictly beyond the chord between the cone's
+    two extreme vertices (every ray from p into the open cone meets the polygon's interior
+    before that chord). True otherwise, also where several polygons hide it together (a
+    superset of the points that see the disc keeps the bound a bound)."""
+    eps = 1e-9
+    gx, gy, r = goal[0], goal[1], goal[2]
+    d = math.hypot(gx - px, gy - py)
+    if d <= r + eps:
+        return True
+    ux, uy = (gx - px) / d, (gy - py) / d
+    half = math.asin(r / d)
+    for k in range(pstart.shape[0] - 1):
+        lo, hi = 1e300, -1e300
+        ilo, ihi = -1, -1
+        for v in range(pstart[k], pstart[k + 1]):
+            ex, ey = pverts[v, 0] - px, pverts[v, 1] - py
+            if ex * ex + ey * ey < 1e-24:
+                continue  # p is this vertex: the others span its tangent cone
+            a = math.atan2(ux * ey - uy * ex, ux * ex + uy * ey)
+            if a < lo:
+                lo, ilo = a, v
+            if a > hi:
+                hi, ihi = a, v
+        if ilo < 0 or hi - lo >= math.pi - eps:
+            continue  # no cone of less than half a turn around the disc's direction
+        if lo >= -half - eps or hi <= half + eps:
+            continue  # the disc is not inside the cone
+        t1x, t1y = pverts[ilo, 0], pverts[ilo, 1]
+        cx, cy = pverts[ihi, 0] - t1x, pverts[ihi, 1] - t1y
+        n = math.hypot(cx, cy)
+        side_p = (cx * (py - t1y) - cy * (px - t1x)) / n
+        side_g = (cx * (gy - t1y) - cy * (gx - t1x)) / n
+        if side_p * side_g < 0.0 and abs(side_g) >= r + eps:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _gauge_tables(nodes, pverts, pstart, edges, estart, th0, goal):
     """Per heading k and turn budget t (1.._TURN_HORIZON): each node's shortest distance to the
-    goal centre (node 0) over the visibility graph, in the :func:`_gauge` of the headings
-    within t of k."""
+    goal disc over the visibility graph, in the :func:`_gauge` of the headings within t of k
+    (the last leg from a node that may see the disc: :func:`_gauge_to_disc`)."""
     nn = nodes.shape[0]
     vis = np.zeros((nn, nn), np.bool_)
     for i in range(nn):
@@ -324,12 +404,19 @@ def _gauge_tables(nodes, pverts, pstart, edges, estart, th0):
             vis[i, j] = vis[j, i] = _visible(
                 nodes[i, 0], nodes[i, 1], nodes[j, 0], nodes[j, 1], pverts, pstart, edges, estart
             )
+    sees = np.zeros(nn, np.bool_)
+    for i in range(nn):
+        sees[i] = _may_see_disc(nodes[i, 0], nodes[i, 1], goal, pverts, pstart, edges, estart)
     out = np.full((kw.HEADING_STEPS, _TURN_HORIZON + 1, nn), 1e300)
     for k in range(kw.HEADING_STEPS):
         base = th0 + k * kw.TURN_STEP
         for t in range(1, _TURN_HORIZON + 1):
             dist = out[k, t]
-            dist[0] = 0.0
+            for i in range(nn):
+                if sees[i]:
+                    dist[i] = _gauge_to_disc(
+                        goal[0] - nodes[i, 0], goal[1] - nodes[i, 1], goal[2], base, t
+                    )
             done = np.zeros(nn, np.bool_)
             for _ in range(nn):  # Dijkstra (a few dozen nodes)
                 u, best = -1, 1e300
@@ -353,9 +440,8 @@ def _turn_moves(x, y, k, th0, nodes, tables, pverts, pstart, edges, estart, goal
     """A lower bound on the steps (turns and moves) from heading count k at (x, y) to the goal
     disc: the least over turn budgets t of t plus the moves of a route that only uses the
     headings within t of k. With no turn that is one straight run (walls ignored); with t
-    turns, the geodesic around the polygons in :func:`_gauge` of those headings, to the goal
-    centre, less the radius measured in the same gauge (the route may stop anywhere in the
-    disc, which holds no polygon: see :func:`_geodesic`)."""
+    turns, the geodesic around the polygons in :func:`_gauge` of those headings to the disc
+    itself: straight into it where (x, y) may see it, else through a visible node."""
     base = th0 + k * kw.TURN_STEP
     dx, dy = goal[0] - x, goal[1] - y
     c, s = math.cos(base), math.sin(base)
@@ -367,15 +453,16 @@ def _turn_moves(x, y, k, th0, nodes, tables, pverts, pstart, edges, estart, goal
     visible = np.zeros(nn, np.bool_)
     for i in range(nn):
         visible[i] = _visible(x, y, nodes[i, 0], nodes[i, 1], pverts, pstart, edges, estart)
+    direct = _may_see_disc(x, y, goal, pverts, pstart, edges, estart)
     for t in range(1, _TURN_HORIZON + 1):
         if t >= best:
             break
-        m = 1e300
+        m = _gauge_to_disc(dx, dy, goal[2], base, t) if direct else 1e300
         for i in range(nn):
             if visible[i] and tables[k, t, i] < 1e299:
                 m = min(m, _gauge(nodes[i, 0] - x, nodes[i, 1] - y, base, t) + tables[k, t, i])
         if m < 1e299:
-            best = min(best, t + max(0.0, m - goal[2] * _gauge_max(t)) * inv_step)
+            best = min(best, t + m * inv_step)
     if best >= 1e299:
         return 0
     # int(): numba's math.ceil returns a float
@@ -609,7 +696,8 @@ def _geodesic(layout: Layout) -> _Geodesic:
             d = dist[u] + math.dist(nodes[u], nodes[v])
             if d < dist[v] and _visible(*nodes[u], *nodes[v], pverts, pstart, edges, estart):
                 dist[v] = d
-    tables = _gauge_tables(nodes, pverts, pstart, edges, estart, layout.start[2])
+    goal = np.array([gx, gy, radius])
+    tables = _gauge_tables(nodes, pverts, pstart, edges, estart, layout.start[2], goal)
     return _Geodesic(nodes, dist, pverts, pstart, edges, estart, tables)
 
 

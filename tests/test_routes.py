@@ -10,11 +10,15 @@ from soda_bench.envs.layouts import builtin_layouts, load_layout, parse_layout
 from soda_bench.errors import ConfigError
 from soda_bench.policies import (
     _gauge,
+    _gauge_to_disc,
     _geodesic,
     _geodesic_moves,
+    _interior_boxes,
     _lattice_search,
+    _may_see_disc,
     _move_code,
     _turn_moves,
+    _visible,
     a0_route,
     make_policy,
 )
@@ -77,22 +81,99 @@ def test_the_t_maze_route_takes_271_steps_and_succeeds_exactly_at_its_last_step(
     assert sim.distance_to_goal == pytest.approx(0.49992, abs=1e-5)
 
 
-def test_what_the_exhaustive_search_proves_on_the_t_maze():
+def test_the_t_maze_route_is_proven_optimal_by_the_bound_at_the_start():
     route = a0_route("tmaze")
-    # The geodesic around the junction corner is 6.508 m, 260.3 moves: every route takes at
-    # least 261 steps. Counting turns, 270: the search cannot exhaust that level, so the gap
-    # to the 271 found stays open.
-    assert route.lower_bound == 270 < route.steps == 271 and not route.proven
+    assert route.lower_bound == route.steps == 271 and route.proven
     layout = load_layout("tmaze")
     geo = _geodesic(layout)
     goal = np.array([*layout.goal, 0.5 + 1e-9])
+    # The geodesic around the junction corner is 6.508 m, 260.3 moves: every route takes at
+    # least 261 steps. Counting turns (9 of them, 270.07 steps, the least over turn budgets),
+    # 271: the route found.
     assert _geodesic_moves(*layout.start[:2], *geo[:6], goal, 40.0) == 261
     assert (
-        _turn_moves(*layout.start[:2], 0, 0.0, geo.nodes, geo.tables, *geo[2:6], goal, 40.0) == 270
+        _turn_moves(*layout.start[:2], 0, 0.0, geo.nodes, geo.tables, *geo[2:6], goal, 40.0) == 271
     )
     flat = kw.pack_world(make_world(MazeConfig(layout=layout)))
-    found, level, states, _ = _lattice_search(flat, *layout.start, 269, 1000, *geo)
-    assert (found, level, states) == (-1, 270, 0)  # the start's own bound excludes 269
+    found, level, states, _ = _lattice_search(flat, *layout.start, 270, 1000, *geo)
+    assert (found, level, states) == (-1, 271, 0)  # the start's own bound excludes 270
+
+
+def test_the_plus_route_is_proven_optimal():
+    route = a0_route("plus")
+    assert route.lower_bound == route.steps == 231 and route.proven
+    assert_succeeds_exactly_at_the_last_step("plus", route.actions)
+
+
+def disc_lp(v, r, base, turns, *, circumscribed):
+    """The fewest moves along the headings within ``turns`` of ``base`` (forward or backward)
+    from the origin into a 720-gon around v: inscribed in the disc of radius r (an upper
+    bound on the exact value) or circumscribed about it (a lower bound)."""
+    from scipy.optimize import linprog
+
+    k = 720
+    rad = r / np.cos(np.pi / k) if circumscribed else r
+    angles = base + np.radians(9.0) * np.arange(-turns, turns + 1)
+    dirs = np.stack([np.cos(angles), np.sin(angles)])
+    phi = 2 * np.pi * np.arange(k) / k
+    ring = rad * np.stack([np.cos(phi), np.sin(phi)])
+    # moves t+ - t- end at v + ring @ mu, mu a convex combination
+    nd = dirs.shape[1]
+    a_eq = np.vstack([np.hstack([dirs, -dirs, -ring]), np.r_[np.zeros(2 * nd), np.ones(k)]])
+    cost = np.r_[np.ones(2 * nd), np.zeros(k)]
+    lp = linprog(cost, A_eq=a_eq, b_eq=np.r_[v, 1.0])
+    assert lp.status == 0
+    return lp.fun
+
+
+def test_the_moves_into_the_goal_disc_are_exact():
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        v = rng.normal(size=2) * rng.choice([0.3, 1.0, 5.0])
+        r = rng.uniform(0.05, 1.0)
+        base, turns = rng.uniform(-np.pi, np.pi), int(rng.integers(1, 11))
+        got = _gauge_to_disc(v[0], v[1], r, base, turns)
+        lo = disc_lp(v, r, base, turns, circumscribed=True)
+        hi = disc_lp(v, r, base, turns, circumscribed=False)
+        assert lo - 1e-9 <= got <= hi + 1e-9
+        assert hi - lo < 1e-4  # the two LPs pin the exact value: the bound is no looser
+    assert _gauge_to_disc(0.1, 0.0, 0.5, 0.0, 3) == 0.0  # inside the disc already
+
+
+def free_points(layout, n, rng):
+    """Points where the robot fits: a robot radius from the frame and every wall box."""
+    boxes = _interior_boxes(layout)
+    out = []
+    while len(out) < n:
+        x, y = rng.uniform(0.2, layout.width - 0.2), rng.uniform(0.2, layout.height - 0.2)
+        if all(
+            np.hypot(max(x0 - x, 0, x - x1), max(y0 - y, 0, y - y1)) > 0.2
+            for x0, y0, x1, y1 in boxes
+        ):
+            out.append((x, y))
+    return out
+
+
+@pytest.mark.parametrize("name", ["tmaze", "plus"])
+def test_a_point_that_sees_any_of_the_goal_disc_may_see_it(name):
+    layout = load_layout(name)
+    geo = _geodesic(layout)
+    goal = np.array([*layout.goal, layout.goal_radius + 1e-9])
+    rng = np.random.default_rng(2)
+    # the disc's boundary and interior, densely
+    rr = np.sqrt(np.linspace(0, 1, 12))[:, None] * goal[2]
+    phi = np.linspace(0, 2 * np.pi, 360, endpoint=False)[None, :]
+    disc = np.stack([goal[0] + rr * np.cos(phi), goal[1] + rr * np.sin(phi)], -1).reshape(-1, 2)
+    counts = {"hidden": 0, "part, not the centre": 0}
+    for x, y in free_points(layout, 400, rng):
+        sees = [_visible(x, y, qx, qy, *geo[2:6]) for qx, qy in disc]
+        may = _may_see_disc(x, y, goal, *geo[2:6])
+        if any(sees):
+            assert may, (x, y)
+            counts["part, not the centre"] += not _visible(x, y, *goal[:2], *geo[2:6])
+        counts["hidden"] += not may
+    # both cases the bound depends on occur: hidden points, and points that see only part
+    assert counts["hidden"] > 50 and counts["part, not the centre"] > 0, counts
 
 
 def remaining_steps_and_bounds(name):
