@@ -153,17 +153,19 @@ def make_policy(name: str, layout: Layout, *, seed: int | None = None) -> Any:
 # counts, the env's own state) through the compiled step, with an admissible lower bound: the
 # larger of the geodesic around the walls to the goal disc in moves (turns ignored) and a
 # turn-aware bound, the least over turn budgets t of t plus the geodesic in the norm of the
-# headings within t of the current one (a route that turns t times uses no others). Where it
-# finishes, its route is optimal; where it runs out of states, no route is shorter than the
-# f-level it reached. It finishes at once where the route is straight, and where the bound at
-# the start already equals the route (the L maze). Past a corner, though, the lattice holds
-# many poses that are nearly as good (moves along two headings 9 deg apart mix in many ways
-# that end fractions of a millimetre apart), and on the T-maze, the plus and the loop the
-# search cannot exhaust the start's own level. Routes therefore come from `_monotone_routes`:
-# for each heading walk that turns one way (each heading driven once, forward or backward), a
-# mixed-integer programme over the drive lengths that keeps every drive clear of every wall
-# box (both ends beyond a face, or the whole box on one side of the drive's line) and ends
-# inside the goal disc, both with a 0.5 mm margin; its route is replayed in the compiled step.
+# headings within t of the current one (a route that turns t times uses no others), its last
+# leg measured exactly into the disc. At the start the bound is taken over heading windows
+# instead (a route that turns both ways pays for the way back). Where the search finishes,
+# its route is optimal; where it runs out of states, no route is shorter than the f-level it
+# reached. Past a corner the lattice holds many poses that are nearly as good (moves along
+# two headings 9 deg apart mix in many ways that end fractions of a millimetre apart), so the
+# search cannot exhaust a level there; on the T-maze, the plus and the L maze the bound at the
+# start already equals the route (proven), on the loop it stays 8 steps short. Routes
+# therefore come from `_monotone_routes`: for each heading walk that turns one way (each
+# heading driven once, forward or backward), a mixed-integer programme over the drive lengths
+# that keeps every drive clear of every wall box (both ends beyond a face, or the whole box on
+# one side of the drive's line) and ends inside the goal disc, both with a 0.5 mm margin; its
+# route is replayed in the compiled step.
 
 _MARGIN = 5e-4  # m: the route programme's clearance beyond the robot radius and inside the goal
 _MAX_WALK = 20  # turns: a monotone walk of more than half a revolution repeats its lines
@@ -278,24 +280,26 @@ _TURN_HORIZON = 10
 
 
 @numba.njit(cache=True, nogil=True)
-def _gauge(vx, vy, base, turns):
+def _gauge(vx, vy, base, lo, hi):
     """The fewest moves (fractional) that displace by (vx, vy) in move lengths along the
-    headings ``base + j * 9 deg``, ``|j| <= turns``, forward or backward: the norm whose unit
+    headings ``base + j * 9 deg``, ``lo <= j <= hi``, forward or backward: the norm whose unit
     ball is the polygon of those directions, from the two directions either side of v."""
     n = math.hypot(vx, vy)
     if n == 0.0:
         return 0.0
-    psi = (math.atan2(vy, vx) - base + math.pi) % (2 * math.pi) - math.pi
+    centre = base + 0.5 * (lo + hi) * kw.TURN_STEP
+    psi = (math.atan2(vy, vx) - centre + math.pi) % (2 * math.pi) - math.pi
     if psi > math.pi / 2:  # a backward move: fold onto the forward half
         psi -= math.pi
     elif psi < -math.pi / 2:
         psi += math.pi
-    span = turns * kw.TURN_STEP
-    if turns == 0:
+    width = hi - lo
+    if width == 0:
         return n if abs(psi) < 1e-12 else 1e300
+    span = 0.5 * width * kw.TURN_STEP
     if abs(psi) <= span:
-        j = min(math.floor(psi / kw.TURN_STEP), turns - 1)
-        a = j * kw.TURN_STEP
+        i = min(max(math.floor((psi + span) / kw.TURN_STEP), 0), width - 1)
+        a = -span + i * kw.TURN_STEP
         b = a + kw.TURN_STEP
     elif psi > 0:  # between the last heading and the reverse of the first
         a, b = span, math.pi - span
@@ -305,36 +309,36 @@ def _gauge(vx, vy, base, turns):
 
 
 @numba.njit(cache=True, nogil=True)
-def _support(nx, ny, base, turns):
+def _support(nx, ny, base, lo, hi):
     """The support function at the normal n of the unit ball of :func:`_gauge`: the largest
-    ``|n . d|`` over the headings d within ``turns`` of ``base``."""
+    ``|n . d|`` over its headings d."""
     h = 0.0
-    for j in range(-turns, turns + 1):
+    for j in range(lo, hi + 1):
         a = base + j * kw.TURN_STEP
         h = max(h, abs(nx * math.cos(a) + ny * math.sin(a)))
     return h
 
 
 @numba.njit(cache=True, nogil=True)
-def _gauge_to_disc(vx, vy, r, base, turns):
-    """The fewest moves (fractional, in metres) along the headings within ``turns`` of
-    ``base`` that end inside the disc of radius r around the displacement v: the least l with
-    v in l B + r D (B the gauge's unit ball), which is the largest ``(n . v - r) / h(n)`` over
-    unit normals n (h the support function of B). Any n gives a lower bound; the candidates
-    hold the maximiser: the normals of B's edges (where v - l B's nearest point lies on an
-    edge) and, per vertex w of B, the normals from the roots of |v - l w| = r (on its arc)."""
+def _gauge_to_disc(vx, vy, r, base, lo, hi):
+    """The fewest moves (fractional, in metres) along :func:`_gauge`'s headings that end
+    inside the disc of radius r around the displacement v: the least l with v in l B + r D
+    (B the gauge's unit ball), which is the largest ``(n . v - r) / h(n)`` over unit normals n
+    (h the support function of B). Any n gives a lower bound; the candidates hold the
+    maximiser: the normals of B's edges (where v - l B's nearest point lies on an edge) and,
+    per vertex w of B, the normals from the roots of |v - l w| = r (on its arc)."""
     if vx * vx + vy * vy <= r * r:
         return 0.0
     best = 0.0
     half = kw.TURN_STEP / 2
-    for j in range(-turns, turns + 1):  # edge normals: between neighbouring headings, and
-        a = base + j * kw.TURN_STEP + half  # across the gap past the last heading
-        if j == turns:
-            a = base + math.pi / 2
+    for j in range(lo, hi + 1):  # edge normals: between neighbouring headings, and across
+        a = base + j * kw.TURN_STEP + half  # the gap past the last heading
+        if j == hi:
+            a = base + 0.5 * (lo + hi) * kw.TURN_STEP + math.pi / 2
         for sign in (1.0, -1.0):
             nx, ny = sign * math.cos(a), sign * math.sin(a)
-            best = max(best, (nx * vx + ny * vy - r) / _support(nx, ny, base, turns))
-    for j in range(-turns, turns + 1):  # vertex arcs
+            best = max(best, (nx * vx + ny * vy - r) / _support(nx, ny, base, lo, hi))
+    for j in range(lo, hi + 1):  # vertex arcs
         a = base + j * kw.TURN_STEP
         for sign in (1.0, -1.0):
             wx, wy = sign * math.cos(a), sign * math.sin(a)
@@ -348,7 +352,7 @@ def _gauge_to_disc(vx, vy, r, base, turns):
                 if norm < 1e-12:
                     continue
                 nx, ny = nx / norm, ny / norm
-                best = max(best, (nx * vx + ny * vy - r) / _support(nx, ny, base, turns))
+                best = max(best, (nx * vx + ny * vy - r) / _support(nx, ny, base, lo, hi))
     return best
 
 
@@ -392,11 +396,23 @@ def _may_see_disc(px, py, goal, pverts, pstart, edges, estart) -> bool:
     return True
 
 
+def _windows() -> np.ndarray:
+    """The heading windows of the start's bound, (lo, hi, turns) by turns: a route whose
+    headings run from k + lo to k + hi (lo <= 0 <= hi) turns at least hi - lo + min(-lo, hi)
+    times (it reaches both ends from k). With hi - lo = 19 the headings and their reverses
+    hold every lattice direction: wider windows cannot shorten the moves, only add turns."""
+    out = [
+        (-a, b, a + b + min(a, b))
+        for a in range(kw.HALF_HEADINGS)
+        for b in range(kw.HALF_HEADINGS - a)
+        if a + b > 0
+    ]
+    return np.array(sorted(out, key=lambda w: w[2]), np.int64)
+
+
 @numba.njit(cache=True, nogil=True)
-def _gauge_tables(nodes, pverts, pstart, edges, estart, th0, goal):
-    """Per heading k and turn budget t (1.._TURN_HORIZON): each node's shortest distance to the
-    goal disc over the visibility graph, in the :func:`_gauge` of the headings within t of k
-    (the last leg from a node that may see the disc: :func:`_gauge_to_disc`)."""
+def _graph(nodes, goal, pverts, pstart, edges, estart):
+    """The visibility graph of the nodes, and which nodes may see the goal disc."""
     nn = nodes.shape[0]
     vis = np.zeros((nn, nn), np.bool_)
     for i in range(nn):
@@ -407,32 +423,96 @@ def _gauge_tables(nodes, pverts, pstart, edges, estart, th0, goal):
     sees = np.zeros(nn, np.bool_)
     for i in range(nn):
         sees[i] = _may_see_disc(nodes[i, 0], nodes[i, 1], goal, pverts, pstart, edges, estart)
+    return vis, sees
+
+
+@numba.njit(cache=True, nogil=True)
+def _disc_distances(nodes, vis, sees, goal, base, lo, hi, dist):
+    """Into ``dist``: each node's shortest distance to the goal disc over the visibility graph
+    in :func:`_gauge` of the headings base + lo .. hi (the last leg from a node that may see
+    the disc: :func:`_gauge_to_disc`). Dijkstra over a few dozen nodes."""
+    nn = nodes.shape[0]
+    dist[:] = 1e300
+    for i in range(nn):
+        if sees[i]:
+            dist[i] = _gauge_to_disc(
+                goal[0] - nodes[i, 0], goal[1] - nodes[i, 1], goal[2], base, lo, hi
+            )
+    done = np.zeros(nn, np.bool_)
+    for _ in range(nn):
+        u, best = -1, 1e300
+        for v in range(nn):
+            if not done[v] and dist[v] < best:
+                u, best = v, dist[v]
+        if u < 0:
+            break
+        done[u] = True
+        for v in range(nn):
+            if not done[v] and vis[u, v]:
+                d = dist[u] + _gauge(
+                    nodes[u, 0] - nodes[v, 0], nodes[u, 1] - nodes[v, 1], base, lo, hi
+                )
+                dist[v] = min(dist[v], d)
+
+
+@numba.njit(cache=True, nogil=True)
+def _gauge_tables(nodes, pverts, pstart, edges, estart, th0, goal, windows):
+    """:func:`_disc_distances` per heading k and turn budget t (1.._TURN_HORIZON, the
+    headings within t of k), and per window of :func:`_windows` at the start's heading."""
+    vis, sees = _graph(nodes, goal, pverts, pstart, edges, estart)
+    nn = nodes.shape[0]
     out = np.full((kw.HEADING_STEPS, _TURN_HORIZON + 1, nn), 1e300)
     for k in range(kw.HEADING_STEPS):
-        base = th0 + k * kw.TURN_STEP
         for t in range(1, _TURN_HORIZON + 1):
-            dist = out[k, t]
-            for i in range(nn):
-                if sees[i]:
-                    dist[i] = _gauge_to_disc(
-                        goal[0] - nodes[i, 0], goal[1] - nodes[i, 1], goal[2], base, t
-                    )
-            done = np.zeros(nn, np.bool_)
-            for _ in range(nn):  # Dijkstra (a few dozen nodes)
-                u, best = -1, 1e300
-                for v in range(nn):
-                    if not done[v] and dist[v] < best:
-                        u, best = v, dist[v]
-                if u < 0:
-                    break
-                done[u] = True
-                for v in range(nn):
-                    if not done[v] and vis[u, v]:
-                        d = dist[u] + _gauge(
-                            nodes[u, 0] - nodes[v, 0], nodes[u, 1] - nodes[v, 1], base, t
-                        )
-                        dist[v] = min(dist[v], d)
-    return out
+            _disc_distances(nodes, vis, sees, goal, th0 + k * kw.TURN_STEP, -t, t, out[k, t])
+    win = np.full((windows.shape[0], nn), 1e300)
+    for w in range(windows.shape[0]):
+        _disc_distances(nodes, vis, sees, goal, th0, windows[w, 0], windows[w, 1], win[w])
+    return out, win
+
+
+@numba.njit(cache=True, nogil=True)
+def _straight_moves(x, y, base, goal, inv_step):
+    """The moves of one straight run along heading ``base`` into the goal disc (walls
+    ignored), or 1e300 where that line misses the disc."""
+    dx, dy = goal[0] - x, goal[1] - y
+    c, s = math.cos(base), math.sin(base)
+    along, lat = dx * c + dy * s, dy * c - dx * s
+    if abs(lat) > goal[2]:
+        return 1e300
+    return max(0.0, abs(along) - math.sqrt(goal[2] ** 2 - lat * lat)) * inv_step
+
+
+@numba.njit(cache=True, nogil=True)
+def _leg_moves(x, y, base, lo, hi, row, visible, direct, nodes, goal):
+    """The geodesic (metres) from (x, y) into the goal disc in :func:`_gauge` of the headings
+    base + lo .. hi: straight into it where (x, y) may see it, else through a visible node
+    (``row``: the nodes' :func:`_disc_distances`)."""
+    m = 1e300
+    if direct:
+        m = _gauge_to_disc(goal[0] - x, goal[1] - y, goal[2], base, lo, hi)
+    for i in range(nodes.shape[0]):
+        if visible[i] and row[i] < 1e299:
+            m = min(m, _gauge(nodes[i, 0] - x, nodes[i, 1] - y, base, lo, hi) + row[i])
+    return m
+
+
+@numba.njit(cache=True, nogil=True)
+def _sight(x, y, nodes, goal, pverts, pstart, edges, estart):
+    """Which nodes (x, y) sees, and whether it may see the goal disc."""
+    nn = nodes.shape[0]
+    visible = np.zeros(nn, np.bool_)
+    for i in range(nn):
+        visible[i] = _visible(x, y, nodes[i, 0], nodes[i, 1], pverts, pstart, edges, estart)
+    return visible, _may_see_disc(x, y, goal, pverts, pstart, edges, estart)
+
+
+@numba.njit(cache=True, nogil=True)
+def _steps(best):
+    if best >= 1e299:
+        return 0
+    # int(): numba's math.ceil returns a float
+    return max(0, int(math.ceil(best - 1e-7)))  # noqa: RUF046
 
 
 @numba.njit(cache=True, nogil=True)
@@ -440,33 +520,36 @@ def _turn_moves(x, y, k, th0, nodes, tables, pverts, pstart, edges, estart, goal
     """A lower bound on the steps (turns and moves) from heading count k at (x, y) to the goal
     disc: the least over turn budgets t of t plus the moves of a route that only uses the
     headings within t of k. With no turn that is one straight run (walls ignored); with t
-    turns, the geodesic around the polygons in :func:`_gauge` of those headings to the disc
-    itself: straight into it where (x, y) may see it, else through a visible node."""
+    turns, :func:`_leg_moves` around the polygons in the gauge of those headings."""
     base = th0 + k * kw.TURN_STEP
-    dx, dy = goal[0] - x, goal[1] - y
-    c, s = math.cos(base), math.sin(base)
-    along, lat = dx * c + dy * s, dy * c - dx * s
-    best = 1e300
-    if abs(lat) <= goal[2]:
-        best = max(0.0, abs(along) - math.sqrt(goal[2] ** 2 - lat * lat)) * inv_step
-    nn = nodes.shape[0]
-    visible = np.zeros(nn, np.bool_)
-    for i in range(nn):
-        visible[i] = _visible(x, y, nodes[i, 0], nodes[i, 1], pverts, pstart, edges, estart)
-    direct = _may_see_disc(x, y, goal, pverts, pstart, edges, estart)
+    best = _straight_moves(x, y, base, goal, inv_step)
+    visible, direct = _sight(x, y, nodes, goal, pverts, pstart, edges, estart)
     for t in range(1, _TURN_HORIZON + 1):
         if t >= best:
             break
-        m = _gauge_to_disc(dx, dy, goal[2], base, t) if direct else 1e300
-        for i in range(nn):
-            if visible[i] and tables[k, t, i] < 1e299:
-                m = min(m, _gauge(nodes[i, 0] - x, nodes[i, 1] - y, base, t) + tables[k, t, i])
-        if m < 1e299:
-            best = min(best, t + m * inv_step)
-    if best >= 1e299:
-        return 0
-    # int(): numba's math.ceil returns a float
-    return max(0, int(math.ceil(best - 1e-7)))  # noqa: RUF046
+        m = _leg_moves(x, y, base, -t, t, tables[k, t], visible, direct, nodes, goal)
+        best = min(best, t + m * inv_step)
+    return _steps(best)
+
+
+@numba.njit(cache=True, nogil=True)
+def _window_moves(
+    x, y, th0, nodes, window_tables, windows, pverts, pstart, edges, estart, goal, inv_step
+):
+    """The start's bound: as :func:`_turn_moves` at heading count 0, over the windows of
+    :func:`_windows` (a route turning both ways pays for the way back). Tighter, and about 20
+    times the work: the search takes it at the start only (its level carries to every state)."""
+    best = _straight_moves(x, y, th0, goal, inv_step)
+    visible, direct = _sight(x, y, nodes, goal, pverts, pstart, edges, estart)
+    for w in range(windows.shape[0]):
+        turns = windows[w, 2]
+        if turns >= best:
+            break
+        m = _leg_moves(
+            x, y, th0, windows[w, 0], windows[w, 1], window_tables[w], visible, direct, nodes, goal
+        )
+        best = min(best, turns + m * inv_step)
+    return _steps(best)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -484,15 +567,18 @@ def _lattice_search(
     edges,
     estart,
     tables,
+    window_tables,
+    windows,
 ):
     """A* over lattice poses, exhaustive up to cost ``bound`` or ``max_states`` states. Returns
     (cost, level, states, actions): cost -1 when no route of cost <= bound was found, level the
     f-level it completed (no route of cost < level exists) and the route's actions.
 
     The bound is the larger of the geodesic (:func:`_geodesic_moves`) and the turn-aware one
-    (:func:`_turn_moves`). The latter is admissible but not consistent (a move can lower it by
-    more than one), so a state's f is at least its parent's (pathmax: every route through the
-    child runs through the parent), and the level drops back to any f pushed below it."""
+    (:func:`_turn_moves`; at the start :func:`_window_moves`). The latter is admissible but
+    not consistent (a move can lower it by more than one), so a state's f is at least its
+    parent's (pathmax: every route through the child runs through the parent), and the level
+    drops back to any f pushed below it."""
     w = kw.unpack_world(flat_world)
     p = w.params
     goal = np.array([p[kw.P_GOAL_X], p[kw.P_GOAL_Y], p[kw.P_SUCCESS_R]])
@@ -520,7 +606,20 @@ def _lattice_search(
     n = 1
     f0 = max(
         _geodesic_moves(x0, y0, nodes, node_dist, pverts, pstart, edges, estart, goal, inv_step),
-        _turn_moves(x0, y0, 0, th0, nodes, tables, pverts, pstart, edges, estart, goal, inv_step),
+        _window_moves(
+            x0,
+            y0,
+            th0,
+            nodes,
+            window_tables,
+            windows,
+            pverts,
+            pstart,
+            edges,
+            estart,
+            goal,
+            inv_step,
+        ),
         1,  # the goal is only ever reached by a step
     )
     empty = np.zeros(0, np.int8)
@@ -651,6 +750,8 @@ class _Geodesic(NamedTuple):
     edges: np.ndarray
     estart: np.ndarray
     tables: np.ndarray  # (headings, turn budgets, nodes): see _gauge_tables
+    window_tables: np.ndarray  # (windows, nodes) at the start's heading
+    windows: np.ndarray  # (lo, hi, turns) per window: see _windows
 
 
 def _geodesic(layout: Layout) -> _Geodesic:
@@ -697,8 +798,11 @@ def _geodesic(layout: Layout) -> _Geodesic:
             if d < dist[v] and _visible(*nodes[u], *nodes[v], pverts, pstart, edges, estart):
                 dist[v] = d
     goal = np.array([gx, gy, radius])
-    tables = _gauge_tables(nodes, pverts, pstart, edges, estart, layout.start[2], goal)
-    return _Geodesic(nodes, dist, pverts, pstart, edges, estart, tables)
+    windows = _windows()
+    tables, window_tables = _gauge_tables(
+        nodes, pverts, pstart, edges, estart, layout.start[2], goal, windows
+    )
+    return _Geodesic(nodes, dist, pverts, pstart, edges, estart, tables, window_tables, windows)
 
 
 def _route_actions(walk: list[int], runs: list[int]) -> list[int]:
@@ -932,7 +1036,7 @@ def a0_route(layout: str | Layout = "tmaze", *, max_states: int = 50_000) -> A0R
     route), replayed in the compiled step; the exhaustive lattice search (up to ``max_states``
     states) then looks for a shorter one: it proves the route optimal where it finishes, and
     otherwise gives :attr:`A0Route.lower_bound`. Cached per layout in the process. On a
-    shipped layout 3 to 15 s on the first call (the loop: about 40 s, its programmes).
+    shipped layout 2 to 4 s on the first call (the loop: about 25 s, its programmes).
     """
     if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
         raise ConfigError(f"max_states={max_states!r} is not allowed; use an integer >= 1")

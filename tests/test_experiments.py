@@ -114,7 +114,7 @@ def test_reproduce_writes_store_figures_report_and_video(finished, cache):
             assert (out / "figures" / f"{name}.{ext}").stat().st_size > 1000, name
     text = (out / "report.md").read_text()
     assert "| A1 | 2 |" in text
-    assert "The shortest A0 route found is **271 primitive steps** (no route" in text
+    assert "The A0 optimum is **271 primitive steps** (exact lattice search)" in text
     assert "the scripted route takes 330" in text
     assert (out / "learned_a1.mp4").stat().st_size > 1000
     assert len(list((cache / "gng").glob("*.npz"))) == 1

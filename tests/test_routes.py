@@ -19,6 +19,8 @@ from soda_bench.policies import (
     _move_code,
     _turn_moves,
     _visible,
+    _window_moves,
+    _windows,
     a0_route,
     make_policy,
 )
@@ -105,15 +107,21 @@ def test_the_plus_route_is_proven_optimal():
     assert_succeeds_exactly_at_the_last_step("plus", route.actions)
 
 
-def disc_lp(v, r, base, turns, *, circumscribed):
-    """The fewest moves along the headings within ``turns`` of ``base`` (forward or backward)
-    from the origin into a 720-gon around v: inscribed in the disc of radius r (an upper
-    bound on the exact value) or circumscribed about it (a lower bound)."""
+def random_window(rng):
+    """A heading window lo <= 0 <= hi of 1 to 19 turns, symmetric or not."""
+    lo = -int(rng.integers(0, 12))
+    return lo, int(rng.integers(1 if lo == 0 else 0, 20 + lo))
+
+
+def disc_lp(v, r, base, lo, hi, *, circumscribed):
+    """The fewest moves along the headings base + lo .. hi (forward or backward) from the
+    origin into a 720-gon around v: inscribed in the disc of radius r (an upper bound on the
+    exact value) or circumscribed about it (a lower bound)."""
     from scipy.optimize import linprog
 
     k = 720
     rad = r / np.cos(np.pi / k) if circumscribed else r
-    angles = base + np.radians(9.0) * np.arange(-turns, turns + 1)
+    angles = base + np.radians(9.0) * np.arange(lo, hi + 1)
     dirs = np.stack([np.cos(angles), np.sin(angles)])
     phi = 2 * np.pi * np.arange(k) / k
     ring = rad * np.stack([np.cos(phi), np.sin(phi)])
@@ -128,16 +136,16 @@ def disc_lp(v, r, base, turns, *, circumscribed):
 
 def test_the_moves_into_the_goal_disc_are_exact():
     rng = np.random.default_rng(1)
-    for _ in range(40):
+    for _ in range(60):
         v = rng.normal(size=2) * rng.choice([0.3, 1.0, 5.0])
         r = rng.uniform(0.05, 1.0)
-        base, turns = rng.uniform(-np.pi, np.pi), int(rng.integers(1, 11))
-        got = _gauge_to_disc(v[0], v[1], r, base, turns)
-        lo = disc_lp(v, r, base, turns, circumscribed=True)
-        hi = disc_lp(v, r, base, turns, circumscribed=False)
-        assert lo - 1e-9 <= got <= hi + 1e-9
-        assert hi - lo < 1e-4  # the two LPs pin the exact value: the bound is no looser
-    assert _gauge_to_disc(0.1, 0.0, 0.5, 0.0, 3) == 0.0  # inside the disc already
+        base, window = rng.uniform(-np.pi, np.pi), random_window(rng)
+        got = _gauge_to_disc(v[0], v[1], r, base, *window)
+        below = disc_lp(v, r, base, *window, circumscribed=True)
+        above = disc_lp(v, r, base, *window, circumscribed=False)
+        assert below - 1e-9 <= got <= above + 1e-9
+        assert above - below < 1e-4  # the two LPs pin the exact value: the bound is no looser
+    assert _gauge_to_disc(0.1, 0.0, 0.5, 0.0, -3, 3) == 0.0  # inside the disc already
 
 
 def free_points(layout, n, rng):
@@ -210,14 +218,43 @@ def test_the_gauge_is_the_fewest_moves_along_the_allowed_headings():
     from scipy.optimize import linprog
 
     rng = np.random.default_rng(0)
-    for _ in range(40):
+    for _ in range(60):
         v = rng.normal(size=2)
-        base, turns = rng.uniform(-np.pi, np.pi), int(rng.integers(1, 11))
-        angles = base + np.radians(9.0) * np.arange(-turns, turns + 1)
+        base, (lo, hi) = rng.uniform(-np.pi, np.pi), random_window(rng)
+        angles = base + np.radians(9.0) * np.arange(lo, hi + 1)
         dirs = np.stack([np.cos(angles), np.sin(angles)])
         # t = t+ - t- along each heading (a backward move is a negative forward one)
         lp = linprog(np.ones(2 * dirs.shape[1]), A_eq=np.hstack([dirs, -dirs]), b_eq=v)
-        assert _gauge(v[0], v[1], base, turns) == pytest.approx(lp.fun, rel=1e-9)
+        assert _gauge(v[0], v[1], base, lo, hi) == pytest.approx(lp.fun, rel=1e-9)
+
+
+def test_a_heading_walk_turns_at_least_its_windows_price():
+    windows = {(lo, hi): turns for lo, hi, turns in _windows()}
+    assert len(windows) == 209 and max(hi - lo for lo, hi in windows) == 19
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        walk = np.cumsum(np.r_[0, rng.choice([-1, 1], size=int(rng.integers(1, 30)))])
+        lo, hi = int(walk.min()), int(walk.max())
+        if hi - lo <= 19:
+            assert len(walk) - 1 >= windows[lo, hi]
+    # and the price is met: out to one end, then across to the other
+    assert windows[-3, 5] == 3 + 8
+
+
+# the routes' steps: the loop's (about 25 s to find) is checked by the slow test of every layout
+@pytest.mark.parametrize(
+    ("name", "bound", "steps"), [("tmaze", 271, 271), ("plus", 231, 231), ("loop", 354, 362)]
+)
+def test_the_start_bound_over_heading_windows(name, bound, steps):
+    layout = load_layout(name)
+    geo = _geodesic(layout)
+    goal = np.array([*layout.goal, layout.goal_radius + 1e-9])
+    x, y, th0 = layout.start
+    windowed = _window_moves(
+        x, y, th0, geo.nodes, geo.window_tables, geo.windows, *geo[2:6], goal, 40.0
+    )
+    turn = _turn_moves(x, y, 0, th0, geo.nodes, geo.tables, *geo[2:6], goal, 40.0)
+    assert turn <= windowed == bound <= steps
 
 
 def test_the_geodesic_bound_is_the_hand_computed_one():
@@ -284,3 +321,21 @@ def test_every_shipped_layout_has_a_route_no_longer_than_the_scripted_one(name):
     assert_succeeds_exactly_at_the_last_step(name, route.actions)
     assert route.lower_bound <= route.steps
     assert route.steps <= scripted_steps(name)
+    if name == "loop":  # what test_the_start_bound_over_heading_windows takes as known
+        assert (route.steps, route.lower_bound) == (362, 354)
+
+
+def test_the_report_calls_a_route_the_optimum_only_where_it_is_proven():
+    from soda_bench.experiments.report import _a0_route_text
+
+    proven = {"steps": 271, "lower_bound": 271, "proven": True, "scripted_steps": 330}
+    assert _a0_route_text(proven) == (
+        "The A0 optimum is **271 primitive steps** (exact lattice search); the scripted "
+        "route takes 330"
+    )
+    open_gap = {"steps": 362, "lower_bound": 354, "proven": False, "scripted_steps": None}
+    assert _a0_route_text(open_gap) == (
+        "The shortest A0 route found is **362 primitive steps** (no route takes fewer than "
+        "354: exact lattice search)"
+    )
+    assert _a0_route_text(None) == "No A0 route to the goal was found"
