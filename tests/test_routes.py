@@ -173,7 +173,8 @@ def test_a_point_that_sees_any_of_the_goal_disc_may_see_it(name):
     phi = np.linspace(0, 2 * np.pi, 360, endpoint=False)[None, :]
     disc = np.stack([goal[0] + rr * np.cos(phi), goal[1] + rr * np.sin(phi)], -1).reshape(-1, 2)
     counts = {"hidden": 0, "part, not the centre": 0}
-    for x, y in free_points(layout, 400, rng):
+    # random free points, and the nodes the tables start from (polygon vertices)
+    for x, y in [*free_points(layout, 400, rng), *map(tuple, geo.nodes)]:
         sees = [_visible(x, y, qx, qy, *geo[2:6]) for qx, qy in disc]
         may = _may_see_disc(x, y, goal, *geo[2:6])
         if any(sees):
