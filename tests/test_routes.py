@@ -90,8 +90,8 @@ def test_the_t_maze_route_is_proven_optimal_by_the_bound_at_the_start():
     geo = _geodesic(layout)
     goal = np.array([*layout.goal, 0.5 + 1e-9])
     # The geodesic around the junction corner is 6.508 m, 260.3 moves: every route takes at
-    # least 261 steps. Counting turns (9 of them, 270.07 steps, the least over turn budgets),
-    # 271: the route found.
+    # least 261 steps. Counting turns, the least over turn budgets is 270.07 steps (at 9
+    # turns), so 271 in whole steps: the route found.
     assert _geodesic_moves(*layout.start[:2], *geo[:6], goal, 40.0) == 261
     assert (
         _turn_moves(*layout.start[:2], 0, 0.0, geo.nodes, geo.tables, *geo[2:6], goal, 40.0) == 271
