@@ -489,7 +489,7 @@ def _sb3_model(
     ``layout``'s id, ``n_envs`` replaced by ``n``."""
     import stable_baselines3 as sb3
 
-    from .experiments.sb3 import hyperparams
+    from .experiments.zoo import hyperparams
 
     params = hyperparams(algo.lower(), ENV_IDS.get(layout, ENV_IDS["tmaze"]))
     params.pop("n_envs", None)

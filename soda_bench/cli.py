@@ -174,7 +174,7 @@ def _with_hyperparams(cfg: Any, items: list[str]) -> Any:
 
     from .experiments.agent_env import sb3_env_id
     from .experiments.registry import canonical, resolve
-    from .experiments.sb3 import zoo_entry
+    from .experiments.zoo import zoo_entry
 
     imported = [e for e in map(resolve, cfg.conditions) if e.imported]
     table = dict(cfg.hyperparams)

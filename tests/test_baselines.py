@@ -7,7 +7,8 @@ from gymnasium.utils.env_checker import check_env
 
 from soda_bench.agents import gng_config, train_gng
 from soda_bench.envs.scan_env import ScanEnv
-from soda_bench.experiments.sb3 import SB3_AGENTS, hyperparams, train_sb3
+from soda_bench.experiments.sb3 import train_sb3
+from soda_bench.experiments.zoo import SB3_AGENTS, hyperparams
 from soda_bench.wrappers import SodaOptionsEnv
 
 pytest.importorskip("stable_baselines3")

@@ -35,7 +35,7 @@ from soda_bench.agents.soda import SodaAgent
 from soda_bench.bench import bench
 from soda_bench.errors import ConfigError, SodaBenchError, StoreError
 from soda_bench.experiments import config as C
-from soda_bench.experiments import gng_train, sb3, stats
+from soda_bench.experiments import gng_train, sb3, stats, zoo
 from soda_bench.experiments.projection import project
 from soda_bench.experiments.single_run import train_agent
 
@@ -652,8 +652,8 @@ def test_agents_refuse_bad_arguments():
 
 # ---------------------------------------------------------------------- SB3 agents
 def test_sb3_agent_names_and_arguments():
-    expect(ConfigError, lambda: sb3.hyperparams("td3", "soda_bench/TMaze-v0"), "'td3'", "dqn")
-    expect(ConfigError, lambda: sb3.check_agent(None), "None", "ppo")
+    expect(ConfigError, lambda: zoo.hyperparams("td3", "soda_bench/TMaze-v0"), "'td3'", "dqn")
+    expect(ConfigError, lambda: zoo.check_agent(None), "None", "ppo")
     kw = {"layout": "tmaze", "seed": 0, "budget_steps": 10, "max_episode_steps": 10}
     expect(ConfigError, lambda: sb3.train_sb3("td3", **kw), "'td3'")
     expect(ConfigError, lambda: sb3.train_sb3("dqn", **{**kw, "seed": -1}), "seed=-1")
@@ -669,10 +669,10 @@ class FakeDQN:
 
 
 def test_sb3_hyperparameter_names_are_checked_against_the_algorithm():
-    sb3.check_hyperparams("dqn", {"learning_rate": 1e-3, "gamma": 0.9}, FakeDQN)
+    zoo.check_hyperparams("dqn", {"learning_rate": 1e-3, "gamma": 0.9}, FakeDQN)
     expect(
         ConfigError,
-        lambda: sb3.check_hyperparams("dqn", {"learning_rte": 1e-3}, FakeDQN),
+        lambda: zoo.check_hyperparams("dqn", {"learning_rte": 1e-3}, FakeDQN),
         "dqn.yml",
         "['learning_rte']",
         "learning_rate",
@@ -694,14 +694,14 @@ HYPERPARAM_FILES = [
 @pytest.mark.parametrize(("content", "needles"), HYPERPARAM_FILES)
 def test_hyperparameter_files_are_checked(tmp_path, monkeypatch, content, needles):
     (tmp_path / "dqn.yml").write_text(content)
-    monkeypatch.setattr(sb3, "baselines_dir", lambda: tmp_path)
-    expect(ConfigError, lambda: sb3.hyperparams("dqn", "soda_bench/TMaze-v0"), *needles)
+    monkeypatch.setattr(zoo, "baselines_dir", lambda: tmp_path)
+    expect(ConfigError, lambda: zoo.hyperparams("dqn", "soda_bench/TMaze-v0"), *needles)
 
 
 def test_a_binary_hyperparameter_file(tmp_path, monkeypatch):
     (tmp_path / "dqn.yml").write_bytes(b"\xff\xfe\xfd")
-    monkeypatch.setattr(sb3, "baselines_dir", lambda: tmp_path)
-    expect(ConfigError, lambda: sb3.hyperparams("dqn", "x"), "dqn.yml", "not a UTF-8 text file")
+    monkeypatch.setattr(zoo, "baselines_dir", lambda: tmp_path)
+    expect(ConfigError, lambda: zoo.hyperparams("dqn", "x"), "dqn.yml", "not a UTF-8 text file")
 
 
 # ---------------------------------------------------------------------- bench, verify, stats

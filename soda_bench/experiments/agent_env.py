@@ -20,8 +20,8 @@ from typing import Any
 
 from ..agents.checks import check_int, check_layout
 from ..errors import ConfigError
-
-MAX_SEED = 2**32 - 1  # SB3 seeds numpy's legacy global generator, which takes 32 bits
+from .registry import resolve
+from .zoo import MAX_SB3_SEED
 
 
 def sb3_env_id(layout: str) -> str:
@@ -63,8 +63,6 @@ def check_run(
 ) -> tuple[Any, int, int, int]:
     """The registry entry of ``agent`` (which must be of ``kind``) and its run's seed, budget
     and episode limit, checked: a one-line ConfigError names a bad one."""
-    from .registry import resolve
-
     entry = resolve(agent)
     if entry.kind != kind:
         what = {"sb3": "a stable-baselines3 agent", "plugin": "a plugin agent (a factory)"}
@@ -72,7 +70,7 @@ def check_run(
     check_layout(layout)
     return (
         entry,
-        check_int("seed", seed, lo=0, hi=MAX_SEED, what=" (agents get 32-bit seeds)"),
+        check_int("seed", seed, lo=0, hi=MAX_SB3_SEED, what=" (agents get 32-bit seeds)"),
         check_int("budget_steps", budget_steps, lo=1, hi=10**12),
         check_int("max_episode_steps", max_episode_steps, lo=1),
     )

@@ -13,7 +13,6 @@ from ..errors import ConfigError
 from . import figures
 from .learning import LEVEL, WINDOW, learned_at
 from .report import _open, _run_series, run_scores
-from .sb3 import SB3_AGENTS
 from .stats import (
     bootstrap_ci,
     iqm,
@@ -21,6 +20,7 @@ from .stats import (
     probability_of_improvement_ci,
     two_level_bootstrap_ci,
 )
+from .zoo import SB3_AGENTS
 
 RUNS = "runs"  # the one-level interval's label: runs resampled as independent
 GNGS = "GNGs→runs"  # the two-level one: GNGs resampled, then the runs within each

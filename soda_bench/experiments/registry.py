@@ -4,7 +4,7 @@
 :class:`AgentEntry`. A name is one of
 
 * ``A1`` / ``A0`` (also ``soda-a1``, ``soda-a0``): SODA's SMDP Sarsa(λ) learners;
-* a shipped baseline (``dqn``, ``ppo``, ..., see :data:`~.sb3.SB3_AGENTS`), hyperparameters
+* a shipped baseline (``dqn``, ``ppo``, ..., see :data:`~.zoo.SB3_AGENTS`), hyperparameters
   from ``baselines/<algo>.yml``;
 * ``MODULE:ATTR`` (``sb3_contrib:QRDQN``, ``mypkg.algos:MyPPO``) or ``FILE.py:ATTR``: an
   object imported from there;
@@ -42,7 +42,7 @@ from typing import Any
 from ..agents.checks import shown
 from ..agents.soda import CONDITIONS
 from ..errors import ConfigError
-from .sb3 import SB3_AGENTS, sb3_parameters
+from .zoo import SB3_AGENTS, sb3_parameters
 
 ENTRY_POINT_GROUP = "soda_bench.agents"
 SPACES = ("discrete", "continuous", "options")

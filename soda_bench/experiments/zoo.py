@@ -1,0 +1,123 @@
+"""The shipped stable-baselines3 baselines and their hyperparameters: which agents there are,
+on which env, and the rl-zoo-style files (``baselines/*.yml``) that hold their settings.
+Training them is :mod:`.sb3`'s; this module only names and reads them, so that configs and
+the agent registry can check an SB3 agent without importing SB3."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ..agents.checks import check_int
+from ..errors import ConfigError, StoreError
+from .yaml_strict import load_yaml_strict, yaml_problem
+
+MAX_ENVS = 1024  # n_envs of a hyperparameter entry: environments stepped side by side
+# SB3 and plugin agents' run seeds: SB3 seeds numpy's legacy global generator, which takes 32 bits
+MAX_SB3_SEED = 2**32 - 1
+
+# agent name -> (SB3 class, action space of the env it learns on)
+SB3_AGENTS: dict[str, tuple[str, str]] = {
+    "dqn": ("DQN", "discrete"),
+    "ppo": ("PPO", "discrete"),
+    "a2c": ("A2C", "discrete"),
+    "ppo-cont": ("PPO", "continuous"),
+    "sac-cont": ("SAC", "continuous"),
+    "dqn-options": ("DQN", "options"),
+    "ppo-options": ("PPO", "options"),
+}
+
+
+def baselines_dir() -> Path:
+    """``baselines/`` beside the package in a checkout, inside it in a wheel."""
+    pkg = Path(__file__).resolve().parent.parent
+    for p in (pkg / "baselines", pkg.parent / "baselines"):
+        if p.is_dir():
+            return p
+    raise StoreError(
+        pkg / "baselines",
+        "the baselines/ hyperparameter files are missing from this install; reinstall soda_bench",
+    )
+
+
+def check_agent(agent: Any) -> str:
+    """``agent`` if it names an SB3 agent, else a ConfigError listing them."""
+    if not isinstance(agent, str) or agent not in SB3_AGENTS:
+        raise ConfigError(f"unknown SB3 agent {agent!r}; available: {sorted(SB3_AGENTS)}")
+    return agent
+
+
+def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
+    """The ``baselines/`` entry of shipped agent ``agent`` on ``env_id`` (see
+    :func:`zoo_entry`)."""
+    check_agent(agent)
+    algo, space = SB3_AGENTS[agent]
+    return zoo_entry(
+        baselines_dir() / f"{algo.lower()}.yml", env_id=env_id, space=space, agent=agent
+    )
+
+
+def zoo_entry(
+    path: str | Path, *, env_id: str, space: str, agent: str, shipped: bool = True
+) -> dict[str, Any]:
+    """The entry of an rl-zoo-style hyperparameter file (env id -> hyperparameters; the
+    continuous and options envs under ``<env id>/continuous`` and ``<env id>/options``) for
+    ``agent`` on ``env_id``'s ``space`` env.
+
+    The file is read like an experiment file (UTF-8, a key given twice refused) and the entry
+    checked: a mapping of names to values, ``policy`` a string, ``n_envs`` a count. Names the
+    agent does not take are refused when its run is configured. A file that cannot be read is
+    a broken install if ``shipped`` (a StoreError), else the user's mistake (a ConfigError).
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as err:
+        if shipped:
+            raise StoreError(path, f"cannot be read ({err.strerror or err})") from None
+        raise ConfigError(
+            f"hyperparameter file {str(path)!r} cannot be read ({err.strerror or err})"
+        ) from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    try:
+        table = load_yaml_strict(text) or {}
+    except Exception as err:  # yaml.YAMLError, or RecursionError for absurd nesting
+        raise ConfigError(f"{path}: not valid YAML ({yaml_problem(err)})") from None
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of env ids to entries")
+    key = env_id if space == "discrete" else f"{env_id}/{space}"
+    if key not in table:
+        raise ConfigError(
+            f"{path} has no entry {key!r} for agent {agent!r}; it has {sorted(map(str, table))}"
+        )
+    entry = table[key]
+    if not isinstance(entry, dict) or not all(isinstance(k, str) for k in entry):
+        raise ConfigError(f"{path}: entry {key!r} must be a mapping of hyperparameter names")
+    if not isinstance(entry.get("policy", "MlpPolicy"), str):
+        raise ConfigError(f"{path}: entry {key!r}: policy={entry['policy']!r}; use a name")
+    if "n_envs" in entry:
+        check_int("n_envs", entry["n_envs"], lo=1, hi=MAX_ENVS, what=f" ({path}, entry {key!r})")
+    return dict(entry)
+
+
+def sb3_parameters(model_class: Any) -> set[str]:
+    """The hyperparameter names an SB3 algorithm class takes (the runner sets the env, seed,
+    device and verbosity)."""
+    import inspect
+
+    taken = set(inspect.signature(model_class.__init__).parameters)
+    return taken - {"self", "env", "seed", "device", "verbose"}
+
+
+def check_hyperparams(agent: str, params: dict[str, Any], model_class: Any) -> None:
+    """Refuse hyperparameter names ``model_class`` (the SB3 algorithm) does not take: SB3
+    would raise a bare TypeError from deep inside its constructor."""
+    taken = sb3_parameters(model_class)
+    unknown = sorted(set(params) - taken)
+    if unknown:
+        algo, _ = SB3_AGENTS[agent]
+        raise ConfigError(
+            f"{baselines_dir() / (algo.lower() + '.yml')}: unknown {algo} hyperparameter(s) "
+            f"{unknown} for agent {agent!r}; {algo} takes {sorted(taken)}"
+        )
