@@ -9,12 +9,19 @@ starts a fresh directory (and compiles once, about 15-30 s).
 The directory is ``$NUMBA_CACHE_DIR/soda_bench-<hash>`` when ``NUMBA_CACHE_DIR`` is set, else
 ``$SODA_BENCH_CACHE/numba/<hash>`` (default ``~/.cache/soda_bench``). numba's setting is
 process-wide, so other numba code in the same process caches there too (harmlessly).
+
+Each version leaves 10-30 MB behind, so the directories of other versions are pruned: the
+:data:`KEEP` most recently used stay, and so does any used within :data:`MAX_IDLE_S` (another
+checkout or install may still run it).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
+import shutil
+import time
 from pathlib import Path
 
 import numba
@@ -35,6 +42,10 @@ COMPILED_SOURCES = (
 )
 
 
+KEEP = 4  # cache directories of other versions kept, the most recently used
+MAX_IDLE_S = 7 * 86400.0  # others are removed once unused this long
+
+
 def sources_digest() -> str:
     h = hashlib.sha256(numba.__version__.encode())
     for name in COMPILED_SOURCES:
@@ -52,6 +63,39 @@ def cache_dir() -> Path:
     return Path(base) / "numba" / digest
 
 
+def prune(
+    current: Path, *, keep: int = KEEP, max_idle_s: float = MAX_IDLE_S, now: float | None = None
+) -> list[Path]:
+    """Remove the cache directories of other source versions beside ``current`` (named as
+    :func:`cache_dir` names ``current``: nothing else is touched) that are neither among the
+    ``keep`` most recently used nor used within ``max_idle_s``; return those removed."""
+    now = time.time() if now is None else now
+    prefix = "soda_bench-" if current.name.startswith("soda_bench-") else ""
+    named = re.compile(re.escape(prefix) + "[0-9a-f]{16}")
+    try:
+        others = [
+            p
+            for p in current.parent.iterdir()
+            if p != current and p.is_dir() and named.fullmatch(p.name)
+        ]
+        others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+        stale = [p for p in others[keep:] if now - p.stat().st_mtime > max_idle_s]
+    except OSError:  # a directory removed meanwhile, or one we may not read: prune next time
+        return []
+    for p in stale:
+        shutil.rmtree(p, ignore_errors=True)  # another process may prune it at the same time
+    return stale
+
+
 def configure() -> None:
-    """Point numba's cache at :func:`cache_dir`; call before any compiled module is imported."""
-    numba.config.CACHE_DIR = str(cache_dir())
+    """Point numba's cache at :func:`cache_dir` and mark it used (pruning other versions');
+    call before any compiled module is imported."""
+    path = cache_dir()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        os.utime(path)
+    except OSError:  # numba says so itself if it cannot cache there
+        pass
+    else:
+        prune(path)
+    numba.config.CACHE_DIR = str(path)

@@ -113,6 +113,35 @@ def test_every_compiled_module_keys_the_numba_cache():
     assert jit.sources_digest() in numba.config.CACHE_DIR
 
 
+@pytest.mark.parametrize("prefix", ["", "soda_bench-"], ids=["default", "NUMBA_CACHE_DIR"])
+def test_the_cache_directories_of_other_versions_are_pruned(tmp_path, prefix):
+    import os
+
+    from soda_bench import jit
+
+    day, now = 86400.0, 1e9
+    current = tmp_path / (prefix + "0" * 16)
+    current.mkdir()
+    # six other versions, last used 1..6 weeks ago, one used an hour ago, and entries that
+    # are not this layout's cache directories
+    aged = {tmp_path / f"{prefix}{i:016x}": now - 7 * day * i - 1 for i in range(1, 7)}
+    aged[tmp_path / (prefix + "f" * 16)] = now - 3600
+    foreign = ["notes", ("e" * 16) if prefix else ("soda_bench-" + "e" * 16)]
+    for name in foreign:
+        aged[tmp_path / name] = now - 100 * day
+    for p, t in aged.items():
+        p.mkdir()
+        (p / "f.nbi").write_bytes(b"x")
+        os.utime(p, (t, t))
+    removed = jit.prune(current, keep=4, max_idle_s=7 * day, now=now)
+    # kept: the 4 most recent (an hour, 1, 2 and 3 weeks ago); removed: 4, 5 and 6 weeks ago
+    assert sorted(p.name for p in removed) == [f"{prefix}{i:016x}" for i in (4, 5, 6)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [current.name, prefix + "f" * 16, *foreign, *(f"{prefix}{i:016x}" for i in (1, 2, 3))]
+    )
+    assert jit.prune(current, keep=0, max_idle_s=1e12, now=now) == []  # none idle that long
+
+
 def _plain_cast(world, x, y, th):
     """The faces cast with no culling at all, in numpy: every visible face against every
     beam, the same float operations as the compiled one."""
