@@ -13,7 +13,6 @@ from soda_bench.policies import (
     _gauge_to_disc,
     _geodesic,
     _geodesic_moves,
-    _interior_boxes,
     _lattice_search,
     _may_see_disc,
     _move_code,
@@ -148,20 +147,6 @@ def test_the_moves_into_the_goal_disc_are_exact():
     assert _gauge_to_disc(0.1, 0.0, 0.5, 0.0, -3, 3) == 0.0  # inside the disc already
 
 
-def free_points(layout, n, rng):
-    """Points where the robot fits: a robot radius from the frame and every wall box."""
-    boxes = _interior_boxes(layout)
-    out = []
-    while len(out) < n:
-        x, y = rng.uniform(0.2, layout.width - 0.2), rng.uniform(0.2, layout.height - 0.2)
-        if all(
-            np.hypot(max(x0 - x, 0, x - x1), max(y0 - y, 0, y - y1)) > 0.2
-            for x0, y0, x1, y1 in boxes
-        ):
-            out.append((x, y))
-    return out
-
-
 @pytest.mark.parametrize("name", ["tmaze", "plus"])
 def test_a_point_that_sees_any_of_the_goal_disc_may_see_it(name):
     layout = load_layout(name)
@@ -174,7 +159,8 @@ def test_a_point_that_sees_any_of_the_goal_disc_may_see_it(name):
     disc = np.stack([goal[0] + rr * np.cos(phi), goal[1] + rr * np.sin(phi)], -1).reshape(-1, 2)
     counts = {"hidden": 0, "part, not the centre": 0}
     # random free points, and the nodes the tables start from (polygon vertices)
-    for x, y in [*free_points(layout, 400, rng), *map(tuple, geo.nodes)]:
+    points = [layout.sample_free_pose(rng, robot_radius=0.2)[:2] for _ in range(400)]
+    for x, y in [*points, *map(tuple, geo.nodes)]:
         sees = [_visible(x, y, qx, qy, *geo[2:6]) for qx, qy in disc]
         may = _may_see_disc(x, y, goal, *geo[2:6])
         if any(sees):
