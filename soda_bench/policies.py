@@ -516,20 +516,36 @@ def _steps(best):
 
 
 @numba.njit(cache=True, nogil=True)
+def _budget_moves(x, y, base, windows, rows, nodes, pverts, pstart, edges, estart, goal, inv_step):
+    """The least, over heading windows (lo, hi, turns) sorted by turns, of the turns plus
+    :func:`_leg_moves` in the window's gauge (``rows``: its nodes' :func:`_disc_distances`),
+    and of one straight run along ``base`` with no turn (walls ignored)."""
+    best = _straight_moves(x, y, base, goal, inv_step)
+    visible, direct = _sight(x, y, nodes, goal, pverts, pstart, edges, estart)
+    for w in range(windows.shape[0]):
+        turns = windows[w, 2]
+        if turns >= best:
+            break
+        m = _leg_moves(
+            x, y, base, windows[w, 0], windows[w, 1], rows[w], visible, direct, nodes, goal
+        )
+        best = min(best, turns + m * inv_step)
+    return _steps(best)
+
+
+# The turn budgets of _turn_moves as windows: t turns allow the headings within t of k.
+_SYMMETRIC = np.array([(-t, t, t) for t in range(1, _TURN_HORIZON + 1)], np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
 def _turn_moves(x, y, k, th0, nodes, tables, pverts, pstart, edges, estart, goal, inv_step):
     """A lower bound on the steps (turns and moves) from heading count k at (x, y) to the goal
     disc: the least over turn budgets t of t plus the moves of a route that only uses the
-    headings within t of k. With no turn that is one straight run (walls ignored); with t
-    turns, :func:`_leg_moves` around the polygons in the gauge of those headings."""
+    headings within t of k (:func:`_budget_moves`)."""
     base = th0 + k * kw.TURN_STEP
-    best = _straight_moves(x, y, base, goal, inv_step)
-    visible, direct = _sight(x, y, nodes, goal, pverts, pstart, edges, estart)
-    for t in range(1, _TURN_HORIZON + 1):
-        if t >= best:
-            break
-        m = _leg_moves(x, y, base, -t, t, tables[k, t], visible, direct, nodes, goal)
-        best = min(best, t + m * inv_step)
-    return _steps(best)
+    return _budget_moves(
+        x, y, base, _SYMMETRIC, tables[k, 1:], nodes, pverts, pstart, edges, estart, goal, inv_step
+    )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -539,17 +555,9 @@ def _window_moves(
     """The start's bound: as :func:`_turn_moves` at heading count 0, over the windows of
     :func:`_windows` (a route turning both ways pays for the way back). Tighter, and about 20
     times the work: the search takes it at the start only (its level carries to every state)."""
-    best = _straight_moves(x, y, th0, goal, inv_step)
-    visible, direct = _sight(x, y, nodes, goal, pverts, pstart, edges, estart)
-    for w in range(windows.shape[0]):
-        turns = windows[w, 2]
-        if turns >= best:
-            break
-        m = _leg_moves(
-            x, y, th0, windows[w, 0], windows[w, 1], window_tables[w], visible, direct, nodes, goal
-        )
-        best = min(best, turns + m * inv_step)
-    return _steps(best)
+    return _budget_moves(
+        x, y, th0, windows, window_tables, nodes, pverts, pstart, edges, estart, goal, inv_step
+    )
 
 
 @numba.njit(cache=True, nogil=True)
