@@ -59,21 +59,32 @@ def make_env(
 
 
 def check_run(
-    agent: str, kind: str, *, layout: str, seed: int, budget_steps: int, max_episode_steps: int
+    agent: str,
+    kind: str,
+    *,
+    layout: str,
+    seed: int,
+    budget_steps: int,
+    max_episode_steps: int,
+    gng: Any,
 ) -> tuple[Any, int, int, int]:
     """The registry entry of ``agent`` (which must be of ``kind``) and its run's seed, budget
-    and episode limit, checked: a one-line ConfigError names a bad one."""
+    and episode limit, checked, and a GNG where the agent learns on the options env: a
+    one-line ConfigError names a bad one, before anything is built."""
     entry = resolve(agent)
     if entry.kind != kind:
         what = {"sb3": "a stable-baselines3 agent", "plugin": "a plugin agent (a factory)"}
         raise ConfigError(f"agent {agent!r} is not {what.get(kind, kind)}")
     check_layout(layout)
-    return (
+    checked = (
         entry,
         check_int("seed", seed, lo=0, hi=MAX_SB3_SEED, what=" (agents get 32-bit seeds)"),
         check_int("budget_steps", budget_steps, lo=1, hi=10**12),
         check_int("max_episode_steps", max_episode_steps, lo=1),
     )
+    if entry.space == "options" and gng is None:
+        raise ConfigError(f"agent {agent!r} needs a GNG (a file or FeatureMap) for the options env")
+    return checked
 
 
 def _fresh() -> dict[str, float]:

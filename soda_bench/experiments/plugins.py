@@ -86,6 +86,7 @@ def train_plugin(
         seed=seed,
         budget_steps=budget_steps,
         max_episode_steps=max_episode_steps,
+        gng=gng,
     )
     params = check_hyperparams(entry, dict(hyperparameters or {}))
     env = make_env(

@@ -93,9 +93,8 @@ def train_sb3(
         seed=seed,
         budget_steps=budget_steps,
         max_episode_steps=max_episode_steps,
+        gng=gng_path,
     )
-    if entry.space == "options" and gng_path is None:
-        raise ConfigError(f"agent {agent!r} needs a GNG: give gng_path (a GNG file or FeatureMap)")
 
     import stable_baselines3 as sb3
     import torch
