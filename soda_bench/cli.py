@@ -141,7 +141,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def _experiment_config(args: argparse.Namespace) -> Any:
-    from .experiments.config import parse_assignments, resolve
+    from .experiments.config import parse_assignments, resolve, with_overrides
 
     overrides = parse_assignments(args.set or [])
     for flag in ("workers", "backend", "episodes"):
@@ -160,7 +160,15 @@ def _experiment_config(args: argparse.Namespace) -> Any:
                 "agents; give one of them"
             )
         overrides["conditions"] = ",".join(args.agents)
-    cfg = resolve(preset_name=args.preset, file=args.config, overrides=overrides)
+    source = getattr(args, "from_", None)
+    if source is not None and args.preset is None and args.config is None:
+        from .experiments.published import read_manifest
+
+        # The published experiment is the base; --set and --agents change it (and are
+        # then checked against it, as a preset or file would be).
+        cfg = with_overrides(read_manifest(source).config, overrides)
+    else:
+        cfg = resolve(preset_name=args.preset, file=args.config, overrides=overrides)
     if getattr(args, "hyperparams", None):
         cfg = _with_hyperparams(cfg, args.hyperparams)
     return cfg
@@ -216,7 +224,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     cfg = _experiment_config(args)  # every field is checked before anything runs
     command = "soda-bench " + " ".join(shlex.quote(a) for a in args.argv)
     result = reproduce(
-        cfg, args.out, cache_dir=args.cache, progress=not args.quiet, command=command
+        cfg,
+        args.out,
+        cache_dir=args.cache,
+        progress=not args.quiet,
+        command=command,
+        source=args.from_,
     )
     print(f"[reproduce] report: {result.get('report')}")
     if result.get("video"):
@@ -227,7 +240,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from .experiments.report import plot
 
-    for p in plot(args.results):
+    for p in plot(args.results, out=args.out):
         print(p)
     return 0
 
@@ -236,7 +249,17 @@ def cmd_report(args: argparse.Namespace) -> int:
     from .experiments.report import write_outputs
 
     frames = 0 if args.no_video else None  # None: the experiment's own video_frames
-    print(write_outputs(args.results, video_frames=frames, figures_too=False)["report"])
+    result = write_outputs(
+        args.results, video_frames=frames, figures_too=args.figures, out=args.out
+    )
+    print(result["report"])
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .experiments.published import export, format_export
+
+    print(format_export(export(args.results, args.to)))
     return 0
 
 
@@ -385,7 +408,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--cache", help="GNG cache directory (default ~/.cache/soda_bench)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--from",
+        dest="from_",
+        metavar="PUBLISHED",
+        help="a published directory (published/NAME): its finished runs are copied into --out "
+        "and only the missing ones run; the experiment is the published one unless --preset "
+        "or --config is given (then it must match it)",
+    )
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser(
+        "export",
+        help="add a store's finished runs to a published directory (published/NAME)",
+        description="Writes one file per finished run not yet published, the GNGs and the "
+        "manifest (last, atomically); files already there are never rewritten. The store may "
+        "be in use by a running reproduce.",
+    )
+    p.add_argument("--results", required=True, help="a results directory (its store)")
+    p.add_argument("--to", required=True, help="the published directory, e.g. published/paper")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser(
         "project",
@@ -401,12 +443,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive_int, nargs="+", default=[2, 16, 64, 240])
     p.set_defaults(func=cmd_project)
 
-    p = sub.add_parser("plot", help="figures 3-7 from a results directory's store")
-    p.add_argument("--results", required=True)
+    p = sub.add_parser("plot", help="figures 3-7 from a results store or published directory")
+    p.add_argument("--results", required=True, help="a results or published directory")
+    p.add_argument("--out", help="where figures/ goes (default: --results)")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("report", help="report.md (and the video) from a results store")
-    p.add_argument("--results", required=True)
+    p = sub.add_parser(
+        "report", help="report.md (and the video) from a results store or published directory"
+    )
+    p.add_argument("--results", required=True, help="a results or published directory")
+    p.add_argument(
+        "--out", help="where report.md, summary.json and the video go (default: --results)"
+    )
+    p.add_argument("--figures", action="store_true", help="also draw figures 3-7 (as plot does)")
     p.add_argument("--no-video", action="store_true")
     p.set_defaults(func=cmd_report)
 

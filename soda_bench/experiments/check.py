@@ -15,6 +15,8 @@ from pathlib import Path
 
 from ..errors import StoreError
 from .config import config_from_json
+from .published import MANIFEST, is_published, unlisted_files
+from .published import load as load_published
 from .registry import names_only
 from .runs import DB_NAME, gng_prototypes, unpack_checkpoint
 from .store import RESULTS_VERSION, DirectoryLock, Store
@@ -29,6 +31,7 @@ class CheckResult:
     finished: int = 0
     episodes: int = 0
     repaired: list[str] = field(default_factory=list)
+    unlisted: list[str] = field(default_factory=list)  # a published directory's stray files
 
     @property
     def ok(self) -> bool:
@@ -50,6 +53,8 @@ def _check_gngs(store: Store, seeds: set[int], problems: list[str]) -> None:
 
 def check(results: str | Path, *, repair: bool = False) -> CheckResult:
     """Check the store of ``results``; with ``repair``, reset every inconsistent run."""
+    if is_published(results):
+        return _check_published(Path(results))
     db = Path(results) / DB_NAME
     out = CheckResult(db)
     lock = DirectoryLock(db.parent).acquire() if repair else None  # no writer meanwhile
@@ -144,18 +149,48 @@ def check(results: str | Path, *, repair: bool = False) -> CheckResult:
     return out
 
 
+def _check_published(path: Path) -> CheckResult:
+    """A published directory: its manifest, and every file it lists against its SHA-256 and
+    format (all that reading it checks); files it does not list are named (an interrupted
+    export leaves them; the next export lists them)."""
+    out = CheckResult(path / MANIFEST)
+    try:
+        store, _ = load_published(path)
+    except StoreError as err:
+        out.problems.append(str(err))
+        return out
+    with store:
+        for _run_id, _done, _target, finished in store.progress():
+            out.runs += 1
+            out.finished += finished
+        out.episodes = store.conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+    out.unlisted = unlisted_files(path)
+    return out
+
+
 def format_check(result: CheckResult) -> str:
     lines = [
         f"{result.path}: {result.runs} runs ({result.finished} finished), "
         f"{result.episodes} episodes"
     ]
     lines += [f"  problem: {p}" for p in result.problems]
+    lines += [
+        f"  not listed in the manifest (an interrupted export? the next one lists it): {f}"
+        for f in result.unlisted
+    ]
     lines += [f"  run {r}: {why}" for r, why in result.bad_runs.items()]
-    if result.problems:
+    if result.problems and result.path.name == MANIFEST:
+        lines.append(
+            "  recover: restore the files named from git (`git checkout -- PATH`), or export "
+            "the runs again from their store"
+        )
+    elif result.problems:
         lines.append(
             "  recover: the store cannot be repaired in place; move "
             f"{result.path} away and run the same reproduce command (every run is redone)"
         )
+    elif result.ok and result.path.name == MANIFEST:
+        lines.append("  ok: every file the manifest lists is whole")
     elif result.ok:
         lines.append("  ok: the store is whole; reproduce resumes it as it is")
     elif result.repaired:

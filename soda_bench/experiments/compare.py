@@ -12,7 +12,8 @@ from ..agents.checks import check_layout
 from ..errors import ConfigError
 from . import figures
 from .learning import LEVEL, WINDOW, learned_at
-from .report import _open, _run_series, run_scores
+from .report import _run_series, run_scores
+from .results import open_results
 from .stats import (
     bootstrap_ci,
     iqm,
@@ -63,7 +64,7 @@ def _gather(
     first: tuple[Path, dict[str, Any]] | None = None
     where: dict[str, Path] = {}
     for results_dir in dirs:
-        store, cfg = _open(results_dir)
+        store, cfg = open_results(results_dir)
         with store:
             key = {k: getattr(cfg, k) for k in COMPARABLE}
             key["layout"] = check_layout(cfg.layout).to_text()

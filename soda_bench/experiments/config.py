@@ -233,25 +233,105 @@ class ExperimentConfig:
     def run_seed(self, gng_seed: int, run: int) -> int:
         return 1000 * gng_seed + run
 
-    def config_hash(self) -> str:
-        """Hash of everything that changes results: not the name, workers, backend, video or
-        checkpoint interval; the layout by its content, not its name or path; the shipped SB3
-        baselines' entries in ``baselines/`` (a new entry must not resume an old run)."""
+    def hashed_fields(self) -> dict[str, Any]:
+        """Everything that changes results, as :meth:`config_hash` hashes it: not the name,
+        workers, backend, video or checkpoint interval; the layout by its content, not its name
+        or path; the shipped SB3 baselines' entries in ``baselines/`` (a new entry must not
+        resume an old run)."""
         data = asdict(self)
-        for k in ("name", "workers", "backend", "video_frames", "checkpoint_every"):
+        for k in UNHASHED_FIELDS:
             data.pop(k)
         data["layout"] = check_layout(self.layout).to_text()
         env_id = sb3_env_id(self.layout)
         shipped = {c: hyperparams(c, env_id) for c in self.conditions if c in SB3_AGENTS}
         if shipped:  # only then: the hashes of other experiments stay what they were
             data["baselines"] = shipped
-        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+        return data
+
+    def config_hash(self) -> str:
+        """Hash of :meth:`hashed_fields`: two configs with one hash make the same results."""
+        return _hash(self.hashed_fields())
+
+    def for_conditions(self, conditions: tuple[str, ...]) -> ExperimentConfig:
+        """This experiment with only ``conditions`` (and only their hyperparameters). A run's
+        episodes depend on its own agent and the shared fields, never on which other agents
+        the experiment has (run seeds are 1000 * GNG seed + run whatever the agents), so the
+        runs of one agent may move between experiments that agree on this."""
+        conds = tuple(registry.canonical(c) for c in conditions)
+        table = {k: v for k, v in self.hyperparams.items() if k in conds}
+        return replace(self, conditions=conds, hyperparams=table)
+
+    def run_fields(self, condition: str) -> dict[str, Any]:
+        """What the runs of ``condition`` depend on: :meth:`hashed_fields` of
+        :meth:`for_conditions` of that agent, without the design's size (``n_gngs``,
+        ``runs_per_gng`` decide which runs there are, not what a run does)."""
+        data = self.for_conditions((condition,)).hashed_fields()
+        for k in DESIGN_SIZE_FIELDS:
+            data.pop(k)
+        return data
+
+    def run_key(self, condition: str) -> str:
+        """Hash of :meth:`run_fields`: runs of ``condition`` with one run key and one (GNG seed,
+        run index) have the same episodes, whichever experiment they were run in."""
+        return _hash(self.run_fields(condition))
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
 
     def total_runs(self) -> int:
         return self.n_gngs * self.runs_per_gng * len(self.conditions)
+
+
+# Fields that change no result, left out of the config hash.
+UNHASHED_FIELDS = ("name", "workers", "backend", "video_frames", "checkpoint_every")
+# Fields that decide which runs an experiment has, not what any run does.
+DESIGN_SIZE_FIELDS = ("n_gngs", "runs_per_gng")
+
+
+def _hash(data: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _differences(a: Any, b: Any, key: str) -> list[tuple[str, Any, Any]]:
+    """(dotted field, a's value, b's value) wherever ``a`` and ``b`` differ; mappings are
+    compared key by key, anything else (a key only one side has included) as a whole."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b), key=str):
+            sub = f"{key}.{k}" if key else str(k)
+            if k not in a or k not in b:
+                out.append((sub, a.get(k, "(unset)"), b.get(k, "(unset)")))
+            else:
+                out += _differences(a[k], b[k], sub)
+        return out
+    return [] if a == b else [(key, a, b)]
+
+
+def field_differences(
+    a: dict[str, Any], b: dict[str, Any], *, layouts: tuple[str, str] = ("", ""), limit: int = 6
+) -> list[str]:
+    """Where two :meth:`~ExperimentConfig.hashed_fields` (or ``run_fields``) differ, as
+    ``"field: A vs B"`` texts: dotted names for nested fields, ``baselines.AGENT.KEY`` for a
+    shipped baseline's entry, the maze by the names in ``layouts`` (its text is long); at most
+    ``limit``, then a count of the rest."""
+    out = []
+    for key, va, vb in _differences(a, b, ""):
+        if key == "layout":
+            out.append(
+                f"layout (the maze): {shown(layouts[0])} vs {shown(layouts[1])}, not the same"
+            )
+        else:
+            out.append(f"{key}: {shown(va)} vs {shown(vb)}")
+    if len(out) > limit:
+        out = [*out[:limit], f"and {len(out) - limit} more"]
+    return out
+
+
+def config_differences(a: ExperimentConfig, b: ExperimentConfig, *, limit: int = 6) -> list[str]:
+    """The result-changing fields where ``a`` and ``b`` differ (:func:`field_differences`)."""
+    return field_differences(
+        a.hashed_fields(), b.hashed_fields(), layouts=(a.layout, b.layout), limit=limit
+    )
 
 
 PRESETS: dict[str, ExperimentConfig] = {

@@ -20,6 +20,9 @@ import numpy as np
 from ..agents.checks import check_int, shown
 from ..errors import ConfigError
 from .config import ExperimentConfig
+from .published import is_published
+from .results import open_results
+from .runs import DB_NAME
 from .store import Store
 
 TAIL = 0.1  # the share of each measured run's last episodes that stands for later episodes
@@ -79,12 +82,14 @@ def project(
         raise ConfigError(f"workers={shown(workers)} is not allowed; use a list of integers >= 1")
     workers = tuple(check_int("workers", w, lo=1, hi=10**6) for w in workers)
     path = Path(results)
-    db = path / "results.sqlite" if path.is_dir() else path
-    if not db.is_file():
-        raise ConfigError(f"no results store at {db} (run `soda-bench reproduce` first)")
+    if not (path / DB_NAME).is_file() and not is_published(path):
+        raise ConfigError(
+            f"no results store or published directory at {path} (run `soda-bench reproduce` first)"
+        )
     per_condition_runs = target.n_gngs * target.runs_per_gng
     costs = []
-    with Store(db, create=False) as store:
+    store, _ = open_results(path)
+    with store:
         for condition in target.conditions:
             profile, tail, us = _episode_lengths(store, condition)
             n = target.episodes
@@ -96,7 +101,7 @@ def project(
     total = sum(c.run_seconds * c.runs for c in costs)
     longest = max(c.run_seconds for c in costs)
     return {
-        "results": str(db),
+        "results": str(store.path),
         "target": target.name,
         "conditions": [
             {

@@ -17,53 +17,10 @@ from ..envs.layouts import load_layout
 from ..envs.scan_env import ScanEnv
 from ..errors import StoreError
 from . import figures
-from .config import ExperimentConfig, config_from_json
-from .registry import names_only
-from .runs import DB_NAME, gng_prototypes, unpack_checkpoint
+from .config import ExperimentConfig
+from .results import open_results
+from .runs import gng_prototypes, unpack_checkpoint
 from .store import LEARNED_EPISODE, Store
-
-
-def _open(results: str | Path) -> tuple[Store, ExperimentConfig]:
-    """The store of a results directory and its experiment config, or a StoreError that
-    names the file and what is wrong with it."""
-    db = Path(results) / DB_NAME
-    store = Store(db, create=False)
-    try:
-        text = store.meta("config")
-        if text is None:
-            raise StoreError(db, "has no experiment config: not a soda_bench results store")
-        try:
-            with names_only():  # reading needs no plugin installed
-                cfg = config_from_json(text)
-        except (ValueError, TypeError) as err:
-            raise StoreError(
-                db, f"its stored experiment config is damaged ({err}); `soda-bench check`"
-            ) from None
-        _refuse_missing_episodes(store)
-    except BaseException:
-        store.close()
-        raise
-    return store, cfg
-
-
-def _refuse_missing_episodes(store: Store) -> None:
-    """Runs whose committed count their episode rows do not match: reporting them as they
-    are would show lost data as a result (a run fewer, or shorter)."""
-    bad = store.conn.execute(
-        "SELECT r.run_id FROM runs r LEFT JOIN"
-        " (SELECT run_id, COUNT(*) AS n FROM episodes GROUP BY run_id) e"
-        " ON e.run_id = r.run_id WHERE COALESCE(e.n, 0) != r.episodes_done"
-        " OR (r.finished IS NOT NULL AND r.episodes_target > 0 AND COALESCE(e.n, 0) = 0)"
-        " ORDER BY r.run_id"
-    ).fetchall()
-    if bad:
-        ids = [r[0] for r in bad]
-        raise StoreError(
-            store.path,
-            f"{len(ids)} run(s) miss committed episode rows ({', '.join(ids[:5])}"
-            f"{', ...' if len(ids) > 5 else ''}); `soda-bench check --results "
-            f"{store.path.parent}` says more, `--repair` resets them so that they are redone",
-        )
 
 
 def curves(store: Store, cfg: ExperimentConfig) -> dict[str, dict[str, np.ndarray]]:
@@ -219,11 +176,11 @@ def _gng_prototypes(store: Store, gng_seed: int) -> np.ndarray:
     return gng_prototypes(blob, name=name, store_path=store.path)
 
 
-def plot(results: str | Path) -> list[Path]:
-    """Write figures 3–7 (PNG and PDF) under ``results/figures``."""
+def plot(results: str | Path, *, out: str | Path | None = None) -> list[Path]:
+    """Write figures 3–7 (PNG and PDF) under ``out/figures`` (default: ``results``)."""
     results = Path(results)
-    store, cfg = _open(results)
-    figdir = results / "figures"
+    store, cfg = open_results(results)
+    figdir = Path(out if out is not None else results) / "figures"
     written: list[Path] = []
     with store:
         c = curves(store, cfg)
@@ -288,7 +245,7 @@ def _mean_ci(scores: np.ndarray) -> list[float]:
 
 def summary(results: str | Path) -> dict[str, Any]:
     """The headline numbers of an experiment, from the store."""
-    store, cfg = _open(results)
+    store, cfg = open_results(results)
     with store:
         c = curves(store, cfg)
         out: dict[str, Any] = {"config": json.loads(cfg.to_json()), "conditions": {}}
@@ -376,9 +333,13 @@ def _route_steps(waypoints: list[tuple[float, float]]) -> int:
     return steps
 
 
-def report(results: str | Path, *, command: str | None = None) -> Path:
-    """Write ``report.md``: the headline numbers with their figures."""
+def report(
+    results: str | Path, *, command: str | None = None, out: str | Path | None = None
+) -> Path:
+    """Write ``report.md`` and ``summary.json`` to ``out`` (default: ``results``): the
+    headline numbers with their figures (those ``plot`` wrote to ``out/figures``)."""
     results = Path(results)
+    where = Path(out if out is not None else results)
     s = summary(results)
     cfg = s["config"]
     command = command or s["command"]
@@ -483,14 +444,14 @@ def report(results: str | Path, *, command: str | None = None) -> Path:
     ]
     lines += ["## Figures", ""]
     for name, caption in figs:
-        if (results / "figures" / name).is_file():
+        if (where / "figures" / name).is_file():
             lines += [f"![{caption}](figures/{name})", ""]
-    if (results / "learned_a1.mp4").is_file():
+    if (where / "learned_a1.mp4").is_file():
         lines += ["Video of the learned A1 episode: `learned_a1.mp4`.", ""]
-    out = results / "report.md"
-    atomic.write_text(out, "\n".join(lines))
-    atomic.write_text(results / "summary.json", json.dumps(s, indent=2, default=str))
-    return out
+    path = where / "report.md"
+    atomic.write_text(path, "\n".join(lines))
+    atomic.write_text(where / "summary.json", json.dumps(s, indent=2, default=str))
+    return path
 
 
 def video(
@@ -503,7 +464,7 @@ def video(
     from ..video import write_mp4
 
     results = Path(results)
-    store, cfg = _open(results)
+    store, cfg = open_results(results)
     with store:
         ep = learned_episode(store, cfg)
     if ep is None:
@@ -534,16 +495,23 @@ def write_outputs(
     video_frames: int | None = None,
     command: str | None = None,
     figures_too: bool = True,
+    out: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Figures, video and report, in that order (the report links what exists).
-    ``video_frames`` None takes the experiment's own setting; 0 makes no video."""
+    """Figures, video and report, in that order (the report links what exists), to ``out``
+    (default: ``results``). ``video_frames`` None takes the experiment's own setting; 0 makes
+    no video."""
+    where = Path(out if out is not None else results)
     if video_frames is None:
-        store, cfg = _open(results)
+        store, cfg = open_results(results)
         store.close()
         video_frames = cfg.video_frames
-    written = plot(results) if figures_too else []
-    vid = video(results, max_frames=video_frames) if video_frames else None
-    rep = report(results, command=command)
+    written = plot(results, out=where) if figures_too else []
+    vid = (
+        video(results, out=where / "learned_a1.mp4", max_frames=video_frames)
+        if video_frames
+        else None
+    )
+    rep = report(results, command=command, out=where)
     return {
         "figures": [str(p) for p in written],
         "video": str(vid) if vid else None,

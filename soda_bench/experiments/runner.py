@@ -17,8 +17,9 @@ from .. import atomic
 from ..agents.gng import gng_config, load_gng
 from ..envs.layouts import load_layout
 from ..errors import StoreError
-from .config import ExperimentConfig, config_from_json
+from .config import ExperimentConfig, config_differences, config_from_json
 from .driver import run_batches, run_jobs
+from .registry import names_only
 from .runs import DB_NAME, RunSpec
 from .store import LEARNED_EPISODE, RESULTS_VERSION, DirectoryLock, Store, check_writable_dir
 
@@ -110,13 +111,26 @@ def open_store(cfg: ExperimentConfig, out: Path) -> Store:
             "CHANGELOG.md); give another --out, or rerun into an empty one",
         )
     elif known != cfg.config_hash():
+        differ = _stored_differences(store, cfg)
         store.close()
         raise StoreError(
             out,
             f"holds results of another experiment config (hash {known}, this one "
-            f"{cfg.config_hash()}); give another --out, or the same config to resume",
+            f"{cfg.config_hash()}{differ}); give another --out, or the same config to resume",
         )
     return store
+
+
+def _stored_differences(store: Store, cfg: ExperimentConfig) -> str:
+    """``": FIELD: STORED vs GIVEN; ..."`` for a store's config, or "" where it cannot be
+    read (the hashes alone then say that the configs differ)."""
+    try:
+        with names_only():
+            stored = config_from_json(store.meta("config") or "")
+        differ = config_differences(stored, cfg)
+    except Exception:  # a damaged or older config: the hash mismatch is the message
+        return ""
+    return f": stored vs given, {'; '.join(differ)}" if differ else ""
 
 
 def reproduce(
@@ -127,9 +141,12 @@ def reproduce(
     progress: bool = True,
     outputs: bool = True,
     command: str | None = None,
+    source: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run the whole experiment into ``out`` (resuming whatever is there), then write the
-    figures, the report and the video.
+    figures, the report and the video. ``source``, a published directory
+    (:mod:`.published`), gives the runs it holds: they are copied into the store, checked to
+    be of this experiment, and only the runs missing from both are played.
 
     Raises :class:`~soda_bench.errors.Interrupted` on Ctrl-C and
     :class:`~soda_bench.errors.RunFailed` when a run fails; either way what was committed is
@@ -141,6 +158,10 @@ def reproduce(
     def one_batch(condition: str) -> bool:
         return resolve(condition).one_batch
 
+    if source is not None:  # before anything is written: a refused source leaves no store
+        from .published import check_compatible, read_manifest
+
+        check_compatible(read_manifest(source), cfg, what="this experiment")
     out = check_writable_dir(out, what="results directory (--out)")
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     t0 = time.perf_counter()
@@ -159,6 +180,13 @@ def reproduce(
             }
             for s in specs
         )
+        if command:  # now, not only at the end: an export while it runs records it
+            store.set_meta("command", command)
+        if source is not None:
+            from .published import import_runs
+
+            imported = import_runs(source, store, cfg)
+            print(f"[reproduce] {len(imported)} finished run(s) from {source}", flush=True)
         seeds = sorted({s.gng_seed for s in specs})
         missing = [g for g in seeds if store.artifact(f"gng-{g}.npz") is None]
         to_train = [g for g in missing if not gng_path(cfg, g, cache).is_file()]

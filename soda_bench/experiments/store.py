@@ -194,6 +194,16 @@ class Store:
             raw.close()
             raise
 
+    @classmethod
+    def in_memory(cls, label: str | Path) -> Store:
+        """An empty store in memory (a published directory read as a store): ``label`` is
+        the path its messages name."""
+        store = cls.__new__(cls)
+        store.path = Path(label)
+        store.conn = _Connection(store.path, sqlite3.connect(":memory:", isolation_level=None))
+        store.conn.executescript(SCHEMA)
+        return store
+
     def close(self) -> None:
         self.conn.close()
 

@@ -1,0 +1,345 @@
+"""Published results: export, read as a store, resume from, damage and foreign files."""
+
+import gzip
+import json
+import shutil
+import sqlite3
+
+import pytest
+from experiment_helpers import rows, tiny
+
+from soda_bench import atomic
+from soda_bench.errors import StoreError
+from soda_bench.experiments import published
+from soda_bench.experiments.check import check
+from soda_bench.experiments.compare import final_scores
+from soda_bench.experiments.published import export, file_stem, load, read_manifest
+from soda_bench.experiments.report import summary
+from soda_bench.experiments.runner import reproduce
+from soda_bench.experiments.runs import DB_NAME
+from soda_bench.experiments.store import EPISODE_COLUMNS, Store
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("gng_cache")
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory, cache):
+    """The uninterrupted tiny experiment (1 GNG x 2 runs x A0, A1)."""
+    out = tmp_path_factory.mktemp("whole")
+    reproduce(tiny(), out, cache_dir=cache, progress=False, outputs=False, command="soda-bench x")
+    return out
+
+
+@pytest.fixture(scope="module")
+def half(tmp_path_factory, cache):
+    """The same experiment with only run 0 of each agent: a published experiment that is not
+    complete yet."""
+    out = tmp_path_factory.mktemp("half")
+    reproduce(tiny(runs_per_gng=1), out, cache_dir=cache, progress=False, outputs=False)
+    return out
+
+
+def _stored(out):
+    """Every stored episode, wall time included, and every run's checkpoint."""
+    with Store(out / DB_NAME) as s:
+        episodes = s.episodes()
+        ckpts = dict(s.conn.execute("SELECT run_id, checkpoint FROM runs").fetchall())
+        gngs = {n: s.artifact(n) for n in ("gng-0.npz",)}
+    return episodes, ckpts, gngs
+
+
+def _same_episodes(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        assert {k: v for k, v in x.items() if k != "wall_time"} == {
+            k: v for k, v in y.items() if k != "wall_time"
+        }
+        assert y["wall_time"] == pytest.approx(x["wall_time"], abs=1e-6)  # kept to 1 µs
+
+
+def test_round_trip_store_to_published_to_store(whole, cache, tmp_path):
+    pub = tmp_path / "published" / "tiny"
+    result = export(whole, pub)
+    assert sorted(result.added) == ["A0-g0-r0", "A0-g0-r1", "A1-g0-r0", "A1-g0-r1"]
+    assert result.total == 4 and result.unfinished == 0
+    back = tmp_path / "back"
+    reproduce(tiny(), back, cache_dir=cache, progress=False, outputs=False, source=pub)
+    (ea, ca, ga), (eb, cb, gb) = _stored(whole), _stored(back)
+    _same_episodes(ea, eb)
+    assert ca == cb and ga == gb  # final checkpoints and GNGs, byte for byte
+    with Store(back / DB_NAME) as s:
+        assert all(r["finished"] for r in s.runs())
+    # Readers see the published directory as they see the store.
+    assert final_scores(pub).keys() == final_scores(whole).keys()
+    for agent, s in final_scores(whole).items():
+        for key, values in s.items():
+            assert final_scores(pub)[agent][key] == pytest.approx(values)
+    a, b = summary(whole), summary(pub)
+    assert a["conditions"] == b["conditions"]
+    assert a["learned_a1_episode"] == b["learned_a1_episode"]  # replayed from the checkpoint
+    assert a["gngs"]["0"]["units"] == b["gngs"]["0"]["units"]
+    assert b["command"] == "soda-bench x"
+
+
+def test_published_files_are_plain_csv_described_by_the_manifest(whole, tmp_path):
+    pub = tmp_path / "p"
+    export(whole, pub)
+    m = json.loads((pub / "manifest.json").read_text())
+    assert m["columns"] == list(EPISODE_COLUMNS)
+    assert m["config"]["episodes"] == 6 and m["results_version"] == 2
+    assert set(m["run_keys"]) == {"A0", "A1"}
+    (exp,) = m["exports"]
+    assert exp["command"] == "soda-bench x" and exp["versions"]["numpy"]
+    assert exp["machine"]["cpus"] >= 1
+    entry = m["runs"]["A1-g0-r1"]
+    text = gzip.decompress((pub / entry["file"]).read_bytes()).decode()
+    lines = text.splitlines()
+    assert lines[0] == ",".join(EPISODE_COLUMNS) and len(lines) == 1 + 6
+    assert lines[1].startswith("A1-g0-r1,A1,0,1,0,")
+    assert sum(int(ln.split(",")[6]) for ln in lines[1:]) == entry["primitive_steps"]
+    assert "| `wall_time` |" in (pub / "README.md").read_text()
+
+
+def test_export_adds_runs_and_never_rewrites_a_published_file(whole, half, tmp_path):
+    pub = tmp_path / "p"
+    first = export(half, pub)
+    assert sorted(first.added) == ["A0-g0-r0", "A1-g0-r0"]
+    before = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in (pub / "runs").iterdir()}
+    second = export(whole, pub)  # the grown design: runs 0 and 1 of each agent
+    assert sorted(second.added) == ["A0-g0-r1", "A1-g0-r1"] and second.already == 2
+    for p, (mtime, data) in before.items():
+        assert (p.stat().st_mtime_ns, p.read_bytes()) == (mtime, data)
+    assert export(whole, pub).added == []  # nothing new: nothing written
+    m = read_manifest(pub)
+    assert m.config.runs_per_gng == 2 and len(m.data["exports"]) == 2
+    assert {r["export"] for r in m.runs.values()} == {0, 1}
+
+
+def test_published_plus_the_missing_runs_equals_an_uninterrupted_run(whole, half, cache, tmp_path):
+    pub = tmp_path / "p"
+    export(half, pub)  # runs 0 only
+    out = tmp_path / "continued"
+    reproduce(tiny(), out, cache_dir=cache, progress=False, outputs=False, source=pub)
+    assert rows(out) == rows(whole)  # runs 1 played here, runs 0 copied: episode for episode
+    export(out, pub)
+    again = tmp_path / "again"
+    reproduce(tiny(), again, cache_dir=cache, progress=False, outputs=False, source=pub)
+    assert rows(again) == rows(whole)
+
+
+def test_an_unfinished_run_in_the_store_is_replaced_by_the_published_one(whole, cache, tmp_path):
+    pub = tmp_path / "p"
+    export(whole, pub)
+    out = tmp_path / "partial"
+    reproduce(tiny(), out, cache_dir=cache, progress=False, outputs=False)
+    with sqlite3.connect(out / DB_NAME) as c:  # run A1-g0-r0 cut after 2 of its 6 episodes
+        c.execute("DELETE FROM episodes WHERE run_id = 'A1-g0-r0' AND episode >= 2")
+        c.execute(
+            "UPDATE runs SET episodes_done = 2, finished = NULL, checkpoint = NULL "
+            "WHERE run_id = 'A1-g0-r0'"
+        )
+    reproduce(tiny(), out, cache_dir=cache, progress=False, outputs=False, source=pub)
+    assert rows(out) == rows(whole)
+    assert check(out).ok
+
+
+def test_an_interrupted_export_leaves_nothing_half_written(whole, half, tmp_path, monkeypatch):
+    pub = tmp_path / "p"
+    export(half, pub)
+    listed = read_manifest(pub).data
+    real = atomic.write_bytes
+    calls = []
+
+    def dies_on_the_second_run_file(path, data):
+        calls.append(path)
+        if len(calls) == 2:  # after one new run file: the process is killed here
+            with atomic.atomic_path(path) as tmp:
+                tmp.write_bytes(data[: len(data) // 2])
+                raise KeyboardInterrupt
+        real(path, data)
+
+    monkeypatch.setattr(published.atomic, "write_bytes", dies_on_the_second_run_file)
+    with pytest.raises(KeyboardInterrupt):
+        export(whole, pub)
+    monkeypatch.undo()
+    assert read_manifest(pub).data == listed  # the manifest is as before: nothing new listed
+    assert not [p for p in pub.rglob(".*") if p.name != ".lock"]  # no half-written file
+    result = check(pub)
+    assert result.ok and result.runs == result.finished == 2  # the half design, whole
+    assert len(result.unlisted) == 1  # the one run file written before the kill
+    store, _ = load(pub)  # readers read what the manifest lists
+    with store:
+        assert store.conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0] == 2 * 6
+    again = export(whole, pub)
+    assert sorted(again.added) == ["A0-g0-r1", "A1-g0-r1"]
+    clean = tmp_path / "clean"
+    export(half, clean)
+    export(whole, clean)
+    got, want = read_manifest(pub).runs, read_manifest(clean).runs
+    assert {k: v["sha256"] for k, v in got.items()} == {k: v["sha256"] for k, v in want.items()}
+    assert check(pub).unlisted == []
+
+
+def _damage(pub, what):
+    m = json.loads((pub / "manifest.json").read_text())
+    run = pub / m["runs"]["A1-g0-r0"]["file"]
+    if what == "truncated run file":
+        run.write_bytes(run.read_bytes()[:40])
+        return run
+    if what == "foreign run file":
+        run.write_bytes(gzip.compress(b"a,b,c\n1,2,3\n"))
+        return run
+    if what == "missing run file":
+        run.unlink()
+        return run
+    if what == "damaged checkpoint":
+        ck = pub / m["runs"]["A1-g0-r0"]["checkpoint"]
+        ck.write_bytes(b"not a checkpoint")
+        return ck
+    if what == "damaged GNG":
+        g = pub / m["gngs"]["0"]["file"]
+        g.write_bytes(g.read_bytes()[:100])
+        return g
+    if what == "manifest not JSON":
+        (pub / "manifest.json").write_text('{"format": ')
+        return pub / "manifest.json"
+    if what == "foreign manifest":
+        (pub / "manifest.json").write_text(json.dumps({"name": "something else"}))
+        return pub / "manifest.json"
+    if what == "newer format":
+        m["format_version"] = 99
+        (pub / "manifest.json").write_text(json.dumps(m))
+        return pub / "manifest.json"
+    raise AssertionError(what)
+
+
+DAMAGE = [
+    ("truncated run file", "is damaged or not the file the manifest lists"),
+    ("foreign run file", "is damaged or not the file the manifest lists"),
+    ("missing run file", "is missing: the manifest lists it"),
+    ("damaged checkpoint", "is damaged or not the file the manifest lists"),
+    ("damaged GNG", "is damaged or not the file the manifest lists"),
+    ("manifest not JSON", "is damaged or not a published-results manifest"),
+    ("foreign manifest", "is not a soda_bench published-results manifest"),
+    ("newer format", "has format version 99"),
+]
+
+
+@pytest.mark.parametrize(("what", "message"), DAMAGE, ids=[d[0] for d in DAMAGE])
+def test_a_damaged_or_foreign_file_gets_one_line_naming_it(whole, tmp_path, capsys, what, message):
+    from soda_bench.cli import main
+
+    pub = tmp_path / "p"
+    export(whole, pub)
+    bad = _damage(pub, what)
+    for argv in (
+        ["report", "--results", str(pub), "--no-video"],
+        ["compare", "--results", str(pub)],
+    ):
+        assert main([*argv, "--out", str(tmp_path / "o")] if argv[0] == "report" else argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        assert str(bad) in err and message in err, err
+    assert main(["check", "--results", str(pub)]) == 1
+    assert message in capsys.readouterr().out
+
+
+def test_a_hand_edited_file_with_a_matching_hash_is_checked_row_by_row(whole, tmp_path):
+    pub = tmp_path / "p"
+    export(whole, pub)
+    m = json.loads((pub / "manifest.json").read_text())
+    entry = m["runs"]["A0-g0-r1"]
+    lines = gzip.decompress((pub / entry["file"]).read_bytes()).decode().splitlines()
+    lines[3] = lines[3].replace(",0,1,", ",0,yes,", 1) if ",0,1," in lines[3] else lines[3] + "x"
+    blob = gzip.compress(("\n".join(lines) + "\n").encode())
+    (pub / entry["file"]).write_bytes(blob)
+    entry["sha256"] = published._sha256(blob)  # as a careless tool would
+    (pub / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(StoreError, match="A0-g0-r1"):
+        load(pub)
+
+
+def test_a_different_config_is_refused_naming_the_fields(whole, cache, tmp_path):
+    pub = tmp_path / "p"
+    export(whole, pub)
+    with pytest.raises(StoreError, match=r"differ in episodes: 6 vs 7 \(published value first\)"):
+        reproduce(tiny(episodes=7), tmp_path / "o", cache_dir=cache, progress=False, source=pub)
+    assert not (tmp_path / "o").exists()  # refused before anything was written
+    other = tmp_path / "other"
+    reproduce(tiny(max_episode_steps=200), other, cache_dir=cache, progress=False, outputs=False)
+    with pytest.raises(StoreError, match="max_episode_steps: 300 vs 200"):
+        export(other, pub)
+    # A store's own check names the fields too.
+    with pytest.raises(StoreError, match="stored vs given, episodes: 6 vs 7"):
+        reproduce(tiny(episodes=7), whole, cache_dir=cache, progress=False)
+
+
+def test_compare_refuses_sources_of_another_budget_naming_it(whole, cache, tmp_path):
+    from soda_bench.errors import ConfigError
+
+    pub = tmp_path / "p"
+    export(whole, pub)
+    other = tmp_path / "budget"
+    reproduce(tiny(budget_steps=900), other, cache_dir=cache, progress=False, outputs=False)
+    with pytest.raises(ConfigError, match="differ in budget_steps: 0 vs 900"):
+        final_scores([pub, other])
+
+
+def test_cli_export_reproduce_from_and_report_out(whole, cache, tmp_path, capsys):
+    from soda_bench.cli import main
+
+    pub = tmp_path / "published" / "tiny"
+    assert main(["export", "--results", str(whole), "--to", str(pub)]) == 0
+    assert "4 run(s) added" in capsys.readouterr().out
+    out = tmp_path / "o"
+    argv = ["reproduce", "--from", str(pub), "--out", str(out), "--cache", str(cache), "--quiet"]
+    assert main(argv) == 0  # the published experiment, nothing left to run
+    assert "4 finished run(s) from" in capsys.readouterr().out
+    assert rows(out) == rows(whole)
+    assert main([*argv, "--set", "episodes=9"]) == 2
+    assert "episodes: 6 vs 9" in capsys.readouterr().err
+    rep = tmp_path / "rep"
+    assert (
+        main(["report", "--results", str(pub), "--out", str(rep), "--figures", "--no-video"]) == 0
+    )
+    assert (rep / "report.md").is_file() and (
+        rep / "figures" / "fig6_learned_episode.png"
+    ).is_file()
+    assert not (pub / "report.md").exists()
+    assert main(["check", "--results", str(pub)]) == 0
+    assert "every file the manifest lists is whole" in capsys.readouterr().out
+    assert main(["project", "--results", str(pub), "--preset", "quick"]) == 0
+
+
+def test_export_refuses_what_is_not_a_store_or_not_a_published_directory(whole, tmp_path):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x.txt").write_text("mine")
+    with pytest.raises(StoreError, match="exists and is not a published directory"):
+        export(whole, tmp_path / "full")
+    with pytest.raises(StoreError, match="no results store here"):
+        export(tmp_path / "nowhere", tmp_path / "p")
+    pub = tmp_path / "p"
+    export(whole, pub)
+    with pytest.raises(StoreError, match="is a published directory; export takes a results"):
+        export(pub, tmp_path / "q")
+
+
+def test_file_stems_are_safe_and_distinct():
+    assert file_stem("A1-g0-r3") == "A1-g0-r3"
+    odd = ["examples/q.py:QLearning-g0-r0", "examples_q.py_QLearning-g0-r0", "../x-g0-r0"]
+    stems = [file_stem(r) for r in odd]
+    assert len(set(stems)) == 3
+    assert all("/" not in s and ":" not in s and not s.startswith(".") for s in stems)
+
+
+def test_a_copy_of_a_published_directory_reads_the_same(whole, tmp_path):
+    pub = tmp_path / "p"
+    export(whole, pub)
+    moved = tmp_path / "elsewhere" / "p"
+    shutil.copytree(pub, moved)  # as a git clone on another machine has it
+    assert final_scores(moved)["A1"]["success"].tolist() == (
+        final_scores(pub)["A1"]["success"].tolist()
+    )
