@@ -1,4 +1,5 @@
 soda_bench/TMaze-v0:
+  n_timesteps: 13000000          # for rl-zoo3's train: the comparison's budget (docs/baselines.md)
   policy: MlpPolicy
   n_steps: 16                    # more than the default 5: smoother advantages over long hallways
   gamma: 0.999                   # long horizon
@@ -6,12 +7,14 @@ soda_bench/TMaze-v0:
   learning_rate: 0.0007
   policy_kwargs: {net_arch: [128, 128]}
 soda_bench/Corridor-v0:
+  n_timesteps: 150000            # for rl-zoo3's train: the budget of the Corridor learning test
   policy: MlpPolicy
   n_steps: 16
   gamma: 0.99
   ent_coef: 0.01
   learning_rate: 0.0007
 soda_bench/ShortCorridor-v0:
+  n_timesteps: 60000             # for rl-zoo3's train: the budget of the learning test (tests/test_baselines.py)
   policy: MlpPolicy
   n_steps: 16
   gamma: 0.99

@@ -1,4 +1,5 @@
 soda_bench/TMaze-v0:
+  n_timesteps: 13000000          # for rl-zoo3's train: the comparison's budget (docs/baselines.md)
   policy: MlpPolicy
   learning_rate: 0.0005          # 180 inputs in metres, rewards -1/-5: a middling rate is stable
   buffer_size: 100000            # 10 episodes of 10 000 steps; 72 MB of float32 scans
@@ -15,6 +16,7 @@ soda_bench/TMaze-v0:
   exploration_final_eps: 0.05
   policy_kwargs: {net_arch: [64, 64]}
 soda_bench/TMaze-v0/options:
+  n_timesteps: 13000000          # for rl-zoo3's train: primitive steps in soda-bench; the zoo cannot build this env
   policy: MlpPolicy
   learning_rate: 0.0005
   buffer_size: 20000             # an options episode is ~10-200 decisions, not 10 000 steps
@@ -27,6 +29,7 @@ soda_bench/TMaze-v0/options:
   exploration_final_eps: 0.05
   policy_kwargs: {net_arch: [64, 64]}
 soda_bench/Corridor-v0:
+  n_timesteps: 150000            # for rl-zoo3's train: the budget of the Corridor learning test
   policy: MlpPolicy
   learning_rate: 0.001
   buffer_size: 50000
@@ -38,6 +41,7 @@ soda_bench/Corridor-v0:
   exploration_fraction: 0.3
   exploration_final_eps: 0.05
 soda_bench/ShortCorridor-v0:
+  n_timesteps: 60000             # for rl-zoo3's train: the budget of the learning test (tests/test_baselines.py)
   policy: MlpPolicy
   learning_rate: 0.001
   buffer_size: 50000             # the whole budget of the learning test fits

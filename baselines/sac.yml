@@ -1,4 +1,5 @@
-soda_bench/TMaze-v0/continuous:
+soda_bench/TMazeContinuous-v0:
+  n_timesteps: 13000000          # for rl-zoo3's train: as the discrete entry
   policy: MlpPolicy
   learning_rate: 0.0003
   buffer_size: 200000            # 20 full episodes

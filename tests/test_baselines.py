@@ -118,3 +118,115 @@ def test_sb3_schedules_run_on_the_share_of_the_primitive_budget_spent():
         assert rec._on_step()
     # SB3's progress, num_timesteps / _total_timesteps, is now 1/10 as well (it was 20/10000).
     assert rec.model.num_timesteps / rec.model._total_timesteps == pytest.approx(0.1)
+
+
+def _zoo_entries():
+    """(algorithm, env id) of every entry of the shipped files that the zoo can build: all
+    but the options SMDP's (it needs a GNG: no Gymnasium id)."""
+    import yaml
+
+    from soda_bench.experiments.zoo import baselines_dir
+
+    out = []
+    for f in sorted(baselines_dir().glob("*.yml")):
+        for key in yaml.safe_load(f.read_text()):
+            if not key.endswith("/options"):
+                out.append((f.stem, key))
+    return out
+
+
+def test_every_shipped_entry_has_the_zoos_keys_and_every_file_an_entry_for_the_zoo():
+    import yaml
+
+    from soda_bench.experiments.zoo import baselines_dir
+
+    for f in baselines_dir().glob("*.yml"):
+        for key, entry in yaml.safe_load(f.read_text()).items():
+            assert entry["n_timesteps"] >= 1 and entry["policy"] == "MlpPolicy", (f, key)
+    assert {algo for algo, _ in _zoo_entries()} == {"a2c", "dqn", "ppo", "sac"}
+
+
+def test_zoo_only_keys_and_schedules(tmp_path):
+    from soda_bench.experiments.zoo import LinearSchedule, with_schedules, zoo_entry
+
+    f = tmp_path / "ppo.yml"
+    f.write_text(
+        "soda_bench/TMaze-v0:\n  n_timesteps: !!float 1e6\n  learning_rate: lin_3e-4\n"
+        "  clip_range: 0.2\n"
+    )
+    entry = zoo_entry(f, env_id="soda_bench/TMaze-v0", space="discrete", agent="ppo")
+    assert entry == {"learning_rate": "lin_3e-4", "clip_range": 0.2}  # n_timesteps: the zoo's
+    sched = with_schedules(entry)["learning_rate"]
+    assert isinstance(sched, LinearSchedule)
+    assert sched(1.0) == pytest.approx(3e-4) and sched(0.25) == pytest.approx(7.5e-5)
+    for bad in ("lin_x", "cos_3e-4", "lin_-1", "3e-4"):
+        f.write_text(f"soda_bench/TMaze-v0:\n  learning_rate: {bad!r}\n")
+        with pytest.raises(ValueError, match=f"learning_rate='{bad}' is not allowed; use a"):
+            zoo_entry(f, env_id="soda_bench/TMaze-v0", space="discrete", agent="ppo")
+    f.write_text("soda_bench/TMaze-v0:\n  n_timesteps: 0\n")
+    with pytest.raises(ValueError, match="n_timesteps=0; use a number of steps >= 1"):
+        zoo_entry(f, env_id="soda_bench/TMaze-v0", space="discrete", agent="ppo")
+    # The continuous env's entry under its own id, or under the older <id>/continuous key.
+    for key in ("soda_bench/TMazeContinuous-v0", "soda_bench/TMaze-v0/continuous"):
+        f.write_text(f"{key}:\n  gamma: 0.9\n")
+        entry = zoo_entry(f, env_id="soda_bench/TMaze-v0", space="continuous", agent="sac-cont")
+        assert entry == {"gamma": 0.9}
+
+
+def test_a_linear_schedule_decays_over_the_primitive_budget(monkeypatch):
+    import functools
+
+    import stable_baselines3 as sb3
+
+    seen = []
+    real = sb3.PPO.__init__
+
+    @functools.wraps(real)  # the same signature: the runner checks the names it takes
+    def spy(self, *a, **kw):
+        seen.append(kw["learning_rate"])
+        real(self, *a, **kw)
+
+    monkeypatch.setattr(sb3.PPO, "__init__", spy)
+    train_sb3(
+        "stable_baselines3:PPO",
+        layout="corridor",
+        seed=0,
+        budget_steps=300,
+        max_episode_steps=100,
+        hyperparameters={"n_steps": 64, "batch_size": 32, "learning_rate": "lin_1e-3"},
+    )
+    (lr,) = seen
+    assert lr(1.0) == pytest.approx(1e-3) and lr(0.0) == 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("algo", "env_id"), _zoo_entries())
+def test_the_zoos_own_train_uses_every_shipped_entry(algo, env_id, tmp_path):
+    """rl-zoo3's `train` on each entry, as a new user would run it: the ShortCorridor entries
+    for their whole n_timesteps, and learn it; the others for a few thousand steps."""
+    import csv
+    import os
+    import subprocess
+    import sys
+
+    import yaml
+
+    from soda_bench.experiments.zoo import baselines_dir
+
+    pytest.importorskip("rl_zoo3")
+    conf = baselines_dir() / f"{algo}.yml"
+    learn = env_id == "soda_bench/ShortCorridor-v0"
+    n = yaml.safe_load(conf.read_text())[env_id]["n_timesteps"] if learn else 3000
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", env_id]
+    cmd += ["--gym-packages", "soda_bench", "--conf-file", str(conf), "-n", str(n)]
+    cmd += ["-f", str(tmp_path), "--seed", "0", "--eval-freq", "-1", "--n-eval-envs", "1"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (monitor,) = tmp_path.glob(f"{algo}/*/0.monitor.csv")
+    with open(monitor) as f:
+        next(f)  # the monitor's JSON header
+        episodes = list(csv.DictReader(f))
+    if learn:
+        last = [int(e["l"]) for e in episodes[-20:]]
+        assert len(last) == 20 and np.mean(last) <= 50, last  # the shortest route is 10 steps

@@ -10,9 +10,10 @@ from gymnasium.utils.env_checker import check_env
 
 from soda_bench.envs.config import ROBOT_RADIUS
 from soda_bench.envs.gym_env import MazeEnv
-from soda_bench.envs.registration import ENV_IDS
+from soda_bench.envs.registration import CONTINUOUS_IDS, ENV_IDS
 
 ALL_IDS = sorted(ENV_IDS.values())
+CONTINUOUS = sorted(CONTINUOUS_IDS.values())
 INFO_KEYS = {
     "pose",
     "collided",
@@ -31,6 +32,18 @@ def test_check_env_passes_for_every_registered_id(env_id, action_type):
     env = gym.make(env_id, action_type=action_type, render_mode="rgb_array")
     check_env(env.unwrapped)
     env.close()
+
+
+@pytest.mark.parametrize("env_id", CONTINUOUS)
+def test_continuous_ids_are_the_envs_with_continuous_actions(env_id):
+    env = gym.make(env_id)
+    assert isinstance(env.action_space, gym.spaces.Box) and env.action_space.shape == (2,)
+    assert (
+        env.unwrapped.layout.name
+        == gym.make(env_id.replace("Continuous", "")).unwrapped.layout.name
+    )
+    check_env(env.unwrapped)
+    assert env_id.endswith("Continuous-v0") and gym.spec(env_id).max_episode_steps == 10_000
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)

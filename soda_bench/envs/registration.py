@@ -20,6 +20,12 @@ ENV_NAMES = {
 }
 VERSION = 0
 ENV_IDS = {layout: f"{NAMESPACE}/{name}-v{VERSION}" for layout, name in ENV_NAMES.items()}
+# The same envs with continuous actions (action_type="continuous"), as Gymnasium names its
+# own (MountainCarContinuous-v0): an id of its own, so that rl-zoo files can key an entry
+# for them.
+CONTINUOUS_IDS = {
+    layout: f"{NAMESPACE}/{name}Continuous-v{VERSION}" for layout, name in ENV_NAMES.items()
+}
 
 
 def register_envs() -> None:
@@ -32,5 +38,13 @@ def register_envs() -> None:
                 # default): N robots stepped by one compiled call, kinematic A0 only.
                 vector_entry_point="soda_bench.envs.vector_env:MazeVectorEnv",
                 kwargs={"layout": layout},
+                max_episode_steps=MAX_EPISODE_STEPS,
+            )
+    for layout, env_id in CONTINUOUS_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="soda_bench.envs.gym_env:MazeEnv",
+                kwargs={"layout": layout, "action_type": "continuous"},
                 max_episode_steps=MAX_EPISODE_STEPS,
             )

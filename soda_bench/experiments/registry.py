@@ -42,7 +42,7 @@ from typing import Any
 from ..agents.checks import shown
 from ..agents.soda import CONDITIONS
 from ..errors import ConfigError
-from .zoo import SB3_AGENTS, sb3_parameters
+from .zoo import SB3_AGENTS, check_schedules, sb3_parameters
 
 ENTRY_POINT_GROUP = "soda_bench.agents"
 SPACES = ("discrete", "continuous", "options")
@@ -270,6 +270,8 @@ def check_hyperparams(entry: AgentEntry, params: Any) -> dict[str, Any]:
             f"hyperparams[{entry.name!r}]={shown(params)} is not allowed; use a mapping of "
             "hyperparameter names to values"
         )
+    if entry.kind == "sb3":
+        check_schedules(params, where=f"hyperparams[{entry.name!r}]")
     if entry.target is None:  # unloaded: checked where the agent is imported to run
         return dict(params)
     if entry.kind == "sb3":

@@ -17,7 +17,7 @@ from ..agents.checks import check_int
 from ..errors import ConfigError
 from .agent_env import EpisodeTally, check_run, make_env, sb3_env_id
 from .registry import check_hyperparams as check_imported
-from .zoo import MAX_ENVS, SB3_AGENTS, check_hyperparams, hyperparams
+from .zoo import MAX_ENVS, SB3_AGENTS, check_hyperparams, hyperparams, with_schedules
 
 REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
 
@@ -133,7 +133,9 @@ def train_sb3(
 
         env = DummyVecEnv([one_env] * n_envs)
     try:
-        model = model_class(policy, env, seed=seed, device="cpu", verbose=0, **params)
+        model = model_class(
+            policy, env, seed=seed, device="cpu", verbose=0, **with_schedules(params)
+        )
     except (AssertionError, TypeError, ValueError) as err:  # SB3's checks of env and settings
         env.close()
         raise ConfigError(

@@ -5,6 +5,7 @@ the agent registry can check an SB3 agent without importing SB3."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,14 @@ from .yaml_strict import load_yaml_strict, yaml_problem
 MAX_ENVS = 1024  # n_envs of a hyperparameter entry: environments stepped side by side
 # SB3 and plugin agents' run seeds: SB3 seeds numpy's legacy global generator, which takes 32 bits
 MAX_SB3_SEED = 2**32 - 1
+
+# Keys an rl-zoo file has that are the zoo's, not the algorithm's: the zoo's `train` reads
+# `n_timesteps` as its training length; soda-bench runs train for the experiment's
+# `budget_steps`, the same for every agent, so it is checked and dropped (and changes no hash).
+ZOO_ONLY_KEYS = ("n_timesteps",)
+# Hyperparameters that may be a schedule, written as the zoo writes one: "lin_3e-4" decays
+# linearly from 3e-4 to 0 over the run (rl_zoo3.exp_manager._preprocess_schedules).
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 
 # agent name -> (SB3 class, action space of the env it learns on)
 SB3_AGENTS: dict[str, tuple[str, str]] = {
@@ -61,7 +70,7 @@ def zoo_entry(
     path: str | Path, *, env_id: str, space: str, agent: str, shipped: bool = True
 ) -> dict[str, Any]:
     """The entry of an rl-zoo-style hyperparameter file (env id -> hyperparameters; the
-    continuous and options envs under ``<env id>/continuous`` and ``<env id>/options``) for
+    continuous env under its own id, the options env under ``<env id>/options``) for
     ``agent`` on ``env_id``'s ``space`` env.
 
     The file is read like an experiment file (UTF-8, a key given twice refused) and the entry
@@ -86,7 +95,7 @@ def zoo_entry(
         raise ConfigError(f"{path}: not valid YAML ({yaml_problem(err)})") from None
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of env ids to entries")
-    key = env_id if space == "discrete" else f"{env_id}/{space}"
+    key = _entry_key(table, env_id, space)
     if key not in table:
         raise ConfigError(
             f"{path} has no entry {key!r} for agent {agent!r}; it has {sorted(map(str, table))}"
@@ -98,7 +107,75 @@ def zoo_entry(
         raise ConfigError(f"{path}: entry {key!r}: policy={entry['policy']!r}; use a name")
     if "n_envs" in entry:
         check_int("n_envs", entry["n_envs"], lo=1, hi=MAX_ENVS, what=f" ({path}, entry {key!r})")
-    return dict(entry)
+    entry = dict(entry)
+    n = entry.pop("n_timesteps", 1)
+    if isinstance(n, bool) or not isinstance(n, (int, float)) or not n >= 1:
+        raise ConfigError(
+            f"{path}: entry {key!r}: n_timesteps={n!r}; use a number of steps >= 1 (the zoo's "
+            "training length; soda-bench runs train for the experiment's budget_steps)"
+        )
+    check_schedules(entry, where=f"{path}: entry {key!r}")
+    return entry
+
+
+def _entry_key(table: dict[str, Any], env_id: str, space: str) -> str:
+    """The key of a file's entry for ``env_id``'s ``space`` env: the id itself (discrete), the
+    continuous env's own id (``soda_bench/TMazeContinuous-v0``; ``<id>/continuous`` as
+    well), ``<id>/options`` for the options SMDP (no Gymnasium id: it needs a GNG)."""
+    if space == "discrete":
+        return env_id
+    if space == "continuous":
+        from ..envs.registration import CONTINUOUS_IDS, ENV_IDS
+
+        own = {ENV_IDS[k]: v for k, v in CONTINUOUS_IDS.items()}.get(env_id)
+        if own is not None and (own in table or f"{env_id}/{space}" not in table):
+            return own
+    return f"{env_id}/{space}"
+
+
+_LINEAR = re.compile(r"lin_([0-9.eE+-]+)")
+
+
+def check_schedules(params: dict[str, Any], *, where: str) -> None:
+    """Refuse a schedule hyperparameter given as a string other than the zoo's ``lin_X``."""
+    for key in SCHEDULE_KEYS:
+        value = params.get(key)
+        if not isinstance(value, str):
+            continue
+        m = _LINEAR.fullmatch(value.strip())
+        try:
+            ok = m is not None and float(m.group(1)) > 0
+        except ValueError:
+            ok = False
+        if not ok:
+            raise ConfigError(
+                f"{where}: {key}={value!r} is not allowed; use a number, or lin_X for a linear "
+                "decay from X to 0 over the run (e.g. lin_3e-4)"
+            )
+
+
+class LinearSchedule:
+    """``initial`` times the share of the run left: the zoo's ``lin_X`` (SB3 calls a schedule
+    with progress_remaining, 1 at the start and 0 at the end)."""
+
+    def __init__(self, initial: float) -> None:
+        self.initial = float(initial)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.initial
+
+    def __repr__(self) -> str:
+        return f"lin_{self.initial:g}"
+
+
+def with_schedules(params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` with each ``lin_X`` string (checked by :func:`check_schedules`) as a
+    :class:`LinearSchedule`."""
+    out = dict(params)
+    for key in SCHEDULE_KEYS:
+        if isinstance(out.get(key), str):
+            out[key] = LinearSchedule(float(out[key].strip()[4:]))
+    return out
 
 
 def sb3_parameters(model_class: Any) -> set[str]:

@@ -1,0 +1,13 @@
+# PPO tuning candidate: the shipped entry with a linearly decaying learning rate (3e-4 to 0):
+# late updates shrink, so a policy that has learned cannot drift far from it.
+soda_bench/TMaze-v0:
+  n_timesteps: 13000000
+  policy: MlpPolicy
+  n_envs: 16
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 4
+  gamma: 0.999
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  learning_rate: lin_3e-4
