@@ -92,7 +92,12 @@ def cmd_gng_train(args: argparse.Namespace) -> int:
     from .experiments.gng_train import describe, train_feature_map
 
     train_feature_map(
-        config=args.config, seed=args.seed, steps=args.steps, layout=args.layout, out=args.out
+        config=args.config,
+        seed=args.seed,
+        steps=args.steps,
+        restart_every=args.restart_every,
+        layout=args.layout,
+        out=args.out,
     )
     print(describe(load_gng(args.out)))
     print(f"saved {args.out}")
@@ -359,6 +364,14 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--config", default="calibrated", choices=("literal", "calibrated"))
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--steps", type=_positive_int, default=500_000)
+    g.add_argument(
+        "--restart-every",
+        type=int,
+        default=0,
+        metavar="K",
+        help="restart the walk at a uniformly drawn free pose every K steps (0: one walk from "
+        "the start, as the paper)",
+    )
     g.add_argument("--layout", default="tmaze")
     g.add_argument("--out", required=True, help="the .npz file to write")
     g.set_defaults(func=cmd_gng_train)

@@ -172,8 +172,10 @@ def test_another_config_in_the_same_directory_is_refused(finished, cache):
 def test_projection_extends_measured_runs_to_the_target(finished):
     from soda_bench.experiments.projection import format_projection, project
 
-    target = with_overrides(PRESETS["paper"], {"episodes": 20})
+    # The measured GNG's walk length: the same GNGs, so no cost scaling (tested below).
+    target = with_overrides(PRESETS["paper"], {"episodes": 20, "gng_steps": 3000})
     p = project(finished, target, workers=(1, 4, 1000))
+    assert p["gng"]["factors"] == {}
     with Store(finished / DB_NAME) as s:
         for c in p["conditions"]:
             eps = s.episodes(condition=c["condition"])
@@ -194,6 +196,23 @@ def test_projection_extends_measured_runs_to_the_target(finished):
     assert "1000 workers" in format_projection(p)
     with pytest.raises(ValueError, match="no results store"):
         project(finished / "nope", target)
+
+
+def test_projection_scales_soda_steps_to_the_targets_gng_size(finished):
+    from soda_bench.experiments.projection import TYPICAL_UNITS, format_projection, project
+
+    target = with_overrides(PRESETS["paper-literal"], {"episodes": 20})
+    p = project(finished, target, workers=(2,))
+    g = p["gng"]
+    assert g["target_units"] == TYPICAL_UNITS["literal"] > 10 * g["measured_units"]
+    assert set(g["factors"]) == {"A0", "A1"}
+    assert all(f > 1.2 for f in g["factors"].values())  # a step costs more with more units
+    same = project(finished, with_overrides(target, {"gng_config": "calibrated"}), workers=(2,))
+    for c, s in zip(p["conditions"], same["conditions"]):
+        assert c["us_per_step"] != s["us_per_step"]
+    assert "SODA's µs per step scaled" in format_projection(p)
+    with pytest.raises(ValueError, match="the measured runs used calibrated GNGs"):
+        project(finished, target, workers=(2,), calibrate=False)
 
 
 def test_a_store_of_another_results_version_is_refused(finished, cache, tmp_path):

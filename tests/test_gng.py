@@ -295,6 +295,52 @@ def test_the_compiled_walk_trains_the_network_and_records_the_coverage_of_the_py
     assert compiled_env.coverage() == python_env.coverage()
 
 
+class PlainRestartingEnv(PlainEnv):
+    def random_pose(self, rng):
+        return self.env.random_pose(rng)
+
+    def reset_to(self, pose):
+        return self.env.reset_to(pose)
+
+
+def test_a_restarted_walk_is_the_same_compiled_or_not_and_spreads_over_the_maze(monkeypatch):
+    monkeypatch.setattr(walk, "_CHUNK", 700)  # chunks that straddle restarts
+    cfg = gng_config("literal", lam=60, age_max=8)
+    compiled_env = ScanEnv(track_coverage=True)
+    done = []
+    fast = walk.train_gng(
+        compiled_env, cfg, steps=3000, seed=2, restart_every=500, progress=done.append
+    )
+    assert done == [500] * 6  # every chunk ends at a restart
+    python_env = ScanEnv(track_coverage=True)
+    slow = walk.train_gng(
+        PlainRestartingEnv(python_env), cfg, steps=3000, seed=2, restart_every=500
+    )
+    assert np.array_equal(fast.W, slow.W) and np.array_equal(fast.E, slow.E)
+    assert compiled_env.pose == python_env.pose
+    assert compiled_env.visited == python_env.visited
+    one = ScanEnv(track_coverage=True)
+    walk.train_gng(one, cfg, steps=3000, seed=2)
+    assert compiled_env.coverage()["coverage"] > 1.5 * one.coverage()["coverage"]  # 6 places
+    again = walk.train_gng(ScanEnv(), cfg, steps=3000, seed=2, restart_every=500)
+    assert np.array_equal(again.W, fast.W)  # seeded: the draws of poses too
+    with pytest.raises(ValueError, match="restart_every needs an env that draws free poses"):
+        walk.train_gng(PlainEnv(ScanEnv()), cfg, steps=100, seed=0, restart_every=50)
+
+
+def test_a_restart_pose_is_free_and_in_the_start_region():
+    env = ScanEnv()
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        x, y, th = env.random_pose(rng)
+        assert not env.sim.collides_at(x, y, th)
+        assert env.layout.cell_of(x, y) in env.layout.start_region
+    env.reset_to((x, y, th))
+    assert env.pose == pytest.approx((x, y, th)) and env.steps == 0
+    with pytest.raises(ValueError, match="the robot would touch a wall there"):
+        env.reset_to((0.0, 0.0, 0.0))
+
+
 def test_record_poses_matches_recording_step_by_step():
     env = ScanEnv(track_coverage=True)
     gx, gy = env.layout.goal

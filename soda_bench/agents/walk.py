@@ -75,12 +75,19 @@ def train_gng(
     *,
     steps: int = 500_000,
     seed: int = 0,
+    restart_every: int = 0,
     progress: Callable[[int], None] | None = None,
 ) -> EquilibriumGNG:
-    """One continuous walk of ``steps`` uniformly random A0 actions from the start pose; every
-    scan is one GNG input. ``progress(n)`` is called with the number of steps just done."""
+    """One continuous walk of ``steps`` uniformly random A0 actions from the start pose (the
+    paper's); every scan is one GNG input. ``restart_every`` k > 0 puts the robot at a
+    uniformly drawn free pose (``env.random_pose``) before every k steps instead, the first
+    included: the same number of scans, spread over the maze by the draws rather than by where
+    one walk happens to go. ``progress(n)`` is called with the number of steps just done."""
     steps = check_int("steps", steps, lo=1)
     seed = check_int("seed", seed, lo=0, hi=2**63 - 1)
+    restart_every = check_int("restart_every", restart_every, lo=0, what=" (0: one walk)")
+    if restart_every and not hasattr(env, "random_pose"):
+        raise ConfigError("restart_every needs an env that draws free poses (random_pose)")
     if not isinstance(config, GNGConfig):
         raise ConfigError(f"config={config!r} is not allowed; use a GNGConfig")
     rng = np.random.default_rng(seed)
@@ -96,6 +103,10 @@ def train_gng(
     done = 0
     while done < steps:
         n = min(_CHUNK, steps - done)
+        if restart_every:  # chunks end where restarts are due
+            if done % restart_every == 0:
+                env.reset_to(env.random_pose(rng))
+            n = min(n, restart_every - done % restart_every)
         actions = rng.integers(NUM_ACTIONS, size=n)
         if robot is None:
             for a in actions.tolist():

@@ -263,9 +263,13 @@ class MazeSim:
     def reset(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Put the robot at the start pose (perturbed when the config has noise and ``rng``
         is given), zero the clock and return the scan (a view; copy it to keep it)."""
+        return self.reset_to(*sample_start(self.config, rng, self._collides_at))
+
+    def reset_to(self, x: float, y: float, th: float) -> np.ndarray:
+        """:meth:`reset` at the pose (x, y, heading) instead of the start (the caller checks
+        that the robot may be there: :meth:`collides_at`)."""
         m, d = self.model, self._data
         mujoco.mj_resetData(m, d)
-        x, y, th = sample_start(self.config, rng, self._collides_at)
         kw.set_origin(self._state, x, y, th)
         d.time = 0.0
         self._write_pose(x, y, th)

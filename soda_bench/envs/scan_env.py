@@ -86,6 +86,26 @@ class ScanEnv:
             self._record()
         return scan
 
+    def reset_to(self, pose: tuple[float, float, float]) -> np.ndarray:
+        """A new episode at ``pose`` (x, y, heading) instead of the start: for a feature walk
+        restarted across the maze; the pose must be collision-free."""
+        x, y, th = (float(v) for v in pose)
+        if self.sim.collides_at(x, y, th):
+            raise ConfigError(f"pose {pose!r} is not allowed: the robot would touch a wall there")
+        self.steps = 0
+        scan = self.sim.reset_to(x, y, th).copy()
+        if self._track:
+            self._record()
+        return scan
+
+    def random_pose(self, rng: np.random.Generator) -> tuple[float, float, float]:
+        """A uniformly random collision-free pose in the start's connected free region."""
+        layout, radius = self.layout, self.sim.robot_radius
+        while True:
+            x, y, th = layout.sample_free_pose(rng, robot_radius=radius)
+            if layout.cell_of(x, y) in layout.start_region:
+                return x, y, th
+
     def step(self, action: int) -> Transition:
         result = self.sim.step(action)
         self.steps += 1

@@ -67,6 +67,10 @@ class ExperimentConfig:
     gng_config: str = "calibrated"
     n_gngs: int = 10
     gng_steps: int = 500_000
+    # Steps between restarts of the GNG's random walk at a uniformly drawn free pose; 0: one
+    # continuous walk from the start, as in the paper (the ablation in docs/paper.md restarts
+    # it, so that the GNG does not depend on where one walk happened to go).
+    gng_restart_every: int = 0
     runs_per_gng: int = 12
     episodes: int = 5000
     conditions: tuple[str, ...] = CONDITIONS
@@ -121,6 +125,15 @@ class ExperimentConfig:
             ),
         )
         setf("seed", check_int("seed", self.seed, lo=0))
+        setf(
+            "gng_restart_every",
+            check_int(
+                "gng_restart_every",
+                self.gng_restart_every,
+                lo=0,
+                what=" (0: one walk, as the paper)",
+            ),
+        )
         setf(
             "workers",
             check_int("workers", self.workers, lo=0, hi=MAX_WORKERS, what=" (0: all cores)"),
@@ -241,6 +254,9 @@ class ExperimentConfig:
         data = asdict(self)
         for k in UNHASHED_FIELDS:
             data.pop(k)
+        for k, default in DEFAULTS_UNHASHED.items():  # fields newer than stores made before
+            if data[k] == default:
+                data.pop(k)
         data["layout"] = check_layout(self.layout).to_text()
         env_id = sb3_env_id(self.layout)
         shipped = {c: hyperparams(c, env_id) for c in self.conditions if c in SB3_AGENTS}
@@ -284,6 +300,9 @@ class ExperimentConfig:
 
 # Fields that change no result, left out of the config hash.
 UNHASHED_FIELDS = ("name", "workers", "backend", "video_frames", "checkpoint_every")
+# Fields added after stores were made: left out of the hash at their default, so that those
+# stores (whose configs lack them) keep their hash.
+DEFAULTS_UNHASHED = {"gng_restart_every": 0}
 # Fields that decide which runs an experiment has, not what any run does.
 DESIGN_SIZE_FIELDS = ("n_gngs", "runs_per_gng")
 

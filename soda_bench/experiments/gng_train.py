@@ -66,18 +66,22 @@ def train_feature_map(
     config: str = "calibrated",
     seed: int = 0,
     steps: int = 500_000,
+    restart_every: int = 0,
     layout: str = "tmaze",
     out: str | Path | None = None,
     progress: bool = True,
     **overrides: Any,
 ) -> tuple[EquilibriumGNG, dict[str, Any]]:
-    """Train one GNG on a seeded random walk; return it and its statistics (and save both
-    to ``out`` when given). Warns when the walk never entered the goal region."""
+    """Train one GNG on a seeded random walk (restarted at a uniformly drawn free pose every
+    ``restart_every`` steps, if > 0: :func:`~soda_bench.agents.walk.train_gng`); return it and
+    its statistics (and save both to ``out`` when given). Warns when the walk never entered
+    the goal region."""
     # Everything is checked before the walk: a bad layout file or an unwritable --out must not
     # cost a training run. The layout's message names its file and line.
     cfg = gng_config(config, **overrides)
     seed = check_int("seed", seed, lo=0)
     steps = check_int("steps", steps, lo=1)
+    restart_every = check_int("restart_every", restart_every, lo=0, what=" (0: one walk)")
     progress = check_bool("progress", progress)
     maze = check_layout(layout)
     layout = str(layout)  # as the file's metadata records it (a Path is not JSON)
@@ -86,7 +90,9 @@ def train_feature_map(
     env = ScanEnv(MazeConfig(layout=maze), track_coverage=True)
     t0 = time.perf_counter()
     with _progress_bar(steps, f"GNG {cfg.name} seed {seed}", progress) as bar:
-        gng = train_gng(env, cfg, steps=steps, seed=seed, progress=bar.update)
+        gng = train_gng(
+            env, cfg, steps=steps, seed=seed, restart_every=restart_every, progress=bar.update
+        )
     seconds = time.perf_counter() - t0
     walk = env.coverage()
     stats = {
@@ -94,6 +100,7 @@ def train_feature_map(
         "config": asdict(cfg),
         "seed": seed,
         "steps": steps,
+        **({"restart_every": restart_every} if restart_every else {}),
         "units": gng.n_units,
         "edges": len(gng.edges()),
         "insertions": gng.insertions,

@@ -11,6 +11,7 @@ time on W workers is the larger of the total agent time over W and the longest s
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -70,10 +71,82 @@ def _episode_lengths(store: Store, condition: str) -> tuple[np.ndarray, float, f
     return sums / counts, float(np.mean(tails)), secs / steps * 1e6
 
 
-def project(
-    results: str | Path, target: ExperimentConfig, workers: tuple[int, ...] = (2, 16, 64, 240)
+# Units of a GNG trained on a 500 000-step T-maze walk (docs/agent.md, seeds 0-2): what a
+# projection takes for a GNG configuration the measured store has none of.
+TYPICAL_UNITS = {"literal": 190, "calibrated": 48}
+_TIMED_STEPS = 60_000  # primitive steps per timing of one GNG size and condition
+
+
+def _gng_units(store: Store) -> list[int]:
+    import json
+
+    known = json.loads(store.artifact("gngs.json") or "{}")
+    return [int(g["units"]) for g in known.values() if "units" in g]
+
+
+def _gng_scaling(
+    store: Store, measured: ExperimentConfig, target: ExperimentConfig, *, calibrate: bool
 ) -> dict[str, Any]:
-    """Projected wall time of ``target`` on each worker count in ``workers``."""
+    """How a step's cost changes from the measured GNGs to the target's: ``factors`` per SODA
+    condition (empty where the GNGs are alike). A step's cost grows with the GNG's units
+    (the winner search, the activations), so both sizes are timed here on the same learner:
+    the measured GNG, and one of the target's size made from it (its units resampled, with
+    noise, since only the size matters to the cost)."""
+    units = _gng_units(store)
+    out: dict[str, Any] = {
+        "measured": measured.gng_config,
+        "target": target.gng_config,
+        "measured_units": float(np.mean(units)) if units else float("nan"),
+        "factors": {},
+    }
+    same = (measured.gng_config, measured.gng_steps) == (target.gng_config, target.gng_steps)
+    soda = [c for c in target.conditions if c in ("A0", "A1")]
+    if same or not soda or not units:
+        return out
+    if not calibrate:
+        raise ConfigError(
+            f"the measured runs used {measured.gng_config} GNGs and the target uses "
+            f"{target.gng_config} ones, whose steps cost differently; project from runs with "
+            "the target's GNGs"
+        )
+    out["target_units"] = float(TYPICAL_UNITS[target.gng_config])
+    out["target_units_from"] = "typical of a 500 000-step walk, docs/agent.md"
+    from ..agents.features import FeatureMap
+    from ..bench import _agent_runner
+    from .report import _gng_prototypes
+
+    seeds = sorted(int(r["gng_seed"]) for r in store.runs())
+    W = _gng_prototypes(store, seeds[0])
+    rng = np.random.default_rng(0)
+    n = round(out["target_units"])
+    Wt = W[rng.integers(0, len(W), n)] + rng.normal(0.0, 50.0, (n, W.shape[1]))
+    Wt = np.clip(Wt, 0.0, None)
+    for condition in soda:
+        times = []
+        for proto in (W, Wt):
+            run = _agent_runner(FeatureMap(proto), condition, _TIMED_STEPS, 0, compiled=True)
+            run()  # compiled and warm
+            best = float("inf")
+            for _ in range(3):
+                t0 = time.perf_counter()
+                steps = run()
+                best = min(best, (time.perf_counter() - t0) / steps)
+            times.append(best)
+        out["factors"][condition] = times[1] / times[0]
+    return out
+
+
+def project(
+    results: str | Path,
+    target: ExperimentConfig,
+    workers: tuple[int, ...] = (2, 16, 64, 240),
+    *,
+    calibrate: bool = True,
+) -> dict[str, Any]:
+    """Projected wall time of ``target`` on each worker count in ``workers``. Where the
+    target's GNGs are of another size than the measured ones (another ``gng_config``), SODA's
+    µs per step are scaled by the cost ratio of the two sizes, measured here
+    (:func:`_gng_scaling`; ``calibrate=False`` refuses to project across GNG sizes instead)."""
     if not isinstance(results, (str, Path)) or not str(results).strip():
         raise ConfigError(f"results={shown(results)} is not allowed; use a results directory")
     if not isinstance(target, ExperimentConfig):
@@ -88,10 +161,12 @@ def project(
         )
     per_condition_runs = target.n_gngs * target.runs_per_gng
     costs = []
-    store, _ = open_results(path)
+    store, measured = open_results(path)
     with store:
+        gng = _gng_scaling(store, measured, target, calibrate=calibrate)
         for condition in target.conditions:
             profile, tail, us = _episode_lengths(store, condition)
+            us *= gng["factors"].get(condition, 1.0)
             n = target.episodes
             head = profile[: min(n, len(profile))]
             steps = float(head.sum() + tail * max(0, n - len(head)))
@@ -113,6 +188,7 @@ def project(
             }
             for c in costs
         ],
+        "gng": gng,
         "total_core_hours": total / 3600,
         "longest_run_hours": longest / 3600,
         "wall_hours": {w: max(total / w, longest) / 3600 for w in workers},
@@ -121,10 +197,19 @@ def project(
 
 def format_projection(p: dict[str, Any]) -> str:
     lines = [f"projection of preset {p['target']!r} from {p['results']}"]
+    g = p["gng"]
+    if g["factors"]:
+        lines.append(
+            f"  GNGs: measured on {g['measured']} ({g['measured_units']:.0f} units), target "
+            f"{g['target']} ({g['target_units']:.0f} units, {g['target_units_from']}); SODA's µs "
+            "per step scaled by the cost ratio of the two sizes, timed here: "
+            + ", ".join(f"{c} ×{f:.2f}" for c, f in g["factors"].items())
+        )
     for c in p["conditions"]:
+        how = "scaled" if c["condition"] in g["factors"] else "measured"
         lines.append(
             f"  {c['condition']}: {c['runs']} runs x {c['steps_per_run']:.3g} primitive steps "
-            f"at {c['us_per_step']:.2f} µs (measured) = {c['run_hours']:.2f} h a run"
+            f"at {c['us_per_step']:.2f} µs ({how}) = {c['run_hours']:.2f} h a run"
         )
     lines.append(
         f"  total {p['total_core_hours']:.1f} core-hours; longest run "

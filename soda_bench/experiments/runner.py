@@ -34,6 +34,7 @@ def gng_cache_key(cfg: ExperimentConfig, gng_seed: int) -> str:
         "layout": load_layout(cfg.layout).to_text(),
         "gng": asdict(gng_config(cfg.gng_config)),
         "steps": cfg.gng_steps,
+        **({"restart_every": cfg.gng_restart_every} if cfg.gng_restart_every else {}),
         "seed": gng_seed,
         # A new results version may train other networks from the same walk: retrain.
         "results_version": RESULTS_VERSION,
@@ -62,6 +63,7 @@ def _train_gng_job(args: tuple[str, int], report: object = None) -> bytes:
                 config=cfg.gng_config,
                 seed=seed,
                 steps=cfg.gng_steps,
+                restart_every=cfg.gng_restart_every,
                 layout=cfg.layout,
                 out=out,
                 progress=False,
