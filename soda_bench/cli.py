@@ -261,6 +261,14 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_paper(args: argparse.Namespace) -> int:
+    from .experiments.paper import write
+
+    write(args.results, args.out)
+    print(f"wrote {Path(args.out) / 'numbers.md'}, numbers.json and figures/*_typical")
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from .experiments.published import export, format_export
 
@@ -455,6 +463,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field")
     p.add_argument("--workers", type=_positive_int, nargs="+", default=[2, 16, 64, 240])
     p.set_defaults(func=cmd_project)
+
+    p = sub.add_parser(
+        "paper",
+        help="the paper's experiment point by point: every number docs/paper.md quotes",
+        description="Completion over time and at the end, A1's lead over A0 window by window, "
+        "who learned and when, the decisions and steps of learned solutions, A0 routes, GNG "
+        "sizes and walks against their runs, a typical solution (figures 6-7).",
+    )
+    p.add_argument("--results", required=True, help="a results or published directory")
+    p.add_argument("--out", required=True, help="where numbers.md, numbers.json and figures/ go")
+    p.set_defaults(func=cmd_paper)
 
     p = sub.add_parser("plot", help="figures 3-7 from a results store or published directory")
     p.add_argument("--results", required=True, help="a results or published directory")

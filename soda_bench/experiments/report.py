@@ -122,35 +122,47 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
         if (data["run_id"], data["after_episodes"]) == (best["run_id"], best["episodes_done"]):
             return data
     final = all(r["finished"] for r in runs)  # cache only what no later episode can change
+    data = replay_episode(store, cfg, best)
+    if data is not None and final:
+        store.put_artifact(LEARNED_EPISODE, json.dumps(data))
+    return data
+
+
+def replay_episode(
+    store: Store, cfg: ExperimentConfig, run: dict[str, Any]
+) -> dict[str, Any] | None:
+    """The next episode of SODA run ``run`` (a row of ``store.runs()``) from its final
+    checkpoint, recorded: its decisions (states, poses, where each began) and primitive path;
+    None if it made no decision."""
     blob = store.conn.execute(
-        "SELECT checkpoint FROM runs WHERE run_id = ?", (best["run_id"],)
+        "SELECT checkpoint FROM runs WHERE run_id = ?", (run["run_id"],)
     ).fetchone()[0]
-    gng = _gng_prototypes(store, best["gng_seed"])
+    gng = _gng_prototypes(store, run["gng_seed"])
     env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
     agent = SodaAgent(
         env,
         FeatureMap(gng),
-        condition="A1",
+        condition=run["condition"],
         sarsa=cfg.sarsa,
         options=cfg.options,
-        seed=best["run_seed"],
+        seed=run["run_seed"],
     )
     try:
         agent.load_state_dict(unpack_checkpoint(blob))
     except Exception as err:
         raise StoreError(
             store.path,
-            f"the checkpoint of run {best['run_id']} is damaged ({err}); `soda-bench check "
+            f"the checkpoint of run {run['run_id']} is damaged ({err}); `soda-bench check "
             f"--results {store.path.parent} --repair` resets the run so that it is redone",
         ) from None
     stats, trace = agent.run_episode(record=True)
     if not trace.decisions:
         return None
     first = len(trace.actions) - sum(d["tau"] for d in trace.decisions)  # an initial climb
-    data = {
-        "run_id": best["run_id"],
-        "gng_seed": best["gng_seed"],
-        "after_episodes": best["episodes_done"],
+    return {
+        "run_id": run["run_id"],
+        "gng_seed": run["gng_seed"],
+        "after_episodes": run["episodes_done"],
         "success": stats.success,
         "steps": stats.steps,
         "decisions": stats.decisions,
@@ -163,9 +175,6 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
         "path": [list(p) for p in trace.path],
         "actions": trace.actions,
     }
-    if final:
-        store.put_artifact(LEARNED_EPISODE, json.dumps(data))
-    return data
 
 
 def _gng_prototypes(store: Store, gng_seed: int) -> np.ndarray:
@@ -212,26 +221,33 @@ def plot(results: str | Path, *, out: str | Path | None = None) -> list[Path]:
             )
         ep = learned_episode(store, cfg)
         if ep is not None:
-            layout = load_layout(cfg.layout)
-            written += figures.plot_episode_on_maze(
-                layout,
-                np.array(ep["path"]),
-                np.array(ep["decision_poses"]),
-                figdir / "fig6_learned_episode",
-                title=(
-                    f"Figure 6: {ep['run_id']} after {ep['after_episodes']} episodes: "
-                    f"{ep['decisions']} decisions, {ep['steps']} primitive steps"
-                ),
-            )
-            Wg = _gng_prototypes(store, ep["gng_seed"])
-            states = ep["states"]
-            written += figures.plot_prototypes(
-                Wg[states],
-                figdir / "fig7_distinctive_states.png",
-                title="Figure 7: prototypes of the distinctive states of that episode, in order",
-                labels=[f"{k + 1}: #{s}" for k, s in enumerate(states)],
-                pdf=True,
-            )
+            written += plot_solution(store, cfg, ep, figdir)
+    return written
+
+
+def plot_solution(
+    store: Store, cfg: ExperimentConfig, ep: dict[str, Any], figdir: Path, *, suffix: str = ""
+) -> list[Path]:
+    """Figures 6 and 7 of a replayed episode (:func:`replay_episode`) under ``figdir``
+    (``fig6_learned_episode{suffix}``, ``fig7_distinctive_states{suffix}``)."""
+    written = figures.plot_episode_on_maze(
+        load_layout(cfg.layout),
+        np.array(ep["path"]),
+        np.array(ep["decision_poses"]),
+        figdir / f"fig6_learned_episode{suffix}",
+        title=(
+            f"Figure 6: {ep['run_id']} after {ep['after_episodes']} episodes: "
+            f"{ep['decisions']} decisions, {ep['steps']} primitive steps"
+        ),
+    )
+    states = ep["states"]
+    written += figures.plot_prototypes(
+        _gng_prototypes(store, ep["gng_seed"])[states],
+        figdir / f"fig7_distinctive_states{suffix}.png",
+        title="Figure 7: prototypes of the distinctive states of that episode, in order",
+        labels=[f"{k + 1}: #{s}" for k, s in enumerate(states)],
+        pdf=True,
+    )
     return written
 
 

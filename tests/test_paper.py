@@ -1,0 +1,78 @@
+"""``soda-bench paper``: the point-by-point numbers, on runs whose answers are known."""
+
+import json
+
+import numpy as np
+import pytest
+from experiment_helpers import tiny
+
+from soda_bench.experiments.paper import lead_by_window, paper_numbers, solutions, write
+from soda_bench.experiments.runner import reproduce
+from soda_bench.experiments.runs import DB_NAME
+from soda_bench.experiments.store import Store
+
+
+def _runs(patterns):
+    """run id -> (episodes, 4) arrays of success, steps, decisions, return."""
+    out = {}
+    for k, success in enumerate(patterns):
+        s = np.asarray(success, dtype=float)
+        steps = np.where(s == 1, 300 + k, 10_000)
+        decisions = np.where(s == 1, 9 + k, 100)
+        out[f"r{k}"] = np.stack([s, steps, decisions, -steps], 1)
+    return out
+
+
+def test_a1s_lead_is_checked_window_by_window():
+    n = 2500
+    late = np.r_[np.zeros(300), np.ones(n - 300)]  # learns at episode 300
+    a1 = _runs([late, late, np.r_[np.zeros(700), np.ones(n - 700)]])
+    a0 = _runs([np.zeros(n), np.zeros(n), np.r_[np.zeros(2400), np.ones(100)]])
+    lead = lead_by_window(a1, a0)
+    assert (
+        len(lead) == 20 and lead[0]["episodes"] == (1, 100) and lead[-1]["episodes"] == (1901, 2000)
+    )
+    # Windows 1-3: no A1 run completes yet; 4-7: two of three do (s.e. 0.33); then all three.
+    assert [w["above"] for w in lead[:3]] == [False] * 3
+    assert all(w["above"] for w in lead[3:])
+    assert lead[5]["A1"] == pytest.approx((2 / 3, np.std([1, 1, 0], ddof=1) / np.sqrt(3)))
+    assert lead[5]["A0"] == (0.0, 0.0)
+
+
+def test_learned_solutions_are_read_from_the_last_tenth_of_learned_runs():
+    n = 1000
+    a = np.r_[np.zeros(100), np.ones(n - 100)]
+    runs = _runs([a, a, np.zeros(n)])
+    sol = solutions(runs, {"r0": 125, "r1": 125})
+    assert sol["runs"] == 2 and sol["episodes"] == 200
+    assert sol["decisions"][0] == 9 and sol["decisions"][4] == 10
+    assert sol["steps"][2] == pytest.approx(300.5)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    cache = tmp_path_factory.mktemp("cache")
+    reproduce(tiny(), out, cache_dir=cache, progress=False, outputs=False)
+    return out
+
+
+def test_paper_numbers_of_a_store_and_the_files_they_go_to(finished, tmp_path):
+    d = paper_numbers(finished)
+    assert set(d["conditions"]) == {"A0", "A1"}
+    with Store(finished / DB_NAME) as s:
+        for cond, v in d["conditions"].items():
+            eps = [e for e in s.episodes(condition=cond)]
+            assert v["runs"] == 2 and v["episodes"] == 6
+            by_run = {}
+            for e in eps:
+                by_run.setdefault(e["run_id"], []).append(e["success"])
+            finals = [np.mean(x[-1:]) for x in by_run.values()]  # 10% of 6 episodes: the last
+            assert v["final_mean"] == pytest.approx(np.mean(finals))
+    (g,) = d["gngs"]
+    assert g["seed"] == 0 and g["units"] >= 2 and g["A1"]["runs"] == 2
+    data = write(finished, tmp_path)
+    assert json.loads((tmp_path / "numbers.json").read_text())["runs_planned"] == {"A0": 2, "A1": 2}
+    text = (tmp_path / "numbers.md").read_text()
+    assert "| A1 | 2 (2) | 6 |" in text and "## GNGs" in text
+    assert data["lead"] == []  # 6 episodes: no whole 100-episode window
