@@ -291,7 +291,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     result = check(args.results, repair=args.repair)
     print(format_check(result))
-    return 0 if result.ok or result.repaired else 1
+    return 0 if result.ok or result.repaired or result.orphans_removed else 1
 
 
 def cmd_layouts(args: argparse.Namespace) -> int:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from gymnasium.error import ResetNeeded
+
 
 class SodaBenchError(Exception):
     """Base of every error that is the user's to fix (input, files, a busy directory)."""
@@ -42,3 +44,14 @@ class RunFailed(SodaBenchError):
 
 class Interrupted(SodaBenchError):
     """Ctrl-C (SIGINT) or SIGTERM stopped an experiment; what was committed is kept."""
+
+
+class EpisodeOver(SodaBenchError, ResetNeeded):
+    """A step after the episode ended (terminated or truncated) without a reset: a learner's
+    bookkeeping bug that Gymnasium leaves undefined. Refused by every env a learner is handed,
+    so that no step is counted in an episode that is over."""
+
+
+class BudgetSpent(SodaBenchError):
+    """A learner stepped on after its run's primitive-step budget was spent and its callback
+    had told it to stop: the step is refused and the run is marked (``docs/plugins.md``)."""

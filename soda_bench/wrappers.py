@@ -29,7 +29,7 @@ from .agents.interface import GymScanEnv
 from .agents.options import OptionConfig, OptionRunner
 from .envs.config import NUM_BEAMS
 from .envs.layouts import describe
-from .errors import ConfigError
+from .errors import ConfigError, EpisodeOver
 from .protocol import NUM_ACTIONS
 
 OBSERVATIONS = ("activations", "onehot")
@@ -87,6 +87,7 @@ class SodaOptionsEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.runner = OptionRunner(GymScanEnv(env), gng, gamma=gamma, config=options)
         self.action_space = spaces.Discrete(NUM_ACTIONS)
         self.observation_space = spaces.Box(0.0, 1.0, shape=(gng.n_units,), dtype=np.float32)
+        self._ended: str | None = ""  # why no step may be taken now ("": not reset yet)
 
     def _obs(self) -> np.ndarray:
         if self.observation == "onehot":
@@ -99,6 +100,7 @@ class SodaOptionsEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         winner = self.runner.reset(seed=seed)
+        self._ended = None
         return self._obs(), {"winner": winner, "pose": self.runner.pose}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -107,7 +109,18 @@ class SodaOptionsEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise ConfigError(
                 f"action {describe(action)} is not allowed: options are the integers 0..3"
             )
+        if self._ended is not None:
+            when = (
+                "before the first reset()"
+                if self._ended == ""
+                else f"after the episode {self._ended}"
+            )
+            raise EpisodeOver(f"step() called {when}; call reset() first")
         res = self.runner.option(int(action))
+        if res.terminated:
+            self._ended = "terminated (the robot reached the goal)"
+        elif res.truncated:
+            self._ended = "was truncated (it reached its step limit)"
         info = {
             "tau": res.tau,
             "primitive_actions": res.actions,

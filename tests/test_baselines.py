@@ -56,7 +56,7 @@ def test_every_baseline_runs_a_few_hundred_steps(agent, gng_file):
         budget_steps=400 + 150 * n_envs,
         max_episode_steps=150,
         gng_path=gng_file,
-    )
+    ).episodes
     assert len(episodes) >= 1
     assert all(e["steps"] <= 150 + 600 for e in episodes)  # an option may overrun its episode
     assert {"return", "steps", "decisions", "collisions", "success"} <= set(episodes[0])
@@ -65,6 +65,8 @@ def test_every_baseline_runs_a_few_hundred_steps(agent, gng_file):
 def test_sb3_runs_are_seeded(gng_file):
     a = train_sb3("ppo", layout="corridor", seed=3, budget_steps=600, max_episode_steps=100)
     b = train_sb3("ppo", layout="corridor", seed=3, budget_steps=600, max_episode_steps=100)
+    assert a.steps_spent == b.steps_spent >= 600 and a.outcome is None
+    a, b = a.episodes, b.episodes
     strip = lambda eps: [{k: v for k, v in e.items() if k != "wall_time"} for e in eps]
     assert strip(a) == strip(b)
 
@@ -74,7 +76,9 @@ def test_sb3_runs_are_seeded(gng_file):
 def test_discrete_baselines_learn_the_short_corridor(agent):
     # Random actions reach this goal in ~32% of 400-step episodes, taking ~330 steps on average
     # (docs/baselines.md); the shortest route is 10 steps.
-    episodes = train_sb3(agent, layout="short", seed=0, budget_steps=60_000, max_episode_steps=400)
+    episodes = train_sb3(
+        agent, layout="short", seed=0, budget_steps=60_000, max_episode_steps=400
+    ).episodes
     last = episodes[-20:]
     assert np.mean([e["success"] for e in last]) >= 0.9
     assert np.mean([e["steps"] for e in last]) <= 50
@@ -97,7 +101,9 @@ def test_a_vector_env_records_the_episodes_of_every_env(monkeypatch):
     monkeypatch.setattr(
         sb3_module, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 3, "n_steps": 20}
     )
-    episodes = train_sb3("a2c", layout="short", seed=1, budget_steps=900, max_episode_steps=50)
+    episodes = train_sb3(
+        "a2c", layout="short", seed=1, budget_steps=900, max_episode_steps=50
+    ).episodes
     assert len(episodes) >= 3 * (900 // 3 // 50) - 3  # each env ends an episode every <= 50
     assert all(1 <= e["steps"] <= 50 for e in episodes)
     monkeypatch.setattr(sb3_module, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 0})

@@ -132,7 +132,7 @@ def test_plot_and_report_regenerate_from_the_store_alone(finished, tmp_path):
     assert any(p.name == "fig6_learned_episode.png" for p in written)
     table = [ln for ln in (finished / "report.md").read_text().splitlines() if ln.startswith("|")]
     again = [ln for ln in report(copy).read_text().splitlines() if ln.startswith("|")]
-    assert again == table and len(table) == 4
+    assert again == table and len(table) == 4 + 2 + 4  # headline table, then every run
     assert "Command: `soda-bench x`" in (copy / "report.md").read_text()  # kept in the store
 
 
@@ -198,18 +198,36 @@ def test_projection_extends_measured_runs_to_the_target(finished):
         project(finished / "nope", target)
 
 
-def test_projection_scales_soda_steps_to_the_targets_gng_size(finished):
+def test_projection_scales_soda_steps_to_the_targets_gng_size(finished, monkeypatch):
+    from soda_bench.experiments import projection
     from soda_bench.experiments.projection import TYPICAL_UNITS, format_projection, project
 
     target = with_overrides(PRESETS["paper-literal"], {"episodes": 20})
+    real = project(finished, target, workers=(2,))  # timed here: a ratio, whatever its size
+    assert set(real["gng"]["factors"]) == {"A0", "A1"}
+    assert all(0 < f < 1000 for f in real["gng"]["factors"].values())
+    # With a cost model in place of the timing, the scaling is exact: a step costs 1 + units.
+    sizes = []
+    monkeypatch.setattr(
+        projection,
+        "_seconds_per_step",
+        lambda W, condition: sizes.append(len(W)) or 1.0 + len(W) * (2 if condition == "A0" else 1),
+    )
     p = project(finished, target, workers=(2,))
     g = p["gng"]
     assert g["target_units"] == TYPICAL_UNITS["literal"] > 10 * g["measured_units"]
-    assert set(g["factors"]) == {"A0", "A1"}
-    assert all(f > 1.2 for f in g["factors"].values())  # a step costs more with more units
-    same = project(finished, with_overrides(target, {"gng_config": "calibrated"}), workers=(2,))
-    for c, s in zip(p["conditions"], same["conditions"]):
-        assert c["us_per_step"] != s["us_per_step"]
+    assert sorted(set(sizes)) == [round(g["measured_units"]), TYPICAL_UNITS["literal"]]
+    for c in ("A0", "A1"):
+        k = 2 if c == "A0" else 1
+        want = (1 + TYPICAL_UNITS["literal"] * k) / (1 + round(g["measured_units"]) * k)
+        assert g["factors"][c] == pytest.approx(want)
+    unscaled = project(
+        finished,
+        with_overrides(target, {"gng_steps": 3000, "gng_config": "calibrated"}),
+        workers=(2,),
+    )
+    for c, u in zip(p["conditions"], unscaled["conditions"]):
+        assert c["us_per_step"] == pytest.approx(u["us_per_step"] * g["factors"][c["condition"]])
     assert "SODA's µs per step scaled" in format_projection(p)
     with pytest.raises(ValueError, match="the measured runs used calibrated GNGs"):
         project(finished, target, workers=(2,), calibrate=False)
@@ -375,5 +393,16 @@ def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
         s.set_steps_done("dqn-g0-r0", 500_000)
         bar = _Progress(s, ["A1-g0-r0", "dqn-g0-r0"], enabled=False)
         bar.update()
-        assert bar.bar.n == bar.total == 6
+        # The work is every run's budget: the A1 run's all done, a quarter of the DQN run's.
+        assert bar.total == 2 * 2_000_000 and bar.done == 2_500_000
+        assert bar.desc == "primitive steps"
         assert "dqn-g0-r0 0.50M/2.00M steps" in bar.bar.postfix
+        s.set_steps_done("dqn-g0-r0", 1_500_000)
+        bar.update()
+        assert bar.done == 3_500_000 and "steps/s" in bar.bar.postfix
+    with Store(tmp_path / "no-budget.sqlite") as s:  # no budget: episodes, SODA's only
+        s.set_meta("config", tiny().to_json())
+        s.ensure_runs([{**base, "run_id": "A1-g0-r0", "condition": "A1", "episodes_target": 6}])
+        s.commit_batch("A1-g0-r0", episodes[:2], b"", 2)
+        bar = _Progress(s, ["A1-g0-r0"], enabled=False)
+        assert (bar.total, bar.done, bar.desc) == (6, 2, "episodes")

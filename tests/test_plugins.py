@@ -119,8 +119,9 @@ def test_a_module_that_fails_to_import_is_named(tmp_path):
 # ------------------------------------------------------------------ the protocol
 def test_the_example_learns_within_its_budget_and_is_deterministic(tmp_path, gng):
     kw = {**SHORT, "seed": 5, "budget_steps": 2000, "gng": gng}
-    a = train_plugin(EXAMPLE, **kw)
-    b = train_plugin(EXAMPLE, **kw)
+    ra, rb = train_plugin(EXAMPLE, **kw), train_plugin(EXAMPLE, **kw)
+    assert ra.outcome is None and ra.steps_spent == rb.steps_spent >= 2000
+    a, b = ra.episodes, rb.episodes
     assert a and [{**e, "wall_time": 0} for e in a] == [{**e, "wall_time": 0} for e in b]
     spent = sum(e["steps"] for e in a)
     assert spent <= 2000 and spent > 2000 - SHORT["max_episode_steps"]
@@ -185,8 +186,98 @@ def test_a_learner_that_ignores_its_callback_is_stopped(tmp_path, gng):
         """,
         name="ignores",
     )
-    with pytest.raises(ConfigError, match=r"kept stepping its env 360 primitive steps.*callback"):
-        train_plugin(f"{path}:Greedy", **SHORT, seed=0, budget_steps=300, gng=gng)
+    run = train_plugin(f"{path}:Greedy", **SHORT, seed=0, budget_steps=300, gng=gng)
+    assert run.outcome == "ignored-callback" and run.steps_spent == 360  # budget + an episode
+    assert sum(e["steps"] for e in run.episodes) == 360
+
+
+MISFITS = {
+    # never resets: steps on after its first episode's truncation
+    "noreset": (
+        """
+        def learn(self, callback):
+            self.env.reset()
+            while callback():
+                self.env.step(1)  # backwards: never the goal, so its episode is truncated
+        """,
+        "no-reset",
+        60,
+    ),
+    # never steps
+    "idle": ("def learn(self, callback):\n    pass\n", None, 0),
+    # stops after one episode
+    "early": (
+        """
+        def learn(self, callback):
+            self.env.reset()
+            done = False
+            while not done:
+                _, _, term, trunc, _ = self.env.step(1)
+                done = term or trunc
+        """,
+        None,
+        60,
+    ),
+    # catches the refusal after its callback said stop, and goes on
+    "swallows": (
+        """
+        def learn(self, callback):
+            self.env.reset()
+            while True:
+                try:
+                    callback()
+                    _, _, term, trunc, _ = self.env.step(0)
+                    if term or trunc:
+                        self.env.reset()
+                except Exception:
+                    pass
+        """,
+        "past-budget",
+        None,
+    ),
+}
+
+
+@pytest.mark.parametrize("misfit", sorted(MISFITS))
+def test_a_learner_that_breaks_the_protocol_gets_a_result_that_says_so(tmp_path, gng, misfit):
+    body, outcome, spent = MISFITS[misfit]
+    learn = textwrap.indent(textwrap.dedent(body).strip(), "    ")
+    code = f"class L:\n    def __init__(self, env, **kw):\n        self.env = env\n{learn}\n"
+    path = write_plugin(tmp_path, code, name=misfit)
+    run = train_plugin(f"{path}:L", **SHORT, seed=0, budget_steps=300, gng=gng)
+    assert run.outcome == outcome
+    if spent is not None:
+        assert run.steps_spent == spent
+    if misfit == "swallows":  # stopped at its budget: not a step more was taken
+        assert run.steps_spent == 300
+    assert run.steps_spent == sum(e["steps"] for e in run.episodes) or misfit == "swallows"
+
+
+def test_misfit_runs_are_stored_and_marked_by_compare_and_check(tmp_path, capsys):
+    from soda_bench.cli import main
+
+    plugins = []
+    for misfit in ("noreset", "idle", "early"):
+        body, _, _ = MISFITS[misfit]
+        learn = textwrap.indent(textwrap.dedent(body).strip(), "    ")
+        code = f"class L:\n    def __init__(self, env, **kw):\n        self.env = env\n{learn}\n"
+        plugins.append(f"{write_plugin(tmp_path, code, name=misfit)}:L")
+    out = tmp_path / "mixed"
+    argv = ["reproduce", "--preset", "smoke", "--out", str(out), "--quiet"]
+    argv += ["--agents", ",".join(["soda-a1", *plugins])]
+    for k, v in {**TINY, "budget_steps": 900, "max_episode_steps": 60, "episodes": 40}.items():
+        argv += ["--set", f"{k}={v}"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(["compare", "--results", str(out), "--no-plots"]) == 0
+    text = capsys.readouterr().out
+    assert "Experiment complete: all 8 runs finished." in text
+    assert "stepped after an episode had ended without a reset" in text
+    assert "spent 0 of its 900 primitive steps" in text and "finished no episode" in text
+    assert "spent 60 of its 900 primitive steps" in text
+    assert f"{plugins[1]}: no finished run with an episode: nothing to score" in text
+    assert main(["check", "--results", str(out)]) == 0
+    assert "marked" in capsys.readouterr().out
 
 
 def test_a_factory_whose_learner_has_no_learn_is_named(tmp_path, gng):
@@ -213,7 +304,9 @@ def test_options_plugins_count_primitive_steps(tmp_path, gng):
         """,
         name="opts",
     )
-    episodes = train_plugin(f"{path}:make@options", **SHORT, seed=1, budget_steps=400, gng=gng)
+    episodes = train_plugin(
+        f"{path}:make@options", **SHORT, seed=1, budget_steps=400, gng=gng
+    ).episodes
     assert episodes and all(e["steps"] > e["decisions"] for e in episodes)  # τ > 1 an option
 
 

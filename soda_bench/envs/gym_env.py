@@ -7,9 +7,9 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import error, spaces
+from gymnasium import spaces
 
-from ..errors import ConfigError
+from ..errors import ConfigError, EpisodeOver
 from .config import (
     MAX_RANGE,
     NUM_ACTIONS,
@@ -37,11 +37,16 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
 
     Reward: -1 a step, -5 for a step that collided (the robot then stays where it was in
     kinematic mode), 0 for the step that reaches the goal, which terminates the episode:
-    stepping on after that raises ``gymnasium.error.ResetNeeded`` until :meth:`reset`.
-    Registered ids truncate after 10 000 steps (``gym.make(id, max_episode_steps=-1)``, as
-    Gymnasium documents it, makes no time limit). ``info`` carries ``pose`` (x, y, heading),
-    ``collided``, ``distance_to_goal``, ``is_success``, ``time`` and the reward terms
-    ``reward_time``, ``reward_collision`` and ``reward_goal``, which sum to the reward.
+    stepping on after that raises :class:`~soda_bench.errors.EpisodeOver` (a
+    ``gymnasium.error.ResetNeeded``) until :meth:`reset`. Registered ids truncate after
+    10 000 steps (``gym.make(id, max_episode_steps=-1)``, as Gymnasium documents it, makes no
+    time limit). Gymnasium's TimeLimit truncates outside this env, so it cannot see a
+    truncation: :class:`EpisodeEnds` over ``gym.make(...)`` refuses a step after either end
+    (every env the runner hands a learner has it; registering it as an additional wrapper
+    would cost the ids their native vector env, which Gymnasium refuses to combine with one).
+    ``info`` carries ``pose`` (x, y, heading), ``collided``, ``distance_to_goal``,
+    ``is_success``, ``time`` and the reward terms ``reward_time``, ``reward_collision`` and
+    ``reward_goal``, which sum to the reward.
 
     Args:
         layout: a shipped layout name, a layout file path, a layout string, or a Layout.
@@ -167,7 +172,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         if self._terminated:
             # Stepping on would run an episode past its goal (rewards after the end): a
             # learner's bookkeeping bug that Gymnasium leaves undefined, refused here.
-            raise error.ResetNeeded(
+            raise EpisodeOver(
                 "MazeEnv.step() called after the episode terminated (the robot reached the "
                 "goal); call reset() first"
             )
@@ -197,3 +202,32 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         state = self.__dict__.copy()
         state["_renderer"] = None  # GL contexts do not pickle
         return state
+
+
+class EpisodeEnds(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Refuses a step after the episode ended, terminated or truncated, until ``reset``.
+
+    Put outermost (over Gymnasium's TimeLimit, which truncates), so that a learner that steps
+    on after a truncation gets :class:`~soda_bench.errors.EpisodeOver` instead of steps that
+    belong to no episode (Gymnasium leaves them undefined): ``EpisodeEnds(gym.make(id))``, as
+    the runner does for every env it hands a learner.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+        self._ended: str | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        self._ended = None
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self._ended is not None:
+            raise EpisodeOver(f"step() called after the episode {self._ended}; call reset() first")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated:
+            self._ended = "terminated (the robot reached the goal)"
+        elif truncated:
+            self._ended = "was truncated (it reached its step limit)"
+        return obs, reward, terminated, truncated, info

@@ -16,6 +16,7 @@ every agent counts primitive steps (τ per options step) and episode metrics the
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 from ..agents.checks import check_int, check_layout
@@ -45,12 +46,15 @@ def make_env(
     GNG file) and the control-law ``options`` are used by the options space only."""
     import gymnasium as gym
 
+    from ..envs.gym_env import EpisodeEnds
     from ..wrappers import SodaOptionsEnv
 
     kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
     if space == "continuous":
         kwargs["action_type"] = "continuous"
-    env = gym.make(sb3_env_id(layout), **kwargs)
+    # A step after an episode's end (truncation included) is refused: no learner's steps
+    # can be counted in an episode that is over.
+    env = EpisodeEnds(gym.make(sb3_env_id(layout), **kwargs))
     if space == "options":
         if gng is None:
             raise ConfigError("an agent on the options env needs a GNG (a file or FeatureMap)")
@@ -85,6 +89,29 @@ def check_run(
     if entry.space == "options" and gng is None:
         raise ConfigError(f"agent {agent!r} needs a GNG (a file or FeatureMap) for the options env")
     return checked
+
+
+# What a learner did that the protocol refuses, as stored with its run (``runs.outcome``); a
+# run with none played by the rules. (A run that spent less than its budget is told from its
+# steps, whatever the agent: ``compare`` marks it.)
+OUTCOMES = {
+    "no-reset": "stepped after an episode had ended without a reset (refused: the run ends there)",
+    "past-budget": "stepped on after its budget was spent and its callback had said stop "
+    "(refused: the run ends there)",
+    "ignored-callback": "stepped past its budget and one more episode without asking its "
+    "callback (refused: the run ends there)",
+}
+
+
+@dataclass
+class TrainedRun:
+    """What a one-batch run (SB3, plugin) did: its finished episodes (the store's episode
+    metrics), the primitive steps it spent (unfinished episodes included) and, if it broke
+    the protocol, how (an :data:`OUTCOMES` key; its episodes up to then are kept)."""
+
+    episodes: list[dict[str, Any]]
+    steps_spent: int
+    outcome: str | None = None
 
 
 def _fresh() -> dict[str, float]:

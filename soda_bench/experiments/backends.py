@@ -33,6 +33,9 @@ class Failure:
 
     summary: str
     traceback: str
+    # Whether the same run may succeed when tried again (memory, the OS, the network); any
+    # other exception is the run's own and comes back on resume.
+    transient: bool = False
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,10 @@ def _workers(n: int) -> int:
 
 def _failure(err: BaseException) -> Failure:
     summary = f"{type(err).__name__}: {err}".strip().splitlines()[0]
-    return Failure(summary, "".join(traceback.format_exception(err)))
+    transient = isinstance(err, (MemoryError, OSError)) and not isinstance(
+        err, (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError)
+    )
+    return Failure(summary, "".join(traceback.format_exception(err)), transient)
 
 
 def _worker_main(conn: Connection) -> None:

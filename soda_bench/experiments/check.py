@@ -14,10 +14,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import StoreError
-from .config import config_from_json
+from .accounting import summarise
+from .config import ExperimentConfig, config_from_json
 from .published import MANIFEST, is_published, unlisted_files
 from .published import load as load_published
 from .registry import names_only
+from .runner import plan
 from .runs import DB_NAME, gng_prototypes, unpack_checkpoint
 from .store import RESULTS_VERSION, DirectoryLock, Store
 
@@ -32,10 +34,55 @@ class CheckResult:
     episodes: int = 0
     repaired: list[str] = field(default_factory=list)
     unlisted: list[str] = field(default_factory=list)  # a published directory's stray files
+    accounting: list[str] = field(default_factory=list)  # the experiment and every agent
+    orphans: dict[str, int] = field(default_factory=dict)  # unregistered run id -> its rows
+    orphans_removed: int = 0
 
     @property
     def ok(self) -> bool:
-        return not self.problems and not self.bad_runs
+        return not self.problems and not self.bad_runs and not self.orphans
+
+
+def _renumbered(store: Store, run_id: str, n: int, lo: int, hi: int) -> str:
+    """Why a run's episode numbers are not 0..n-1, in words."""
+    if lo != 0:
+        return f"its episodes are numbered from {lo}, not 0 (renumbered?)"
+    numbers = {r[0] for r in store.conn.execute(
+        "SELECT episode FROM episodes WHERE run_id = ?", (run_id,))}  # fmt: skip
+    missing = sorted(set(range(hi + 1)) - numbers)
+    shown_missing = ", ".join(map(str, missing[:5])) + (", ..." if len(missing) > 5 else "")
+    return f"episodes {shown_missing} are missing ({n} rows numbered up to {hi})"
+
+
+def _impossible_rows(store: Store, cfg: ExperimentConfig | None) -> dict[str, str]:
+    """Per run, its first episode row whose values no episode can have."""
+    if cfg is None:
+        return {}
+    # An option may run past the episode's step limit by at most one option's steps.
+    longest = cfg.max_episode_steps + cfg.options.tf_max_steps + cfg.options.hc_max_steps
+    checks = [
+        ("steps < 1", "fewer than 1 primitive step"),
+        (f"steps > {longest}", f"more primitive steps than an episode may take ({longest})"),
+        ("decisions < 1 OR decisions > steps", "decisions not between 1 and its steps"),
+        ("collisions < 0 OR collisions > steps", "collisions not between 0 and its steps"),
+        ("success NOT IN (0, 1) OR truncated NOT IN (0, 1)", "success or truncated not 0 or 1"),
+        ("success = 1 AND truncated = 1", "both successful and truncated"),
+        ("return > 0 OR return < -6 * steps", "a return no reward can sum to (-6 x steps to 0)"),
+        ("NOT (wall_time >= 0)", "a negative or missing wall time"),
+    ]
+    out: dict[str, str] = {}
+    for where, what in checks:
+        for run_id, episode in store.conn.execute(
+            f"SELECT run_id, MIN(episode) FROM episodes WHERE {where} GROUP BY run_id"
+        ):
+            out.setdefault(run_id, f"episode {episode} has {what}")
+    for run_id, episode in store.conn.execute(
+        "SELECT e.run_id, MIN(e.episode) FROM episodes e JOIN runs r ON r.run_id = e.run_id"
+        " WHERE e.condition != r.condition OR e.gng_seed != r.gng_seed"
+        " OR e.run_seed != r.run_seed GROUP BY e.run_id"
+    ):
+        out.setdefault(run_id, f"episode {episode} names another agent, GNG or seed than its run")
+    return out
 
 
 def _check_gngs(store: Store, seeds: set[int], problems: list[str]) -> None:
@@ -109,13 +156,34 @@ def check(results: str | Path, *, repair: bool = False) -> CheckResult:
         ).fetchall()
         _check_gngs(store, {int(r[2]) for r in runs}, out.problems)
         out.runs = len(runs)
-        for run_id, _condition, _g, target, done, blob, finished in runs:
+        registered = {r[0] for r in runs}
+        orphans = {k: v[0] for k, v in counts.items() if k not in registered}
+        if orphans:
+            out.orphans = orphans
+        planned = {s.run_id: s for s in plan(cfg)} if cfg is not None else {}
+        impossible = _impossible_rows(store, cfg)
+        for run_id, condition, _g, target, done, blob, finished in runs:
             n, lo, hi = counts.get(run_id, (0, 0, -1))
             out.episodes += n
             out.finished += finished is not None
             problem = None
-            if n != done or (n and (lo != 0 or hi != n - 1)):
+            if cfg is not None and run_id not in planned:
+                what = (
+                    f"its agent {condition!r} is no agent of the config "
+                    f"({', '.join(cfg.conditions)})"
+                    if condition not in cfg.conditions
+                    else "it is not a run of the config's design"
+                )
+                out.problems.append(
+                    f"run {run_id}: {what}: not made by this experiment (another tool wrote it?)"
+                )
+                continue
+            if n and (lo != 0 or hi != n - 1):
+                problem = _renumbered(store, run_id, n, lo, hi)
+            elif n != done:
                 problem = f"{n} episode rows for {done} episodes committed"
+            elif run_id in impossible:
+                problem = impossible[run_id]
             elif finished is not None and n == 0 and target > 0:  # an SB3 run may have none
                 problem = "marked finished with no episodes"
             elif target > 0 and done > target:
@@ -131,8 +199,13 @@ def check(results: str | Path, *, repair: bool = False) -> CheckResult:
                         problem = f"its checkpoint covers {covered} episodes, the store {done}"
             if problem is not None:
                 out.bad_runs[run_id] = problem
-        if repair and out.bad_runs and not out.problems:
+        if cfg is not None:
+            acc = summarise(store, cfg)
+            out.accounting = [acc["experiment"], *acc["agents"]]
+        if repair and (out.bad_runs or out.orphans) and not out.problems:
             with store.transaction() as c:
+                for run_id in out.orphans:
+                    c.execute("DELETE FROM episodes WHERE run_id = ?", (run_id,))
                 for run_id in out.bad_runs:
                     c.execute("DELETE FROM episodes WHERE run_id = ?", (run_id,))
                     c.execute(
@@ -142,6 +215,7 @@ def check(results: str | Path, *, repair: bool = False) -> CheckResult:
                     )
                     c.execute("DELETE FROM meta WHERE key = ?", (f"steps_done:{run_id}",))
             out.repaired = sorted(out.bad_runs)
+            out.orphans_removed = sum(out.orphans.values())
     finally:
         store.close()
         if lock is not None:
@@ -155,7 +229,7 @@ def _check_published(path: Path) -> CheckResult:
     export leaves them; the next export lists them)."""
     out = CheckResult(path / MANIFEST)
     try:
-        store, _ = load_published(path)
+        store, cfg = load_published(path)
     except StoreError as err:
         out.problems.append(str(err))
         return out
@@ -164,6 +238,8 @@ def _check_published(path: Path) -> CheckResult:
             out.runs += 1
             out.finished += finished
         out.episodes = store.conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+        acc = summarise(store, cfg)
+        out.accounting = [acc["experiment"], *acc["agents"]]
     out.unlisted = unlisted_files(path)
     return out
 
@@ -173,12 +249,19 @@ def format_check(result: CheckResult) -> str:
         f"{result.path}: {result.runs} runs ({result.finished} finished), "
         f"{result.episodes} episodes"
     ]
+    lines += [f"  {line}" if not line.startswith("  ") else line for line in result.accounting]
     lines += [f"  problem: {p}" for p in result.problems]
     lines += [
         f"  not listed in the manifest (an interrupted export? the next one lists it): {f}"
         for f in result.unlisted
     ]
     lines += [f"  run {r}: {why}" for r, why in result.bad_runs.items()]
+    if result.orphans:
+        shown = ", ".join(f"{k} ({v})" for k, v in list(result.orphans.items())[:5])
+        lines.append(
+            f"  orphan episode rows: {sum(result.orphans.values())} rows of runs the store does "
+            f"not register: {shown}{', ...' if len(result.orphans) > 5 else ''}"
+        )
     if result.problems and result.path.name == MANIFEST:
         lines.append(
             "  recover: restore the files named from git (`git checkout -- PATH`), or export "
@@ -193,14 +276,24 @@ def format_check(result: CheckResult) -> str:
         lines.append("  ok: every file the manifest lists is whole")
     elif result.ok:
         lines.append("  ok: the store is whole; reproduce resumes it as it is")
-    elif result.repaired:
+    elif result.repaired or result.orphans_removed:
+        done = []
+        if result.repaired:
+            done.append(
+                f"reset {len(result.repaired)} run(s) ({', '.join(result.repaired)}); the next "
+                "reproduce redoes them from the start"
+            )
+        if result.orphans_removed:
+            done.append(f"deleted {result.orphans_removed} orphan episode rows")
+        lines.append(f"  repaired: {'; '.join(done)}")
+    else:
+        what = []
+        if result.bad_runs:
+            what.append(f"resets the {len(result.bad_runs)} run(s) above (redone by reproduce)")
+        if result.orphans:
+            what.append("deletes the orphan rows")
         lines.append(
-            f"  repaired: reset {len(result.repaired)} run(s) ({', '.join(result.repaired)}); "
-            "the next reproduce redoes them from the start"
-        )
-    elif result.bad_runs and not result.problems:
-        lines.append(
-            f"  recover: `soda-bench check --results {result.path.parent} --repair` resets "
-            f"the {len(result.bad_runs)} run(s) above; the next reproduce redoes them"
+            f"  recover: `soda-bench check --results {result.path.parent} --repair` "
+            + " and ".join(what)
         )
     return "\n".join(lines)

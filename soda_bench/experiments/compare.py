@@ -11,6 +11,7 @@ import numpy as np
 from ..agents.checks import check_layout
 from ..errors import ConfigError
 from . import figures
+from .accounting import FINISHED_ONLY, summarise
 from .learning import LEVEL, WINDOW, learned_at
 from .report import _run_series, run_scores
 from .results import open_results
@@ -55,8 +56,11 @@ def final_scores(
 
 def _gather(
     results: str | Path | Sequence[str | Path],
+    accounts: list[dict[str, Any]] | None = None,
 ) -> dict[str, tuple[dict[str, np.ndarray], list[tuple[np.ndarray, np.ndarray]]]]:
-    """Per agent: its final scores and every run's (steps, success) episode series."""
+    """Per agent with a finished run: its final scores and every such run's (steps, success)
+    episode series. ``accounts``, if given, gets each directory's accounting of every agent
+    and run (:mod:`.accounting`)."""
     dirs = [Path(results)] if isinstance(results, (str, Path)) else [Path(r) for r in results]
     if not dirs:
         raise ConfigError("compare needs at least one results directory")
@@ -80,6 +84,8 @@ def _gather(
                             f"{shown_k}{what}; compare runs held to the same maze and budget"
                         )
             gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
+            if accounts is not None:
+                accounts.append({"results": str(results_dir), **summarise(store, cfg)})
             for agent in cfg.conditions:
                 runs = run_scores(store, agent)
                 if not runs:
@@ -131,8 +137,15 @@ def compare(
     """Final-performance statistics of every agent in ``results`` (one results directory or
     several, see :func:`final_scores`); figures go to ``figures_dir`` (default: the first
     directory's ``figures/``)."""
-    gathered = _gather(results)
+    accounts: list[dict[str, Any]] = []
+    gathered = _gather(results, accounts)
     scores = {agent: s for agent, (s, _) in gathered.items()}
+    unscored = [
+        agent
+        for acc in accounts
+        for agent in dict.fromkeys(r.condition for r in acc["records"])
+        if agent not in scores
+    ]
     first = Path(results) if isinstance(results, (str, Path)) else Path(results[0])
     rows = []
     for agent, s in scores.items():
@@ -154,7 +167,7 @@ def compare(
             }
         )
     # Probability of improvement of the reference agent (SODA A1 when present) over each other.
-    ref = "A1" if "A1" in scores else next(iter(scores))
+    ref = "A1" if "A1" in scores else next(iter(scores), None)
     pairs = []
     for a, b in ((ref, other) for other in scores if other != ref):
         sa, sb = scores[a], scores[b]
@@ -175,7 +188,7 @@ def compare(
             }
         )
     written = []
-    if plots:
+    if plots and scores:
         figdir = Path(figures_dir) if figures_dir is not None else first / "figures"
         written = _plots(figdir, scores, seed)
         written += figures.plot_completion_vs_steps(  # the learning curves on one step axis
@@ -183,7 +196,13 @@ def compare(
             figdir / "compare_curves",
             window=25,
         )
-    return {"rows": rows, "pairs": pairs, "figures": [str(p) for p in written]}
+    return {
+        "rows": rows,
+        "pairs": pairs,
+        "figures": [str(p) for p in written],
+        "accounts": accounts,
+        "unscored": list(dict.fromkeys(unscored)),
+    }
 
 
 def _count(n: int, what: str) -> str:
@@ -216,7 +235,17 @@ def _pair_basis(a: str, b: str, sa: dict, sb: dict, paired: bool) -> str:
 
 def format_comparison(result: dict[str, Any]) -> str:
     w = max([12, *(len(r["agent"]) for r in result["rows"])])  # the agent column
-    lines = [
+    lines = []
+    for acc in result.get("accounts", []):
+        lines.append(f"{acc['results']}: {acc['experiment']}")
+        lines += acc["agents"]
+    if any(not r.finished for acc in result.get("accounts", []) for r in acc["records"]):
+        lines.append(FINISHED_ONLY)
+    for agent in result.get("unscored", []):
+        lines.append(f"{agent}: no finished run with an episode: nothing to score (see above)")
+    if not result["rows"]:
+        return "\n".join(lines)
+    lines += [
         "Final performance: each run's mean over its last 10% of episodes. Per agent, the IQM "
         "over its",
         "runs with two 95% percentile-bootstrap intervals (2000 resamples, seeded):",

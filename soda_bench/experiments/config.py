@@ -34,7 +34,7 @@ from ..envs.config import MAX_EPISODE_STEPS
 from ..errors import ConfigError, StoreError
 from . import registry
 from .agent_env import sb3_env_id
-from .yaml_strict import load_yaml_strict, yaml_problem
+from .yaml_strict import load_yaml_strict, read_bounded, yaml_error
 from .zoo import MAX_SB3_SEED, SB3_AGENTS, hyperparams
 
 BACKENDS = ("local", "ray")
@@ -626,7 +626,7 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
     try:
-        raw = path.read_bytes()
+        raw = read_bounded(path)
     except OSError as err:
         raise ConfigError(
             f"{path}: the config file cannot be read ({err.strerror or err})"
@@ -661,7 +661,7 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
         try:
             data = load_yaml_strict(text)
         except yaml.YAMLError as err:
-            raise ConfigError(f"{path}: not valid YAML ({yaml_problem(err)})") from None
+            raise ConfigError(yaml_error(path, err)) from None
         except RecursionError:
             raise ConfigError(f"{path}: not valid YAML (nested too deeply)") from None
         if data is None:

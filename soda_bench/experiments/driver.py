@@ -38,30 +38,61 @@ Backend = LocalBackend | RayBackend
 
 
 class _Progress:
-    """Overall and per-run progress with episodes/s and the time left, from the store."""
+    """Overall and per-run progress with its rate and the time left, from the store.
+
+    The work counted is every run's whole share: with a step budget, primitive steps (each
+    run's budget; SB3 and plugin runs publish their steps while they train, SODA runs commit
+    theirs with each batch), else episodes. So the bar and its ETA cover the whole experiment
+    from the start, the runs that commit only when they end included.
+    """
 
     def __init__(self, store: Store, run_ids: list[str], enabled: bool) -> None:
         from tqdm.auto import tqdm
 
         self.store, self.run_ids = store, set(run_ids)
-        rows = store.progress()
-        self.total = sum(t for _, _, t, _ in rows)  # SB3 runs (target 0) count when they end
-        self.start_done = sum(_done(d, t, f) for _, d, t, f in rows)
-        self.t0 = time.perf_counter()
         cfg = store.config_json() or {}
         self.budget = int(cfg.get("budget_steps", 0))
+        rows = store.progress()
+        if self.budget:
+            # Steps committed before the store recorded them: a SODA run's episodes.
+            self._base = dict(
+                store.conn.execute(
+                    "SELECT run_id, SUM(steps) FROM episodes GROUP BY run_id"
+                ).fetchall()
+            )
+            self.total = self.budget * len(rows)
+        else:
+            self.total = sum(t for _, _, t, _ in rows)
+        self.start_done = self.done = self._work()
+        self.t0 = time.perf_counter()
+        self.desc = "primitive steps" if self.budget else "episodes"
         self.bar = tqdm(
             total=self.total,
             initial=self.start_done,
-            unit="ep",
+            unit="step" if self.budget else "ep",
+            unit_scale=bool(self.budget),
             disable=not enabled,
-            desc="episodes",
+            desc=self.desc,
             dynamic_ncols=True,
         )
 
+    def _work(self) -> int:
+        if not self.budget:
+            return sum(_done(d, t, f) for _, d, t, f in self.store.progress())
+        done = 0
+        spent = self.store.conn.execute("SELECT run_id, steps_spent, finished FROM runs")
+        for run_id, steps, finished in spent:
+            if finished is not None:
+                done += self.budget  # ended by its budget (or early: its share is done)
+                continue
+            steps = steps if steps is not None else self._base.get(run_id, 0)
+            running = self.store.steps_done(run_id)  # an SB3 or plugin run in flight
+            done += min(self.budget, max(int(steps or 0), running or 0))
+        return done
+
     def update(self) -> None:
         rows = self.store.progress()
-        done = sum(_done(d, t, f) for _, d, t, f in rows)
+        done = self.done = self._work()
         self.bar.update(done - self.bar.n)
         running = [
             f"{r} {d}/{t}" for r, d, t, f in rows if r in self.run_ids and not f and 0 < d < t
@@ -73,8 +104,9 @@ class _Progress:
                     running.append(f"{r} {steps / 1e6:.2f}M/{self.budget / 1e6:.2f}M steps")
         rate = (done - self.start_done) / max(time.perf_counter() - self.t0, 1e-9)
         left = (self.total - done) / rate if rate > 0 else float("inf")
+        speed = f"{rate:,.0f} steps/s" if self.budget else f"{rate:.1f} ep/s"
         self.bar.set_postfix_str(
-            f"{rate:.1f} ep/s, ~{_fmt_time(left)} left | "
+            f"{speed}, ~{_fmt_time(left)} left | "
             + " ".join(running[:4])
             + (" ..." if len(running) > 4 else "")
         )
@@ -144,7 +176,14 @@ def _failed(what: str, ev: Event, logs: Path | None) -> RunFailed:
     cause = ev.value
     summary = cause.summary if isinstance(cause, Failure) else str(cause)
     where = _log_failure(logs, what, cause)
-    return RunFailed(f"{what} failed: {summary}{where}; run the same command to resume")
+    if ev.kind == "died" or (isinstance(cause, Failure) and cause.transient):
+        advice = "run the same command to resume (what was committed is kept)"
+    else:  # the run's own error: resuming replays it
+        advice = (
+            "it will fail the same way when resumed: fix its cause, then run the same command "
+            "(what was committed is kept)"
+        )
+    return RunFailed(f"{what} failed: {summary}{where}; {advice}")
 
 
 def run_jobs(
@@ -234,6 +273,8 @@ def run_batches(
                         result.checkpoint,
                         result.episodes_done,
                         finished=result.finished,
+                        steps_spent=result.steps_spent,
+                        outcome=result.outcome,
                     )
                     cost["commit_seconds"] += time.perf_counter() - t
                     cost["batches"] += 1

@@ -111,8 +111,6 @@ def _gng_scaling(
         )
     out["target_units"] = float(TYPICAL_UNITS[target.gng_config])
     out["target_units_from"] = "typical of a 500 000-step walk, docs/agent.md"
-    from ..agents.features import FeatureMap
-    from ..bench import _agent_runner
     from .report import _gng_prototypes
 
     seeds = sorted(int(r["gng_seed"]) for r in store.runs())
@@ -122,18 +120,26 @@ def _gng_scaling(
     Wt = W[rng.integers(0, len(W), n)] + rng.normal(0.0, 50.0, (n, W.shape[1]))
     Wt = np.clip(Wt, 0.0, None)
     for condition in soda:
-        times = []
-        for proto in (W, Wt):
-            run = _agent_runner(FeatureMap(proto), condition, _TIMED_STEPS, 0, compiled=True)
-            run()  # compiled and warm
-            best = float("inf")
-            for _ in range(3):
-                t0 = time.perf_counter()
-                steps = run()
-                best = min(best, (time.perf_counter() - t0) / steps)
-            times.append(best)
-        out["factors"][condition] = times[1] / times[0]
+        out["factors"][condition] = _seconds_per_step(Wt, condition) / _seconds_per_step(
+            W, condition
+        )
     return out
+
+
+def _seconds_per_step(prototypes: np.ndarray, condition: str) -> float:
+    """A fresh SODA learner's seconds per primitive step on a GNG of these prototypes (the
+    best of three timings, after a warm-up)."""
+    from ..agents.features import FeatureMap
+    from ..bench import _agent_runner
+
+    run = _agent_runner(FeatureMap(prototypes), condition, _TIMED_STEPS, 0, compiled=True)
+    run()  # compiled and warm
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        steps = run()
+        best = min(best, (time.perf_counter() - t0) / steps)
+    return best
 
 
 def project(

@@ -429,6 +429,10 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
                 "run_seed": r["run_seed"],
                 "episodes": len(rows),
                 "primitive_steps": sum(int(x[6]) for x in rows),
+                # All it spent, unfinished episodes included (None: a store older than the
+                # record, for a run whose episodes do not tell it: SB3's and plugins').
+                "steps_spent": _steps_spent(r, rows),
+                "outcome": r.get("outcome"),
                 "successes": sum(int(x[9]) for x in rows),
                 "agent_seconds": round(sum(float(x[11]) for x in rows), 3),
                 "started": _iso(r["started"]),
@@ -474,6 +478,14 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
             p.stat().st_size for p in to.rglob("*") if p.is_file() and p.name != DirectoryLock.NAME
         )
     return out
+
+
+def _steps_spent(run: dict[str, Any], rows: list[tuple[Any, ...]]) -> int | None:
+    if run.get("steps_spent") is not None:
+        return int(run["steps_spent"])
+    if run["episodes_target"] > 0:  # a SODA run: its episodes are all it played
+        return sum(int(x[6]) for x in rows)
+    return None
 
 
 def _float(text: str | None) -> float | None:
@@ -620,13 +632,15 @@ def _insert_runs(
                 f"run {run_id}'s checkpoint",
             )
         c.execute(
-            "UPDATE runs SET episodes_done = ?, checkpoint = ?, started = ?, finished = ?"
-            " WHERE run_id = ?",
+            "UPDATE runs SET episodes_done = ?, checkpoint = ?, started = ?, finished = ?,"
+            " steps_spent = ?, outcome = ? WHERE run_id = ?",
             (
                 entry["episodes"],
                 ckpt,
                 _epoch(entry.get("started")),
                 _epoch(entry.get("finished")) or 0.0,
+                entry.get("steps_spent"),
+                entry.get("outcome"),
                 run_id,
             ),
         )
@@ -729,15 +743,15 @@ def import_runs(source: str | Path, store: Store, cfg: ExperimentConfig) -> list
                     f"({', '.join('?' * len(EPISODE_COLUMNS))})",
                     rows,
                 )
-                done, ckpt, started, finished = pub.conn.execute(
-                    "SELECT episodes_done, checkpoint, started, finished FROM runs"
-                    " WHERE run_id = ?",
+                state = pub.conn.execute(
+                    "SELECT episodes_done, checkpoint, started, finished, steps_spent, outcome"
+                    " FROM runs WHERE run_id = ?",
                     (run_id,),
                 ).fetchone()
                 c.execute(
-                    "UPDATE runs SET episodes_done = ?, checkpoint = ?, started = ?, finished = ?"
-                    " WHERE run_id = ?",
-                    (done, ckpt, started, finished, run_id),
+                    "UPDATE runs SET episodes_done = ?, checkpoint = ?, started = ?, finished = ?,"
+                    " steps_spent = ?, outcome = ? WHERE run_id = ?",
+                    (*state, run_id),
                 )
                 imported.append(run_id)
     return imported

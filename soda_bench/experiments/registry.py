@@ -42,7 +42,7 @@ from typing import Any
 from ..agents.checks import shown
 from ..agents.soda import CONDITIONS
 from ..errors import ConfigError
-from .zoo import SB3_AGENTS, check_schedules, sb3_parameters
+from .zoo import SB3_AGENTS, check_schedules, read_policy_kwargs, sb3_parameters
 
 ENTRY_POINT_GROUP = "soda_bench.agents"
 SPACES = ("discrete", "continuous", "options")
@@ -170,7 +170,7 @@ def _resolve_imported(name: str) -> AgentEntry:
             raise ConfigError(f"unknown agent {name!r}; use one of: {known_names()}")
         try:
             obj = eps[where].load()
-        except Exception as err:
+        except IMPORT_FAILURES as err:
             raise ConfigError(
                 f"agent {name!r}: loading the {ENTRY_POINT_GROUP} entry point "
                 f"{eps[where].value!r} failed ({_one_line(err)})"
@@ -179,6 +179,12 @@ def _resolve_imported(name: str) -> AgentEntry:
         return AgentEntry(name, "sb3", space, obj, imported=True)
     check_factory(name, obj)
     return AgentEntry(name, "plugin", space, obj, imported=True)
+
+
+# What an agent's module may raise while it is imported, all of it reported as the agent's
+# failure in one line: a module that calls sys.exit() (or raises KeyboardInterrupt) must not
+# end soda-bench without a word.
+IMPORT_FAILURES = (Exception, SystemExit, KeyboardInterrupt)
 
 
 def _entry_points() -> list[Any]:
@@ -203,7 +209,7 @@ def _import_object(name: str, where: str) -> Any:
                 "PYTHONPATH, wherever runs are played?)"
             ) from None
         raise ConfigError(f"agent {name!r}: importing {module_name!r} failed ({err})") from None
-    except Exception as err:
+    except IMPORT_FAILURES as err:
         raise ConfigError(
             f"agent {name!r}: importing {module_name!r} failed ({_one_line(err)})"
         ) from None
@@ -271,7 +277,9 @@ def check_hyperparams(entry: AgentEntry, params: Any) -> dict[str, Any]:
             "hyperparameter names to values"
         )
     if entry.kind == "sb3":
+        params = dict(params)
         check_schedules(params, where=f"hyperparams[{entry.name!r}]")
+        read_policy_kwargs(params, where=f"hyperparams[{entry.name!r}]")
     if entry.target is None:  # unloaded: checked where the agent is imported to run
         return dict(params)
     if entry.kind == "sb3":

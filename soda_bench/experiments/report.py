@@ -17,20 +17,25 @@ from ..envs.layouts import load_layout
 from ..envs.scan_env import ScanEnv
 from ..errors import StoreError
 from . import figures
+from .accounting import FINISHED_ONLY, summarise
 from .config import ExperimentConfig
 from .results import open_results
 from .runs import gng_prototypes, unpack_checkpoint
 from .store import LEARNED_EPISODE, Store
 
+# Statistics are of finished runs only: a run still going would show its early episodes as
+# its result (what the others are is said by .accounting).
+FINISHED = "run_id IN (SELECT run_id FROM runs WHERE finished IS NOT NULL)"
+
 
 def curves(store: Store, cfg: ExperimentConfig) -> dict[str, dict[str, np.ndarray]]:
-    """Per condition: runs x episodes arrays of return, steps, decisions, success (complete
-    episodes only; runs cut to the shortest so that the arrays are rectangular)."""
+    """Per condition: runs x episodes arrays of return, steps, decisions, success (finished
+    runs only; runs cut to the shortest so that the arrays are rectangular)."""
     out: dict[str, dict[str, np.ndarray]] = {}
     for cond in cfg.conditions:
         cur = store.conn.execute(
             "SELECT run_id, return, steps, decisions, success FROM episodes"
-            " WHERE condition = ? ORDER BY run_id, episode",
+            f" WHERE condition = ? AND {FINISHED} ORDER BY run_id, episode",
             (cond,),
         )
         rows = cur.fetchall()
@@ -64,7 +69,8 @@ def _episodes_by_run(store: Store, condition: str, columns: str) -> dict[str, np
     """Per run of ``condition``, in episode order: an (episodes, k) array of ``columns``."""
     by_run: dict[str, list[tuple[float, ...]]] = {}
     for run_id, *values in store.conn.execute(
-        f"SELECT run_id, {columns} FROM episodes WHERE condition = ? ORDER BY run_id, episode",
+        f"SELECT run_id, {columns} FROM episodes WHERE condition = ? AND {FINISHED}"
+        " ORDER BY run_id, episode",
         (condition,),
     ):
         by_run.setdefault(run_id, []).append(tuple(values))
@@ -295,6 +301,18 @@ def summary(results: str | Path) -> dict[str, Any]:
                 "best_successful_steps": int(ok) if ok is not None else None,
                 "primitive_steps_total": int(per_run["steps"].sum()),
             }
+        acc = summarise(store, cfg)
+        out["experiment"], out["accounting"] = acc["experiment"], acc["agents"]
+        out["runs"] = [
+            {
+                "run_id": r.run_id,
+                "status": r.status,
+                "episodes": r.episodes,
+                "steps_spent": r.steps_spent,
+                "marks": r.marks(),
+            }
+            for r in acc["records"]
+        ]
         out["learned_a1_episode"] = learned_episode(store, cfg)
         wall = store.conn.execute("SELECT SUM(wall_time), SUM(steps) FROM episodes").fetchone()
         out["agent_seconds"], out["primitive_steps"] = float(wall[0] or 0), int(wall[1] or 0)
@@ -349,6 +367,13 @@ def _route_steps(waypoints: list[tuple[float, float]]) -> int:
     return steps
 
 
+def _run_row(r: dict[str, Any]) -> str:
+    spent = "—" if r["steps_spent"] is None else f"{r['steps_spent']:,}"
+    return (
+        f"| {r['run_id']} | {r['status']} | {r['episodes']} | {spent} | {'; '.join(r['marks'])} |"
+    )
+
+
 def report(
     results: str | Path, *, command: str | None = None, out: str | Path | None = None
 ) -> Path:
@@ -369,6 +394,11 @@ def report(
         f"in `{cfg['layout']}`; at most {cfg['max_episode_steps']} steps an episode; "
         f"seed {cfg['seed']}; Sarsa λ={cfg['sarsa']['lam']}, α={cfg['sarsa']['alpha']}, "
         f"γ={cfg['sarsa']['gamma']}.",
+        "",
+        f"**{s['experiment']}**"
+        + ("" if s["experiment"].startswith("Experiment complete") else f" {FINISHED_ONLY}"),
+        "",
+        *(f"- {line.strip()}" for line in s["accounting"]),
         "",
         "## Headline numbers",
         "",
@@ -464,6 +494,14 @@ def report(
             lines += [f"![{caption}](figures/{name})", ""]
     if (where / "learned_a1.mp4").is_file():
         lines += ["Video of the learned A1 episode: `learned_a1.mp4`.", ""]
+    lines += [
+        "## Every run",
+        "",
+        "| run | status | episodes | primitive steps spent | marked |",
+        "|---|---|---:|---:|---|",
+        *(_run_row(r) for r in s["runs"]),
+        "",
+    ]
     path = where / "report.md"
     atomic.write_text(path, "\n".join(lines))
     atomic.write_text(where / "summary.json", json.dumps(s, indent=2, default=str))

@@ -160,6 +160,10 @@ def reproduce(
     def one_batch(condition: str) -> bool:
         return resolve(condition).one_batch
 
+    if any(resolve(c).kind == "sb3" for c in cfg.conditions):
+        from .sb3 import preflight
+
+        preflight(cfg)  # a setting SB3 refuses fails here, not in a worker after GNG training
     if source is not None:  # before anything is written: a refused source leaves no store
         from .published import check_compatible, read_manifest
 

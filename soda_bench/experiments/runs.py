@@ -64,6 +64,8 @@ class BatchResult:
     checkpoint: bytes
     episodes_done: int
     finished: bool
+    steps_spent: int = 0  # primitive steps the run has spent so far (all its batches)
+    outcome: str | None = None  # how a one-batch run broke the protocol (agent_env.OUTCOMES)
 
 
 def pack_checkpoint(agent: SodaAgent) -> bytes:
@@ -186,7 +188,9 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
         _AGENTS[spec.run_id] = (agent, checkpoint)
         while len(_AGENTS) > _KEEP_AGENTS:
             _AGENTS.popitem(last=False)
-    return BatchResult(spec.run_id, rows, checkpoint, agent.episodes_done, last)
+    return BatchResult(
+        spec.run_id, rows, checkpoint, agent.episodes_done, last, steps_spent=agent.steps_done
+    )
 
 
 def _train_one_batch(batch: Batch, report: Callable[[int], None] | None) -> BatchResult:
@@ -206,11 +210,11 @@ def _train_one_batch(batch: Batch, report: Callable[[int], None] | None) -> Batc
     if resolve(spec.condition).kind == "sb3":
         from .sb3 import train_sb3
 
-        episodes = train_sb3(spec.condition, gng_path=gng, **kwargs)
+        trained = train_sb3(spec.condition, gng_path=gng, **kwargs)
     else:
         from .plugins import train_plugin
 
-        episodes = train_plugin(spec.condition, gng=gng, **kwargs)
+        trained = train_plugin(spec.condition, gng=gng, **kwargs)
     rows = [
         _episode_row(
             spec,
@@ -223,9 +227,17 @@ def _train_one_batch(batch: Batch, report: Callable[[int], None] | None) -> Batc
             e["truncated"],
             e["wall_time"],
         )
-        for i, e in enumerate(episodes)
+        for i, e in enumerate(trained.episodes)
     ]
-    return BatchResult(spec.run_id, rows, b"", len(rows), True)
+    return BatchResult(
+        spec.run_id,
+        rows,
+        b"",
+        len(rows),
+        True,
+        steps_spent=trained.steps_spent,
+        outcome=trained.outcome,
+    )
 
 
 def gng_prototypes(blob: bytes, *, name: str, store_path: str | Path) -> np.ndarray:

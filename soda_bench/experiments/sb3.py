@@ -15,8 +15,9 @@ from typing import Any
 
 from ..agents.checks import check_int
 from ..errors import ConfigError
-from .agent_env import EpisodeTally, check_run, make_env, sb3_env_id
+from .agent_env import EpisodeTally, TrainedRun, check_run, make_env, sb3_env_id
 from .registry import check_hyperparams as check_imported
+from .registry import resolve
 from .zoo import MAX_ENVS, SB3_AGENTS, check_hyperparams, hyperparams, with_schedules
 
 REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
@@ -65,40 +66,26 @@ def _callback_class() -> Any:
     return EpisodeRecorder
 
 
-def train_sb3(
+def build_model(
     agent: str,
     *,
     layout: str,
     seed: int,
-    budget_steps: int,
     max_episode_steps: int,
-    gng_path: Any = None,
+    gng: Any = None,
     options: Any = None,
     gamma: float = 1.0,
     hyperparameters: dict[str, Any] | None = None,
-    report: Any = None,
-) -> list[dict[str, Any]]:
-    """Train one SB3 agent (a shipped baseline's name, or an SB3 class's import path, see
-    :mod:`.registry`); return its finished episodes (dicts of the episode metrics).
-
-    ``gng_path`` (a file or a FeatureMap) is needed on the options env; ``hyperparameters``
-    are an imported class's (the shipped baselines' come from ``baselines/``); ``report``, if
-    given, is called now and then with the primitive steps trained so far."""
-    from .sb3_vec import make_sb3_vec_env, supports_native  # imports SB3
-
-    entry, seed, budget_steps, max_episode_steps = check_run(
-        agent,
-        "sb3",
-        layout=layout,
-        seed=seed,
-        budget_steps=budget_steps,
-        max_episode_steps=max_episode_steps,
-        gng=gng_path,
-    )
-
+) -> tuple[Any, Any]:
+    """The SB3 model of ``agent`` on its env (a vector env where it has ``n_envs``), and the
+    env: what a run trains, and what :func:`preflight` builds before anything runs. A
+    setting the algorithm refuses is a ConfigError naming the agent."""
     import stable_baselines3 as sb3
     import torch
 
+    from .sb3_vec import make_sb3_vec_env, supports_native  # imports SB3
+
+    entry = resolve(agent)
     torch.set_num_threads(1)  # as fast as two threads here, and runs side by side instead
     if entry.imported:
         model_class = entry.target
@@ -118,7 +105,7 @@ def train_sb3(
             entry.space,
             layout=layout,
             max_episode_steps=max_episode_steps,
-            gng=gng_path,
+            gng=gng,
             options=options,
             gamma=gamma,
         )
@@ -136,14 +123,82 @@ def train_sb3(
         model = model_class(
             policy, env, seed=seed, device="cpu", verbose=0, **with_schedules(params)
         )
-    except (AssertionError, TypeError, ValueError) as err:  # SB3's checks of env and settings
+    except Exception as err:  # SB3's checks of env and settings: AssertionErrors, mostly
         env.close()
         raise ConfigError(
             f"agent {agent!r}: {model_class.__name__} cannot be built on the {entry.space} env "
-            f"with these hyperparameters ({type(err).__name__}: {str(err).strip()[:200]})"
-        ) from err
+            f"with these hyperparameters ({type(err).__name__}: "
+            f"{' '.join(str(err).split())[:200]})"
+        ) from None
+    return model, env
+
+
+def preflight(cfg: Any) -> None:
+    """Build every SB3 agent of experiment ``cfg`` once, on its env with a stand-in GNG, so
+    that a setting the algorithm refuses (a learning rate of "abc", n_steps 0, a CNN policy
+    on scans) is a ConfigError before any GNG is trained or run is started."""
+    import numpy as np
+
+    from ..agents.features import FeatureMap
+
+    stand_in = FeatureMap(np.random.default_rng(0).uniform(200.0, 4000.0, (4, 180)))
+    for agent in cfg.conditions:
+        if resolve(agent).kind != "sb3":
+            continue
+        _, env = build_model(
+            agent,
+            layout=cfg.layout,
+            seed=0,
+            max_episode_steps=cfg.max_episode_steps,
+            gng=stand_in,
+            options=cfg.options,
+            gamma=cfg.sarsa.gamma,
+            hyperparameters=cfg.hyperparams.get(agent),
+        )
+        env.close()
+
+
+def train_sb3(
+    agent: str,
+    *,
+    layout: str,
+    seed: int,
+    budget_steps: int,
+    max_episode_steps: int,
+    gng_path: Any = None,
+    options: Any = None,
+    gamma: float = 1.0,
+    hyperparameters: dict[str, Any] | None = None,
+    report: Any = None,
+) -> TrainedRun:
+    """Train one SB3 agent (a shipped baseline's name, or an SB3 class's import path, see
+    :mod:`.registry`); return its finished episodes (dicts of the episode metrics) and the
+    primitive steps it spent.
+
+    ``gng_path`` (a file or a FeatureMap) is needed on the options env; ``hyperparameters``
+    are an imported class's (the shipped baselines' come from ``baselines/``); ``report``, if
+    given, is called now and then with the primitive steps trained so far."""
+    _, seed, budget_steps, max_episode_steps = check_run(
+        agent,
+        "sb3",
+        layout=layout,
+        seed=seed,
+        budget_steps=budget_steps,
+        max_episode_steps=max_episode_steps,
+        gng=gng_path,
+    )
+    model, env = build_model(
+        agent,
+        layout=layout,
+        seed=seed,
+        max_episode_steps=max_episode_steps,
+        gng=gng_path,
+        options=options,
+        gamma=gamma,
+        hyperparameters=hyperparameters,
+    )
     recorder = _callback_class()(budget_steps, report)
     # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.
     model.learn(total_timesteps=budget_steps, callback=recorder)
     env.close()
-    return recorder.episodes
+    return TrainedRun(recorder.episodes, recorder.steps_total)

@@ -43,7 +43,9 @@ CREATE TABLE IF NOT EXISTS runs (
     package_version TEXT NOT NULL,
     checkpoint BLOB,
     started REAL,
-    finished REAL
+    finished REAL,
+    steps_spent INTEGER,
+    outcome TEXT
 );
 CREATE TABLE IF NOT EXISTS episodes (
     run_id TEXT NOT NULL REFERENCES runs(run_id),
@@ -70,6 +72,10 @@ CREATE TABLE IF NOT EXISTS artifacts (
 # rather than resumed into a mix. 2: the compiled kinematic world (analytic caster, lattice
 # sums in a fixed order) and the learner's counter-based tie-breaking stream.
 RESULTS_VERSION = 2
+
+# Columns of the runs table newer than its first stores (added to those when they are
+# written again): the primitive steps a run spent, and how it broke the protocol, if it did.
+NEW_RUN_COLUMNS = {"steps_spent": "INTEGER", "outcome": "TEXT"}
 
 LEARNED_EPISODE = "learned_a1_episode.json"  # artifact: the replayed learned A1 episode
 
@@ -180,6 +186,7 @@ class Store:
                 self.conn.execute("PRAGMA journal_mode=WAL")
                 self.conn.execute("PRAGMA synchronous=NORMAL")
                 self.conn.executescript(SCHEMA)
+                self._add_columns()
             else:
                 self.conn.execute("SELECT count(*) FROM sqlite_master")  # a header check
                 tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master")}
@@ -193,6 +200,17 @@ class Store:
         except BaseException:
             raw.close()
             raise
+
+    def _add_columns(self) -> None:
+        """Columns of the runs table that stores made before them lack (NULL there: readers
+        then count a SODA run's steps from its episodes)."""
+        have = {r[1] for r in self.conn.execute("PRAGMA table_info(runs)")}
+        for name, typ in NEW_RUN_COLUMNS.items():
+            if name not in have:
+                self.conn.execute(f"ALTER TABLE runs ADD COLUMN {name} {typ}")
+
+    def run_columns(self) -> set[str]:
+        return {r[1] for r in self.conn.execute("PRAGMA table_info(runs)")}
 
     @classmethod
     def in_memory(cls, label: str | Path) -> Store:
@@ -282,9 +300,12 @@ class Store:
         episodes_done: int,
         *,
         finished: bool = False,
+        steps_spent: int | None = None,
+        outcome: str | None = None,
     ) -> None:
-        """Episode rows, the checkpoint after them and the new count, atomically. The batch
-        must continue the run where the store has it (``episodes_done - len(episodes)``)."""
+        """Episode rows, the checkpoint after them and the new count (and the run's steps so
+        far and outcome), atomically. The batch must continue the run where the store has it
+        (``episodes_done - len(episodes)``)."""
         with self.transaction() as c:
             c.executemany(
                 f"INSERT INTO episodes ({', '.join(EPISODE_COLUMNS)}) VALUES "
@@ -293,13 +314,15 @@ class Store:
             )
             updated = c.execute(
                 "UPDATE runs SET episodes_done = ?, checkpoint = ?,"
-                " started = COALESCE(started, ?), finished = ?"
+                " started = COALESCE(started, ?), finished = ?, steps_spent = ?, outcome = ?"
                 " WHERE run_id = ? AND episodes_done = ? AND finished IS NULL",
                 (
                     episodes_done,
                     checkpoint,
                     time.time(),
                     time.time() if finished else None,
+                    steps_spent,
+                    outcome,
                     run_id,
                     episodes_done - len(episodes),
                 ),
@@ -322,13 +345,21 @@ class Store:
         ]
 
     def runs(self) -> list[dict[str, Any]]:
+        """Every run's row (``steps_spent`` and ``outcome`` None where an older store lacks
+        them)."""
+        new = [c for c in NEW_RUN_COLUMNS if c in self.run_columns()]
         cur = self.conn.execute(
             "SELECT run_id, condition, gng_seed, run_index, run_seed, episodes_target,"
-            " episodes_done, config_hash, package_version, started, finished FROM runs"
-            " ORDER BY condition, gng_seed, run_index"
+            " episodes_done, config_hash, package_version, started, finished"
+            + "".join(f", {c}" for c in new)
+            + " FROM runs ORDER BY condition, gng_seed, run_index"
         )
         names = [d[0] for d in cur.description]
-        return [dict(zip(names, r, strict=True)) for r in cur]
+        rows = [dict(zip(names, r, strict=True)) for r in cur]
+        for r in rows:
+            for c in NEW_RUN_COLUMNS:
+                r.setdefault(c, None)
+        return rows
 
     def episodes(self, *, condition: str | None = None) -> list[dict[str, Any]]:
         sql = f"SELECT {', '.join(EPISODE_COLUMNS)} FROM episodes"

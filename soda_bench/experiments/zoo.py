@@ -11,7 +11,7 @@ from typing import Any
 
 from ..agents.checks import check_int
 from ..errors import ConfigError, StoreError
-from .yaml_strict import load_yaml_strict, yaml_problem
+from .yaml_strict import load_yaml_strict, read_bounded, yaml_error
 
 MAX_ENVS = 1024  # n_envs of a hyperparameter entry: environments stepped side by side
 # SB3 and plugin agents' run seeds: SB3 seeds numpy's legacy global generator, which takes 32 bits
@@ -80,7 +80,7 @@ def zoo_entry(
     """
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = read_bounded(path).decode("utf-8")
     except OSError as err:
         if shipped:
             raise StoreError(path, f"cannot be read ({err.strerror or err})") from None
@@ -92,7 +92,7 @@ def zoo_entry(
     try:
         table = load_yaml_strict(text) or {}
     except Exception as err:  # yaml.YAMLError, or RecursionError for absurd nesting
-        raise ConfigError(f"{path}: not valid YAML ({yaml_problem(err)})") from None
+        raise ConfigError(yaml_error(path, err)) from None
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of env ids to entries")
     key = _entry_key(table, env_id, space)
@@ -115,7 +115,61 @@ def zoo_entry(
             "training length; soda-bench runs train for the experiment's budget_steps)"
         )
     check_schedules(entry, where=f"{path}: entry {key!r}")
+    read_policy_kwargs(entry, where=f"{path}: entry {key!r}")
     return entry
+
+
+def read_policy_kwargs(params: dict[str, Any], *, where: str) -> None:
+    """``policy_kwargs`` in place as a mapping: the zoo's string form (``"dict(net_arch=[64,
+    64])"``, which the zoo runs through ``eval``) is read without running it, literals only;
+    anything else is refused naming the mapping form."""
+    value = params.get("policy_kwargs")
+    if value is None or isinstance(value, dict):
+        return
+    if isinstance(value, str):
+        import ast
+
+        try:
+            params["policy_kwargs"] = _literal(ast.parse(value.strip(), mode="eval").body)
+            if isinstance(params["policy_kwargs"], dict):
+                return
+        except (SyntaxError, ValueError, RecursionError):
+            pass
+    raise ConfigError(
+        f"{where}: policy_kwargs={value!r} is not allowed: give a mapping of literal values, "
+        'e.g. policy_kwargs: {net_arch: [64, 64]} (or the zoo\'s "dict(net_arch=[64, 64])"); '
+        "values that name code (activation_fn=nn.ReLU) cannot be read without running it"
+    )
+
+
+def _literal(node: Any) -> Any:
+    """A literal Python expression's value: numbers, strings, booleans, None, lists, tuples
+    (as lists) and mappings, written ``{...}`` or ``dict(key=...)``; ValueError otherwise."""
+    import ast
+
+    if isinstance(node, ast.Constant) and isinstance(
+        node.value, (int, float, str, bool, type(None))
+    ):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        inner = _literal(node.operand)
+        if isinstance(inner, (int, float)) and not isinstance(inner, bool):
+            return -inner
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_literal(v) for v in node.elts]
+    if isinstance(node, ast.Dict) and all(
+        isinstance(k, ast.Constant) and isinstance(k.value, str) for k in node.keys
+    ):
+        return {k.value: _literal(v) for k, v in zip(node.keys, node.values, strict=True)}
+    if (
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Name)
+        and node.func.id == "dict"
+        and not node.args
+        and all(kw.arg is not None for kw in node.keywords)
+    ):
+        return {kw.arg: _literal(kw.value) for kw in node.keywords}
+    raise ValueError("not a literal")
 
 
 def _entry_key(table: dict[str, Any], env_id: str, space: str) -> str:
