@@ -350,8 +350,10 @@ def load(
     task_name: str = "navigate",
     task_kwargs: dict[str, Any] | None = None,
     environment_kwargs: dict[str, Any] | None = None,
+    visualize_reward: bool = False,
 ) -> control.Environment:
-    """A maze task as a ``dm_control.rl.control.Environment``, like ``dm_control.suite.load``.
+    """A maze task as a ``dm_control.rl.control.Environment``, like ``dm_control.suite.load``
+    (the same arguments, so that code written for the suite calls it unchanged).
 
     Args:
         domain_name: a shipped layout (``tmaze``, ``plus``, ``l``, ``loop``, ``corridor``).
@@ -361,7 +363,13 @@ def load(
         environment_kwargs: passed to ``control.Environment``: ``time_limit`` in seconds (> 0,
             ``float('inf')`` for none; default 1000 s = 10 000 steps), ``flat_observation``,
             ``legacy_step``; ``control_timestep`` may only be the task's 0.1 s.
+        visualize_reward: taken as ``dm_control.suite.load`` takes it; the maze has no
+            reward-coloured geoms, so it changes nothing (a non-boolean is refused).
     """
+    if not isinstance(visualize_reward, (bool, np.bool_)):
+        raise ConfigError(
+            f"visualize_reward={describe(visualize_reward)} is not allowed; use True or False"
+        )
     if not (isinstance(domain_name, str) and domain_name in SUITE):
         raise ConfigError(f"unknown domain {describe(domain_name)}; available: {sorted(SUITE)}")
     if not (isinstance(task_name, str) and task_name in SUITE[domain_name]):

@@ -18,7 +18,14 @@ from ..errors import ConfigError
 from .agent_env import EpisodeTally, TrainedRun, check_run, make_env, sb3_env_id
 from .registry import check_hyperparams as check_imported
 from .registry import resolve
-from .zoo import MAX_ENVS, SB3_AGENTS, check_hyperparams, hyperparams, with_schedules
+from .zoo import (
+    MAX_ENVS,
+    SB3_AGENTS,
+    check_hyperparams,
+    check_values,
+    hyperparams,
+    with_schedules,
+)
 
 REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
 
@@ -99,6 +106,7 @@ def build_model(
     )
     if not entry.imported:
         check_hyperparams(agent, params, model_class)
+    check_values(agent, params, model_class)
 
     def one_env() -> Any:
         return make_env(

@@ -241,6 +241,57 @@ def sb3_parameters(model_class: Any) -> set[str]:
     return taken - {"self", "env", "seed", "device", "verbose"}
 
 
+_ANNOTATED = {
+    "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "float": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+    "bool": lambda v: isinstance(v, bool),
+    "str": lambda v: isinstance(v, str),
+    "None": lambda v: v is None,
+}
+
+
+def _accepts(annotation: str, value: Any) -> bool | None:
+    """Whether ``value`` fits an SB3 constructor's annotation (``"int | tuple[int, str]"``,
+    as SB3 writes them); None where the annotation names a type this cannot judge."""
+    verdict = False
+    for token in (t.strip() for t in annotation.split("|")):
+        if token in _ANNOTATED:
+            check = _ANNOTATED[token]
+        elif token.startswith(("dict[", "dict")):
+            check = lambda v: isinstance(v, dict)  # noqa: E731
+        elif token.startswith(("tuple[", "list[")):
+            check = lambda v: isinstance(v, (list, tuple))  # noqa: E731
+        elif token.startswith("collections.abc.Callable"):
+            check = lambda v: isinstance(v, str) or callable(v)  # noqa: E731  (lin_X)
+        else:
+            return None
+        verdict = verdict or check(value)
+    return verdict
+
+
+def check_values(agent: str, params: dict[str, Any], model_class: Any) -> None:
+    """Refuse a hyperparameter whose value is not of the type ``model_class`` declares for
+    it (``n_epochs: four``): SB3 itself would fail only once training reaches it."""
+    import inspect
+
+    try:
+        parameters = inspect.signature(model_class.__init__).parameters
+    except (TypeError, ValueError):
+        return
+    for name, value in params.items():
+        p = parameters.get(name)
+        annotation = getattr(p, "annotation", inspect.Parameter.empty)
+        if annotation is inspect.Parameter.empty:
+            continue
+        if not isinstance(annotation, str):  # a type, or a union of them: as SB3 writes it
+            annotation = annotation.__name__ if isinstance(annotation, type) else str(annotation)
+        if _accepts(annotation, value) is False:
+            raise ConfigError(
+                f"agent {agent!r}: {name}={value!r} is not allowed; "
+                f"{model_class.__name__} takes {annotation} for it"
+            )
+
+
 def check_hyperparams(agent: str, params: dict[str, Any], model_class: Any) -> None:
     """Refuse hyperparameter names ``model_class`` (the SB3 algorithm) does not take: SB3
     would raise a bare TypeError from deep inside its constructor."""
