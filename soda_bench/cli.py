@@ -242,9 +242,22 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_accounting(results: str) -> None:
+    """The experiment's state and every agent's runs, before what is drawn from them."""
+    from .experiments.accounting import summarise
+    from .experiments.results import open_results
+
+    store, cfg = open_results(results)
+    with store:
+        acc = summarise(store, cfg)
+    print(acc["experiment"])
+    print("\n".join(acc["agents"]))
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from .experiments.report import plot
 
+    _print_accounting(args.results)
     for p in plot(args.results, out=args.out):
         print(p)
     return 0
@@ -540,6 +553,11 @@ def main(argv: list[str] | None = None) -> int:
     except SodaBenchError as err:  # the user's to fix; anything else is a bug: a traceback
         print(f"soda-bench: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `soda-bench compare ... | head`: the reader left, quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":
