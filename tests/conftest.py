@@ -16,3 +16,9 @@ def layout_with_start(name: str, x: float, y: float, heading_deg: float) -> str:
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """A GNG cache of the test module's own (tiny GNGs train in a moment)."""
+    return tmp_path_factory.mktemp("gng_cache")

@@ -3,6 +3,9 @@
 import sqlite3
 from pathlib import Path
 
+import pytest
+
+from soda_bench.errors import SodaBenchError
 from soda_bench.experiments.config import PRESETS, with_overrides
 from soda_bench.experiments.runs import DB_NAME
 from soda_bench.experiments.store import Store
@@ -37,3 +40,17 @@ def episodes_in(db):
             return c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
     except sqlite3.Error:
         return 0
+
+
+def expect(error: type, call, *needles: str) -> str:
+    """``call()`` raises ``error`` (a project error) with a one-line message containing every
+    needle; the message, for more checks."""
+    with pytest.raises(SodaBenchError) as info:
+        call()
+    err = info.value
+    assert isinstance(err, error), f"{type(err).__name__}: {err}"
+    msg = str(err)
+    assert "\n" not in msg, msg
+    for needle in needles:
+        assert needle in msg, f"{needle!r} not in {msg!r}"
+    return msg

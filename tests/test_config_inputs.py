@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from experiment_helpers import expect
 from fakes import LineWorld
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -33,7 +34,7 @@ from soda_bench.agents.options import OptionConfig
 from soda_bench.agents.sarsa import SarsaConfig
 from soda_bench.agents.soda import SodaAgent
 from soda_bench.bench import bench
-from soda_bench.errors import ConfigError, SodaBenchError, StoreError
+from soda_bench.errors import ConfigError, StoreError
 from soda_bench.experiments import config as C
 from soda_bench.experiments import gng_train, sb3, stats, zoo
 from soda_bench.experiments.projection import project
@@ -41,19 +42,6 @@ from soda_bench.experiments.single_run import train_agent
 
 QUICK = C.PRESETS["quick"]
 RAGGED = "name: ragged\ngrid:\n#####\n#S.G#\n####\n"  # the last row is one cell short
-
-
-def expect(error: type, call, *needles: str) -> str:
-    """``call()`` raises ``error`` with a one-line message containing every needle."""
-    with pytest.raises(SodaBenchError) as info:
-        call()
-    err = info.value
-    assert isinstance(err, error), f"{type(err).__name__}: {err}"
-    msg = str(err)
-    assert "\n" not in msg, msg
-    for needle in needles:
-        assert needle in msg, f"{needle!r} not in {msg!r}"
-    return msg
 
 
 # ---------------------------------------------------------------------- ExperimentConfig fields

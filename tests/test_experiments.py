@@ -83,11 +83,6 @@ def test_config_hash_ignores_how_it_runs_but_not_what_it_runs():
 
 # ---------------------------------------------------------------- the pipeline
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("gng_cache")
-
-
-@pytest.fixture(scope="module")
 def finished(tmp_path_factory, cache):
     out = tmp_path_factory.mktemp("full")
     reproduce(tiny(workers=2), out, cache_dir=cache, progress=False, command="soda-bench x")

@@ -65,11 +65,6 @@ def group(pgid):
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("gng_cache")
-
-
-@pytest.fixture(scope="module")
 def whole(tmp_path_factory, cache):
     """The uninterrupted experiment every faulty one must end equal to."""
     out = tmp_path_factory.mktemp("whole")

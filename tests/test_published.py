@@ -21,11 +21,6 @@ from soda_bench.experiments.store import EPISODE_COLUMNS, Store
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("gng_cache")
-
-
-@pytest.fixture(scope="module")
 def whole(tmp_path_factory, cache):
     """The uninterrupted tiny experiment (1 GNG x 2 runs x A0, A1)."""
     out = tmp_path_factory.mktemp("whole")

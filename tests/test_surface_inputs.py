@@ -19,7 +19,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import pytest
-from experiment_helpers import tiny
+from experiment_helpers import expect, tiny
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -39,19 +39,6 @@ from soda_bench.experiments.zoo import zoo_entry
 from soda_bench.wrappers import SodaOptionsEnv
 
 SMOKE = PRESETS["smoke"]
-
-
-def expect(error: type, call, *needles: str) -> str:
-    """``call()`` raises ``error`` with a one-line message containing every needle."""
-    with pytest.raises(SodaBenchError) as info:
-        call()
-    err = info.value
-    assert isinstance(err, error), f"{type(err).__name__}: {err}"
-    msg = str(err)
-    assert "\n" not in msg, msg
-    for needle in needles:
-        assert needle in msg, f"{needle!r} not in {msg!r}"
-    return msg
 
 
 # ---------------------------------------------------------------------- plugins
@@ -252,11 +239,6 @@ def test_sb3_settings_the_algorithm_refuses_fail_before_anything_runs(tmp_path, 
 
 
 # ---------------------------------------------------------------------- compare over sources
-@pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("gng_cache")
-
-
 @pytest.fixture(scope="module")
 def store(tmp_path_factory, cache):
     out = tmp_path_factory.mktemp("store")
