@@ -409,8 +409,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--json", help="also write the rows to this JSON file")
     g.set_defaults(func=cmd_gng_calibrate)
 
-    p = sub.add_parser("train", help="train one SODA agent (A0 or A1) in a maze")
-    p.add_argument("--condition", required=True, choices=("A0", "A1"))
+    p = sub.add_parser("train", help="train one SODA agent (A0, A1, A2 or A1A0) in a maze")
+    p.add_argument("--condition", required=True, choices=("A0", "A1", "A2", "A1A0"))
     p.add_argument("--gng", required=True, help="a GNG file from `soda-bench gng train`")
     p.add_argument("--episodes", type=_positive_int, default=500)
     p.add_argument("--seed", type=int, default=0)

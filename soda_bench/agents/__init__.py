@@ -8,11 +8,12 @@ from .gng import PRESETS, EquilibriumGNG, GNGConfig, gng_config, load_gng
 from .interface import AgentEnv, GymScanEnv, scan_to_mm
 from .options import OptionConfig, OptionResult, OptionRunner
 from .sarsa import SarsaConfig, SmdpSarsa
-from .soda import CONDITIONS, EpisodeStats, EpisodeTrace, SodaAgent
+from .soda import CONDITIONS, LEARNERS, EpisodeStats, EpisodeTrace, SodaAgent
 from .walk import train_gng
 
 __all__ = [
     "CONDITIONS",
+    "LEARNERS",
     "PRESETS",
     "AgentEnv",
     "EpisodeStats",

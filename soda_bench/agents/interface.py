@@ -32,23 +32,40 @@ class AgentEnv(Protocol):
 class GymScanEnv:
     """Adapts a Gymnasium env with scan observations to :class:`AgentEnv`."""
 
-    def __init__(self, env: Any) -> None:
+    def __init__(self, env: Any, *, autoreset: bool = False) -> None:
+        """``autoreset``: a step after the episode ended resets the env first (a feature
+        walk, which steps on through episode ends as the maze's own walk does)."""
         self.env = env
+        self.autoreset = autoreset
         self.pose: Any = None  # from info["pose"], for logging
+        self._last: np.ndarray | None = None
+        self._ended = False
 
     def reset(self, *, seed: int | None = None) -> np.ndarray:
         obs, info = self.env.reset(seed=seed)
         self.pose = info.get("pose")
-        return np.asarray(obs)
+        self._last = np.asarray(obs)
+        self._ended = False
+        return self._last
 
     def step(self, action: int) -> Transition:
+        if self.autoreset and self._ended:
+            self.reset()
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self._ended = bool(terminated or truncated)
         self.pose = info.get("pose")
+        obs = np.asarray(obs)
+        # An env that does not say whether a step collided (not ours): a step whose scan did
+        # not change did not move, which is what hill-climbing must know of a probe.
+        collided = info.get("collided")
+        if collided is None:
+            collided = self._last is not None and np.array_equal(obs, self._last)
+        self._last = obs
         return Transition(
-            np.asarray(obs),
+            obs,
             float(reward),
             bool(terminated),
             bool(truncated),
-            bool(info.get("collided", False)),
+            bool(collided),
             info.get("pose"),
         )

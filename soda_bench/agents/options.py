@@ -95,6 +95,9 @@ class OptionRunner:
         self.x = np.zeros(features.W.shape[1])
         self.pose: Any = None
         self._out = OptionResult()
+        # When a list: every scan of the episode (the start's, then one after each step), for
+        # a learner that keeps its demonstrations (A1A0, :mod:`.bootstrap`).
+        self.scan_log: list[np.ndarray] | None = None
 
     # ------------------------------------------------------------------ steps
     def reset(self, *, seed: int | None = None) -> int:
@@ -106,12 +109,15 @@ class OptionRunner:
                 f"{self.features.W.shape[1:]} (one value per beam, metres from the env)"
             )
         self.pose = getattr(self.env, "pose", None)
+        if self.scan_log is not None:
+            self.scan_log.append(self.x)
         return self.features.winner(self.x)
 
     def winner(self) -> int:
         return self.features.winner(self.x)
 
-    def _act(self, a: int, out: OptionResult) -> Any:
+    def act(self, a: int, out: OptionResult) -> Any:
+        """One primitive step of ``a``, added to ``out``; the env's transition."""
         tr = self.env.step(a)
         out.rho += self.gamma**out.tau * tr.reward if self.gamma != 1.0 else tr.reward
         out.tau += 1
@@ -122,9 +128,12 @@ class OptionRunner:
         out.truncated = bool(tr.truncated)
         self.x = scan_to_mm(tr.scan)
         self.pose = tr.pose
+        if self.scan_log is not None:
+            self.scan_log.append(self.x)
         return tr
 
-    def _finish(self, out: OptionResult, reason: str) -> OptionResult:
+    def finish(self, out: OptionResult, reason: str) -> OptionResult:
+        """``out`` ended for ``reason``, in the winner where the robot now is."""
         out.reason = reason
         out.winner = self.features.winner(self.x)
         return out
@@ -135,14 +144,14 @@ class OptionRunner:
         out = OptionResult() if out is None else out
         w = self.features.winner(self.x)
         for _ in range(self.config.tf_max_steps):
-            tr = self._act(a, out)
+            tr = self.act(a, out)
             if out.episode_over:
-                return self._finish(out, EPISODE_END)
+                return self.finish(out, EPISODE_END)
             if tr.collided:
-                return self._finish(out, COLLISION)
+                return self.finish(out, COLLISION)
             if self.features.winner(self.x) != w:
-                return self._finish(out, WINNER_CHANGED)
-        return self._finish(out, TF_CAP)
+                return self.finish(out, WINNER_CHANGED)
+        return self.finish(out, TF_CAP)
 
     def hill_climb(self, out: OptionResult | None = None) -> OptionResult:
         """Climb the activation of the current winner by probe-and-reverse gradient steps."""
@@ -154,41 +163,42 @@ class OptionRunner:
             best, best_delta = -1, 0.0
             for j in range(NUM_ACTIONS):
                 if out.tau >= cap:
-                    return self._finish(out, HC_CAP)
+                    return self.finish(out, HC_CAP)
                 before = feats.activation(self.x, ds)
-                tr = self._act(j, out)
+                tr = self.act(j, out)
                 if out.episode_over:
-                    return self._finish(out, EPISODE_END)
+                    return self.finish(out, EPISODE_END)
                 if tr.collided:
                     continue  # it did not move: Δ = −∞, nothing to reverse
                 delta = feats.activation(self.x, ds) - before
-                self._act(REVERSE[j], out)  # always: the cap never strands a probe
+                self.act(REVERSE[j], out)  # always: the cap never strands a probe
                 if out.episode_over:
-                    return self._finish(out, EPISODE_END)
+                    return self.finish(out, EPISODE_END)
                 if delta > best_delta:
                     best, best_delta = j, delta
             if best < 0:
-                return self._finish(out, CONVERGED)
+                return self.finish(out, CONVERGED)
             if out.tau >= cap:
-                return self._finish(out, HC_CAP)
-            self._act(best, out)
+                return self.finish(out, HC_CAP)
+            self.act(best, out)
             if out.episode_over:
-                return self._finish(out, EPISODE_END)
+                return self.finish(out, EPISODE_END)
 
     # ------------------------------------------------------------------ options
-    def option(self, k: int) -> OptionResult:
-        """A1 option k: trajectory-follow on a_k, then hill-climb on the new winner."""
+    def option(self, k: int, *, climb: Any = None) -> OptionResult:
+        """A1 option k: trajectory-follow on a_k, then hill-climb on the new winner (with
+        ``climb(runner, out)`` in place of :meth:`hill_climb` where given: A2's learned climb)."""
         out = self.trajectory_follow(k)
         out.tf_reason = out.reason
         if out.episode_over:
             return out
-        return self.hill_climb(out)
+        return self.hill_climb(out) if climb is None else climb(self, out)
 
     def primitive(self, a: int) -> OptionResult:
         """The one-step option of the A0 condition."""
         out = OptionResult()
-        self._act(a, out)
-        return self._finish(out, EPISODE_END if out.episode_over else PRIMITIVE)
+        self.act(a, out)
+        return self.finish(out, EPISODE_END if out.episode_over else PRIMITIVE)
 
     def run(self, condition: str, k: int) -> OptionResult:
         if condition == "A1":

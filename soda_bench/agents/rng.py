@@ -35,6 +35,17 @@ def draw_index(rng: np.ndarray, n: int) -> int:
     return int(((z >> _S11) * np.uint64(n)) >> _S53)
 
 
+@numba.njit(cache=True, nogil=True)
+def draw_unit(rng: np.ndarray) -> float:
+    """The next draw of stream ``rng`` as a float in [0, 1) (its top 53 bits)."""
+    rng[COUNTER] += np.uint64(1)
+    z = rng[KEY] + rng[COUNTER] * _GOLDEN
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    z = z ^ (z >> _S31)
+    return float(z >> _S11) / 9007199254740992.0  # 2^53
+
+
 class TieRng:
     """A tie-breaking stream: ``integers(n)`` like numpy's, state ``(key, counter)``."""
 
@@ -43,7 +54,12 @@ class TieRng:
         self.state = np.array([key, 0], dtype=np.uint64)
 
     def integers(self, n: int) -> int:
+        """An index in [0, n), for the small n of ties and actions (n <= 2**10)."""
         return draw_index(self.state, n)
+
+    def random(self) -> float:
+        """A float in [0, 1): an exploring learner's coin."""
+        return draw_unit(self.state)
 
     def get_state(self) -> dict[str, int]:
         return {"key": int(self.state[KEY]), "counter": int(self.state[COUNTER])}

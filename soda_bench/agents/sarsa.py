@@ -14,6 +14,7 @@ treats it as terminal instead. The A0 condition is this learner with one-step op
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -91,14 +92,19 @@ class SmdpSarsa:
         *,
         terminated: bool = False,
         truncated: bool = False,
+        choose: Any = None,
     ) -> int | None:
-        """Learn from one decision; return the next option (None when the episode is over)."""
+        """Learn from one decision; return the next option (None when the episode is over):
+        the greedy one, or ``choose(greedy)``'s (an exploring learner's choice, which the
+        target then uses, as Sarsa does)."""
         cfg = self.config
         end = terminated or truncated
         if terminated or (truncated and cfg.truncation_is_terminal):
             target, o_next = rho, None
         else:
             o_next = self.greedy(s_next)
+            if choose is not None:
+                o_next = choose(o_next)
             target = rho + cfg.gamma**tau * self.Q[s_next, o_next]
         delta = target - self.Q[s, o]
         self.e *= cfg.lam if cfg.gamma == 1.0 else cfg.gamma**self._last_tau * cfg.lam

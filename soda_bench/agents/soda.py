@@ -10,16 +10,21 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS
+from .bootstrap import A0Bootstrap, BootstrapConfig
 from .checks import check_bool, check_int, shown
 from .fast import CompiledLoops
 from .features import FeatureMap
 from .interface import AgentEnv
+from .learned_hc import LearnedHCConfig, LearnedHillClimbing
 from .options import OptionConfig, OptionRunner
 from .rng import TieRng
 from .sarsa import SarsaConfig, SmdpSarsa
 
-Condition = Literal["A0", "A1"]
-CONDITIONS = ("A0", "A1")
+Condition = Literal["A0", "A1", "A2", "A1A0"]
+CONDITIONS = ("A0", "A1")  # the paper's two: the experiment presets' agents
+# Every SODA learner: the paper's two, learned hill-climbing (A2, :mod:`.learned_hc`) and A0
+# bootstrapped from A1 (A1A0, :mod:`.bootstrap`).
+LEARNERS = ("A0", "A1", "A2", "A1A0")
 MAX_SEED = 2**63 - 1  # run seeds are 1000 * GNG seed + run: beyond int32, within SQLite's int64
 MAX_COUNT = 2**62  # episodes and primitive steps a checkpoint may count: an int64, with room
 
@@ -75,11 +80,11 @@ class SodaAgent:
         options: OptionConfig | None = None,
         seed: int | None = None,
         compiled: bool = True,
+        learned_hc: LearnedHCConfig | None = None,
+        bootstrap: BootstrapConfig | None = None,
     ) -> None:
-        if not isinstance(condition, str) or condition not in CONDITIONS:
-            raise ConfigError(
-                f"condition={shown(condition)} is not allowed; use one of {CONDITIONS}"
-            )
+        if not isinstance(condition, str) or condition not in LEARNERS:
+            raise ConfigError(f"condition={shown(condition)} is not allowed; use one of {LEARNERS}")
         if seed is not None:
             seed = check_int("seed", seed, lo=0, hi=MAX_SEED, what=" or None")
         if not isinstance(features, FeatureMap):
@@ -105,6 +110,17 @@ class SodaAgent:
         self.compiled = compiled
         self.env = env
         self._loops: CompiledLoops | None = None
+        # A2's climbs: learned per distinctive state (its own tie-breaking stream).
+        self.climbing: LearnedHillClimbing | None = None
+        if condition == "A2":
+            self.climbing = LearnedHillClimbing(
+                features, learned_hc, rng=TieRng(None if seed is None else [seed, 2])
+            )
+        self.bootstrap: A0Bootstrap | None = None
+        if condition == "A1A0":
+            self.bootstrap = A0Bootstrap(
+                self, bootstrap, rng=TieRng(None if seed is None else [seed, 3])
+            )
 
     @property
     def Q(self) -> np.ndarray:
@@ -118,13 +134,19 @@ class SodaAgent:
         return int(np.random.SeedSequence([self.seed, episode]).generate_state(1)[0])
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything that carries over between episodes (traces are cleared at each start)."""
-        return {
+        """Everything that carries over between episodes (traces are cleared at each start);
+        A2 and A1A0 add their learners' state under ``extra`` (``meta``: JSON-able values,
+        ``arrays``: named arrays)."""
+        state: dict[str, Any] = {
             "Q": self.learner.Q.copy(),
             "rng": self.learner.rng.get_state(),
             "episodes_done": self.episodes_done,
             "steps_done": self.steps_done,
         }
+        part = self.climbing or self.bootstrap
+        if part is not None:
+            state["extra"] = part.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`'s output (a checkpoint). Everything is checked before
@@ -132,7 +154,7 @@ class SodaAgent:
         wrong, and leaves the agent as it was (the caller names the run and the store)."""
         if not isinstance(state, dict):
             raise ConfigError(f"checkpoint is {type(state).__name__}, not a dict of agent state")
-        known = {"Q", "rng", "episodes_done", "steps_done"}
+        known = {"Q", "rng", "episodes_done", "steps_done", "extra"}
         missing = sorted({"Q", "rng", "episodes_done"} - set(state))
         unknown = sorted(set(state) - known, key=str)
         if missing or unknown:
@@ -153,6 +175,19 @@ class SodaAgent:
         rng = TieRng.checked_state(state["rng"])
         done = check_int("checkpoint episodes_done", state["episodes_done"], lo=0, hi=MAX_COUNT)
         steps = check_int("checkpoint steps_done", state.get("steps_done", 0), lo=0, hi=MAX_COUNT)
+        part = self.climbing or self.bootstrap
+        if (part is not None) != ("extra" in state):
+            raise ConfigError(
+                f"checkpoint {'lacks' if part is not None else 'has'} the state of the "
+                f"{self.condition} learner's own parts: a checkpoint of another condition?"
+            )
+        if part is not None:
+            try:
+                part.load_state_dict(state["extra"])
+            except (KeyError, TypeError, ValueError) as err:
+                raise ConfigError(
+                    f"checkpoint's {self.condition} state is damaged ({type(err).__name__}: {err})"
+                ) from None
         self.learner.Q[:] = Q
         self.learner.rng.state[:] = rng
         self.episodes_done = done
@@ -160,12 +195,22 @@ class SodaAgent:
 
     def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
         """Run and learn from one episode; optionally record its decisions and path."""
-        kernel = getattr(self.env, "kernel", None)
-        if self.compiled and not record and kernel is not None and kernel() is not None:
-            return self._run_episode_compiled(), None
-        return self._run_episode_python(record)
+        if self.bootstrap is not None:
+            return self.bootstrap.run_episode(record=record)
+        return self._run_episode(self.condition, record=record)
 
-    def _run_episode_compiled(self) -> EpisodeStats:
+    def _run_episode(
+        self, condition: str, *, record: bool = False
+    ) -> tuple[EpisodeStats, EpisodeTrace | None]:
+        """One episode of ``condition``'s options: compiled where it can be (A0, A1 on an env
+        with a kernel), else the Python reference."""
+        kernel = getattr(self.env, "kernel", None)
+        fast = condition in CONDITIONS and self.compiled and not record
+        if fast and kernel is not None and kernel() is not None:
+            return self._run_episode_compiled(condition), None
+        return self._run_episode_python(condition, record)
+
+    def _run_episode_compiled(self, condition: str) -> EpisodeStats:
         """:meth:`_run_episode_python` with the primitive steps, the options and the learning in
         compiled code: one call per episode (and one for an initial hill-climb)."""
         runner, learner, env = self.runner, self.learner, self.env
@@ -195,7 +240,7 @@ class SodaAgent:
             s = res.winner
         if not (terminated or truncated):
             n, ret, decisions, hits, terminated, truncated = loops.episode(
-                self.condition, learner, s, env_steps, max_steps, ret
+                condition, learner, s, env_steps, max_steps, ret
             )
             env_steps += n
             steps += n
@@ -227,9 +272,13 @@ class SodaAgent:
         )
         self.episodes_done += 1
         self.steps_done += steps
+        if self.climbing is not None:
+            self.climbing.episode_ended(stats.success)
         return stats
 
-    def _run_episode_python(self, record: bool) -> tuple[EpisodeStats, EpisodeTrace | None]:
+    def _run_episode_python(
+        self, condition: str, record: bool
+    ) -> tuple[EpisodeStats, EpisodeTrace | None]:
         """The readable reference: control laws and learner in plain Python, step by step."""
         t0 = time.perf_counter()
         runner, learner = self.runner, self.learner
@@ -249,7 +298,10 @@ class SodaAgent:
         o = None if terminated or truncated else learner.begin_episode(s)
         while o is not None:
             pose = runner.pose
-            res = runner.run(self.condition, o)
+            if condition == "A2":
+                res = runner.option(o, climb=self.climbing.climb)
+            else:
+                res = runner.run(condition, o)
             decisions += 1
             steps += res.tau
             ret += res.rho

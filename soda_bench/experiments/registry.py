@@ -40,13 +40,22 @@ from pathlib import Path
 from typing import Any
 
 from ..agents.checks import shown
-from ..agents.soda import CONDITIONS
+from ..agents.soda import LEARNERS
 from ..errors import ConfigError
 from .zoo import SB3_AGENTS, check_schedules, read_policy_kwargs, sb3_parameters
 
 ENTRY_POINT_GROUP = "soda_bench.agents"
 SPACES = ("discrete", "continuous", "options")
-SODA_ALIASES = {"soda-a0": "A0", "soda-a1": "A1", "a0": "A0", "a1": "A1"}
+SODA_ALIASES = {
+    "soda-a0": "A0",
+    "soda-a1": "A1",
+    "soda-a2": "A2",
+    "soda-a1a0": "A1A0",
+    "a0": "A0",
+    "a1": "A1",
+    "a2": "A2",
+    "a1a0": "A1A0",
+}
 # What a factory must accept besides the env: the runner passes these to every plugin.
 FACTORY_KEYWORDS = ("seed", "budget_steps", "gng")
 PLUGIN_DOCS = "docs/plugins.md"
@@ -113,7 +122,8 @@ def known_names() -> str:
         else (f"no {ENTRY_POINT_GROUP} entry points installed")
     )
     return (
-        f"A0, A1 (or soda-a0, soda-a1), {', '.join(SB3_AGENTS)}, MODULE:ATTR or FILE.py:ATTR "
+        f"A0, A1, A2, A1A0 (or soda-a0, soda-a1, soda-a2, soda-a1a0), {', '.join(SB3_AGENTS)}, "
+        "MODULE:ATTR or FILE.py:ATTR "
         f"(an SB3 algorithm class or an agent factory, see {PLUGIN_DOCS}); {installed}"
     )
 
@@ -124,8 +134,8 @@ def resolve(name: Any) -> AgentEntry:
     name = canonical(name)
     if not isinstance(name, str) or not name or any(c.isspace() or c == "," for c in name):
         raise ConfigError(f"agent {shown(name)} is not allowed; use one of: {known_names()}")
-    if name in CONDITIONS:
-        return AgentEntry(name, "soda", "options" if name == "A1" else "discrete")
+    if name in LEARNERS:
+        return AgentEntry(name, "soda", "discrete" if name == "A0" else "options")
     if name in SB3_AGENTS:
         return AgentEntry(name, "sb3", SB3_AGENTS[name][1])
     if not _LOAD.get():

@@ -14,7 +14,6 @@ agent's (:mod:`.plugins`).
 from __future__ import annotations
 
 import io
-import json
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..agents.checkpoint import pack_checkpoint, unpack_checkpoint
 from ..agents.features import FeatureMap
 from ..agents.soda import SodaAgent
 from ..envs.config import MazeConfig
@@ -66,20 +66,6 @@ class BatchResult:
     finished: bool
     steps_spent: int = 0  # primitive steps the run has spent so far (all its batches)
     outcome: str | None = None  # how a one-batch run broke the protocol (agent_env.OUTCOMES)
-
-
-def pack_checkpoint(agent: SodaAgent) -> bytes:
-    state = agent.state_dict()
-    buf = io.BytesIO()
-    meta = {k: state[k] for k in ("rng", "episodes_done", "steps_done")}
-    np.savez(buf, Q=state["Q"], meta=np.array(json.dumps(meta)))
-    return buf.getvalue()
-
-
-def unpack_checkpoint(blob: bytes) -> dict[str, Any]:
-    with np.load(io.BytesIO(blob)) as data:
-        meta = json.loads(str(data["meta"]))
-        return {"Q": data["Q"], **meta}
 
 
 def _episode_row(

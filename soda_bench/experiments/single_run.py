@@ -18,7 +18,7 @@ from ..agents.features import FeatureMap
 from ..agents.gng import load_gng
 from ..agents.options import OptionConfig
 from ..agents.sarsa import SarsaConfig
-from ..agents.soda import CONDITIONS, EpisodeStats, EpisodeTrace, SodaAgent
+from ..agents.soda import LEARNERS, EpisodeStats, EpisodeTrace, SodaAgent
 from ..atomic import atomic_path, write_text, write_with
 from ..envs.config import NUM_BEAMS, MazeConfig
 from ..envs.scan_env import ScanEnv
@@ -60,8 +60,8 @@ def train_agent(
     # Everything is checked before the first episode: bad values, the GNG file, the layout
     # and the output folder.
     episodes = check_int("episodes", episodes, lo=1)
-    if not isinstance(condition, str) or condition not in CONDITIONS:
-        raise ConfigError(f"condition={condition!r} is not allowed; use one of {CONDITIONS}")
+    if not isinstance(condition, str) or condition not in LEARNERS:
+        raise ConfigError(f"condition={condition!r} is not allowed; use one of {LEARNERS}")
     progress = check_bool("progress", progress)
     maze = check_layout(layout)
     layout = str(layout)

@@ -1,0 +1,266 @@
+"""An A0 policy bootstrapped from A1 (the paper's future work, §5, after Smart & Kaelbling
+2000; condition ``A1A0``).
+
+A1 learns the task in few episodes but its solutions are long (the probes of hill-climbing,
+and routes through distinctive states); A0 can express the optimal route but learns it slowly
+or never. This learner plays A1 until A1 has learned, records a few A1 episodes as
+demonstrations, and hands control to an A0 learner whose values start from them. Each choice
+the paper leaves open is a **[decision]** with its reason in ``docs/agent.md`` ("A0
+bootstrapped from A1"):
+
+* *when*: A1 has learned when it has completed ``learned_level`` of ``learned_window``
+  consecutive episodes (the project's learned criterion, ``experiments/learning.py``);
+* *demonstrations*: the next ``demos`` A1 episodes, recorded (actions and scans), still
+  learning; their primitive actions are reduced to a net route by cancelling every action
+  undone by the next one (a probe and its reverse) and every step that did not move (a
+  collision: its scan is unchanged): A0 moves are exactly reversible, so the net route ends
+  where the demonstration did. The shortest net route is the one taught;
+* *the A0 state*: the nearest point of the net route, in scan space (a feature map whose
+  prototypes are the route's scans): the coarse GNG's winner holds for long stretches in
+  which A0 must act differently (a turn's ten steps); on the route the state is the route's
+  own step, off it the step that looks nearest;
+* *the A0 values*: tabular SMDP Sarsa(λ) with one-step options (the A0 learner), Q started at
+  the route's values: Q(t, a_t) = −(steps left on the route), the other actions of step t
+  ``deviation`` below it;
+* *exploration then*: ε-greedy with ``epsilon`` (the route's values are what greedy follows;
+  ε tries the deviations that can shorten it);
+* *fallback*: if A0 completes fewer than ``fallback_level`` of its last ``fallback_window``
+  episodes, control goes back to A1 (its Q kept), which records new demonstrations once it
+  has learned again.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..protocol import NUM_ACTIONS
+from .checks import check_int, check_number
+from .features import FeatureMap
+from .rng import TieRng
+from .sarsa import SmdpSarsa
+
+if TYPE_CHECKING:
+    from .soda import EpisodeStats, EpisodeTrace, SodaAgent
+
+A1, DEMO, A0 = "A1", "demo", "A0"  # the phases
+
+
+@dataclass(frozen=True)
+class BootstrapConfig:
+    """The A1 → A0 bootstrap's settings ([decision]s, docs/agent.md)."""
+
+    learned_window: int = 25
+    learned_level: float = 0.9
+    demos: int = 3
+    epsilon: float = 0.02
+    deviation: float = 1.0
+    fallback_window: int = 50
+    fallback_level: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("learned_window", "demos", "fallback_window"):
+            object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
+        for name in ("learned_level", "epsilon", "fallback_level"):
+            v = check_number(
+                name, getattr(self, name), lo=0.0, hi=1.0, allowed="a number in [0, 1]"
+            )
+            object.__setattr__(self, name, v)
+        d = check_number("deviation", self.deviation, lo=0.0, allowed="a finite number >= 0")
+        object.__setattr__(self, "deviation", d)
+
+
+def net_route(actions: list[int], scans: list[np.ndarray]) -> tuple[list[int], list[np.ndarray]]:
+    """The net route of an episode's primitive ``actions`` (``scans``: the scan before each
+    action, and the last one after): every step that did not move dropped (a collision: the
+    scan is unchanged) and every loop cut: where the robot stands again at a point of the route
+    (the same scan: A0 moves are exactly reversible, so a probe and its reverse, or any detour
+    back, return to it), the steps since are dropped. Returns the route's actions and the scan
+    before each."""
+    stack: list[tuple[int, np.ndarray]] = []
+    where: dict[bytes, int] = {}  # a scan -> the place on the route it begins
+    for t, a in enumerate(actions):
+        if np.array_equal(scans[t + 1], scans[t]):
+            continue
+        key = scans[t].tobytes()
+        i = where.get(key)
+        if i is not None:  # back at the route's point i: cut the loop from it
+            for _, x in stack[i:]:
+                del where[x.tobytes()]
+            del stack[i:]
+        where[key] = len(stack)
+        stack.append((a, scans[t]))
+    return [a for a, _ in stack], [x for _, x in stack]
+
+
+@dataclass
+class _Demo:
+    actions: list[int] = field(default_factory=list)
+    scans: list[np.ndarray] = field(default_factory=list)
+
+
+class A0Bootstrap:
+    """The phases of an A1A0 learner (see the module docstring), over its :class:`SodaAgent`:
+    A1's episodes are the agent's own, A0's are played here."""
+
+    def __init__(self, agent: SodaAgent, config: BootstrapConfig | None = None,
+                 *, rng: TieRng | None = None) -> None:  # fmt: skip
+        self.agent = agent
+        self.config = config or BootstrapConfig()
+        self.rng = rng if rng is not None else TieRng()
+        self.phase = A1
+        self.recent: list[bool] = []  # the current phase's last successes
+        self.demos: list[_Demo] = []
+        self.fine: FeatureMap | None = None
+        self.a0: SmdpSarsa | None = None
+        self.route_length = 0
+        self.handovers = 0  # times control passed to A0
+        self.fallbacks = 0  # and back
+
+    # ------------------------------------------------------------------ episodes
+    def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
+        cfg = self.config
+        if self.phase == A0:
+            stats, trace = self._a0_episode(record)
+            self._judge(stats.success, cfg.fallback_window)
+            if len(self.recent) >= cfg.fallback_window and (
+                sum(self.recent) < cfg.fallback_level * cfg.fallback_window
+            ):
+                self.phase, self.recent = A1, []
+                self.fallbacks += 1
+            return stats, trace
+        if self.phase == DEMO:
+            runner = self.agent.runner
+            runner.scan_log = []
+            try:
+                stats, trace = self.agent._run_episode("A1", record=True)
+            finally:
+                scans, runner.scan_log = runner.scan_log, None
+            if stats.success:
+                self.demos.append(_Demo(list(trace.actions), scans))
+            if len(self.demos) >= cfg.demos:
+                self._hand_over()
+            return stats, trace if record else None
+        stats, trace = self.agent._run_episode("A1", record=record)
+        self._judge(stats.success, cfg.learned_window)
+        if len(self.recent) >= cfg.learned_window and (
+            sum(self.recent) >= cfg.learned_level * cfg.learned_window - 1e-9
+        ):
+            self.phase, self.recent, self.demos = DEMO, [], []
+        return stats, trace
+
+    def _judge(self, success: bool, window: int) -> None:
+        self.recent = [*self.recent[-(window - 1) :], bool(success)]
+
+    # ------------------------------------------------------------------ hand-over
+    def _hand_over(self) -> None:
+        """Net route, its states and A0 values from the demonstrations; control to A0."""
+        cfg = self.config
+        routes = [net_route(d.actions, d.scans) for d in self.demos]
+        actions, scans = min(routes, key=lambda r: len(r[0]))
+        # The A0 state: the nearest point of the route (its scans are the prototypes). On the
+        # route the winner is the route's own step, and off it the step nearest in scan.
+        self.fine = FeatureMap(np.stack(scans), z=self.agent.features.z)
+        a0 = SmdpSarsa(
+            self.fine.n_units,
+            NUM_ACTIONS,
+            self.agent.sarsa_config,
+            rng=TieRng([int(self.rng.state[0]), self.handovers]),
+        )
+        length = len(actions)
+        to_go = -(length - np.arange(length, dtype=np.float64))  # steps left on the route
+        a0.Q[:] = (to_go - cfg.deviation)[:, None]
+        a0.Q[np.arange(length), actions] = to_go
+        self.a0 = a0
+        self.route_length = length
+        self.phase, self.recent, self.demos = A0, [], []
+        self.handovers += 1
+
+    def _a0_episode(self, record: bool) -> tuple[EpisodeStats, EpisodeTrace | None]:
+        """A0 over the fine GNG's winner: ε-greedy, learning by Sarsa(λ) every step."""
+        from .soda import EpisodeTrace
+
+        agent, runner, a0, fine = self.agent, self.agent.runner, self.a0, self.fine
+        t0 = time.perf_counter()
+        runner.reset(seed=agent.episode_seed(agent.episodes_done))
+        trace = EpisodeTrace(path=[runner.pose]) if record else None
+        s = fine.winner(runner.x)
+        a = self._explore(a0.begin_episode(s))
+        steps = collisions = 0
+        ret = 0.0
+        terminated = truncated = False
+        while a is not None:
+            res = runner.primitive(a)
+            steps += 1
+            ret += res.rho
+            collisions += res.collisions
+            terminated, truncated = res.terminated, res.truncated
+            if trace is not None:
+                trace.path += res.poses
+                trace.actions += res.actions
+            s_next = fine.winner(runner.x)
+            a = a0.update(
+                s,
+                a,
+                res.rho,
+                1,
+                s_next,
+                terminated=terminated,
+                truncated=truncated,
+                choose=self._explore,
+            )
+            s = s_next
+        return agent._finish_episode(
+            t0, ret, steps, steps, collisions, terminated, truncated
+        ), trace
+
+    def _explore(self, greedy: int) -> int:
+        if self.config.epsilon > 0 and self.rng.random() < self.config.epsilon:
+            return self.rng.integers(NUM_ACTIONS)
+        return greedy
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        meta: dict[str, Any] = {
+            "phase": self.phase,
+            "recent": self.recent,
+            "rng": self.rng.get_state(),
+            "route_length": self.route_length,
+            "handovers": self.handovers,
+            "fallbacks": self.fallbacks,
+            "demo_actions": [d.actions for d in self.demos],
+        }
+        arrays: dict[str, np.ndarray] = {}
+        for k, d in enumerate(self.demos):
+            arrays[f"demo_scans_{k}"] = np.stack(d.scans)
+        if self.fine is not None:
+            arrays["fine_W"] = self.fine.W
+            arrays["a0_Q"] = self.a0.Q
+            meta["a0_rng"] = self.a0.rng.get_state()
+        return {"meta": meta, "arrays": arrays}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        meta, arrays = state["meta"], state["arrays"]
+        if meta["phase"] not in (A1, DEMO, A0):
+            raise ValueError(f"phase {meta['phase']!r}")
+        self.phase = meta["phase"]
+        self.recent = [bool(v) for v in meta["recent"]]
+        self.rng.set_state(meta["rng"])
+        self.route_length = int(meta["route_length"])
+        self.handovers = int(meta["handovers"])
+        self.fallbacks = int(meta["fallbacks"])
+        self.demos = [
+            _Demo([int(a) for a in acts], list(np.array(arrays[f"demo_scans_{k}"])))
+            for k, acts in enumerate(meta["demo_actions"])
+        ]
+        self.fine = self.a0 = None
+        if "fine_W" in arrays:
+            self.fine = FeatureMap(np.array(arrays["fine_W"]), z=self.agent.features.z)
+            self.a0 = SmdpSarsa(self.fine.n_units, NUM_ACTIONS, self.agent.sarsa_config)
+            self.a0.Q[:] = np.array(arrays["a0_Q"], dtype=np.float64)
+            self.a0.rng.set_state(meta["a0_rng"])
+        if self.phase == A0 and self.a0 is None:
+            raise ValueError("phase A0 without its A0 learner")

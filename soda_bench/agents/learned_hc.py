@@ -1,0 +1,348 @@
+"""Learned hill-climbing (the paper's future work, §5; condition ``A2``).
+
+The paper's hill-climbing (HC) probes every A0 action and reverses it at each climbing step:
+85% of a learned A1 solution's primitive steps are probes (docs/agent.md). Its authors propose
+instead, for each distinctive state's neighbourhood, a nested RL problem: a small *local* GNG
+as the state, the A0 actions plus *quit*, rewarded for reaching the highest activation of the
+feature quickly. That is this module; each choice the paper leaves open is a **[decision]**
+with its reason in ``docs/agent.md`` ("Learned hill-climbing").
+
+Per distinctive state ``ds`` (the winner where trajectory-following ended) a :class:`Climber`
+holds:
+
+* the local GNG: created at ``ds``'s first climb, trained on the scans its climbs see
+  (``local_scans`` of them, in ``local_passes`` passes), then frozen: its winner is the local
+  state, and a tabular learner needs states that stay put;
+* Q[local state, 5]: the four A0 actions and quit (index 4, whose value is 0: it ends the
+  climb with no reward), learned by Q-learning from every primitive step of every climb from
+  ``ds``, the paper's probe climbs included (they try all four actions at each point: the best
+  exploration data there is). A step's reward is ``gain`` × the rise in ds's activation plus
+  the step's own reward (−1, −5 for a collision), so a climb's return is ``gain`` × (final −
+  first activation) − its cost: climbing pays while the feature rises faster than 1/``gain``
+  a step;
+* trust: climbs are the paper's probe climbs (the fallback) until the local GNG is frozen and
+  Q has had ``trust_updates`` updates; then the learned policy climbs (greedily, ε-greedy with
+  ``epsilon``), and is distrusted again for ``retry_after`` climbs when ``misses`` of its last
+  ``window`` climbs end more than ``margin`` below the mean peak of the probe climbs from ds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..protocol import NUM_ACTIONS, REVERSE
+from .checks import check_int, check_number
+from .features import FeatureMap
+from .gng import EquilibriumGNG, gng_config
+from .options import CONVERGED, EPISODE_END, HC_CAP, OptionResult, OptionRunner
+from .rng import TieRng
+
+QUIT = NUM_ACTIONS  # the fifth action of a local climb
+LEARNED_QUIT = "learned_quit"  # why a learned climb ended: it chose quit
+
+
+@dataclass(frozen=True)
+class LearnedHCConfig:
+    """Learned hill-climbing's settings ([decision]s, docs/agent.md)."""
+
+    gain: float = 100.0  # reward per unit of activation gained: 0.01 of activation = 1 step
+    local_scans: int = 600  # scans of ds's climbs that train its local GNG before it freezes
+    local_units: int = 8  # the local GNG's size (it grows every scans*passes/(units-2) inputs)
+    local_passes: int = 10  # passes over those scans
+    alpha: float = 0.1  # Q-learning step
+    epsilon: float = 0.02  # exploration of a learned climb
+    trust_updates: int = 300  # Q updates before the learned policy may climb
+    window: int = 5  # learned climbs judged together
+    misses: int = 2  # of them, ending below the probe peak by more than margin: distrust
+    margin: float = 0.02  # activation below the probe climbs' mean peak that counts as a miss
+    retry_after: int = 5  # probe climbs after a distrust before the learned policy tries again
+    # The learned climbs begin once the options above them work: the agent has completed
+    # learned_level of its last learned_window episodes (the project's learned criterion);
+    # they stop again below fallback_level. Before, every climb is the paper's (and teaches Q).
+    learned_window: int = 25
+    learned_level: float = 0.9
+    fallback_level: float = 0.0  # 0: once begun, they go on (each climber judged on its own)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "local_scans",
+            "local_passes",
+            "trust_updates",
+            "window",
+            "retry_after",
+            "learned_window",
+        ):
+            object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
+        object.__setattr__(self, "local_units", check_int("local_units", self.local_units, lo=3))
+        object.__setattr__(self, "misses", check_int("misses", self.misses, lo=1, hi=self.window))
+        for name, hi in (
+            ("alpha", 1.0),
+            ("epsilon", 1.0),
+            ("margin", 1.0),
+            ("learned_level", 1.0),
+            ("fallback_level", 1.0),
+        ):
+            v = check_number(
+                name, getattr(self, name), lo=0.0, hi=hi, allowed=f"a number in [0, {hi:g}]"
+            )
+            object.__setattr__(self, name, v)
+        g = check_number("gain", self.gain, lo=0.0, allowed="a finite number >= 0")
+        object.__setattr__(self, "gain", g)
+
+
+@dataclass
+class Climber:
+    """The learned climb of one distinctive state (see the module docstring)."""
+
+    scans: list[np.ndarray] = field(default_factory=list)  # until the local GNG is frozen
+    local: FeatureMap | None = None
+    Q: np.ndarray | None = None  # [local state, A0 action]: a step's worth (see _step)
+    N: np.ndarray | None = None  # [local state, A0 action]: steps it was learned from
+    updates: int = 0
+    probe_peaks: list[float] = field(default_factory=list)  # last probe climbs' final f
+    recent: list[bool] = field(default_factory=list)  # learned climbs: missed the peak?
+    wait: int = 0  # probe climbs to go before the learned policy tries again
+    learned_climbs: int = 0
+    probe_climbs: int = 0
+
+    @property
+    def frozen(self) -> bool:
+        return self.local is not None
+
+
+class LearnedHillClimbing:
+    """Every distinctive state's :class:`Climber`, and the climb an A2 option uses."""
+
+    def __init__(self, features: FeatureMap, config: LearnedHCConfig | None = None,
+                 *, rng: TieRng | None = None) -> None:  # fmt: skip
+        self.features = features
+        self.config = config or LearnedHCConfig()
+        self.rng = rng if rng is not None else TieRng()
+        self.climbers: dict[int, Climber] = {}
+        self.enabled = False  # the learned climbs may be used (see LearnedHCConfig)
+        self.recent: list[bool] = []  # the agent's last episodes: completed?
+
+    def episode_ended(self, success: bool) -> None:
+        """Count an episode of the agent: the learned climbs begin once it has learned (and
+        stop again when it fails)."""
+        cfg = self.config
+        self.recent = [*self.recent[-(cfg.learned_window - 1) :], bool(success)]
+        if len(self.recent) < cfg.learned_window:
+            return
+        rate = sum(self.recent) / len(self.recent)
+        if not self.enabled and rate >= cfg.learned_level - 1e-9:
+            self.enabled = True
+        elif self.enabled and rate < cfg.fallback_level:
+            self.enabled = False
+
+    # ------------------------------------------------------------------ the climb
+    def climb(self, runner: OptionRunner, out: OptionResult) -> OptionResult:
+        """Climb ds's activation from where ``runner`` stands, adding to ``out``: the learned
+        policy where it is trusted, else the paper's probe climb; both teach Q."""
+        ds = runner.features.winner(runner.x)
+        c = self.climbers.setdefault(ds, Climber())
+        cfg = self.config
+        if self.enabled and c.frozen and c.updates >= cfg.trust_updates and c.wait == 0:
+            return self._learned(runner, out, ds, c)
+        c.wait = max(0, c.wait - 1)
+        return self._probe(runner, out, ds, c)
+
+    def _probe(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber) -> OptionResult:
+        """The paper's hill-climb (:meth:`OptionRunner.hill_climb`), step by step, each step
+        a Q-learning sample (and, until the local GNG is frozen, a training scan)."""
+        feats = runner.features
+        cap = out.tau + runner.config.hc_max_steps
+        while True:
+            best, best_delta = -1, 0.0
+            for j in range(NUM_ACTIONS):
+                if out.tau >= cap:
+                    return self._end_probe(runner, out, ds, c, HC_CAP)
+                before = feats.activation(runner.x, ds)
+                tr = self._step(runner, out, ds, c, j)
+                if out.episode_over:
+                    return self._end_probe(runner, out, ds, c, EPISODE_END)
+                if tr.collided:
+                    continue
+                delta = feats.activation(runner.x, ds) - before
+                self._step(runner, out, ds, c, REVERSE[j])
+                if out.episode_over:
+                    return self._end_probe(runner, out, ds, c, EPISODE_END)
+                if delta > best_delta:
+                    best, best_delta = j, delta
+            if best < 0:
+                return self._end_probe(runner, out, ds, c, CONVERGED)
+            if out.tau >= cap:
+                return self._end_probe(runner, out, ds, c, HC_CAP)
+            self._step(runner, out, ds, c, best)
+            if out.episode_over:
+                return self._end_probe(runner, out, ds, c, EPISODE_END)
+
+    def _end_probe(
+        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, reason: str
+    ) -> OptionResult:
+        c.probe_climbs += 1
+        if reason == CONVERGED:
+            c.probe_peaks = [*c.probe_peaks[-19:], runner.features.activation(runner.x, ds)]
+        return runner.finish(out, reason)
+
+    def _learned(
+        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber
+    ) -> OptionResult:
+        """The local policy's climb: ε-greedy over A0 and quit, until quit, the cap or the
+        episode's end; then judged against the probe climbs' peak."""
+        cfg = self.config
+        cap = out.tau + runner.config.hc_max_steps
+        reason = LEARNED_QUIT
+        while True:
+            if out.tau >= cap:
+                reason = HC_CAP
+                break
+            if runner.features.winner(runner.x) != ds:
+                break  # climbed out of ds's region: the climb is over
+            s = self._state(c, runner.x)
+            a = self._choose(c, s)
+            if a == QUIT:
+                break
+            self._step(runner, out, ds, c, a)
+            if out.episode_over:
+                reason = EPISODE_END
+                break
+        c.learned_climbs += 1
+        if reason != EPISODE_END and c.probe_peaks:
+            peak = float(np.mean(c.probe_peaks))
+            c.recent = [
+                *c.recent[-(cfg.window - 1) :],
+                runner.features.activation(runner.x, ds) < peak - cfg.margin,
+            ]
+            if sum(c.recent) >= cfg.misses:
+                c.wait, c.recent = cfg.retry_after, []
+        return runner.finish(out, reason)
+
+    # ------------------------------------------------------------------ learning
+    def _state(self, c: Climber, x: np.ndarray) -> int:
+        return c.local.winner(x) if c.local is not None else -1
+
+    def _choose(self, c: Climber, s: int) -> int:
+        """The move whose step has been worth most from s, if it pays (> 0), else quit;
+        ε-greedy over the moves, ties broken by the stream. A move never tried from s is not
+        chosen greedily: where s has shown no gradient, the climb stops."""
+        if self.config.epsilon > 0 and self.rng.random() < self.config.epsilon:
+            return self.rng.integers(NUM_ACTIONS)
+        q = [v if n > 0 else -np.inf for v, n in zip(c.Q[s].tolist(), c.N[s].tolist(), strict=True)]
+        top = max(q)
+        if not top > 0.0:
+            return QUIT
+        best = [i for i, v in enumerate(q) if v == top]
+        return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
+
+    def _step(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> Any:
+        """One primitive step of a climb from ds, learned from."""
+        feats = runner.features
+        f0 = feats.activation(runner.x, ds)
+        x0 = runner.x
+        s0 = self._state(c, x0)
+        tr = runner.act(a, out)
+        f1 = feats.activation(runner.x, ds)
+        if c.frozen:
+            # What a step of a from s0 is worth: gain x its rise in ds's activation plus its
+            # own reward (a collision did not move: it is worth its -5). Q is the running mean
+            # of that: the gradient s0 has shown, in reward per step.
+            r = self.config.gain * (f1 - f0) + tr.reward
+            c.N[s0, a] += 1
+            c.Q[s0, a] += (
+                (r - c.Q[s0, a]) / c.N[s0, a]
+                if self.config.alpha == 0
+                else (self.config.alpha * (r - c.Q[s0, a]) if c.N[s0, a] > 1 else r - c.Q[s0, a])
+            )
+            c.updates += 1
+        else:
+            c.scans.append(x0)
+            if len(c.scans) >= self.config.local_scans:
+                self._freeze(c)
+        return tr
+
+    def _freeze(self, c: Climber) -> None:
+        """Train ds's local GNG on its climbs' scans and fix it: its winner is the state."""
+        cfg = self.config
+        xs = np.stack(c.scans)
+        order = np.concatenate([np.arange(len(xs))] * cfg.local_passes)
+        inputs = len(order)
+        lam = max(1, inputs // (cfg.local_units - 2))
+        local = EquilibriumGNG(
+            gng_config("literal", lam=lam, error_threshold=0.0), xs[[0, len(xs) // 2]]
+        )
+        local.reserve(cfg.local_units + 1)
+        local.fit(xs[order])
+        c.local = FeatureMap(np.array(local.W), z=self.features.z)
+        c.Q = np.zeros((c.local.n_units, NUM_ACTIONS))
+        c.N = np.zeros((c.local.n_units, NUM_ACTIONS), dtype=np.int64)
+        c.scans = []
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        """Every climber, as arrays and JSON-able values (for a checkpoint)."""
+        out: dict[str, Any] = {
+            "rng": self.rng.get_state(),
+            "enabled": self.enabled,
+            "recent": self.recent,
+            "climbers": {},
+        }
+        arrays: dict[str, np.ndarray] = {}
+        for ds, c in self.climbers.items():
+            out["climbers"][str(ds)] = {
+                "updates": c.updates,
+                "probe_peaks": c.probe_peaks,
+                "recent": c.recent,
+                "wait": c.wait,
+                "learned_climbs": c.learned_climbs,
+                "probe_climbs": c.probe_climbs,
+            }
+            if c.frozen:
+                arrays[f"hc_W_{ds}"] = c.local.W
+                arrays[f"hc_Q_{ds}"] = c.Q
+                arrays[f"hc_N_{ds}"] = c.N
+            elif c.scans:
+                arrays[f"hc_X_{ds}"] = np.stack(c.scans)
+        return {"meta": out, "arrays": arrays}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        meta, arrays = state["meta"], state["arrays"]
+        self.rng.set_state(meta["rng"])
+        self.enabled = bool(meta["enabled"])
+        self.recent = [bool(v) for v in meta["recent"]]
+        self.climbers = {}
+        for key, m in meta["climbers"].items():
+            ds = int(key)
+            c = Climber(
+                updates=int(m["updates"]),
+                probe_peaks=[float(v) for v in m["probe_peaks"]],
+                recent=[bool(v) for v in m["recent"]],
+                wait=int(m["wait"]),
+                learned_climbs=int(m["learned_climbs"]),
+                probe_climbs=int(m["probe_climbs"]),
+            )
+            if f"hc_W_{ds}" in arrays:
+                c.local = FeatureMap(np.array(arrays[f"hc_W_{ds}"]), z=self.features.z)
+                c.Q = np.array(arrays[f"hc_Q_{ds}"], dtype=np.float64)
+                c.N = np.array(arrays[f"hc_N_{ds}"], dtype=np.int64)
+            elif f"hc_X_{ds}" in arrays:
+                c.scans = list(np.array(arrays[f"hc_X_{ds}"]))
+            self.climbers[ds] = c
+
+    def summary(self) -> dict[str, Any]:
+        """How far learning has got: climbers, frozen, trusted, learned and probe climbs."""
+        cs = list(self.climbers.values())
+        return {
+            "enabled": self.enabled,
+            "climbers": len(cs),
+            "frozen": sum(c.frozen for c in cs),
+            "trusted": sum(
+                self.enabled and c.frozen and c.updates >= self.config.trust_updates and c.wait == 0
+                for c in cs
+            ),
+            "learned_climbs": sum(c.learned_climbs for c in cs),
+            "probe_climbs": sum(c.probe_climbs for c in cs),
+        }

@@ -1,0 +1,165 @@
+"""The paper's future-work learners: learned hill-climbing (A2) and A0 bootstrapped from A1
+(A1A0): their parts, their checkpoints, their compiled and reference paths, the runner."""
+
+import numpy as np
+import pytest
+from experiment_helpers import rows, tiny
+
+from soda_bench.agents.bootstrap import A0, DEMO, BootstrapConfig, net_route
+from soda_bench.agents.features import FeatureMap
+from soda_bench.agents.learned_hc import LearnedHCConfig
+from soda_bench.agents.soda import SodaAgent
+from soda_bench.envs.config import MazeConfig
+from soda_bench.envs.scan_env import ScanEnv
+from soda_bench.experiments import runs
+from soda_bench.experiments.runner import reproduce
+from soda_bench.protocol import BACKWARD, FORWARD, LEFT, RIGHT
+
+
+def _lattice(actions, width=6):
+    """Scans of a toy lattice robot (position 0..width, heading 0..3): moves past the ends
+    collide (no move)."""
+    x, h = 0, 0
+    scans = [np.array([x, h], dtype=float)]
+    for a in actions:
+        if a == FORWARD and x < width:
+            x += 1
+        elif a == BACKWARD and x > 0:
+            x -= 1
+        elif a == LEFT:
+            h = (h + 1) % 4
+        elif a == RIGHT:
+            h = (h - 1) % 4
+        scans.append(np.array([x, h], dtype=float))
+    return scans
+
+
+def _replay(actions):
+    return _lattice(actions)[-1]
+
+
+def test_the_net_route_ends_where_the_episode_did_without_probes_collisions_or_loops():
+    probe = [LEFT, RIGHT, RIGHT, LEFT, FORWARD, BACKWARD]  # three probes and their reverses
+    detour = [FORWARD, LEFT, LEFT, RIGHT, RIGHT, BACKWARD]  # a loop back to where it began
+    episode = [BACKWARD, *probe, FORWARD, FORWARD, *detour, FORWARD, *probe, FORWARD] + [
+        FORWARD
+    ] * 6  # the last ones run into the end: they do not move
+    scans = _lattice(episode)
+    actions, before = net_route(episode, scans)
+    assert actions == [FORWARD] * 4 + [FORWARD] * 2  # straight to the end: 6 steps
+    assert np.array_equal(_replay(actions), scans[-1])
+    assert all(np.array_equal(b, s) for b, s in zip(before, _lattice(actions)[:-1]))
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_a_net_route_of_a_random_episode_reaches_the_same_end_and_is_no_longer(seed):
+    rng = np.random.default_rng(seed)
+    episode = rng.integers(4, size=rng.integers(0, 80)).tolist()
+    scans = _lattice(episode)
+    actions, before = net_route(episode, scans)
+    assert np.array_equal(_replay(actions), scans[-1])
+    assert len(actions) <= len(episode)
+    keys = [b.tobytes() for b in before]
+    assert len(set(keys)) == len(keys)  # no point of the route twice: no loop left
+
+
+@pytest.fixture(scope="module")
+def features():
+    from soda_bench.agents.gng import gng_config
+    from soda_bench.agents.walk import train_gng
+
+    env = ScanEnv(MazeConfig(layout="short"))
+    return FeatureMap(train_gng(env, gng_config("calibrated"), steps=6000, seed=0).W)
+
+
+SMALL_HC = LearnedHCConfig(local_scans=60, trust_updates=20, learned_window=5, window=3, misses=2)
+SMALL_BOOT = BootstrapConfig(learned_window=5, demos=2, fallback_window=10)
+
+
+def _agent(condition, features, *, seed=3, compiled=True, **kw):
+    env = ScanEnv(MazeConfig(layout="short"), max_episode_steps=300)
+    return SodaAgent(
+        env,
+        features,
+        condition=condition,
+        seed=seed,
+        compiled=compiled,
+        learned_hc=SMALL_HC,
+        bootstrap=SMALL_BOOT,
+        **kw,
+    )
+
+
+def _episodes(agent, n):
+    return [
+        (s.return_, s.steps, s.decisions, s.success)
+        for s, _ in (agent.run_episode() for _ in range(n))
+    ]
+
+
+def test_a1a0_plays_a1_then_hands_over_to_a0_on_the_demonstrated_route(features):
+    agent = _agent("A1A0", features)
+    eps = _episodes(agent, 40)
+    boot = agent.bootstrap
+    assert boot.handovers >= 1 and boot.phase in (A0, DEMO, "A1")
+    assert boot.route_length >= 10  # the shortest route is 10 steps
+    if boot.phase == A0:
+        last = eps[-5:]
+        assert all(s for *_, s in last)
+        assert all(steps == decisions for _, steps, decisions, _ in last)  # A0: a step a decision
+    a1 = _episodes(_agent("A1", features), 40)
+    best_a0 = min(steps for _, steps, _, success in eps if success)
+    best_a1 = min(steps for _, steps, _, success in a1 if success)
+    assert best_a0 <= best_a1  # the net route has no probes
+
+
+@pytest.mark.parametrize("condition", ["A2", "A1A0"])
+def test_the_compiled_path_gives_the_reference_paths_episodes(features, condition):
+    fast = _episodes(_agent(condition, features, compiled=True), 35)
+    slow = _episodes(_agent(condition, features, compiled=False), 35)
+    assert fast == slow
+
+
+@pytest.mark.parametrize("condition", ["A2", "A1A0"])
+def test_a_checkpointed_learner_continues_as_an_uninterrupted_one(features, condition):
+    whole = _agent(condition, features)
+    first = _episodes(whole, 32)
+    rest = _episodes(whole, 12)
+    part = _agent(condition, features)
+    assert _episodes(part, 32) == first
+    blob = runs.pack_checkpoint(part)
+    again = _agent(condition, features)
+    again.load_state_dict(runs.unpack_checkpoint(blob))
+    assert _episodes(again, 12) == rest
+
+
+def test_learned_climbs_replace_probes_once_trusted(features):
+    agent = _agent("A2", features)
+    _episodes(agent, 40)
+    summary = agent.climbing.summary()
+    assert summary["climbers"] >= 1 and summary["frozen"] >= 1
+    assert summary["probe_climbs"] > 0
+
+
+def test_a_checkpoint_of_another_condition_is_refused(features):
+    a1 = _agent("A1", features)
+    _episodes(a1, 2)
+    state = runs.unpack_checkpoint(runs.pack_checkpoint(a1))
+    with pytest.raises(ValueError, match="lacks the state of the A2 learner"):
+        _agent("A2", features).load_state_dict(state)
+    a2 = _agent("A2", features)
+    _episodes(a2, 2)
+    with pytest.raises(ValueError, match="has the state of the A1 learner"):
+        _agent("A1", features).load_state_dict(runs.unpack_checkpoint(runs.pack_checkpoint(a2)))
+
+
+def test_every_learner_runs_through_the_runner_and_resumes_from_checkpoints(
+    tmp_path, cache, monkeypatch
+):
+    cfg = tiny(conditions=("A0", "A1", "A2", "A1A0"), layout="short", episodes=12)
+    reproduce(cfg, tmp_path / "a", cache_dir=cache, progress=False, outputs=False)
+    monkeypatch.setattr(runs, "_KEEP_AGENTS", 0)  # every batch from its checkpoint
+    runs._AGENTS.clear()
+    reproduce(cfg, tmp_path / "b", cache_dir=cache, progress=False, outputs=False)
+    assert rows(tmp_path / "a") == rows(tmp_path / "b")
+    assert {r["condition"] for r in rows(tmp_path / "a")} == {"A0", "A1", "A2", "A1A0"}
