@@ -317,6 +317,17 @@ def cmd_layouts(args: argparse.Namespace) -> int:
             f"{name:10s} {ENV_IDS.get(name, '-'):26s} {lay.width:g} m x {lay.height:g} m, "
             f"start {lay.start[:2]}, goal {lay.goal} (r={lay.goal_radius:g})"
         )
+    from .envs.generate import LADDER, describe_maze, ladder_layouts
+    from .envs.registration import FAMILY_ID, FAMILY_TEST, FAMILY_TRAIN, LADDER_IDS
+
+    print("generated (docs/mazes.md): any layout may be 'random:seed=N,size=RxC,loops=K,cell=M'")
+    for rung, r in LADDER.items():
+        routes = [describe_maze(load_layout(s))["path_cells"] for s in ladder_layouts(rung)]
+        print(
+            f"{rung:10s} {LADDER_IDS[rung]:30s} {r['size']} mazes, {r['junctions']} junction(s) "
+            f"on the route, seeds {list(r['seeds'])}, routes of {min(routes)}-{max(routes)} cells"
+        )
+    print(f"{'family':10s} {FAMILY_ID:30s} training levels {FAMILY_TRAIN}; test {FAMILY_TEST}")
     return 0
 
 

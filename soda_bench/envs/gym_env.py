@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -16,11 +19,13 @@ from .config import (
     NUM_BEAMS,
     ActionType,
     Dynamics,
+    MazeConfig,
     config_from,
     is_integer,
 )
 from .core import MazeSim
-from .layouts import Layout, describe
+from .generate import MazeFamily, is_spec, parse_family
+from .layouts import Layout, describe, load_layout
 
 MIN_RENDER_SIZE = 16  # pixels a side: smaller frames show nothing of the maze
 
@@ -75,6 +80,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         render_size: tuple[int, int] = (480, 640),
         start_position_noise: float = 0.0,
         start_heading_noise: float = 0.0,
+        layouts: str | Sequence[str | Path | Layout] | None = None,
         **config: Any,
     ) -> None:
         if render_mode is not None and not (
@@ -100,6 +106,9 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
             also=("render_mode", "render_beams", "render_size"),
         )
         self.sim = MazeSim(self.config)
+        self._choices = _layout_choices(layouts)
+        self._sims: OrderedDict[int, tuple[MazeConfig, MazeSim]] = OrderedDict()
+        self._current: int | None = None  # the index into layouts of this episode's maze
         self.render_mode = render_mode
         self.render_beams = bool(render_beams)
         self.render_size = self._check_render_size(render_size)
@@ -151,22 +160,71 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
                     f"seed={describe(seed)} is not allowed; use None or an integer >= 0"
                 )
             seed = int(seed)
+        allowed = ("reset_mask",) if self._choices is None else ("reset_mask", *LAYOUT_OPTIONS)
         if options is not None:
             if not isinstance(options, dict):
                 raise ConfigError(
-                    f"options={describe(options)} is not allowed; use None (MazeEnv.reset "
-                    "takes no options)"
+                    f"options={describe(options)} is not allowed; use None or a dict of "
+                    f"{', '.join(allowed[1:]) or 'nothing (this env has one maze)'}"
                 )
-            extra = [k for k in options if k != "reset_mask"]
+            extra = [k for k in options if k not in allowed]
             if extra:
-                raise ConfigError(
-                    f"reset option {describe(extra[0])} is not allowed; MazeEnv.reset takes no "
-                    "options (use None)"
+                what = (
+                    "MazeEnv.reset takes no options (use None; layout and layout_seed are for "
+                    "an env made with layouts=)"
+                    if self._choices is None
+                    else f"use {', '.join(LAYOUT_OPTIONS)}"
                 )
+                raise ConfigError(f"reset option {describe(extra[0])} is not allowed; {what}")
         super().reset(seed=seed)
+        if self._choices is not None:
+            self._switch(self._pick(options or {}))
         self._terminated = False
         obs = self.sim.reset(self.np_random).copy()
-        return obs, self.sim.info()
+        info = self.sim.info()
+        if self._choices is not None:
+            info["layout"] = self.layout.name
+            info["layout_index"] = self._current
+        return obs, info
+
+    def _pick(self, options: dict[str, Any]) -> int:
+        """This episode's maze: ``options["layout"]`` (an index into layouts) or
+        ``options["layout_seed"]`` (a generated family's seed), else drawn uniformly."""
+        n = len(self._choices)
+        if "layout" in options and "layout_seed" in options:
+            raise ConfigError("reset options layout and layout_seed both name the maze; give one")
+        if "layout" in options:
+            i = options["layout"]
+            if not is_integer(i) or not 0 <= i < n:
+                raise ConfigError(
+                    f"reset option layout={describe(i)} is not allowed; use an index 0..{n - 1}"
+                )
+            return int(i)
+        if "layout_seed" in options:
+            if not isinstance(self._choices, MazeFamily):
+                raise ConfigError(
+                    "reset option layout_seed is for a generated family (layouts='random:"
+                    "seed=A..B,...'); this env's layouts are a list: use layout=INDEX"
+                )
+            s = options["layout_seed"]
+            return self._choices.index_of(int(s) if is_integer(s) else s)
+        return int(self.np_random.integers(n))
+
+    def _switch(self, i: int) -> None:
+        """Play maze ``i`` of layouts from now on (its sim built once, the last few kept)."""
+        if i == self._current:
+            return
+        if i not in self._sims:
+            cfg = replace(self.config, layout=self._choices[i])
+            self._sims[i] = (cfg, MazeSim(cfg))
+            while len(self._sims) > MAX_CACHED_SIMS:
+                self._sims.popitem(last=False)
+        self._sims.move_to_end(i)
+        self.config, self.sim = self._sims[i]
+        self._current = i
+        if self._renderer is not None:  # another maze: another model to render
+            self._renderer.close()
+            self._renderer = None
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._terminated:
@@ -231,3 +289,33 @@ class EpisodeEnds(gym.Wrapper, gym.utils.RecordConstructorArgs):
         elif truncated:
             self._ended = "was truncated (it reached its step limit)"
         return obs, reward, terminated, truncated, info
+
+
+# A MazeEnv made with several mazes keeps the sims of its last few (each costs an MJCF build).
+MAX_CACHED_SIMS = 32
+LAYOUT_OPTIONS = ("layout", "layout_seed")
+
+
+def _layout_choices(layouts: Any) -> Sequence[Any] | None:
+    """The mazes an env draws its episodes from: None (one maze), a list of layout specs
+    (each checked now), or a generated family's string (``"random:seed=0..199,size=4x4"``)."""
+    if layouts is None:
+        return None
+    if isinstance(layouts, str):
+        if not is_spec(layouts):
+            raise ConfigError(
+                f"layouts={describe(layouts)} is not allowed; use a list of layouts, or a "
+                "generated family such as 'random:seed=0..199,size=4x4'"
+            )
+        return parse_family(layouts)
+    if isinstance(layouts, (list, tuple)) and layouts:
+        for k, spec in enumerate(layouts):
+            try:
+                load_layout(spec)
+            except ConfigError as err:
+                raise ConfigError(f"layouts[{k}]: {err}") from None
+        return list(layouts)
+    raise ConfigError(
+        f"layouts={describe(layouts)} is not allowed; use None, a non-empty list of layouts, "
+        "or a generated family such as 'random:seed=0..199,size=4x4'"
+    )

@@ -258,8 +258,9 @@ def builtin_layouts() -> list[str]:
 
 
 def load_layout(spec: str | Path | Layout, *, robot_radius: float = 0.2) -> Layout:
-    """A layout from a shipped name, a file path, a layout string, or a Layout (checked as a
-    parsed one is, returned as is).
+    """A layout from a shipped name, a file path, a layout string, a generated maze's spec
+    (``"random:seed=3,size=4x4"``, :mod:`.generate`), or a Layout (checked as a parsed one is,
+    returned as is).
 
     Raises :class:`~soda_bench.errors.ConfigError` naming what is wrong and where.
     """
@@ -276,6 +277,10 @@ def load_layout(spec: str | Path | Layout, *, robot_radius: float = 0.2) -> Layo
         )
     if "\n" in spec or "\r" in spec or spec.strip().startswith("grid:"):
         return parse_layout(spec, robot_radius=robot_radius, source="<string>")
+    from .generate import generate, is_spec  # a generated maze: "random:seed=3,size=4x4"
+
+    if is_spec(spec):
+        return generate(spec.strip(), robot_radius=robot_radius)
     shipped = LAYOUTS_DIR / f"{spec}.txt"
     if "/" not in spec and _is_file(shipped):
         return _parse_file(shipped, robot_radius=robot_radius)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 from .config import MAX_EPISODE_STEPS
+from .generate import LADDER, ladder_layouts
 
 NAMESPACE = "soda_bench"
 
@@ -28,6 +29,15 @@ CONTINUOUS_IDS = {
 }
 
 
+# The maze family (soda_bench/envs/generate.py): each rung of the difficulty ladder, its
+# episodes drawn from the rung's mazes, and generated mazes by seed range (Procgen's train and
+# test levels: the default is the training levels 0..199; give layouts= for others).
+LADDER_IDS = {rung: f"{NAMESPACE}/MazeLadder-{rung}-v{VERSION}" for rung in LADDER}
+FAMILY_ID = f"{NAMESPACE}/MazeFamily-v{VERSION}"
+FAMILY_TRAIN = "random:seed=0..199,size=3x3"
+FAMILY_TEST = "random:seed=100000..100099,size=3x3"
+
+
 def register_envs() -> None:
     for layout, env_id in ENV_IDS.items():
         if env_id not in gym.registry:
@@ -48,3 +58,18 @@ def register_envs() -> None:
                 kwargs={"layout": layout, "action_type": "continuous"},
                 max_episode_steps=MAX_EPISODE_STEPS,
             )
+    for rung, env_id in LADDER_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="soda_bench.envs.gym_env:MazeEnv",
+                kwargs={"layouts": ladder_layouts(rung)},
+                max_episode_steps=MAX_EPISODE_STEPS,
+            )
+    if FAMILY_ID not in gym.registry:
+        gym.register(
+            id=FAMILY_ID,
+            entry_point="soda_bench.envs.gym_env:MazeEnv",
+            kwargs={"layouts": FAMILY_TRAIN},
+            max_episode_steps=MAX_EPISODE_STEPS,
+        )

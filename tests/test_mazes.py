@@ -1,0 +1,205 @@
+"""Generated mazes (soda_bench/envs/generate.py): determinism, validity, the ladder, the
+families and the envs that draw episodes from them, and bad generator arguments."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from experiment_helpers import expect
+from gymnasium.utils.env_checker import check_env
+
+from soda_bench.envs.generate import (
+    LADDER,
+    describe_maze,
+    generate,
+    ladder_layouts,
+    parse_family,
+    parse_spec,
+)
+from soda_bench.envs.layouts import load_layout
+from soda_bench.envs.registration import FAMILY_ID, FAMILY_TEST, FAMILY_TRAIN, LADDER_IDS
+from soda_bench.errors import ConfigError
+
+# The same spec gives this text on every machine (the generator's own SplitMix64 stream).
+GOLDEN = {
+    "random:seed=0,size=2x3": (
+        "name: random-s0-2x3-l0-c2\ncell_size: 2.0\nstart: 9.0 1.0 90.0\ngoal: 1.0 1.0\n"
+        "goal_radius: 0.5\ngrid:\n.....\n.#.#.\n.#.#.\n"
+    ),
+    "random:seed=7,size=3x3,loops=2": (
+        "name: random-s7-3x3-l2-c2\ncell_size: 2.0\nstart: 9.0 1.0 90.0\ngoal: 1.0 9.0\n"
+        "goal_radius: 0.5\ngrid:\n.....\n.###.\n...#.\n.#.#.\n.....\n"
+    ),
+    "random:seed=123456789,size=4x5,cell=1.5": (
+        "name: random-s123456789-4x5-l0-c1.5\ncell_size: 1.5\nstart: 9.75 6.75 90.0\n"
+        "goal: 6.75 9.75\ngoal_radius: 0.5\ngrid:\n...#.#...\n.#.#.#.#.\n.#...#.#.\n"
+        ".#######.\n.......#.\n######.#.\n.........\n"
+    ),
+}
+
+
+@pytest.mark.parametrize("spec", sorted(GOLDEN))
+def test_the_same_spec_gives_the_same_maze(spec):
+    assert generate(spec).to_text() == GOLDEN[spec]
+    assert load_layout(spec).to_text() == GOLDEN[spec]  # wherever a layout is taken
+    assert load_layout(parse_spec(spec).text).to_text() == GOLDEN[spec]  # the canonical spec
+
+
+SIZES = ["2x2", "2x3", "3x3", "3x5", "4x4", "5x4", "6x6", "1x7"]
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_generated_mazes_are_valid_layouts_over_many_seeds(size):
+    for seed in range(30):  # 8 sizes x 30 seeds, and as many with loops: 480 mazes
+        for loops in (0, 1):
+            rows, cols = map(int, size.split("x"))
+            if loops and (rows - 1) * cols + rows * (cols - 1) - (rows * cols - 1) < 1:
+                continue
+            lay = generate(f"random:seed={seed},size={size},loops={loops}")
+            d = describe_maze(lay)
+            free = {rc for rc in lay.free_cells()}
+            assert d["free_cells"] == len(free) == rows * cols + (rows * cols - 1) + loops
+            s, g = lay.cell_of(*lay.start[:2]), lay.cell_of(*lay.goal)
+            assert s in free and g in free and s != g and g in lay.start_region
+            assert d["path_cells"] >= 2
+            if loops == 0:  # a tree: every dead end but the route's ends is off the route
+                assert d["dead_ends"] >= 2
+
+
+def test_the_start_faces_along_the_route_and_the_goal_is_a_cell_centre():
+    lay = generate("random:seed=3,size=3x4")
+    x, y, heading = lay.start
+    step = np.array([np.cos(heading), np.sin(heading)]) * lay.cell_size  # radians
+    assert lay.cell_of(x + step[0], y + step[1]) in lay.free_cells()
+    gx, gy = lay.goal
+    assert (gx / lay.cell_size) % 1 == pytest.approx(0.5) and lay.goal_radius == 0.5
+
+
+@pytest.mark.parametrize("rung", sorted(LADDER))
+def test_every_rung_is_the_first_four_seeds_that_meet_its_rule(rung):
+    r = LADDER[rung]
+    found, seed = [], 0
+    while len(found) < 4:
+        if (
+            describe_maze(generate(f"random:seed={seed},size={r['size']}"))["junctions_on_path"]
+            == (r["junctions"])
+        ):
+            found.append(seed)
+        seed += 1
+    assert tuple(found) == r["seeds"]
+    assert len(ladder_layouts(rung)) == 4
+
+
+def test_rungs_grow_in_junctions_and_route_length():
+    routes = [
+        np.mean([describe_maze(load_layout(s))["path_cells"] for s in ladder_layouts(r)])
+        for r in sorted(LADDER)
+    ]
+    assert routes == sorted(routes) and routes[-1] > 4 * routes[0]
+
+
+BAD_SPECS = [
+    ("random:", "has no seed"),
+    ("random:size=3x3", "has no seed"),
+    ("random:seed=-1", "seed=-1 is not allowed"),
+    ("random:seed=x", "seed='x' is not allowed; use an integer"),
+    ("random:seed=1,seed=2", "seed is given twice"),
+    ("random:seed=1,size=3", "size='3' is not allowed; use ROWSxCOLS"),
+    ("random:seed=1,size=0x4", "rows=0"),
+    ("random:seed=1,size=4x26", "cols=26"),
+    ("random:seed=1,size=1x1", "it needs 2 cells or more"),
+    ("random:seed=1,loops=-1", "loops=-1 is not allowed"),
+    ("random:seed=1,size=2x2,loops=2", "a 2x2 maze has 0..1 walls to open"),
+    ("random:seed=1,cell=0.5", "cell=0.5 is not allowed; use metres in [1, 5]"),
+    ("random:seed=1,cell=nan", "cell='nan' is not allowed"),
+    ("random:seed=1,rooms=2", "'rooms=2' is not allowed; use key=value with keys"),
+    ("random:seed=1;size=3x3", "seed='1;size=3x3'"),
+    ("random:seed=0..9,size=3x3", "is a family of mazes, not one"),
+]
+
+
+@pytest.mark.parametrize(("spec", "needle"), BAD_SPECS)
+def test_a_bad_maze_spec_is_one_line_naming_it(spec, needle):
+    expect(ConfigError, lambda: load_layout(spec), needle)
+    expect(ConfigError, lambda: gym.make("soda_bench/TMaze-v0", layout=spec), needle)
+
+
+@pytest.mark.parametrize(
+    ("family", "needle"),
+    [
+        ("random:seed=9..3,size=3x3", "is empty"),
+        ("random:seed=0..9,size=3x3,loops=9", "walls to open"),
+        ("tmaze", "layouts='tmaze' is not allowed"),
+    ],
+)
+def test_a_bad_family_is_refused(family, needle):
+    expect(ConfigError, lambda: gym.make("soda_bench/TMaze-v0", layouts=family), needle)
+
+
+def test_an_env_of_a_generated_maze_builds_renders_and_passes_check_env():
+    env = gym.make("soda_bench/TMaze-v0", layout="random:seed=2,size=3x3", render_mode="rgb_array")
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.std() > 5  # not blank: walls, floor, robot
+    env.close()
+
+
+def test_a_family_env_draws_its_episodes_mazes_and_takes_one_by_seed_or_index():
+    env = gym.make("soda_bench/TMaze-v0", layouts="random:seed=10..19,size=2x3")
+    seen = {env.reset(seed=k)[1]["layout"] for k in range(30)}
+    assert 3 < len(seen) <= 10 and all(name.startswith("random-s1") for name in seen)
+    _, info = env.reset(options={"layout_seed": 17})
+    assert info["layout"] == "random-s17-2x3-l0-c2" and info["layout_index"] == 7
+    _, info = env.reset(options={"layout": 0})
+    assert info["layout"] == "random-s10-2x3-l0-c2"
+    expect(ConfigError, lambda: env.reset(options={"layout_seed": 20}), "seeds 10..19")
+    expect(ConfigError, lambda: env.reset(options={"layout": 10}), "use an index 0..9")
+    expect(ConfigError, lambda: env.reset(options={"maze": 1}), "reset option 'maze'")
+    a = gym.make("soda_bench/TMaze-v0", layouts="random:seed=10..19,size=2x3")
+    b = gym.make("soda_bench/TMaze-v0", layouts="random:seed=10..19,size=2x3")
+    for k in range(5):  # seeded resets draw the same mazes and starts
+        oa, ia = a.reset(seed=k)
+        ob, ib = b.reset(seed=k)
+        assert ia["layout"] == ib["layout"] and np.array_equal(oa, ob)
+
+
+def test_a_list_of_layouts_mixes_shipped_and_generated_mazes():
+    env = gym.make("soda_bench/TMaze-v0", layouts=["tmaze", "random:seed=1,size=2x3"])
+    names = {env.reset(options={"layout": k})[1]["layout"] for k in range(2)}
+    assert names == {"tmaze", "random-s1-2x3-l0-c2"}
+    expect(
+        ConfigError,
+        lambda: gym.make("soda_bench/TMaze-v0", layouts=["tmaze", "nowhere"]),
+        "layouts[1]",
+    )
+    expect(ConfigError, lambda: gym.make("soda_bench/TMaze-v0", layouts=[]), "non-empty list")
+
+
+@pytest.mark.parametrize("env_id", [*LADDER_IDS.values(), FAMILY_ID])
+def test_the_ladder_and_family_ids_are_registered_and_pass_check_env(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped)
+    assert gym.spec(env_id).max_episode_steps == 10_000 and env_id.endswith("-v0")
+
+
+def test_the_family_splits_do_not_share_a_maze():
+    train, test = parse_family(FAMILY_TRAIN), parse_family(FAMILY_TEST)
+    assert train.last < test.first and len(train) == 200 and len(test) == 100
+
+
+def test_an_experiment_runs_in_a_generated_maze(tmp_path, cache):
+    from experiment_helpers import rows, tiny
+
+    from soda_bench.experiments.runner import reproduce
+
+    cfg = tiny(layout="random:seed=1,size=2x3", episodes=3)
+    reproduce(cfg, tmp_path, cache_dir=cache, progress=False, outputs=False)
+    assert len(rows(tmp_path)) == 2 * 2 * 3
+
+
+@pytest.mark.slow
+def test_a_generated_mazes_a0_route_is_proven_or_bounded():
+    from soda_bench.policies import a0_route
+
+    route = a0_route("random:seed=0,size=2x3")
+    assert route.lower_bound <= route.steps and route.steps > 0
