@@ -282,6 +282,35 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_mazes(args: argparse.Namespace) -> int:
+    from .experiments.mazes import describe_ladder
+
+    result = describe_ladder(args.out, routes=args.routes)
+    print(f"wrote {len(result['mazes'])} pictures, ladder.md and ladder.json in {args.out}")
+    return 0
+
+
+def cmd_ladder(args: argparse.Namespace) -> int:
+    from .experiments.mazes import format_ladder_report, ladder_report, run_ladder
+
+    if not args.report_only:
+        run_ladder(
+            args.out,
+            agents=tuple(args.agents),
+            budget_steps=args.budget_steps,
+            runs=args.runs,
+            mazes=args.mazes,
+            rungs=tuple(args.rungs) if args.rungs else None,
+            workers=args.workers,
+            progress=not args.quiet,
+        )
+    result = ladder_report(args.out, figure=args.figure)
+    print(format_ladder_report(result))
+    for p in result.get("figure", []):
+        print(f"wrote {p}")
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from .experiments.published import export, format_export
 
@@ -537,6 +566,38 @@ def build_parser() -> argparse.ArgumentParser:
         "--repair", action="store_true", help="reset inconsistent runs so they are redone"
     )
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser(
+        "mazes",
+        help="the difficulty ladder's mazes drawn and described (docs/mazes.md)",
+        description="A picture of every ladder maze (the env's renderer), its graph, and with "
+        "--routes its A0 route from the exact lattice search (minutes a maze).",
+    )
+    p.add_argument("--out", required=True, help="where the pictures, ladder.md and ladder.json go")
+    p.add_argument("--routes", action="store_true", help="also search each maze's A0 route")
+    p.set_defaults(func=cmd_mazes)
+
+    p = sub.add_parser(
+        "ladder",
+        help="SODA and a baseline on each rung of the maze ladder, and the figure",
+        description="One experiment per maze (its own GNG), into OUT/RUNG-MAZE/ (resumed when "
+        "given again); then, per rung, the IQM of final success with its 95% interval.",
+    )
+    p.add_argument("--out", required=True)
+    p.add_argument(
+        "--agents",
+        type=lambda t: [a.strip() for a in t.split(",") if a.strip()],
+        default=["A0", "A1", "ppo"],
+    )
+    p.add_argument("--budget-steps", type=_positive_int, default=5_000_000)
+    p.add_argument("--runs", type=_positive_int, default=2, help="runs of each agent a maze")
+    p.add_argument("--mazes", type=_positive_int, default=2, help="mazes of each rung (of 4)")
+    p.add_argument("--rungs", nargs="+", help="rungs to run (default: all)")
+    p.add_argument("--workers", type=int, default=0)
+    p.add_argument("--figure", help="the figure's path, without suffix (PNG and PDF)")
+    p.add_argument("--report-only", action="store_true", help="only the report of what ran")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_ladder)
 
     p = sub.add_parser("layouts", help="list the shipped layouts and their Gymnasium ids")
     p.set_defaults(func=cmd_layouts)

@@ -203,3 +203,28 @@ def test_a_generated_mazes_a0_route_is_proven_or_bounded():
 
     route = a0_route("random:seed=0,size=2x3")
     assert route.lower_bound <= route.steps and route.steps > 0
+
+
+def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
+    from soda_bench.experiments.mazes import format_ladder_report, ladder_report, run_ladder
+
+    dirs = run_ladder(
+        tmp_path, agents=("A0", "A1"), budget_steps=1500, runs=2, mazes=1, rungs=("L1", "L2"),
+        progress=False, gng_steps=3000, cache_dir=cache,
+    )  # fmt: skip
+    assert [d.name for d in dirs] == ["L1-random-s0-2x3-l0-c2", "L2-random-s3-3x4-l0-c2"]
+    result = ladder_report(tmp_path, figure=tmp_path / "fig")
+    assert [(r["rung"], r["agent"], r["runs"]) for r in result["rows"]] == [
+        ("L1", "A0", 2), ("L1", "A1", 2), ("L2", "A0", 2), ("L2", "A1", 2),
+    ]  # fmt: skip
+    assert (tmp_path / "fig.png").is_file() and "| L2 | 15 | A1 | 1 | 2 |" in format_ladder_report(
+        result
+    )
+
+
+def test_mazes_command_draws_every_ladder_maze(tmp_path):
+    from soda_bench.experiments.mazes import describe_ladder
+
+    result = describe_ladder(tmp_path, size=(120, 160))
+    assert len(result["mazes"]) == 16 and len(list(tmp_path.glob("L*.png"))) == 16
+    assert "| L4 | `random:seed=3,size=5x6` |" in (tmp_path / "ladder.md").read_text()
