@@ -311,6 +311,24 @@ def cmd_ladder(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_generalize(args: argparse.Namespace) -> int:
+    from .experiments.generalize import format_generalize, generalize
+
+    result = generalize(
+        args.out,
+        agent=args.agent,
+        train=args.train,
+        test=args.test,
+        budget_steps=args.budget_steps,
+        eval_mazes=args.eval_mazes,
+        soda_mazes=args.soda_mazes,
+        soda_budget_steps=args.soda_budget_steps,
+        seed=args.seed,
+    )
+    print(format_generalize(result))
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from .experiments.published import export, format_export
 
@@ -598,6 +616,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report-only", action="store_true", help="only the report of what ran")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_ladder)
+
+    p = sub.add_parser(
+        "generalize",
+        help="the generalisation track: SB3 trained on some mazes, tested on held-out ones",
+        description="An SB3 baseline trained across the training family and evaluated greedily "
+        "on training and held-out test mazes; SODA A1 from scratch on each of a few test mazes "
+        "(its GNG is per maze). Protocol: soda_bench/experiments/generalize.py.",
+    )
+    p.add_argument("--out", required=True)
+    p.add_argument("--agent", default="ppo", help="a shipped SB3 baseline on A0 (ppo, dqn, a2c)")
+    p.add_argument("--train", help="the training family (default: MazeFamily-v0's levels)")
+    p.add_argument("--test", help="the test family (default: its held-out levels)")
+    p.add_argument("--budget-steps", type=_positive_int, default=2_000_000)
+    p.add_argument("--eval-mazes", type=_positive_int, default=20)
+    p.add_argument("--soda-mazes", type=int, default=5)
+    p.add_argument("--soda-budget-steps", type=_positive_int, default=2_000_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_generalize)
 
     p = sub.add_parser("layouts", help="list the shipped layouts and their Gymnasium ids")
     p.set_defaults(func=cmd_layouts)

@@ -228,3 +228,22 @@ def test_mazes_command_draws_every_ladder_maze(tmp_path):
     result = describe_ladder(tmp_path, size=(120, 160))
     assert len(result["mazes"]) == 16 and len(list(tmp_path.glob("L*.png"))) == 16
     assert "| L4 | `random:seed=3,size=5x6` |" in (tmp_path / "ladder.md").read_text()
+
+
+def test_the_generalisation_track_keeps_train_and_test_apart(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from soda_bench.experiments.generalize import generalize
+
+    r = generalize(
+        tmp_path, agent="a2c", train="random:seed=0..4,size=2x2",
+        test="random:seed=100..102,size=2x2", budget_steps=3000, eval_mazes=3, soda_mazes=1,
+        soda_budget_steps=2000, gng_steps=3000, max_episode_steps=200,
+    )  # fmt: skip
+    assert [e["layout"] for e in r["eval_test"]["episodes"]] == [
+        "random-s100-2x2-l0-c2", "random-s101-2x2-l0-c2", "random-s102-2x2-l0-c2",
+    ]  # fmt: skip
+    assert all(e["layout"].startswith("random-s") for e in r["eval_train"]["episodes"])
+    assert 0.0 <= r["eval_test"]["completed"] <= 1.0 and r["soda"][0]["episodes"] >= 1
+    assert (tmp_path / "model.zip").is_file() and "held-out test mazes" in (
+        tmp_path / "generalize.md"
+    ).read_text()
