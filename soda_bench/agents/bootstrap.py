@@ -56,7 +56,7 @@ class BootstrapConfig:
     learned_window: int = 25
     learned_level: float = 0.9
     demos: int = 3
-    epsilon: float = 0.02
+    epsilon: float = 0.0
     deviation: float = 1.0
     fallback_window: int = 50
     fallback_level: float = 0.5
