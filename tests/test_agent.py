@@ -238,8 +238,8 @@ def test_agent_records_a_consistent_trace_and_is_seeded():
 
 
 def test_bad_condition_is_rejected():
-    with pytest.raises(ValueError, match="condition='A2'"):
-        SodaAgent(LineWorld(), FeatureMap(PROTOS), condition="A2")
+    with pytest.raises(ValueError, match="condition='A3'"):
+        SodaAgent(LineWorld(), FeatureMap(PROTOS), condition="A3")
 
 
 def test_bad_agent_settings_name_the_value():

@@ -80,7 +80,7 @@ FIELD_CASES = [
     ({"backend": "slurm"}, ["backend='slurm'", "'local', 'ray'"]),
     ({"backend": None}, ["backend=None"]),
     ({"conditions": ()}, ["conditions=()", "distinct agent names", "MODULE:ATTR"]),
-    ({"conditions": ("A2",)}, ["conditions=('A2',)", "unknown agent 'A2'", "A0, A1"]),
+    ({"conditions": ("A3",)}, ["conditions=('A3',)", "unknown agent 'A3'", "A0, A1"]),
     ({"conditions": ("A0", "A0")}, ["conditions=('A0', 'A0')", "distinct"]),
     ({"conditions": "A1"}, ["conditions='A1'", "a list"]),
     ({"conditions": (1,)}, ["conditions=(1,)"]),
@@ -157,7 +157,7 @@ OVERRIDE_CASES = [
     (["sarsa.truncation_is_terminal=maybe"], ["'maybe'", "true or false"]),
     (["options.initial_hill_climb=2"], ["options.initial_hill_climb='2'", "true or false"]),
     (["options.tf_max_steps=0"], ["tf_max_steps=0"]),
-    (["conditions=A0,A2"], ["conditions=('A0', 'A2')", "unknown agent 'A2'"]),
+    (["conditions=A0,A3"], ["conditions=('A0', 'A3')", "unknown agent 'A3'"]),
     (["conditions="], ["conditions=()"]),
     (["conditions=A1,A1"], ["conditions=('A1', 'A1')"]),
     (["sarsa=0.1"], ["sarsa='0.1'", "table of fields", "sarsa.alpha"]),
@@ -559,7 +559,7 @@ def test_single_runs_check_everything_before_the_first_episode(tmp_path, good_ar
     gng = _write(tmp_path / "g.npz", good_arrays)  # trained in "tmaze"
     kw = {"gng": gng, "out": tmp_path / "run", "progress": False}
     expect(ConfigError, lambda: train_agent(condition="A1", episodes=0, **kw), "episodes=0")
-    expect(ConfigError, lambda: train_agent(condition="A2", episodes=1, **kw), "'A2'")
+    expect(ConfigError, lambda: train_agent(condition="A3", episodes=1, **kw), "'A3'")
     expect(ConfigError, lambda: train_agent(condition="A1", episodes=1, layout="x", **kw), "'x'")
     expect(
         ConfigError,
@@ -631,7 +631,7 @@ def test_a_checkpoint_round_trips(agent):
 
 def test_agents_refuse_bad_arguments():
     f = FeatureMap(np.array([[0.0, 0.0], [1.0, 0.0]]))
-    expect(ConfigError, lambda: SodaAgent(LineWorld(), f, condition="A2"), "'A2'")
+    expect(ConfigError, lambda: SodaAgent(LineWorld(), f, condition="A3"), "'A3'")
     expect(ConfigError, lambda: SodaAgent(LineWorld(), f, seed=-1), "seed=-1")
     expect(ConfigError, lambda: SodaAgent(LineWorld(), np.zeros((2, 2))), "FeatureMap")
     expect(ConfigError, lambda: SodaAgent(LineWorld(), f, sarsa={"alpha": 1}), "SarsaConfig")

@@ -42,7 +42,7 @@ def test_presets_are_valid_and_the_paper_preset_is_the_paper():
         ({"episodes": "0"}, "episodes=0 is not allowed"),
         ({"episodes": "ten"}, "episodes='ten' is not allowed; use an integer"),
         ({"gng_config": "big"}, "gng_config='big' is not allowed"),
-        ({"conditions": "A0,A2"}, "conditions=('A0', 'A2') is not allowed"),
+        ({"conditions": "A0,A3"}, "conditions=('A0', 'A3') is not allowed"),
         ({"backend": "slurm"}, "backend='slurm' is not allowed"),
         ({"sarsa.alpha": "2"}, "Sarsa alpha=2.0 is not allowed"),
         ({"sarsa.alfa": "0.1"}, "unknown field(s) ['sarsa.alfa']"),

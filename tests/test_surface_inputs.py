@@ -93,8 +93,8 @@ BAD_NAMES = [
     (":attr", "is not MODULE:ATTR or FILE.py:ATTR"),
     ("/nowhere/at/all.py:make", "does not exist"),
     ("soda_bench_no_such_pkg:make", "no module named 'soda_bench_no_such_pkg'"),
-    ("A2", "unknown agent 'A2'"),
-    ("soda-a2", "unknown agent 'soda-a2'"),
+    ("A3", "unknown agent 'A3'"),
+    ("soda-a3", "unknown agent 'soda-a3'"),
     ("ppo@discreet", "@discreet"),
     ("dqn@options", "dqn@options"),
 ]
