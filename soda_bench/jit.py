@@ -38,7 +38,7 @@ COMPILED_SOURCES = (
     "agents/walk.py",
     "envs/core.py",
     "envs/vector_env.py",
-    "policies.py",
+    "a0_optimum.py",
 )
 
 

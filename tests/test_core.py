@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import layout_with_start
 
+from soda_bench.a0_optimum import shortest_a0_route
 from soda_bench.envs.config import (
     BACKWARD,
     FORWARD,
@@ -21,7 +22,6 @@ from soda_bench.envs.config import (
 from soda_bench.envs.core import MazeSim
 from soda_bench.envs.gym_env import MazeEnv
 from soda_bench.envs.layouts import ASSETS_DIR
-from soda_bench.policies import shortest_a0_route
 
 # The scripted, axis-aligned route (spec §1): not the shortest one (tests/test_routes.py).
 SCRIPTED_ROUTE = [FORWARD] * 160 + [RIGHT] * 10 + [FORWARD] * 160

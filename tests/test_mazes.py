@@ -199,7 +199,7 @@ def test_an_experiment_runs_in_a_generated_maze(tmp_path, cache):
 
 @pytest.mark.slow
 def test_a_generated_mazes_a0_route_is_proven_or_bounded():
-    from soda_bench.policies import a0_route
+    from soda_bench.a0_optimum import a0_route
 
     route = a0_route("random:seed=0,size=2x3")
     assert route.lower_bound <= route.steps and route.steps > 0

@@ -4,11 +4,7 @@ import numpy as np
 import pytest
 
 from soda_bench import world as kw
-from soda_bench.envs.config import FORWARD, LEFT, RIGHT, MazeConfig
-from soda_bench.envs.core import MazeSim, make_world
-from soda_bench.envs.layouts import builtin_layouts, load_layout, parse_layout
-from soda_bench.errors import ConfigError
-from soda_bench.policies import (
+from soda_bench.a0_optimum import (
     _gauge,
     _gauge_to_disc,
     _geodesic,
@@ -21,8 +17,12 @@ from soda_bench.policies import (
     _window_moves,
     _windows,
     a0_route,
-    make_policy,
 )
+from soda_bench.envs.config import FORWARD, LEFT, RIGHT, MazeConfig
+from soda_bench.envs.core import MazeSim, make_world
+from soda_bench.envs.layouts import builtin_layouts, load_layout, parse_layout
+from soda_bench.errors import ConfigError
+from soda_bench.policies import make_policy
 
 # An open 1 m x 1 m room whose goal is off the start's line: the shortest route must turn.
 ROOM = parse_layout(
@@ -326,3 +326,28 @@ def test_the_report_calls_a_route_the_optimum_only_where_it_is_proven():
         "354: exact lattice search)"
     )
     assert _a0_route_text(None) == "No A0 route to the goal was found"
+
+
+def test_a_proven_route_is_kept_on_disk_per_layout_and_version(tmp_path, monkeypatch):
+    from soda_bench import a0_optimum
+
+    monkeypatch.setenv("SODA_BENCH_CACHE", str(tmp_path))
+    first = a0_route("short")
+    (file,) = (tmp_path / "routes").glob("*.json")
+    a0_optimum._a0_route.cache_clear()
+
+    def no_search(*a, **k):
+        raise AssertionError("searched again")
+
+    monkeypatch.setattr(a0_optimum, "_a0_route", no_search)
+    assert a0_route("short") == first  # read from the file
+    file.write_text("{damaged")
+    monkeypatch.undo()
+    monkeypatch.setenv("SODA_BENCH_CACHE", str(tmp_path))
+    assert a0_route("short") == first  # searched again, and the file rewritten
+    monkeypatch.setattr(a0_optimum, "ROUTE_VERSION", a0_optimum.ROUTE_VERSION + 1)
+    calls = []
+    real = a0_optimum._a0_route
+    monkeypatch.setattr(a0_optimum, "_a0_route", lambda *a: calls.append(a) or real(*a))
+    assert a0_route("short") == first and len(calls) == 1  # another version: not the old file
+    assert a0_route("short", cache=False) == first and len(calls) == 2

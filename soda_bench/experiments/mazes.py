@@ -51,7 +51,7 @@ def describe_ladder(
                 **describe_maze(lay),
             }
             if routes:
-                from ..policies import a0_route
+                from ..a0_optimum import a0_route
 
                 r = a0_route(lay)
                 row.update(a0_steps=r.steps, a0_lower_bound=r.lower_bound, a0_proven=r.proven)

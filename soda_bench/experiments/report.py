@@ -319,8 +319,9 @@ def summary(results: str | Path) -> dict[str, Any]:
         gngs = store.artifact("gngs.json")
         out["gngs"] = json.loads(gngs) if gngs else {}
         out["command"] = store.meta("command")
+    from ..a0_optimum import a0_route
     from ..errors import ConfigError
-    from ..policies import a0_route, plan_route
+    from ..policies import plan_route
 
     layout = load_layout(cfg.layout)
     try:
