@@ -3,9 +3,10 @@
 :func:`a0_route` returns the shortest route the searches below find from the start to the
 goal region, with a lower bound on every route's length: where the bound reaches the route,
 the route is proven optimal (the T-maze's 271 steps). The result depends only on the layout's
-text and this module's code, so it is kept on disk per layout (``route_cache_dir()``, beside
-the GNG cache, keyed by the layout's text, the search budget and :data:`ROUTE_VERSION`): a
-report or ``soda-bench mazes --routes`` pays for a layout's search once.
+text and the code that searches and replays it, so it is kept on disk per layout
+(``route_cache_dir()``, beside the GNG cache, keyed by the layout's text, the search budget
+and a digest of :data:`ROUTE_SOURCES`): a report or ``soda-bench mazes --routes`` pays for a
+layout's search once, and a change to that code never reads an old answer.
 """
 
 from __future__ import annotations
@@ -44,9 +45,19 @@ from .envs.layouts import Layout, load_layout
 from .errors import ConfigError
 from .policies import ScriptedPolicy
 
-# Bumped whenever a change here (or in the compiled world it replays in) could change a route
-# or a bound: a cached result of another version is computed again.
+# The cache file's own format; what a route depends on is keyed by the sources' digest.
 ROUTE_VERSION = 1
+# Every file whose code can change a route or a bound: this search, the scripted route, the
+# compiled world and the sim it replays in, the env's constants and the layout's geometry
+# (a test checks that every module it imports from the package is here).
+ROUTE_SOURCES = (
+    "a0_optimum.py",
+    "policies.py",
+    "world.py",
+    "envs/config.py",
+    "envs/core.py",
+    "envs/layouts.py",
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -946,8 +957,18 @@ def route_cache_dir() -> Path:
     return Path(root) / "routes"
 
 
+@functools.cache
+def _sources_digest() -> str:
+    package = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for name in ROUTE_SOURCES:
+        h.update(name.encode())
+        h.update((package / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _cache_file(maze: Layout, max_states: int) -> Path:
-    key = json.dumps([maze.to_text(), max_states, ROUTE_VERSION])
+    key = json.dumps([maze.to_text(), max_states, ROUTE_VERSION, _sources_digest()])
     return route_cache_dir() / f"{hashlib.sha256(key.encode()).hexdigest()[:20]}.json"
 
 
@@ -955,7 +976,11 @@ def _cached(maze: Layout, max_states: int) -> A0Route | None:
     path = _cache_file(maze, max_states)
     try:
         data = json.loads(path.read_text())
-        if data["version"] != ROUTE_VERSION or data["layout"] != maze.to_text():
+        if (data["version"], data["code"], data["layout"]) != (
+            ROUTE_VERSION,
+            _sources_digest(),
+            maze.to_text(),
+        ):
             return None
         return A0Route(tuple(int(a) for a in data["actions"]), int(data["lower_bound"]),
                        int(data["states"]))  # fmt: skip
@@ -990,6 +1015,7 @@ def a0_route(
     if cache:
         data = {
             "version": ROUTE_VERSION,
+            "code": _sources_digest(),
             "layout": maze.to_text(),
             "max_states": max_states,
             "actions": list(route.actions),

@@ -1,6 +1,3 @@
-import os
-import tempfile
-
 import numpy as np
 import pytest
 
@@ -25,9 +22,3 @@ def rng():
 def cache(tmp_path_factory):
     """A GNG cache of the test module's own (tiny GNGs train in a moment)."""
     return tmp_path_factory.mktemp("gng_cache")
-
-
-def pytest_configure(config):
-    # The tests' own cache (GNGs, proven routes): a user's cache must not answer for the code
-    # under test, nor the tests fill it.
-    os.environ.setdefault("SODA_BENCH_CACHE", tempfile.mkdtemp(prefix="soda-bench-test-cache-"))

@@ -328,7 +328,7 @@ def test_the_report_calls_a_route_the_optimum_only_where_it_is_proven():
     assert _a0_route_text(None) == "No A0 route to the goal was found"
 
 
-def test_a_proven_route_is_kept_on_disk_per_layout_and_version(tmp_path, monkeypatch):
+def test_a_proven_route_is_kept_on_disk_per_layout_and_code_version(tmp_path, monkeypatch):
     from soda_bench import a0_optimum
 
     monkeypatch.setenv("SODA_BENCH_CACHE", str(tmp_path))
@@ -345,9 +345,32 @@ def test_a_proven_route_is_kept_on_disk_per_layout_and_version(tmp_path, monkeyp
     monkeypatch.undo()
     monkeypatch.setenv("SODA_BENCH_CACHE", str(tmp_path))
     assert a0_route("short") == first  # searched again, and the file rewritten
-    monkeypatch.setattr(a0_optimum, "ROUTE_VERSION", a0_optimum.ROUTE_VERSION + 1)
+    monkeypatch.setattr(a0_optimum, "_sources_digest", lambda: "another version")
     calls = []
     real = a0_optimum._a0_route
     monkeypatch.setattr(a0_optimum, "_a0_route", lambda *a: calls.append(a) or real(*a))
-    assert a0_route("short") == first and len(calls) == 1  # another version: not the old file
+    assert a0_route("short") == first and len(calls) == 1  # other code: not the old file
     assert a0_route("short", cache=False) == first and len(calls) == 2
+
+
+def test_the_route_cache_is_keyed_by_every_source_a_route_depends_on():
+    import ast
+    from pathlib import Path
+
+    from soda_bench import a0_optimum
+
+    tree = ast.parse(Path(a0_optimum.__file__).read_text())
+    imported = {
+        f"{node.module.replace('.', '/')}.py"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module
+    }
+    imported |= {
+        f"{alias.name}.py"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom) and node.level == 1 and not node.module
+        for alias in node.names
+    }
+    harmless = {"atomic.py", "errors.py"}  # file writing and error classes: no route changes
+    assert imported - harmless <= set(a0_optimum.ROUTE_SOURCES)
+    assert "a0_optimum.py" in a0_optimum.ROUTE_SOURCES
