@@ -186,6 +186,61 @@ def _failed(what: str, ev: Event, logs: Path | None) -> RunFailed:
     return RunFailed(f"{what} failed: {summary}{where}; {advice}")
 
 
+def _drive(
+    backend: Backend,
+    pending: deque[Any],
+    *,
+    start: Callable[[Any, int | None], int],
+    finished: Callable[[Any, Any], bool],
+    describe: Callable[[Any], str],
+    interrupted: Callable[[], str],
+    progress: Callable[[Any, Any], None] | None = None,
+    tick: Callable[[], None] | None = None,
+    logs: Path | None = None,
+) -> None:
+    """The one submit/poll loop: both kinds of work differ only in their bookkeeping.
+
+    ``start(item, worker)`` submits an item's next piece of work and returns its task id
+    (``worker``: the worker that just played the item, None for any). ``finished(item, value)``
+    takes a piece's result and says whether the item is done; one that is not is resubmitted to
+    the same worker, unless a failure is stopping the experiment. ``progress(item, value)``
+    takes a worker's progress report, ``tick()`` runs after each poll. The first failure stops
+    new work, lets the work in flight come back, then raises :class:`RunFailed`; Ctrl-C (or
+    SIGTERM) stops every worker at once and raises :class:`Interrupted` with the message
+    ``interrupted()`` returns (called with further interrupts ignored).
+    """
+    inflight: dict[int, Any] = {}
+    failure: RunFailed | None = None
+    try:
+        with _sigterm_as_interrupt():
+            while (pending and failure is None) or inflight:
+                while failure is None and pending and backend.free_slots() > 0:
+                    item = pending.popleft()
+                    inflight[start(item, None)] = item
+                for ev in backend.poll(_POLL):
+                    item = inflight[ev.task]
+                    if ev.kind == "progress":
+                        if progress is not None:
+                            progress(item, ev.value)
+                        continue
+                    del inflight[ev.task]
+                    if ev.kind != "done":
+                        if failure is None:
+                            failure = _failed(describe(item), ev, logs)
+                        continue
+                    if not finished(item, ev.value) and failure is None:
+                        inflight[start(item, ev.worker)] = item
+                if tick is not None:
+                    tick()
+    except KeyboardInterrupt:
+        with _no_interrupts():
+            backend.shutdown(kill=True)
+            message = interrupted()
+        raise Interrupted(message) from None
+    if failure is not None:
+        raise failure
+
+
 def run_jobs(
     backend: Backend,
     fn: Job,
@@ -197,29 +252,20 @@ def run_jobs(
     """``[fn(item) for item in items]`` on the backend, in order; the first failure stops the
     rest (:class:`RunFailed`), Ctrl-C stops all (:class:`Interrupted`)."""
     results: dict[int, Any] = {}
-    queue = deque(enumerate(items))
-    inflight: dict[int, int] = {}
-    failure: RunFailed | None = None
-    try:
-        with _sigterm_as_interrupt():
-            while (queue and failure is None) or inflight:
-                while failure is None and queue and backend.free_slots() > 0:
-                    i, item = queue.popleft()
-                    inflight[backend.submit(fn, item)] = i
-                for ev in backend.poll(_POLL):
-                    if ev.kind == "progress":
-                        continue
-                    i = inflight.pop(ev.task)
-                    if ev.kind == "done":
-                        results[i] = ev.value
-                    elif failure is None:
-                        failure = _failed(describe(items[i]), ev, logs)
-    except KeyboardInterrupt:
-        with _no_interrupts():
-            backend.shutdown(kill=True)
-        raise Interrupted("interrupted; run the same command to resume") from None
-    if failure is not None:
-        raise failure
+
+    def finished(job: tuple[int, Any], value: Any) -> bool:
+        results[job[0]] = value
+        return True
+
+    _drive(
+        backend,
+        deque(enumerate(items)),
+        start=lambda job, worker: backend.submit(fn, job[1]),
+        finished=finished,
+        describe=lambda job: describe(job[1]),
+        interrupted=lambda: "interrupted; run the same command to resume",
+        logs=logs,
+    )
     return [results[i] for i in range(len(items))]
 
 
@@ -239,58 +285,49 @@ def run_batches(
         )
         for g in sorted({s.gng_seed for s in specs})
     }
-    queue = deque(specs)  # longest first: the caller's order
-    inflight: dict[int, RunSpec] = {}
-    failure: RunFailed | None = None
     cost = {"batches": 0, "commit_seconds": 0.0}
 
-    def submit(spec: RunSpec, worker: int | None = None) -> None:
+    def start(spec: RunSpec, worker: int | None) -> int:
         done, checkpoint = store.run_state(spec.run_id)
         batch = Batch(spec, prototypes[spec.gng_seed], done, checkpoint)
-        inflight[backend.submit(play_batch, batch, worker=worker)] = spec
+        return backend.submit(play_batch, batch, worker=worker)
+
+    def finished(spec: RunSpec, result: BatchResult) -> bool:
+        t = time.perf_counter()
+        store.commit_batch(
+            result.run_id,
+            result.rows,
+            result.checkpoint,
+            result.episodes_done,
+            finished=result.finished,
+            steps_spent=result.steps_spent,
+            outcome=result.outcome,
+        )
+        cost["commit_seconds"] += time.perf_counter() - t
+        cost["batches"] += 1
+        return result.finished
+
+    def interrupted() -> str:
+        rows = store.progress()
+        complete = sum(1 for *_, finished in rows if finished)
+        return (
+            f"interrupted: {complete} of {len(rows)} runs complete; run the same command to resume"
+        )
 
     bar = _Progress(store, [s.run_id for s in specs], progress)
     try:
-        with _sigterm_as_interrupt():
-            while (queue and failure is None) or inflight:
-                while failure is None and queue and backend.free_slots() > 0:
-                    submit(queue.popleft())
-                for ev in backend.poll(_POLL):
-                    spec = inflight[ev.task]
-                    if ev.kind == "progress":  # an SB3 run's primitive steps so far
-                        store.set_steps_done(spec.run_id, int(ev.value))
-                        continue
-                    del inflight[ev.task]
-                    if ev.kind != "done":
-                        if failure is None:
-                            failure = _failed(f"run {spec.run_id}", ev, logs)
-                        continue
-                    result: BatchResult = ev.value
-                    t = time.perf_counter()
-                    store.commit_batch(
-                        result.run_id,
-                        result.rows,
-                        result.checkpoint,
-                        result.episodes_done,
-                        finished=result.finished,
-                        steps_spent=result.steps_spent,
-                        outcome=result.outcome,
-                    )
-                    cost["commit_seconds"] += time.perf_counter() - t
-                    cost["batches"] += 1
-                    if not result.finished and failure is None:
-                        submit(spec, worker=ev.worker)
-                bar.update()
-    except KeyboardInterrupt:
-        with _no_interrupts():
-            backend.shutdown(kill=True)
-            bar.close()
-        rows = store.progress()
-        complete = sum(1 for *_, finished in rows if finished)
-        raise Interrupted(
-            f"interrupted: {complete} of {len(rows)} runs complete; run the same command to resume"
-        ) from None
-    bar.close()
-    if failure is not None:
-        raise failure
+        _drive(
+            backend,
+            deque(specs),  # longest first: the caller's order
+            start=start,
+            finished=finished,
+            describe=lambda spec: f"run {spec.run_id}",
+            interrupted=interrupted,
+            # An SB3 run reports its primitive steps so far while it trains.
+            progress=lambda spec, steps: store.set_steps_done(spec.run_id, int(steps)),
+            tick=bar.update,
+            logs=logs,
+        )
+    finally:
+        bar.close()
     return cost
