@@ -205,3 +205,33 @@ def test_physics_collision_flag_belongs_to_the_step_that_ended_in_contact(subste
         ends.append(_chassis_contact_at(env.sim))
     assert 0 < sum(ends) < 5
     assert flags == ends
+
+
+def test_every_task_setting_is_a_typed_keyword_of_both_faces():
+    import inspect
+    from dataclasses import fields
+
+    from soda_bench.envs import dmc
+    from soda_bench.envs.config import CONFIG_FIELDS, MazeConfig
+    from soda_bench.envs.gym_env import MazeEnv
+
+    defaults = {f.name: f.default for f in fields(MazeConfig)}
+    faces = {
+        "MazeEnv": (inspect.signature(MazeEnv.__init__), set(CONFIG_FIELDS)),
+        "navigate": (
+            inspect.signature(dmc.SUITE["tmaze"]["navigate"]),
+            set(CONFIG_FIELDS) - {"layout"},  # the domain's
+        ),
+    }
+    for face, (sig, fields) in faces.items():
+        for name in fields:
+            p = sig.parameters.get(name)
+            assert p is not None, f"{face} has no keyword {name}"
+            assert p.annotation is not inspect.Parameter.empty, f"{face}.{name} is untyped"
+            assert p.default == defaults[name], f"{face}.{name}'s default differs"
+        assert MazeEnv.__doc__ is not None
+    for name in CONFIG_FIELDS:  # the env's page documents every setting
+        assert f"``{name}``" in MazeEnv.__doc__
+    for section in ("Action Space", "Observation Space", "Rewards", "Starting State"):
+        assert f"## {section}" in MazeEnv.__doc__
+    assert "## Version History" in MazeEnv.__doc__

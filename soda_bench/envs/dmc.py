@@ -20,7 +20,7 @@ from __future__ import annotations
 import collections
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from dm_control import mujoco as dm_mujoco
@@ -34,7 +34,10 @@ from .config import (
     CONTROL_DT,
     MAX_EPISODE_STEPS,
     NUM_ACTIONS,
+    ActionType,
+    Dynamics,
     MazeConfig,
+    Scan,
     config_from,
     is_integer,
     is_number,
@@ -42,6 +45,9 @@ from .config import (
 from .core import MazeSim, StepResult, reward_for
 from .layouts import builtin_layouts, describe
 from .mjcf import build_mjcf, fit_top_camera
+
+if TYPE_CHECKING:
+    from typing_extensions import Never  # typing's own from Python 3.11
 
 TASK_NAMES = ("navigate",)
 # control.Environment's options that mean something here. ``n_sub_steps`` is not one: it would
@@ -292,16 +298,48 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
     def navigate(
         random: int | np.random.RandomState | None = None,
         environment_kwargs: dict[str, Any] | None = None,
-        **config: Any,
+        *,
+        dynamics: Dynamics = "kinematic",
+        action_type: ActionType = "discrete",
+        start_position_noise: float = 0.0,
+        start_heading_noise: float = 0.0,
+        step_reward: float = -1.0,
+        collision_reward: float = -5.0,
+        goal_reward: float = 0.0,
+        physics_substeps: int = 20,
+        scan: Scan | None = None,
+        **unknown: Never,  # none: refused, naming the allowed keywords
     ) -> control.Environment:
-        """Returns the navigate task of this domain's layout."""
-        if "layout" in config:
+        """Returns the navigate task of this domain's layout.
+
+        Args:
+            random: the task's seed (an integer in 0..2**32-1), a numpy RandomState or None.
+            environment_kwargs: ``control.Environment``'s options (see :func:`load`).
+            dynamics, action_type, start_position_noise, start_heading_noise, step_reward,
+                collision_reward, goal_reward, physics_substeps, scan: the task's settings,
+                with the defaults and meanings of :class:`~soda_bench.envs.gym_env.MazeEnv`'s
+                keywords of those names (the layout is the domain's).
+        """
+        if "layout" in unknown:
             raise ConfigError(
                 f"task_kwargs may not set layout: the domain names it (domain {layout!r}); "
                 f"use another domain of {sorted(SUITE)}"
             )
         env_kwargs = _environment_kwargs(environment_kwargs)
-        cfg = config_from("task_kwargs", config, also=("random",), fixed={"layout": layout})
+        settings = dict(
+            dynamics=dynamics,
+            action_type=action_type,
+            start_position_noise=start_position_noise,
+            start_heading_noise=start_heading_noise,
+            step_reward=step_reward,
+            collision_reward=collision_reward,
+            goal_reward=goal_reward,
+            physics_substeps=physics_substeps,
+            scan=scan,
+        )
+        cfg = config_from(
+            "task_kwargs", {**settings, **unknown}, also=("random",), fixed={"layout": layout}
+        )
         task = Navigate(cfg, random=random)
         physics = MazePhysics.from_config(cfg)
         return control.Environment(physics, task, **env_kwargs)
@@ -358,8 +396,9 @@ def load(
     Args:
         domain_name: a shipped layout (``tmaze``, ``plus``, ``l``, ``loop``, ``corridor``).
         task_name: ``navigate``.
-        task_kwargs: ``random`` (seed or RandomState) and any MazeConfig field, e.g.
-            ``dynamics``, ``action_type``, ``start_position_noise``.
+        task_kwargs: the ``navigate`` task's keywords: ``random`` (seed or RandomState) and
+            the task's settings (``dynamics``, ``action_type``, ``start_position_noise``,
+            ``start_heading_noise``, the three rewards, ``physics_substeps``, ``scan``).
         environment_kwargs: passed to ``control.Environment``: ``time_limit`` in seconds (> 0,
             ``float('inf')`` for none; default 1000 s = 10 000 steps), ``flat_observation``,
             ``legacy_step``; ``control_timestep`` may only be the task's 0.1 s.

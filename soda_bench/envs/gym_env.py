@@ -6,7 +6,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -20,6 +20,7 @@ from .config import (
     ActionType,
     Dynamics,
     MazeConfig,
+    Scan,
     config_from,
     is_integer,
 )
@@ -27,44 +28,117 @@ from .core import MazeSim
 from .generate import MazeFamily, is_spec, parse_family
 from .layouts import Layout, describe, load_layout
 
+if TYPE_CHECKING:
+    from typing_extensions import Never  # typing's own from Python 3.11
+
 MIN_RENDER_SIZE = 16  # pixels a side: smaller frames show nothing of the maze
 
 
 class MazeEnv(gym.Env[np.ndarray, Any]):
-    """A differential-drive robot with a 180-beam rangefinder in a maze (spec §1–4).
+    r"""
+    ## Description
 
-    Observation: ``float32[180]`` ranges in metres (beam 0 on the robot's right, counter-
-    clockwise, 1 deg apart), rounded to 10 mm, 8 m where nothing is hit.
+    A differential-drive robot with a 180-beam laser rangefinder must drive from the start to
+    the goal of a maze: the task of Provost, Kuipers & Miikkulainen (2006), "Developing
+    navigation behavior through self-organizing distinctive-state abstraction" (spec §1–4).
+    The default is their T-maze, 10 m × 6 m, start at (1, 5) facing east, goal a 0.5 m disc
+    at (5, 0.5) at the foot of the stem. Every maze is data: a layout (a shipped name, a file,
+    a string or a generated spec) that is compiled to MJCF; the robot is a disk of radius
+    0.2 m. The simulation is :class:`~soda_bench.envs.core.MazeSim`, which the dm-control task
+    (:mod:`soda_bench.envs.dmc`) wraps too: the two faces give the same episodes.
 
-    Actions: ``Discrete(4)`` A0 = forward 25 mm, backward 25 mm, turn left 9 deg, turn right
-    9 deg; or with ``action_type="continuous"`` ``Box([-1, 1]^2)``: fractions of 0.25 m/s and of
-    90 deg/s applied together for 0.1 s.
+    ## Action Space
 
-    Reward: -1 a step, -5 for a step that collided (the robot then stays where it was in
-    kinematic mode), 0 for the step that reaches the goal, which terminates the episode:
-    stepping on after that raises :class:`~soda_bench.errors.EpisodeOver` (a
-    ``gymnasium.error.ResetNeeded``) until :meth:`reset`. Registered ids truncate after
-    10 000 steps (``gym.make(id, max_episode_steps=-1)``, as Gymnasium documents it, makes no
-    time limit). Gymnasium's TimeLimit truncates outside this env, so it cannot see a
-    truncation: :class:`EpisodeEnds` over ``gym.make(...)`` refuses a step after either end
-    (every env the runner hands a learner has it; registering it as an additional wrapper
-    would cost the ids their native vector env, which Gymnasium refuses to combine with one).
-    ``info`` carries ``pose`` (x, y, heading), ``collided``, ``distance_to_goal``,
-    ``is_success``, ``time`` and the reward terms ``reward_time``, ``reward_collision`` and
-    ``reward_goal``, which sum to the reward.
+    With ``action_type="discrete"`` (default), ``Discrete(4)``, the paper's A0:
 
-    Args:
-        layout: a shipped layout name, a layout file path, a layout string, or a Layout.
-        dynamics: ``"kinematic"`` (default) or ``"physics"``.
-        action_type: ``"discrete"`` (default) or ``"continuous"``.
-        render_mode: ``None`` or ``"rgb_array"`` (a top-down frame of the maze).
-        render_beams: draw the rangefinder beams in rendered frames (True or False).
-        render_size: (height, width) of rendered frames in pixels, each at least 16 and at
-            most the model's offscreen buffer (1280, robot.xml's ``<global offwidth
-            offheight>``); checked when the env is made.
-        start_position_noise: half-width (m) of uniform noise on the start position.
-        start_heading_noise: half-width (rad) of uniform noise on the start heading.
-        **config: further :class:`~soda_bench.envs.config.MazeConfig` fields (rewards, ...).
+    | Num | Action | Per step (0.1 s) |
+    |-----|--------------|-----------------|
+    | 0   | forward      | 25 mm           |
+    | 1   | backward     | 25 mm           |
+    | 2   | turn left    | 9 deg           |
+    | 3   | turn right   | 9 deg           |
+
+    With ``action_type="continuous"``, ``Box(-1, 1, (2,), float32)``: (u, s), fractions of
+    the drive speed 0.25 m/s and of the turn rate 90 deg/s, applied together for 0.1 s (the
+    exact unicycle arc in kinematic mode).
+
+    ## Observation Space
+
+    ``Box(0, 8, (180,), float32)``: the ranges in metres, beam 0 on the robot's right and
+    counter-clockwise 1 deg apart (beam i at -89.5 + i deg), rounded to 10 mm, 8 m where
+    nothing is hit. The robot's own body is never hit.
+
+    ## Rewards
+
+    The reward of a step is one of three terms (``core.reward_for``), reported in ``info``:
+
+    - ``reward_time``: ``step_reward`` (-1) for an ordinary step;
+    - ``reward_collision``: ``collision_reward`` (-5) instead, for a step that collided (in
+      kinematic mode the move is then not applied: the robot stays where it was);
+    - ``reward_goal``: ``goal_reward`` (0) instead, for the step that reaches the goal.
+
+    The three sum to the reward. ``info`` also carries ``pose`` (x, y, heading),
+    ``collided``, ``distance_to_goal``, ``is_success`` and ``time``; an env made with
+    ``layouts=`` adds ``layout`` (the maze's name) and ``layout_index``.
+
+    ## Starting State
+
+    The layout's start pose, with uniform noise of half-width ``start_position_noise`` (m)
+    on the position and ``start_heading_noise`` (rad) on the heading (both 0: every episode
+    starts at the same pose), redrawn until the robot is clear of the walls, in the start's
+    free region and outside the goal. ``reset(seed=s)`` seeds the noise; an env made with
+    ``layouts=`` also draws the episode's maze (reset options ``layout=INDEX`` or
+    ``layout_seed=SEED`` name it).
+
+    ## Episode End
+
+    - Termination: the robot's centre is within the goal radius (+1e-9) of the goal.
+    - Truncation: the registered ids stop an episode after 10 000 steps (Gymnasium's
+      TimeLimit; ``gym.make(id, max_episode_steps=-1)`` makes no time limit).
+
+    A step after termination raises :class:`~soda_bench.errors.EpisodeOver` (a
+    ``gymnasium.error.ResetNeeded``) until :meth:`reset`. TimeLimit truncates outside this
+    env, which cannot see it: :class:`EpisodeEnds` over ``gym.make(...)`` refuses a step after
+    either end (every env the runner hands a learner has it; registered as an additional
+    wrapper it would cost the ids their native vector env, which Gymnasium refuses to combine
+    with one).
+
+    ## Arguments
+
+    ``gym.make("soda_bench/TMaze-v0", **kwargs)`` or ``MazeEnv(**kwargs)``, keywords only;
+    every value is checked when the env is made (one place: :class:`~soda_bench.envs.config.
+    MazeConfig`) and a bad one is refused naming it and what is allowed.
+
+    | Parameter | Type | Default | Description |
+    |---|---|---|---|
+    | ``layout`` | ``str``, ``Path`` or ``Layout`` | ``"tmaze"`` | a shipped layout (``soda-bench layouts``), a layout file, a layout string or a generated spec ``"random:seed=N,size=RxC"`` |
+    | ``dynamics`` | ``"kinematic"`` or ``"physics"`` | ``"kinematic"`` | exact 25 mm / 9 deg moves with no inertia (the paper's Stage), or wheel velocity actuators and MuJoCo contacts |
+    | ``action_type`` | ``"discrete"`` or ``"continuous"`` | ``"discrete"`` | A0 or (u, s) in [-1, 1]^2 |
+    | ``render_mode`` | ``None`` or ``"rgb_array"`` | ``None`` | a top-down frame of the maze from :meth:`render` (EGL, OSMesa fallback) |
+    | ``render_beams`` | ``bool`` | ``True`` | draw the rangefinder's beams in frames |
+    | ``render_size`` | ``(int, int)`` | ``(480, 640)`` | (height, width) in pixels, each 16..1280 (the model's offscreen buffer) |
+    | ``start_position_noise`` | ``float`` | ``0.0`` | half-width (m) of the start position's noise, any finite size |
+    | ``start_heading_noise`` | ``float`` | ``0.0`` | half-width (rad) of the start heading's noise, 0..pi |
+    | ``step_reward`` | ``float`` | ``-1.0`` | the reward of an ordinary step |
+    | ``collision_reward`` | ``float`` | ``-5.0`` | the reward of a step that collided |
+    | ``goal_reward`` | ``float`` | ``0.0`` | the reward of the step that reaches the goal |
+    | ``physics_substeps`` | ``int`` | ``20`` | MuJoCo steps of 5 ms per 0.1 s step in physics mode, 1..1000 |
+    | ``scan`` | ``"analytic"``, ``"mujoco"`` or ``None`` | ``None`` | kinematic mode's caster and collision test: compiled 2-D ray casts against the wall boxes (held beam for beam against MuJoCo by the tests) or MuJoCo's rangefinders; ``None``: analytic in kinematic mode, MuJoCo in physics mode |
+    | ``layouts`` | list of layouts, a family spec or ``None`` | ``None`` | mazes to draw each episode's from (``"random:seed=0..199,size=3x3"``: a generated family); ``None``: ``layout`` only |
+
+    ## Version History
+
+    Every id is versioned (``registration.VERSION``); a change that alters any episode of an
+    id bumps its version and is listed here and in CHANGELOG.md.
+
+    - v0 (2026-12-13, 0.1.0): ``TMaze``, ``PlusMaze``, ``LMaze``, ``LoopMaze``,
+      ``Corridor``. Changes since that change no episode of a valid use: ``ShortCorridor-v0``
+      (an easy layout for the baselines); the native vector env (``make_vec``); the reward
+      terms in ``info``; the ``*Continuous-v0`` ids; a step after termination refused
+      (``EpisodeOver``; it had been undefined); ``MazeLadder-L1..L4-v0`` and
+      ``MazeFamily-v0`` with ``layouts=`` and the reset options ``layout`` /
+      ``layout_seed``; every setting a typed keyword (unknown keywords were, and are, refused
+      naming the allowed ones).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -80,8 +154,13 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         render_size: tuple[int, int] = (480, 640),
         start_position_noise: float = 0.0,
         start_heading_noise: float = 0.0,
+        step_reward: float = -1.0,
+        collision_reward: float = -5.0,
+        goal_reward: float = 0.0,
+        physics_substeps: int = 20,
+        scan: Scan | None = None,
         layouts: str | Sequence[str | Path | Layout] | None = None,
-        **config: Any,
+        **unknown: Never,  # none: refused below, naming the allowed keywords
     ) -> None:
         if render_mode is not None and not (
             isinstance(render_mode, str) and render_mode in self.metadata["render_modes"]
@@ -101,9 +180,14 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
                 action_type=action_type,
                 start_position_noise=start_position_noise,
                 start_heading_noise=start_heading_noise,
-                **config,
+                step_reward=step_reward,
+                collision_reward=collision_reward,
+                goal_reward=goal_reward,
+                physics_substeps=physics_substeps,
+                scan=scan,
+                **unknown,
             ),
-            also=("render_mode", "render_beams", "render_size"),
+            also=("render_mode", "render_beams", "render_size", "layouts"),
         )
         self.sim = MazeSim(self.config)
         self._choices = _layout_choices(layouts)
