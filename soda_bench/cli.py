@@ -66,7 +66,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import SECTIONS, bench, format_table
+    from .measure.bench import SECTIONS, bench, format_table
 
     result = bench(
         tuple(args.sections) or SECTIONS,
@@ -89,7 +89,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_gng_train(args: argparse.Namespace) -> int:
     from .agents.gng import load_gng
-    from .experiments.gng_train import describe, train_feature_map
+    from .experiments.running.gng_train import describe, train_feature_map
 
     train_feature_map(
         config=args.config,
@@ -105,7 +105,7 @@ def cmd_gng_train(args: argparse.Namespace) -> int:
 
 
 def cmd_gng_show(args: argparse.Namespace) -> int:
-    from .experiments.gng_train import show
+    from .experiments.running.gng_train import show
 
     plot = args.plot or str(Path(args.path).with_suffix(".png"))
     print(show(args.path, plot=plot))
@@ -113,7 +113,7 @@ def cmd_gng_show(args: argparse.Namespace) -> int:
 
 
 def cmd_gng_calibrate(args: argparse.Namespace) -> int:
-    from .experiments.gng_train import calibrate, calibration_table
+    from .experiments.running.gng_train import calibrate, calibration_table
 
     rows = calibrate(
         args.thresholds, args.seeds, steps=args.steps, layout=args.layout, workers=args.workers
@@ -125,7 +125,7 @@ def cmd_gng_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .experiments.single_run import success_by_block, train_agent
+    from .experiments.running.single_run import success_by_block, train_agent
 
     history = train_agent(
         condition=args.condition,
@@ -146,7 +146,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def _experiment_config(args: argparse.Namespace) -> Any:
-    from .experiments.config import parse_assignments, resolve, with_overrides
+    from .experiments.design.config import parse_assignments, resolve, with_overrides
 
     overrides = parse_assignments(args.set or [])
     for flag in ("workers", "backend", "episodes"):
@@ -167,7 +167,7 @@ def _experiment_config(args: argparse.Namespace) -> Any:
         overrides["conditions"] = ",".join(args.agents)
     source = getattr(args, "from_", None)
     if source is not None and args.preset is None and args.config is None:
-        from .experiments.published import read_manifest
+        from .experiments.records.published import read_manifest
 
         # The published experiment is the base; --set and --agents change it (and are
         # then checked against it, as a preset or file would be).
@@ -185,9 +185,9 @@ def _with_hyperparams(cfg: Any, items: list[str]) -> Any:
     plain FILE applies to each of them, AGENT=FILE to that one."""
     from dataclasses import replace
 
-    from .experiments.agent_env import sb3_env_id
-    from .experiments.registry import canonical, resolve
-    from .experiments.zoo import zoo_entry
+    from .experiments.lineup.agent_env import sb3_env_id
+    from .experiments.lineup.registry import canonical, resolve
+    from .experiments.lineup.zoo import zoo_entry
 
     imported = [e for e in map(resolve, cfg.conditions) if e.imported]
     table = dict(cfg.hyperparams)
@@ -212,8 +212,8 @@ def _with_hyperparams(cfg: Any, items: list[str]) -> Any:
 
 
 def cmd_project(args: argparse.Namespace) -> int:
-    from .experiments.config import parse_assignments, resolve
-    from .experiments.projection import format_projection, project
+    from .experiments.design.config import parse_assignments, resolve
+    from .measure.projection import format_projection, project
 
     preset = args.preset or (None if args.config else "paper")
     target = resolve(
@@ -224,7 +224,7 @@ def cmd_project(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .experiments.runner import reproduce
+    from .experiments.running.runner import reproduce
 
     cfg = _experiment_config(args)  # every field is checked before anything runs
     command = "soda-bench " + " ".join(shlex.quote(a) for a in args.argv)
@@ -244,8 +244,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _print_accounting(results: str) -> None:
     """The experiment's state and every agent's runs, before what is drawn from them."""
-    from .experiments.accounting import summarise
-    from .experiments.results import open_results
+    from .experiments.records.accounting import summarise
+    from .experiments.records.results import open_results
 
     store, cfg = open_results(results)
     with store:
@@ -255,7 +255,7 @@ def _print_accounting(results: str) -> None:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from .experiments.report import plot
+    from .experiments.analysis.report import plot
 
     _print_accounting(args.results)
     for p in plot(args.results, out=args.out):
@@ -264,7 +264,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from .experiments.report import write_outputs
+    from .experiments.analysis.report import write_outputs
 
     frames = 0 if args.no_video else None  # None: the experiment's own video_frames
     result = write_outputs(
@@ -275,7 +275,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    from .experiments.paper import write
+    from .experiments.analysis.paper import write
 
     write(args.results, args.out)
     print(f"wrote {Path(args.out) / 'numbers.md'}, numbers.json and figures/*_typical")
@@ -283,7 +283,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_mazes(args: argparse.Namespace) -> int:
-    from .experiments.mazes import describe_ladder
+    from .experiments.tracks.mazes import describe_ladder
 
     result = describe_ladder(args.out, routes=args.routes)
     print(f"wrote {len(result['mazes'])} pictures, ladder.md and ladder.json in {args.out}")
@@ -291,7 +291,7 @@ def cmd_mazes(args: argparse.Namespace) -> int:
 
 
 def cmd_ladder(args: argparse.Namespace) -> int:
-    from .experiments.mazes import format_ladder_report, ladder_report, run_ladder
+    from .experiments.tracks.mazes import format_ladder_report, ladder_report, run_ladder
 
     if not args.report_only:
         run_ladder(
@@ -312,7 +312,7 @@ def cmd_ladder(args: argparse.Namespace) -> int:
 
 
 def cmd_generalize(args: argparse.Namespace) -> int:
-    from .experiments.generalize import format_generalize, generalize
+    from .experiments.tracks.generalize import format_generalize, generalize
 
     result = generalize(
         args.out,
@@ -330,14 +330,14 @@ def cmd_generalize(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .experiments.published import export, format_export
+    from .experiments.records.published import export, format_export
 
     print(format_export(export(args.results, args.to)))
     return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .experiments.compare import compare, format_comparison
+    from .experiments.analysis.compare import compare, format_comparison
 
     result = compare(args.results, plots=not args.no_plots, figures_dir=args.figures)
     print(format_comparison(result))
@@ -347,7 +347,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .experiments.check import check, format_check
+    from .experiments.records.check import check, format_check
 
     result = check(args.results, repair=args.repair)
     print(format_check(result))
@@ -622,7 +622,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the generalisation track: SB3 trained on some mazes, tested on held-out ones",
         description="An SB3 baseline trained across the training family and evaluated greedily "
         "on training and held-out test mazes; SODA A1 from scratch on each of a few test mazes "
-        "(its GNG is per maze). Protocol: soda_bench/experiments/generalize.py.",
+        "(its GNG is per maze). Protocol: soda_bench/experiments/tracks/generalize.py.",
     )
     p.add_argument("--out", required=True)
     p.add_argument("--agent", default="ppo", help="a shipped SB3 baseline on A0 (ppo, dqn, a2c)")

@@ -30,7 +30,7 @@ _PKG = Path(__file__).resolve().parent
 # Every module with numba-compiled functions (a test checks that none is missing).
 COMPILED_SOURCES = (
     "world.py",
-    "verify.py",
+    "measure/verify.py",
     "agents/fast.py",
     "agents/features.py",
     "agents/gng.py",
@@ -98,4 +98,5 @@ def configure() -> None:
         pass
     else:
         prune(path)
-    numba.config.CACHE_DIR = str(path)
+    # numba.config sets its options at import (from the environment), undeclared to mypy.
+    numba.config.CACHE_DIR = str(path)  # type: ignore[attr-defined]

@@ -6,9 +6,9 @@ from pathlib import Path
 import pytest
 
 from soda_bench.errors import SodaBenchError
-from soda_bench.experiments.config import PRESETS, with_overrides
-from soda_bench.experiments.runs import DB_NAME
-from soda_bench.experiments.store import Store
+from soda_bench.experiments.design.config import PRESETS, with_overrides
+from soda_bench.experiments.records.runs import DB_NAME
+from soda_bench.experiments.records.store import Store
 
 TINY = {
     "name": "tiny",

@@ -7,8 +7,8 @@ from gymnasium.utils.env_checker import check_env
 
 from soda_bench.agents import gng_config, train_gng
 from soda_bench.envs.scan_env import ScanEnv
-from soda_bench.experiments.sb3 import train_sb3
-from soda_bench.experiments.zoo import SB3_AGENTS, hyperparams
+from soda_bench.experiments.lineup.sb3 import train_sb3
+from soda_bench.experiments.lineup.zoo import SB3_AGENTS, hyperparams
 from soda_bench.wrappers import SodaOptionsEnv
 
 pytest.importorskip("stable_baselines3")
@@ -85,7 +85,7 @@ def test_discrete_baselines_learn_the_short_corridor(agent):
 
 
 def test_a_running_sb3_run_reports_its_primitive_steps(monkeypatch):
-    import soda_bench.experiments.sb3 as sb3_module
+    import soda_bench.experiments.lineup.sb3 as sb3_module
 
     monkeypatch.setattr(sb3_module, "REPORT_EVERY_S", 0.0)
     seen: list[int] = []
@@ -95,7 +95,7 @@ def test_a_running_sb3_run_reports_its_primitive_steps(monkeypatch):
 
 
 def test_a_vector_env_records_the_episodes_of_every_env(monkeypatch):
-    import soda_bench.experiments.sb3 as sb3_module
+    import soda_bench.experiments.lineup.sb3 as sb3_module
 
     base = sb3_module.hyperparams
     monkeypatch.setattr(
@@ -114,7 +114,7 @@ def test_a_vector_env_records_the_episodes_of_every_env(monkeypatch):
 def test_sb3_schedules_run_on_the_share_of_the_primitive_budget_spent():
     from types import SimpleNamespace
 
-    from soda_bench.experiments.sb3 import _callback_class
+    from soda_bench.experiments.lineup.sb3 import _callback_class
 
     rec = _callback_class()(10_000)
     rec.model = SimpleNamespace(num_timesteps=0, _total_timesteps=10_000)
@@ -131,7 +131,7 @@ def _zoo_entries():
     but the options SMDP's (it needs a GNG: no Gymnasium id)."""
     import yaml
 
-    from soda_bench.experiments.zoo import baselines_dir
+    from soda_bench.experiments.lineup.zoo import baselines_dir
 
     out = []
     for f in sorted(baselines_dir().glob("*.yml")):
@@ -144,7 +144,7 @@ def _zoo_entries():
 def test_every_shipped_entry_has_the_zoos_keys_and_every_file_an_entry_for_the_zoo():
     import yaml
 
-    from soda_bench.experiments.zoo import baselines_dir
+    from soda_bench.experiments.lineup.zoo import baselines_dir
 
     for f in baselines_dir().glob("*.yml"):
         for key, entry in yaml.safe_load(f.read_text()).items():
@@ -153,7 +153,7 @@ def test_every_shipped_entry_has_the_zoos_keys_and_every_file_an_entry_for_the_z
 
 
 def test_zoo_only_keys_and_schedules(tmp_path):
-    from soda_bench.experiments.zoo import LinearSchedule, with_schedules, zoo_entry
+    from soda_bench.experiments.lineup.zoo import LinearSchedule, with_schedules, zoo_entry
 
     f = tmp_path / "ppo.yml"
     f.write_text(
@@ -217,7 +217,7 @@ def test_the_zoos_own_train_uses_every_shipped_entry(algo, env_id, tmp_path):
 
     import yaml
 
-    from soda_bench.experiments.zoo import baselines_dir
+    from soda_bench.experiments.lineup.zoo import baselines_dir
 
     pytest.importorskip("rl_zoo3")
     conf = baselines_dir() / f"{algo}.yml"

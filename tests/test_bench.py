@@ -6,8 +6,8 @@ import statistics
 
 import pytest
 
-from soda_bench.bench import FLOOR, TARGETS, _rows, bench, format_table
 from soda_bench.cli import main
+from soda_bench.measure.bench import FLOOR, TARGETS, _rows, bench, format_table
 
 
 def test_rows_are_medians_against_the_floor_with_targets_on_the_named_rows():
@@ -83,7 +83,7 @@ TINY_SB3 = {
 
 def test_sb3_section_times_ppo_and_dqn_on_both_vec_envs_against_the_floor():
     pytest.importorskip("stable_baselines3")
-    from soda_bench.bench import OPTIONAL_SECTIONS, SECTIONS, sb3_row
+    from soda_bench.measure.bench import OPTIONAL_SECTIONS, SECTIONS, sb3_row
 
     assert "sb3" in OPTIONAL_SECTIONS and "sb3" not in SECTIONS  # minutes: only when named
     result = bench(

@@ -2,9 +2,10 @@
 
 The kinematic mode scans with a compiled 2-D ray cast and tests collisions with a disk-box test
 instead of MuJoCo's rangefinders and contacts, which stay the reference. These tests compare the
-two on random poses with continuous headings (:func:`soda_bench.verify.compare_casters`), on the
-lattice poses of A0 walks stepped by two sims side by side (:func:`~soda_bench.verify.
-compare_walks`), at poses a hair from touching a wall, and through both environment APIs.
+two on random poses with continuous headings
+(:func:`soda_bench.measure.verify.compare_casters`), on the lattice poses of A0 walks stepped
+by two sims side by side (:func:`~soda_bench.measure.verify.compare_walks`), at poses a hair
+from touching a wall, and through both environment APIs.
 
 One kind of difference is allowed, because it cannot be avoided, and it is counted: a rounded
 10 mm reading may differ on a beam whose unrounded range lies within ``TOL`` of a rounding
@@ -16,7 +17,7 @@ wall to the last bit as MuJoCo does. An exact test from the box edges would not:
 and MuJoCo, rounding ``x - cx`` at the scale of the box, calls them free
 (``test_a_lattice_pose_5e_17_m_inside_a_wall_gets_mujocos_verdict``).
 
-Figures of the full runs are printed by ``python -m soda_bench.verify``.
+Figures of the full runs are printed by ``python -m soda_bench.measure.verify``.
 """
 
 import math
@@ -32,7 +33,7 @@ from soda_bench.envs.core import MazeSim
 from soda_bench.envs.layouts import builtin_layouts, load_layout
 from soda_bench.envs.mjcf import wall_boxes, wall_geoms
 from soda_bench.envs.registration import ENV_IDS
-from soda_bench.verify import (
+from soda_bench.measure.verify import (
     TIE_BAND,
     _box_distance,
     _mujoco_ranges,
@@ -47,7 +48,8 @@ from soda_bench.verify import (
 )
 
 # Tolerance (m) on unrounded ranges, analytic vs MuJoCo. Measured with
-# `python -m soda_bench.verify --poses 1000000 --random-layouts 100 --walk-steps 20000` (seed 0):
+# `python -m soda_bench.measure.verify --poses 1000000 --random-layouts 100 --walk-steps 20000`
+# (seed 0):
 # max |analytic - mujoco| = 1.1e-12 m over 1.8e8 beams (10^6 random poses, shipped layouts),
 # 6.1e-13 m over 1.8e8 beams (10^6 poses of 100 random layouts), 4.6e-13 and 8.3e-13 m over
 # 2.2e7 and 2.9e7 beams on the lattice poses of A0 walks; 1.4e-12 m the largest in any run.
@@ -66,7 +68,8 @@ def _assert_agree(res, *, poses, collision_checks, ties=False):
     (random layouts, whose box coordinates are not exact binary numbers) a verdict may differ
     at a pose within TIE_BAND of touching: on 100 random layouts MuJoCo's contact code decided
     2 of 93 692 lattice moves, 6e-17 and 3e-16 m inside a wall, otherwise than the sphere-box
-    arithmetic the analytic test mirrors (`python -m soda_bench.verify --random-layouts 100`)."""
+    arithmetic the analytic test mirrors
+    (`python -m soda_bench.measure.verify --random-layouts 100`)."""
     assert res["poses"] >= poses
     # a walk compares the scans of every step but those whose verdicts (and so poses) differed
     skipped = res["collision_disagreements"] + res["step_mismatches"] if "steps" in res else 0

@@ -2,8 +2,8 @@ import json
 
 import pytest
 
-from soda_bench.bench import TARGETS
 from soda_bench.cli import main
+from soda_bench.measure.bench import TARGETS
 from soda_bench.video import count_mp4_frames
 
 

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 from experiment_helpers import TINY, episodes_in, rows, tiny
 
-from soda_bench.experiments.check import check
-from soda_bench.experiments.runner import reproduce
-from soda_bench.experiments.runs import DB_NAME
+from soda_bench.experiments.records.check import check
+from soda_bench.experiments.records.runs import DB_NAME
+from soda_bench.experiments.running.runner import reproduce
 
 RAY = Path(sys.executable).parent / "ray"
 EPISODES = 150  # a few dozen batches a run: the node dies with batches still to play

@@ -21,7 +21,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from soda_bench import verify
 from soda_bench.agents.features import FeatureMap
 from soda_bench.agents.gng import (
     EquilibriumGNG,
@@ -33,12 +32,15 @@ from soda_bench.agents.gng import (
 from soda_bench.agents.options import OptionConfig
 from soda_bench.agents.sarsa import SarsaConfig
 from soda_bench.agents.soda import SodaAgent
-from soda_bench.bench import bench
 from soda_bench.errors import ConfigError, StoreError
-from soda_bench.experiments import config as C
-from soda_bench.experiments import gng_train, sb3, stats, zoo
-from soda_bench.experiments.projection import project
-from soda_bench.experiments.single_run import train_agent
+from soda_bench.experiments.analysis import stats
+from soda_bench.experiments.design import config as C
+from soda_bench.experiments.lineup import sb3, zoo
+from soda_bench.experiments.running import gng_train
+from soda_bench.experiments.running.single_run import train_agent
+from soda_bench.measure import verify
+from soda_bench.measure.bench import bench
+from soda_bench.measure.projection import project
 
 QUICK = C.PRESETS["quick"]
 RAGGED = "name: ragged\ngrid:\n#####\n#S.G#\n####\n"  # the last row is one cell short
@@ -744,7 +746,7 @@ def test_verify_command_line_errors_are_one_line(argv, capsys):
         verify.main([*argv, "--poses", "4"] if argv[0] != "--poses" else argv)
     assert info.value.code == 2
     last = capsys.readouterr().err.strip().splitlines()[-1]
-    assert last.startswith("python -m soda_bench.verify: error:")
+    assert last.startswith("python -m soda_bench.measure.verify: error:")
     assert "not allowed" in last or "not an integer" in last
 
 

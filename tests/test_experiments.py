@@ -13,16 +13,16 @@ import pytest
 from experiment_helpers import TINY, episodes_in, rows, tiny
 
 from soda_bench.errors import StoreError
-from soda_bench.experiments.config import (
+from soda_bench.experiments.design.config import (
     PRESETS,
     config_from_json,
     parse_assignments,
     resolve,
     with_overrides,
 )
-from soda_bench.experiments.runner import plan, reproduce
-from soda_bench.experiments.runs import DB_NAME, Batch, gng_prototypes, play_batch
-from soda_bench.experiments.store import Store
+from soda_bench.experiments.records.runs import DB_NAME, Batch, gng_prototypes, play_batch
+from soda_bench.experiments.records.store import Store
+from soda_bench.experiments.running.runner import plan, reproduce
 
 
 # ---------------------------------------------------------------- configs
@@ -118,7 +118,7 @@ def test_reproduce_writes_store_figures_report_and_video(finished, cache):
 def test_plot_and_report_regenerate_from_the_store_alone(finished, tmp_path):
     import shutil
 
-    from soda_bench.experiments.report import plot, report
+    from soda_bench.experiments.analysis.report import plot, report
 
     copy = tmp_path / "copy"
     copy.mkdir()
@@ -165,7 +165,7 @@ def test_another_config_in_the_same_directory_is_refused(finished, cache):
 
 
 def test_projection_extends_measured_runs_to_the_target(finished):
-    from soda_bench.experiments.projection import format_projection, project
+    from soda_bench.measure.projection import format_projection, project
 
     # The measured GNG's walk length: the same GNGs, so no cost scaling (tested below).
     target = with_overrides(PRESETS["paper"], {"episodes": 20, "gng_steps": 3000})
@@ -194,8 +194,8 @@ def test_projection_extends_measured_runs_to_the_target(finished):
 
 
 def test_projection_scales_soda_steps_to_the_targets_gng_size(finished, monkeypatch):
-    from soda_bench.experiments import projection
-    from soda_bench.experiments.projection import TYPICAL_UNITS, format_projection, project
+    from soda_bench.measure import projection
+    from soda_bench.measure.projection import TYPICAL_UNITS, format_projection, project
 
     target = with_overrides(PRESETS["paper-literal"], {"episodes": 20})
     real = project(finished, target, workers=(2,))  # timed here: a ratio, whatever its size
@@ -311,7 +311,7 @@ def test_a_step_budget_ends_soda_runs_at_the_first_episode_end_past_it(cache, tm
 
 
 def test_final_scores_use_each_runs_own_last_episodes(tmp_path):
-    from soda_bench.experiments.report import run_scores
+    from soda_bench.experiments.analysis.report import run_scores
 
     with Store(tmp_path / DB_NAME) as s:
         s.ensure_runs(
@@ -359,7 +359,7 @@ def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, ca
             steps = [e["steps"] for e in s.episodes() if e["run_id"] == run["run_id"]]
             assert sum(steps) - steps[-1] < 5000, run["run_id"]
         assert s.meta("command").startswith("soda-bench reproduce --preset smoke")
-        from soda_bench.experiments.report import run_scores, summary
+        from soda_bench.experiments.analysis.report import run_scores, summary
 
         own = {c: list(run_scores(s, c).values()) for c in ("A0", "A1", "dqn", "dqn-options")}
     heads = summary(out)["conditions"]
@@ -372,7 +372,7 @@ def test_soda_and_sb3_agents_run_side_by_side_into_one_store(cache, tmp_path, ca
 
 
 def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
-    from soda_bench.experiments.driver import _Progress
+    from soda_bench.experiments.running.driver import _Progress
 
     with Store(tmp_path / DB_NAME) as s:
         s.set_meta("config", tiny(budget_steps=2_000_000).to_json())

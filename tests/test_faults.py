@@ -17,10 +17,10 @@ from experiment_helpers import TINY, episodes_in, rows, tiny
 
 from soda_bench.cli import main
 from soda_bench.errors import RunFailed, StoreError
-from soda_bench.experiments import driver
-from soda_bench.experiments.check import check
-from soda_bench.experiments.runner import reproduce
-from soda_bench.experiments.runs import DB_NAME, play_batch
+from soda_bench.experiments.records.check import check
+from soda_bench.experiments.records.runs import DB_NAME, play_batch
+from soda_bench.experiments.running import driver
+from soda_bench.experiments.running.runner import reproduce
 
 EPISODES = 40  # a run long enough to be caught midway by a signal
 ROOT = Path(__file__).parent.parent
@@ -196,7 +196,7 @@ def test_a_second_process_on_the_same_directory_is_refused_at_once(cache, tmp_pa
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     # The kernel dropped the dead holder's lock: the directory is usable again at once.
-    from soda_bench.experiments.store import DirectoryLock
+    from soda_bench.experiments.records.store import DirectoryLock
 
     with DirectoryLock(out):
         pass
@@ -347,7 +347,7 @@ def test_a_read_only_results_directory_is_refused(cache, tmp_path, capsys):
 
 
 def test_a_store_that_became_read_only_is_a_store_error():
-    from soda_bench.experiments.store import _store_error
+    from soda_bench.experiments.records.store import _store_error
 
     readonly = sqlite3.OperationalError("attempt to write a readonly database")
     err = _store_error(Path("x/results.sqlite"), readonly)

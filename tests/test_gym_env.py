@@ -223,8 +223,8 @@ def test_every_task_setting_is_a_typed_keyword_of_both_faces():
             set(CONFIG_FIELDS) - {"layout"},  # the domain's
         ),
     }
-    for face, (sig, fields) in faces.items():
-        for name in fields:
+    for face, (sig, names) in faces.items():
+        for name in names:
             p = sig.parameters.get(name)
             assert p is not None, f"{face} has no keyword {name}"
             assert p.annotation is not inspect.Parameter.empty, f"{face}.{name} is untyped"

@@ -11,8 +11,8 @@ from soda_bench.agents.learned_hc import LearnedHCConfig
 from soda_bench.agents.soda import SodaAgent
 from soda_bench.envs.config import MazeConfig
 from soda_bench.envs.scan_env import ScanEnv
-from soda_bench.experiments import runs
-from soda_bench.experiments.runner import reproduce
+from soda_bench.experiments.records import runs
+from soda_bench.experiments.running.runner import reproduce
 from soda_bench.protocol import BACKWARD, FORWARD, LEFT, RIGHT
 
 

@@ -190,7 +190,7 @@ def test_the_family_splits_do_not_share_a_maze():
 def test_an_experiment_runs_in_a_generated_maze(tmp_path, cache):
     from experiment_helpers import rows, tiny
 
-    from soda_bench.experiments.runner import reproduce
+    from soda_bench.experiments.running.runner import reproduce
 
     cfg = tiny(layout="random:seed=1,size=2x3", episodes=3)
     reproduce(cfg, tmp_path, cache_dir=cache, progress=False, outputs=False)
@@ -206,7 +206,7 @@ def test_a_generated_mazes_a0_route_is_proven_or_bounded():
 
 
 def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
-    from soda_bench.experiments.mazes import format_ladder_report, ladder_report, run_ladder
+    from soda_bench.experiments.tracks.mazes import format_ladder_report, ladder_report, run_ladder
 
     dirs = run_ladder(
         tmp_path, agents=("A0", "A1"), budget_steps=1500, runs=2, mazes=1, rungs=("L1", "L2"),
@@ -223,7 +223,7 @@ def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
 
 
 def test_mazes_command_draws_every_ladder_maze(tmp_path):
-    from soda_bench.experiments.mazes import describe_ladder
+    from soda_bench.experiments.tracks.mazes import describe_ladder
 
     result = describe_ladder(tmp_path, size=(120, 160))
     assert len(result["mazes"]) == 16 and len(list(tmp_path.glob("L*.png"))) == 16
@@ -232,7 +232,7 @@ def test_mazes_command_draws_every_ladder_maze(tmp_path):
 
 def test_the_generalisation_track_keeps_train_and_test_apart(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from soda_bench.experiments.generalize import generalize
+    from soda_bench.experiments.tracks.generalize import generalize
 
     r = generalize(
         tmp_path, agent="a2c", train="random:seed=0..4,size=2x2",

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from experiment_helpers import tiny
 
-from soda_bench.experiments.paper import lead_by_window, paper_numbers, solutions, write
-from soda_bench.experiments.runner import reproduce
-from soda_bench.experiments.runs import DB_NAME
-from soda_bench.experiments.store import Store
+from soda_bench.experiments.analysis.paper import lead_by_window, paper_numbers, solutions, write
+from soda_bench.experiments.records.runs import DB_NAME
+from soda_bench.experiments.records.store import Store
+from soda_bench.experiments.running.runner import reproduce
 
 
 def _runs(patterns):

@@ -1,6 +1,7 @@
-"""Agents by name (experiments/registry.py) and the plugin protocol (experiments/plugins.py):
-imported SB3 classes and agent factories, by import path, file path and entry point, run into
-the same store as SODA, and every misfit is a one-line ConfigError naming it."""
+"""Agents by name (experiments/lineup/registry.py) and the plugin protocol
+(experiments/lineup/plugins.py): imported SB3 classes and agent factories, by import path,
+file path and entry point, run into the same store as SODA, and every misfit is a one-line
+ConfigError naming it."""
 
 import textwrap
 from pathlib import Path
@@ -10,11 +11,11 @@ import pytest
 from experiment_helpers import TINY, rows
 
 from soda_bench.errors import ConfigError, RunFailed
-from soda_bench.experiments import registry
-from soda_bench.experiments.config import PRESETS, with_overrides
-from soda_bench.experiments.plugins import train_plugin
-from soda_bench.experiments.runs import DB_NAME
-from soda_bench.experiments.store import Store
+from soda_bench.experiments.design.config import PRESETS, with_overrides
+from soda_bench.experiments.lineup import registry
+from soda_bench.experiments.lineup.plugins import train_plugin
+from soda_bench.experiments.records.runs import DB_NAME
+from soda_bench.experiments.records.store import Store
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = f"{ROOT / 'examples' / 'qlearning_agent.py'}:QLearning"
@@ -319,7 +320,7 @@ def test_the_config_holds_the_hyperparameters_of_imported_agents_only():
     tuned = dataclasses.replace(cfg, hyperparams={EXAMPLE: {"alpha": 0.3}})
     assert tuned.config_hash() != cfg.config_hash() and hash(tuned) != hash(cfg)
     assert tuned.to_json() != cfg.to_json()
-    from soda_bench.experiments.config import config_from_json
+    from soda_bench.experiments.design.config import config_from_json
 
     assert config_from_json(tuned.to_json()) == tuned
     for table, words in [
@@ -399,7 +400,7 @@ def test_hyperparams_flag_errors_name_the_agent_and_file(tmp_path, capsys):
 def test_an_interrupted_plugin_run_is_redone_from_its_seed(tmp_path):
     """Resume at run granularity: a plugin run that failed midway leaves nothing stored, and
     the same command trains it again from its seed, to the episodes a clean run has."""
-    from soda_bench.experiments.runner import reproduce
+    from soda_bench.experiments.running.runner import reproduce
 
     marker = tmp_path / "fail-once"
     marker.write_text("")
@@ -442,7 +443,7 @@ def test_an_interrupted_plugin_run_is_redone_from_its_seed(tmp_path):
 
 # ------------------------------------------------------------------ reading the stores
 def _tiny_run(tmp_path, out, conditions, budget=600):
-    from soda_bench.experiments.runner import reproduce
+    from soda_bench.experiments.running.runner import reproduce
 
     cfg = with_overrides(
         PRESETS["smoke"], {**TINY, "conditions": conditions, "budget_steps": budget}
@@ -451,8 +452,8 @@ def _tiny_run(tmp_path, out, conditions, budget=600):
 
 
 def test_compare_and_check_need_no_plugin_and_compare_joins_stores(tmp_path):
-    from soda_bench.experiments.check import check
-    from soda_bench.experiments.compare import compare, format_comparison
+    from soda_bench.experiments.analysis.compare import compare, format_comparison
+    from soda_bench.experiments.records.check import check
 
     path = write_plugin(
         tmp_path, (ROOT / "examples" / "qlearning_agent.py").read_text(), name="gone"
@@ -476,7 +477,7 @@ def test_compare_and_check_need_no_plugin_and_compare_joins_stores(tmp_path):
 
 
 def test_the_shipped_baselines_entries_are_part_of_the_config_hash(monkeypatch):
-    from soda_bench.experiments import config as C
+    from soda_bench.experiments.design import config as C
 
     cfg = with_overrides(PRESETS["smoke"], {"conditions": "A1,ppo", "budget_steps": "100"})
     soda = with_overrides(PRESETS["smoke"], {"conditions": "A1"})

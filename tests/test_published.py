@@ -10,14 +10,14 @@ from experiment_helpers import rows, tiny
 
 from soda_bench import atomic
 from soda_bench.errors import StoreError
-from soda_bench.experiments import published
-from soda_bench.experiments.check import check
-from soda_bench.experiments.compare import final_scores
-from soda_bench.experiments.published import export, file_stem, load, read_manifest
-from soda_bench.experiments.report import summary
-from soda_bench.experiments.runner import reproduce
-from soda_bench.experiments.runs import DB_NAME
-from soda_bench.experiments.store import EPISODE_COLUMNS, Store
+from soda_bench.experiments.analysis.compare import final_scores
+from soda_bench.experiments.analysis.report import summary
+from soda_bench.experiments.records import published
+from soda_bench.experiments.records.check import check
+from soda_bench.experiments.records.published import export, file_stem, load, read_manifest
+from soda_bench.experiments.records.runs import DB_NAME
+from soda_bench.experiments.records.store import EPISODE_COLUMNS, Store
+from soda_bench.experiments.running.runner import reproduce
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ same numbers each time it runs.
 import numpy as np
 import pytest
 
-from soda_bench.experiments.stats import (
+from soda_bench.experiments.analysis.stats import (
     bootstrap_ci,
     iqm,
     probability_of_improvement,

@@ -313,7 +313,7 @@ def test_every_shipped_layout_has_a_route_no_longer_than_the_scripted_one(name):
 
 
 def test_the_report_calls_a_route_the_optimum_only_where_it_is_proven():
-    from soda_bench.experiments.report import _a0_route_text
+    from soda_bench.experiments.analysis.report import _a0_route_text
 
     proven = {"steps": 271, "lower_bound": 271, "proven": True, "scripted_steps": 330}
     assert _a0_route_text(proven) == (

@@ -18,7 +18,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecMonito
 from soda_bench.envs.config import BACKWARD, FORWARD, LEFT
 from soda_bench.envs.registration import ENV_IDS
 from soda_bench.errors import ConfigError
-from soda_bench.experiments.sb3_vec import MazeSB3VecEnv, make_sb3_vec_env, supports_native
+from soda_bench.experiments.lineup.sb3_vec import MazeSB3VecEnv, make_sb3_vec_env, supports_native
 
 N = 4
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from soda_bench.experiments.stats import (
+from soda_bench.experiments.analysis.stats import (
     bootstrap_ci,
     iqm,
     performance_profile,
@@ -167,9 +167,9 @@ def test_paired_probability_of_improvement_resamples_shared_gngs_together():
 def _synthetic_store(path, n_gngs, runs_per_gng, episodes=40):
     """A results store of A1, A0, dqn and dqn-options runs with made-up episodes: each GNG
     moves the success rate of the agents that use it."""
-    from soda_bench.experiments.config import ExperimentConfig
-    from soda_bench.experiments.runs import DB_NAME
-    from soda_bench.experiments.store import Store
+    from soda_bench.experiments.design.config import ExperimentConfig
+    from soda_bench.experiments.records.runs import DB_NAME
+    from soda_bench.experiments.records.store import Store
 
     agents = ("A1", "A0", "dqn", "dqn-options")
     cfg = ExperimentConfig(
@@ -212,7 +212,7 @@ def _synthetic_store(path, n_gngs, runs_per_gng, episodes=40):
 
 
 def test_compare_shows_both_intervals_and_what_they_rest_on(tmp_path):
-    from soda_bench.experiments.compare import compare, format_comparison
+    from soda_bench.experiments.analysis.compare import compare, format_comparison
 
     _synthetic_store(tmp_path, n_gngs=3, runs_per_gng=4)
     result = compare(tmp_path, plots=False)
@@ -237,7 +237,7 @@ def test_compare_shows_both_intervals_and_what_they_rest_on(tmp_path):
 
 
 def test_compare_with_one_gng_says_the_two_intervals_are_one(tmp_path):
-    from soda_bench.experiments.compare import compare, format_comparison
+    from soda_bench.experiments.analysis.compare import compare, format_comparison
 
     _synthetic_store(tmp_path, n_gngs=1, runs_per_gng=3)
     result = compare(tmp_path, plots=False)
@@ -251,7 +251,7 @@ def test_compare_with_one_gng_says_the_two_intervals_are_one(tmp_path):
 
 
 def test_learned_at_is_the_end_of_the_first_window_that_holds():
-    from soda_bench.experiments.learning import learned_at
+    from soda_bench.experiments.analysis.learning import learned_at
 
     steps = np.full(60, 100.0)
     success = np.zeros(60)

@@ -27,16 +27,16 @@ from soda_bench.agents.features import FeatureMap
 from soda_bench.agents.options import OptionConfig
 from soda_bench.envs.gym_env import EpisodeEnds
 from soda_bench.errors import ConfigError, EpisodeOver, SodaBenchError, StoreError
-from soda_bench.experiments import registry
-from soda_bench.experiments.check import check, format_check
-from soda_bench.experiments.compare import compare, format_comparison
-from soda_bench.experiments.config import PRESETS, load_config_file, with_overrides
-from soda_bench.experiments.published import export
-from soda_bench.experiments.runner import reproduce
-from soda_bench.experiments.runs import DB_NAME
-from soda_bench.experiments.yaml_strict import MAX_YAML_VALUES, load_yaml_strict
-from soda_bench.experiments.zoo import zoo_entry
+from soda_bench.experiments.analysis.compare import compare, format_comparison
+from soda_bench.experiments.design.config import PRESETS, load_config_file, with_overrides
+from soda_bench.experiments.lineup import registry
+from soda_bench.experiments.lineup.zoo import zoo_entry
+from soda_bench.experiments.records.check import check, format_check
+from soda_bench.experiments.records.published import export
+from soda_bench.experiments.records.runs import DB_NAME
+from soda_bench.experiments.running.runner import reproduce
 from soda_bench.wrappers import SodaOptionsEnv
+from soda_bench.yaml_strict import MAX_YAML_VALUES, load_yaml_strict
 
 SMOKE = PRESETS["smoke"]
 
@@ -495,7 +495,7 @@ def test_a_step_after_the_goal_is_refused_by_episode_ends_and_by_the_env():
 
 @pytest.mark.parametrize("space", ["discrete", "continuous", "options"])
 def test_every_env_the_runner_hands_a_learner_refuses_steps_after_the_end(space, features):
-    from soda_bench.experiments.agent_env import make_env
+    from soda_bench.experiments.lineup.agent_env import make_env
 
     env = make_env(space, layout="short", max_episode_steps=3, gng=features)
     env.reset(seed=0)

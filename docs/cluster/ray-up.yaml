@@ -23,4 +23,4 @@ setup_commands:
   - python3 -m pip install --upgrade pip
   - python3 -m pip install "soda_bench[ray] @ git+https://example.org/soda_bench.git"
   # Compile the numba kernels once per node (about 40 s), not inside the first batch.
-  - python3 -c "from soda_bench.bench import warm_up; warm_up()"
+  - python3 -c "from soda_bench.measure.bench import warm_up; warm_up()"

@@ -1,0 +1,578 @@
+"""Figures 3–7, ``report.md`` and the video of a learned A1 episode, from the store alone."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+
+from ... import atomic
+from ...agents.features import FeatureMap
+from ...agents.soda import SodaAgent
+from ...envs.config import MazeConfig
+from ...envs.layouts import load_layout
+from ...envs.scan_env import ScanEnv
+from ...errors import StoreError
+from ..design.config import ExperimentConfig
+from ..records.accounting import FINISHED_ONLY, summarise
+from ..records.results import open_results
+from ..records.runs import gng_prototypes, unpack_checkpoint
+from ..records.store import LEARNED_EPISODE, Store
+from . import figures
+
+if TYPE_CHECKING:
+    from ...envs.gym_env import MazeEnv
+
+# Statistics are of finished runs only: a run still going would show its early episodes as
+# its result (what the others are is said by .accounting).
+FINISHED = "run_id IN (SELECT run_id FROM runs WHERE finished IS NOT NULL)"
+
+
+def curves(store: Store, cfg: ExperimentConfig) -> dict[str, dict[str, np.ndarray]]:
+    """Per condition: runs x episodes arrays of return, steps, decisions, success (finished
+    runs only; runs cut to the shortest so that the arrays are rectangular)."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for cond in cfg.conditions:
+        cur = store.conn.execute(
+            "SELECT run_id, return, steps, decisions, success FROM episodes"
+            f" WHERE condition = ? AND {FINISHED} ORDER BY run_id, episode",
+            (cond,),
+        )
+        rows = cur.fetchall()
+        if not rows:
+            continue
+        ids = np.array([r[0] for r in rows])
+        values = np.array([r[1:] for r in rows], dtype=float)
+        run_ids, starts, counts = np.unique(ids, return_index=True, return_counts=True)
+        n = int(counts.min())
+        take = np.concatenate([np.arange(s, s + n) for s in starts])
+        v = values[take].reshape(len(run_ids), n, 4)
+        out[cond] = {
+            "return": v[:, :, 0],
+            "steps": v[:, :, 1],
+            "decisions": v[:, :, 2],
+            "success": v[:, :, 3],
+            "run_ids": run_ids,
+        }
+    return out
+
+
+FINAL_FRACTION = 0.1  # a run's final score: its mean over the last 10% of its own episodes
+
+
+def final_block(n: int) -> int:
+    """How many of a run's ``n`` episodes make up its final score."""
+    return max(1, round(FINAL_FRACTION * n))
+
+
+def _episodes_by_run(store: Store, condition: str, columns: str) -> dict[str, np.ndarray]:
+    """Per run of ``condition``, in episode order: an (episodes, k) array of ``columns``."""
+    by_run: dict[str, list[tuple[float, ...]]] = {}
+    for run_id, *values in store.conn.execute(
+        f"SELECT run_id, {columns} FROM episodes WHERE condition = ? AND {FINISHED}"
+        " ORDER BY run_id, episode",
+        (condition,),
+    ):
+        by_run.setdefault(run_id, []).append(tuple(values))
+    return {run_id: np.array(v, dtype=float) for run_id, v in by_run.items()}
+
+
+def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
+    """Per run of ``condition``, from its own episodes (runs may differ in length, e.g. under a
+    step budget): success rate, return, primitive steps and decisions over its last 10% of
+    episodes, success over its first 10%, episodes played and primitive steps used."""
+    out = {}
+    for run_id, a in _episodes_by_run(
+        store, condition, "return, steps, success, decisions"
+    ).items():
+        k = final_block(len(a))
+        out[run_id] = {
+            "success": float(a[-k:, 2].mean()),
+            "return": float(a[-k:, 0].mean()),
+            "steps_last": float(a[-k:, 1].mean()),
+            "decisions_last": float(a[-k:, 3].mean()),
+            "success_first": float(a[:k, 2].mean()),
+            "episodes": len(a),
+            "steps": float(a[:, 1].sum()),
+        }
+    return out
+
+
+def _run_series(store: Store, condition: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(primitive steps, success) of every episode, for each run of ``condition``."""
+    return [
+        (a[:, 0], a[:, 1]) for a in _episodes_by_run(store, condition, "steps, success").values()
+    ]
+
+
+def _se(a: np.ndarray) -> float:
+    """Standard error of the mean across runs."""
+    return float(a.std(ddof=1) / np.sqrt(len(a))) if len(a) > 1 else 0.0
+
+
+def first_crossing(mean: np.ndarray, level: float) -> int | None:
+    hits = np.flatnonzero(mean >= level)
+    return int(hits[0]) + 1 if len(hits) else None
+
+
+def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | None:
+    """A greedy episode of the best A1 agent, from its final checkpoint (cached in the store)."""
+    runs = [r for r in store.runs() if r["condition"] == "A1" and r["episodes_done"] > 0]
+    if not runs:
+        return None
+    rate = {k: v["success"] for k, v in run_scores(store, "A1").items()}
+    best = max(runs, key=lambda r: (rate.get(r["run_id"], 0.0), -r["gng_seed"], -r["run_index"]))
+    cached = store.artifact(LEARNED_EPISODE)
+    if cached is not None:
+        data = json.loads(cached)
+        if (data["run_id"], data["after_episodes"]) == (best["run_id"], best["episodes_done"]):
+            return data
+    final = all(r["finished"] for r in runs)  # cache only what no later episode can change
+    data = replay_episode(store, cfg, best)
+    if data is not None and final:
+        store.put_artifact(LEARNED_EPISODE, json.dumps(data))
+    return data
+
+
+def replay_episode(
+    store: Store, cfg: ExperimentConfig, run: dict[str, Any]
+) -> dict[str, Any] | None:
+    """The next episode of SODA run ``run`` (a row of ``store.runs()``) from its final
+    checkpoint, recorded: its decisions (states, poses, where each began) and primitive path;
+    None if it made no decision."""
+    blob = store.conn.execute(
+        "SELECT checkpoint FROM runs WHERE run_id = ?", (run["run_id"],)
+    ).fetchone()[0]
+    gng = _gng_prototypes(store, run["gng_seed"])
+    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
+    agent = SodaAgent(
+        env,
+        FeatureMap(gng),
+        condition=run["condition"],
+        sarsa=cfg.sarsa,
+        options=cfg.options,
+        seed=run["run_seed"],
+    )
+    try:
+        agent.load_state_dict(unpack_checkpoint(blob))
+    except Exception as err:
+        raise StoreError(
+            store.path,
+            f"the checkpoint of run {run['run_id']} is damaged ({err}); `soda-bench check "
+            f"--results {store.path.parent} --repair` resets the run so that it is redone",
+        ) from None
+    stats, trace = agent.run_episode(record=True)
+    assert trace is not None  # record=True: the episode's trace
+    if not trace.decisions:
+        return None
+    first = len(trace.actions) - sum(d["tau"] for d in trace.decisions)  # an initial climb
+    return {
+        "run_id": run["run_id"],
+        "gng_seed": run["gng_seed"],
+        "after_episodes": run["episodes_done"],
+        "success": stats.success,
+        "steps": stats.steps,
+        "decisions": stats.decisions,
+        "return": stats.return_,
+        "states": [d["state"] for d in trace.decisions] + [trace.decisions[-1]["next_state"]],
+        "decision_poses": [list(d["pose"]) for d in trace.decisions],
+        "decision_steps": (first + np.cumsum([0] + [d["tau"] for d in trace.decisions]))[
+            :-1
+        ].tolist(),
+        "path": [list(p) for p in trace.path],
+        "actions": trace.actions,
+    }
+
+
+def _gng_prototypes(store: Store, gng_seed: int) -> np.ndarray:
+    name = f"gng-{gng_seed}.npz"
+    blob = store.artifact(name)
+    if blob is None:
+        raise StoreError(store.path, f"holds no GNG for seed {gng_seed} (artifact {name})")
+    return gng_prototypes(blob, name=name, store_path=store.path)
+
+
+def plot(results: str | Path, *, out: str | Path | None = None) -> list[Path]:
+    """Write figures 3–7 (PNG and PDF) under ``out/figures`` (default: ``results``)."""
+    results = Path(results)
+    store, cfg = open_results(results)
+    figdir = Path(out if out is not None else results) / "figures"
+    written: list[Path] = []
+    with store:
+        c = curves(store, cfg)
+        seeds = cfg.gng_seeds()
+        W = _gng_prototypes(store, seeds[0])
+        written += figures.plot_prototypes(
+            W,
+            figdir / "fig3_prototypes.png",
+            title=f"Figure 3: the {len(W)} prototypes of GNG seed {seeds[0]} ({cfg.gng_config})",
+            pdf=True,
+        )
+        if c:
+            window = max(1, min(100, cfg.episodes // 10))
+            written += figures.plot_reward_curves(
+                {k: list(v["return"]) for k, v in c.items()},
+                figdir / "fig4_rewards",
+                window=window,
+            )
+            written += figures.plot_completion(
+                {k: v["success"] for k, v in c.items()},
+                figdir / "fig5_completion",
+                window=max(1, cfg.episodes // 100),
+                limit=cfg.max_episode_steps,
+            )
+            written += figures.plot_completion_vs_steps(
+                {k: _run_series(store, k) for k in c},  # every run's own episodes, uncut
+                figdir / "fig5_completion_vs_steps",
+                window=max(1, cfg.episodes // 50),
+            )
+        ep = learned_episode(store, cfg)
+        if ep is not None:
+            written += plot_solution(store, cfg, ep, figdir)
+    return written
+
+
+def plot_solution(
+    store: Store, cfg: ExperimentConfig, ep: dict[str, Any], figdir: Path, *, suffix: str = ""
+) -> list[Path]:
+    """Figures 6 and 7 of a replayed episode (:func:`replay_episode`) under ``figdir``
+    (``fig6_learned_episode{suffix}``, ``fig7_distinctive_states{suffix}``)."""
+    written = figures.plot_episode_on_maze(
+        load_layout(cfg.layout),
+        np.array(ep["path"]),
+        np.array(ep["decision_poses"]),
+        figdir / f"fig6_learned_episode{suffix}",
+        title=(
+            f"Figure 6: {ep['run_id']} after {ep['after_episodes']} episodes: "
+            f"{ep['decisions']} decisions, {ep['steps']} primitive steps"
+        ),
+    )
+    states = ep["states"]
+    written += figures.plot_prototypes(
+        _gng_prototypes(store, ep["gng_seed"])[states],
+        figdir / f"fig7_distinctive_states{suffix}.png",
+        title="Figure 7: prototypes of the distinctive states of that episode, in order",
+        labels=[f"{k + 1}: #{s}" for k, s in enumerate(states)],
+        pdf=True,
+    )
+    return written
+
+
+def _mean_ci(scores: np.ndarray) -> list[float]:
+    """95% percentile-bootstrap interval of the mean over runs (the run is the unit)."""
+    from .stats import bootstrap_ci
+
+    ci = bootstrap_ci(scores, np.mean)
+    return [ci.low, ci.high]
+
+
+def summary(results: str | Path) -> dict[str, Any]:
+    """The headline numbers of an experiment, from the store."""
+    store, cfg = open_results(results)
+    with store:
+        c = curves(store, cfg)
+        out: dict[str, Any] = {"config": json.loads(cfg.to_json()), "conditions": {}}
+        for cond, v in c.items():
+            s = v["success"]
+            n_runs, n_eps = s.shape
+            window = max(1, cfg.episodes // 20)
+            smooth = figures.moving_average(s.mean(0), window)
+            # Each run's first and last 10% of its own episodes (as `compare` scores them):
+            # under a step budget runs play different numbers of episodes.
+            runs = list(run_scores(store, cond).values())
+            per_run = {k: np.array([r[k] for r in runs]) for k in runs[0]}
+            first, last = per_run["success_first"], per_run["success"]
+            ok = store.conn.execute(
+                "SELECT MIN(steps) FROM episodes WHERE condition = ? AND success = 1", (cond,)
+            ).fetchone()[0]
+            out["conditions"][cond] = {
+                "runs": n_runs,
+                "episodes": n_eps,
+                "episodes_per_run": [int(e) for e in per_run["episodes"]],
+                "success_first": float(first.mean()),
+                "success_first_se": _se(first),
+                "success_last": float(last.mean()),
+                "success_last_se": _se(last),
+                "success_last_ci": _mean_ci(last),
+                "smoothing_window": window,
+                "first_episode_50": first_crossing(smooth, 0.5),
+                "first_episode_90": first_crossing(smooth, 0.9),
+                "mean_steps_last": float(per_run["steps_last"].mean()),
+                "mean_decisions_last": float(per_run["decisions_last"].mean()),
+                "best_successful_steps": int(ok) if ok is not None else None,
+                "primitive_steps_total": int(per_run["steps"].sum()),
+            }
+        acc = summarise(store, cfg)
+        out["experiment"], out["accounting"] = acc["experiment"], acc["agents"]
+        out["runs"] = [
+            {
+                "run_id": r.run_id,
+                "status": r.status,
+                "episodes": r.episodes,
+                "steps_spent": r.steps_spent,
+                "marks": r.marks(),
+            }
+            for r in acc["records"]
+        ]
+        out["learned_a1_episode"] = learned_episode(store, cfg)
+        wall = store.conn.execute("SELECT SUM(wall_time), SUM(steps) FROM episodes").fetchone()
+        out["agent_seconds"], out["primitive_steps"] = float(wall[0] or 0), int(wall[1] or 0)
+        gngs = store.artifact("gngs.json")
+        out["gngs"] = json.loads(gngs) if gngs else {}
+        out["command"] = store.meta("command")
+    from ...a0_optimum import a0_route
+    from ...errors import ConfigError
+    from ...policies import plan_route
+
+    layout = load_layout(cfg.layout)
+    try:
+        best = a0_route(layout)
+    except ConfigError:  # a user layout where no route is found: the report says nothing
+        out["a0_route"] = None
+    else:
+        try:
+            scripted = _route_steps(plan_route(layout))
+        except ValueError:  # its coarse grid finds no route where the lattice search does
+            scripted = None
+        out["a0_route"] = {
+            "steps": best.steps,
+            "lower_bound": best.lower_bound,
+            "proven": best.proven,
+            "scripted_steps": scripted,
+        }
+    return out
+
+
+def _a0_route_text(route: dict[str, Any] | None) -> str:
+    """The sentence on the shortest A0 route: the optimum only where the search proved it."""
+    if route is None:
+        return "No A0 route to the goal was found"
+    steps, scripted = route["steps"], route["scripted_steps"]
+    also = "" if scripted is None else f"; the scripted route takes {scripted}"
+    if route["proven"]:
+        return f"The A0 optimum is **{steps} primitive steps** (exact lattice search){also}"
+    return (
+        f"The shortest A0 route found is **{steps} primitive steps** (no route takes fewer "
+        f"than {route['lower_bound']}: exact lattice search){also}"
+    )
+
+
+def _route_steps(waypoints: list[tuple[float, float]]) -> int:
+    """A0 steps of a planned route: 25 mm per drive step, 10 steps per right-angle turn."""
+    steps, heading = 0, None
+    for (x0, y0), (x1, y1) in itertools.pairwise(waypoints):
+        steps += round(np.hypot(x1 - x0, y1 - y0) / 0.025)
+        h = np.arctan2(y1 - y0, x1 - x0)
+        if heading is not None:
+            steps += round(abs((h - heading + np.pi) % (2 * np.pi) - np.pi) / np.radians(9))
+        heading = h
+    return steps
+
+
+def _run_row(r: dict[str, Any]) -> str:
+    spent = "—" if r["steps_spent"] is None else f"{r['steps_spent']:,}"
+    return (
+        f"| {r['run_id']} | {r['status']} | {r['episodes']} | {spent} | {'; '.join(r['marks'])} |"
+    )
+
+
+def report(
+    results: str | Path, *, command: str | None = None, out: str | Path | None = None
+) -> Path:
+    """Write ``report.md`` and ``summary.json`` to ``out`` (default: ``results``): the
+    headline numbers with their figures (those ``plot`` wrote to ``out/figures``)."""
+    results = Path(results)
+    where = Path(out if out is not None else results)
+    s = summary(results)
+    cfg = s["config"]
+    command = command or s["command"]
+    lines = [
+        f"# soda_bench reproduction: preset `{cfg['name']}`",
+        "",
+        f"Command: `{command}`" if command else "",
+        "",
+        f"Design: {cfg['n_gngs']} GNG(s) ({cfg['gng_config']}, {cfg['gng_steps']} walk steps) × "
+        f"{cfg['runs_per_gng']} runs × {cfg['episodes']} episodes × {', '.join(cfg['conditions'])} "
+        f"in `{cfg['layout']}`; at most {cfg['max_episode_steps']} steps an episode; "
+        f"seed {cfg['seed']}; Sarsa λ={cfg['sarsa']['lam']}, α={cfg['sarsa']['alpha']}, "
+        f"γ={cfg['sarsa']['gamma']}.",
+        "",
+        f"**{s['experiment']}**"
+        + ("" if s["experiment"].startswith("Experiment complete") else f" {FINISHED_ONLY}"),
+        "",
+        *(f"- {line.strip()}" for line in s["accounting"]),
+        "",
+        "## Headline numbers",
+        "",
+        "| condition | runs | episodes / run | completing, first 10% of episodes | "
+        "completing, last 10% | first episode ≥ 50% | first episode ≥ 90% | "
+        "steps / episode (last 10%) | decisions / episode (last 10%) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for cond, c in s["conditions"].items():
+        lo, hi = min(c["episodes_per_run"]), max(c["episodes_per_run"])
+        lines.append(
+            f"| {cond} | {c['runs']} | {lo if lo == hi else f'{lo}–{hi}'} | "
+            f"{c['success_first']:.2f} ± {c['success_first_se']:.2f} | "
+            f"{c['success_last']:.2f} ± {c['success_last_se']:.2f} | "
+            f"{c['first_episode_50'] or '—'} | {c['first_episode_90'] or '—'} | "
+            f"{c['mean_steps_last']:.0f} | {c['mean_decisions_last']:.1f} |"
+        )
+    conds = s["conditions"]
+    if {"A0", "A1"} <= set(conds):
+        (a_lo, a_hi), (b_lo, b_hi) = conds["A1"]["success_last_ci"], conds["A0"]["success_last_ci"]
+        verdict = (
+            "A1's interval lies above A0's"
+            if a_lo > b_hi
+            else "the intervals overlap: more runs are needed to tell A1 from A0"
+        )
+        lines += [
+            "",
+            f"Completing over the last 10% of episodes, mean over runs with a 95% bootstrap "
+            f"interval: A1 {conds['A1']['success_last']:.2f} [{a_lo:.2f}, {a_hi:.2f}], "
+            f"A0 {conds['A0']['success_last']:.2f} [{b_lo:.2f}, {b_hi:.2f}]: {verdict}.",
+        ]
+    lines += [
+        "",
+        "First and last 10% are of each run's own episodes (runs under a step budget play "
+        "different numbers); ± is one standard error across runs (the run is the unit). "
+        '"First episode ≥ x" is the first episode at which the fraction of runs completing, '
+        f"averaged over a trailing window of {max(1, cfg['episodes'] // 20)} episodes, "
+        "reaches x (over the episodes that every run played).",
+        "",
+    ]
+    ep = s["learned_a1_episode"]
+    if ep:
+        what = (
+            "A learned A1 solution"
+            if ep["success"]
+            else ("The best A1 agent has not learned the task yet; its greedy episode")
+        )
+        lines += [
+            f"{what} ({ep['run_id']}, after {ep['after_episodes']} episodes): "
+            f"success {ep['success']}, "
+            f"**{ep['decisions']} decisions** and **{ep['steps']} primitive steps** "
+            f"(return {ep['return']:g}). {_a0_route_text(s['a0_route'])}"
+            + (
+                f"; the shortest successful A0 episode in the store took "
+                f"{s['conditions']['A0']['best_successful_steps']}."
+                if "A0" in s["conditions"] and s["conditions"]["A0"]["best_successful_steps"]
+                else "."
+            ),
+            "The paper reports about 9 decisions for a learned A1 solution versus ≈ 300 A0 "
+            "steps; A1 solutions take more primitive steps because of the hill-climbing probes.",
+            "",
+        ]
+    if s["gngs"]:
+        lines += ["GNGs:", ""]
+        for seed, g in sorted(s["gngs"].items(), key=lambda kv: int(kv[0])):
+            walk = g.get("walk", {})
+            lines.append(
+                f"- seed {seed}: {g.get('units')} units, quantisation error "
+                f"{g.get('quantization', {}).get('rms_per_beam_mm', float('nan')):.0f} mm RMS "
+                "per beam, walk covered "
+                f"{walk.get('coverage', float('nan')):.0%} of the free area, entered the goal "
+                f"region: {walk.get('entered_goal')}"
+                + ("" if walk.get("entered_goal", True) else " (**warning**: no goal-region scans)")
+            )
+        lines.append("")
+    steps, secs = s["primitive_steps"], s["agent_seconds"]
+    if steps:
+        lines += [
+            f"Cost: {steps:,} primitive steps in {secs:,.0f} s of agent time "
+            f"({secs / steps * 1e6:.0f} µs per primitive step, learning included).",
+            "",
+        ]
+    figs = [
+        ("fig3_prototypes.png", "Figure 3: GNG prototypes"),
+        ("fig4_rewards.png", "Figure 4: reward per episode"),
+        ("fig5_completion.png", "Figure 5: fraction completing"),
+        ("fig6_learned_episode.png", "Figure 6: a learned A1 episode"),
+        ("fig7_distinctive_states.png", "Figure 7: its distinctive states"),
+    ]
+    lines += ["## Figures", ""]
+    for name, caption in figs:
+        if (where / "figures" / name).is_file():
+            lines += [f"![{caption}](figures/{name})", ""]
+    if (where / "learned_a1.mp4").is_file():
+        lines += ["Video of the learned A1 episode: `learned_a1.mp4`.", ""]
+    lines += [
+        "## Every run",
+        "",
+        "| run | status | episodes | primitive steps spent | marked |",
+        "|---|---|---:|---:|---|",
+        *(_run_row(r) for r in s["runs"]),
+        "",
+    ]
+    path = where / "report.md"
+    atomic.write_text(path, "\n".join(lines))
+    atomic.write_text(where / "summary.json", json.dumps(s, indent=2, default=str))
+    return path
+
+
+def video(
+    results: str | Path, *, out: str | Path | None = None, max_frames: int = 400
+) -> Path | None:
+    """An mp4 of the learned A1 episode, replayed, with a marker at each decision; long
+    episodes are shown every k-th step so that the video has at most ``max_frames`` frames."""
+    import gymnasium as gym
+
+    from ...video import write_mp4
+
+    results = Path(results)
+    store, cfg = open_results(results)
+    with store:
+        ep = learned_episode(store, cfg)
+    if ep is None:
+        return None
+    env = gym.make(
+        "soda_bench/TMaze-v0", layout=cfg.layout, render_mode="rgb_array", render_beams=True
+    )
+    env.reset(seed=0)
+    starts = set(ep["decision_steps"])
+    base = cast("MazeEnv", env.unwrapped)
+    stride = max(1, -(-len(ep["actions"]) // max_frames))
+    frames = []
+    last = len(ep["actions"])
+    for t, a in enumerate([None, *ep["actions"]]):
+        if a is not None:
+            env.step(a)
+        if t in starts:
+            base.render_markers.append(tuple(ep["path"][t]))
+        if t % stride == 0 or t == last:
+            frames.append(cast(np.ndarray, env.render()))  # rgb_array: a frame
+    env.close()
+    return write_mp4(frames, out or results / "learned_a1.mp4", fps=20)
+
+
+def write_outputs(
+    results: str | Path,
+    *,
+    video_frames: int | None = None,
+    command: str | None = None,
+    figures_too: bool = True,
+    out: str | Path | None = None,
+) -> dict[str, Any]:
+    """Figures, video and report, in that order (the report links what exists), to ``out``
+    (default: ``results``). ``video_frames`` None takes the experiment's own setting; 0 makes
+    no video."""
+    where = Path(out if out is not None else results)
+    if video_frames is None:
+        store, cfg = open_results(results)
+        store.close()
+        video_frames = cfg.video_frames
+    written = plot(results, out=where) if figures_too else []
+    vid = (
+        video(results, out=where / "learned_a1.mp4", max_frames=video_frames)
+        if video_frames
+        else None
+    )
+    rep = report(results, command=command, out=where)
+    return {
+        "figures": [str(p) for p in written],
+        "video": str(vid) if vid else None,
+        "report": str(rep),
+    }

@@ -1,0 +1,263 @@
+"""What one run does, in whichever worker process (or Ray node) runs it.
+
+A run is one (agent, GNG seed, run index). Workers never open the store or the results
+directory: the driver sends a :class:`Batch` (the run, its GNG's prototypes, its last
+checkpoint) and gets back a :class:`BatchResult` (the next ``checkpoint_every`` episodes and the
+checkpoint after them), which it commits in one transaction. So a run killed at any moment
+resumes where its last committed batch ended and ends with exactly the episodes an
+uninterrupted run has: the same ones, bit for bit (episode starts are seeded by (run seed,
+episode), the learner's RNG state is in the checkpoint). A stable-baselines3 run is one batch:
+it trains from its seed and returns all its episodes when it ends, and so does a plugin
+agent's (:mod:`.plugins`).
+"""
+
+from __future__ import annotations
+
+import io
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+
+from ...agents.checkpoint import pack_checkpoint, unpack_checkpoint
+from ...agents.features import FeatureMap
+from ...agents.soda import Condition, SodaAgent
+from ...envs.config import MazeConfig
+from ...envs.scan_env import ScanEnv
+from ...errors import StoreError
+from ..design.config import ExperimentConfig, config_from_json
+from ..lineup.registry import resolve
+
+DB_NAME = "results.sqlite"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    run_id: str
+    condition: str
+    gng_seed: int
+    run_index: int
+    run_seed: int
+    config_json: str
+
+
+def plan(cfg: ExperimentConfig) -> list[RunSpec]:
+    """Every run of the experiment ``cfg`` (its id, GNG and seed), by agent, GNG seed, then
+    run index."""
+    cfg_json = cfg.to_json()
+    return [
+        RunSpec(
+            run_id=f"{condition}-g{g}-r{r}",
+            condition=condition,
+            gng_seed=g,
+            run_index=r,
+            run_seed=cfg.run_seed(g, r),
+            config_json=cfg_json,
+        )
+        for condition in cfg.conditions
+        for g in cfg.gng_seeds()
+        for r in range(cfg.runs_per_gng)
+    ]
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A run's next batch, as a worker gets it: everything it needs, no paths."""
+
+    spec: RunSpec
+    prototypes: np.ndarray  # the run's GNG, as the store holds it
+    episodes_done: int
+    checkpoint: bytes | None
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch played: episode rows (``store.EPISODE_COLUMNS``) and the checkpoint
+    after them."""
+
+    run_id: str
+    rows: list[tuple[Any, ...]]
+    checkpoint: bytes
+    episodes_done: int
+    finished: bool
+    steps_spent: int = 0  # primitive steps the run has spent so far (all its batches)
+    outcome: str | None = None  # how a one-batch run broke the protocol (agent_env.OUTCOMES)
+
+
+def _episode_row(
+    spec: RunSpec,
+    episode: int,
+    return_: float,
+    steps: int,
+    decisions: int,
+    collisions: int,
+    success: bool,
+    truncated: bool,
+    wall_time: float,
+) -> tuple[Any, ...]:
+    """One row of the store's episodes table (``EPISODE_COLUMNS`` order)."""
+    return (
+        spec.run_id,
+        spec.condition,
+        spec.gng_seed,
+        spec.run_seed,
+        episode,
+        return_,
+        steps,
+        decisions,
+        collisions,
+        int(success),
+        int(truncated),
+        wall_time,
+    )
+
+
+# A worker keeps the agents of its last few runs, so that the next batch of a run it just
+# played continues the same agent (its caches warm) instead of rebuilding it from the
+# checkpoint; the result is the same either way (tests/test_experiments.py).
+_AGENTS: OrderedDict[str, tuple[SodaAgent, bytes]] = OrderedDict()
+_KEEP_AGENTS = 4
+
+
+def _agent_for(batch: Batch) -> SodaAgent:
+    spec = batch.spec
+    kept = _AGENTS.pop(spec.run_id, None)
+    if kept is not None and batch.checkpoint is not None and kept[1] == batch.checkpoint:
+        _AGENTS[spec.run_id] = kept
+        return kept[0]
+    cfg = config_from_json(spec.config_json)
+    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
+    agent = SodaAgent(
+        env,
+        FeatureMap(batch.prototypes),
+        condition=cast(Condition, spec.condition),  # a SODA run's: one of LEARNERS
+        sarsa=cfg.sarsa,
+        options=cfg.options,
+        seed=spec.run_seed,
+    )
+    if batch.checkpoint is not None:
+        try:
+            agent.load_state_dict(unpack_checkpoint(batch.checkpoint))
+        except Exception as err:  # a damaged store: say which run, and how to recover
+            raise StoreError(
+                DB_NAME,
+                f"the checkpoint of run {spec.run_id} is damaged ({err}); "
+                "`soda-bench check --results DIR --repair` resets the run so that it is redone",
+            ) from None
+    if agent.episodes_done != batch.episodes_done:
+        raise StoreError(
+            DB_NAME,
+            f"run {spec.run_id}: its checkpoint covers {agent.episodes_done} episodes, the store "
+            f"{batch.episodes_done}; `soda-bench check --results DIR --repair` resets the run",
+        )
+    return agent
+
+
+def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> BatchResult:
+    """Play a run's next batch: ``checkpoint_every`` episodes of a SODA run (fewer at its end),
+    or a whole SB3 or plugin run (``report`` is called now and then with its primitive
+    steps)."""
+    if resolve(batch.spec.condition).one_batch:
+        return _train_one_batch(batch, report)
+    spec = batch.spec
+    cfg = config_from_json(spec.config_json)
+    agent = _agent_for(batch)
+    rows: list[tuple[Any, ...]] = []
+    budget = cfg.budget_steps or None
+    last = False
+    while not last and len(rows) < cfg.checkpoint_every:
+        st, _ = agent.run_episode()
+        rows.append(
+            _episode_row(
+                spec,
+                st.episode,
+                st.return_,
+                st.steps,
+                st.decisions,
+                st.collisions,
+                st.success,
+                st.truncated,
+                st.wall_time,
+            )
+        )
+        last = agent.episodes_done >= cfg.episodes or (
+            budget is not None and agent.steps_done >= budget
+        )
+    checkpoint = pack_checkpoint(agent)
+    if last:
+        _AGENTS.pop(spec.run_id, None)
+    else:
+        _AGENTS[spec.run_id] = (agent, checkpoint)
+        while len(_AGENTS) > _KEEP_AGENTS:
+            _AGENTS.popitem(last=False)
+    return BatchResult(
+        spec.run_id, rows, checkpoint, agent.episodes_done, last, steps_spent=agent.steps_done
+    )
+
+
+def _train_one_batch(batch: Batch, report: Callable[[int], None] | None) -> BatchResult:
+    spec = batch.spec
+    cfg = config_from_json(spec.config_json)
+    kwargs: dict[str, Any] = {
+        "layout": cfg.layout,
+        "seed": spec.run_seed,
+        "budget_steps": cfg.budget_steps,
+        "max_episode_steps": cfg.max_episode_steps,
+        "options": cfg.options,
+        "gamma": cfg.sarsa.gamma,
+        "hyperparameters": cfg.hyperparams.get(spec.condition),
+        "report": report,
+    }
+    gng = FeatureMap(batch.prototypes)
+    if resolve(spec.condition).kind == "sb3":
+        from ..lineup.sb3 import train_sb3
+
+        trained = train_sb3(spec.condition, gng_path=gng, **kwargs)
+    else:
+        from ..lineup.plugins import train_plugin
+
+        trained = train_plugin(spec.condition, gng=gng, **kwargs)
+    rows = [
+        _episode_row(
+            spec,
+            i,
+            e["return"],
+            e["steps"],
+            e["decisions"],
+            e["collisions"],
+            e["success"],
+            e["truncated"],
+            e["wall_time"],
+        )
+        for i, e in enumerate(trained.episodes)
+    ]
+    return BatchResult(
+        spec.run_id,
+        rows,
+        b"",
+        len(rows),
+        True,
+        steps_spent=trained.steps_spent,
+        outcome=trained.outcome,
+    )
+
+
+def gng_prototypes(blob: bytes, *, name: str, store_path: str | Path) -> np.ndarray:
+    """The prototypes of a stored GNG file's bytes (artifact ``name`` of the store at
+    ``store_path``), or a StoreError that says so."""
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as data:
+            W = np.array(data["prototypes"], dtype=np.float64)
+        if W.ndim != 2 or len(W) == 0 or not np.isfinite(W).all():
+            raise ValueError(f"prototypes of shape {W.shape} or not finite")
+    except Exception as err:
+        why = f"{type(err).__name__}: {err}".splitlines()[0][:120]
+        raise StoreError(
+            store_path,
+            f"its artifact {name} is not a readable GNG file ({why}); the runs of that GNG "
+            "cannot be resumed or reported: rerun into an empty directory",
+        ) from None
+    return W
