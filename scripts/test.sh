@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# Install with the test extras, lint, check formatting, run the default (not slow) tests.
+# Install with the test extras, lint, check formatting, type-check the package, build the docs
+# site (warnings are errors), run the default (not slow) tests.
 # Extra arguments go to pytest, e.g. scripts/test.sh -m slow
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh test
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
+.venv/bin/mypy          # [tool.mypy] in pyproject.toml: the package, the public API strictly
+.venv/bin/mkdocs build --strict --quiet   # mkdocs.yml: docs/ and the API reference, into site/
 .venv/bin/python -m pytest -q "$@"
 # The package as a user installs it: sdist, a wheel built from it, a fresh venv, the smoke
 # experiment outside the checkout (about 1.5 min on 2 cores).

@@ -20,7 +20,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numba
 import numpy as np
@@ -717,7 +717,15 @@ def _geodesic(layout: Layout) -> _Geodesic:
             if done[v]:
                 continue
             d = dist[u] + math.dist(nodes[u], nodes[v])
-            if d < dist[v] and _visible(*nodes[u], *nodes[v], pverts, pstart, edges, estart):
+            # cast: a node is an (x, y) row, two arguments (mypy cannot count an array's).
+            if d < dist[v] and _visible(
+                *cast("tuple[float, float]", nodes[u]),
+                *cast("tuple[float, float]", nodes[v]),
+                pverts,
+                pstart,
+                edges,
+                estart,
+            ):
                 dist[v] = d
     goal = np.array([gx, gy, radius])
     windows = _windows()

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -33,7 +33,8 @@ def write_mp4(frames: list[np.ndarray], out: str | Path, *, fps: float = 10) -> 
         imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=16) as writer,
     ):
         for frame in frames:
-            writer.append_data(frame)
+            # imageio's stubs type __enter__ as returning the base class, not the Writer.
+            writer.append_data(frame)  # type: ignore[attr-defined]
     return out
 
 
@@ -72,7 +73,8 @@ def count_mp4_frames(path: str | Path) -> int:
         raise StoreError(path, "video file does not exist")
     try:
         with imageio.get_reader(path) as reader:
-            return sum(1 for _ in reader)
+            # cast: imageio's stubs type __enter__ as returning the base class, not the Reader.
+            return sum(1 for _ in cast("Iterable[np.ndarray]", reader))
     except (OSError, RuntimeError, ValueError) as err:
         reason = " ".join(str(err).split())[:200]
         raise StoreError(path, f"is not a readable video ({reason})") from None
@@ -103,13 +105,13 @@ def record_episode(
     obs, info = env.reset(seed=seed)
     if hasattr(policy, "reset"):
         policy.reset()
-    frames = [env.render()]
+    frames: list[Any] = [env.render()]  # rgb_array frames (Gymnasium types any RenderFrame)
     steps, ret, collisions = 0, 0.0, 0
     done = False
     while not done and (max_steps is None or steps < max_steps):
         obs, reward, terminated, truncated, info = env.step(policy(obs, info))
         steps += 1
-        ret += reward
+        ret += cast(float, reward)  # Gymnasium types it SupportsFloat
         collisions += bool(info["collided"])
         done = terminated or truncated
         if steps % every == 0 or done or steps == max_steps:

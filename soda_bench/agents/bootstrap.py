@@ -9,7 +9,7 @@ the paper leaves open is a **[decision]** with its reason in ``docs/agent.md`` (
 bootstrapped from A1"):
 
 * *when*: A1 has learned when it has completed ``learned_level`` of ``learned_window``
-  consecutive episodes (the project's learned criterion, ``experiments/learning.py``);
+  consecutive episodes (the project's learned criterion, ``experiments/analysis/learning.py``);
 * *demonstrations*: the next ``demos`` A1 episodes, recorded (actions and scans), still
   learning; their primitive actions are reduced to a net route by cancelling every action
   undone by the next one (a probe and its reverse) and every step that did not move (a
@@ -140,6 +140,7 @@ class A0Bootstrap:
             finally:
                 scans, runner.scan_log = runner.scan_log, None
             if stats.success:
+                assert trace is not None  # recorded (record=True)
                 self.demos.append(_Demo(list(trace.actions), scans))
             if len(self.demos) >= cfg.demos:
                 self._hand_over()
@@ -184,11 +185,12 @@ class A0Bootstrap:
         from .soda import EpisodeTrace
 
         agent, runner, a0, fine = self.agent, self.agent.runner, self.a0, self.fine
+        assert a0 is not None and fine is not None  # phase A0: set at the hand-over
         t0 = time.perf_counter()
         runner.reset(seed=agent.episode_seed(agent.episodes_done))
         trace = EpisodeTrace(path=[runner.pose]) if record else None
         s = fine.winner(runner.x)
-        a = self._explore(a0.begin_episode(s))
+        a: int | None = self._explore(a0.begin_episode(s))
         steps = collisions = 0
         ret = 0.0
         terminated = truncated = False
@@ -237,6 +239,7 @@ class A0Bootstrap:
         for k, d in enumerate(self.demos):
             arrays[f"demo_scans_{k}"] = np.stack(d.scans)
         if self.fine is not None:
+            assert self.a0 is not None  # set with fine
             arrays["fine_W"] = self.fine.W
             arrays["a0_Q"] = self.a0.Q
             meta["a0_rng"] = self.a0.rng.get_state()

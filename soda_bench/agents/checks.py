@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import numbers
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -37,7 +37,12 @@ def shown(value: Any) -> str:
 def check_int(name: str, value: Any, *, lo: int, hi: int = MAX_COUNT, what: str = "") -> int:
     """``value`` as an int in [lo, hi], or a ConfigError naming ``name``; ``what`` explains
     a special value (" (0: none)")."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not lo <= value <= hi:
+    # cast: an Integral compares as an int (the numbers ABCs declare no reflected comparisons).
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Integral)
+        or not lo <= cast(int, value) <= hi
+    ):
         raise ConfigError(
             f"{name}={shown(value)} is not allowed; use an integer from {lo} to {hi}{what}"
         )
@@ -53,7 +58,7 @@ def check_number(
         isinstance(value, bool)
         or not isinstance(value, numbers.Real)
         or not math.isfinite(value)
-        or not lo <= value <= hi
+        or not lo <= cast(float, value) <= hi  # a Real compares as a float (see check_int)
     ):
         raise ConfigError(f"{name}={shown(value)} is not allowed; use {allowed}")
     return float(value)

@@ -24,7 +24,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numba
 import numpy as np
@@ -652,7 +652,8 @@ class EquilibriumGNG:
             check_int("seed", seed, lo=0)
         if meta is not None and not isinstance(meta, dict):
             raise ConfigError(f"meta={shown(meta)} is not allowed; use a dict (JSON) or None")
-        arrays = {
+        # Any: np.savez's stub would read a key of **arrays as its allow_pickle flag.
+        arrays: dict[str, Any] = {
             "format": np.array(FORMAT),
             "format_version": np.array(FORMAT_VERSION),
             "prototypes": self.W,
@@ -777,11 +778,12 @@ def _read_gng(fh: Any, path: Path, beams: int | None) -> GNGFile:
         if age.min() < 0 or age.max() > _MAX_COUNTER:
             raise bad(f"edge ages must be integers from 0 to {_MAX_COUNTER}")
     try:
-        config = GNGConfig.from_json(_text(arrays["config"]))
+        # Not a text array (None) fails as JSON does: TypeError, a ConfigError from from_json.
+        config = GNGConfig.from_json(cast(str, _text(arrays["config"])))
     except ConfigError as err:
         raise bad(f"bad GNG config: {err}") from None
     try:
-        meta = json.loads(_text(arrays["meta"]))
+        meta = json.loads(cast(str, _text(arrays["meta"])))  # None: TypeError, caught
     except (TypeError, ValueError) as err:
         raise bad(f"bad metadata (not JSON: {err})") from None
     if not isinstance(meta, dict):

@@ -7,11 +7,14 @@ whose ``info`` carries ``collided`` (and optionally ``pose``).
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from ..protocol import Transition
+
+if TYPE_CHECKING:
+    from ..world import Robot
 
 MM_PER_M = 1000.0  # the env speaks metres; the paper's GNG constants are in millimetres
 
@@ -27,6 +30,27 @@ class AgentEnv(Protocol):
     def reset(self, *, seed: int | None = None) -> np.ndarray: ...
 
     def step(self, action: int) -> Transition: ...
+
+
+class CompiledEnv(AgentEnv, Protocol):
+    """An :class:`AgentEnv` that hands its compiled world to compiled loops (``kernel()``, as
+    :class:`~soda_bench.envs.scan_env.ScanEnv` does) and is told the steps they took."""
+
+    steps: int
+    max_episode_steps: int
+
+    def kernel(self, *, records_poses: bool = False) -> Robot | None: ...
+
+    def advance(self, steps: int) -> None: ...
+
+
+class RestartableEnv(AgentEnv, Protocol):
+    """An :class:`AgentEnv` that draws free poses and starts episodes there (a restarted
+    feature walk)."""
+
+    def random_pose(self, rng: np.random.Generator) -> tuple[float, float, float]: ...
+
+    def reset_to(self, pose: tuple[float, float, float]) -> np.ndarray: ...
 
 
 class GymScanEnv:

@@ -231,6 +231,7 @@ class LearnedHillClimbing:
         chosen greedily: where s has shown no gradient, the climb stops."""
         if self.config.epsilon > 0 and self.rng.random() < self.config.epsilon:
             return self.rng.integers(NUM_ACTIONS)
+        assert c.Q is not None and c.N is not None  # a learned climb: c is frozen
         q = [v if n > 0 else -np.inf for v, n in zip(c.Q[s].tolist(), c.N[s].tolist(), strict=True)]
         top = max(q)
         if not top > 0.0:
@@ -251,6 +252,7 @@ class LearnedHillClimbing:
             # own reward (a collision did not move: it is worth its -5). Q is the running mean
             # of that: the gradient s0 has shown, in reward per step.
             r = self.config.gain * (f1 - f0) + tr.reward
+            assert c.Q is not None and c.N is not None  # frozen: _freeze set them
             c.N[s0, a] += 1
             c.Q[s0, a] += (
                 (r - c.Q[s0, a]) / c.N[s0, a]
@@ -301,6 +303,7 @@ class LearnedHillClimbing:
                 "probe_climbs": c.probe_climbs,
             }
             if c.frozen:
+                assert c.local is not None and c.Q is not None and c.N is not None  # frozen
                 arrays[f"hc_W_{ds}"] = c.local.W
                 arrays[f"hc_Q_{ds}"] = c.Q
                 arrays[f"hc_N_{ds}"] = c.N

@@ -29,7 +29,7 @@ import io
 import json
 from collections.abc import Callable, Generator
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -46,7 +46,7 @@ from .interface import GymScanEnv, scan_to_mm
 from .learned_hc import QUIT, LearnedHCConfig
 from .options import OptionConfig
 from .sarsa import SarsaConfig
-from .soda import LEARNERS, SodaAgent
+from .soda import LEARNERS, Condition, SodaAgent
 from .walk import train_gng
 
 FORMAT = "soda_bench SODA model"
@@ -67,7 +67,10 @@ class SODA:
             ``total_timesteps``).
         gng_config: ``"calibrated"`` (default) or ``"literal"``, for that training.
         seed: seeds the walk, every episode's reset and the learner's tie-breaking.
-        sarsa, options, learned_hc, bootstrap: the learner's settings (paper defaults).
+        sarsa: Sarsa(lambda)'s settings (paper defaults).
+        options: the options' settings (paper defaults).
+        learned_hc: learned hill-climbing's settings (A2).
+        bootstrap: the hand-over's settings (A1A0).
     """
 
     def __init__(
@@ -92,7 +95,7 @@ class SODA:
         self.gng_config = named_gng_config(gng_config).name
         self.gng_steps = check_int("gng_steps", gng_steps, lo=1)
         self.seed = None if seed is None else check_int("seed", seed, lo=0, hi=2**63 - 1)
-        self.settings = {
+        self.settings: dict[str, Any] = {
             "sarsa": sarsa,
             "options": options,
             "learned_hc": learned_hc,
@@ -133,7 +136,7 @@ class SODA:
             self.agent = SodaAgent(
                 adapter,
                 self.features,
-                condition=self.condition,
+                condition=cast(Condition, self.condition),  # one of LEARNERS: checked
                 seed=self.seed,
                 **{k: v for k, v in self.settings.items() if v is not None},
             )
@@ -228,6 +231,7 @@ class SODA:
                 for k, v in self.settings.items()
             },
         }
+        assert self.features is not None  # _build() gave it
         path = Path(path)
         buf = io.BytesIO()
         np.savez(
@@ -264,7 +268,9 @@ class SODA:
             "learned_hc": LearnedHCConfig,
             "bootstrap": BootstrapConfig,
         }
-        settings = {k: (None if v is None else kinds[k](**v)) for k, v in meta["settings"].items()}
+        settings: dict[str, Any] = {
+            k: (None if v is None else kinds[k](**v)) for k, v in meta["settings"].items()
+        }
         model = cls(
             env,
             condition=meta["condition"],
@@ -305,6 +311,7 @@ class _Stepper:
         agent = self.agent
         boot = agent.bootstrap
         if boot is not None and boot.phase == A0_PHASE:
+            assert boot.a0 is not None and boot.fine is not None  # phase A0: both set
             yield self._greedy(boot.a0.Q[boot.fine.winner(x)])
             return
         o = self._greedy(agent.learner.Q[agent.features.winner(x)])
@@ -315,9 +322,7 @@ class _Stepper:
         if x is not None:
             yield from self._climb(x)
 
-    def _trajectory_follow(
-        self, k: int, x: np.ndarray
-    ) -> Generator[int, np.ndarray, np.ndarray | None]:
+    def _trajectory_follow(self, k: int, x: np.ndarray) -> Generator[int, np.ndarray, np.ndarray]:
         feats, cap = self.agent.features, self.agent.runner.config.tf_max_steps
         w = feats.winner(x)
         for _ in range(cap):
@@ -337,11 +342,14 @@ class _Stepper:
         cfg = None if climbing is None else climbing.config
         if (
             c is not None
+            and climbing is not None  # both true whenever c is not None: they only tell
+            and cfg is not None  # the type checker so
             and climbing.enabled
             and c.frozen
             and c.updates >= cfg.trust_updates
             and c.wait == 0
         ):
+            assert c.local is not None and c.N is not None and c.Q is not None  # c.frozen
             for _ in range(agent.runner.config.hc_max_steps):  # A2's learned climb
                 if feats.winner(x) != ds:
                     return
@@ -415,10 +423,10 @@ class _NoCallback:
 
 
 class _FunctionCallback(_NoCallback):
-    def __init__(self, fn: Callable[[dict, dict], Any]) -> None:
+    def __init__(self, fn: Callable[[dict[str, Any], dict[str, Any]], Any]) -> None:
         self.fn = fn
 
-    def on_step(self, locals_: dict, globals_: dict) -> bool:
+    def on_step(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> bool:
         return self.fn(locals_, globals_) is not False
 
 
@@ -429,12 +437,13 @@ class _SB3Callback(_NoCallback):
         self.cb = cb
         cb.init_callback(model)  # its model; its training_env is model.get_env()
 
-    def on_training_start(self, locals_: dict, globals_: dict) -> None:
+    def on_training_start(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         self.cb.on_training_start(locals_, globals_)
 
-    def on_step(self, locals_: dict, globals_: dict) -> bool:
+    def on_step(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> bool:
         self.cb.update_locals(locals_)
-        return self.cb.on_step()
+        go_on: bool = self.cb.on_step()  # SB3's: False stops learning
+        return go_on
 
     def on_training_end(self) -> None:
         self.cb.on_training_end()

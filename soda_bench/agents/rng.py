@@ -8,7 +8,7 @@ checkpoint stores the whole generator as two integers.
 from __future__ import annotations
 
 import numbers
-from typing import Any
+from typing import Any, cast
 
 import numba
 import numpy as np
@@ -74,7 +74,10 @@ class TieRng:
             isinstance(state, dict)
             and set(state) == {"key", "counter"}
             and all(
-                isinstance(v, numbers.Integral) and not isinstance(v, bool) and 0 <= v < 2**64
+                # cast: an Integral compares as an int (checks.check_int says why)
+                isinstance(v, numbers.Integral)
+                and not isinstance(v, bool)
+                and 0 <= cast(int, v) < 2**64
                 for v in state.values()
             )
         )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 
@@ -14,7 +14,7 @@ from .bootstrap import A0Bootstrap, BootstrapConfig
 from .checks import check_bool, check_int, shown
 from .fast import CompiledLoops
 from .features import FeatureMap
-from .interface import AgentEnv
+from .interface import AgentEnv, CompiledEnv
 from .learned_hc import LearnedHCConfig, LearnedHillClimbing
 from .options import OptionConfig, OptionRunner
 from .rng import TieRng
@@ -213,8 +213,10 @@ class SodaAgent:
     def _run_episode_compiled(self, condition: str) -> EpisodeStats:
         """:meth:`_run_episode_python` with the primitive steps, the options and the learning in
         compiled code: one call per episode (and one for an initial hill-climb)."""
-        runner, learner, env = self.runner, self.learner, self.env
+        # The env handed out its kernel (see _run_episode).
+        runner, learner, env = self.runner, self.learner, cast(CompiledEnv, self.env)
         robot = env.kernel()
+        assert robot is not None  # _run_episode saw one
         loops = self._loops
         if loops is None or loops.robot.state is not robot.state:  # kept: its pose cache
             loops = self._loops = CompiledLoops(
@@ -299,6 +301,7 @@ class SodaAgent:
         while o is not None:
             pose = runner.pose
             if condition == "A2":
+                assert self.climbing is not None  # an A2 agent has its climbs
                 res = runner.option(o, climb=self.climbing.climb)
             else:
                 res = runner.run(condition, o)

@@ -9,7 +9,7 @@ GNG the same inputs in the same order, so they train the same network.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numba
 import numpy as np
@@ -19,7 +19,7 @@ from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS
 from .checks import check_int
 from .gng import EquilibriumGNG, GNGArrays, GNGConfig, gng_step
-from .interface import MM_PER_M, AgentEnv, scan_to_mm
+from .interface import MM_PER_M, AgentEnv, CompiledEnv, RestartableEnv, scan_to_mm
 
 _CHUNK = 10_000
 
@@ -105,7 +105,8 @@ def train_gng(
         n = min(_CHUNK, steps - done)
         if restart_every:  # chunks end where restarts are due
             if done % restart_every == 0:
-                env.reset_to(env.random_pose(rng))
+                free = cast(RestartableEnv, env)  # it has random_pose: checked above
+                free.reset_to(free.random_pose(rng))
             n = min(n, restart_every - done % restart_every)
         actions = rng.integers(NUM_ACTIONS, size=n)
         if robot is None:
@@ -123,7 +124,7 @@ def train_gng(
                 xs[:n],
                 ys[:n],
             )
-            env.advance(n)
+            cast(CompiledEnv, env).advance(n)  # it handed out its kernel
             if record is not None:
                 record(xs[:n], ys[:n])
         done += n

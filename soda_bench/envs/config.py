@@ -6,7 +6,7 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeGuard
 
 import numpy as np
 
@@ -39,15 +39,14 @@ DRIVE_STEP = DRIVE_SPEED * CONTROL_DT  # 0.025 m
 TURN_STEP = TURN_RATE * CONTROL_DT  # 9 deg
 
 # A0 (spec §3) is part of the env-agent contract.
-from ..protocol import (  # noqa: E402, F401 - re-exported for the envs
-    ACTION_NAMES,
-    BACKWARD,
-    FORWARD,
-    LEFT,
-    NUM_ACTIONS,
-    REVERSE,
-    RIGHT,
-)
+# Re-exported for the envs (``X as X``: explicitly, as the strict type check asks).
+from ..protocol import ACTION_NAMES as ACTION_NAMES  # noqa: E402
+from ..protocol import BACKWARD as BACKWARD  # noqa: E402
+from ..protocol import FORWARD as FORWARD  # noqa: E402
+from ..protocol import LEFT as LEFT  # noqa: E402
+from ..protocol import NUM_ACTIONS as NUM_ACTIONS  # noqa: E402
+from ..protocol import REVERSE as REVERSE  # noqa: E402
+from ..protocol import RIGHT as RIGHT  # noqa: E402
 
 Dynamics = Literal["kinematic", "physics"]
 ActionType = Literal["discrete", "continuous"]
@@ -73,8 +72,9 @@ class MazeConfig:
             :func:`~soda_bench.envs.core.sample_start`).
         start_heading_noise: half-width (rad) of a uniform interval around the start heading,
             at most pi (any heading).
-        step_reward / collision_reward / goal_reward: the reward of an ordinary step, of a step
-            that collided, and of the step that reaches the goal.
+        step_reward: the reward of an ordinary step.
+        collision_reward: the reward of a step that collided.
+        goal_reward: the reward of the step that reaches the goal.
         physics_substeps: MuJoCo steps per 0.1 s control step in physics mode (1..1000).
         scan: the kinematic mode's caster and collision test: ``"analytic"`` (compiled 2-D
             ray cast and disk-box test against the wall boxes the MJCF is built from, held beam
@@ -153,7 +153,7 @@ def is_number(value: Any) -> bool:
     )
 
 
-def is_integer(value: Any) -> bool:
+def is_integer(value: Any) -> TypeGuard[int | np.integer[Any]]:
     """An integer (Python's or numpy's), not a bool."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 

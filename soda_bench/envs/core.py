@@ -82,6 +82,7 @@ def sample_start(
     for _ in range(_START_TRIES if noisy else 1):
         x, y, th = x0, y0, th0
         if noisy:
+            assert rng is not None  # noisy needs it
             dx, dy, dth = rng.uniform(-1.0, 1.0, size=3)
             x = x_lo + (dx + 1.0) * 0.5 * (x_hi - x_lo) if clip_x else x0 + dx * noise
             y = y_lo + (dy + 1.0) * 0.5 * (y_hi - y_lo) if clip_y else y0 + dy * noise
@@ -422,6 +423,7 @@ class MazeSim:
                     + ")"
                 )
             return a
+        arr: np.ndarray | None
         try:
             arr = np.asarray(action)
             # Numbers only: numpy would read "0.5" or True as 0.5 and 1.0.
@@ -454,6 +456,7 @@ class MazeSim:
                 v = DRIVE_SPEED * ((a == FORWARD) - (a == BACKWARD))
                 w = TURN_RATE * ((a == LEFT) - (a == RIGHT))
             else:
+                assert isinstance(a, np.ndarray)  # check_action's continuous action
                 v, w = a[0] * DRIVE_SPEED, a[1] * TURN_RATE
             collided = self._physics_step(v, w)
             x, y = float(d.qpos[0]), float(d.qpos[1])
@@ -466,6 +469,7 @@ class MazeSim:
             if type(a) is int:
                 collided = self._mujoco_lattice_step(a)
             else:
+                assert isinstance(a, np.ndarray)  # check_action's continuous action
                 collided = self._arc_step(float(a[0]), float(a[1]))
             d.time += CONTROL_DT
             x, y = float(self._state[kw.X]), float(self._state[kw.Y])

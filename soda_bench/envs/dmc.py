@@ -20,7 +20,7 @@ from __future__ import annotations
 import collections
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from dm_control import mujoco as dm_mujoco
@@ -71,7 +71,7 @@ class MazePhysics(dm_mujoco.Physics):
 
     @classmethod
     def from_config(cls, config: MazeConfig) -> MazePhysics:
-        physics = cls.from_xml_string(build_mjcf(config.maze))
+        physics: MazePhysics = cls.from_xml_string(build_mjcf(config.maze))
         fit_top_camera(physics.model.ptr, config.maze)
         physics.bind(config)
         return physics
@@ -89,27 +89,30 @@ class MazePhysics(dm_mujoco.Physics):
     def sim(self) -> MazeSim:
         if self._sim is None or self._sim.bound_data is not self.data.ptr:
             self.bind(self._config)  # after copy() or unpickling: new data
+        assert self._sim is not None  # bind() set it
         return self._sim
 
     def copy(self, share_model: bool = False) -> MazePhysics:
-        new = super().copy(share_model=share_model)
+        new: MazePhysics = super().copy(share_model=share_model)
         new._adopt(self._config, self.sim.state(), self._action, self._collided)
         return new
 
-    def _adopt(self, config: MazeConfig, state: dict, action: Any, collided: bool) -> None:
+    def _adopt(
+        self, config: MazeConfig, state: dict[str, Any], action: Any, collided: bool
+    ) -> None:
         self._config = config
         self._sim = MazeSim(config, model=self.model.ptr, data=self.data.ptr, reset=False)
         self._sim.restore_state(state)
         self._action, self._collided = action, collided
 
-    def __getstate__(self) -> tuple:
+    def __getstate__(self) -> tuple[Any, ...]:
         # dm-control pickles only MjData; the core's lattice pose and config must travel too.
         return (self.data, self._config, self.sim.state(), self._action, self._collided)
 
-    def __setstate__(self, state: tuple) -> None:
+    def __setstate__(self, state: tuple[Any, ...]) -> None:
         data, config, sim_state, action, collided = state
         if collided is None or isinstance(collided, tuple):  # an older pickle's StepResult
-            collided = collided is not None and bool(collided.collided)
+            collided = collided is not None and bool(cast(StepResult, collided).collided)
         super().__setstate__(data)
         self._adopt(config, sim_state, action, collided)
 
@@ -128,7 +131,8 @@ class MazePhysics(dm_mujoco.Physics):
         """dm-control's reader of the generalized positions (qpos, a copy), brought up to the
         robot's pose first (the analytic caster leaves MjData behind it)."""
         self.sim.sync()
-        return super().position()
+        qpos: np.ndarray = super().position()
+        return qpos
 
     def reset_robot(self, rng: np.random.Generator | None = None) -> None:
         """Put the robot at an episode's start (:meth:`MazeSim.reset`; noisy with ``rng``),
@@ -164,7 +168,8 @@ class MazePhysics(dm_mujoco.Physics):
     # Named readers: what the task's reward, termination and observation are computed from.
     def ranges(self) -> np.ndarray:
         """float32[180] beam ranges in metres, beam order right to left (a copy)."""
-        return self.sim.ranges.copy()
+        ranges: np.ndarray = self.sim.ranges.copy()
+        return ranges
 
     def pose(self) -> np.ndarray:
         """(x, y, heading) in metres and radians, heading in [-pi, pi)."""
@@ -244,7 +249,7 @@ class Navigate(base.Task):
     def before_step(self, action: Any, physics: MazePhysics) -> None:
         physics.set_action(action)
 
-    def get_observation(self, physics: MazePhysics) -> collections.OrderedDict:
+    def get_observation(self, physics: MazePhysics) -> collections.OrderedDict[str, np.ndarray]:
         return collections.OrderedDict(ranges=physics.ranges())
 
     def get_reward(self, physics: MazePhysics) -> float:

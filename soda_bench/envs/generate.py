@@ -28,6 +28,7 @@ import re
 from collections import deque
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Any, TypedDict, cast
 
 from ..errors import ConfigError
 from .layouts import Layout, describe, parse_layout
@@ -105,7 +106,7 @@ def parse_spec(text: str) -> MazeSpec:
     """``"random:seed=3,size=4x4,loops=0,cell=2"`` as a :class:`MazeSpec`; a bad key or value
     is one ConfigError naming it and what is allowed."""
     body = text.strip()[len(PREFIX) :]
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}
     for part in filter(None, (p.strip() for p in body.split(","))):
         key, eq, value = part.partition("=")
         key, value = key.strip(), value.strip()
@@ -143,7 +144,7 @@ def parse_spec(text: str) -> MazeSpec:
             ) from None
     if "seed" not in values:
         raise ConfigError(f"maze {text.strip()!r} has no seed; give seed=N (e.g. {PREFIX}seed=3)")
-    return MazeSpec(**values)  # type: ignore[arg-type]
+    return MazeSpec(**values)
 
 
 class _Stream:
@@ -293,7 +294,7 @@ def generate(text: str, *, robot_radius: float = 0.2) -> Layout:
     b = _farthest(parent)
     path = [b]
     while parent[path[-1]] is not None:
-        path.append(parent[path[-1]])
+        path.append(cast("tuple[int, int]", parent[path[-1]]))  # not None: the loop's test
     start, nxt = path[-1], path[-2]  # the path from a (the start) to b (the goal)
 
     def centre(rc: tuple[int, int]) -> tuple[float, float]:
@@ -318,7 +319,7 @@ def generate(text: str, *, robot_radius: float = 0.2) -> Layout:
     return parse_layout(text_layout, robot_radius=robot_radius, source=spec.text)
 
 
-def describe_maze(layout: Layout) -> dict[str, object]:
+def describe_maze(layout: Layout) -> dict[str, Any]:
     """A layout's graph: free cells, dead ends (one free neighbour), junctions (three or
     more) and those on the shortest cell path from start to goal."""
     free = {rc for rc in layout.free_cells()}
@@ -332,7 +333,7 @@ def describe_maze(layout: Layout) -> dict[str, object]:
     parent = _bfs(free, s)
     path = [g]
     while parent.get(path[-1]) is not None:
-        path.append(parent[path[-1]])
+        path.append(cast("tuple[int, int]", parent[path[-1]]))  # not None: the loop's test
     return {
         "free_cells": len(free),
         "dead_ends": sum(degree(rc) == 1 for rc in free),
@@ -346,7 +347,16 @@ def describe_maze(layout: Layout) -> dict[str, object]:
 # 0 up) of its size whose route from start to goal passes its number of junctions (decision
 # points: a T-maze has one). Fixed here, so that a rung means the same tasks everywhere;
 # tests/test_mazes.py holds every entry to its rule.
-LADDER: dict[str, dict[str, object]] = {
+class Rung(TypedDict):
+    """A rung of the ladder: its mazes' size (rows x columns of cells), the junctions on each
+    maze's route, and the generator seeds of its mazes."""
+
+    size: str
+    junctions: int
+    seeds: tuple[int, ...]
+
+
+LADDER: dict[str, Rung] = {
     "L1": {"size": "2x3", "junctions": 1, "seeds": (0, 1, 3, 4)},
     "L2": {"size": "3x4", "junctions": 2, "seeds": (3, 4, 5, 7)},
     "L3": {"size": "4x5", "junctions": 3, "seeds": (0, 8, 12, 18)},
@@ -359,4 +369,4 @@ def ladder_layouts(rung: str) -> list[str]:
     if rung not in LADDER:
         raise ConfigError(f"unknown ladder rung {rung!r}; use one of {sorted(LADDER)}")
     r = LADDER[rung]
-    return [f"{PREFIX}seed={s},size={r['size']}" for s in r["seeds"]]  # type: ignore[attr-defined]
+    return [f"{PREFIX}seed={s},size={r['size']}" for s in r["seeds"]]

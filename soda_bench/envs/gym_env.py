@@ -6,7 +6,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -30,6 +30,8 @@ from .layouts import Layout, describe, load_layout
 
 if TYPE_CHECKING:
     from typing_extensions import Never  # typing's own from Python 3.11
+
+    from .render import MazeRenderer
 
 MIN_RENDER_SIZE = 16  # pixels a side: smaller frames show nothing of the maze
 
@@ -141,7 +143,8 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
       naming the allowed ones).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    # Not a ClassVar: gymnasium.Env declares metadata an instance attribute.
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
 
     def __init__(
         self,
@@ -196,7 +199,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         self.render_mode = render_mode
         self.render_beams = bool(render_beams)
         self.render_size = self._check_render_size(render_size)
-        self._renderer = None
+        self._renderer: MazeRenderer | None = None
         self._terminated = False  # the last step reached the goal: reset before stepping on
         # Poses (x, y, heading) drawn as red arrows in rendered frames (e.g. decision points).
         self.render_markers: list[tuple[float, float, float]] = []
@@ -274,6 +277,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
     def _pick(self, options: dict[str, Any]) -> int:
         """This episode's maze: ``options["layout"]`` (an index into layouts) or
         ``options["layout_seed"]`` (a generated family's seed), else drawn uniformly."""
+        assert self._choices is not None  # called only for an env made with layouts=
         n = len(self._choices)
         if "layout" in options and "layout_seed" in options:
             raise ConfigError("reset options layout and layout_seed both name the maze; give one")
@@ -299,6 +303,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         if i == self._current:
             return
         if i not in self._sims:
+            assert self._choices is not None  # called only for an env made with layouts=
             cfg = replace(self.config, layout=self._choices[i])
             self._sims[i] = (cfg, MazeSim(cfg))
             while len(self._sims) > MAX_CACHED_SIMS:
@@ -364,7 +369,7 @@ class EpisodeEnds(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._ended = None
         return self.env.reset(**kwargs)
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._ended is not None:
             raise EpisodeOver(f"step() called after the episode {self._ended}; call reset() first")
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -380,7 +385,7 @@ MAX_CACHED_SIMS = 32
 LAYOUT_OPTIONS = ("layout", "layout_seed")
 
 
-def _layout_choices(layouts: Any) -> Sequence[Any] | None:
+def _layout_choices(layouts: Any) -> Sequence[Any] | MazeFamily | None:
     """The mazes an env draws its episodes from: None (one maze), a list of layout specs
     (each checked now), or a generated family's string (``"random:seed=0..199,size=4x4"``)."""
     if layouts is None:

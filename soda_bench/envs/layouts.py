@@ -415,7 +415,7 @@ def parse_layout(text: str, *, robot_radius: float = 0.2, source: str = "<string
 
     if not rows:
         raise ConfigError(f"{source}: the layout has no grid rows")
-    width = len(rows[0][1])
+    width: float = len(rows[0][1])  # an int here; the maze's width in metres below
     for lineno, line in rows:
         if len(line) != width:
             raise ConfigError(

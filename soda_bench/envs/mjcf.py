@@ -94,7 +94,9 @@ def build_mjcf(layout: Layout) -> str:
     # Any text may name a layout; a model name is kept to characters every XML parser takes.
     root.set("model", "soda_" + re.sub(r"[^A-Za-z0-9_.-]", "_", layout.name))
     world = root.find("worldbody")
+    assert world is not None  # robot.xml has one
     robot = world.find("body[@name='robot']")
+    assert robot is not None  # robot.xml has it
     robot.set("pos", _fmt(*layout.start[:2], 0.0))
 
     # Walls: static boxes on contact channel 2 (the chassis' channel), never the floor's.

@@ -23,7 +23,7 @@ import inspect
 import math
 from dataclasses import fields
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numba
@@ -216,7 +216,8 @@ class MazeVectorEnv(VectorEnv):
             (a rollout or replay buffer). ``make_vec(..., copy=False)`` passes it.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # Not a ClassVar: gymnasium's VectorEnv declares metadata an instance attribute.
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": [],
         "render_fps": 10,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
@@ -365,15 +366,19 @@ class MazeVectorEnv(VectorEnv):
     def layout(self) -> Layout:
         return self.config.maze
 
-    @property
-    def np_random(self) -> tuple[np.random.Generator, ...]:
+    # A tuple, as gymnasium's own SyncVectorEnv.np_random, where VectorEnv types a settable
+    # Generator.
+    @property  # type: ignore[misc]
+    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
         """The sub-envs' generators (the start-noise draws), as SyncVectorEnv's np_random."""
         return tuple(self._rng(i) for i in range(self.num_envs))
 
-    def _rng(self, i: int) -> np.random.Generator:
+    def _rng(self, i: int | np.integer[Any]) -> np.random.Generator:
         if self._rngs[i] is None:  # as Env.np_random: seeded from entropy on first use
             self._rngs[i] = seeding.np_random()[0]
-        return self._rngs[i]
+        rng = self._rngs[i]
+        assert rng is not None  # drawn just above
+        return rng
 
     def _collides(self, x: float, y: float, th: float) -> bool:
         """The start's collision test: the world's compiled disk-versus-wall test, which the
@@ -390,7 +395,7 @@ class MazeVectorEnv(VectorEnv):
             np.empty((n, 3)),
         )
 
-    def _draw_start(self, i: int) -> None:
+    def _draw_start(self, i: int | np.integer[Any]) -> None:
         self._book[i, :3] = sample_start(self.config, self._rng(i), self._collides)
 
     # ------------------------------------------------------------------ reset
@@ -428,6 +433,7 @@ class MazeVectorEnv(VectorEnv):
         full = mask is None
         if full:
             mask = np.ones(n, dtype=np.bool_)
+        assert mask is not None  # options' reset_mask, else every sub-env
         for i in np.flatnonzero(mask):
             if seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]

@@ -1,0 +1,41 @@
+# The docs site: `mkdocs build --strict` (in the test command, warnings are errors). The pages
+# are the docs/ files the repository shows; the API reference is generated from docstrings.
+site_name: soda_bench
+site_description: SODA (Provost, Kuipers & Miikkulainen 2006) rebuilt as a MuJoCo benchmark
+docs_dir: docs
+site_dir: site
+theme:
+  name: readthedocs
+nav:
+  - Home: index.md
+  - The environment: environment.md
+  - The SODA agent: agent.md
+  - Experiments:
+      - experiments.md
+      - The quick preset's report: quick/report.md
+  - Published results: published.md
+  - Baselines: baselines.md
+  - Your own agent: plugins.md
+  - The maze family:
+      - mazes.md
+      - The ladder: mazes/ladder.md
+  - Speed: speed.md
+  - Reliability: reliability.md
+  - Clusters: cluster.md
+  - API reference: api.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            members_order: source
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
