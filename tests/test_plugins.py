@@ -485,3 +485,30 @@ def test_the_shipped_baselines_entries_are_part_of_the_config_hash(monkeypatch):
     real = C.hyperparams
     monkeypatch.setattr(C, "hyperparams", lambda a, e: {**real(a, e), "n_epochs": 3})
     assert cfg.config_hash() != before[0] and soda.config_hash() == before[1]
+
+
+def test_a_batch_resolves_its_agent_once_and_hands_the_entry_down(monkeypatch, gng):
+    import sys
+
+    from soda_bench.experiments.records import runs
+
+    cfg = with_overrides(
+        PRESETS["smoke"], {**TINY, "conditions": EXAMPLE, "budget_steps": 300, "layout": "short"}
+    )
+    (spec,) = [s for s in runs.plan(cfg) if s.run_index == 0 and s.gng_seed == cfg.seed]
+    callers = []
+    real = registry.resolve
+
+    def counted(name):
+        callers.append(sys._getframe(1).f_globals["__name__"])
+        return real(name)
+
+    monkeypatch.setattr(registry, "resolve", counted)  # what as_entry would call
+    monkeypatch.setattr(runs, "resolve", counted)
+    result = runs.play_batch(runs.Batch(spec, gng.W, 0, None))
+    assert result.finished and result.rows
+    # Rebuilding the run's config checks its agent names (that is the config's job); past it,
+    # the batch resolves its agent once and the trainer, its env and its checks get the entry.
+    assert [c for c in callers if c != "soda_bench.experiments.design.config"] == [
+        "soda_bench.experiments.records.runs"
+    ]

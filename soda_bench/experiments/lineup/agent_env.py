@@ -21,7 +21,7 @@ from typing import Any
 
 from ...agents.checks import check_int, check_layout
 from ...errors import ConfigError
-from .registry import resolve
+from .registry import AgentEntry, as_entry
 from .zoo import MAX_SB3_SEED
 
 
@@ -63,7 +63,7 @@ def make_env(
 
 
 def check_run(
-    agent: str,
+    agent: str | AgentEntry,
     kind: str,
     *,
     layout: str,
@@ -75,10 +75,10 @@ def check_run(
     """The registry entry of ``agent`` (which must be of ``kind``) and its run's seed, budget
     and episode limit, checked, and a GNG where the agent learns on the options env: a
     one-line ConfigError names a bad one, before anything is built."""
-    entry = resolve(agent)
+    entry = as_entry(agent)
     if entry.kind != kind:
         what = {"sb3": "a stable-baselines3 agent", "plugin": "a plugin agent (a factory)"}
-        raise ConfigError(f"agent {agent!r} is not {what.get(kind, kind)}")
+        raise ConfigError(f"agent {entry.name!r} is not {what.get(kind, kind)}")
     check_layout(layout)
     checked = (
         entry,
@@ -87,7 +87,9 @@ def check_run(
         check_int("max_episode_steps", max_episode_steps, lo=1),
     )
     if entry.space == "options" and gng is None:
-        raise ConfigError(f"agent {agent!r} needs a GNG (a file or FeatureMap) for the options env")
+        raise ConfigError(
+            f"agent {entry.name!r} needs a GNG (a file or FeatureMap) for the options env"
+        )
     return checked
 
 

@@ -25,7 +25,7 @@ import gymnasium as gym
 
 from ...errors import BudgetSpent, ConfigError, EpisodeOver
 from .agent_env import EpisodeTally, TrainedRun, check_run, make_env
-from .registry import PLUGIN_DOCS, check_hyperparams
+from .registry import PLUGIN_DOCS, AgentEntry, check_hyperparams
 from .sb3 import REPORT_EVERY_S
 
 
@@ -102,7 +102,7 @@ class RecordedEnv(gym.Wrapper):
 
 
 def train_plugin(
-    agent: str,
+    agent: str | AgentEntry,
     *,
     layout: str,
     seed: int,
@@ -138,7 +138,7 @@ def train_plugin(
     )
     tally = EpisodeTally(1)
     recorded = RecordedEnv(
-        env, tally, seed=seed, limit=budget_steps + max_episode_steps, name=agent
+        env, tally, seed=seed, limit=budget_steps + max_episode_steps, name=entry.name
     )
     last_report = time.perf_counter()
 
@@ -156,8 +156,8 @@ def train_plugin(
         learn = getattr(learner, "learn", None)
         if not callable(learn):
             raise ConfigError(
-                f"agent {agent!r}: its factory returned {type(learner).__name__}, which has no "
-                f"learn(callback) method (see {PLUGIN_DOCS})"
+                f"agent {entry.name!r}: its factory returned {type(learner).__name__}, which has "
+                f"no learn(callback) method (see {PLUGIN_DOCS})"
             )
         try:
             learn(callback)

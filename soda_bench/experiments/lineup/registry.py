@@ -34,7 +34,7 @@ import importlib.metadata
 import importlib.util
 import inspect
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -82,6 +82,21 @@ class AgentEntry:
     def one_batch(self) -> bool:
         """Trained start to end in one batch (resumed at run granularity), not checkpointed."""
         return self.kind != "soda"
+
+    @property
+    def trainer(self) -> Callable[..., Any] | None:
+        """What trains a one-batch run of this agent start to end, given this entry:
+        :func:`.sb3.train_sb3` or :func:`.plugins.train_plugin`; None for SODA's learners,
+        whose runs the runner plays batch by batch."""
+        if self.kind == "sb3":
+            from .sb3 import train_sb3  # they import this module: resolved when asked
+
+            return train_sb3
+        if self.kind == "plugin":
+            from .plugins import train_plugin
+
+            return train_plugin
+        return None
 
 
 _LOAD = contextvars.ContextVar("soda_bench_load_agents", default=True)
@@ -147,6 +162,12 @@ def resolve(name: Any) -> AgentEntry:
 
 
 _RESOLVED: dict[str, AgentEntry] = {}
+
+
+def as_entry(agent: str | AgentEntry) -> AgentEntry:
+    """``agent`` if it is already resolved, else :func:`resolve` of it: a run resolves its
+    agent's name once and hands the entry down."""
+    return agent if isinstance(agent, AgentEntry) else resolve(agent)
 
 
 def _split_space(name: str) -> tuple[str, str]:

@@ -16,8 +16,8 @@ from typing import Any
 from ...agents.checks import check_int
 from ...errors import ConfigError
 from .agent_env import EpisodeTally, TrainedRun, check_run, make_env, sb3_env_id
+from .registry import AgentEntry, as_entry, resolve
 from .registry import check_hyperparams as check_imported
-from .registry import resolve
 from .zoo import (
     MAX_ENVS,
     SB3_AGENTS,
@@ -74,7 +74,7 @@ def _callback_class() -> Any:
 
 
 def build_model(
-    agent: str,
+    agent: str | AgentEntry,
     *,
     layout: str,
     seed: int,
@@ -92,21 +92,22 @@ def build_model(
 
     from .sb3_vec import make_sb3_vec_env, supports_native  # imports SB3
 
-    entry = resolve(agent)
+    entry = as_entry(agent)
+    name = entry.name
     torch.set_num_threads(1)  # as fast as two threads here, and runs side by side instead
     if entry.imported:
         model_class = entry.target
         params = check_imported(entry, dict(hyperparameters or {}))
     else:
-        model_class = getattr(sb3, SB3_AGENTS[agent][0])
-        params = hyperparams(agent, sb3_env_id(layout))
+        model_class = getattr(sb3, SB3_AGENTS[name][0])
+        params = hyperparams(name, sb3_env_id(layout))
     policy = params.pop("policy", "MlpPolicy")
     n_envs = check_int(
-        "n_envs", params.pop("n_envs", 1), lo=1, hi=MAX_ENVS, what=f" (the {agent} hyperparameters)"
+        "n_envs", params.pop("n_envs", 1), lo=1, hi=MAX_ENVS, what=f" (the {name} hyperparameters)"
     )
     if not entry.imported:
-        check_hyperparams(agent, params, model_class)
-    check_values(agent, params, model_class)
+        check_hyperparams(name, params, model_class)
+    check_values(name, params, model_class)
 
     def one_env() -> Any:
         return make_env(
@@ -134,7 +135,7 @@ def build_model(
     except Exception as err:  # SB3's checks of env and settings: AssertionErrors, mostly
         env.close()
         raise ConfigError(
-            f"agent {agent!r}: {model_class.__name__} cannot be built on the {entry.space} env "
+            f"agent {name!r}: {model_class.__name__} cannot be built on the {entry.space} env "
             f"with these hyperparameters ({type(err).__name__}: "
             f"{' '.join(str(err).split())[:200]})"
         ) from None
@@ -151,10 +152,11 @@ def preflight(cfg: Any) -> None:
 
     stand_in = FeatureMap(np.random.default_rng(0).uniform(200.0, 4000.0, (4, 180)))
     for agent in cfg.conditions:
-        if resolve(agent).kind != "sb3":
+        entry = resolve(agent)
+        if entry.kind != "sb3":
             continue
         _, env = build_model(
-            agent,
+            entry,
             layout=cfg.layout,
             seed=0,
             max_episode_steps=cfg.max_episode_steps,
@@ -167,7 +169,7 @@ def preflight(cfg: Any) -> None:
 
 
 def train_sb3(
-    agent: str,
+    agent: str | AgentEntry,
     *,
     layout: str,
     seed: int,
@@ -186,7 +188,7 @@ def train_sb3(
     ``gng_path`` (a file or a FeatureMap) is needed on the options env; ``hyperparameters``
     are an imported class's (the shipped baselines' come from ``baselines/``); ``report``, if
     given, is called now and then with the primitive steps trained so far."""
-    _, seed, budget_steps, max_episode_steps = check_run(
+    entry, seed, budget_steps, max_episode_steps = check_run(
         agent,
         "sb3",
         layout=layout,
@@ -196,7 +198,7 @@ def train_sb3(
         gng=gng_path,
     )
     model, env = build_model(
-        agent,
+        entry,
         layout=layout,
         seed=seed,
         max_episode_steps=max_episode_steps,

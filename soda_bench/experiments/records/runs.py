@@ -29,7 +29,8 @@ from ...envs.config import MazeConfig
 from ...envs.scan_env import ScanEnv
 from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_from_json
-from ..lineup.registry import resolve
+from ..lineup.agent_env import TrainedRun
+from ..lineup.registry import AgentEntry, resolve
 
 DB_NAME = "results.sqlite"
 
@@ -160,8 +161,9 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
     """Play a run's next batch: ``checkpoint_every`` episodes of a SODA run (fewer at its end),
     or a whole SB3 or plugin run (``report`` is called now and then with its primitive
     steps)."""
-    if resolve(batch.spec.condition).one_batch:
-        return _train_one_batch(batch, report)
+    entry = resolve(batch.spec.condition)  # once: the entry is handed down from here
+    if entry.trainer is not None:  # SB3 or a plugin: the whole run in this one batch
+        return _train_one_batch(batch, entry.trainer, entry, report)
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
     agent = _agent_for(batch)
@@ -198,7 +200,12 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
     )
 
 
-def _train_one_batch(batch: Batch, report: Callable[[int], None] | None) -> BatchResult:
+def _train_one_batch(
+    batch: Batch,
+    trainer: Callable[..., TrainedRun],
+    entry: AgentEntry,
+    report: Callable[[int], None] | None,
+) -> BatchResult:
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
     kwargs: dict[str, Any] = {
@@ -212,14 +219,9 @@ def _train_one_batch(batch: Batch, report: Callable[[int], None] | None) -> Batc
         "report": report,
     }
     gng = FeatureMap(batch.prototypes)
-    if resolve(spec.condition).kind == "sb3":
-        from ..lineup.sb3 import train_sb3
-
-        trained = train_sb3(spec.condition, gng_path=gng, **kwargs)
-    else:
-        from ..lineup.plugins import train_plugin
-
-        trained = train_plugin(spec.condition, gng=gng, **kwargs)
+    # The two trainers name the GNG as their own APIs always have.
+    kwargs["gng_path" if entry.kind == "sb3" else "gng"] = gng
+    trained = trainer(entry, **kwargs)
     rows = [
         _episode_row(
             spec,
