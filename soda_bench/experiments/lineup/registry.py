@@ -1,9 +1,11 @@
-"""Agents by name: SODA's two learners, the shipped stable-baselines3 baselines, and anyone's.
+"""Agents by name: SODA's learners, the shipped stable-baselines3 baselines, and anyone's.
 
 ``--agents`` and an experiment's ``conditions`` hold names; :func:`resolve` turns each into an
 :class:`AgentEntry`. A name is one of
 
-* ``A1`` / ``A0`` (also ``soda-a1``, ``soda-a0``): SODA's SMDP Sarsa(λ) learners;
+* ``A1`` / ``A0`` (also ``soda-a1``, ``soda-a0``): SODA's SMDP Sarsa(λ) learners, and the
+  paper's future work as learners, ``A2`` (learned hill-climbing) and ``A1A0`` (A0
+  bootstrapped from A1);
 * a shipped baseline (``dqn``, ``ppo``, ..., see :data:`~.zoo.SB3_AGENTS`), hyperparameters
   from ``baselines/<algo>.yml``;
 * ``MODULE:ATTR`` (``sb3_contrib:QRDQN``, ``mypkg.algos:MyPPO``) or ``FILE.py:ATTR``: an
@@ -21,7 +23,8 @@ An imported name may end in ``@discrete`` (the default), ``@continuous`` or ``@o
 choose the env it learns on (see :func:`~.agent_env.make_env`). Hyperparameters of imported
 agents come from the experiment's ``hyperparams`` (``--hyperparams FILE``), else the class's or
 factory's defaults. Agents other than SODA's run as one batch: they train from their seed and
-their episodes are stored when they end, so they resume at run granularity.
+their episodes are stored when they end, so they resume at run granularity; the entry names
+the function that trains them (:attr:`AgentEntry.trainer`), so a run resolves its agent once.
 """
 
 from __future__ import annotations
