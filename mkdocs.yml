@@ -13,6 +13,10 @@ nav:
   - Experiments:
       - experiments.md
       - The quick preset's report: quick/report.md
+  - The paper, reproduced:
+      - paper.md
+      - Its numbers: paper/numbers.md
+      - Its report: paper/report.md
   - Published results: published.md
   - Baselines: baselines.md
   - Your own agent: plugins.md
