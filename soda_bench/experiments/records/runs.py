@@ -162,8 +162,8 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
     or a whole SB3 or plugin run (``report`` is called now and then with its primitive
     steps)."""
     entry = resolve(batch.spec.condition)  # once: the entry is handed down from here
-    if entry.trainer is not None:  # SB3 or a plugin: the whole run in this one batch
-        return _train_one_batch(batch, entry.trainer, entry, report)
+    if entry.one_batch:  # SB3 or a plugin: the whole run in this one batch
+        return _train_one_batch(batch, entry, report)
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
     agent = _agent_for(batch)
@@ -201,10 +201,7 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
 
 
 def _train_one_batch(
-    batch: Batch,
-    trainer: Callable[..., TrainedRun],
-    entry: AgentEntry,
-    report: Callable[[int], None] | None,
+    batch: Batch, entry: AgentEntry, report: Callable[[int], None] | None
 ) -> BatchResult:
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
@@ -221,7 +218,9 @@ def _train_one_batch(
     gng = FeatureMap(batch.prototypes)
     # The two trainers name the GNG as their own APIs always have.
     kwargs["gng_path" if entry.kind == "sb3" else "gng"] = gng
-    trained = trainer(entry, **kwargs)
+    trainer = entry.trainer
+    assert trainer is not None  # a one-batch agent (SB3 or a plugin) names its trainer
+    trained: TrainedRun = trainer(entry, **kwargs)
     rows = [
         _episode_row(
             spec,
