@@ -298,6 +298,24 @@ def test_compare_reports_iqm_intervals_and_run_counts(finished, capsys):
     out = capsys.readouterr().out
     assert "IQM success" in out and "P(A1 > A0)" in out and "(n = 2 and 2 runs)" in out
     assert (finished / "figures" / "compare_final.png").is_file()
+    assert (finished / "figures" / "compare_solution_steps.png").stat().st_size > 1000
+
+
+def test_solution_steps_is_the_mean_of_the_last_successes_by_episode():
+    from soda_bench.experiments.analysis.figures import solution_steps
+
+    rng = np.random.default_rng(3)
+    steps = rng.integers(50, 500, size=40)
+    success = rng.random(40) < 0.4
+    success[:3] = False  # no success yet: NaN
+    got = solution_steps(steps, success, window=4)
+    for t in range(40):
+        won = [int(steps[i]) for i in range(t + 1) if success[i]][-4:]
+        if won:
+            assert got[t] == pytest.approx(np.mean(won)), t
+        else:
+            assert np.isnan(got[t]), t
+    assert np.isnan(solution_steps(steps, np.zeros(40), window=4)).all()
 
 
 def test_a_step_budget_ends_soda_runs_at_the_first_episode_end_past_it(cache, tmp_path):
@@ -401,3 +419,22 @@ def test_progress_counts_budget_ended_runs_and_shows_sb3_steps(tmp_path):
         s.commit_batch("A1-g0-r0", episodes[:2], b"", 2)
         bar = _Progress(s, ["A1-g0-r0"], enabled=False)
         assert (bar.total, bar.done, bar.desc) == (6, 2, "episodes")
+
+
+def test_an_a0_episode_is_drawn_as_its_path_alone(tmp_path):
+    from soda_bench.experiments.analysis.report import plot_solution
+
+    ep = {  # A1A0 after its hand-over: a path, every step a decision, no options
+        "run_id": "A1A0-g0-r0",
+        "after_episodes": 9,
+        "decisions": 3,
+        "steps": 3,
+        "path": [[1.0, 5.0, 0.0], [1.1, 5.0, 0.0], [1.2, 5.0, 0.0], [1.3, 5.0, 0.0]],
+        "decision_poses": [],
+        "states": [],
+    }
+    written = plot_solution(None, tiny(), ep, tmp_path, suffix="_A1A0")  # type: ignore[arg-type]
+    assert {p.name for p in written} == {
+        "fig6_learned_episode_A1A0.png",
+        "fig6_learned_episode_A1A0.pdf",
+    }

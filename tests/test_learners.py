@@ -11,6 +11,7 @@ from soda_bench.agents.learned_hc import LearnedHCConfig
 from soda_bench.agents.soda import SodaAgent
 from soda_bench.envs.config import MazeConfig
 from soda_bench.envs.scan_env import ScanEnv
+from soda_bench.experiments.analysis.report import plot
 from soda_bench.experiments.records import runs
 from soda_bench.experiments.running.runner import reproduce
 from soda_bench.protocol import BACKWARD, FORWARD, LEFT, RIGHT
@@ -163,3 +164,8 @@ def test_every_learner_runs_through_the_runner_and_resumes_from_checkpoints(
     reproduce(cfg, tmp_path / "b", cache_dir=cache, progress=False, outputs=False)
     assert rows(tmp_path / "a") == rows(tmp_path / "b")
     assert {r["condition"] for r in rows(tmp_path / "a")} == {"A0", "A1", "A2", "A1A0"}
+    # Figure 6 draws each learner's best run, replayed from its checkpoint; A0's none.
+    names = {p.name for p in plot(tmp_path / "a")}
+    for suffix in ("", "_A2", "_A1A0"):
+        assert f"fig6_learned_episode{suffix}.png" in names, suffix
+    assert not any("_A0." in n for n in names)

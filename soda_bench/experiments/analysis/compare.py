@@ -85,7 +85,9 @@ def _gather(
                         )
             gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
             if accounts is not None:
-                accounts.append({"results": str(results_dir), **summarise(store, cfg)})
+                accounts.append(
+                    {"results": str(results_dir), "layout": cfg.layout, **summarise(store, cfg)}
+                )
             for agent in cfg.conditions:
                 runs = run_scores(store, agent)
                 if not runs:
@@ -191,10 +193,12 @@ def compare(
     if plots and scores:
         figdir = Path(figures_dir) if figures_dir is not None else first / "figures"
         written = _plots(figdir, scores, seed)
+        series = {agent: s for agent, (_, s) in gathered.items()}
         written += figures.plot_completion_vs_steps(  # the learning curves on one step axis
-            {agent: series for agent, (_, series) in gathered.items()},
-            figdir / "compare_curves",
-            window=25,
+            series, figdir / "compare_curves", window=25
+        )
+        written += figures.plot_solution_steps(
+            series, figdir / "compare_solution_steps", window=25, optimum=_optimum(accounts)
         )
     return {
         "rows": rows,
@@ -203,6 +207,17 @@ def compare(
         "accounts": accounts,
         "unscored": list(dict.fromkeys(unscored)),
     }
+
+
+def _optimum(accounts: list[dict[str, Any]]) -> int | None:
+    """The proven shortest A0 route of the compared maze (cached per layout), if proven."""
+    from ...a0_optimum import a0_route
+
+    try:
+        route = a0_route(accounts[0]["layout"])
+    except ConfigError:  # a user layout where no route is found: no line to draw
+        return None
+    return route.steps if route.proven else None
 
 
 def _count(n: int, what: str) -> str:

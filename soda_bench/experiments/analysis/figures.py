@@ -214,3 +214,70 @@ def plot_completion_vs_steps(
     paths = _save(fig, out)
     plt.close(fig)
     return paths
+
+
+def solution_steps(steps: np.ndarray, success: np.ndarray, *, window: int) -> np.ndarray:
+    """At each episode, the mean primitive steps of the run's last ``window`` successful
+    episodes up to it (NaN before its first success)."""
+    won = np.flatnonzero(np.asarray(success) > 0)
+    out = np.full(len(steps), np.nan)
+    if not len(won):
+        return out
+    s = np.asarray(steps, dtype=float)[won]
+    cs = np.concatenate([[0.0], np.cumsum(s)])
+    upto = np.arange(1, len(s) + 1)
+    lo = np.maximum(0, upto - window)
+    mean = (cs[1:] - cs[lo]) / (upto - lo)
+    at = np.searchsorted(won, np.arange(len(steps)), side="right") - 1  # its last success
+    return np.where(at >= 0, mean[np.maximum(at, 0)], out)
+
+
+def plot_solution_steps(
+    runs: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+    out: Path,
+    *,
+    window: int = 25,
+    optimum: int | None = None,
+    max_lines: int = 12,
+) -> list[Path]:
+    """Primitive steps of a successful episode against episodes: for each run, the mean over
+    its last ``window`` successful episodes, read at every episode from its first success on
+    (``runs``: each run's (steps, success) per episode). An agent of at most ``max_lines``
+    runs is drawn run by run (a median would hide the runs that learn among those that do
+    not); more, as the median and quartiles over the runs that have succeeded by then.
+    ``optimum``: the shortest route, drawn as a line."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for k, (agent, rs) in enumerate(runs.items()):
+        n = max(len(steps) for steps, _ in rs)
+        c = np.full((len(rs), n), np.nan)
+        for i, (steps, success) in enumerate(rs):
+            c[i, : len(steps)] = solution_steps(steps, success, window=window)
+        won_any = int((~np.isnan(c)).any(1).sum())
+        if not won_any:
+            continue
+        color = COLORS[k % len(COLORS)]
+        label = f"{agent} ({won_any} of {len(rs)} runs succeed)"
+        x = np.arange(1, n + 1)
+        if len(rs) <= max_lines:
+            for i, row in enumerate(c):
+                ax.plot(x, row, color=color, lw=0.9, alpha=0.8, label=None if i else label)
+            continue
+        ok = (~np.isnan(c)).any(0)
+        with np.errstate(all="ignore"):
+            q1, med, q3 = np.nanpercentile(c[:, ok], [25, 50, 75], axis=0)
+        ax.plot(x[ok], med, color=color, lw=1.2, label=label)
+        ax.fill_between(x[ok], q1, q3, color=color, alpha=0.2, lw=0)
+    if optimum is not None:
+        ax.axhline(optimum, color="#444", ls="--", lw=0.8, label=f"A0 optimum ({optimum} steps)")
+    ax.set_yscale("log")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("primitive steps of a success")
+    ax.set_title(
+        f"Steps of a successful episode (mean of a run's last {window} successes)", fontsize=9
+    )
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, fontsize=7, frameon=False)
+    fig.tight_layout()
+    paths = _save(fig, out)
+    plt.close(fig)
+    return paths

@@ -11,7 +11,7 @@ import numpy as np
 
 from ... import atomic
 from ...agents.features import FeatureMap
-from ...agents.soda import SodaAgent
+from ...agents.soda import LEARNERS, SodaAgent
 from ...envs.config import MazeConfig
 from ...envs.layouts import load_layout
 from ...envs.scan_env import ScanEnv
@@ -20,7 +20,7 @@ from ..design.config import ExperimentConfig
 from ..records.accounting import FINISHED_ONLY, summarise
 from ..records.results import open_results
 from ..records.runs import gng_prototypes, unpack_checkpoint
-from ..records.store import LEARNED_EPISODE, Store
+from ..records.store import Store, learned_episode_artifact
 from . import figures
 
 if TYPE_CHECKING:
@@ -118,14 +118,23 @@ def first_crossing(mean: np.ndarray, level: float) -> int | None:
     return int(hits[0]) + 1 if len(hits) else None
 
 
-def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | None:
-    """A greedy episode of the best A1 agent, from its final checkpoint (cached in the store)."""
-    runs = [r for r in store.runs() if r["condition"] == "A1" and r["episodes_done"] > 0]
+# The learners whose learned episode figures 6-7 draw: A0's decisions are its every step.
+SOLUTION_LEARNERS = tuple(c for c in LEARNERS if c != "A0")
+
+
+def learned_episode(
+    store: Store, cfg: ExperimentConfig, condition: str = "A1"
+) -> dict[str, Any] | None:
+    """The next episode of the best run of SODA learner ``condition`` (its highest final
+    success; the lowest GNG and run on a tie), from its final checkpoint (cached in the
+    store)."""
+    runs = [r for r in store.runs() if r["condition"] == condition and r["episodes_done"] > 0]
     if not runs:
         return None
-    rate = {k: v["success"] for k, v in run_scores(store, "A1").items()}
+    rate = {k: v["success"] for k, v in run_scores(store, condition).items()}
     best = max(runs, key=lambda r: (rate.get(r["run_id"], 0.0), -r["gng_seed"], -r["run_index"]))
-    cached = store.artifact(LEARNED_EPISODE)
+    artifact = learned_episode_artifact(condition)
+    cached = store.artifact(artifact)
     if cached is not None:
         data = json.loads(cached)
         if (data["run_id"], data["after_episodes"]) == (best["run_id"], best["episodes_done"]):
@@ -133,7 +142,7 @@ def learned_episode(store: Store, cfg: ExperimentConfig) -> dict[str, Any] | Non
     final = all(r["finished"] for r in runs)  # cache only what no later episode can change
     data = replay_episode(store, cfg, best)
     if data is not None and final:
-        store.put_artifact(LEARNED_EPISODE, json.dumps(data))
+        store.put_artifact(artifact, json.dumps(data))
     return data
 
 
@@ -166,8 +175,10 @@ def replay_episode(
         ) from None
     stats, trace = agent.run_episode(record=True)
     assert trace is not None  # record=True: the episode's trace
-    if not trace.decisions:
+    if not trace.actions:
         return None
+    # An A0 episode (A1A0 after its hand-over) records its path and no options: its every
+    # step is a decision, and the figures draw the path alone.
     first = len(trace.actions) - sum(d["tau"] for d in trace.decisions)  # an initial climb
     return {
         "run_id": run["run_id"],
@@ -177,10 +188,11 @@ def replay_episode(
         "steps": stats.steps,
         "decisions": stats.decisions,
         "return": stats.return_,
-        "states": [d["state"] for d in trace.decisions] + [trace.decisions[-1]["next_state"]],
+        "states": [d["state"] for d in trace.decisions]
+        + [d["next_state"] for d in trace.decisions[-1:]],
         "decision_poses": [list(d["pose"]) for d in trace.decisions],
         "decision_steps": (first + np.cumsum([0] + [d["tau"] for d in trace.decisions]))[
-            :-1
+            : len(trace.decisions)
         ].tolist(),
         "path": [list(p) for p in trace.path],
         "actions": trace.actions,
@@ -229,10 +241,16 @@ def plot(results: str | Path, *, out: str | Path | None = None) -> list[Path]:
                 figdir / "fig5_completion_vs_steps",
                 window=max(1, cfg.episodes // 50),
             )
-        ep = learned_episode(store, cfg)
-        if ep is not None:
-            written += plot_solution(store, cfg, ep, figdir)
+        for condition in (c for c in cfg.conditions if c in SOLUTION_LEARNERS):
+            ep = learned_episode(store, cfg, condition)
+            if ep is not None:
+                written += plot_solution(store, cfg, ep, figdir, suffix=_suffix(condition))
     return written
+
+
+def _suffix(condition: str) -> str:
+    """Figures 6-7 of A1 keep their names; another learner's carry its name."""
+    return "" if condition == "A1" else f"_{condition}"
 
 
 def plot_solution(
@@ -251,6 +269,8 @@ def plot_solution(
         ),
     )
     states = ep["states"]
+    if not states:  # an A0 episode: no distinctive states to show
+        return written
     written += figures.plot_prototypes(
         _gng_prototypes(store, ep["gng_seed"])[states],
         figdir / f"fig7_distinctive_states{suffix}.png",
@@ -490,9 +510,18 @@ def report(
         ("fig3_prototypes.png", "Figure 3: GNG prototypes"),
         ("fig4_rewards.png", "Figure 4: reward per episode"),
         ("fig5_completion.png", "Figure 5: fraction completing"),
-        ("fig6_learned_episode.png", "Figure 6: a learned A1 episode"),
-        ("fig7_distinctive_states.png", "Figure 7: its distinctive states"),
     ]
+    for condition in SOLUTION_LEARNERS:
+        figs += [
+            (
+                f"fig6_learned_episode{_suffix(condition)}.png",
+                f"Figure 6: a learned {condition} episode",
+            ),
+            (
+                f"fig7_distinctive_states{_suffix(condition)}.png",
+                "Figure 7: its distinctive states",
+            ),
+        ]
     lines += ["## Figures", ""]
     for name, caption in figs:
         if (where / "figures" / name).is_file():

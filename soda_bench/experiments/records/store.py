@@ -79,6 +79,12 @@ NEW_RUN_COLUMNS = {"steps_spent": "INTEGER", "outcome": "TEXT"}
 
 LEARNED_EPISODE = "learned_a1_episode.json"  # artifact: the replayed learned A1 episode
 
+
+def learned_episode_artifact(condition: str) -> str:
+    """The artifact holding ``condition``'s replayed learned episode (A1's keeps its old name)."""
+    return LEARNED_EPISODE if condition == "A1" else f"learned_{condition.lower()}_episode.json"
+
+
 EPISODE_COLUMNS = (
     "run_id",
     "condition",

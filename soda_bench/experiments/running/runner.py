@@ -21,11 +21,11 @@ from ..design.config import ExperimentConfig, config_differences, config_from_js
 from ..lineup.registry import names_only
 from ..records.runs import DB_NAME, plan
 from ..records.store import (
-    LEARNED_EPISODE,
     RESULTS_VERSION,
     DirectoryLock,
     Store,
     check_writable_dir,
+    learned_episode_artifact,
 )
 from .driver import run_batches, run_jobs
 
@@ -224,7 +224,8 @@ def reproduce(
             )
             cost: dict[str, float] = {}
             if pending:
-                store.delete_artifact(LEARNED_EPISODE)  # it follows the final Q-tables
+                for condition in cfg.conditions:  # they follow the final Q-tables
+                    store.delete_artifact(learned_episode_artifact(condition))
                 cost = run_batches(
                     pending, store=store, backend=backend, progress=progress, logs=out / "logs"
                 )
