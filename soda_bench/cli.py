@@ -291,11 +291,13 @@ def cmd_mazes(args: argparse.Namespace) -> int:
 
 
 def cmd_ladder(args: argparse.Namespace) -> int:
+    from .experiments.design.config import parse_assignments
     from .experiments.tracks.mazes import format_ladder_report, ladder_report, run_ladder
 
     if not args.report_only:
         run_ladder(
             args.out,
+            overrides=parse_assignments(args.set or []),
             agents=tuple(args.agents),
             budget_steps=args.budget_steps,
             runs=args.runs,
@@ -613,6 +615,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rungs", nargs="+", help="rungs to run (default: all)")
     p.add_argument("--workers", type=int, default=0)
     p.add_argument("--figure", help="the figure's path, without suffix (PNG and PDF)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="FIELD=VALUE",
+        help="override a field of every maze's experiment (e.g. gng_restart_every=1000)",
+    )
     p.add_argument("--report-only", action="store_true", help="only the report of what ran")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_ladder)

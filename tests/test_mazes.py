@@ -222,6 +222,30 @@ def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
     )
 
 
+def test_the_ladders_set_changes_every_mazes_experiment_but_not_what_the_ladder_sets():
+    from soda_bench.experiments.tracks.mazes import LADDER_FIELDS, ladder_config
+
+    cfg = ladder_config(
+        "random:seed=0,size=2x3", agents=("A1",), budget_steps=9000, runs=3,
+        overrides={"gng_restart_every": "1000", "sarsa.alpha": "0.05"},
+    )  # fmt: skip
+    assert (cfg.gng_restart_every, cfg.sarsa.alpha) == (1000, 0.05)
+    assert (cfg.runs_per_gng, cfg.budget_steps, cfg.conditions) == (3, 9000, ("A1",))
+    for key in LADDER_FIELDS:
+        with pytest.raises(ConfigError, match=f"--set {key}=... is not allowed in the ladder"):
+            ladder_config("random:seed=0,size=2x3", agents=("A1",), budget_steps=9000, runs=1,
+                          overrides={key: "2"})  # fmt: skip
+
+
+def test_the_ladder_command_refuses_a_set_of_its_own_fields(tmp_path, capsys):
+    from soda_bench.cli import main
+
+    assert main(["ladder", "--out", str(tmp_path), "--set", "runs_per_gng=4"]) == 2
+    err = capsys.readouterr().err
+    assert "--set runs_per_gng=... is not allowed in the ladder" in err and "--runs" in err
+    assert not any(tmp_path.iterdir())  # refused before anything ran
+
+
 def test_mazes_command_draws_every_ladder_maze(tmp_path):
     from soda_bench.experiments.tracks.mazes import describe_ladder
 

@@ -89,27 +89,52 @@ def format_ladder(rows: list[dict[str, Any]]) -> str:
 
 
 # ---------------------------------------------------------------------- the ladder measured
+# The fields a ladder experiment sets itself, and the option of `soda-bench ladder` that sets
+# each (a --set of one of them is refused, naming it).
+LADDER_FIELDS = {
+    "name": "none: every ladder experiment is named 'ladder'",
+    "layout": "--rungs and --mazes (each maze is its own experiment)",
+    "n_gngs": "none: one GNG a maze, from its own walk",
+    "runs_per_gng": "--runs",
+    "budget_steps": "--budget-steps",
+    "conditions": "--agents",
+}
+
+
 def ladder_config(
-    spec: str, *, agents: tuple[str, ...], budget_steps: int, runs: int, gng_steps: int = 500_000
+    spec: str,
+    *,
+    agents: tuple[str, ...],
+    budget_steps: int,
+    runs: int,
+    gng_steps: int = 500_000,
+    overrides: dict[str, Any] | None = None,
 ) -> Any:
     """The experiment of one ladder maze: one GNG (its own walk in that maze), ``runs`` runs of
-    each agent, every run held to ``budget_steps`` primitive steps."""
+    each agent, every run held to ``budget_steps`` primitive steps; ``overrides`` (``--set``:
+    ``gng_restart_every=1000``, ``sarsa.alpha=0.05``, ...) change any other field."""
+    from ...errors import ConfigError
     from ..design.config import PRESETS, with_overrides
 
-    return with_overrides(
-        PRESETS["quick"],
-        {
-            "name": "ladder",
-            "layout": spec,
-            "n_gngs": "1",
-            "gng_steps": str(gng_steps),
-            "runs_per_gng": str(runs),
-            "episodes": "100000",
-            "budget_steps": str(budget_steps),
-            "conditions": ",".join(agents),
-            "video_frames": "0",
-        },
-    )
+    extra = dict(overrides or {})
+    for key in extra:
+        if key in LADDER_FIELDS:
+            raise ConfigError(
+                f"--set {key}=... is not allowed in the ladder, which sets {key} itself; use "
+                f"{LADDER_FIELDS[key]}"
+            )
+    fields = {
+        "name": "ladder",
+        "layout": spec,
+        "n_gngs": "1",
+        "gng_steps": str(gng_steps),
+        "runs_per_gng": str(runs),
+        "episodes": "100000",
+        "budget_steps": str(budget_steps),
+        "conditions": ",".join(agents),
+        "video_frames": "0",
+    }
+    return with_overrides(PRESETS["quick"], {**fields, **extra})
 
 
 def run_ladder(
@@ -124,9 +149,11 @@ def run_ladder(
     progress: bool = True,
     gng_steps: int = 500_000,
     cache_dir: str | Path | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> list[Path]:
     """Every maze's experiment (the first ``mazes`` of each rung) into ``out/RUNG-MAZE/``, each
-    a results store that resumes; returns the directories."""
+    a results store that resumes; returns the directories. ``overrides``: as
+    :func:`ladder_config`'s, for every maze."""
     from dataclasses import replace
 
     from ...envs.generate import LADDER, ladder_layouts
@@ -138,7 +165,12 @@ def run_ladder(
         for spec in ladder_layouts(rung)[:mazes]:
             cfg = replace(
                 ladder_config(
-                    spec, agents=agents, budget_steps=budget_steps, runs=runs, gng_steps=gng_steps
+                    spec,
+                    agents=agents,
+                    budget_steps=budget_steps,
+                    runs=runs,
+                    gng_steps=gng_steps,
+                    overrides=overrides,
                 ),
                 workers=workers,
             )
