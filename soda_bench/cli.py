@@ -185,9 +185,8 @@ def _with_hyperparams(cfg: Any, items: list[str]) -> Any:
     plain FILE applies to each of them, AGENT=FILE to that one."""
     from dataclasses import replace
 
-    from .experiments.lineup.agent_env import sb3_env_id
     from .experiments.lineup.registry import canonical, resolve
-    from .experiments.lineup.zoo import zoo_entry
+    from .experiments.lineup.zoo import sb3_env_id, zoo_entry
 
     imported = [e for e in map(resolve, cfg.conditions) if e.imported]
     table = dict(cfg.hyperparams)

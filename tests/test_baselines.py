@@ -95,18 +95,18 @@ def test_a_running_sb3_run_reports_its_primitive_steps(monkeypatch):
 
 
 def test_a_vector_env_records_the_episodes_of_every_env(monkeypatch):
-    import soda_bench.experiments.lineup.sb3 as sb3_module
+    from soda_bench.experiments.lineup import registry  # binds a run's agent to its entry
 
-    base = sb3_module.hyperparams
+    base = registry.hyperparams
     monkeypatch.setattr(
-        sb3_module, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 3, "n_steps": 20}
+        registry, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 3, "n_steps": 20}
     )
     episodes = train_sb3(
         "a2c", layout="short", seed=1, budget_steps=900, max_episode_steps=50
     ).episodes
     assert len(episodes) >= 3 * (900 // 3 // 50) - 3  # each env ends an episode every <= 50
     assert all(1 <= e["steps"] <= 50 for e in episodes)
-    monkeypatch.setattr(sb3_module, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 0})
+    monkeypatch.setattr(registry, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 0})
     with pytest.raises(ValueError, match="n_envs=0"):
         train_sb3("a2c", layout="short", seed=1, budget_steps=100, max_episode_steps=50)
 

@@ -487,28 +487,73 @@ def test_the_shipped_baselines_entries_are_part_of_the_config_hash(monkeypatch):
     assert cfg.config_hash() != before[0] and soda.config_hash() == before[1]
 
 
-def test_a_batch_resolves_its_agent_once_and_hands_the_entry_down(monkeypatch, gng):
+def _module_paths(play):
+    """Every chain of soda_bench.experiments modules on the stack while ``play()`` runs (a
+    module calling itself counted once), but for the config's own checks (rebuilding a run's
+    config checks its agent names and settings: that is the config's job)."""
     import sys
 
+    pkg = "soda_bench.experiments."
+    stack, chains = [], set()
+
+    def profile(frame, event, arg):
+        if event == "call":
+            stack.append(frame.f_globals.get("__name__", ""))
+            mods = [m[len(pkg) :] for m in stack if m.startswith(pkg)]
+            chain = tuple(m for k, m in enumerate(mods) if k == 0 or mods[k - 1] != m)
+            if chain and stack[-1].startswith(pkg) and "design.config" not in chain:
+                chains.add(chain)
+        elif event == "return" and stack:
+            stack.pop()
+
+    sys.setprofile(profile)
+    try:
+        result = play()
+    finally:
+        sys.setprofile(None)
+    return result, chains
+
+
+@pytest.mark.parametrize("agent", [EXAMPLE, "dqn"], ids=["plugin", "sb3"])
+def test_a_batch_resolves_its_agent_once_and_passes_each_module_once(monkeypatch, gng, agent):
     from soda_bench.experiments.records import runs
 
     cfg = with_overrides(
-        PRESETS["smoke"], {**TINY, "conditions": EXAMPLE, "budget_steps": 300, "layout": "short"}
+        PRESETS["smoke"], {**TINY, "conditions": agent, "budget_steps": 300, "layout": "short"}
     )
     (spec,) = [s for s in runs.plan(cfg) if s.run_index == 0 and s.gng_seed == cfg.seed]
-    callers = []
-    real = registry.resolve
+    batch = runs.Batch(spec, gng.W, 0, None)
+    first = runs.play_batch(batch)  # imports and compiles: their calls are not the batch's
+    bound = []
+    real = registry.bind
+    monkeypatch.setattr(runs, "bind", lambda *a, **k: bound.append(real(*a, **k)) or bound[-1])
+    result, chains = _module_paths(lambda: runs.play_batch(batch))
+    assert result.finished and [r[:-1] for r in result.rows] == [r[:-1] for r in first.rows]
+    # The run's agent is bound once, into its complete entry ...
+    (entry,) = bound
+    assert entry.hyperparameters is not None and entry.make_env and entry.trainer
+    # ... and every module is reached by one path, never re-entered below itself: nothing
+    # below the runner looks the agent up again.
+    reached = {}
+    for chain in chains:
+        assert len(set(chain)) == len(chain), chain
+        for k, module in enumerate(chain):
+            reached.setdefault(module, set()).add(chain[:k])
+    assert {m: len(p) for m, p in reached.items()} == dict.fromkeys(reached, 1), reached
+    assert reached["lineup.registry"] == {("records.runs",)}
 
-    def counted(name):
-        callers.append(sys._getframe(1).f_globals["__name__"])
-        return real(name)
 
-    monkeypatch.setattr(registry, "resolve", counted)  # what as_entry would call
-    monkeypatch.setattr(runs, "resolve", counted)
-    result = runs.play_batch(runs.Batch(spec, gng.W, 0, None))
-    assert result.finished and result.rows
-    # Rebuilding the run's config checks its agent names (that is the config's job); past it,
-    # the batch resolves its agent once and the trainer, its env and its checks get the entry.
-    assert [c for c in callers if c != "soda_bench.experiments.design.config"] == [
-        "soda_bench.experiments.records.runs"
-    ]
+def test_bind_completes_an_entry_once_and_refuses_settings_it_cannot_take():
+    entry = registry.bind(EXAMPLE, layout="short", hyperparameters={"epsilon": 0.0})
+    assert entry.bound and dict(entry.hyperparameters) == {"epsilon": 0.0}
+    assert registry.bind(entry, layout="short") is entry  # bound: used as it is
+    with pytest.raises(ConfigError, match="is bound to its hyperparameters already"):
+        registry.bind(entry, layout="short", hyperparameters={"epsilon": 0.5})
+    with pytest.raises(ConfigError, match="'ppo' takes no hyperparameters here: its settings"):
+        registry.bind("ppo", layout="short", hyperparameters={"n_steps": 8})
+    with pytest.raises(ConfigError, match="unknown hyperparameter"):
+        registry.bind(EXAMPLE, layout="short", hyperparameters={"epsilonn": 0.0})
+    ppo = registry.bind("ppo", layout="tmaze")
+    assert ppo.target.__name__ == "PPO" and ppo.hyperparameters["n_envs"] == 16
+    soda = registry.bind("soda-a1", layout="tmaze")
+    assert soda.bound and soda.make_env is None and soda.trainer is None

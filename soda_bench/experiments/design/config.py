@@ -34,8 +34,7 @@ from ...envs.config import MAX_EPISODE_STEPS
 from ...errors import ConfigError, StoreError
 from ...yaml_strict import load_yaml_strict, read_bounded, yaml_error
 from ..lineup import registry
-from ..lineup.agent_env import sb3_env_id
-from ..lineup.zoo import MAX_SB3_SEED, SB3_AGENTS, hyperparams
+from ..lineup.zoo import MAX_SB3_SEED, SB3_AGENTS, hyperparams, sb3_env_id
 
 BACKENDS = ("local", "ray")
 GNG_CONFIGS = ("literal", "calibrated")

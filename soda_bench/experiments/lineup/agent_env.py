@@ -17,20 +17,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ...agents.checks import check_int, check_layout
 from ...errors import ConfigError
-from .registry import AgentEntry, as_entry
-from .zoo import MAX_SB3_SEED
+from .zoo import MAX_SB3_SEED, sb3_env_id
 
-
-def sb3_env_id(layout: str) -> str:
-    """The Gymnasium id of a layout: its own id if it is a shipped layout, else the T-maze's
-    (whose id also keys the hyperparameter files)."""
-    from ...envs.registration import ENV_IDS
-
-    return ENV_IDS.get(layout, ENV_IDS["tmaze"])
+if TYPE_CHECKING:
+    from .registry import AgentEntry
 
 
 def make_env(
@@ -41,9 +35,11 @@ def make_env(
     gng: Any = None,
     options: Any = None,
     gamma: float = 1.0,
+    env_id: str | None = None,
 ) -> Any:
     """The Gymnasium env of ``space`` (see the module docstring); ``gng`` (a FeatureMap or
-    GNG file) and the control-law ``options`` are used by the options space only."""
+    GNG file) and the control-law ``options`` are used by the options space only. ``env_id``:
+    the layout's (:func:`.zoo.sb3_env_id`, which a bound entry's factory has already)."""
     import gymnasium as gym
 
     from ...envs.gym_env import EpisodeEnds
@@ -54,7 +50,7 @@ def make_env(
         kwargs["action_type"] = "continuous"
     # A step after an episode's end (truncation included) is refused: no learner's steps
     # can be counted in an episode that is over.
-    env: gym.Env[Any, Any] = EpisodeEnds(gym.make(sb3_env_id(layout), **kwargs))
+    env: gym.Env[Any, Any] = EpisodeEnds(gym.make(env_id or sb3_env_id(layout), **kwargs))
     if space == "options":
         if gng is None:
             raise ConfigError("an agent on the options env needs a GNG (a file or FeatureMap)")
@@ -71,11 +67,19 @@ def check_run(
     budget_steps: int,
     max_episode_steps: int,
     gng: Any,
-) -> tuple[Any, int, int, int]:
-    """The registry entry of ``agent`` (which must be of ``kind``) and its run's seed, budget
-    and episode limit, checked, and a GNG where the agent learns on the options env: a
-    one-line ConfigError names a bad one, before anything is built."""
-    entry = as_entry(agent)
+    hyperparameters: Any = None,
+) -> tuple[AgentEntry, int, int, int]:
+    """The bound entry of ``agent`` (which must be of ``kind``) and its run's seed, budget and
+    episode limit, checked, and a GNG where the agent learns on the options env: a one-line
+    ConfigError names a bad one, before anything is built. A bound entry (the runner's) is
+    used as it is; a name, or an entry not yet bound, is bound here (:func:`.registry.bind`,
+    with ``hyperparameters``)."""
+    if isinstance(agent, str) or agent.hyperparameters is None or hyperparameters is not None:
+        from .registry import bind  # the registry builds on this module: asked for here
+
+        entry = bind(agent, layout=layout, hyperparameters=hyperparameters)
+    else:
+        entry = agent
     if entry.kind != kind:
         what = {"sb3": "a stable-baselines3 agent", "plugin": "a plugin agent (a factory)"}
         raise ConfigError(f"agent {entry.name!r} is not {what.get(kind, kind)}")

@@ -24,8 +24,8 @@ from typing import Any
 import gymnasium as gym
 
 from ...errors import BudgetSpent, ConfigError, EpisodeOver
-from .agent_env import EpisodeTally, TrainedRun, check_run, make_env
-from .registry import PLUGIN_DOCS, AgentEntry, check_hyperparams
+from .agent_env import EpisodeTally, TrainedRun, check_run
+from .registry import PLUGIN_DOCS, AgentEntry
 from .sb3 import REPORT_EVERY_S
 
 
@@ -121,15 +121,16 @@ def train_plugin(
     entry, seed, budget_steps, max_episode_steps = check_run(
         agent,
         "plugin",
+        hyperparameters=hyperparameters,
         layout=layout,
         seed=seed,
         budget_steps=budget_steps,
         max_episode_steps=max_episode_steps,
         gng=gng,
     )
-    params = check_hyperparams(entry, dict(hyperparameters or {}))
-    env = make_env(
-        entry.space,
+    params = dict(entry.hyperparameters or {})
+    assert entry.make_env is not None  # bound
+    env = entry.make_env(
         layout=layout,
         max_episode_steps=max_episode_steps,
         gng=gng,

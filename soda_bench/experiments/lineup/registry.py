@@ -23,29 +23,46 @@ An imported name may end in ``@discrete`` (the default), ``@continuous`` or ``@o
 choose the env it learns on (see :func:`~.agent_env.make_env`). Hyperparameters of imported
 agents come from the experiment's ``hyperparams`` (``--hyperparams FILE``), else the class's or
 factory's defaults. Agents other than SODA's run as one batch: they train from their seed and
-their episodes are stored when they end, so they resume at run granularity; the entry names
-the function that trains them (:attr:`AgentEntry.trainer`), so a run resolves its agent once.
+their episodes are stored when they end, so they resume at run granularity.
+
+A run's agent is resolved once, by :func:`bind`, into one complete entry: its kind, the space
+of the env it learns on, its hyperparameters for the run's maze (checked, schedules built),
+its env factory and the function that trains it (:attr:`AgentEntry.trainer`). The runner hands
+that entry down; nothing below it looks the name up again.
 """
 
 from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import hashlib
 import importlib
 import importlib.metadata
 import importlib.util
 import inspect
 import sys
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from ...agents.checks import shown
 from ...agents.soda import LEARNERS
 from ...errors import ConfigError
-from .zoo import SB3_AGENTS, check_schedules, read_policy_kwargs, sb3_parameters
+from .agent_env import make_env
+from .zoo import (
+    SB3_AGENTS,
+    check_schedules,
+    check_values,
+    hyperparams,
+    read_policy_kwargs,
+    sb3_env_id,
+    sb3_parameters,
+    with_schedules,
+)
+from .zoo import check_hyperparams as check_shipped
 
 ENTRY_POINT_GROUP = "soda_bench.agents"
 SPACES = ("discrete", "continuous", "options")
@@ -71,8 +88,14 @@ class AgentEntry:
     ``kind`` is ``"soda"``, ``"sb3"`` (a shipped baseline or an imported SB3 class),
     ``"plugin"`` (an agent factory) or, read with :func:`names_only`, ``"unloaded"`` (an
     imported name not imported); ``space`` the env it learns on; ``target`` the SB3 class or
-    the factory (None for SODA, the shipped baselines, which :mod:`.sb3` builds, and unloaded
-    names).
+    the factory (None for SODA and unloaded names; for a shipped baseline, its SB3 class once
+    bound).
+
+    :func:`bind` completes an entry for a run: ``hyperparameters`` (None until then) are the
+    keyword arguments its class or factory gets, checked, with ``lin_X`` schedules built (an
+    SB3 entry's ``policy`` and ``n_envs`` among them, which :mod:`.sb3` takes out), and
+    ``make_env`` builds the env of its space (:func:`.agent_env.make_env`; None for SODA,
+    whose runs the runner plays on its own env).
     """
 
     name: str
@@ -80,6 +103,13 @@ class AgentEntry:
     space: str
     target: Any = None
     imported: bool = False  # by import path or entry point: its hyperparameters are the config's
+    hyperparameters: Mapping[str, Any] | None = field(default=None, compare=False)
+    make_env: Callable[..., Any] | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def bound(self) -> bool:
+        """Completed for a run by :func:`bind`."""
+        return self.hyperparameters is not None
 
     @property
     def one_batch(self) -> bool:
@@ -167,10 +197,50 @@ def resolve(name: Any) -> AgentEntry:
 _RESOLVED: dict[str, AgentEntry] = {}
 
 
-def as_entry(agent: str | AgentEntry) -> AgentEntry:
-    """``agent`` if it is already resolved, else :func:`resolve` of it: a run resolves its
-    agent's name once and hands the entry down."""
-    return agent if isinstance(agent, AgentEntry) else resolve(agent)
+def bind(
+    agent: str | AgentEntry, *, layout: str, hyperparameters: Mapping[str, Any] | None = None
+) -> AgentEntry:
+    """The complete entry of a run of ``agent`` in ``layout`` (see :class:`AgentEntry`): its
+    hyperparameters (an imported agent's are ``hyperparameters``, the experiment's; a shipped
+    baseline's its ``baselines/`` entry for the layout's env id) checked against its class or
+    factory, and its env factory. A bad name or setting is a one-line ConfigError."""
+    entry = agent if isinstance(agent, AgentEntry) else resolve(agent)
+    if entry.bound:
+        if hyperparameters is not None:
+            raise ConfigError(
+                f"agent {entry.name!r} is bound to its hyperparameters already; give them to "
+                "bind(), not beside a bound entry"
+            )
+        return entry
+    given = dict(hyperparameters or {})
+    if given and not entry.imported:
+        where = "baselines/ (see baselines/README.md)" if entry.kind == "sb3" else "its config"
+        raise ConfigError(
+            f"agent {entry.name!r} takes no hyperparameters here: its settings are in {where}; "
+            "hyperparameters are for agents given by import path or entry point"
+        )
+    if entry.kind == "soda":
+        return replace(entry, hyperparameters=MappingProxyType({}))
+    target = entry.target
+    if entry.imported:
+        params = check_hyperparams(entry, given)
+    else:  # a shipped baseline: its class and its baselines/ entry
+        import stable_baselines3 as sb3
+
+        target = getattr(sb3, SB3_AGENTS[entry.name][0])
+        params = hyperparams(entry.name, sb3_env_id(layout))
+    if entry.kind == "sb3":
+        model_kwargs = {k: v for k, v in params.items() if k not in ("policy", "n_envs")}
+        if not entry.imported:
+            check_shipped(entry.name, model_kwargs, target)
+        check_values(entry.name, model_kwargs, target)
+        params = with_schedules(params)
+    return replace(
+        entry,
+        target=target,
+        hyperparameters=MappingProxyType(params),
+        make_env=functools.partial(make_env, entry.space, env_id=sb3_env_id(layout)),
+    )
 
 
 def _split_space(name: str) -> tuple[str, str]:

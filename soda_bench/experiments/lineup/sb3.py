@@ -10,22 +10,15 @@ hyperparameter files, is :mod:`.zoo`'s.
 
 from __future__ import annotations
 
+import copy
 import time
 from typing import Any
 
 from ...agents.checks import check_int
 from ...errors import ConfigError
-from .agent_env import EpisodeTally, TrainedRun, check_run, make_env, sb3_env_id
-from .registry import AgentEntry, as_entry, resolve
-from .registry import check_hyperparams as check_imported
-from .zoo import (
-    MAX_ENVS,
-    SB3_AGENTS,
-    check_hyperparams,
-    check_values,
-    hyperparams,
-    with_schedules,
-)
+from .agent_env import EpisodeTally, TrainedRun, check_run
+from .registry import AgentEntry, bind, resolve
+from .zoo import MAX_ENVS
 
 REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
 
@@ -74,7 +67,7 @@ def _callback_class() -> Any:
 
 
 def build_model(
-    agent: str | AgentEntry,
+    entry: AgentEntry,
     *,
     layout: str,
     seed: int,
@@ -82,36 +75,28 @@ def build_model(
     gng: Any = None,
     options: Any = None,
     gamma: float = 1.0,
-    hyperparameters: dict[str, Any] | None = None,
 ) -> tuple[Any, Any]:
-    """The SB3 model of ``agent`` on its env (a vector env where it has ``n_envs``), and the
-    env: what a run trains, and what :func:`preflight` builds before anything runs. A
-    setting the algorithm refuses is a ConfigError naming the agent."""
-    import stable_baselines3 as sb3
+    """The SB3 model of bound entry ``entry`` (:func:`.registry.bind`) on its env (a vector env
+    where it has ``n_envs``), and the env: what a run trains, and what :func:`preflight`
+    builds before anything runs. A setting the algorithm refuses is a ConfigError naming the
+    agent."""
     import torch
 
     from .sb3_vec import make_sb3_vec_env, supports_native  # imports SB3
 
-    entry = as_entry(agent)
+    assert entry.hyperparameters is not None and entry.make_env is not None, "a bound entry"
     name = entry.name
     torch.set_num_threads(1)  # as fast as two threads here, and runs side by side instead
-    if entry.imported:
-        model_class = entry.target
-        params = check_imported(entry, dict(hyperparameters or {}))
-    else:
-        model_class = getattr(sb3, SB3_AGENTS[name][0])
-        params = hyperparams(name, sb3_env_id(layout))
+    model_class = entry.target
+    params = copy.deepcopy(dict(entry.hyperparameters or {}))  # SB3 may change its kwargs
     policy = params.pop("policy", "MlpPolicy")
     n_envs = check_int(
         "n_envs", params.pop("n_envs", 1), lo=1, hi=MAX_ENVS, what=f" (the {name} hyperparameters)"
     )
-    if not entry.imported:
-        check_hyperparams(name, params, model_class)
-    check_values(name, params, model_class)
+    make_env = entry.make_env
 
     def one_env() -> Any:
         return make_env(
-            entry.space,
             layout=layout,
             max_episode_steps=max_episode_steps,
             gng=gng,
@@ -129,9 +114,7 @@ def build_model(
 
         env = DummyVecEnv([one_env] * n_envs)
     try:
-        model = model_class(
-            policy, env, seed=seed, device="cpu", verbose=0, **with_schedules(params)
-        )
+        model = model_class(policy, env, seed=seed, device="cpu", verbose=0, **params)
     except Exception as err:  # SB3's checks of env and settings: AssertionErrors, mostly
         env.close()
         raise ConfigError(
@@ -156,14 +139,13 @@ def preflight(cfg: Any) -> None:
         if entry.kind != "sb3":
             continue
         _, env = build_model(
-            entry,
+            bind(entry, layout=cfg.layout, hyperparameters=cfg.hyperparams.get(agent)),
             layout=cfg.layout,
             seed=0,
             max_episode_steps=cfg.max_episode_steps,
             gng=stand_in,
             options=cfg.options,
             gamma=cfg.sarsa.gamma,
-            hyperparameters=cfg.hyperparams.get(agent),
         )
         env.close()
 
@@ -181,16 +163,18 @@ def train_sb3(
     hyperparameters: dict[str, Any] | None = None,
     report: Any = None,
 ) -> TrainedRun:
-    """Train one SB3 agent (a shipped baseline's name, or an SB3 class's import path, see
-    :mod:`.registry`); return its finished episodes (dicts of the episode metrics) and the
-    primitive steps it spent.
+    """Train one SB3 agent (a shipped baseline's name, an SB3 class's import path, see
+    :mod:`.registry`, or a bound entry); return its finished episodes (dicts of the episode
+    metrics) and the primitive steps it spent.
 
     ``gng_path`` (a file or a FeatureMap) is needed on the options env; ``hyperparameters``
-    are an imported class's (the shipped baselines' come from ``baselines/``); ``report``, if
-    given, is called now and then with the primitive steps trained so far."""
+    are an imported class's (the shipped baselines' come from ``baselines/``; a bound entry
+    has its own); ``report``, if given, is called now and then with the primitive steps
+    trained so far."""
     entry, seed, budget_steps, max_episode_steps = check_run(
         agent,
         "sb3",
+        hyperparameters=hyperparameters,
         layout=layout,
         seed=seed,
         budget_steps=budget_steps,
@@ -205,7 +189,6 @@ def train_sb3(
         gng=gng_path,
         options=options,
         gamma=gamma,
-        hyperparameters=hyperparameters,
     )
     recorder = _callback_class()(budget_steps, report)
     # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.

@@ -56,6 +56,14 @@ def check_agent(agent: Any) -> str:
     return agent
 
 
+def sb3_env_id(layout: str) -> str:
+    """The Gymnasium id of a layout: its own id if it is a shipped layout, else the T-maze's
+    (whose id also keys the hyperparameter files)."""
+    from ...envs.registration import ENV_IDS
+
+    return ENV_IDS.get(layout, ENV_IDS["tmaze"])
+
+
 def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
     """The ``baselines/`` entry of shipped agent ``agent`` on ``env_id`` (see
     :func:`zoo_entry`)."""

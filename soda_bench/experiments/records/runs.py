@@ -30,7 +30,7 @@ from ...envs.scan_env import ScanEnv
 from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_from_json
 from ..lineup.agent_env import TrainedRun
-from ..lineup.registry import AgentEntry, resolve
+from ..lineup.registry import AgentEntry, bind
 
 DB_NAME = "results.sqlite"
 
@@ -123,13 +123,12 @@ _AGENTS: OrderedDict[str, tuple[SodaAgent, bytes]] = OrderedDict()
 _KEEP_AGENTS = 4
 
 
-def _agent_for(batch: Batch) -> SodaAgent:
+def _agent_for(batch: Batch, cfg: ExperimentConfig) -> SodaAgent:
     spec = batch.spec
     kept = _AGENTS.pop(spec.run_id, None)
     if kept is not None and batch.checkpoint is not None and kept[1] == batch.checkpoint:
         _AGENTS[spec.run_id] = kept
         return kept[0]
-    cfg = config_from_json(spec.config_json)
     env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
     agent = SodaAgent(
         env,
@@ -161,12 +160,15 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
     """Play a run's next batch: ``checkpoint_every`` episodes of a SODA run (fewer at its end),
     or a whole SB3 or plugin run (``report`` is called now and then with its primitive
     steps)."""
-    entry = resolve(batch.spec.condition)  # once: the entry is handed down from here
-    if entry.one_batch:  # SB3 or a plugin: the whole run in this one batch
-        return _train_one_batch(batch, entry, report)
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
-    agent = _agent_for(batch)
+    # Once: the complete entry is handed down from here, and nothing below looks it up again.
+    entry = bind(
+        spec.condition, layout=cfg.layout, hyperparameters=cfg.hyperparams.get(spec.condition)
+    )
+    if entry.one_batch:  # SB3 or a plugin: the whole run in this one batch
+        return _train_one_batch(batch, cfg, entry, report)
+    agent = _agent_for(batch, cfg)
     rows: list[tuple[Any, ...]] = []
     budget = cfg.budget_steps or None
     last = False
@@ -201,10 +203,9 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
 
 
 def _train_one_batch(
-    batch: Batch, entry: AgentEntry, report: Callable[[int], None] | None
+    batch: Batch, cfg: ExperimentConfig, entry: AgentEntry, report: Callable[[int], None] | None
 ) -> BatchResult:
     spec = batch.spec
-    cfg = config_from_json(spec.config_json)
     kwargs: dict[str, Any] = {
         "layout": cfg.layout,
         "seed": spec.run_seed,
@@ -212,7 +213,6 @@ def _train_one_batch(
         "max_episode_steps": cfg.max_episode_steps,
         "options": cfg.options,
         "gamma": cfg.sarsa.gamma,
-        "hyperparameters": cfg.hyperparams.get(spec.condition),
         "report": report,
     }
     gng = FeatureMap(batch.prototypes)

@@ -80,9 +80,8 @@ def generalize(
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from ...envs.registration import FAMILY_ID, FAMILY_TEST, FAMILY_TRAIN
-    from ..lineup.agent_env import sb3_env_id
     from ..lineup.sb3 import _callback_class
-    from ..lineup.zoo import SB3_AGENTS, hyperparams, with_schedules
+    from ..lineup.zoo import SB3_AGENTS, hyperparams, sb3_env_id, with_schedules
 
     out = Path(out)
     train, test = train or FAMILY_TRAIN, test or FAMILY_TEST
