@@ -114,6 +114,42 @@ def test_a1a0_plays_a1_then_hands_over_to_a0_on_the_demonstrated_route(features)
     assert best_a0 <= best_a1  # the net route has no probes
 
 
+@pytest.mark.parametrize("finish", ["none", "probe"])
+def test_a_learned_climb_finished_by_the_papers_climb_ends_where_a_probe_climb_would(
+    monkeypatch, finish
+):
+    from dataclasses import replace
+
+    from soda_bench.agents import learned_hc
+    from soda_bench.agents.gng import gng_config
+    from soda_bench.agents.walk import train_gng
+
+    # The corridor: its episodes climb often (the short layout's end after a climb or two).
+    env = ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600)
+    features = FeatureMap(train_gng(env, gng_config("calibrated"), steps=6000, seed=0).W)
+
+    ends = []
+    real = learned_hc.LearnedHillClimbing._learned
+    monkeypatch.setattr(
+        learned_hc.LearnedHillClimbing,
+        "_learned",
+        lambda self, *a: ends.append(real(self, *a).reason) or a[1],
+    )
+    cfg = replace(SMALL_HC, finish=finish, learned_level=0.0)  # learned climbs from episode 5
+    agent = SodaAgent(env, features, condition="A2", seed=3, learned_hc=cfg)
+    _episodes(agent, 30)
+    assert len(ends) >= 20, agent.climbing.summary()
+    if finish == "probe":  # every climb ends as the paper's: converged (or cut off)
+        assert set(ends) <= {learned_hc.CONVERGED, learned_hc.HC_CAP, learned_hc.EPISODE_END}
+    else:  # where the learned policy quits
+        assert learned_hc.LEARNED_QUIT in ends
+
+
+def test_learned_climbs_refuse_an_unknown_finish():
+    with pytest.raises(ValueError, match=r"finish='probes' is not allowed; use one of \('none'"):
+        LearnedHCConfig(finish="probes")
+
+
 @pytest.mark.parametrize("condition", ["A2", "A1A0"])
 def test_the_compiled_path_gives_the_reference_paths_episodes(features, condition):
     fast = _episodes(_agent(condition, features, compiled=True), 35)

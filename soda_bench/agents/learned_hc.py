@@ -23,7 +23,11 @@ holds:
 * trust: climbs are the paper's probe climbs (the fallback) until the local GNG is frozen and
   Q has had ``trust_updates`` updates; then the learned policy climbs (greedily, ε-greedy with
   ``epsilon``), and is distrusted again for ``retry_after`` climbs when ``misses`` of its last
-  ``window`` climbs end more than ``margin`` below the mean peak of the probe climbs from ds.
+  ``window`` climbs end more than ``margin`` below the mean peak of the probe climbs from ds;
+* ``finish="probe"``: a learned climb hands over to the paper's climb where it stops, so that
+  every climb ends where a probe climb ends, at a point where no A0 move raises ds's
+  activation (the options' next states, which A1's values were learned on, stay put); a
+  learned climb after which the paper's climb still had to move counts as a miss.
 """
 
 from __future__ import annotations
@@ -33,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS, REVERSE
-from .checks import check_int, check_number
+from .checks import check_int, check_number, shown
 from .features import FeatureMap
 from .gng import EquilibriumGNG, gng_config
 from .options import CONVERGED, EPISODE_END, HC_CAP, OptionResult, OptionRunner
@@ -42,6 +47,7 @@ from .rng import TieRng
 
 QUIT = NUM_ACTIONS  # the fifth action of a local climb
 LEARNED_QUIT = "learned_quit"  # why a learned climb ended: it chose quit
+FINISHES = ("none", "probe")
 
 
 @dataclass(frozen=True)
@@ -65,8 +71,13 @@ class LearnedHCConfig:
     learned_window: int = 25
     learned_level: float = 0.9
     fallback_level: float = 0.0  # 0: once begun, they go on (each climber judged on its own)
+    # How a learned climb ends: "none" where it stops; "probe": the paper's climb goes on
+    # from there (see the module docstring).
+    finish: str = "none"
 
     def __post_init__(self) -> None:
+        if self.finish not in FINISHES:
+            raise ConfigError(f"finish={shown(self.finish)} is not allowed; use one of {FINISHES}")
         for name in (
             "local_scans",
             "local_passes",
@@ -153,32 +164,42 @@ class LearnedHillClimbing:
     def _probe(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber) -> OptionResult:
         """The paper's hill-climb (:meth:`OptionRunner.hill_climb`), step by step, each step
         a Q-learning sample (and, until the local GNG is frozen, a training scan)."""
+        reason, _ = self._probe_steps(runner, out, ds, c, runner.config.hc_max_steps)
+        return self._end_probe(runner, out, ds, c, reason)
+
+    def _probe_steps(
+        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, max_steps: int
+    ) -> tuple[str, int]:
+        """The paper's climb from where the robot stands, for at most ``max_steps`` primitive
+        steps: why it ended, and how many climbing moves (not probes) it made."""
         feats = runner.features
-        cap = out.tau + runner.config.hc_max_steps
+        cap = out.tau + max_steps
+        moves = 0
         while True:
             best, best_delta = -1, 0.0
             for j in range(NUM_ACTIONS):
                 if out.tau >= cap:
-                    return self._end_probe(runner, out, ds, c, HC_CAP)
+                    return HC_CAP, moves
                 before = feats.activation(runner.x, ds)
                 tr = self._step(runner, out, ds, c, j)
                 if out.episode_over:
-                    return self._end_probe(runner, out, ds, c, EPISODE_END)
+                    return EPISODE_END, moves
                 if tr.collided:
                     continue
                 delta = feats.activation(runner.x, ds) - before
                 self._step(runner, out, ds, c, REVERSE[j])
                 if out.episode_over:
-                    return self._end_probe(runner, out, ds, c, EPISODE_END)
+                    return EPISODE_END, moves
                 if delta > best_delta:
                     best, best_delta = j, delta
             if best < 0:
-                return self._end_probe(runner, out, ds, c, CONVERGED)
+                return CONVERGED, moves
             if out.tau >= cap:
-                return self._end_probe(runner, out, ds, c, HC_CAP)
+                return HC_CAP, moves
             self._step(runner, out, ds, c, best)
+            moves += 1
             if out.episode_over:
-                return self._end_probe(runner, out, ds, c, EPISODE_END)
+                return EPISODE_END, moves
 
     def _end_probe(
         self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, reason: str
@@ -211,15 +232,27 @@ class LearnedHillClimbing:
                 reason = EPISODE_END
                 break
         c.learned_climbs += 1
+        if cfg.finish == "probe" and reason != EPISODE_END:
+            # The paper's climb ends it, within the climb's own step cap; if it had to climb
+            # (or the cap came first), the learned climb stopped short of the peak.
+            moves = 0
+            if reason != HC_CAP:
+                reason, moves = self._probe_steps(runner, out, ds, c, cap - out.tau)
+            if reason != EPISODE_END:
+                self._judge(c, moves > 0 or reason == HC_CAP)
+            return runner.finish(out, reason)
         if reason != EPISODE_END and c.probe_peaks:
             peak = float(np.mean(c.probe_peaks))
-            c.recent = [
-                *c.recent[-(cfg.window - 1) :],
-                runner.features.activation(runner.x, ds) < peak - cfg.margin,
-            ]
-            if sum(c.recent) >= cfg.misses:
-                c.wait, c.recent = cfg.retry_after, []
+            self._judge(c, runner.features.activation(runner.x, ds) < peak - cfg.margin)
         return runner.finish(out, reason)
+
+    def _judge(self, c: Climber, missed: bool) -> None:
+        """Count a learned climb: ``misses`` of the last ``window`` missed, and ds goes back
+        to probe climbs for ``retry_after`` climbs."""
+        cfg = self.config
+        c.recent = [*c.recent[-(cfg.window - 1) :], missed]
+        if sum(c.recent) >= cfg.misses:
+            c.wait, c.recent = cfg.retry_after, []
 
     # ------------------------------------------------------------------ learning
     def _state(self, c: Climber, x: np.ndarray) -> int:

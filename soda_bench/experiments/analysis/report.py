@@ -164,6 +164,8 @@ def replay_episode(
         sarsa=cfg.sarsa,
         options=cfg.options,
         seed=run["run_seed"],
+        learned_hc=cfg.learned_hc,
+        bootstrap=cfg.bootstrap,
     )
     try:
         agent.load_state_dict(unpack_checkpoint(blob))

@@ -26,7 +26,9 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from ...agents.bootstrap import BootstrapConfig
 from ...agents.checks import check_int, check_layout, shown
+from ...agents.learned_hc import LearnedHCConfig
 from ...agents.options import OptionConfig
 from ...agents.sarsa import SarsaConfig
 from ...agents.soda import CONDITIONS
@@ -77,6 +79,9 @@ class ExperimentConfig:
     seed: int = 0  # GNG g has seed seed + g; run r of GNG g has seed 1000 * (seed + g) + r
     sarsa: SarsaConfig = field(default_factory=SarsaConfig)
     options: OptionConfig = field(default_factory=OptionConfig)
+    # The settings of the paper's future-work learners (A2, A1A0; docs/agent.md).
+    learned_hc: LearnedHCConfig = field(default_factory=LearnedHCConfig)
+    bootstrap: BootstrapConfig = field(default_factory=BootstrapConfig)
     checkpoint_every: int = 25  # episodes between checkpoints of an agent run
     workers: int = 0  # 0: one per CPU core
     backend: str = "local"
@@ -157,6 +162,14 @@ class ExperimentConfig:
             raise ConfigError(f"sarsa={shown(self.sarsa)} is not allowed; use a SarsaConfig")
         if not isinstance(self.options, OptionConfig):
             raise ConfigError(f"options={shown(self.options)} is not allowed; use an OptionConfig")
+        if not isinstance(self.learned_hc, LearnedHCConfig):
+            raise ConfigError(
+                f"learned_hc={shown(self.learned_hc)} is not allowed; use a LearnedHCConfig"
+            )
+        if not isinstance(self.bootstrap, BootstrapConfig):
+            raise ConfigError(
+                f"bootstrap={shown(self.bootstrap)} is not allowed; use a BootstrapConfig"
+            )
         conds = self.conditions
         if not isinstance(conds, (tuple, list)) or not conds:
             raise ConfigError(
@@ -301,7 +314,11 @@ class ExperimentConfig:
 UNHASHED_FIELDS = ("name", "workers", "backend", "video_frames", "checkpoint_every")
 # Fields added after stores were made: left out of the hash at their default, so that those
 # stores (whose configs lack them) keep their hash.
-DEFAULTS_UNHASHED = {"gng_restart_every": 0}
+DEFAULTS_UNHASHED = {
+    "gng_restart_every": 0,
+    "learned_hc": asdict(LearnedHCConfig()),
+    "bootstrap": asdict(BootstrapConfig()),
+}
 # Fields that decide which runs an experiment has, not what any run does.
 DESIGN_SIZE_FIELDS = ("n_gngs", "runs_per_gng")
 

@@ -137,6 +137,8 @@ def _agent_for(batch: Batch, cfg: ExperimentConfig) -> SodaAgent:
         sarsa=cfg.sarsa,
         options=cfg.options,
         seed=spec.run_seed,
+        learned_hc=cfg.learned_hc,
+        bootstrap=cfg.bootstrap,
     )
     if batch.checkpoint is not None:
         try:
