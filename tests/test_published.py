@@ -4,6 +4,7 @@ import gzip
 import json
 import shutil
 import sqlite3
+from pathlib import Path
 
 import pytest
 from experiment_helpers import rows, tiny
@@ -16,7 +17,7 @@ from soda_bench.experiments.records import published
 from soda_bench.experiments.records.check import check
 from soda_bench.experiments.records.published import export, file_stem, load, read_manifest
 from soda_bench.experiments.records.runs import DB_NAME
-from soda_bench.experiments.records.store import EPISODE_COLUMNS, Store
+from soda_bench.experiments.records.store import EPISODE_COLUMNS, Store, code_version
 from soda_bench.experiments.running.runner import reproduce
 
 
@@ -67,6 +68,11 @@ def test_round_trip_store_to_published_to_store(whole, cache, tmp_path):
     assert ca == cb and ga == gb  # final checkpoints and GNGs, byte for byte
     with Store(back / DB_NAME) as s:
         assert all(r["finished"] for r in s.runs())
+        # Each run names the code that finished it, through the manifest and back.
+        assert {r["code"] for r in s.runs()} == {code_version()}
+    assert {
+        r["code"] for r in json.loads((pub / "manifest.json").read_text())["runs"].values()
+    } == {code_version()}
     # Readers see the published directory as they see the store.
     assert final_scores(pub).keys() == final_scores(whole).keys()
     for agent, s in final_scores(whole).items():
@@ -338,3 +344,19 @@ def test_a_copy_of_a_published_directory_reads_the_same(whole, tmp_path):
     assert final_scores(moved)["A1"]["success"].tolist() == (
         final_scores(pub)["A1"]["success"].tolist()
     )
+
+
+def test_the_code_of_a_run_is_the_version_and_where_it_has_one_the_commit():
+    import re
+    import subprocess
+
+    import soda_bench
+
+    checkout = Path(soda_bench.__file__).resolve().parents[1]
+    head = subprocess.run(
+        ["git", "-C", str(checkout), "rev-parse", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    if head:  # the tests run from a checkout: its commit, and whether the package is edited
+        assert re.fullmatch(rf"{soda_bench.__version__}\+g{head[:12]}(\.dirty)?", code_version())
+    else:
+        assert code_version() == soda_bench.__version__

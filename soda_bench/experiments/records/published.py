@@ -433,6 +433,7 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
                 # record, for a run whose episodes do not tell it: SB3's and plugins').
                 "steps_spent": _steps_spent(r, rows),
                 "outcome": r.get("outcome"),
+                "code": r.get("code"),  # the code that finished it (store.code_version)
                 "successes": sum(int(x[9]) for x in rows),
                 "agent_seconds": round(sum(float(x[11]) for x in rows), 3),
                 "started": _iso(r["started"]),
@@ -633,7 +634,7 @@ def _insert_runs(
             )
         c.execute(
             "UPDATE runs SET episodes_done = ?, checkpoint = ?, started = ?, finished = ?,"
-            " steps_spent = ?, outcome = ? WHERE run_id = ?",
+            " steps_spent = ?, outcome = ?, code = ? WHERE run_id = ?",
             (
                 entry["episodes"],
                 ckpt,
@@ -641,6 +642,7 @@ def _insert_runs(
                 _epoch(entry.get("finished")) or 0.0,
                 entry.get("steps_spent"),
                 entry.get("outcome"),
+                entry.get("code"),
                 run_id,
             ),
         )
@@ -744,13 +746,13 @@ def import_runs(source: str | Path, store: Store, cfg: ExperimentConfig) -> list
                     rows,
                 )
                 state = pub.conn.execute(
-                    "SELECT episodes_done, checkpoint, started, finished, steps_spent, outcome"
-                    " FROM runs WHERE run_id = ?",
+                    "SELECT episodes_done, checkpoint, started, finished, steps_spent, outcome,"
+                    " code FROM runs WHERE run_id = ?",
                     (run_id,),
                 ).fetchone()
                 c.execute(
                     "UPDATE runs SET episodes_done = ?, checkpoint = ?, started = ?, finished = ?,"
-                    " steps_spent = ?, outcome = ? WHERE run_id = ?",
+                    " steps_spent = ?, outcome = ?, code = ? WHERE run_id = ?",
                     (*state, run_id),
                 )
                 imported.append(run_id)

@@ -13,6 +13,7 @@ pointing to ``soda-bench check``: a damaged store is the user's to repair, not a
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sqlite3
@@ -45,7 +46,8 @@ CREATE TABLE IF NOT EXISTS runs (
     started REAL,
     finished REAL,
     steps_spent INTEGER,
-    outcome TEXT
+    outcome TEXT,
+    code TEXT
 );
 CREATE TABLE IF NOT EXISTS episodes (
     run_id TEXT NOT NULL REFERENCES runs(run_id),
@@ -75,7 +77,33 @@ RESULTS_VERSION = 2
 
 # Columns of the runs table newer than its first stores (added to those when they are
 # written again): the primitive steps a run spent, and how it broke the protocol, if it did.
-NEW_RUN_COLUMNS = {"steps_spent": "INTEGER", "outcome": "TEXT"}
+NEW_RUN_COLUMNS = {"steps_spent": "INTEGER", "outcome": "TEXT", "code": "TEXT"}
+
+
+@functools.cache
+def code_version() -> str:
+    """The code that makes runs here: soda_bench's version, and where it runs from a git
+    checkout its commit (``0.1.0+g1a2b3c4d5e6f``, ``.dirty`` if the package's files differ
+    from it), so that a finished run names the code that finished it."""
+    import subprocess
+
+    package = Path(__file__).resolve().parents[2]  # soda_bench/
+    try:
+        top = subprocess.run(
+            ["git", "-C", str(package), "rev-parse", "--show-toplevel", "HEAD"],
+            capture_output=True, text=True, timeout=10, check=True,
+        ).stdout.split()  # fmt: skip
+        if len(top) != 2 or Path(top[0]).resolve() / "soda_bench" != package:
+            return __version__  # installed, not a checkout of its own
+        dirty = subprocess.run(
+            ["git", "-C", top[0], "status", "--porcelain", "--untracked-files=no", "--",
+             "soda_bench"],
+            capture_output=True, text=True, timeout=10, check=True,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return __version__
+    return f"{__version__}+g{top[1][:12]}{'.dirty' if dirty else ''}"
+
 
 LEARNED_EPISODE = "learned_a1_episode.json"  # artifact: the replayed learned A1 episode
 
@@ -320,8 +348,8 @@ class Store:
             )
             updated = c.execute(
                 "UPDATE runs SET episodes_done = ?, checkpoint = ?,"
-                " started = COALESCE(started, ?), finished = ?, steps_spent = ?, outcome = ?"
-                " WHERE run_id = ? AND episodes_done = ? AND finished IS NULL",
+                " started = COALESCE(started, ?), finished = ?, steps_spent = ?, outcome = ?,"
+                " code = ? WHERE run_id = ? AND episodes_done = ? AND finished IS NULL",
                 (
                     episodes_done,
                     checkpoint,
@@ -329,6 +357,7 @@ class Store:
                     time.time() if finished else None,
                     steps_spent,
                     outcome,
+                    code_version(),  # the code of its last batch: at the end, what finished it
                     run_id,
                     episodes_done - len(episodes),
                 ),
@@ -351,8 +380,8 @@ class Store:
         ]
 
     def runs(self) -> list[dict[str, Any]]:
-        """Every run's row (``steps_spent`` and ``outcome`` None where an older store lacks
-        them)."""
+        """Every run's row (``steps_spent``, ``outcome`` and ``code`` None where an older
+        store lacks them)."""
         new = [c for c in NEW_RUN_COLUMNS if c in self.run_columns()]
         cur = self.conn.execute(
             "SELECT run_id, condition, gng_seed, run_index, run_seed, episodes_target,"
