@@ -495,7 +495,7 @@ def test_a_step_after_the_goal_is_refused_by_episode_ends_and_by_the_env():
 
 @pytest.mark.parametrize("space", ["discrete", "continuous", "options"])
 def test_every_env_the_runner_hands_a_learner_refuses_steps_after_the_end(space, features):
-    from soda_bench.experiments.lineup.agent_env import make_env
+    from soda_bench.experiments.lineup.spaces import make_env
 
     env = make_env(space, layout="short", max_episode_steps=3, gng=features)
     env.reset(seed=0)

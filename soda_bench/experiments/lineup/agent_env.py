@@ -1,61 +1,22 @@
-"""The env a non-SODA agent learns on, and the one tally of its episodes.
+"""A non-SODA agent's run: its checks, and the one tally of its episodes.
 
-Every agent that is not SODA's own (the SB3 baselines, imported SB3 classes, plugin factories)
-learns on the maze env of its *space*:
-
-* ``discrete``: ``gymnasium.make(<layout's id>)``, the A0 actions, observation = the 180
-  ranges in metres;
-* ``continuous``: the same env with ``action_type="continuous"``;
-* ``options``: :class:`~soda_bench.wrappers.SodaOptionsEnv` over the discrete env and the run's
-  GNG (the A1 options, observation = GNG activations, ``info["tau"]`` primitive steps a step).
-
-Its episodes are counted by :class:`EpisodeTally` from each step's reward, info and end, so
-every agent counts primitive steps (τ per options step) and episode metrics the same way.
+A run's episodes are counted by :class:`EpisodeTally` from each step's reward, info and end
+on the env of the agent's space (:mod:`.spaces`), so every agent counts primitive steps (τ
+per options step) and episode metrics the same way.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ...agents.checks import check_int, check_layout
 from ...errors import ConfigError
-from .zoo import MAX_SB3_SEED, sb3_env_id
+from .registry import AgentEntry, bind
+from .zoo import MAX_SB3_SEED
 
-if TYPE_CHECKING:
-    from .registry import AgentEntry
-
-
-def make_env(
-    space: str,
-    *,
-    layout: str,
-    max_episode_steps: int,
-    gng: Any = None,
-    options: Any = None,
-    gamma: float = 1.0,
-    env_id: str | None = None,
-) -> Any:
-    """The Gymnasium env of ``space`` (see the module docstring); ``gng`` (a FeatureMap or
-    GNG file) and the control-law ``options`` are used by the options space only. ``env_id``:
-    the layout's (:func:`.zoo.sb3_env_id`, which a bound entry's factory has already)."""
-    import gymnasium as gym
-
-    from ...envs.gym_env import EpisodeEnds
-    from ...wrappers import SodaOptionsEnv
-
-    kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
-    if space == "continuous":
-        kwargs["action_type"] = "continuous"
-    # A step after an episode's end (truncation included) is refused: no learner's steps
-    # can be counted in an episode that is over.
-    env: gym.Env[Any, Any] = EpisodeEnds(gym.make(env_id or sb3_env_id(layout), **kwargs))
-    if space == "options":
-        if gng is None:
-            raise ConfigError("an agent on the options env needs a GNG (a file or FeatureMap)")
-        env = SodaOptionsEnv(env, gng, options=options, gamma=gamma)
-    return env
+REPORT_EVERY_S = 5.0  # how often a running one-batch run publishes its step count
 
 
 def check_run(
@@ -74,12 +35,11 @@ def check_run(
     ConfigError names a bad one, before anything is built. A bound entry (the runner's) is
     used as it is; a name, or an entry not yet bound, is bound here (:func:`.registry.bind`,
     with ``hyperparameters``)."""
-    if isinstance(agent, str) or agent.hyperparameters is None or hyperparameters is not None:
-        from .registry import bind  # the registry builds on this module: asked for here
-
-        entry = bind(agent, layout=layout, hyperparameters=hyperparameters)
-    else:
+    # (Its fields, not its property: a bound entry's run does not go back to the registry.)
+    if isinstance(agent, AgentEntry) and agent.hyperparameters is not None and not hyperparameters:
         entry = agent
+    else:
+        entry = bind(agent, layout=layout, hyperparameters=hyperparameters)
     if entry.kind != kind:
         what = {"sb3": "a stable-baselines3 agent", "plugin": "a plugin agent (a factory)"}
         raise ConfigError(f"agent {entry.name!r} is not {what.get(kind, kind)}")

@@ -5,7 +5,7 @@ A plugin is a factory, named by import path or entry point (:mod:`.registry`)::
     learner = make(env, *, seed, budget_steps, gng, **hyperparameters)
     learner.learn(callback)
 
-``env`` is the Gymnasium maze env of the agent's space (:func:`~.agent_env.make_env`), seeded
+``env`` is the Gymnasium maze env of the agent's space (:func:`~.spaces.make_env`), seeded
 with the run seed at its first reset; ``gng`` is the run's GNG as a
 :class:`~soda_bench.agents.features.FeatureMap` (its ``winner(scan_mm)`` is SODA's state);
 ``learn`` steps the env as it likes and returns once ``callback()`` returns False, which it
@@ -24,9 +24,8 @@ from typing import Any
 import gymnasium as gym
 
 from ...errors import BudgetSpent, ConfigError, EpisodeOver
-from .agent_env import EpisodeTally, TrainedRun, check_run
+from .agent_env import REPORT_EVERY_S, EpisodeTally, TrainedRun, check_run
 from .registry import PLUGIN_DOCS, AgentEntry
-from .sb3 import REPORT_EVERY_S
 
 
 class RunStopped(BaseException):

@@ -20,7 +20,7 @@ An imported object is a stable-baselines3 agent if it is a subclass of SB3's
     learner.learn(callback)  # step env; return once callback() returns False
 
 An imported name may end in ``@discrete`` (the default), ``@continuous`` or ``@options`` to
-choose the env it learns on (see :func:`~.agent_env.make_env`). Hyperparameters of imported
+choose the env it learns on (see :func:`~.spaces.make_env`). Hyperparameters of imported
 agents come from the experiment's ``hyperparams`` (``--hyperparams FILE``), else the class's or
 factory's defaults. Agents other than SODA's run as one batch: they train from their seed and
 their episodes are stored when they end, so they resume at run granularity.
@@ -51,7 +51,7 @@ from typing import Any
 from ...agents.checks import shown
 from ...agents.soda import LEARNERS
 from ...errors import ConfigError
-from .agent_env import make_env
+from .spaces import SPACES, make_env
 from .zoo import (
     SB3_AGENTS,
     check_schedules,
@@ -65,7 +65,6 @@ from .zoo import (
 from .zoo import check_hyperparams as check_shipped
 
 ENTRY_POINT_GROUP = "soda_bench.agents"
-SPACES = ("discrete", "continuous", "options")
 SODA_ALIASES = {
     "soda-a0": "A0",
     "soda-a1": "A1",
@@ -94,7 +93,7 @@ class AgentEntry:
     :func:`bind` completes an entry for a run: ``hyperparameters`` (None until then) are the
     keyword arguments its class or factory gets, checked, with ``lin_X`` schedules built (an
     SB3 entry's ``policy`` and ``n_envs`` among them, which :mod:`.sb3` takes out), and
-    ``make_env`` builds the env of its space (:func:`.agent_env.make_env`; None for SODA,
+    ``make_env`` builds the env of its space (:func:`.spaces.make_env`; None for SODA,
     whose runs the runner plays on its own env).
     """
 

@@ -16,11 +16,9 @@ from typing import Any
 
 from ...agents.checks import check_int
 from ...errors import ConfigError
-from .agent_env import EpisodeTally, TrainedRun, check_run
+from .agent_env import REPORT_EVERY_S, EpisodeTally, TrainedRun, check_run
 from .registry import AgentEntry, bind, resolve
 from .zoo import MAX_ENVS
-
-REPORT_EVERY_S = 5.0  # how often a running SB3 run publishes its step count
 
 
 def _callback_class() -> Any:
