@@ -74,7 +74,7 @@ def features():
 
 
 SMALL_HC = LearnedHCConfig(local_scans=60, trust_updates=20, learned_window=5, window=3, misses=2)
-SMALL_BOOT = BootstrapConfig(learned_window=5, demos=2, fallback_window=10)
+SMALL_BOOT = BootstrapConfig(learned_window=5, demos=2, fallback_window=10, shorten_every=3)
 
 
 def _agent(condition, features, *, seed=3, compiled=True, **kw):
@@ -112,6 +112,64 @@ def test_a1a0_plays_a1_then_hands_over_to_a0_on_the_demonstrated_route(features)
     best_a0 = min(steps for _, steps, _, success in eps if success)
     best_a1 = min(steps for _, steps, _, success in a1 if success)
     assert best_a0 <= best_a1  # the net route has no probes
+
+
+def test_cancelling_pairs_leave_the_route_ending_where_it_did():
+    from soda_bench.agents.bootstrap import cancelling_pairs
+
+    def end(route):  # a robot on an open plane: a step along its heading, quarter turns
+        x, y, h = 0, 0, 0
+        for a in route:
+            h = (h + (a == LEFT) - (a == RIGHT)) % 4
+            d = (a == FORWARD) - (a == BACKWARD)
+            x, y = x + d * (1, 0, -1, 0)[h], y + d * (0, 1, 0, -1)[h]
+        return x, y, h
+
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        route = rng.integers(4, size=rng.integers(2, 40)).tolist()
+        pairs = cancelling_pairs(route)
+        for i, j in pairs:
+            assert {route[i], route[j]} == {FORWARD, BACKWARD}
+            shorter = [a for t, a in enumerate(route) if t not in (i, j)]
+            assert end(shorter) == end(route), (route, i, j)
+        assert [j - i for i, j in pairs] == sorted(j - i for i, j in pairs)  # nearest first
+    assert cancelling_pairs([FORWARD, LEFT, BACKWARD]) == []  # another heading: not a pair
+    assert cancelling_pairs([FORWARD, LEFT, RIGHT, BACKWARD, FORWARD]) == [(3, 4), (0, 3)]
+
+
+def test_a1a0_tries_a_shorter_route_keeps_it_when_it_works_and_undoes_a_failed_try(features):
+    from dataclasses import replace
+
+    env = ScanEnv(MazeConfig(layout="short"), max_episode_steps=300)
+    cfg = replace(SMALL_BOOT, shorten_every=1)
+    agent = SodaAgent(env, features, condition="A1A0", seed=3, learned_hc=SMALL_HC, bootstrap=cfg)
+    boot = agent.bootstrap
+    for _ in range(60):
+        if boot.phase == A0:
+            break
+        agent.run_episode()
+    assert boot.phase == A0
+    route = list(boot.route)
+    # Teach a route with a detour (forward, back) in front: the next A0 episode tries it
+    # without the detour, reaches the goal, and keeps the shorter route.
+    detour = [FORWARD, BACKWARD, *route]
+    runner = agent.runner
+    runner.reset(seed=0)
+    scans = [runner.x]
+    for a in detour[:-1]:
+        runner.primitive(a)
+        scans.append(runner.x)
+    boot._teach(detour, scans)
+    assert boot.route_length == len(route) + 2
+    stats, _ = agent.run_episode()
+    assert stats.success and stats.steps <= len(route)
+    assert (boot.shortenings, boot.route_length) == (1, stats.steps)
+    # A try that does not reach the goal: the pair is not tried again, and what the rest of
+    # the episode learned is undone.
+    before = boot.a0.Q.copy()
+    stats, _ = boot._a0_episode(False, ((0, 1), route[:3]))
+    assert boot.tried == [(0, 1)] and np.array_equal(boot.a0.Q, before)
 
 
 @pytest.mark.parametrize("finish", ["none", "probe"])

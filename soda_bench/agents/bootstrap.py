@@ -26,7 +26,13 @@ bootstrapped from A1"):
   ε tries the deviations that can shorten it);
 * *fallback*: if A0 completes fewer than ``fallback_level`` of its last ``fallback_window``
   episodes, control goes back to A1 (its Q kept), which records new demonstrations once it
-  has learned again.
+  has learned again;
+* *shortening* (``shorten_every`` > 0): every ``shorten_every``-th A0 episode tries the route
+  without one cancelling pair (:func:`cancelling_pairs`: a forward step and a backward one at
+  the same heading, whose removal leaves the route's end where it was), played open loop; if
+  it reaches the goal without a collision it is the new route, taught as the first was, and
+  otherwise the pair is not tried again, the episode goes on under the A0 policy and the A0
+  values are restored to what they were before it.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..protocol import NUM_ACTIONS
+from ..protocol import BACKWARD, FORWARD, LEFT, NUM_ACTIONS, REVERSE, RIGHT
 from .checks import check_int, check_number
 from .features import FeatureMap
 from .rng import TieRng
@@ -60,10 +66,13 @@ class BootstrapConfig:
     deviation: float = 1.0
     fallback_window: int = 50
     fallback_level: float = 0.5
+    shorten_every: int = 0  # A0 episodes between tries of a shorter route (0: never)
 
     def __post_init__(self) -> None:
         for name in ("learned_window", "demos", "fallback_window"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
+        every = check_int("shorten_every", self.shorten_every, lo=0)
+        object.__setattr__(self, "shorten_every", every)
         for name in ("learned_level", "epsilon", "fallback_level"):
             v = check_number(
                 name, getattr(self, name), lo=0.0, hi=1.0, allowed="a number in [0, 1]"
@@ -96,6 +105,23 @@ def net_route(actions: list[int], scans: list[np.ndarray]) -> tuple[list[int], l
     return [a for a, _ in stack], [x for _, x in stack]
 
 
+def cancelling_pairs(actions: list[int]) -> list[tuple[int, int]]:
+    """The pairs (i, j), i < j, of a route's forward step and its nearest later backward step
+    (or the reverse) at the same heading (as many left as right turns between them): without
+    both the route ends where it did, its stretch between them one step over. Nearest pairs
+    first (the least change to the route)."""
+    turn = np.cumsum([0] + [int(a == LEFT) - int(a == RIGHT) for a in actions])
+    pairs = []
+    for i, a in enumerate(actions):
+        if a not in (FORWARD, BACKWARD):
+            continue
+        for j in range(i + 1, len(actions)):
+            if actions[j] == REVERSE[a] and turn[j] == turn[i]:
+                pairs.append((i, j))
+                break
+    return sorted(pairs, key=lambda p: (p[1] - p[0], p[0]))
+
+
 @dataclass
 class _Demo:
     actions: list[int] = field(default_factory=list)
@@ -117,6 +143,10 @@ class A0Bootstrap:
         self.fine: FeatureMap | None = None
         self.a0: SmdpSarsa | None = None
         self.route_length = 0
+        self.route: list[int] = []  # the taught route's actions
+        self.tried: list[tuple[int, int]] = []  # its cancelling pairs that failed
+        self.a0_episodes = 0  # A0 episodes since the route was taught
+        self.shortenings = 0  # shorter routes found
         self.handovers = 0  # times control passed to A0
         self.fallbacks = 0  # and back
 
@@ -124,7 +154,9 @@ class A0Bootstrap:
     def run_episode(self, *, record: bool = False) -> tuple[EpisodeStats, EpisodeTrace | None]:
         cfg = self.config
         if self.phase == A0:
-            stats, trace = self._a0_episode(record)
+            self.a0_episodes += 1
+            due = cfg.shorten_every and self.a0_episodes % cfg.shorten_every == 0
+            stats, trace = self._a0_episode(record, self._candidate() if due else None)
             self._judge(stats.success, cfg.fallback_window)
             if len(self.recent) >= cfg.fallback_window and (
                 sum(self.recent) < cfg.fallback_level * cfg.fallback_window
@@ -159,9 +191,14 @@ class A0Bootstrap:
     # ------------------------------------------------------------------ hand-over
     def _hand_over(self) -> None:
         """Net route, its states and A0 values from the demonstrations; control to A0."""
-        cfg = self.config
         routes = [net_route(d.actions, d.scans) for d in self.demos]
-        actions, scans = min(routes, key=lambda r: len(r[0]))
+        self._teach(*min(routes, key=lambda r: len(r[0])))
+        self.phase, self.recent, self.demos = A0, [], []
+        self.handovers += 1
+
+    def _teach(self, actions: list[int], scans: list[np.ndarray]) -> None:
+        """The A0 state and values of a route (see the module docstring)."""
+        cfg = self.config
         # The A0 state: the nearest point of the route (its scans are the prototypes). On the
         # route the winner is the route's own step, and off it the step nearest in scan.
         self.fine = FeatureMap(np.stack(scans), z=self.agent.features.z)
@@ -177,11 +214,20 @@ class A0Bootstrap:
         a0.Q[np.arange(length), actions] = to_go
         self.a0 = a0
         self.route_length = length
-        self.phase, self.recent, self.demos = A0, [], []
-        self.handovers += 1
+        self.route, self.tried, self.a0_episodes = list(actions), [], 0
 
-    def _a0_episode(self, record: bool) -> tuple[EpisodeStats, EpisodeTrace | None]:
-        """A0 over the fine GNG's winner: ε-greedy, learning by Sarsa(λ) every step."""
+    def _candidate(self) -> tuple[tuple[int, int], list[int]] | None:
+        """The route without its nearest cancelling pair not tried yet, and the pair."""
+        for i, j in cancelling_pairs(self.route):
+            if (i, j) not in self.tried:
+                return (i, j), [a for t, a in enumerate(self.route) if t not in (i, j)]
+        return None
+
+    def _a0_episode(
+        self, record: bool, trial: tuple[tuple[int, int], list[int]] | None = None
+    ) -> tuple[EpisodeStats, EpisodeTrace | None]:
+        """A0 over the fine GNG's winner: ε-greedy, learning by Sarsa(λ) every step; with a
+        ``trial`` (a pair and the route without it), that route first, open loop."""
         from .soda import EpisodeTrace
 
         agent, runner, a0, fine = self.agent, self.agent.runner, self.a0, self.fine
@@ -189,11 +235,35 @@ class A0Bootstrap:
         t0 = time.perf_counter()
         runner.reset(seed=agent.episode_seed(agent.episodes_done))
         trace = EpisodeTrace(path=[runner.pose]) if record else None
-        s = fine.winner(runner.x)
-        a: int | None = self._explore(a0.begin_episode(s))
         steps = collisions = 0
         ret = 0.0
         terminated = truncated = False
+        saved = None
+        if trial is not None:
+            pair, route = trial
+            scans = [runner.x]
+            for step in route:
+                res = runner.primitive(step)
+                steps += 1
+                ret += res.rho
+                collisions += res.collisions
+                terminated, truncated = res.terminated, res.truncated
+                scans.append(runner.x)
+                if trace is not None:
+                    trace.path += res.poses
+                    trace.actions += res.actions
+                if res.collisions or terminated or truncated:
+                    break
+            if terminated and not collisions:  # a shorter route: taught as the first was
+                self._teach(*net_route(route[:steps], scans))
+                self.shortenings += 1
+                return agent._finish_episode(
+                    t0, ret, steps, steps, collisions, terminated, truncated
+                ), trace
+            self.tried.append(pair)
+            saved = a0.Q.copy()  # what the rest of this episode learns is undone
+        s = fine.winner(runner.x)
+        a: int | None = None if terminated or truncated else self._explore(a0.begin_episode(s))
         while a is not None:
             res = runner.primitive(a)
             steps += 1
@@ -215,6 +285,8 @@ class A0Bootstrap:
                 choose=self._explore,
             )
             s = s_next
+        if saved is not None:
+            a0.Q[:] = saved
         return agent._finish_episode(
             t0, ret, steps, steps, collisions, terminated, truncated
         ), trace
@@ -231,6 +303,10 @@ class A0Bootstrap:
             "recent": self.recent,
             "rng": self.rng.get_state(),
             "route_length": self.route_length,
+            "route": self.route,
+            "tried": [list(p) for p in self.tried],
+            "a0_episodes": self.a0_episodes,
+            "shortenings": self.shortenings,
             "handovers": self.handovers,
             "fallbacks": self.fallbacks,
             "demo_actions": [d.actions for d in self.demos],
@@ -253,6 +329,11 @@ class A0Bootstrap:
         self.recent = [bool(v) for v in meta["recent"]]
         self.rng.set_state(meta["rng"])
         self.route_length = int(meta["route_length"])
+        # Checkpoints older than the shortening trials lack these (they never tried any).
+        self.route = [int(a) for a in meta.get("route", [])]
+        self.tried = [(int(i), int(j)) for i, j in meta.get("tried", [])]
+        self.a0_episodes = int(meta.get("a0_episodes", 0))
+        self.shortenings = int(meta.get("shortenings", 0))
         self.handovers = int(meta["handovers"])
         self.fallbacks = int(meta["fallbacks"])
         self.demos = [
