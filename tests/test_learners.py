@@ -165,11 +165,12 @@ def test_a1a0_tries_a_shorter_route_keeps_it_when_it_works_and_undoes_a_failed_t
     stats, _ = agent.run_episode()
     assert stats.success and stats.steps <= len(route)
     assert (boot.shortenings, boot.route_length) == (1, stats.steps)
-    # A try that does not reach the goal: the pair is not tried again, and what the rest of
-    # the episode learned is undone.
-    before = boot.a0.Q.copy()
-    stats, _ = boot._a0_episode(False, ((0, 1), route[:3]))
+    # A try that does not reach the goal: the pair is not tried again, the robot goes back to
+    # the route and along it to the goal, and what the rest of the episode learned is undone.
+    before, length = boot.a0.Q.copy(), boot.route_length
+    stats, _ = boot._a0_episode(False, ((0, 1), boot.route[:3]))
     assert boot.tried == [(0, 1)] and np.array_equal(boot.a0.Q, before)
+    assert stats.success and stats.steps <= 3 + 3 + length
 
 
 @pytest.mark.parametrize("finish", ["none", "probe"])

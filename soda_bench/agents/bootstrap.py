@@ -31,12 +31,14 @@ bootstrapped from A1"):
   without one cancelling pair (:func:`cancelling_pairs`: a forward step and a backward one at
   the same heading, whose removal leaves the route's end where it was), played open loop; if
   it reaches the goal without a collision it is the new route, taught as the first was, and
-  otherwise the pair is not tried again, the episode goes on under the A0 policy and the A0
-  values are restored to what they were before it.
+  otherwise the pair is not tried again, the robot goes back to the route where the try left
+  it (undoing the try's moves since: A0 moves are exactly reversible), the episode goes on
+  under the A0 policy, and the A0 values are restored to what they were before it.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -262,6 +264,27 @@ class A0Bootstrap:
                 ), trace
             self.tried.append(pair)
             saved = a0.Q.copy()  # what the rest of this episode learns is undone
+            # Back to the route where the try left it (step i; the try is the route until
+            # then): every move since undone, newest first (A0 moves are exactly reversible;
+            # a step that hit a wall did not move). The A0 policy goes on from there.
+            tried_steps = route[: len(scans) - 1]
+            moved = [not np.array_equal(b, c) for b, c in itertools.pairwise(scans)]
+            back = [
+                REVERSE[a]
+                for a, m in zip(tried_steps[pair[0] :], moved[pair[0] :], strict=True)
+                if m
+            ]
+            for undo in reversed(back):
+                if terminated or truncated:
+                    break
+                res = runner.primitive(undo)
+                steps += 1
+                ret += res.rho
+                collisions += res.collisions
+                terminated, truncated = res.terminated, res.truncated
+                if trace is not None:
+                    trace.path += res.poses
+                    trace.actions += res.actions
         s = fine.winner(runner.x)
         a: int | None = None if terminated or truncated else self._explore(a0.begin_episode(s))
         while a is not None:
