@@ -305,7 +305,7 @@ def cmd_ladder(args: argparse.Namespace) -> int:
             workers=args.workers,
             progress=not args.quiet,
         )
-    result = ladder_report(args.out, figure=args.figure)
+    result = ladder_report([args.out, *(args.also or [])], figure=args.figure)
     print(format_ladder_report(result))
     for p in result.get("figure", []):
         print(f"wrote {p}")
@@ -619,6 +619,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         metavar="FIELD=VALUE",
         help="override a field of every maze's experiment (e.g. gng_restart_every=1000)",
+    )
+    p.add_argument(
+        "--also",
+        action="append",
+        metavar="DIR",
+        help="another ladder directory whose runs join the report (other agents, the same "
+        "mazes and budget); repeatable",
     )
     p.add_argument("--report-only", action="store_true", help="only the report of what ran")
     p.add_argument("--quiet", action="store_true")

@@ -220,6 +220,26 @@ def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
     assert (tmp_path / "fig.png").is_file() and "| L2 | 15 | A1 | 1 | 2 |" in format_ladder_report(
         result
     )
+    # Another agent's runs of the same mazes, in a directory of their own, join the report;
+    # the same agent twice, or another budget, is refused.
+    other = tmp_path / "other"
+    run_ladder(
+        other, agents=("A1A0",), budget_steps=1500, runs=1, mazes=1, rungs=("L1",),
+        progress=False, gng_steps=3000, cache_dir=cache,
+    )  # fmt: skip
+    both = ladder_report([tmp_path, other])
+    assert [(r["rung"], r["agent"], r["runs"]) for r in both["rows"]] == [
+        ("L1", "A0", 2), ("L1", "A1", 2), ("L1", "A1A0", 1), ("L2", "A0", 2), ("L2", "A1", 2),
+    ]  # fmt: skip
+    with pytest.raises(ConfigError, match="agent 'A0' has runs of L1-random-s0-2x3-l0-c2 in both"):
+        ladder_report([tmp_path, tmp_path])
+    cheaper = tmp_path / "cheaper"
+    run_ladder(
+        cheaper, agents=("A1A0",), budget_steps=900, runs=1, mazes=1, rungs=("L1",),
+        progress=False, gng_steps=3000, cache_dir=cache,
+    )  # fmt: skip
+    with pytest.raises(ConfigError, match="budget of 900 primitive steps, the others 1,500"):
+        ladder_report([tmp_path, cheaper])
 
 
 def test_the_ladders_set_changes_every_mazes_experiment_but_not_what_the_ladder_sets():

@@ -8,10 +8,12 @@ A0 route from the exact lattice search (proven optimal, or bounded below).
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ... import atomic
+from ...errors import ConfigError
 
 
 def describe_ladder(
@@ -113,7 +115,6 @@ def ladder_config(
     """The experiment of one ladder maze: one GNG (its own walk in that maze), ``runs`` runs of
     each agent, every run held to ``budget_steps`` primitive steps; ``overrides`` (``--set``:
     ``gng_restart_every=1000``, ``sarsa.alpha=0.05``, ...) change any other field."""
-    from ...errors import ConfigError
     from ..design.config import PRESETS, with_overrides
 
     extra = dict(overrides or {})
@@ -181,12 +182,16 @@ def run_ladder(
 
 
 def ladder_report(
-    out: str | Path, *, figure: str | Path | None = None, seed: int = 0
+    out: str | Path | Sequence[str | Path],
+    *,
+    figure: str | Path | None = None,
+    seed: int = 0,
 ) -> dict[str, Any]:
-    """Per rung and agent, the runs of every maze measured under ``out``: the IQM of their
-    final success (each run's last 10% of episodes) with a 95% bootstrap interval (runs
-    resampled), the runs that learned, the route; and the figure of final success against the
-    rung's route length."""
+    """Per rung and agent, the runs of every maze measured under ``out`` (a ladder's
+    directory, or several: e.g. SODA's in one and a baseline's in another, the same mazes and
+    budget): the IQM of their final success (each run's last 10% of episodes) with a 95%
+    bootstrap interval (runs resampled), the runs that learned, the route; and the figure of
+    final success against the rung's route length. The report's JSON goes to the first."""
     import numpy as np
 
     from ...envs.generate import describe_maze
@@ -196,19 +201,36 @@ def ladder_report(
     from ..analysis.stats import bootstrap_ci, iqm
     from ..records.results import open_results
 
-    out = Path(out)
+    outs = [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
+    if not outs:
+        raise ConfigError("the ladder's report needs at least one ladder directory")
     by_rung: dict[str, dict[str, Any]] = {}
-    for d in sorted(p for p in out.iterdir() if (p / "results.sqlite").is_file()):
+    seen: dict[tuple[str, str], Path] = {}  # (maze, agent) -> the directory of its runs
+    dirs = [p for o in outs for p in sorted(o.iterdir()) if (p / "results.sqlite").is_file()]
+    for d in dirs:
         rung = d.name.split("-", 1)[0]
         store, cfg = open_results(d)
         with store:
             series = {a: _run_series(store, a) for a in cfg.conditions}
         scores = final_scores(d)
         r = by_rung.setdefault(rung, {"mazes": [], "routes": [], "agents": {}})
-        r["mazes"].append(cfg.layout)
-        r["routes"].append(describe_maze(cfg_layout(cfg))["path_cells"])
+        if r.get("budget_steps", cfg.budget_steps) != cfg.budget_steps:
+            raise ConfigError(
+                f"ladder runs of {rung} under {str(d)!r} have a budget of {cfg.budget_steps:,} "
+                f"primitive steps, the others {r['budget_steps']:,}; a rung's agents are "
+                "compared on one budget"
+            )
+        if cfg.layout not in r["mazes"]:
+            r["mazes"].append(cfg.layout)
+            r["routes"].append(describe_maze(cfg_layout(cfg))["path_cells"])
         r["budget_steps"] = cfg.budget_steps
         for agent, s in scores.items():
+            if (cfg.layout, agent) in seen:
+                raise ConfigError(
+                    f"agent {agent!r} has runs of {d.name} in both "
+                    f"{str(seen[cfg.layout, agent])!r} and {str(d)!r}; give each once"
+                )
+            seen[cfg.layout, agent] = d
             a = r["agents"].setdefault(agent, {"success": [], "learned": 0, "runs": 0})
             a["success"] += s["success"].tolist()
             a["runs"] += len(s["success"])
@@ -236,7 +258,7 @@ def ladder_report(
     result: dict[str, Any] = {"rows": rows}
     if figure is not None and rows:
         result["figure"] = [str(p) for p in _ladder_figure(rows, Path(figure))]
-    atomic.write_text(out / "ladder_report.json", json.dumps(result, indent=1))
+    atomic.write_text(outs[0] / "ladder_report.json", json.dumps(result, indent=1))
     return result
 
 
