@@ -241,19 +241,26 @@ class A0Bootstrap:
         ret = 0.0
         terminated = truncated = False
         saved = None
+
+        def step(a: int) -> Any:
+            """One primitive step, counted (and recorded)."""
+            nonlocal steps, ret, collisions, terminated, truncated
+            res = runner.primitive(a)
+            steps += 1
+            ret += res.rho
+            collisions += res.collisions
+            terminated, truncated = res.terminated, res.truncated
+            if trace is not None:
+                trace.path += res.poses
+                trace.actions += res.actions
+            return res
+
         if trial is not None:
             pair, route = trial
             scans = [runner.x]
-            for step in route:
-                res = runner.primitive(step)
-                steps += 1
-                ret += res.rho
-                collisions += res.collisions
-                terminated, truncated = res.terminated, res.truncated
+            for move in route:
+                res = step(move)
                 scans.append(runner.x)
-                if trace is not None:
-                    trace.path += res.poses
-                    trace.actions += res.actions
                 if res.collisions or terminated or truncated:
                     break
             if terminated and not collisions:  # a shorter route: taught as the first was
@@ -277,25 +284,11 @@ class A0Bootstrap:
             for undo in reversed(back):
                 if terminated or truncated:
                     break
-                res = runner.primitive(undo)
-                steps += 1
-                ret += res.rho
-                collisions += res.collisions
-                terminated, truncated = res.terminated, res.truncated
-                if trace is not None:
-                    trace.path += res.poses
-                    trace.actions += res.actions
+                step(undo)
         s = fine.winner(runner.x)
         a: int | None = None if terminated or truncated else self._explore(a0.begin_episode(s))
         while a is not None:
-            res = runner.primitive(a)
-            steps += 1
-            ret += res.rho
-            collisions += res.collisions
-            terminated, truncated = res.terminated, res.truncated
-            if trace is not None:
-                trace.path += res.poses
-                trace.actions += res.actions
+            res = step(a)
             s_next = fine.winner(runner.x)
             a = a0.update(
                 s,
