@@ -10,16 +10,13 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from ... import atomic
-from ...agents.features import FeatureMap
-from ...agents.soda import LEARNERS, SodaAgent
-from ...envs.config import MazeConfig
+from ...agents.soda import LEARNERS
 from ...envs.layouts import load_layout
-from ...envs.scan_env import ScanEnv
 from ...errors import StoreError
 from ..design.config import ExperimentConfig
 from ..records.accounting import FINISHED_ONLY, summarise
 from ..records.results import open_results
-from ..records.runs import gng_prototypes, unpack_checkpoint
+from ..records.runs import gng_prototypes, restored_agent
 from ..records.store import Store, learned_episode_artifact
 from . import figures
 
@@ -151,30 +148,20 @@ def replay_episode(
 ) -> dict[str, Any] | None:
     """The next episode of SODA run ``run`` (a row of ``store.runs()``) from its final
     checkpoint, recorded: its decisions (states, poses, where each began) and primitive path;
-    None if it made no decision."""
+    None if it took no step."""
     blob = store.conn.execute(
         "SELECT checkpoint FROM runs WHERE run_id = ?", (run["run_id"],)
     ).fetchone()[0]
-    gng = _gng_prototypes(store, run["gng_seed"])
-    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
-    agent = SodaAgent(
-        env,
-        FeatureMap(gng),
+    agent = restored_agent(
+        cfg,
+        run_id=run["run_id"],
         condition=run["condition"],
-        sarsa=cfg.sarsa,
-        options=cfg.options,
         seed=run["run_seed"],
-        learned_hc=cfg.learned_hc,
-        bootstrap=cfg.bootstrap,
+        prototypes=_gng_prototypes(store, run["gng_seed"]),
+        checkpoint=blob if blob is not None else b"",  # a played run has one: none is damage
+        where=store.path,
+        results=str(store.path.parent),
     )
-    try:
-        agent.load_state_dict(unpack_checkpoint(blob))
-    except Exception as err:
-        raise StoreError(
-            store.path,
-            f"the checkpoint of run {run['run_id']} is damaged ({err}); `soda-bench check "
-            f"--results {store.path.parent} --repair` resets the run so that it is redone",
-        ) from None
     stats, trace = agent.run_episode(record=True)
     assert trace is not None  # record=True: the episode's trace
     if not trace.actions:

@@ -158,18 +158,18 @@ class ExperimentConfig:
             v = getattr(self, name)
             if not isinstance(v, str) or v not in allowed:
                 raise ConfigError(f"{name}={shown(v)} is not allowed; use one of {allowed}")
-        if not isinstance(self.sarsa, SarsaConfig):
-            raise ConfigError(f"sarsa={shown(self.sarsa)} is not allowed; use a SarsaConfig")
-        if not isinstance(self.options, OptionConfig):
-            raise ConfigError(f"options={shown(self.options)} is not allowed; use an OptionConfig")
-        if not isinstance(self.learned_hc, LearnedHCConfig):
-            raise ConfigError(
-                f"learned_hc={shown(self.learned_hc)} is not allowed; use a LearnedHCConfig"
-            )
-        if not isinstance(self.bootstrap, BootstrapConfig):
-            raise ConfigError(
-                f"bootstrap={shown(self.bootstrap)} is not allowed; use a BootstrapConfig"
-            )
+        for name, kind in (
+            ("sarsa", SarsaConfig),
+            ("options", OptionConfig),
+            ("learned_hc", LearnedHCConfig),
+            ("bootstrap", BootstrapConfig),
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, kind):
+                article = "an" if kind.__name__[0] in "AEIOU" else "a"
+                raise ConfigError(
+                    f"{name}={shown(value)} is not allowed; use {article} {kind.__name__}"
+                )
         conds = self.conditions
         if not isinstance(conds, (tuple, list)) or not conds:
             raise ConfigError(

@@ -86,7 +86,7 @@ def build_model(
     name = entry.name
     torch.set_num_threads(1)  # as fast as two threads here, and runs side by side instead
     model_class = entry.target
-    params = copy.deepcopy(dict(entry.hyperparameters or {}))  # SB3 may change its kwargs
+    params = copy.deepcopy(dict(entry.hyperparameters))  # SB3 may change its kwargs
     policy = params.pop("policy", "MlpPolicy")
     n_envs = check_int(
         "n_envs", params.pop("n_envs", 1), lo=1, hi=MAX_ENVS, what=f" (the {name} hyperparameters)"

@@ -123,32 +123,57 @@ _AGENTS: OrderedDict[str, tuple[SodaAgent, bytes]] = OrderedDict()
 _KEEP_AGENTS = 4
 
 
+def restored_agent(
+    cfg: ExperimentConfig,
+    *,
+    run_id: str,
+    condition: str,
+    seed: int,
+    prototypes: np.ndarray,
+    checkpoint: bytes | None,
+    where: str | Path = DB_NAME,
+    results: str = "DIR",
+) -> SodaAgent:
+    """The SODA learner of run ``run_id`` of ``cfg`` on its GNG ``prototypes``, from
+    ``checkpoint`` where there is one. A damaged checkpoint is a StoreError at ``where`` that
+    names the run and its repair (``soda-bench check --results RESULTS --repair``)."""
+    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
+    agent = SodaAgent(
+        env,
+        FeatureMap(prototypes),
+        condition=cast(Condition, condition),  # a SODA run's: one of LEARNERS
+        sarsa=cfg.sarsa,
+        options=cfg.options,
+        seed=seed,
+        learned_hc=cfg.learned_hc,
+        bootstrap=cfg.bootstrap,
+    )
+    if checkpoint is not None:
+        try:
+            agent.load_state_dict(unpack_checkpoint(checkpoint))
+        except Exception as err:  # a damaged store: say which run, and how to recover
+            raise StoreError(
+                where,
+                f"the checkpoint of run {run_id} is damaged ({err}); `soda-bench check "
+                f"--results {results} --repair` resets the run so that it is redone",
+            ) from None
+    return agent
+
+
 def _agent_for(batch: Batch, cfg: ExperimentConfig) -> SodaAgent:
     spec = batch.spec
     kept = _AGENTS.pop(spec.run_id, None)
     if kept is not None and batch.checkpoint is not None and kept[1] == batch.checkpoint:
         _AGENTS[spec.run_id] = kept
         return kept[0]
-    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
-    agent = SodaAgent(
-        env,
-        FeatureMap(batch.prototypes),
-        condition=cast(Condition, spec.condition),  # a SODA run's: one of LEARNERS
-        sarsa=cfg.sarsa,
-        options=cfg.options,
+    agent = restored_agent(
+        cfg,
+        run_id=spec.run_id,
+        condition=spec.condition,
         seed=spec.run_seed,
-        learned_hc=cfg.learned_hc,
-        bootstrap=cfg.bootstrap,
+        prototypes=batch.prototypes,
+        checkpoint=batch.checkpoint,
     )
-    if batch.checkpoint is not None:
-        try:
-            agent.load_state_dict(unpack_checkpoint(batch.checkpoint))
-        except Exception as err:  # a damaged store: say which run, and how to recover
-            raise StoreError(
-                DB_NAME,
-                f"the checkpoint of run {spec.run_id} is damaged ({err}); "
-                "`soda-bench check --results DIR --repair` resets the run so that it is redone",
-            ) from None
     if agent.episodes_done != batch.episodes_done:
         raise StoreError(
             DB_NAME,
