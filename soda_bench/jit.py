@@ -32,6 +32,7 @@ COMPILED_SOURCES = (
     "world.py",
     "measure/verify.py",
     "agents/fast.py",
+    "agents/fast_climb.py",
     "agents/features.py",
     "agents/gng.py",
     "agents/rng.py",

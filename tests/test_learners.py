@@ -195,13 +195,57 @@ def test_a_learned_climb_finished_by_the_papers_climb_ends_where_a_probe_climb_w
         lambda self, *a: ends.append(real(self, *a).reason) or a[1],
     )
     cfg = replace(SMALL_HC, finish=finish, learned_level=0.0)  # learned climbs from episode 5
-    agent = SodaAgent(env, features, condition="A2", seed=3, learned_hc=cfg)
+    # The reference path (the compiled one is held to it below).
+    agent = SodaAgent(env, features, condition="A2", seed=3, learned_hc=cfg, compiled=False)
     _episodes(agent, 30)
     assert len(ends) >= 20, agent.climbing.summary()
     if finish == "probe":  # every climb ends as the paper's: converged (or cut off)
         assert set(ends) <= {learned_hc.CONVERGED, learned_hc.HC_CAP, learned_hc.EPISODE_END}
     else:  # where the learned policy quits
         assert learned_hc.LEARNED_QUIT in ends
+
+
+@pytest.fixture(scope="module")
+def corridor_features():
+    from soda_bench.agents.gng import gng_config
+    from soda_bench.agents.walk import train_gng
+
+    env = ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600)
+    return FeatureMap(train_gng(env, gng_config("calibrated"), steps=6000, seed=0).W)
+
+
+@pytest.mark.parametrize(("finish", "epsilon"), [("none", 0.0), ("probe", 0.0), ("none", 0.05)])
+def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for_climber(
+    corridor_features, finish, epsilon
+):
+    from dataclasses import replace
+
+    # Learned climbs from episode 5 on the corridor, where episodes climb often.
+    cfg = replace(SMALL_HC, finish=finish, epsilon=epsilon, learned_level=0.0)
+    fast, ref = (
+        SodaAgent(
+            ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600),
+            corridor_features,
+            condition="A2",
+            seed=3,
+            compiled=compiled,
+            learned_hc=cfg,
+        )
+        for compiled in (True, False)
+    )
+    for block in range(3):
+        assert _episodes(fast, 10) == _episodes(ref, 10)
+        # Every climber (local GNG, Q, counts, scans, rings) and both RNG streams, byte for byte.
+        assert runs.pack_checkpoint(fast) == runs.pack_checkpoint(ref)
+        if block == 1:  # a recorded episode runs the reference on both: the climbers go across
+            assert _episodes_recorded(fast) == _episodes_recorded(ref)
+    summary = fast.climbing.summary()
+    assert summary["frozen"] >= 3 and summary["learned_climbs"] >= 20, summary
+
+
+def _episodes_recorded(agent):
+    s, trace = agent.run_episode(record=True)
+    return (s.return_, s.steps, s.decisions, s.success, trace.actions)
 
 
 def test_learned_climbs_refuse_an_unknown_finish():

@@ -48,6 +48,7 @@ from .rng import TieRng
 QUIT = NUM_ACTIONS  # the fifth action of a local climb
 LEARNED_QUIT = "learned_quit"  # why a learned climb ended: it chose quit
 FINISHES = ("none", "probe")
+PROBE_PEAKS = 20  # the probe climbs' last peaks that a learned climb is judged against
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,17 @@ class LearnedHCConfig:
             object.__setattr__(self, name, v)
         g = check_number("gain", self.gain, lo=0.0, allowed="a finite number >= 0")
         object.__setattr__(self, "gain", g)
+
+
+def new_local_gng(config: LearnedHCConfig, initial: np.ndarray) -> EquilibriumGNG:
+    """A distinctive state's local GNG before its training: the paper's literal constants,
+    with λ such that the training's ``local_scans`` x ``local_passes`` inputs grow it to
+    ``local_units``; ``initial`` its two first units."""
+    inputs = config.local_scans * config.local_passes
+    lam = max(1, inputs // (config.local_units - 2))
+    local = EquilibriumGNG(gng_config("literal", lam=lam, error_threshold=0.0), initial)
+    local.reserve(config.local_units + 1)
+    return local
 
 
 @dataclass
@@ -206,7 +218,8 @@ class LearnedHillClimbing:
     ) -> OptionResult:
         c.probe_climbs += 1
         if reason == CONVERGED:
-            c.probe_peaks = [*c.probe_peaks[-19:], runner.features.activation(runner.x, ds)]
+            peak = runner.features.activation(runner.x, ds)
+            c.probe_peaks = [*c.probe_peaks[-(PROBE_PEAKS - 1) :], peak]
         return runner.finish(out, reason)
 
     def _learned(
@@ -304,12 +317,7 @@ class LearnedHillClimbing:
         cfg = self.config
         xs = np.stack(c.scans)
         order = np.concatenate([np.arange(len(xs))] * cfg.local_passes)
-        inputs = len(order)
-        lam = max(1, inputs // (cfg.local_units - 2))
-        local = EquilibriumGNG(
-            gng_config("literal", lam=lam, error_threshold=0.0), xs[[0, len(xs) // 2]]
-        )
-        local.reserve(cfg.local_units + 1)
+        local = new_local_gng(cfg, xs[[0, len(xs) // 2]])
         local.fit(xs[order])
         c.local = FeatureMap(np.array(local.W), z=self.features.z)
         c.Q = np.zeros((c.local.n_units, NUM_ACTIONS))

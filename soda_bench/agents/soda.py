@@ -13,6 +13,7 @@ from ..protocol import NUM_ACTIONS
 from .bootstrap import A0Bootstrap, BootstrapConfig
 from .checks import check_bool, check_int, shown
 from .fast import CompiledLoops
+from .fast_climb import ClimbArrays
 from .features import FeatureMap
 from .interface import AgentEnv, CompiledEnv
 from .learned_hc import LearnedHCConfig, LearnedHillClimbing
@@ -110,10 +111,13 @@ class SodaAgent:
         self.compiled = compiled
         self.env = env
         self._loops: CompiledLoops | None = None
-        # A2's climbs: learned per distinctive state (its own tie-breaking stream).
-        self.climbing: LearnedHillClimbing | None = None
+        # A2's climbs: learned per distinctive state (its own tie-breaking stream); while the
+        # compiled episodes run, their climbers live in _climb_arrays (see `climbing`).
+        self._climbing: LearnedHillClimbing | None = None
+        self._climb_arrays: ClimbArrays | None = None
+        self._a2_warm = False
         if condition == "A2":
-            self.climbing = LearnedHillClimbing(
+            self._climbing = LearnedHillClimbing(
                 features, learned_hc, rng=TieRng(None if seed is None else [seed, 2])
             )
         self.bootstrap: A0Bootstrap | None = None
@@ -125,6 +129,17 @@ class SodaAgent:
     @property
     def Q(self) -> np.ndarray:
         return self.learner.Q
+
+    @property
+    def climbing(self) -> LearnedHillClimbing | None:
+        """A2's learned climbs, up to date (None for the other learners). The compiled
+        episodes keep the climbers as arrays; reading them here brings them back as the
+        reference's objects, which the caller may change, so the arrays are rebuilt from them
+        before the next compiled episode."""
+        if self._climb_arrays is not None:
+            self._climb_arrays.store()
+            self._climb_arrays = None
+        return self._climbing
 
     def episode_seed(self, episode: int) -> int | None:
         """The env seed of an episode: a function of (seed, episode) alone, so that a run
@@ -143,7 +158,9 @@ class SodaAgent:
             "episodes_done": self.episodes_done,
             "steps_done": self.steps_done,
         }
-        part = self.climbing or self.bootstrap
+        if self._climb_arrays is not None:  # reading them changes nothing: the arrays stay
+            self._climb_arrays.store()
+        part = self._climbing or self.bootstrap
         if part is not None:
             state["extra"] = part.state_dict()
         return state
@@ -205,7 +222,7 @@ class SodaAgent:
         """One episode of ``condition``'s options: compiled where it can be (A0, A1 on an env
         with a kernel), else the Python reference."""
         kernel = getattr(self.env, "kernel", None)
-        fast = condition in CONDITIONS and self.compiled and not record
+        fast = condition in (*CONDITIONS, "A2") and self.compiled and not record
         if fast and kernel is not None and kernel() is not None:
             return self._run_episode_compiled(condition), None
         return self._run_episode_python(condition, record)
@@ -227,6 +244,7 @@ class SodaAgent:
                 gamma=runner.gamma,
             )
             loops.warm_up()  # compiles (or loads) the loops before an episode's clock starts
+        climbs = self._a2_arrays(loops) if condition == "A2" else None
         t0 = time.perf_counter()
         s = runner.reset(seed=self.episode_seed(self.episodes_done))
         loops.load_scan()
@@ -241,9 +259,14 @@ class SodaAgent:
             terminated, truncated = res.terminated, res.truncated
             s = res.winner
         if not (terminated or truncated):
-            n, ret, decisions, hits, terminated, truncated = loops.episode(
-                condition, learner, s, env_steps, max_steps, ret
-            )
+            if climbs is not None:
+                n, ret, decisions, hits, terminated, truncated = climbs.episode(
+                    loops, learner, s, env_steps, max_steps, ret
+                )
+            else:
+                n, ret, decisions, hits, terminated, truncated = loops.episode(
+                    condition, learner, s, env_steps, max_steps, ret
+                )
             env_steps += n
             steps += n
             collisions += hits
@@ -251,6 +274,18 @@ class SodaAgent:
         runner.x = loops.x.copy()
         runner.pose = getattr(env, "pose", None)
         return self._finish_episode(t0, ret, steps, decisions, collisions, terminated, truncated)
+
+    def _a2_arrays(self, loops: CompiledLoops) -> ClimbArrays:
+        """The climbers as the compiled A2 episode takes them (built from the reference's when
+        they were read or changed there; compiled on first use, before any episode's clock)."""
+        if self._climb_arrays is None:
+            assert self._climbing is not None  # an A2 agent has its climbs
+            dim, n = self.features.Wt.shape
+            self._climb_arrays = ClimbArrays(self._climbing, n, dim)
+            if not self._a2_warm:
+                self._climb_arrays.warm_up(loops)
+                self._a2_warm = True
+        return self._climb_arrays
 
     def _finish_episode(
         self,
@@ -274,8 +309,8 @@ class SodaAgent:
         )
         self.episodes_done += 1
         self.steps_done += steps
-        if self.climbing is not None:
-            self.climbing.episode_ended(stats.success)
+        if self._climbing is not None:  # its episode count and rate, never in the arrays
+            self._climbing.episode_ended(stats.success)
         return stats
 
     def _run_episode_python(

@@ -12,9 +12,10 @@ Sections (``soda-bench bench [SECTION ...]``):
 * ``vector``: the native vector env per robot-step for several N, returning the same arrays
   every step (``copy=False``: what a learner that copies into its own buffer needs) and new
   ones (the default, whose allocations dominate at N = 1).
-* ``agent``: a primitive step of A0 and A1 runs all-in (fresh learners over real episodes,
-  learning included), compiled and, for scale, the Python reference; GNG training per walk
-  step.
+* ``agent``: a primitive step of A0, A1 and A2 runs all-in (fresh learners over real
+  episodes, learning included: a fresh A2 climbs the paper's way, learning from every step and
+  training its local GNGs), compiled and, for scale, the Python reference; GNG training per
+  walk step.
 * ``compile``: first-call compile time in a process with an empty numba cache, and in a second
   process that reuses it.
 * ``runner`` (only when named): a small experiment through the whole runner on the local pool
@@ -349,7 +350,7 @@ def bench(
             "us_per_step": stats["us_per_step"],
         }
         features = FeatureMap(network.W)
-        conditions: tuple[Condition, ...] = ("A0", "A1")
+        conditions: tuple[Condition, ...] = ("A0", "A1", "A2")
         for condition in conditions:
             variants[f"{condition} primitive step all-in (compiled)"] = _agent_runner(
                 features, condition, agent_steps, seed, compiled=True

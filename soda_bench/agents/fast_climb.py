@@ -1,0 +1,513 @@
+"""A2's learned climbs (:mod:`soda_bench.agents.learned_hc`) in compiled code: a whole A2
+episode (its options: trajectory-following, then ds's climb, probe or learned, each step a
+Q-learning sample or a training scan of ds's local GNG, the local GNG's training when ds has
+its scans; the SMDP Sarsa updates between options) in one call.
+
+It is :class:`~soda_bench.agents.learned_hc.LearnedHillClimbing` written again over arrays,
+step for step and draw for draw, on the buffers and the pose cache of
+:class:`~soda_bench.agents.fast.CompiledLoops`; a test holds it to the reference's episodes
+and checkpoints. :class:`ClimbArrays` holds every distinctive state's climber as rows of
+arrays (``ds`` = the global unit) and converts to and from the reference's ``Climber``
+objects, which stay the form of a checkpoint.
+
+Where the reference reads the scan (a climb step's local state or training scan), the
+compiled climb casts it when the pose cache left it behind: a climb needs the scan itself,
+not only the distances the cache keeps.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba
+import numpy as np
+
+from .. import world as kw
+from ..protocol import NUM_ACTIONS
+from .fast import (
+    _CONVERGED,
+    _EPISODE_END,
+    _HC_CAP,
+    COLLISIONS,
+    DECISIONS,
+    ENV_STEPS,
+    LAST_TAU,
+    N_COUNTERS,
+    REASON,
+    TAU,
+    TERMINATED,
+    TF_REASON,
+    TRUNCATED,
+    WINNER,
+    CompiledLoops,
+    _finish,
+    _over,
+    _pose_step,
+    _sync_scan,
+    greedy,
+    sarsa_update,
+    trajectory_follow,
+)
+from .features import FeatureMap, activation_of, argmin, sq_distances
+from .gng import C_UNITS, GNGArrays, gng_step, pairwise_sum
+from .interface import MM_PER_M
+from .learned_hc import PROBE_PEAKS, Climber, LearnedHillClimbing, new_local_gng
+from .rng import draw_index, draw_unit
+
+_jit = numba.njit(cache=True, nogil=True)
+_REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
+_LEARNED_QUIT = 7  # fast.REASONS has 7 codes; a learned climb that chose quit is the 8th
+_QUIT = NUM_ACTIONS
+
+# Columns of ClimbArrays.ints: one row per distinctive state.
+(ORDER, UPDATES, WAIT, LEARNED, PROBES, SCANS, UNITS, PEAKS, RECENT) = range(9)
+N_INTS = 9
+# ClimbArrays.fpar and .ipar
+F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
+(I_TRUST, I_WINDOW, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED,
+ I_CREATED) = range(9)  # fmt: skip
+
+
+@_jit
+def _local_winner(hc, ds, x) -> int:
+    """The local GNG's winner of scan ``x`` (ds is frozen): FeatureMap.winner."""
+    ints, lWt, ld = hc[0], hc[5], hc[10]
+    n = ints[ds, UNITS]
+    out = ld[:n]
+    sq_distances(lWt[ds, :, :n], x, out)
+    return argmin(out)
+
+
+@_jit
+def _freeze(hc, ds) -> None:
+    """LearnedHillClimbing._freeze: ds's local GNG trained on its scans, then fixed."""
+    ints, Q, N, lWt, scans, ipar, tmpl = hc[0], hc[3], hc[4], hc[5], hc[6], hc[8], hc[9]
+    n, passes = ipar[I_LOCAL_SCANS], ipar[I_PASSES]
+    dim = scans.shape[2]
+    cap = tmpl.E.shape[0]
+    W = np.zeros((cap, dim))
+    WT = np.zeros((dim, cap))
+    xrow = np.empty(dim)
+    for k in range(2):  # EquilibriumGNG's two initial units: scans 0 and n // 2
+        row = 0 if k == 0 else n // 2
+        for j in range(dim):
+            v = np.float64(scans[ds, row, j]) * MM_PER_M
+            W[k, j] = v
+            WT[j, k] = v
+    counters = np.zeros(4, dtype=np.int64)
+    counters[C_UNITS] = 2
+    net = GNGArrays(
+        W,
+        WT,
+        np.zeros(cap),
+        np.full((cap, cap), -1, dtype=np.int64),
+        counters,
+        tmpl.fparams,
+        tmpl.iparams,
+        tmpl.plan,
+        tmpl.dist,
+        tmpl.acc,
+        tmpl.stack,
+        tmpl.nbrs,
+    )
+    for _ in range(passes):
+        for i in range(n):
+            for j in range(dim):
+                xrow[j] = np.float64(scans[ds, i, j]) * MM_PER_M
+            gng_step(net, xrow)
+    units = counters[C_UNITS]
+    for u in range(units):
+        for j in range(dim):
+            lWt[ds, j, u] = W[u, j]
+    ints[ds, UNITS] = units
+    ints[ds, SCANS] = 0
+    Q[ds, :, :] = 0.0
+    N[ds, :, :] = 0
+
+
+@_jit
+def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
+    """LearnedHillClimbing._step: one primitive step of a climb from ds (OptionRunner.act),
+    learned from; returns whether it collided."""
+    ints, Q, N, scans, fpar, ipar = hc[0], hc[3], hc[4], hc[6], hc[7], hc[8]
+    _sync_scan(robot, x, fresh)  # the scan before the step: its local state, or a scan to keep
+    f0 = activation_of(d, ds, half_z)
+    frozen = ints[ds, UNITS] > 0
+    s0 = _local_winner(hc, ds, x) if frozen else -1
+    if not frozen:
+        ranges = robot[3]
+        row = ints[ds, SCANS]
+        for j in range(ranges.shape[0]):
+            scans[ds, row, j] = ranges[j]
+    code = _pose_step(robot, a, Wt, x, d, cache, fresh)
+    world = robot[0]
+    r_env = kw.reward_of(world, code)
+    tau = ctr[TAU]
+    rho[0] += math.pow(gamma, float(tau)) * r_env if gamma != 1.0 else r_env
+    ctr[TAU] = tau + 1
+    ctr[COLLISIONS] += code & 1
+    ctr[TERMINATED] = (code >> 1) & 1
+    ctr[ENV_STEPS] += 1
+    ctr[TRUNCATED] = 1 if ctr[ENV_STEPS] >= max_steps else 0
+    if frozen:
+        f1 = activation_of(d, ds, half_z)
+        r = fpar[F_GAIN] * (f1 - f0) + r_env
+        N[ds, s0, a] += 1
+        alpha = fpar[F_ALPHA]
+        q = Q[ds, s0, a]
+        if alpha == 0:
+            Q[ds, s0, a] = q + (r - q) / N[ds, s0, a]
+        elif N[ds, s0, a] > 1:
+            Q[ds, s0, a] = q + alpha * (r - q)
+        else:
+            Q[ds, s0, a] = q + (r - q)
+        ints[ds, UPDATES] += 1
+    else:
+        ints[ds, SCANS] += 1
+        if ints[ds, SCANS] >= ipar[I_LOCAL_SCANS]:
+            _freeze(hc, ds)
+    return (code & 1) == 1
+
+
+@_jit
+def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
+    """LearnedHillClimbing._probe_steps up to the climb's step ``cap``: (why it ended, its
+    climbing moves)."""
+    moves = 0
+    while True:
+        best, best_delta = -1, 0.0
+        for j in range(NUM_ACTIONS):
+            if ctr[TAU] >= cap:
+                return _HC_CAP, moves
+            before = activation_of(d, ds, half_z)
+            hit = _climb_step(
+                robot, j, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
+            )
+            if _over(ctr):
+                return _EPISODE_END, moves
+            if hit:
+                continue
+            delta = activation_of(d, ds, half_z) - before
+            _climb_step(
+                robot, _REVERSE[j], ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache,
+                fresh,
+            )  # fmt: skip
+            if _over(ctr):
+                return _EPISODE_END, moves
+            if delta > best_delta:
+                best, best_delta = j, delta
+        if best < 0:
+            return _CONVERGED, moves
+        if ctr[TAU] >= cap:
+            return _HC_CAP, moves
+        _climb_step(robot, best, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+        moves += 1
+        if _over(ctr):
+            return _EPISODE_END, moves
+
+
+@_jit
+def _judge(hc, ds, missed) -> None:
+    """LearnedHillClimbing._judge over ds's ring of its last ``window`` learned climbs."""
+    ints, recent, ipar = hc[0], hc[2], hc[8]
+    window = ipar[I_WINDOW]
+    n = ints[ds, RECENT]
+    if n == window:  # keep the last window - 1, then add this one
+        for i in range(window - 1):
+            recent[ds, i] = recent[ds, i + 1]
+        n -= 1
+    recent[ds, n] = missed
+    n += 1
+    total = 0
+    for i in range(n):
+        total += recent[ds, i]
+    if total >= ipar[I_MISSES]:
+        ints[ds, WAIT] = ipar[I_RETRY]
+        n = 0
+    ints[ds, RECENT] = n
+
+
+@_jit
+def _choose(hc, ds, s, rng) -> int:
+    """LearnedHillClimbing._choose."""
+    Q, N, fpar = hc[3], hc[4], hc[7]
+    eps = fpar[F_EPSILON]
+    if eps > 0 and draw_unit(rng) < eps:
+        return np.int64(draw_index(rng, NUM_ACTIONS))  # (an index is typed uint64)
+    top = -np.inf
+    for j in range(NUM_ACTIONS):
+        if N[ds, s, j] > 0 and Q[ds, s, j] > top:
+            top = Q[ds, s, j]
+    if not top > 0.0:
+        return _QUIT
+    count = 0
+    first = -1
+    for j in range(NUM_ACTIONS):
+        if N[ds, s, j] > 0 and Q[ds, s, j] == top:
+            count += 1
+            if first < 0:
+                first = j
+    if count == 1:
+        return first
+    pick = draw_index(rng, count)
+    for j in range(NUM_ACTIONS):
+        if N[ds, s, j] > 0 and Q[ds, s, j] == top:
+            if pick == 0:
+                return j
+            pick -= 1
+    return first  # not reached
+
+
+@_jit
+def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
+    """LearnedHillClimbing.climb from where the robot stands (``d``: its distances)."""
+    ints, peaks, fpar, ipar = hc[0], hc[1], hc[7], hc[8]
+    ds = argmin(d)
+    if ints[ds, ORDER] < 0:  # its Climber is created now (the reference's setdefault)
+        ints[ds, ORDER] = ipar[I_CREATED]
+        ipar[I_CREATED] += 1
+    trusted = ints[ds, UNITS] > 0 and ints[ds, UPDATES] >= ipar[I_TRUST] and ints[ds, WAIT] == 0
+    cap = ctr[TAU] + hc_max
+    if not (ipar[I_ENABLED] != 0 and trusted):
+        ints[ds, WAIT] = max(0, ints[ds, WAIT] - 1)
+        reason, _ = _probe_steps(
+            robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
+        )
+        ints[ds, PROBES] += 1
+        if reason == _CONVERGED:
+            n = ints[ds, PEAKS]
+            if n == PROBE_PEAKS:
+                for i in range(n - 1):
+                    peaks[ds, i] = peaks[ds, i + 1]
+                n -= 1
+            peaks[ds, n] = activation_of(d, ds, half_z)
+            ints[ds, PEAKS] = n + 1
+        _finish(d, ctr, reason)
+        return
+    # The learned climb (LearnedHillClimbing._learned).
+    reason = _LEARNED_QUIT
+    while True:
+        if ctr[TAU] >= cap:
+            reason = _HC_CAP
+            break
+        if argmin(d) != ds:
+            break  # climbed out of ds's region
+        _sync_scan(robot, x, fresh)
+        a = _choose(hc, ds, _local_winner(hc, ds, x), rng)
+        if a == _QUIT:
+            break
+        _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+        if _over(ctr):
+            reason = _EPISODE_END
+            break
+    ints[ds, LEARNED] += 1
+    if ipar[I_FINISH_PROBE] != 0 and reason != _EPISODE_END:
+        moves = 0
+        if reason != _HC_CAP:
+            reason, moves = _probe_steps(
+                robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
+            )
+        if reason != _EPISODE_END:
+            _judge(hc, ds, moves > 0 or reason == _HC_CAP)
+        _finish(d, ctr, reason)
+        return
+    n = ints[ds, PEAKS]
+    if reason != _EPISODE_END and n > 0:
+        peak = pairwise_sum(peaks[ds], n) / n  # np.mean of the list, bit for bit
+        _judge(hc, ds, activation_of(d, ds, half_z) < peak - fpar[F_MARGIN])
+    _finish(d, ctr, reason)
+
+
+@_jit
+def a2_option(robot, hc, rng, k, tf_max, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d,
+              cache) -> None:  # fmt: skip
+    """OptionRunner.option with A2's climb (fast.option's entry and exit)."""
+    fresh = np.ones(1, dtype=np.bool_)
+    ctr[TAU] = ctr[COLLISIONS] = ctr[TERMINATED] = ctr[TRUNCATED] = 0
+    ctr[TF_REASON] = -1
+    rho[0] = 0.0
+    trajectory_follow(robot, Wt, k, tf_max, gamma, max_steps, ctr, rho, x, d, cache, fresh)
+    ctr[TF_REASON] = ctr[REASON]
+    if not _over(ctr):
+        climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+    _sync_scan(robot, x, fresh)
+
+
+@_jit
+def a2_episode(robot, hc, hc_rng, Wt, half_z, tf_max, hc_max, Q, e, rng, sarsa, s, max_steps,
+               ctr, totals, x, d, cache) -> None:  # fmt: skip
+    """fast.a1_episode with A2's options (entry and exit as there)."""
+    gamma = sarsa[2]
+    opt = np.zeros(N_COUNTERS, dtype=np.int64)
+    opt[ENV_STEPS] = ctr[ENV_STEPS]
+    rho = np.zeros(1)
+    e[:, :] = 0.0
+    last_tau = 0
+    o = greedy(Q, s, rng)
+    ret = totals[0]
+    steps = collisions = decisions = 0
+    while o >= 0:
+        a2_option(
+            robot, hc, hc_rng, o, tf_max, hc_max, gamma, max_steps, opt, rho, Wt, half_z, x, d,
+            cache,
+        )  # fmt: skip
+        tau = opt[TAU]
+        decisions += 1
+        steps += tau
+        ret += rho[0]
+        collisions += opt[COLLISIONS]
+        terminated = opt[TERMINATED] != 0
+        truncated = opt[TRUNCATED] != 0
+        s_next = opt[WINNER]
+        o = sarsa_update(
+            Q, e, rng, sarsa, last_tau, s, o, rho[0], tau, s_next, terminated, truncated
+        )
+        last_tau = tau
+        s = s_next
+    ctr[TAU] = steps
+    ctr[COLLISIONS] = collisions
+    ctr[DECISIONS] = decisions
+    ctr[TERMINATED] = opt[TERMINATED]
+    ctr[TRUNCATED] = opt[TRUNCATED]
+    ctr[ENV_STEPS] = opt[ENV_STEPS]
+    ctr[WINNER] = s
+    ctr[LAST_TAU] = last_tau
+    totals[0] = ret
+
+
+class ClimbArrays:
+    """Every distinctive state's climber as arrays, for :func:`a2_episode`.
+
+    Rows are global units (``ds``); ``ints[ds, ORDER]`` is the order in which ds's climber was
+    created (-1: not yet), so that the reference's dict of climbers, and a checkpoint, come
+    back in the same order. Training scans are kept as the env's float32 metres: the float64
+    millimetres the reference keeps are exactly those times 1000.
+    """
+
+    def __init__(self, climbing: LearnedHillClimbing, n_units: int, dim: int) -> None:
+        cfg = climbing.config
+        self.climbing = climbing
+        # A local GNG as the reference's _freeze makes it: its parameters, capacity, scratch.
+        tmpl = new_local_gng(cfg, np.zeros((2, dim)))
+        self.tmpl = tmpl.arrays(cfg.local_scans * cfg.local_passes)
+        cap = self.tmpl.E.shape[0]
+        self.ints = np.zeros((n_units, N_INTS), dtype=np.int64)
+        self.ints[:, ORDER] = -1
+        self.peaks = np.zeros((n_units, PROBE_PEAKS))
+        self.recent = np.zeros((n_units, cfg.window), dtype=np.int64)
+        self.Q = np.zeros((n_units, cap, NUM_ACTIONS))
+        self.N = np.zeros((n_units, cap, NUM_ACTIONS), dtype=np.int64)
+        self.lWt = np.zeros((n_units, dim, cap))
+        self.scans = np.zeros((n_units, cfg.local_scans, dim), dtype=np.float32)
+        self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin])
+        self.ipar = np.array(
+            [cfg.trust_updates, cfg.window, cfg.misses, cfg.retry_after, cfg.local_scans,
+             cfg.local_passes, cfg.finish == "probe", 0, 0],
+            dtype=np.int64,
+        )  # fmt: skip
+        self.ld = np.empty(cap)
+        self.load()
+
+    def arrays(self) -> tuple[Any, ...]:
+        return (self.ints, self.peaks, self.recent, self.Q, self.N, self.lWt, self.scans,
+                self.fpar, self.ipar, self.tmpl, self.ld)  # fmt: skip
+
+    def load(self) -> None:
+        """Take the reference's climbers."""
+        for i, (ds, c) in enumerate(self.climbing.climbers.items()):
+            row = self.ints[ds]
+            row[ORDER], row[UPDATES], row[WAIT] = i, c.updates, c.wait
+            row[LEARNED], row[PROBES] = c.learned_climbs, c.probe_climbs
+            row[PEAKS], row[RECENT] = len(c.probe_peaks), len(c.recent)
+            self.peaks[ds, : len(c.probe_peaks)] = c.probe_peaks
+            self.recent[ds, : len(c.recent)] = c.recent
+            if c.local is not None:
+                assert c.Q is not None and c.N is not None  # frozen
+                n = c.local.n_units
+                row[UNITS] = n
+                self.lWt[ds, :, :n] = c.local.Wt
+                self.Q[ds, :n] = c.Q
+                self.N[ds, :n] = c.N
+            else:
+                row[SCANS] = len(c.scans)
+                if c.scans:
+                    self.scans[ds, : len(c.scans)] = (np.stack(c.scans) / MM_PER_M).astype(
+                        np.float32
+                    )
+        self.ipar[I_CREATED] = len(self.climbing.climbers)
+
+    def store(self) -> None:
+        """Give the reference its climbers back, as it would have them."""
+        z = self.climbing.features.z
+        climbers: dict[int, Climber] = {}
+        for ds in np.argsort(self.ints[:, ORDER], kind="stable"):
+            row = self.ints[ds]
+            if row[ORDER] < 0:
+                continue
+            c = Climber(
+                updates=int(row[UPDATES]),
+                probe_peaks=self.peaks[ds, : row[PEAKS]].tolist(),
+                recent=[bool(v) for v in self.recent[ds, : row[RECENT]]],
+                wait=int(row[WAIT]),
+                learned_climbs=int(row[LEARNED]),
+                probe_climbs=int(row[PROBES]),
+            )
+            n = int(row[UNITS])
+            if n:
+                c.local = FeatureMap(np.ascontiguousarray(self.lWt[ds, :, :n].T), z=z)
+                c.Q = self.Q[ds, :n].copy()
+                c.N = self.N[ds, :n].copy()
+            else:
+                xs = self.scans[ds, : row[SCANS]].astype(np.float64) * MM_PER_M
+                c.scans = list(xs)
+            climbers[int(ds)] = c
+        self.climbing.climbers = climbers
+
+    def warm_up(self, loops: CompiledLoops) -> None:
+        """Run :func:`a2_episode` once on scratch copies (env buffers, climbers, learner), so
+        that numba compiles it (or loads it) before an episode's clock starts."""
+        from .sarsa import SmdpSarsa
+
+        r = loops.robot
+        scratch = CompiledLoops(
+            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy()),
+            loops.Wt,
+            half_z=loops.half_z,
+            config=loops.config,
+            gamma=loops.gamma,
+        )
+        scratch.load_scan()
+        c = self.climbing
+        climbing = LearnedHillClimbing(c.features, c.config)
+        n_units, dim = loops.Wt.shape[1], loops.Wt.shape[0]
+        ClimbArrays(climbing, n_units, dim).episode(
+            scratch, SmdpSarsa(n_units, NUM_ACTIONS), 0, 0, 3
+        )
+
+    def episode(
+        self, loops: CompiledLoops, learner: Any, s: int, env_steps: int, max_steps: int,
+        ret: float = 0.0,
+    ) -> tuple[int, float, int, int, bool, bool]:  # fmt: skip
+        """:meth:`CompiledLoops.episode` for A2."""
+        cfg = learner.config
+        sarsa = np.array([cfg.lam, cfg.alpha, cfg.gamma, float(cfg.truncation_is_terminal)])
+        ctr = loops.ctr
+        ctr[ENV_STEPS] = env_steps
+        loops.totals[0] = ret
+        self.ipar[I_ENABLED] = self.climbing.enabled
+        c = loops.config
+        a2_episode(
+            loops.robot, self.arrays(), self.climbing.rng.state, loops.Wt, loops.half_z,
+            c.tf_max_steps, c.hc_max_steps, learner.Q, learner.e, learner.rng.state, sarsa, s,
+            max_steps, ctr, loops.totals, loops.x, loops.d, loops.cache,
+        )  # fmt: skip
+        learner._last_tau = int(ctr[LAST_TAU]) if ctr[DECISIONS] else 0
+        return (
+            int(ctr[TAU]),
+            float(loops.totals[0]),
+            int(ctr[DECISIONS]),
+            int(ctr[COLLISIONS]),
+            bool(ctr[TERMINATED]),
+            bool(ctr[TRUNCATED]),
+        )
