@@ -214,14 +214,17 @@ def corridor_features():
     return FeatureMap(train_gng(env, gng_config("calibrated"), steps=6000, seed=0).W)
 
 
-@pytest.mark.parametrize(("finish", "epsilon"), [("none", 0.0), ("probe", 0.0), ("none", 0.05)])
+@pytest.mark.parametrize(
+    ("finish", "epsilon", "judge"),
+    [("none", 0.0, "peak"), ("probe", 0.0, "peak"), ("none", 0.05, "peak"), ("probe", 0.0, "cost")],
+)
 def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for_climber(
-    corridor_features, finish, epsilon
+    corridor_features, finish, epsilon, judge
 ):
     from dataclasses import replace
 
     # Learned climbs from episode 5 on the corridor, where episodes climb often.
-    cfg = replace(SMALL_HC, finish=finish, epsilon=epsilon, learned_level=0.0)
+    cfg = replace(SMALL_HC, finish=finish, epsilon=epsilon, judge=judge, learned_level=0.0)
     fast, ref = (
         SodaAgent(
             ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600),
@@ -248,9 +251,13 @@ def _episodes_recorded(agent):
     return (s.return_, s.steps, s.decisions, s.success, trace.actions)
 
 
-def test_learned_climbs_refuse_an_unknown_finish():
+def test_learned_climbs_refuse_an_unknown_finish_or_judge():
     with pytest.raises(ValueError, match=r"finish='probes' is not allowed; use one of \('none'"):
         LearnedHCConfig(finish="probes")
+    with pytest.raises(ValueError, match=r"judge='steps' is not allowed; use one of \('peak'"):
+        LearnedHCConfig(finish="probe", judge="steps")
+    with pytest.raises(ValueError, match=r"judge='cost' is not allowed with finish='none'"):
+        LearnedHCConfig(judge="cost")
 
 
 @pytest.mark.parametrize("condition", ["A2", "A1A0"])

@@ -360,3 +360,18 @@ def test_the_code_of_a_run_is_the_version_and_where_it_has_one_the_commit():
         assert re.fullmatch(rf"{soda_bench.__version__}\+g{head[:12]}(\.dirty)?", code_version())
     else:
         assert code_version() == soda_bench.__version__
+
+
+@pytest.mark.parametrize(
+    "directory",
+    sorted(p.name for p in (Path(__file__).parent.parent / "published").iterdir() if p.is_dir()),
+)
+def test_every_published_directory_keeps_its_hash_and_run_keys(directory):
+    """The published data is checked against configs by these hashes: a new setting of an
+    agent must leave them as they were (a new field is left out of the hash at its default)."""
+    from soda_bench.experiments.lineup.registry import names_only
+
+    m = published.read_manifest(Path(__file__).parent.parent / "published" / directory)
+    with names_only():
+        assert m.config.config_hash() == m.data["config_hash"]
+        assert {c: m.config.run_key(c) for c in m.data["run_keys"]} == m.data["run_keys"]

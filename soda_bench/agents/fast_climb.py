@@ -61,12 +61,12 @@ _LEARNED_QUIT = 7  # fast.REASONS has 7 codes; a learned climb that chose quit i
 _QUIT = NUM_ACTIONS
 
 # Columns of ClimbArrays.ints: one row per distinctive state.
-(ORDER, UPDATES, WAIT, LEARNED, PROBES, SCANS, UNITS, PEAKS, RECENT) = range(9)
-N_INTS = 9
+(ORDER, UPDATES, WAIT, LEARNED, PROBES, SCANS, UNITS, PEAKS, RECENT, PSTEPS) = range(10)
+N_INTS = 10
 # ClimbArrays.fpar and .ipar
 F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
 (I_TRUST, I_WINDOW, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED,
- I_CREATED) = range(9)  # fmt: skip
+ I_CREATED, I_JUDGE_COST) = range(10)  # fmt: skip
 
 
 @_jit
@@ -208,6 +208,18 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
 
 
 @_jit
+def _ring_push(ring, ints, ds, col, v) -> None:
+    """``[*ring[-(len - 1):], v]`` on ds's row of a ring that keeps its last ``len``."""
+    n = ints[ds, col]
+    if n == ring.shape[1]:
+        for i in range(n - 1):
+            ring[ds, i] = ring[ds, i + 1]
+        n -= 1
+    ring[ds, n] = v
+    ints[ds, col] = n + 1
+
+
+@_jit
 def _judge(hc, ds, missed) -> None:
     """LearnedHillClimbing._judge over ds's ring of its last ``window`` learned climbs."""
     ints, recent, ipar = hc[0], hc[2], hc[8]
@@ -262,13 +274,14 @@ def _choose(hc, ds, s, rng) -> int:
 @_jit
 def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
     """LearnedHillClimbing.climb from where the robot stands (``d``: its distances)."""
-    ints, peaks, fpar, ipar = hc[0], hc[1], hc[7], hc[8]
+    ints, peaks, fpar, ipar, psteps = hc[0], hc[1], hc[7], hc[8], hc[11]
     ds = argmin(d)
     if ints[ds, ORDER] < 0:  # its Climber is created now (the reference's setdefault)
         ints[ds, ORDER] = ipar[I_CREATED]
         ipar[I_CREATED] += 1
     trusted = ints[ds, UNITS] > 0 and ints[ds, UPDATES] >= ipar[I_TRUST] and ints[ds, WAIT] == 0
-    cap = ctr[TAU] + hc_max
+    start = ctr[TAU]
+    cap = start + hc_max
     if not (ipar[I_ENABLED] != 0 and trusted):
         ints[ds, WAIT] = max(0, ints[ds, WAIT] - 1)
         reason, _ = _probe_steps(
@@ -276,13 +289,9 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
         )
         ints[ds, PROBES] += 1
         if reason == _CONVERGED:
-            n = ints[ds, PEAKS]
-            if n == PROBE_PEAKS:
-                for i in range(n - 1):
-                    peaks[ds, i] = peaks[ds, i + 1]
-                n -= 1
-            peaks[ds, n] = activation_of(d, ds, half_z)
-            ints[ds, PEAKS] = n + 1
+            _ring_push(peaks, ints, ds, PEAKS, activation_of(d, ds, half_z))
+            if ipar[I_JUDGE_COST] != 0:
+                _ring_push(psteps, ints, ds, PSTEPS, float(ctr[TAU] - start))
         _finish(d, ctr, reason)
         return
     # The learned climb (LearnedHillClimbing._learned).
@@ -308,8 +317,14 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
             reason, moves = _probe_steps(
                 robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
             )
-        if reason != _EPISODE_END:
-            _judge(hc, ds, moves > 0 or reason == _HC_CAP)
+        if reason == _HC_CAP:
+            _judge(hc, ds, True)
+        elif reason != _EPISODE_END:
+            n = ints[ds, PSTEPS]
+            if ipar[I_JUDGE_COST] != 0 and n > 0:
+                _judge(hc, ds, ctr[TAU] - start > pairwise_sum(psteps[ds], n) / n)
+            else:
+                _judge(hc, ds, moves > 0)
         _finish(d, ctr, reason)
         return
     n = ints[ds, PEAKS]
@@ -395,6 +410,7 @@ class ClimbArrays:
         self.ints = np.zeros((n_units, N_INTS), dtype=np.int64)
         self.ints[:, ORDER] = -1
         self.peaks = np.zeros((n_units, PROBE_PEAKS))
+        self.psteps = np.zeros((n_units, PROBE_PEAKS))  # whole numbers: np.mean's sum of them
         self.recent = np.zeros((n_units, cfg.window), dtype=np.int64)
         self.Q = np.zeros((n_units, cap, NUM_ACTIONS))
         self.N = np.zeros((n_units, cap, NUM_ACTIONS), dtype=np.int64)
@@ -403,7 +419,7 @@ class ClimbArrays:
         self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin])
         self.ipar = np.array(
             [cfg.trust_updates, cfg.window, cfg.misses, cfg.retry_after, cfg.local_scans,
-             cfg.local_passes, cfg.finish == "probe", 0, 0],
+             cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost"],
             dtype=np.int64,
         )  # fmt: skip
         self.ld = np.empty(cap)
@@ -411,7 +427,7 @@ class ClimbArrays:
 
     def arrays(self) -> tuple[Any, ...]:
         return (self.ints, self.peaks, self.recent, self.Q, self.N, self.lWt, self.scans,
-                self.fpar, self.ipar, self.tmpl, self.ld)  # fmt: skip
+                self.fpar, self.ipar, self.tmpl, self.ld, self.psteps)  # fmt: skip
 
     def load(self) -> None:
         """Take the reference's climbers."""
@@ -421,6 +437,8 @@ class ClimbArrays:
             row[LEARNED], row[PROBES] = c.learned_climbs, c.probe_climbs
             row[PEAKS], row[RECENT] = len(c.probe_peaks), len(c.recent)
             self.peaks[ds, : len(c.probe_peaks)] = c.probe_peaks
+            row[PSTEPS] = len(c.probe_steps)
+            self.psteps[ds, : len(c.probe_steps)] = c.probe_steps
             self.recent[ds, : len(c.recent)] = c.recent
             if c.local is not None:
                 assert c.Q is not None and c.N is not None  # frozen
@@ -448,6 +466,7 @@ class ClimbArrays:
             c = Climber(
                 updates=int(row[UPDATES]),
                 probe_peaks=self.peaks[ds, : row[PEAKS]].tolist(),
+                probe_steps=[int(v) for v in self.psteps[ds, : row[PSTEPS]]],
                 recent=[bool(v) for v in self.recent[ds, : row[RECENT]]],
                 wait=int(row[WAIT]),
                 learned_climbs=int(row[LEARNED]),

@@ -27,7 +27,10 @@ holds:
 * ``finish="probe"``: a learned climb hands over to the paper's climb where it stops, so that
   every climb ends where a probe climb ends, at a point where no A0 move raises ds's
   activation (the options' next states, which A1's values were learned on, stay put); a
-  learned climb after which the paper's climb still had to move counts as a miss.
+  learned climb after which the paper's climb still had to move counts as a miss
+  (``judge="peak"``); with ``judge="cost"`` one that took more primitive steps than ds's probe
+  climbs take on average (its last 20 that converged) does: the end is the paper's either way,
+  so what a learned climb must earn its trust with is the steps it saves.
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ from .rng import TieRng
 QUIT = NUM_ACTIONS  # the fifth action of a local climb
 LEARNED_QUIT = "learned_quit"  # why a learned climb ended: it chose quit
 FINISHES = ("none", "probe")
+JUDGES = ("peak", "cost")
 PROBE_PEAKS = 20  # the probe climbs' last peaks that a learned climb is judged against
 
 
@@ -75,10 +79,20 @@ class LearnedHCConfig:
     # How a learned climb ends: "none" where it stops; "probe": the paper's climb goes on
     # from there (see the module docstring).
     finish: str = "none"
+    # What makes a finished learned climb a miss: "peak", the paper's climb had to move on;
+    # "cost", it took more steps than ds's probe climbs (only with finish="probe").
+    judge: str = "peak"
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
             raise ConfigError(f"finish={shown(self.finish)} is not allowed; use one of {FINISHES}")
+        if self.judge not in JUDGES:
+            raise ConfigError(f"judge={shown(self.judge)} is not allowed; use one of {JUDGES}")
+        if self.judge == "cost" and self.finish != "probe":
+            raise ConfigError(
+                f"judge='cost' is not allowed with finish={shown(self.finish)}: a climb is "
+                "judged by its cost only when the paper's climb finishes it (finish='probe')"
+            )
         for name in (
             "local_scans",
             "local_passes",
@@ -126,6 +140,7 @@ class Climber:
     N: np.ndarray | None = None  # [local state, A0 action]: steps it was learned from
     updates: int = 0
     probe_peaks: list[float] = field(default_factory=list)  # last probe climbs' final f
+    probe_steps: list[int] = field(default_factory=list)  # their steps (judge="cost" only)
     recent: list[bool] = field(default_factory=list)  # learned climbs: missed the peak?
     wait: int = 0  # probe climbs to go before the learned policy tries again
     learned_climbs: int = 0
@@ -176,8 +191,9 @@ class LearnedHillClimbing:
     def _probe(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber) -> OptionResult:
         """The paper's hill-climb (:meth:`OptionRunner.hill_climb`), step by step, each step
         a Q-learning sample (and, until the local GNG is frozen, a training scan)."""
+        start = out.tau
         reason, _ = self._probe_steps(runner, out, ds, c, runner.config.hc_max_steps)
-        return self._end_probe(runner, out, ds, c, reason)
+        return self._end_probe(runner, out, ds, c, reason, out.tau - start)
 
     def _probe_steps(
         self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, max_steps: int
@@ -214,12 +230,20 @@ class LearnedHillClimbing:
                 return EPISODE_END, moves
 
     def _end_probe(
-        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, reason: str
+        self,
+        runner: OptionRunner,
+        out: OptionResult,
+        ds: int,
+        c: Climber,
+        reason: str,
+        steps: int,
     ) -> OptionResult:
         c.probe_climbs += 1
         if reason == CONVERGED:
             peak = runner.features.activation(runner.x, ds)
             c.probe_peaks = [*c.probe_peaks[-(PROBE_PEAKS - 1) :], peak]
+            if self.config.judge == "cost":
+                c.probe_steps = [*c.probe_steps[-(PROBE_PEAKS - 1) :], steps]
         return runner.finish(out, reason)
 
     def _learned(
@@ -228,7 +252,8 @@ class LearnedHillClimbing:
         """The local policy's climb: ε-greedy over A0 and quit, until quit, the cap or the
         episode's end; then judged against the probe climbs' peak."""
         cfg = self.config
-        cap = out.tau + runner.config.hc_max_steps
+        start = out.tau
+        cap = start + runner.config.hc_max_steps
         reason = LEARNED_QUIT
         while True:
             if out.tau >= cap:
@@ -251,8 +276,13 @@ class LearnedHillClimbing:
             moves = 0
             if reason != HC_CAP:
                 reason, moves = self._probe_steps(runner, out, ds, c, cap - out.tau)
-            if reason != EPISODE_END:
-                self._judge(c, moves > 0 or reason == HC_CAP)
+            if reason == HC_CAP:
+                self._judge(c, True)  # cut off: its end is not the paper's
+            elif reason != EPISODE_END:
+                if cfg.judge == "cost" and c.probe_steps:
+                    self._judge(c, out.tau - start > float(np.mean(c.probe_steps)))
+                else:
+                    self._judge(c, moves > 0)
             return runner.finish(out, reason)
         if reason != EPISODE_END and c.probe_peaks:
             peak = float(np.mean(c.probe_peaks))
@@ -338,6 +368,7 @@ class LearnedHillClimbing:
             out["climbers"][str(ds)] = {
                 "updates": c.updates,
                 "probe_peaks": c.probe_peaks,
+                **({"probe_steps": c.probe_steps} if self.config.judge == "cost" else {}),
                 "recent": c.recent,
                 "wait": c.wait,
                 "learned_climbs": c.learned_climbs,
@@ -363,6 +394,7 @@ class LearnedHillClimbing:
             c = Climber(
                 updates=int(m["updates"]),
                 probe_peaks=[float(v) for v in m["probe_peaks"]],
+                probe_steps=[int(v) for v in m.get("probe_steps", [])],
                 recent=[bool(v) for v in m["recent"]],
                 wait=int(m["wait"]),
                 learned_climbs=int(m["learned_climbs"]),

@@ -269,6 +269,10 @@ class ExperimentConfig:
         for k, default in DEFAULTS_UNHASHED.items():  # fields newer than stores made before
             if data[k] == default:
                 data.pop(k)
+        for k, newer in NESTED_DEFAULTS_UNHASHED.items():
+            for name, default in newer.items():
+                if k in data and data[k].get(name) == default:
+                    data[k].pop(name)
         data["layout"] = check_layout(self.layout).to_text()
         env_id = sb3_env_id(self.layout)
         shipped = {c: hyperparams(c, env_id) for c in self.conditions if c in SB3_AGENTS}
@@ -319,6 +323,9 @@ DEFAULTS_UNHASHED = {
     "learned_hc": asdict(LearnedHCConfig()),
     "bootstrap": asdict(BootstrapConfig()),
 }
+# Settings added to those fields later still: left out at their default, so that stores made
+# with the field off its default (e.g. learned_hc.finish=probe) keep their hash too.
+NESTED_DEFAULTS_UNHASHED = {"learned_hc": {"judge": "peak"}}
 # Fields that decide which runs an experiment has, not what any run does.
 DESIGN_SIZE_FIELDS = ("n_gngs", "runs_per_gng")
 
