@@ -325,6 +325,7 @@ def cmd_generalize(args: argparse.Namespace) -> int:
         soda_mazes=args.soda_mazes,
         soda_budget_steps=args.soda_budget_steps,
         seed=args.seed,
+        gng_restart_every=args.gng_restart_every,
     )
     print(format_generalize(result))
     return 0
@@ -646,6 +647,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-mazes", type=_positive_int, default=20)
     p.add_argument("--soda-mazes", type=int, default=5)
     p.add_argument("--soda-budget-steps", type=_positive_int, default=2_000_000)
+    p.add_argument(
+        "--gng-restart-every",
+        type=int,
+        default=0,
+        help="restart SODA's GNG walks at a uniformly drawn free pose every N steps (0: never)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_generalize)
 

@@ -281,13 +281,21 @@ def test_the_generalisation_track_keeps_train_and_test_apart(tmp_path):
     r = generalize(
         tmp_path, agent="a2c", train="random:seed=0..4,size=2x2",
         test="random:seed=100..102,size=2x2", budget_steps=3000, eval_mazes=3, soda_mazes=1,
-        soda_budget_steps=2000, gng_steps=3000, max_episode_steps=200,
+        soda_budget_steps=2000, gng_steps=3000, gng_restart_every=500, max_episode_steps=200,
     )  # fmt: skip
     assert [e["layout"] for e in r["eval_test"]["episodes"]] == [
         "random-s100-2x2-l0-c2", "random-s101-2x2-l0-c2", "random-s102-2x2-l0-c2",
     ]  # fmt: skip
     assert all(e["layout"].startswith("random-s") for e in r["eval_train"]["episodes"])
     assert 0.0 <= r["eval_test"]["completed"] <= 1.0 and r["soda"][0]["episodes"] >= 1
-    assert (tmp_path / "model.zip").is_file() and "held-out test mazes" in (
-        tmp_path / "generalize.md"
-    ).read_text()
+    text = (tmp_path / "generalize.md").read_text()
+    assert (tmp_path / "model.zip").is_file() and "held-out test mazes" in text
+    assert "its walk restarted every 500 steps" in text and r["soda_gng_restart_every"] == 500
+
+
+def test_the_generalisation_track_refuses_a_bad_restart_interval_before_training(tmp_path):
+    from soda_bench.experiments.tracks.generalize import generalize
+
+    with pytest.raises(ValueError, match="gng_restart_every=-1 is not allowed"):
+        generalize(tmp_path, gng_restart_every=-1)
+    assert not list(tmp_path.iterdir())  # nothing trained, nothing written

@@ -14,7 +14,8 @@ Protocol:
   over to another maze. Its track is therefore learning from scratch on each test maze: for
   each of the first ``soda_mazes`` test mazes, a GNG of its own and an A1 run of
   ``soda_budget_steps``; reported, the share of its last 10% of episodes completed, and of the
-  runs that learned (0.9 over 25 episodes).
+  runs that learned (0.9 over 25 episodes). ``gng_restart_every`` restarts each GNG's walk at
+  a uniformly drawn free pose (``docs/paper.md``'s ablation: a walk that covers the maze).
 
 Everything lands in ``out/generalize.json`` and ``out/generalize.md``; the trained SB3 model
 in ``out/model.zip``.
@@ -71,9 +72,16 @@ def generalize(
     soda_budget_steps: int = 2_000_000,
     seed: int = 0,
     gng_steps: int = 500_000,
+    gng_restart_every: int = 0,
     max_episode_steps: int = 10_000,
 ) -> dict[str, Any]:
     """Run the track (module docstring) into ``out``."""
+    from ...agents.checks import check_int
+
+    # Checked before the SB3 agent trains for minutes, not after.
+    gng_restart_every = check_int(
+        "gng_restart_every", gng_restart_every, lo=0, what=" (0: one walk)"
+    )
     import gymnasium as gym
     import stable_baselines3 as sb3
     import torch
@@ -120,7 +128,10 @@ def generalize(
         else None,
         "eval_train": _evaluate(model, train, eval_mazes, max_episode_steps),
         "eval_test": _evaluate(model, test, eval_mazes, max_episode_steps),
-        "soda": _soda_per_maze(test, soda_mazes, soda_budget_steps, seed, gng_steps),
+        "soda_gng_restart_every": gng_restart_every,
+        "soda": _soda_per_maze(
+            test, soda_mazes, soda_budget_steps, seed, gng_steps, gng_restart_every
+        ),
     }
     atomic.write_text(out / "generalize.json", json.dumps(result, indent=1))
     atomic.write_text(out / "generalize.md", format_generalize(result))
@@ -128,9 +139,10 @@ def generalize(
 
 
 def _soda_per_maze(
-    test: str, mazes: int, budget: int, seed: int, gng_steps: int
+    test: str, mazes: int, budget: int, seed: int, gng_steps: int, restart_every: int
 ) -> list[dict[str, Any]]:
-    """SODA A1 from scratch on each of the first ``mazes`` test mazes, its GNG its own."""
+    """SODA A1 from scratch on each of the first ``mazes`` test mazes, its GNG its own (its
+    walk restarted at a uniformly drawn free pose every ``restart_every`` steps, if > 0)."""
     from ...agents.features import FeatureMap
     from ...agents.soda import SodaAgent
     from ...envs.config import MazeConfig
@@ -145,7 +157,12 @@ def _soda_per_maze(
     for i in range(min(mazes, len(family))):
         spec = family[i]
         gng, _ = train_feature_map(
-            config="calibrated", seed=seed, steps=gng_steps, layout=spec, progress=False
+            config="calibrated",
+            seed=seed,
+            steps=gng_steps,
+            restart_every=restart_every,
+            layout=spec,
+            progress=False,
         )
         agent = SodaAgent(
             ScanEnv(MazeConfig(layout=spec)), FeatureMap(np.array(gng.W)), condition="A1", seed=seed
@@ -185,7 +202,12 @@ def format_generalize(r: dict[str, Any]) -> str:
         f"| {te['mazes']} held-out test mazes (`{r['test']}`) | {te['completed']:.2f} | "
         f"{steps(te['steps_completed'])} |",
         "",
-        f"SODA A1, from scratch on each test maze ({len(r['soda'])} of them), its own GNG:",
+        f"SODA A1, from scratch on each test maze ({len(r['soda'])} of them), its own GNG"
+        + (
+            f" (its walk restarted every {k:,} steps):"
+            if (k := r.get("soda_gng_restart_every", 0))
+            else ":"
+        ),
         "",
         "| maze | episodes | final success | learned at (primitive steps) |",
         "|---|---:|---:|---:|",
