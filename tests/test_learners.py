@@ -138,6 +138,26 @@ def test_cancelling_pairs_leave_the_route_ending_where_it_did():
     assert cancelling_pairs([FORWARD, LEFT, RIGHT, BACKWARD, FORWARD]) == [(3, 4), (0, 3)]
 
 
+def test_cancelling_pairs_a_few_turns_apart_come_after_the_exact_ones():
+    from soda_bench.agents.bootstrap import BootstrapConfig, cancelling_pairs
+
+    route = [FORWARD, FORWARD, RIGHT, BACKWARD, LEFT, FORWARD, BACKWARD]
+    exact = cancelling_pairs(route)
+    assert exact == [(5, 6), (1, 6), (0, 6)]
+    near = cancelling_pairs(route, max_turns=1)
+    assert near[: len(exact)] == exact  # the exact pairs first, in their order
+    assert near[len(exact) :] == [(1, 3), (3, 5), (0, 3)]  # then one turn apart, nearest first
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        r = rng.integers(4, size=rng.integers(2, 40)).tolist()
+        turn = np.cumsum([0] + [(a == LEFT) - (a == RIGHT) for a in r])
+        for i, j in cancelling_pairs(r, max_turns=2):
+            assert {r[i], r[j]} == {FORWARD, BACKWARD} and abs(turn[j] - turn[i]) <= 2
+        assert set(cancelling_pairs(r)) <= set(cancelling_pairs(r, max_turns=2))
+    with pytest.raises(ValueError, match="pair_turns=-1 is not allowed"):
+        BootstrapConfig(pair_turns=-1)
+
+
 def test_a1a0_tries_a_shorter_route_keeps_it_when_it_works_and_undoes_a_failed_try(features):
     from dataclasses import replace
 

@@ -33,7 +33,10 @@ bootstrapped from A1"):
   it reaches the goal without a collision it is the new route, taught as the first was, and
   otherwise the pair is not tried again, the robot goes back to the route where the try left
   it (undoing the try's moves since: A0 moves are exactly reversible), the episode goes on
-  under the A0 policy, and the A0 values are restored to what they were before it.
+  under the A0 policy, and the A0 values are restored to what they were before it. With
+  ``pair_turns`` k > 0 a pair's two steps may also be up to k turns apart in heading: their
+  removal then moves the route's end a little sideways, which the goal region may absorb (the
+  try says), after the exact pairs of the route have been tried.
 """
 
 from __future__ import annotations
@@ -69,12 +72,14 @@ class BootstrapConfig:
     fallback_window: int = 50
     fallback_level: float = 0.5
     shorten_every: int = 0  # A0 episodes between tries of a shorter route (0: never)
+    pair_turns: int = 0  # how many turns apart in heading a cancelling pair's steps may be
 
     def __post_init__(self) -> None:
         for name in ("learned_window", "demos", "fallback_window"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
         every = check_int("shorten_every", self.shorten_every, lo=0)
         object.__setattr__(self, "shorten_every", every)
+        object.__setattr__(self, "pair_turns", check_int("pair_turns", self.pair_turns, lo=0))
         for name in ("learned_level", "epsilon", "fallback_level"):
             v = check_number(
                 name, getattr(self, name), lo=0.0, hi=1.0, allowed="a number in [0, 1]"
@@ -107,21 +112,24 @@ def net_route(actions: list[int], scans: list[np.ndarray]) -> tuple[list[int], l
     return [a for a, _ in stack], [x for _, x in stack]
 
 
-def cancelling_pairs(actions: list[int]) -> list[tuple[int, int]]:
+def cancelling_pairs(actions: list[int], *, max_turns: int = 0) -> list[tuple[int, int]]:
     """The pairs (i, j), i < j, of a route's forward step and its nearest later backward step
     (or the reverse) at the same heading (as many left as right turns between them): without
     both the route ends where it did, its stretch between them one step over. Nearest pairs
-    first (the least change to the route)."""
+    first (the least change to the route). With ``max_turns`` k > 0, a step's nearest later
+    reverse step at most k turns apart in heading pairs with it too (its removal moves the
+    route's end sideways); such pairs come after the exact ones, fewest turns first."""
     turn = np.cumsum([0] + [int(a == LEFT) - int(a == RIGHT) for a in actions])
-    pairs = []
-    for i, a in enumerate(actions):
-        if a not in (FORWARD, BACKWARD):
-            continue
-        for j in range(i + 1, len(actions)):
-            if actions[j] == REVERSE[a] and turn[j] == turn[i]:
-                pairs.append((i, j))
-                break
-    return sorted(pairs, key=lambda p: (p[1] - p[0], p[0]))
+    pairs: dict[tuple[int, int], int] = {}
+    for k in range(max_turns + 1):
+        for i, a in enumerate(actions):
+            if a not in (FORWARD, BACKWARD):
+                continue
+            for j in range(i + 1, len(actions)):
+                if actions[j] == REVERSE[a] and abs(turn[j] - turn[i]) <= k:
+                    pairs.setdefault((i, j), k)
+                    break
+    return sorted(pairs, key=lambda p: (pairs[p], p[1] - p[0], p[0]))
 
 
 @dataclass
@@ -220,7 +228,7 @@ class A0Bootstrap:
 
     def _candidate(self) -> tuple[tuple[int, int], list[int]] | None:
         """The route without its nearest cancelling pair not tried yet, and the pair."""
-        for i, j in cancelling_pairs(self.route):
+        for i, j in cancelling_pairs(self.route, max_turns=self.config.pair_turns):
             if (i, j) not in self.tried:
                 return (i, j), [a for t, a in enumerate(self.route) if t not in (i, j)]
         return None
