@@ -235,16 +235,24 @@ def corridor_features():
 
 
 @pytest.mark.parametrize(
-    ("finish", "epsilon", "judge"),
-    [("none", 0.0, "peak"), ("probe", 0.0, "peak"), ("none", 0.05, "peak"), ("probe", 0.0, "cost")],
+    ("finish", "epsilon", "judge", "policy"),
+    [
+        ("none", 0.0, "peak", "worth"),
+        ("probe", 0.0, "peak", "worth"),
+        ("none", 0.05, "peak", "worth"),
+        ("probe", 0.0, "cost", "worth"),
+        ("probe", 0.05, "peak", "imitate"),
+    ],
 )
 def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for_climber(
-    corridor_features, finish, epsilon, judge
+    corridor_features, finish, epsilon, judge, policy
 ):
     from dataclasses import replace
 
     # Learned climbs from episode 5 on the corridor, where episodes climb often.
-    cfg = replace(SMALL_HC, finish=finish, epsilon=epsilon, judge=judge, learned_level=0.0)
+    cfg = replace(
+        SMALL_HC, finish=finish, epsilon=epsilon, judge=judge, policy=policy, learned_level=0.0
+    )
     fast, ref = (
         SodaAgent(
             ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600),
@@ -278,6 +286,8 @@ def test_learned_climbs_refuse_an_unknown_finish_or_judge():
         LearnedHCConfig(finish="probe", judge="steps")
     with pytest.raises(ValueError, match=r"judge='cost' is not allowed with finish='none'"):
         LearnedHCConfig(judge="cost")
+    with pytest.raises(ValueError, match=r"policy='copy' is not allowed; use one of \('worth'"):
+        LearnedHCConfig(policy="copy")
 
 
 @pytest.mark.parametrize("condition", ["A2", "A1A0"])

@@ -66,7 +66,7 @@ N_INTS = 10
 # ClimbArrays.fpar and .ipar
 F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
 (I_TRUST, I_WINDOW, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED,
- I_CREATED, I_JUDGE_COST) = range(10)  # fmt: skip
+ I_CREATED, I_JUDGE_COST, I_IMITATE) = range(11)  # fmt: skip
 
 
 @_jit
@@ -123,6 +123,7 @@ def _freeze(hc, ds) -> None:
     ints[ds, UNITS] = units
     ints[ds, SCANS] = 0
     Q[ds, :, :] = 0.0
+    hc[12][ds, :, :] = 0
     N[ds, :, :] = 0
 
 
@@ -174,9 +175,14 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
 def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
     """LearnedHillClimbing._probe_steps up to the climb's step ``cap``: (why it ended, its
     climbing moves)."""
+    ints, ipar, C = hc[0], hc[8], hc[12]
     moves = 0
     while True:
         best, best_delta = -1, 0.0
+        s = -1  # the round's local state, whose choice an imitating climb learns
+        if ipar[I_IMITATE] != 0 and ints[ds, UNITS] > 0:
+            _sync_scan(robot, x, fresh)
+            s = _local_winner(hc, ds, x)
         for j in range(NUM_ACTIONS):
             if ctr[TAU] >= cap:
                 return _HC_CAP, moves
@@ -198,9 +204,13 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
             if delta > best_delta:
                 best, best_delta = j, delta
         if best < 0:
+            if s >= 0:
+                C[ds, s, _QUIT] += 1
             return _CONVERGED, moves
         if ctr[TAU] >= cap:
             return _HC_CAP, moves
+        if s >= 0:
+            C[ds, s, best] += 1
         _climb_step(robot, best, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
         moves += 1
         if _over(ctr):
@@ -243,10 +253,26 @@ def _judge(hc, ds, missed) -> None:
 @_jit
 def _choose(hc, ds, s, rng) -> int:
     """LearnedHillClimbing._choose."""
-    Q, N, fpar = hc[3], hc[4], hc[7]
+    Q, N, fpar, ipar, C = hc[3], hc[4], hc[7], hc[8], hc[12]
     eps = fpar[F_EPSILON]
     if eps > 0 and draw_unit(rng) < eps:
         return np.int64(draw_index(rng, NUM_ACTIONS))  # (an index is typed uint64)
+    if ipar[I_IMITATE] != 0:
+        most = 0
+        for j in range(NUM_ACTIONS + 1):
+            most = max(most, C[ds, s, j])
+        if most == 0:
+            return _QUIT
+        count = 0
+        for j in range(NUM_ACTIONS + 1):
+            count += C[ds, s, j] == most
+        pick = np.int64(0) if count == 1 else np.int64(draw_index(rng, count))
+        for j in range(NUM_ACTIONS + 1):
+            if C[ds, s, j] == most:
+                if pick == 0:
+                    return np.int64(j)
+                pick -= 1
+        return _QUIT  # not reached
     top = -np.inf
     for j in range(NUM_ACTIONS):
         if N[ds, s, j] > 0 and Q[ds, s, j] > top:
@@ -414,12 +440,14 @@ class ClimbArrays:
         self.recent = np.zeros((n_units, cfg.window), dtype=np.int64)
         self.Q = np.zeros((n_units, cap, NUM_ACTIONS))
         self.N = np.zeros((n_units, cap, NUM_ACTIONS), dtype=np.int64)
+        self.C = np.zeros((n_units, cap, NUM_ACTIONS + 1), dtype=np.int64)
         self.lWt = np.zeros((n_units, dim, cap))
         self.scans = np.zeros((n_units, cfg.local_scans, dim), dtype=np.float32)
         self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin])
         self.ipar = np.array(
             [cfg.trust_updates, cfg.window, cfg.misses, cfg.retry_after, cfg.local_scans,
-             cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost"],
+             cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost",
+             cfg.policy == "imitate"],
             dtype=np.int64,
         )  # fmt: skip
         self.ld = np.empty(cap)
@@ -427,7 +455,7 @@ class ClimbArrays:
 
     def arrays(self) -> tuple[Any, ...]:
         return (self.ints, self.peaks, self.recent, self.Q, self.N, self.lWt, self.scans,
-                self.fpar, self.ipar, self.tmpl, self.ld, self.psteps)  # fmt: skip
+                self.fpar, self.ipar, self.tmpl, self.ld, self.psteps, self.C)  # fmt: skip
 
     def load(self) -> None:
         """Take the reference's climbers."""
@@ -447,6 +475,8 @@ class ClimbArrays:
                 self.lWt[ds, :, :n] = c.local.Wt
                 self.Q[ds, :n] = c.Q
                 self.N[ds, :n] = c.N
+                if c.C is not None:
+                    self.C[ds, :n] = c.C
             else:
                 row[SCANS] = len(c.scans)
                 if c.scans:
@@ -477,6 +507,8 @@ class ClimbArrays:
                 c.local = FeatureMap(np.ascontiguousarray(self.lWt[ds, :, :n].T), z=z)
                 c.Q = self.Q[ds, :n].copy()
                 c.N = self.N[ds, :n].copy()
+                if self.climbing.config.policy == "imitate":
+                    c.C = self.C[ds, :n].copy()
             else:
                 xs = self.scans[ds, : row[SCANS]].astype(np.float64) * MM_PER_M
                 c.scans = list(xs)

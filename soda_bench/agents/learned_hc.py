@@ -30,7 +30,11 @@ holds:
   learned climb after which the paper's climb still had to move counts as a miss
   (``judge="peak"``); with ``judge="cost"`` one that took more primitive steps than ds's probe
   climbs take on average (its last 20 that converged) does: the end is the paper's either way,
-  so what a learned climb must earn its trust with is the steps it saves.
+  so what a learned climb must earn its trust with is the steps it saves;
+* ``policy="imitate"``: instead of the move worth most, a learned climb takes the move the
+  paper's climbs took most often from its local state (counted at every climbing move of a
+  probe climb from ds, and quit where they converged): the paper's climb without its probes,
+  as far as 8 local states can tell where it went.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ QUIT = NUM_ACTIONS  # the fifth action of a local climb
 LEARNED_QUIT = "learned_quit"  # why a learned climb ended: it chose quit
 FINISHES = ("none", "probe")
 JUDGES = ("peak", "cost")
+POLICIES = ("worth", "imitate")
 PROBE_PEAKS = 20  # the probe climbs' last peaks that a learned climb is judged against
 
 
@@ -82,10 +87,15 @@ class LearnedHCConfig:
     # What makes a finished learned climb a miss: "peak", the paper's climb had to move on;
     # "cost", it took more steps than ds's probe climbs (only with finish="probe").
     judge: str = "peak"
+    # How a learned climb picks its move: "worth", the move worth most where it pays; "imitate",
+    # the paper's climbs' most frequent move (or quit) from the local state.
+    policy: str = "worth"
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
             raise ConfigError(f"finish={shown(self.finish)} is not allowed; use one of {FINISHES}")
+        if self.policy not in POLICIES:
+            raise ConfigError(f"policy={shown(self.policy)} is not allowed; use one of {POLICIES}")
         if self.judge not in JUDGES:
             raise ConfigError(f"judge={shown(self.judge)} is not allowed; use one of {JUDGES}")
         if self.judge == "cost" and self.finish != "probe":
@@ -138,6 +148,7 @@ class Climber:
     local: FeatureMap | None = None
     Q: np.ndarray | None = None  # [local state, A0 action]: a step's worth (see _step)
     N: np.ndarray | None = None  # [local state, A0 action]: steps it was learned from
+    C: np.ndarray | None = None  # [local state, A0 action or quit]: the probe climbs' choices
     updates: int = 0
     probe_peaks: list[float] = field(default_factory=list)  # last probe climbs' final f
     probe_steps: list[int] = field(default_factory=list)  # their steps (judge="cost" only)
@@ -203,8 +214,11 @@ class LearnedHillClimbing:
         feats = runner.features
         cap = out.tau + max_steps
         moves = 0
+        imitate = self.config.policy == "imitate"
         while True:
             best, best_delta = -1, 0.0
+            # The local state the round starts from, whose choice an imitating climb learns.
+            s = self._state(c, runner.x) if imitate else -1
             for j in range(NUM_ACTIONS):
                 if out.tau >= cap:
                     return HC_CAP, moves
@@ -221,9 +235,15 @@ class LearnedHillClimbing:
                 if delta > best_delta:
                     best, best_delta = j, delta
             if best < 0:
+                if s >= 0:
+                    assert c.C is not None  # s >= 0: frozen
+                    c.C[s, QUIT] += 1
                 return CONVERGED, moves
             if out.tau >= cap:
                 return HC_CAP, moves
+            if s >= 0:
+                assert c.C is not None
+                c.C[s, best] += 1
             self._step(runner, out, ds, c, best)
             moves += 1
             if out.episode_over:
@@ -307,6 +327,15 @@ class LearnedHillClimbing:
         chosen greedily: where s has shown no gradient, the climb stops."""
         if self.config.epsilon > 0 and self.rng.random() < self.config.epsilon:
             return self.rng.integers(NUM_ACTIONS)
+        if self.config.policy == "imitate":
+            # The paper's climbs' most frequent choice from s (quit among them); none: quit.
+            assert c.C is not None  # a learned climb: c is frozen
+            counts = c.C[s].tolist()
+            most = max(counts)
+            if most == 0:
+                return QUIT
+            tops = [i for i, v in enumerate(counts) if v == most]
+            return tops[0] if len(tops) == 1 else tops[self.rng.integers(len(tops))]
         assert c.Q is not None and c.N is not None  # a learned climb: c is frozen
         q = [v if n > 0 else -np.inf for v, n in zip(c.Q[s].tolist(), c.N[s].tolist(), strict=True)]
         top = max(q)
@@ -352,6 +381,8 @@ class LearnedHillClimbing:
         c.local = FeatureMap(np.array(local.W), z=self.features.z)
         c.Q = np.zeros((c.local.n_units, NUM_ACTIONS))
         c.N = np.zeros((c.local.n_units, NUM_ACTIONS), dtype=np.int64)
+        if cfg.policy == "imitate":
+            c.C = np.zeros((c.local.n_units, NUM_ACTIONS + 1), dtype=np.int64)
         c.scans = []
 
     # ------------------------------------------------------------------ state
@@ -379,6 +410,8 @@ class LearnedHillClimbing:
                 arrays[f"hc_W_{ds}"] = c.local.W
                 arrays[f"hc_Q_{ds}"] = c.Q
                 arrays[f"hc_N_{ds}"] = c.N
+                if c.C is not None:
+                    arrays[f"hc_C_{ds}"] = c.C
             elif c.scans:
                 arrays[f"hc_X_{ds}"] = np.stack(c.scans)
         return {"meta": out, "arrays": arrays}
@@ -404,6 +437,8 @@ class LearnedHillClimbing:
                 c.local = FeatureMap(np.array(arrays[f"hc_W_{ds}"]), z=self.features.z)
                 c.Q = np.array(arrays[f"hc_Q_{ds}"], dtype=np.float64)
                 c.N = np.array(arrays[f"hc_N_{ds}"], dtype=np.int64)
+                if self.config.policy == "imitate":
+                    c.C = np.array(arrays[f"hc_C_{ds}"], dtype=np.int64)
             elif f"hc_X_{ds}" in arrays:
                 c.scans = list(np.array(arrays[f"hc_X_{ds}"]))
             self.climbers[ds] = c
