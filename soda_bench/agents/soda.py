@@ -66,7 +66,8 @@ class SodaAgent:
         seed: seeds the env's starts (each episode's from (seed, episode)) and the learner's
             tie-breaking.
         compiled: run unrecorded episodes through the compiled loops of
-            :mod:`soda_bench.agents.fast` when the env hands out a kernel (``env.kernel()``);
+            :mod:`soda_bench.agents.fast` (A2's: :mod:`soda_bench.agents.fast_climb`) when the
+            env hands out a kernel (``env.kernel()``);
             they give the same results as the Python reference path, which runs otherwise
             (``False``, recorded episodes, envs without a kernel).
     """
@@ -219,8 +220,8 @@ class SodaAgent:
     def _run_episode(
         self, condition: str, *, record: bool = False
     ) -> tuple[EpisodeStats, EpisodeTrace | None]:
-        """One episode of ``condition``'s options: compiled where it can be (A0, A1 on an env
-        with a kernel), else the Python reference."""
+        """One episode of ``condition``'s options: compiled where it can be (A0, A1, A2 on an
+        env with a kernel; A1A0's A1 episodes come here too), else the Python reference."""
         kernel = getattr(self.env, "kernel", None)
         fast = condition in (*CONDITIONS, "A2") and self.compiled and not record
         if fast and kernel is not None and kernel() is not None:
