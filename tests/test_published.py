@@ -375,3 +375,50 @@ def test_every_published_directory_keeps_its_hash_and_run_keys(directory):
     with names_only():
         assert m.config.config_hash() == m.data["config_hash"]
         assert {c: m.config.run_key(c) for c in m.data["run_keys"]} == m.data["run_keys"]
+
+
+def _retimed(blob: bytes, **meta) -> bytes:
+    """A GNG file's bytes with its meta changed (a second training of the same network)."""
+    import io
+
+    import numpy as np
+
+    with np.load(io.BytesIO(blob), allow_pickle=False) as f:
+        data = {k: f[k] for k in f.files}
+    data["meta"] = np.array(json.dumps({**json.loads(str(data["meta"])), **meta}))
+    out = io.BytesIO()
+    np.savez(out, **data)
+    return out.getvalue()
+
+
+def test_runs_on_the_same_network_trained_again_join_and_another_network_is_refused(
+    whole, half, tmp_path
+):
+    import io
+
+    import numpy as np
+
+    from soda_bench.experiments.records.runs import same_network
+
+    pub = tmp_path / "p"
+    export(half, pub)
+    again = tmp_path / "again"
+    shutil.copytree(whole, again)
+    with Store(again / DB_NAME) as s:
+        blob = s.artifact("gng-0.npz")
+        retimed = _retimed(blob, train_seconds=99.0)
+        assert retimed != blob and same_network(blob, retimed)
+        with s.transaction() as c:
+            c.execute("UPDATE artifacts SET value = ? WHERE name = 'gng-0.npz'", (retimed,))
+    assert sorted(export(again, pub).added) == ["A0-g0-r1", "A1-g0-r1"]
+    with np.load(io.BytesIO(blob), allow_pickle=False) as f:
+        data = {k: f[k] for k in f.files}
+    data["prototypes"] = data["prototypes"] + 1.0
+    other = io.BytesIO()
+    np.savez(other, **data)
+    assert not same_network(blob, other.getvalue())
+    with Store(again / DB_NAME) as s, s.transaction() as c:
+        c.execute("UPDATE artifacts SET value = ? WHERE name = 'gng-0.npz'", (other.getvalue(),))
+    export(half, tmp_path / "q")
+    with pytest.raises(StoreError, match="its GNG of seed 0 differs from the one published"):
+        export(again, tmp_path / "q")

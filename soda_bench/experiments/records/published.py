@@ -50,7 +50,7 @@ from ..design.config import (
     field_differences,
 )
 from ..lineup.registry import names_only
-from .runs import DB_NAME, gng_prototypes
+from .runs import DB_NAME, gng_prototypes, same_network
 from .store import EPISODE_COLUMNS, RESULTS_VERSION, DirectoryLock, Store, check_writable_dir
 
 MANIFEST = "manifest.json"
@@ -394,7 +394,9 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
             digest = _sha256(blob)
             known = data["gngs"].get(str(seed))
             if known is not None:
-                if known["sha256"] != digest:
+                if known["sha256"] != digest and not same_network(
+                    (to / known["file"]).read_bytes(), blob
+                ):
                     raise StoreError(
                         results,
                         f"its GNG of seed {seed} differs from the one published in {to} "
@@ -714,7 +716,7 @@ def import_runs(source: str | Path, store: Store, cfg: ExperimentConfig) -> list
                 mine = store.artifact(f"gng-{seed}.npz")
                 if blob is None:
                     continue
-                if mine is not None and mine != blob:
+                if mine is not None and not same_network(mine, blob):
                     raise StoreError(
                         store.path,
                         f"its GNG of seed {seed} differs from the one published in {source}; "

@@ -273,6 +273,24 @@ def _train_one_batch(
     )
 
 
+def same_network(a: bytes, b: bytes) -> bool:
+    """Whether two GNG files' bytes hold one network: the same prototypes, errors, edges,
+    config and seed. Their ``meta`` (the training's wall time, the cache path) may differ: two
+    trainings of one network on two machines, or a cache file trained again, write other
+    bytes for it."""
+    if a == b:
+        return True
+    try:
+        with (
+            np.load(io.BytesIO(a), allow_pickle=False) as x,
+            np.load(io.BytesIO(b), allow_pickle=False) as y,
+        ):
+            keys = set(x.files) - {"meta"}
+            return keys == set(y.files) - {"meta"} and all(np.array_equal(x[k], y[k]) for k in keys)
+    except Exception:  # an unreadable file is no match (its reader says why)
+        return False
+
+
 def gng_prototypes(blob: bytes, *, name: str, store_path: str | Path) -> np.ndarray:
     """The prototypes of a stored GNG file's bytes (artifact ``name`` of the store at
     ``store_path``), or a StoreError that says so."""
