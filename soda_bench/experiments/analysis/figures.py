@@ -201,7 +201,13 @@ def plot_completion_vs_steps(
         mean = c.mean(0)
         se = c.std(0, ddof=1) / np.sqrt(len(c)) if len(c) > 1 else np.zeros_like(mean)
         color = COLORS[k % len(COLORS)]
-        ax.plot(grid, mean, color=color, lw=1.2, label=f"{agent} ({len(c)} runs)")
+        ax.plot(
+            grid,
+            mean,
+            color=color,
+            lw=1.2,
+            label=f"{agent} ({len(c)} run{'' if len(c) == 1 else 's'})",
+        )
         ax.fill_between(grid, mean - se, mean + se, color=color, alpha=0.2, lw=0)
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("primitive steps")
