@@ -158,6 +158,33 @@ def test_cancelling_pairs_a_few_turns_apart_come_after_the_exact_ones():
         BootstrapConfig(pair_turns=-1)
 
 
+def test_with_try_backoff_each_failed_try_doubles_the_wait_for_the_next(features, monkeypatch):
+    from dataclasses import replace
+
+    from soda_bench.agents import bootstrap as boot_module
+
+    agent = _agent("A1A0", features)
+    boot = agent.bootstrap
+    boot.config = replace(SMALL_BOOT, shorten_every=2, try_backoff=True)
+    boot.phase = boot_module.A0
+    boot.route, boot.tried, boot.a0_episodes = [FORWARD] * 30 + [BACKWARD] * 20, [], 0
+    boot.failed_in_a_row, boot.next_try = 0, 2
+    tries = []
+
+    def fake(record, trial):  # every try fails; the episode succeeds on the route
+        if trial is not None:
+            tries.append(boot.a0_episodes)
+            boot.tried.append(trial[0])
+        return agent._finish_episode(0.0, -1.0, 1, 1, 0, True, False), None
+
+    monkeypatch.setattr(boot, "_a0_episode", fake)
+    for _ in range(40):
+        boot.run_episode()
+    assert tries == [2, 6, 14, 30]  # waits of 4, 8, 16 after 1, 2, 3 failures
+    state = boot.state_dict()["meta"]
+    assert state["failed_in_a_row"] == 4 and state["next_try"] == 30 + 32
+
+
 def test_a1a0_tries_a_shorter_route_keeps_it_when_it_works_and_undoes_a_failed_try(features):
     from dataclasses import replace
 

@@ -49,7 +49,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..protocol import BACKWARD, FORWARD, LEFT, NUM_ACTIONS, REVERSE, RIGHT
-from .checks import check_int, check_number
+from .checks import check_bool, check_int, check_number
 from .features import FeatureMap
 from .rng import TieRng
 from .sarsa import SmdpSarsa
@@ -73,6 +73,9 @@ class BootstrapConfig:
     fallback_level: float = 0.5
     shorten_every: int = 0  # A0 episodes between tries of a shorter route (0: never)
     pair_turns: int = 0  # how many turns apart in heading a cancelling pair's steps may be
+    # After k failed tries in a row the next waits shorten_every x 2^k A0 episodes (a kept try
+    # starts again): tries that keep failing cost less of the late episodes.
+    try_backoff: bool = False
 
     def __post_init__(self) -> None:
         for name in ("learned_window", "demos", "fallback_window"):
@@ -80,6 +83,7 @@ class BootstrapConfig:
         every = check_int("shorten_every", self.shorten_every, lo=0)
         object.__setattr__(self, "shorten_every", every)
         object.__setattr__(self, "pair_turns", check_int("pair_turns", self.pair_turns, lo=0))
+        object.__setattr__(self, "try_backoff", check_bool("try_backoff", self.try_backoff))
         for name in ("learned_level", "epsilon", "fallback_level"):
             v = check_number(
                 name, getattr(self, name), lo=0.0, hi=1.0, allowed="a number in [0, 1]"
@@ -156,6 +160,8 @@ class A0Bootstrap:
         self.route: list[int] = []  # the taught route's actions
         self.tried: list[tuple[int, int]] = []  # its cancelling pairs that failed
         self.a0_episodes = 0  # A0 episodes since the route was taught
+        self.failed_in_a_row = 0  # failed tries since the last kept one (try_backoff)
+        self.next_try = 0  # the A0 episode (of a0_episodes) of the next try (try_backoff)
         self.shortenings = 0  # shorter routes found
         self.handovers = 0  # times control passed to A0
         self.fallbacks = 0  # and back
@@ -165,8 +171,18 @@ class A0Bootstrap:
         cfg = self.config
         if self.phase == A0:
             self.a0_episodes += 1
-            due = cfg.shorten_every and self.a0_episodes % cfg.shorten_every == 0
-            stats, trace = self._a0_episode(record, self._candidate() if due else None)
+            if cfg.try_backoff:
+                due = cfg.shorten_every and self.a0_episodes >= self.next_try
+            else:
+                due = cfg.shorten_every and self.a0_episodes % cfg.shorten_every == 0
+            trial = self._candidate() if due else None
+            kept = self.shortenings
+            stats, trace = self._a0_episode(record, trial)
+            if cfg.try_backoff and trial is not None and self.shortenings == kept:
+                # It failed: the next try waits twice as long as this one did.
+                self.failed_in_a_row += 1
+                wait = cfg.shorten_every * 2 ** min(self.failed_in_a_row, 30)
+                self.next_try = self.a0_episodes + wait
             self._judge(stats.success, cfg.fallback_window)
             if len(self.recent) >= cfg.fallback_window and (
                 sum(self.recent) < cfg.fallback_level * cfg.fallback_window
@@ -225,6 +241,7 @@ class A0Bootstrap:
         self.a0 = a0
         self.route_length = length
         self.route, self.tried, self.a0_episodes = list(actions), [], 0
+        self.failed_in_a_row, self.next_try = 0, self.config.shorten_every
 
     def _candidate(self) -> tuple[tuple[int, int], list[int]] | None:
         """The route without its nearest cancelling pair not tried yet, and the pair."""
@@ -335,6 +352,8 @@ class A0Bootstrap:
             "fallbacks": self.fallbacks,
             "demo_actions": [d.actions for d in self.demos],
         }
+        if self.config.try_backoff:
+            meta["failed_in_a_row"], meta["next_try"] = self.failed_in_a_row, self.next_try
         arrays: dict[str, np.ndarray] = {}
         for k, d in enumerate(self.demos):
             arrays[f"demo_scans_{k}"] = np.stack(d.scans)
@@ -358,6 +377,8 @@ class A0Bootstrap:
         self.tried = [(int(i), int(j)) for i, j in meta.get("tried", [])]
         self.a0_episodes = int(meta.get("a0_episodes", 0))
         self.shortenings = int(meta.get("shortenings", 0))
+        self.failed_in_a_row = int(meta.get("failed_in_a_row", 0))
+        self.next_try = int(meta.get("next_try", self.config.shorten_every))
         self.handovers = int(meta["handovers"])
         self.fallbacks = int(meta["fallbacks"])
         self.demos = [

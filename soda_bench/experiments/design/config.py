@@ -327,7 +327,7 @@ DEFAULTS_UNHASHED = {
 # with the field off its default (e.g. learned_hc.finish=probe) keep their hash too.
 NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
     "learned_hc": {"judge": "peak", "policy": "worth"},
-    "bootstrap": {"pair_turns": 0},
+    "bootstrap": {"pair_turns": 0, "try_backoff": False},
 }
 # Fields that decide which runs an experiment has, not what any run does.
 DESIGN_SIZE_FIELDS = ("n_gngs", "runs_per_gng")
