@@ -60,6 +60,9 @@ _REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
 _LEARNED_QUIT = 7  # fast.REASONS has 7 codes; a learned climb that chose quit is the 8th
 _QUIT = NUM_ACTIONS
 
+# ``hc``, the climbers as ClimbArrays.arrays() hands them to the compiled functions, by index:
+# 0 ints, 1 probe peaks, 2 recent misses, 3 Q, 4 N, 5 local prototypes (ds, D, units), 6 scans,
+# 7 fpar, 8 ipar, 9 a local GNG's template, 10 scratch distances, 11 probe steps, 12 C (imitate).
 # Columns of ClimbArrays.ints: one row per distinctive state.
 (ORDER, UPDATES, WAIT, LEARNED, PROBES, SCANS, UNITS, PEAKS, RECENT, PSTEPS) = range(10)
 N_INTS = 10
@@ -454,6 +457,7 @@ class ClimbArrays:
         self.load()
 
     def arrays(self) -> tuple[Any, ...]:
+        """``hc`` of the compiled functions (its order: the comment at the top)."""
         return (self.ints, self.peaks, self.recent, self.Q, self.N, self.lWt, self.scans,
                 self.fpar, self.ipar, self.tmpl, self.ld, self.psteps, self.C)  # fmt: skip
 
