@@ -124,14 +124,16 @@ def cancelling_pairs(actions: list[int], *, max_turns: int = 0) -> list[tuple[in
     reverse step at most k turns apart in heading pairs with it too (its removal moves the
     route's end sideways); such pairs come after the exact ones, fewest turns first."""
     turn = np.cumsum([0] + [int(a == LEFT) - int(a == RIGHT) for a in actions])
-    pairs: dict[tuple[int, int], int] = {}
-    for k in range(max_turns + 1):
-        for i, a in enumerate(actions):
-            if a not in (FORWARD, BACKWARD):
-                continue
-            for j in range(i + 1, len(actions)):
-                if actions[j] == REVERSE[a] and abs(turn[j] - turn[i]) <= k:
-                    pairs.setdefault((i, j), k)
+    pairs: dict[tuple[int, int], int] = {}  # a pair: the fewest turns apart it is nearest at
+    for i, a in enumerate(actions):
+        if a not in (FORWARD, BACKWARD):
+            continue
+        fewest = max_turns + 1  # the fewest turns apart of a reverse step found yet
+        for j in range(i + 1, len(actions)):
+            if actions[j] == REVERSE[a] and (k := abs(int(turn[j] - turn[i]))) < fewest:
+                pairs[(i, j)] = k  # the nearest reverse step at most k, ..., fewest-1 apart
+                fewest = k
+                if k == 0:
                     break
     return sorted(pairs, key=lambda p: (pairs[p], p[1] - p[0], p[0]))
 

@@ -146,8 +146,15 @@ def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
 
 @_jit
 def _act(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh) -> bool:
+    """:func:`act_code`; whether the step collided."""
+    return (act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh) & 1) == 1
+
+
+@_jit
+def act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh) -> int:
     """One env step inside an option (OptionRunner._act over ScanEnv.step): ρ, τ, the
-    counters, the episode's end; ``d`` the distances after it."""
+    counters, the episode's end; ``d`` the distances after it. Returns the step code (see
+    :func:`_pose_step`)."""
     code = _pose_step(robot, a, Wt, x, d, cache, fresh)
     r = kw.reward_of(robot[0], code)
     tau = ctr[TAU]
@@ -160,7 +167,7 @@ def _act(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh) -> bool:
     ctr[TERMINATED] = (code >> 1) & 1
     ctr[ENV_STEPS] += 1
     ctr[TRUNCATED] = 1 if ctr[ENV_STEPS] >= max_steps else 0
-    return (code & 1) == 1
+    return code
 
 
 @_jit

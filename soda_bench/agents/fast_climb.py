@@ -17,7 +17,6 @@ not only the distances the cache keeps.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numba
@@ -43,8 +42,8 @@ from .fast import (
     CompiledLoops,
     _finish,
     _over,
-    _pose_step,
     _sync_scan,
+    act_code,
     greedy,
     sarsa_update,
     trajectory_follow,
@@ -68,8 +67,8 @@ _QUIT = NUM_ACTIONS
 N_INTS = 10
 # ClimbArrays.fpar and .ipar
 F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
-(I_TRUST, I_WINDOW, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED,
- I_CREATED, I_JUDGE_COST, I_IMITATE) = range(11)  # fmt: skip
+(I_TRUST, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED, I_CREATED,
+ I_JUDGE_COST, I_IMITATE) = range(10)  # fmt: skip
 
 
 @_jit
@@ -144,19 +143,10 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
         row = ints[ds, SCANS]
         for j in range(ranges.shape[0]):
             scans[ds, row, j] = ranges[j]
-    code = _pose_step(robot, a, Wt, x, d, cache, fresh)
-    world = robot[0]
-    r_env = kw.reward_of(world, code)
-    tau = ctr[TAU]
-    rho[0] += math.pow(gamma, float(tau)) * r_env if gamma != 1.0 else r_env
-    ctr[TAU] = tau + 1
-    ctr[COLLISIONS] += code & 1
-    ctr[TERMINATED] = (code >> 1) & 1
-    ctr[ENV_STEPS] += 1
-    ctr[TRUNCATED] = 1 if ctr[ENV_STEPS] >= max_steps else 0
+    code = act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
     if frozen:
         f1 = activation_of(d, ds, half_z)
-        r = fpar[F_GAIN] * (f1 - f0) + r_env
+        r = fpar[F_GAIN] * (f1 - f0) + kw.reward_of(robot[0], code)
         N[ds, s0, a] += 1
         alpha = fpar[F_ALPHA]
         q = Q[ds, s0, a]
@@ -236,21 +226,13 @@ def _ring_push(ring, ints, ds, col, v) -> None:
 def _judge(hc, ds, missed) -> None:
     """LearnedHillClimbing._judge over ds's ring of its last ``window`` learned climbs."""
     ints, recent, ipar = hc[0], hc[2], hc[8]
-    window = ipar[I_WINDOW]
-    n = ints[ds, RECENT]
-    if n == window:  # keep the last window - 1, then add this one
-        for i in range(window - 1):
-            recent[ds, i] = recent[ds, i + 1]
-        n -= 1
-    recent[ds, n] = missed
-    n += 1
+    _ring_push(recent, ints, ds, RECENT, missed)  # its row is ``window`` long
     total = 0
-    for i in range(n):
+    for i in range(ints[ds, RECENT]):
         total += recent[ds, i]
     if total >= ipar[I_MISSES]:
         ints[ds, WAIT] = ipar[I_RETRY]
-        n = 0
-    ints[ds, RECENT] = n
+        ints[ds, RECENT] = 0
 
 
 @_jit
@@ -429,8 +411,9 @@ class ClimbArrays:
     millimetres the reference keeps are exactly those times 1000.
     """
 
-    def __init__(self, climbing: LearnedHillClimbing, n_units: int, dim: int) -> None:
+    def __init__(self, climbing: LearnedHillClimbing) -> None:
         cfg = climbing.config
+        dim, n_units = climbing.features.Wt.shape
         self.climbing = climbing
         # A local GNG as the reference's _freeze makes it: its parameters, capacity, scratch.
         tmpl = new_local_gng(cfg, np.zeros((2, dim)))
@@ -448,7 +431,7 @@ class ClimbArrays:
         self.scans = np.zeros((n_units, cfg.local_scans, dim), dtype=np.float32)
         self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin])
         self.ipar = np.array(
-            [cfg.trust_updates, cfg.window, cfg.misses, cfg.retry_after, cfg.local_scans,
+            [cfg.trust_updates, cfg.misses, cfg.retry_after, cfg.local_scans,
              cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost",
              cfg.policy == "imitate"],
             dtype=np.int64,
@@ -534,10 +517,8 @@ class ClimbArrays:
         )
         scratch.load_scan()
         c = self.climbing
-        climbing = LearnedHillClimbing(c.features, c.config)
-        n_units, dim = loops.Wt.shape[1], loops.Wt.shape[0]
-        ClimbArrays(climbing, n_units, dim).episode(
-            scratch, SmdpSarsa(n_units, NUM_ACTIONS), 0, 0, 3
+        ClimbArrays(LearnedHillClimbing(c.features, c.config)).episode(
+            scratch, SmdpSarsa(c.features.n_units, NUM_ACTIONS), 0, 0, 3
         )
 
     def episode(

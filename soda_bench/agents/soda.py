@@ -281,8 +281,7 @@ class SodaAgent:
         they were read or changed there; compiled on first use, before any episode's clock)."""
         if self._climb_arrays is None:
             assert self._climbing is not None  # an A2 agent has its climbs
-            dim, n = self.features.Wt.shape
-            self._climb_arrays = ClimbArrays(self._climbing, n, dim)
+            self._climb_arrays = ClimbArrays(self._climbing)
             if not self._a2_warm:
                 self._climb_arrays.warm_up(loops)
                 self._a2_warm = True
