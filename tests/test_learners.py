@@ -262,23 +262,31 @@ def corridor_features():
 
 
 @pytest.mark.parametrize(
-    ("finish", "epsilon", "judge", "policy"),
+    ("finish", "epsilon", "judge", "policy", "context"),
     [
-        ("none", 0.0, "peak", "worth"),
-        ("probe", 0.0, "peak", "worth"),
-        ("none", 0.05, "peak", "worth"),
-        ("probe", 0.0, "cost", "worth"),
-        ("probe", 0.05, "peak", "imitate"),
+        ("none", 0.0, "peak", "worth", "none"),
+        ("probe", 0.0, "peak", "worth", "none"),
+        ("none", 0.05, "peak", "worth", "none"),
+        ("probe", 0.0, "cost", "worth", "none"),
+        ("probe", 0.05, "peak", "imitate", "none"),
+        ("probe", 0.05, "cost", "worth", "last_move"),
+        ("none", 0.0, "peak", "imitate", "last_move"),
     ],
 )
 def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for_climber(
-    corridor_features, finish, epsilon, judge, policy
+    corridor_features, finish, epsilon, judge, policy, context
 ):
     from dataclasses import replace
 
     # Learned climbs from episode 5 on the corridor, where episodes climb often.
     cfg = replace(
-        SMALL_HC, finish=finish, epsilon=epsilon, judge=judge, policy=policy, learned_level=0.0
+        SMALL_HC,
+        finish=finish,
+        epsilon=epsilon,
+        judge=judge,
+        policy=policy,
+        context=context,
+        learned_level=0.0,
     )
     fast, ref = (
         SodaAgent(
@@ -313,6 +321,8 @@ def test_learned_climbs_refuse_an_unknown_finish_or_judge():
         LearnedHCConfig(finish="probe", judge="steps")
     with pytest.raises(ValueError, match=r"judge='cost' is not allowed with finish='none'"):
         LearnedHCConfig(judge="cost")
+    with pytest.raises(ValueError, match=r"context='heading' is not allowed; use one of"):
+        LearnedHCConfig(context="heading")
     with pytest.raises(ValueError, match=r"policy='copy' is not allowed; use one of \('worth'"):
         LearnedHCConfig(policy="copy")
 

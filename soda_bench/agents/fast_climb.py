@@ -68,7 +68,8 @@ N_INTS = 10
 # ClimbArrays.fpar and .ipar
 F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
 (I_TRUST, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED, I_CREATED,
- I_JUDGE_COST, I_IMITATE) = range(10)  # fmt: skip
+ I_JUDGE_COST, I_IMITATE, I_CONTEXTS, I_CONTEXT) = range(12)  # fmt: skip
+# I_CONTEXT: the climb in progress's context (LearnedHillClimbing.context), not a setting.
 
 
 @_jit
@@ -79,6 +80,13 @@ def _local_winner(hc, ds, x) -> int:
     out = ld[:n]
     sq_distances(lWt[ds, :, :n], x, out)
     return argmin(out)
+
+
+@_jit
+def _state(hc, ds, x) -> int:
+    """LearnedHillClimbing._state of scan ``x`` (ds is frozen)."""
+    ipar = hc[8]
+    return _local_winner(hc, ds, x) * ipar[I_CONTEXTS] + ipar[I_CONTEXT]
 
 
 @_jit
@@ -137,7 +145,7 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     _sync_scan(robot, x, fresh)  # the scan before the step: its local state, or a scan to keep
     f0 = activation_of(d, ds, half_z)
     frozen = ints[ds, UNITS] > 0
-    s0 = _local_winner(hc, ds, x) if frozen else -1
+    s0 = _state(hc, ds, x) if frozen else -1
     if not frozen:
         ranges = robot[3]
         row = ints[ds, SCANS]
@@ -165,6 +173,17 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
 
 
 @_jit
+def _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh) -> None:
+    """LearnedHillClimbing._move: a climbing move, then the climb's context."""
+    ipar = hc[8]
+    f0 = activation_of(d, ds, half_z)
+    _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+    if ipar[I_CONTEXTS] > 1:
+        rose = activation_of(d, ds, half_z) > f0
+        ipar[I_CONTEXT] = 1 + a + (0 if rose else NUM_ACTIONS)
+
+
+@_jit
 def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
     """LearnedHillClimbing._probe_steps up to the climb's step ``cap``: (why it ended, its
     climbing moves)."""
@@ -175,7 +194,7 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
         s = -1  # the round's local state, whose choice an imitating climb learns
         if ipar[I_IMITATE] != 0 and ints[ds, UNITS] > 0:
             _sync_scan(robot, x, fresh)
-            s = _local_winner(hc, ds, x)
+            s = _state(hc, ds, x)
         for j in range(NUM_ACTIONS):
             if ctr[TAU] >= cap:
                 return _HC_CAP, moves
@@ -204,7 +223,7 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
             return _HC_CAP, moves
         if s >= 0:
             C[ds, s, best] += 1
-        _climb_step(robot, best, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+        _move(robot, best, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
         moves += 1
         if _over(ctr):
             return _EPISODE_END, moves
@@ -287,6 +306,7 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     """LearnedHillClimbing.climb from where the robot stands (``d``: its distances)."""
     ints, peaks, fpar, ipar, psteps = hc[0], hc[1], hc[7], hc[8], hc[11]
     ds = argmin(d)
+    ipar[I_CONTEXT] = 0
     if ints[ds, ORDER] < 0:  # its Climber is created now (the reference's setdefault)
         ints[ds, ORDER] = ipar[I_CREATED]
         ipar[I_CREATED] += 1
@@ -314,10 +334,10 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
         if argmin(d) != ds:
             break  # climbed out of ds's region
         _sync_scan(robot, x, fresh)
-        a = _choose(hc, ds, _local_winner(hc, ds, x), rng)
+        a = _choose(hc, ds, _state(hc, ds, x), rng)
         if a == _QUIT:
             break
-        _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+        _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
         if _over(ctr):
             reason = _EPISODE_END
             break
@@ -419,21 +439,22 @@ class ClimbArrays:
         tmpl = new_local_gng(cfg, np.zeros((2, dim)))
         self.tmpl = tmpl.arrays(cfg.local_scans * cfg.local_passes)
         cap = self.tmpl.E.shape[0]
+        states = cap * cfg.contexts  # a local unit's rows: one per context
         self.ints = np.zeros((n_units, N_INTS), dtype=np.int64)
         self.ints[:, ORDER] = -1
         self.peaks = np.zeros((n_units, PROBE_PEAKS))
         self.psteps = np.zeros((n_units, PROBE_PEAKS))  # whole numbers: np.mean's sum of them
         self.recent = np.zeros((n_units, cfg.window), dtype=np.int64)
-        self.Q = np.zeros((n_units, cap, NUM_ACTIONS))
-        self.N = np.zeros((n_units, cap, NUM_ACTIONS), dtype=np.int64)
-        self.C = np.zeros((n_units, cap, NUM_ACTIONS + 1), dtype=np.int64)
+        self.Q = np.zeros((n_units, states, NUM_ACTIONS))
+        self.N = np.zeros((n_units, states, NUM_ACTIONS), dtype=np.int64)
+        self.C = np.zeros((n_units, states, NUM_ACTIONS + 1), dtype=np.int64)
         self.lWt = np.zeros((n_units, dim, cap))
         self.scans = np.zeros((n_units, cfg.local_scans, dim), dtype=np.float32)
         self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin])
         self.ipar = np.array(
             [cfg.trust_updates, cfg.misses, cfg.retry_after, cfg.local_scans,
              cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost",
-             cfg.policy == "imitate"],
+             cfg.policy == "imitate", cfg.contexts, 0],
             dtype=np.int64,
         )  # fmt: skip
         self.ld = np.empty(cap)
@@ -446,6 +467,7 @@ class ClimbArrays:
 
     def load(self) -> None:
         """Take the reference's climbers."""
+        cfg = self.climbing.config
         for i, (ds, c) in enumerate(self.climbing.climbers.items()):
             row = self.ints[ds]
             row[ORDER], row[UPDATES], row[WAIT] = i, c.updates, c.wait
@@ -460,10 +482,11 @@ class ClimbArrays:
                 n = c.local.n_units
                 row[UNITS] = n
                 self.lWt[ds, :, :n] = c.local.Wt
-                self.Q[ds, :n] = c.Q
-                self.N[ds, :n] = c.N
+                rows = n * cfg.contexts
+                self.Q[ds, :rows] = c.Q
+                self.N[ds, :rows] = c.N
                 if c.C is not None:
-                    self.C[ds, :n] = c.C
+                    self.C[ds, :rows] = c.C
             else:
                 row[SCANS] = len(c.scans)
                 if c.scans:
@@ -492,10 +515,11 @@ class ClimbArrays:
             n = int(row[UNITS])
             if n:
                 c.local = FeatureMap(np.ascontiguousarray(self.lWt[ds, :, :n].T), z=z)
-                c.Q = self.Q[ds, :n].copy()
-                c.N = self.N[ds, :n].copy()
+                rows = n * self.climbing.config.contexts
+                c.Q = self.Q[ds, :rows].copy()
+                c.N = self.N[ds, :rows].copy()
                 if self.climbing.config.policy == "imitate":
-                    c.C = self.C[ds, :n].copy()
+                    c.C = self.C[ds, :rows].copy()
             else:
                 xs = self.scans[ds, : row[SCANS]].astype(np.float64) * MM_PER_M
                 c.scans = list(xs)

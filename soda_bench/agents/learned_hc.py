@@ -34,7 +34,12 @@ holds:
 * ``policy="imitate"``: instead of the move worth most, a learned climb takes the move the
   paper's climbs took most often from its local state (counted at every climbing move of a
   probe climb from ds, and quit where they converged): the paper's climb without its probes,
-  as far as 8 local states can tell where it went.
+  as far as 8 local states can tell where it went;
+* ``context="last_move"``: the state is the local winner and how the climb got there, its
+  last climbing move and whether that move raised ds's activation (none at a climb's start:
+  9 contexts a local unit). The paper's climbs move the way they moved before four times in
+  five (GNG 0 of the quick design, a learned A1 solution's 167 climbs), which 8 local units
+  cannot tell apart: a climb's own course can.
 """
 
 from __future__ import annotations
@@ -57,6 +62,10 @@ LEARNED_QUIT = "learned_quit"  # why a learned climb ended: it chose quit
 FINISHES = ("none", "probe")
 JUDGES = ("peak", "cost")
 POLICIES = ("worth", "imitate")
+CONTEXTS = ("none", "last_move")
+# context="last_move": 0 at a climb's start, 1 + a after a move a that raised ds's
+# activation, 1 + NUM_ACTIONS + a after one that did not.
+N_CONTEXTS = 1 + 2 * NUM_ACTIONS
 PROBE_PEAKS = 20  # the probe climbs' last peaks that a learned climb is judged against
 
 
@@ -90,12 +99,24 @@ class LearnedHCConfig:
     # How a learned climb picks its move: "worth", the move worth most where it pays; "imitate",
     # the paper's climbs' most frequent move (or quit) from the local state.
     policy: str = "worth"
+    # A learned climb's state: "none", the local GNG's winner; "last_move", that and the
+    # climb's last climbing move with whether it raised ds's activation.
+    context: str = "none"
+
+    @property
+    def contexts(self) -> int:
+        """Contexts a local unit is split into (1, or N_CONTEXTS with last_move)."""
+        return N_CONTEXTS if self.context == "last_move" else 1
 
     def __post_init__(self) -> None:
         if self.finish not in FINISHES:
             raise ConfigError(f"finish={shown(self.finish)} is not allowed; use one of {FINISHES}")
         if self.policy not in POLICIES:
             raise ConfigError(f"policy={shown(self.policy)} is not allowed; use one of {POLICIES}")
+        if self.context not in CONTEXTS:
+            raise ConfigError(
+                f"context={shown(self.context)} is not allowed; use one of {CONTEXTS}"
+            )
         if self.judge not in JUDGES:
             raise ConfigError(f"judge={shown(self.judge)} is not allowed; use one of {JUDGES}")
         if self.judge == "cost" and self.finish != "probe":
@@ -173,6 +194,7 @@ class LearnedHillClimbing:
         self.climbers: dict[int, Climber] = {}
         self.enabled = False  # the learned climbs may be used (see LearnedHCConfig)
         self.recent: list[bool] = []  # the agent's last episodes: completed?
+        self.context = 0  # the climb in progress: its context (context="last_move")
 
     def episode_ended(self, success: bool) -> None:
         """Count an episode of the agent: the learned climbs begin once it has learned (and
@@ -194,6 +216,7 @@ class LearnedHillClimbing:
         ds = runner.features.winner(runner.x)
         c = self.climbers.setdefault(ds, Climber())
         cfg = self.config
+        self.context = 0
         if self.enabled and c.frozen and c.updates >= cfg.trust_updates and c.wait == 0:
             return self._learned(runner, out, ds, c)
         c.wait = max(0, c.wait - 1)
@@ -244,7 +267,7 @@ class LearnedHillClimbing:
             if s >= 0:
                 assert c.C is not None
                 c.C[s, best] += 1
-            self._step(runner, out, ds, c, best)
+            self._move(runner, out, ds, c, best)
             moves += 1
             if out.episode_over:
                 return EPISODE_END, moves
@@ -285,7 +308,7 @@ class LearnedHillClimbing:
             a = self._choose(c, s)
             if a == QUIT:
                 break
-            self._step(runner, out, ds, c, a)
+            self._move(runner, out, ds, c, a)
             if out.episode_over:
                 reason = EPISODE_END
                 break
@@ -319,7 +342,18 @@ class LearnedHillClimbing:
 
     # ------------------------------------------------------------------ learning
     def _state(self, c: Climber, x: np.ndarray) -> int:
-        return c.local.winner(x) if c.local is not None else -1
+        if c.local is None:
+            return -1
+        return c.local.winner(x) * self.config.contexts + self.context
+
+    def _move(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> None:
+        """A climbing move (not a probe): a step, after which the climb's context is this
+        move and whether it raised ds's activation."""
+        f0 = runner.features.activation(runner.x, ds)
+        self._step(runner, out, ds, c, a)
+        if self.config.contexts > 1:
+            rose = runner.features.activation(runner.x, ds) > f0
+            self.context = 1 + a + (0 if rose else NUM_ACTIONS)
 
     def _choose(self, c: Climber, s: int) -> int:
         """The move whose step has been worth most from s, if it pays (> 0), else quit;
@@ -379,10 +413,11 @@ class LearnedHillClimbing:
         local = new_local_gng(cfg, xs[[0, len(xs) // 2]])
         local.fit(xs[order])
         c.local = FeatureMap(np.array(local.W), z=self.features.z)
-        c.Q = np.zeros((c.local.n_units, NUM_ACTIONS))
-        c.N = np.zeros((c.local.n_units, NUM_ACTIONS), dtype=np.int64)
+        states = c.local.n_units * cfg.contexts
+        c.Q = np.zeros((states, NUM_ACTIONS))
+        c.N = np.zeros((states, NUM_ACTIONS), dtype=np.int64)
         if cfg.policy == "imitate":
-            c.C = np.zeros((c.local.n_units, NUM_ACTIONS + 1), dtype=np.int64)
+            c.C = np.zeros((states, NUM_ACTIONS + 1), dtype=np.int64)
         c.scans = []
 
     # ------------------------------------------------------------------ state
