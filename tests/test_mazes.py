@@ -293,6 +293,30 @@ def test_the_generalisation_track_keeps_train_and_test_apart(tmp_path):
     assert "its walk restarted every 500 steps" in text and r["soda_gng_restart_every"] == 500
 
 
+def test_an_interrupted_generalisation_track_redoes_only_its_unfinished_part(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from soda_bench.experiments.tracks import generalize as track
+
+    kw = dict(
+        agent="a2c", train="random:seed=0..2,size=2x2", test="random:seed=100..101,size=2x2",
+        budget_steps=2000, eval_mazes=2, soda_mazes=2, soda_budget_steps=1500, gng_steps=2000,
+        max_episode_steps=150,
+    )  # fmt: skip
+    first = track.generalize(tmp_path, **kw)
+    # Interrupted while SODA's second maze ran: its part and the summary were never written.
+    (tmp_path / "parts" / "soda-1.json").unlink()
+    (tmp_path / "generalize.json").unlink()
+
+    def trains_again(*args, **kwargs):
+        raise AssertionError("the SB3 part was finished: it must not train again")
+
+    monkeypatch.setattr(track, "_train_and_evaluate", trains_again)
+    again = track.generalize(tmp_path, **kw)
+    assert again == first  # the SB3 part kept, SODA's second maze redone to the same row
+    with pytest.raises(ValueError, match=r"budget_steps=2000 there, 3000 here.*same arguments"):
+        track.generalize(tmp_path, **{**kw, "budget_steps": 3000})
+
+
 def test_the_generalisation_track_refuses_a_bad_restart_interval_before_training(tmp_path):
     from soda_bench.experiments.tracks.generalize import generalize
 

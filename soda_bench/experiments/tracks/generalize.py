@@ -18,7 +18,10 @@ Protocol:
   a uniformly drawn free pose (``docs/paper.md``'s ablation: a walk that covers the maze).
 
 Everything lands in ``out/generalize.json`` and ``out/generalize.md``; the trained SB3 model
-in ``out/model.zip``.
+in ``out/model.zip``. The track resumes: its arguments are kept in ``out/track.json`` (another
+call with other arguments on the same ``out`` is refused, naming them), and each finished part
+(the SB3 agent's training and evaluation, each SODA maze) in ``out/parts/``, so an interrupted
+track redoes only the part in flight (an SB3 agent from its seed: the same episodes).
 """
 
 from __future__ import annotations
@@ -31,6 +34,40 @@ from typing import Any
 import numpy as np
 
 from ... import atomic
+from ...errors import ConfigError
+
+TRACK_FILE = "track.json"
+PARTS_DIR = "parts"
+
+
+def _part(out: Path, name: str) -> dict[str, Any] | None:
+    """A finished part's result, or None: it is still to run."""
+    path = out / PARTS_DIR / f"{name}.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _keep_part(out: Path, name: str, result: dict[str, Any]) -> dict[str, Any]:
+    atomic.write_text(out / PARTS_DIR / f"{name}.json", json.dumps(result, indent=1))
+    return result
+
+
+def _claim(out: Path, args: dict[str, Any]) -> None:
+    """Write the track's arguments to ``out``, or check them against those already there."""
+    path = out / TRACK_FILE
+    if path.is_file():
+        before = json.loads(path.read_text())
+        diff = [
+            f"{k}={before.get(k)!r} there, {args.get(k)!r} here"
+            for k in sorted(set(before) | set(args))
+            if before.get(k) != args.get(k)
+        ]
+        if diff:
+            raise ConfigError(
+                f"{out} holds a generalisation track with other arguments ({'; '.join(diff)}); "
+                "run it with the same arguments to resume it, or use another --out"
+            )
+        return
+    atomic.write_text(path, json.dumps(args, indent=1, sort_keys=True))
 
 
 def _evaluate(model: Any, family: str, n: int, max_steps: int) -> dict[str, Any]:
@@ -82,24 +119,70 @@ def generalize(
     gng_restart_every = check_int(
         "gng_restart_every", gng_restart_every, lo=0, what=" (0: one walk)"
     )
+    from ...envs.registration import FAMILY_TEST, FAMILY_TRAIN
+    from ..lineup.zoo import SB3_AGENTS
+
+    out = Path(out)
+    train, test = train or FAMILY_TRAIN, test or FAMILY_TEST
+    if agent not in SB3_AGENTS or SB3_AGENTS[agent][1] != "discrete":
+        raise ConfigError(
+            f"agent={agent!r} is not allowed; the track trains a shipped SB3 baseline on A0: "
+            f"{sorted(a for a, (_, sp) in SB3_AGENTS.items() if sp == 'discrete')}"
+        )
+    args = {
+        "agent": agent, "train": train, "test": test, "budget_steps": budget_steps,
+        "eval_mazes": eval_mazes, "soda_mazes": soda_mazes,
+        "soda_budget_steps": soda_budget_steps, "seed": seed, "gng_steps": gng_steps,
+        "gng_restart_every": gng_restart_every, "max_episode_steps": max_episode_steps,
+    }  # fmt: skip
+    _claim(out, args)
+    sb3_part = _part(out, "sb3")
+    if sb3_part is None:
+        sb3_part = _keep_part(
+            out,
+            "sb3",
+            _train_and_evaluate(
+                out, agent, train, test, budget_steps, eval_mazes, seed, max_episode_steps
+            ),
+        )
+    result: dict[str, Any] = {
+        "agent": agent,
+        "train": train,
+        "test": test,
+        "budget_steps": budget_steps,
+        "seed": seed,
+        **sb3_part,
+        "soda_gng_restart_every": gng_restart_every,
+        "soda": _soda_per_maze(
+            out, test, soda_mazes, soda_budget_steps, seed, gng_steps, gng_restart_every
+        ),
+    }
+    atomic.write_text(out / "generalize.json", json.dumps(result, indent=1))
+    atomic.write_text(out / "generalize.md", format_generalize(result))
+    return result
+
+
+def _train_and_evaluate(
+    out: Path,
+    agent: str,
+    train: str,
+    test: str,
+    budget_steps: int,
+    eval_mazes: int,
+    seed: int,
+    max_episode_steps: int,
+) -> dict[str, Any]:
+    """The SB3 part: ``agent`` trained across ``train``'s mazes, then evaluated greedily on
+    training and test mazes; its model saved to ``out/model.zip``."""
     import gymnasium as gym
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from ...envs.registration import FAMILY_ID, FAMILY_TEST, FAMILY_TRAIN
+    from ...envs.registration import FAMILY_ID
     from ..lineup.sb3 import _callback_class
     from ..lineup.zoo import SB3_AGENTS, hyperparams, sb3_env_id, with_schedules
 
-    out = Path(out)
-    train, test = train or FAMILY_TRAIN, test or FAMILY_TEST
-    if agent not in SB3_AGENTS or SB3_AGENTS[agent][1] != "discrete":
-        from ...errors import ConfigError
-
-        raise ConfigError(
-            f"agent={agent!r} is not allowed; the track trains a shipped SB3 baseline on A0: "
-            f"{sorted(a for a, (_, sp) in SB3_AGENTS.items() if sp == 'discrete')}"
-        )
     torch.set_num_threads(1)
     params = hyperparams(agent, sb3_env_id("tmaze"))
     policy = params.pop("policy", "MlpPolicy")
@@ -114,13 +197,8 @@ def generalize(
     model.learn(total_timesteps=budget_steps, callback=recorder)
     seconds = time.perf_counter() - t0
     env.close()
-    model.save(out / "model.zip")
-    result: dict[str, Any] = {
-        "agent": agent,
-        "train": train,
-        "test": test,
-        "budget_steps": budget_steps,
-        "seed": seed,
+    atomic.write_with(out / "model.zip", model.save)
+    return {
         "train_seconds": seconds,
         "training_episodes": len(recorder.episodes),
         "training_success": float(np.mean([e["success"] for e in recorder.episodes[-200:]]))
@@ -128,21 +206,15 @@ def generalize(
         else None,
         "eval_train": _evaluate(model, train, eval_mazes, max_episode_steps),
         "eval_test": _evaluate(model, test, eval_mazes, max_episode_steps),
-        "soda_gng_restart_every": gng_restart_every,
-        "soda": _soda_per_maze(
-            test, soda_mazes, soda_budget_steps, seed, gng_steps, gng_restart_every
-        ),
     }
-    atomic.write_text(out / "generalize.json", json.dumps(result, indent=1))
-    atomic.write_text(out / "generalize.md", format_generalize(result))
-    return result
 
 
 def _soda_per_maze(
-    test: str, mazes: int, budget: int, seed: int, gng_steps: int, restart_every: int
+    out: Path, test: str, mazes: int, budget: int, seed: int, gng_steps: int, restart_every: int
 ) -> list[dict[str, Any]]:
     """SODA A1 from scratch on each of the first ``mazes`` test mazes, its GNG its own (its
-    walk restarted at a uniformly drawn free pose every ``restart_every`` steps, if > 0)."""
+    walk restarted at a uniformly drawn free pose every ``restart_every`` steps, if > 0);
+    each maze's row kept as a part when it ends."""
     from ...agents.features import FeatureMap
     from ...agents.soda import SodaAgent
     from ...envs.config import MazeConfig
@@ -155,6 +227,10 @@ def _soda_per_maze(
     family = parse_family(test)
     rows = []
     for i in range(min(mazes, len(family))):
+        done = _part(out, f"soda-{i}")
+        if done is not None:
+            rows.append(done)
+            continue
         spec = family[i]
         gng, _ = train_feature_map(
             config="calibrated",
@@ -174,14 +250,13 @@ def _soda_per_maze(
         steps = np.array([e[0] for e in episodes])
         success = np.array([e[1] for e in episodes], dtype=float)
         k = final_block(len(success))
-        rows.append(
-            {
-                "layout": spec,
-                "episodes": len(episodes),
-                "final_success": float(success[-k:].mean()),
-                "learned_at_steps": learned_at(steps, success),
-            }
-        )
+        row = {
+            "layout": spec,
+            "episodes": len(episodes),
+            "final_success": float(success[-k:].mean()),
+            "learned_at_steps": learned_at(steps, success),
+        }
+        rows.append(_keep_part(out, f"soda-{i}", row))
     return rows
 
 
