@@ -348,6 +348,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_runs(args: argparse.Namespace) -> int:
+    from .experiments.analysis.per_run import format_per_run, per_run
+
+    agents = [a for a in args.agents.split(",") if a] if args.agents else None
+    print(format_per_run(per_run(args.results, against=args.against or None, agents=agents)))
+    return 0
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from .experiments.records.check import check, format_check
 
@@ -575,6 +583,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", help="where the figures go (default: the first --results/figures)")
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser(
+        "runs",
+        help="every finished run on one line, beside another agent's run of the same seeds",
+        description="Per run: episodes to 50%% and 90%% (100-episode window), and over its "
+        "last 10%% of episodes the success rate, the steps (mean, least) and decisions of a "
+        "success; beside it the --against agent's run of the same seeds and the first episode "
+        "that differs. Protocol: soda_bench/experiments/analysis/per_run.py.",
+    )
+    p.add_argument(
+        "--results",
+        required=True,
+        action="append",
+        help="a results store or published directory; repeat it for agents run apart (same "
+        "maze, seed, GNGs, episodes and limits)",
+    )
+    p.add_argument("--against", default="A1", help="the agent each run is set beside ('' none)")
+    p.add_argument("--agents", help="comma-separated agents to list (default: all but --against)")
+    p.set_defaults(func=cmd_runs)
 
     p = sub.add_parser(
         "check",
