@@ -176,11 +176,13 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
 def _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh) -> None:
     """LearnedHillClimbing._move: a climbing move, then the climb's context."""
     ipar = hc[8]
+    if ipar[I_CONTEXTS] == 1:
+        _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+        return
     f0 = activation_of(d, ds, half_z)
     _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
-    if ipar[I_CONTEXTS] > 1:
-        rose = activation_of(d, ds, half_z) > f0
-        ipar[I_CONTEXT] = 1 + a + (0 if rose else NUM_ACTIONS)
+    rose = activation_of(d, ds, half_z) > f0
+    ipar[I_CONTEXT] = 1 + a + (0 if rose else NUM_ACTIONS)
 
 
 @_jit

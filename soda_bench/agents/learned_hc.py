@@ -349,11 +349,13 @@ class LearnedHillClimbing:
     def _move(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> None:
         """A climbing move (not a probe): a step, after which the climb's context is this
         move and whether it raised ds's activation."""
+        if self.config.contexts == 1:
+            self._step(runner, out, ds, c, a)
+            return
         f0 = runner.features.activation(runner.x, ds)
         self._step(runner, out, ds, c, a)
-        if self.config.contexts > 1:
-            rose = runner.features.activation(runner.x, ds) > f0
-            self.context = 1 + a + (0 if rose else NUM_ACTIONS)
+        rose = runner.features.activation(runner.x, ds) > f0
+        self.context = 1 + a + (0 if rose else NUM_ACTIONS)
 
     def _choose(self, c: Climber, s: int) -> int:
         """The move whose step has been worth most from s, if it pays (> 0), else quit;
