@@ -77,7 +77,11 @@ def _episode_lengths(store: Store, condition: str) -> tuple[np.ndarray, float, f
 # Units of a GNG trained on a 500 000-step T-maze walk (docs/agent.md, seeds 0-2): what a
 # projection takes for a GNG configuration the measured store has none of.
 TYPICAL_UNITS = {"literal": 190, "calibrated": 48}
-_TIMED_STEPS = 60_000  # primitive steps per timing of one GNG size and condition
+# Primitive steps per timing of one GNG size and condition. 60 000 (0.1-0.2 s a timing) read
+# A0 x1.05 and A1 x1.20 for literal GNGs on a loaded machine, where runs of the real ones
+# cost x2.1 and x1.7 (2 M steps, docs/paper.md): a run's first steps fill the pose cache, and
+# short timings are noise. 400 000 read x1.8-2.0 and x1.4-1.6 on the same machine.
+_TIMED_STEPS = 400_000
 
 
 def _gng_units(store: Store) -> list[int]:
