@@ -50,12 +50,13 @@ import numpy as np
 
 from ..protocol import BACKWARD, FORWARD, LEFT, NUM_ACTIONS, REVERSE, RIGHT
 from .checks import check_bool, check_int, check_number
+from .episode import EpisodeStats, EpisodeTrace
 from .features import FeatureMap
 from .rng import TieRng
 from .sarsa import SmdpSarsa
 
 if TYPE_CHECKING:
-    from .soda import EpisodeStats, EpisodeTrace, SodaAgent
+    from .soda import SodaAgent
 
 A1, DEMO, A0 = "A1", "demo", "A0"  # the phases
 
@@ -257,8 +258,6 @@ class A0Bootstrap:
     ) -> tuple[EpisodeStats, EpisodeTrace | None]:
         """A0 over the fine GNG's winner: ε-greedy, learning by Sarsa(λ) every step; with a
         ``trial`` (a pair and the route without it), that route first, open loop."""
-        from .soda import EpisodeTrace
-
         agent, runner, a0, fine = self.agent, self.agent.runner, self.a0, self.fine
         assert a0 is not None and fine is not None  # phase A0: set at the hand-over
         t0 = time.perf_counter()

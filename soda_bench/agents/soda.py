@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -12,6 +11,7 @@ from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS
 from .bootstrap import A0Bootstrap, BootstrapConfig
 from .checks import check_bool, check_int, shown
+from .episode import EpisodeStats, EpisodeTrace
 from .fast import CompiledLoops
 from .fast_climb import ClimbArrays
 from .features import FeatureMap
@@ -28,30 +28,6 @@ CONDITIONS = ("A0", "A1")  # the paper's two: the experiment presets' agents
 LEARNERS = ("A0", "A1", "A2", "A1A0")
 MAX_SEED = 2**63 - 1  # run seeds are 1000 * GNG seed + run: beyond int32, within SQLite's int64
 MAX_COUNT = 2**62  # episodes and primitive steps a checkpoint may count: an int64, with room
-
-
-@dataclass
-class EpisodeStats:
-    """What one episode cost and achieved (the per-episode record of the experiment)."""
-
-    episode: int
-    return_: float
-    steps: int
-    decisions: int
-    collisions: int
-    success: bool
-    truncated: bool
-    wall_time: float
-
-
-@dataclass
-class EpisodeTrace:
-    """A recorded episode: the decisions (state, option, τ, ρ, why it ended, pose at the
-    decision) and the primitive path (poses after each step, the start pose first)."""
-
-    decisions: list[dict[str, Any]] = field(default_factory=list)
-    path: list[Any] = field(default_factory=list)
-    actions: list[int] = field(default_factory=list)
 
 
 class SodaAgent:
