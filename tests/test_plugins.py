@@ -14,6 +14,7 @@ from soda_bench.errors import ConfigError, RunFailed
 from soda_bench.experiments.design.config import PRESETS, with_overrides
 from soda_bench.experiments.lineup import registry
 from soda_bench.experiments.lineup.plugins import train_plugin
+from soda_bench.experiments.lineup.trainers import trainer_for
 from soda_bench.experiments.records.runs import DB_NAME
 from soda_bench.experiments.records.store import Store
 
@@ -531,7 +532,7 @@ def test_a_batch_resolves_its_agent_once_and_passes_each_module_once(monkeypatch
     assert result.finished and [r[:-1] for r in result.rows] == [r[:-1] for r in first.rows]
     # The run's agent is bound once, into its complete entry ...
     (entry,) = bound
-    assert entry.hyperparameters is not None and entry.make_env and entry.trainer
+    assert entry.hyperparameters is not None and entry.make_env and trainer_for(entry)
     # ... and every module is reached by one path, never re-entered below itself: nothing
     # below the runner looks the agent up again.
     reached = {}
@@ -556,4 +557,4 @@ def test_bind_completes_an_entry_once_and_refuses_settings_it_cannot_take():
     ppo = registry.bind("ppo", layout="tmaze")
     assert ppo.target.__name__ == "PPO" and ppo.hyperparameters["n_envs"] == 16
     soda = registry.bind("soda-a1", layout="tmaze")
-    assert soda.bound and soda.make_env is None and soda.trainer is None
+    assert soda.bound and soda.make_env is None and trainer_for(soda) is None

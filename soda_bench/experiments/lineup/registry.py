@@ -27,7 +27,7 @@ their episodes are stored when they end, so they resume at run granularity.
 
 A run's agent is resolved once, by :func:`bind`, into one complete entry: its kind, the space
 of the env it learns on, its hyperparameters for the run's maze (checked, schedules built),
-its env factory and the function that trains it (:attr:`AgentEntry.trainer`). The runner hands
+its env factory; :func:`.trainers.trainer_for` names the function that trains it. The runner hands
 that entry down; nothing below it looks the name up again.
 """
 
@@ -114,21 +114,6 @@ class AgentEntry:
     def one_batch(self) -> bool:
         """Trained start to end in one batch (resumed at run granularity), not checkpointed."""
         return self.kind != "soda"
-
-    @property
-    def trainer(self) -> Callable[..., Any] | None:
-        """What trains a one-batch run of this agent start to end, given this entry:
-        :func:`.sb3.train_sb3` or :func:`.plugins.train_plugin`; None for SODA's learners,
-        whose runs the runner plays batch by batch."""
-        if self.kind == "sb3":
-            from .sb3 import train_sb3  # they import this module: resolved when asked
-
-            return train_sb3
-        if self.kind == "plugin":
-            from .plugins import train_plugin
-
-            return train_plugin
-        return None
 
 
 _LOAD = contextvars.ContextVar("soda_bench_load_agents", default=True)

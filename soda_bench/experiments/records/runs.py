@@ -31,6 +31,7 @@ from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_from_json
 from ..lineup.agent_env import TrainedRun
 from ..lineup.registry import AgentEntry, bind
+from ..lineup.trainers import trainer_for
 
 DB_NAME = "results.sqlite"
 
@@ -245,7 +246,7 @@ def _train_one_batch(
     gng = FeatureMap(batch.prototypes)
     # The two trainers name the GNG as their own APIs always have.
     kwargs["gng_path" if entry.kind == "sb3" else "gng"] = gng
-    trainer = entry.trainer
+    trainer = trainer_for(entry)
     assert trainer is not None  # a one-batch agent (SB3 or a plugin) names its trainer
     trained: TrainedRun = trainer(entry, **kwargs)
     rows = [
