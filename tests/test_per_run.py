@@ -20,6 +20,13 @@ def test_reached_at_is_the_episode_that_closes_the_first_window_at_the_level():
     assert reached_at(np.ones(99), 0.5) is None  # shorter than a window
 
 
+def test_runs_of_the_same_seeds_are_found_by_their_gng_and_index():
+    from soda_bench.experiments.analysis.per_run import _seeds
+
+    assert _seeds("A2-g0-r1") == _seeds("dqn-options-g0-r1") == "g0-r1"
+    assert _seeds("A1-g10-r11") == "g10-r11"
+
+
 def test_a_learner_beside_a1s_runs_of_the_same_seeds():
     quick, ctx = PUBLISHED / "learners-quick", PUBLISHED / "a2-context-quick"
     if not (quick.is_dir() and ctx.is_dir()):

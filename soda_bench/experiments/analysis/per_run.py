@@ -63,8 +63,9 @@ def run_line(a: np.ndarray) -> dict[str, Any]:
 
 
 def _seeds(run_id: str) -> str:
-    """``A2-g0-r1`` -> ``g0-r1``: what two agents' runs of the same seeds share."""
-    return run_id.split("-", 1)[1]
+    """``A2-g0-r1`` -> ``g0-r1`` (``dqn-options-g0-r1`` too): what two agents' runs of the
+    same seeds share."""
+    return "-".join(run_id.rsplit("-", 2)[-2:])
 
 
 def per_run(
