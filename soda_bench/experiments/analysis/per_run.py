@@ -24,6 +24,7 @@ import numpy as np
 
 from ...errors import ConfigError
 from ..records.results import open_results
+from .learning import first_window_end
 from .report import _episodes_by_run, final_block
 
 WINDOW = 100  # the paper's Figure 5 window
@@ -37,12 +38,8 @@ SAME_SEEDS = (
 def reached_at(success: np.ndarray, level: float, *, window: int = WINDOW) -> int | None:
     """The episode (1-based) that closes the first ``window`` episodes completing at least
     ``level`` of them; None if none does."""
-    success = np.asarray(success, dtype=float)
-    if len(success) < window:
-        return None
-    rate = np.convolve(success, np.ones(window), mode="valid") / window
-    hits = np.flatnonzero(rate >= level - 1e-12)
-    return int(hits[0]) + window if len(hits) else None
+    end = first_window_end(success, window=window, level=level)
+    return None if end is None else end + 1
 
 
 def run_line(a: np.ndarray) -> dict[str, Any]:
