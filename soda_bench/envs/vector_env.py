@@ -337,12 +337,16 @@ class MazeVectorEnv(VectorEnv):
         self._ranges = np.zeros((n, NUM_BEAMS), dtype=np.float32)
         self._book = np.zeros((n, _NUM_BOOK))
         self._rngs: list[np.random.Generator | None] = [None] * n
-        self._all_true = tuple(np.ones(n, dtype=np.bool_) for _ in INFO_KEYS)
+        # copy=False: the one set of output blocks every call fills.
+        self._blocks = self._new_blocks()
+        self._bind()
+
+    def _bind(self) -> None:
+        """What is built once from the state and the output blocks: the step kernel's
+        arguments and, with copy=False, the step's returns (row views of the blocks)."""
+        self._all_true = tuple(np.ones(self.num_envs, dtype=np.bool_) for _ in INFO_KEYS)
         for m in self._all_true:
             m.flags.writeable = False
-        # copy=False: the one set of output blocks every call fills, and the step's returns
-        # (row views of them) built once.
-        self._blocks = self._new_blocks()
         # The step kernel's arguments after the actions: the state, and with copy=False the
         # output blocks too (numba's dispatch cost is per argument; the tuple is free).
         self._state_args = (
@@ -361,6 +365,18 @@ class MazeVectorEnv(VectorEnv):
             self._blocks[2][_TRUNCATED],
             self._infos(*self._blocks[1:], None),
         )
+
+    # A pickle (an SB3 checkpoint holds its env) keeps arrays, not which is a view of which:
+    # the step's returns are rebuilt as views of the unpickled blocks, or a step would hand
+    # out the rows of stale copies.
+    _BOUND = ("_all_true", "_state_args", "_shared_args", "_step_out")
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in self._BOUND}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     @property
     def layout(self) -> Layout:

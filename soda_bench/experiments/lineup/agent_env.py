@@ -89,14 +89,34 @@ class EpisodeTally:
 
     :meth:`add` takes one env's step; a finished episode becomes a dict of the store's episode
     metrics in :attr:`episodes`, in the order episodes end. :attr:`steps_total` counts
-    primitive steps over all envs, finished episodes or not.
+    primitive steps over all envs, finished episodes or not, :attr:`ended` the episodes
+    finished (those a caller has taken out of :attr:`episodes` too).
     """
 
     def __init__(self, n: int = 1) -> None:
         self.steps_total = 0
+        self.ended = 0
         self.episodes: list[dict[str, Any]] = []
         self._cur = [_fresh() for _ in range(n)]
         self._t0 = [time.perf_counter()] * n
+
+    def state(self) -> dict[str, Any]:
+        """What a checkpoint keeps: the counts and the unfinished episodes (the finished ones
+        go to the store with it)."""
+        return {
+            "steps_total": self.steps_total,
+            "ended": self.ended,
+            "current": [dict(c) for c in self._cur],
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> EpisodeTally:
+        """A tally that goes on from :meth:`state`; an episode in progress then times its wall
+        time from here (wall time is a record, not a result)."""
+        tally = cls(len(state["current"]))
+        tally.steps_total, tally.ended = int(state["steps_total"]), int(state["ended"])
+        tally._cur = [dict(c) for c in state["current"]]
+        return tally
 
     def add(self, i: int, reward: float, info: dict[str, Any], done: bool) -> None:
         tau = int(info.get("tau", 1))
@@ -114,6 +134,7 @@ class EpisodeTally:
             )
             self._t0[i] = now
             self._cur[i] = _fresh()
+            self.ended += 1
 
     def abandon(self, i: int) -> None:
         """Env ``i`` was reset mid-episode: its steps stay spent, the episode is not stored

@@ -22,8 +22,10 @@ An imported object is a stable-baselines3 agent if it is a subclass of SB3's
 An imported name may end in ``@discrete`` (the default), ``@continuous`` or ``@options`` to
 choose the env it learns on (see :func:`~.spaces.make_env`). Hyperparameters of imported
 agents come from the experiment's ``hyperparams`` (``--hyperparams FILE``), else the class's or
-factory's defaults. Agents other than SODA's run as one batch: they train from their seed and
-their episodes are stored when they end, so they resume at run granularity.
+factory's defaults. Agents other than SODA's run as one batch: a plugin trains from its seed
+and its episodes are stored when it ends, so it resumes at run granularity; an SB3 run
+commits its episodes and a checkpoint of its whole model as it trains (:mod:`.sb3`), and
+resumes from its last one.
 
 A run's agent is resolved once, by :func:`bind`, into one complete entry: its kind, the space
 of the env it learns on, its hyperparameters for the run's maze (checked, schedules built),
@@ -112,7 +114,8 @@ class AgentEntry:
 
     @property
     def one_batch(self) -> bool:
-        """Trained start to end in one batch (resumed at run granularity), not checkpointed."""
+        """Trained start to end in one batch, not batch by batch as SODA's learners: a plugin
+        resumes at run granularity, an SB3 run from the checkpoints it sends as it trains."""
         return self.kind != "soda"
 
 

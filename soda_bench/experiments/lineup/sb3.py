@@ -2,37 +2,181 @@
 
 An SB3 run (:func:`train_sb3`) trains for ``budget_steps`` primitive
 steps (wrapper steps of the options SMDP count their τ primitive steps) and writes one row per
-finished episode. A run is committed to the store in one transaction when it ends: a run killed
-midway is redone from its seed on resume, which gives the same episodes (SB3 on the CPU with a
-fixed seed and one thread is deterministic). Which agents are shipped, and their
-hyperparameter files, is :mod:`.zoo`'s.
+finished episode. Every ``checkpoint_every_s`` seconds of training it hands its caller the
+episodes finished since the last checkpoint and a checkpoint (:func:`pack_sb3_checkpoint`):
+the whole model with its env, replay or rollout buffer, optimiser and schedules, the global
+RNGs and the episode tally, taken where a rollout starts (after the last gradient step, before
+the next env step: the one point of SB3's loop where nothing is half-done). A run resumed from
+one (``resume=``) goes on to the episodes, bit for bit, that the uninterrupted run has
+(tests/test_baselines.py), and taking one changes nothing in the run. Which agents are
+shipped, and their hyperparameter files, is :mod:`.zoo`'s.
 """
 
 from __future__ import annotations
 
 import copy
+import io
+import json
+import pickle
+import random
+import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from ...agents.checks import check_int
+from ...agents.checks import check_int, check_number
 from ...errors import ConfigError
 from .agent_env import REPORT_EVERY_S, EpisodeTally, TrainedRun, check_run
 from .registry import AgentEntry, bind, resolve
 from .zoo import MAX_ENVS
+
+# A DQN checkpoint is ~150 MB (its replay buffer), a PPO one a few MB: every 10 min of
+# training costs well under 1% of it, and an interrupted run loses at most 10 min.
+CHECKPOINT_EVERY_S = 600.0
+_MAGIC = b"soda-bench sb3 checkpoint\n"
+# (episodes, primitive steps, checkpoint) each time a run checkpoints: see train_sb3.
+CheckpointSink = Callable[[list[dict[str, Any]], int, bytes], None]
+
+
+@dataclass(frozen=True)
+class SB3Checkpoint:
+    """A read checkpoint's header (what a store's check needs, without unpickling the model)
+    and its pickled state."""
+
+    episodes_done: int  # episodes the run had finished when it was taken
+    steps_done: int  # primitive steps spent by then
+    versions: dict[str, str]
+    state: bytes
+
+
+def _versions() -> dict[str, str]:
+    import numpy as np
+    import stable_baselines3
+    import torch
+
+    return {
+        "python": f"{sys.version_info[0]}.{sys.version_info[1]}",
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+    }
+
+
+def _rng_states() -> dict[str, Any]:
+    import numpy as np
+    import torch
+
+    return {
+        "random": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": torch.get_rng_state(),
+    }
+
+
+def _set_rng_states(states: dict[str, Any]) -> None:
+    import numpy as np
+    import torch
+
+    random.setstate(states["random"])
+    np.random.set_state(states["numpy"])
+    torch.set_rng_state(states["torch"])
+
+
+def pack_sb3_checkpoint(model: Any, tally: EpisodeTally) -> bytes:
+    """A running SB3 model's whole state as bytes: a JSON header line (episodes and steps
+    done, the versions that wrote it) and a pickle of the model (its env inside), the tally's
+    unfinished episodes and the global RNGs (SB3 draws ε-greedy actions and replay samples from
+    numpy's, PPO's actions from torch's). Pickles hold code references: a checkpoint is read
+    back only by the versions that wrote it (:func:`read_sb3_checkpoint` says so)."""
+    header = {
+        "episodes_done": tally.ended,
+        "steps_done": tally.steps_total,
+        "versions": _versions(),
+    }
+    state = {
+        "model": model,
+        "tally": tally.state(),
+        "rng": _rng_states(),
+        "total_timesteps": model._total_timesteps,
+    }
+    buf = io.BytesIO()
+    buf.write(_MAGIC)
+    buf.write(json.dumps(header).encode() + b"\n")
+    pickle.dump(state, buf, protocol=5)
+    return buf.getvalue()
+
+
+def read_sb3_checkpoint(blob: bytes) -> SB3Checkpoint:
+    """The header of a checkpoint written by :func:`pack_sb3_checkpoint` (its state still
+    pickled); a ValueError that says what is wrong with one that is damaged, not one, or
+    written by other versions of Python, numpy, torch or SB3."""
+    if not blob.startswith(_MAGIC):
+        raise ValueError("not an SB3 checkpoint (its first line is not soda-bench's)")
+    end = blob.find(b"\n", len(_MAGIC))
+    try:
+        header = json.loads(blob[len(_MAGIC) : end])
+        ck = SB3Checkpoint(
+            int(header["episodes_done"]),
+            int(header["steps_done"]),
+            {str(k): str(v) for k, v in header["versions"].items()},
+            blob[end + 1 :],
+        )
+    except (ValueError, KeyError, TypeError, AttributeError) as err:
+        raise ValueError(f"its header is damaged ({type(err).__name__}: {err})") from None
+    here = _versions()
+    differ = [f"{k} {v} (here {here.get(k)})" for k, v in ck.versions.items() if here.get(k) != v]
+    if differ:
+        raise ValueError(
+            f"it was written by {', '.join(differ)}: a checkpoint is read by the versions that "
+            "wrote it"
+        )
+    return ck
 
 
 def _callback_class() -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class EpisodeRecorder(BaseCallback):
-        """Per-episode metrics from the env's infos; stops at the primitive-step budget."""
+        """Per-episode metrics from the env's infos; stops at the primitive-step budget;
+        checkpoints every ``every_s`` seconds where a rollout starts, if given a ``sink``."""
 
-        def __init__(self, budget: int, report: Any = None) -> None:
+        def __init__(
+            self,
+            budget: int,
+            report: Any = None,
+            sink: CheckpointSink | None = None,
+            every_s: float = 0.0,
+            restored: dict[str, Any] | None = None,
+        ) -> None:
             super().__init__()
             self.budget = budget
             self.report = report  # called with the primitive steps so far, every few seconds
             self._last_report = time.perf_counter()
+            self.sink, self.every_s = sink, every_s
+            self._last_checkpoint = time.perf_counter()
+            self._restored = restored  # a resumed run's RNGs and schedule, set at its start
             self.tally: EpisodeTally | None = None
+            if restored is not None:
+                self.tally = EpisodeTally.from_state(restored["tally"])
+
+        def _on_training_start(self) -> None:
+            # After learn()'s own set-up, which set _total_timesteps from its argument and
+            # drew no random number: from here on the run is where its checkpoint was taken.
+            if self._restored is not None:
+                self.model._total_timesteps = self._restored["total_timesteps"]
+                _set_rng_states(self._restored["rng"])
+                self._restored = None
+
+        def _on_rollout_start(self) -> None:
+            if self.sink is None or self.tally is None:
+                return
+            if time.perf_counter() - self._last_checkpoint < self.every_s:
+                return
+            blob = pack_sb3_checkpoint(self.model, self.tally)
+            episodes, self.tally.episodes = self.tally.episodes, []
+            self.sink(episodes, self.tally.steps_total, blob)
+            self._last_checkpoint = time.perf_counter()
 
         @property
         def steps_total(self) -> int:
@@ -160,6 +304,9 @@ def train_sb3(
     gamma: float = 1.0,
     hyperparameters: dict[str, Any] | None = None,
     report: Any = None,
+    checkpoint: CheckpointSink | None = None,
+    checkpoint_every_s: float | None = None,
+    resume: SB3Checkpoint | bytes | None = None,
 ) -> TrainedRun:
     """Train one SB3 agent (a shipped baseline's name, an SB3 class's import path, see
     :mod:`.registry`, or a bound entry); return its finished episodes (dicts of the episode
@@ -168,7 +315,15 @@ def train_sb3(
     ``gng_path`` (a file or a FeatureMap) is needed on the options env; ``hyperparameters``
     are an imported class's (the shipped baselines' come from ``baselines/``; a bound entry
     has its own); ``report``, if given, is called now and then with the primitive steps
-    trained so far."""
+    trained so far.
+
+    ``checkpoint``, if given, is called every ``checkpoint_every_s`` seconds of training
+    (:data:`CHECKPOINT_EVERY_S` if None) with
+    the episodes finished since its last call, the primitive steps so far and a checkpoint;
+    the episodes it was given are not returned again. ``resume`` (such a checkpoint, taken
+    with the same arguments) goes on from it: what is returned then are the episodes after
+    it, and with the checkpoint's own episodes before them they are the uninterrupted run's.
+    """
     entry, seed, budget_steps, max_episode_steps = check_run(
         agent,
         "sb3",
@@ -179,17 +334,40 @@ def train_sb3(
         max_episode_steps=max_episode_steps,
         gng=gng_path,
     )
-    model, env = build_model(
-        entry,
-        layout=layout,
-        seed=seed,
-        max_episode_steps=max_episode_steps,
-        gng=gng_path,
-        options=options,
-        gamma=gamma,
+    every_s = check_number(
+        "checkpoint_every_s",
+        CHECKPOINT_EVERY_S if checkpoint_every_s is None else checkpoint_every_s,
+        lo=0.0,
+        allowed="seconds between checkpoints, 0 or more",
     )
-    recorder = _callback_class()(budget_steps, report)
-    # Options steps are worth many primitive steps: the callback, not total_timesteps, stops.
-    model.learn(total_timesteps=budget_steps, callback=recorder)
+    if resume is None:
+        model, env = build_model(
+            entry,
+            layout=layout,
+            seed=seed,
+            max_episode_steps=max_episode_steps,
+            gng=gng_path,
+            options=options,
+            gamma=gamma,
+        )
+        recorder = _callback_class()(budget_steps, report, checkpoint, every_s)
+        # Options steps are worth many primitive steps: the callback, not total_timesteps,
+        # stops.
+        model.learn(total_timesteps=budget_steps, callback=recorder)
+    else:
+        import torch
+
+        ck = resume if isinstance(resume, SB3Checkpoint) else read_sb3_checkpoint(resume)
+        state = pickle.loads(ck.state)
+        model = state["model"]
+        env = model.get_env()
+        torch.set_num_threads(1)  # as build_model: float sums depend on the thread count
+        recorder = _callback_class()(budget_steps, report, checkpoint, every_s, state)
+        # learn() adds num_timesteps to its argument: its loop bound is the budget again.
+        model.learn(
+            total_timesteps=max(1, budget_steps - model.num_timesteps),
+            callback=recorder,
+            reset_num_timesteps=False,
+        )
     env.close()
     return TrainedRun(recorder.episodes, recorder.steps_total)

@@ -19,7 +19,7 @@ from ..lineup.registry import names_only
 from .accounting import summarise
 from .published import MANIFEST, is_published, unlisted_files
 from .published import load as load_published
-from .runs import DB_NAME, gng_prototypes, plan, unpack_checkpoint
+from .runs import DB_NAME, gng_prototypes, plan, sb3_checkpoint, unpack_checkpoint
 from .store import RESULTS_VERSION, DirectoryLock, Store
 
 
@@ -196,6 +196,9 @@ def check(results: str | Path, *, repair: bool = False) -> CheckResult:
                 else:
                     if covered != done:
                         problem = f"its checkpoint covers {covered} episodes, the store {done}"
+            elif target == 0 and done > 0 and finished is None:  # an SB3 run midway
+                ck = sb3_checkpoint(blob or b"", episodes_done=done)
+                problem = ck if isinstance(ck, str) else None
             if problem is not None:
                 out.bad_runs[run_id] = problem
         if cfg is not None:

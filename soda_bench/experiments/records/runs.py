@@ -6,9 +6,13 @@ checkpoint) and gets back a :class:`BatchResult` (the next ``checkpoint_every`` 
 checkpoint after them), which it commits in one transaction. So a run killed at any moment
 resumes where its last committed batch ended and ends with exactly the episodes an
 uninterrupted run has: the same ones, bit for bit (episode starts are seeded by (run seed,
-episode), the learner's RNG state is in the checkpoint). A stable-baselines3 run is one batch:
-it trains from its seed and returns all its episodes when it ends, and so does a plugin
-agent's (:mod:`.plugins`).
+episode), the learner's RNG state is in the checkpoint). A stable-baselines3 run is one batch
+that commits as it goes: every :data:`~..lineup.sb3.CHECKPOINT_EVERY_S` seconds it sends its
+new episodes and a checkpoint of its whole model through the worker's progress channel, the
+driver commits them as it commits a SODA batch, and a run resumed from one goes on to the
+uninterrupted run's episodes (where there is no progress channel, as on Ray, it trains
+uncheckpointed). A plugin agent's run (:mod:`.plugins`) is one batch that trains from its seed
+and returns all its episodes when it ends.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_from_json
 from ..lineup.agent_env import TrainedRun
 from ..lineup.registry import AgentEntry, bind
+from ..lineup.sb3 import SB3Checkpoint, read_sb3_checkpoint
 from ..lineup.trainers import trainer_for
 
 DB_NAME = "results.sqlite"
@@ -184,10 +189,11 @@ def _agent_for(batch: Batch, cfg: ExperimentConfig) -> SodaAgent:
     return agent
 
 
-def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> BatchResult:
+def play_batch(batch: Batch, report: Callable[[Any], None] | None = None) -> BatchResult:
     """Play a run's next batch: ``checkpoint_every`` episodes of a SODA run (fewer at its end),
     or a whole SB3 or plugin run (``report`` is called now and then with its primitive
-    steps)."""
+    steps and, by an SB3 run, with each unfinished :class:`BatchResult` it checkpoints, for
+    the driver to commit)."""
     spec = batch.spec
     cfg = config_from_json(spec.config_json)
     # Once: the complete entry is handed down from here, and nothing below looks it up again.
@@ -230,10 +236,23 @@ def play_batch(batch: Batch, report: Callable[[int], None] | None = None) -> Bat
     )
 
 
+def sb3_checkpoint(blob: bytes, *, episodes_done: int) -> SB3Checkpoint | str:
+    """A stored SB3 run's checkpoint, read and checked against the store's count of its
+    episodes, or what is wrong with it (its checkpoint ...)."""
+    try:
+        ck = read_sb3_checkpoint(blob)
+    except ValueError as err:
+        return f"its checkpoint cannot be read ({err})"
+    if ck.episodes_done != episodes_done:
+        return f"its checkpoint covers {ck.episodes_done} episodes, the store {episodes_done}"
+    return ck
+
+
 def _train_one_batch(
-    batch: Batch, cfg: ExperimentConfig, entry: AgentEntry, report: Callable[[int], None] | None
+    batch: Batch, cfg: ExperimentConfig, entry: AgentEntry, report: Callable[[Any], None] | None
 ) -> BatchResult:
     spec = batch.spec
+    done = batch.episodes_done  # episodes committed before this batch (an SB3 run's resume)
     kwargs: dict[str, Any] = {
         "layout": cfg.layout,
         "seed": spec.run_seed,
@@ -246,28 +265,50 @@ def _train_one_batch(
     gng = FeatureMap(batch.prototypes)
     # The two trainers name the GNG as their own APIs always have.
     kwargs["gng_path" if entry.kind == "sb3" else "gng"] = gng
+
+    def rows_of(episodes: list[dict[str, Any]], first: int) -> list[tuple[Any, ...]]:
+        return [
+            _episode_row(
+                spec,
+                first + i,
+                e["return"],
+                e["steps"],
+                e["decisions"],
+                e["collisions"],
+                e["success"],
+                e["truncated"],
+                e["wall_time"],
+            )
+            for i, e in enumerate(episodes)
+        ]
+
+    if entry.kind == "sb3":
+        ck = sb3_checkpoint(batch.checkpoint or b"", episodes_done=done) if done else None
+        if isinstance(ck, str):
+            raise StoreError(
+                DB_NAME,
+                f"run {spec.run_id}: {ck}; `soda-bench check --results DIR --repair` resets "
+                "the run so that it is redone",
+            )
+        kwargs["resume"] = ck
+        if report is not None:  # a progress channel: commit as it goes
+
+            def checkpoint(episodes: list[dict[str, Any]], steps: int, blob: bytes) -> None:
+                nonlocal done
+                rows = rows_of(episodes, done)
+                done += len(rows)
+                report(BatchResult(spec.run_id, rows, blob, done, False, steps_spent=steps))
+
+            kwargs["checkpoint"] = checkpoint
     trainer = trainer_for(entry)
     assert trainer is not None  # a one-batch agent (SB3 or a plugin) names its trainer
     trained: TrainedRun = trainer(entry, **kwargs)
-    rows = [
-        _episode_row(
-            spec,
-            i,
-            e["return"],
-            e["steps"],
-            e["decisions"],
-            e["collisions"],
-            e["success"],
-            e["truncated"],
-            e["wall_time"],
-        )
-        for i, e in enumerate(trained.episodes)
-    ]
+    rows = rows_of(trained.episodes, done)
     return BatchResult(
         spec.run_id,
         rows,
         b"",
-        len(rows),
+        done + len(rows),
         True,
         steps_spent=trained.steps_spent,
         outcome=trained.outcome,

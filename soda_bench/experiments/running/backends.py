@@ -22,7 +22,8 @@ from typing import Any, Literal
 
 from ...errors import ConfigError
 
-Job = Callable[[Any, Callable[[Any], None]], Any]
+# A job is called with its argument and a progress channel, None where there is none (Ray).
+Job = Callable[[Any, Callable[[Any], None] | None], Any]
 _KILL_WAIT = 1.5  # s a stopped worker gets to exit before it is killed
 _RAY_RETRIES = 5  # attempts of a Ray task after its worker or node is lost
 
@@ -195,7 +196,9 @@ def _death(p: mp.process.BaseProcess) -> str:
 
 
 def _ray_call(fn: Job, arg: Any) -> Any:
-    return fn(arg, lambda value: None)  # no progress channel from a Ray task
+    # No progress channel from a Ray task: None, so that a job that would send what must be
+    # kept (an SB3 run's checkpoints and their episodes) keeps it in its result instead.
+    return fn(arg, None)
 
 
 class RayBackend:

@@ -293,6 +293,10 @@ def run_batches(
         return backend.submit(play_batch, batch, worker=worker)
 
     def finished(spec: RunSpec, result: BatchResult) -> bool:
+        commit(result)
+        return result.finished
+
+    def commit(result: BatchResult) -> None:
         t = time.perf_counter()
         store.commit_batch(
             result.run_id,
@@ -305,7 +309,12 @@ def run_batches(
         )
         cost["commit_seconds"] += time.perf_counter() - t
         cost["batches"] += 1
-        return result.finished
+
+    def reported(spec: RunSpec, value: Any) -> None:
+        if isinstance(value, BatchResult):  # an SB3 run's checkpoint, with its new episodes
+            commit(value)
+        else:  # a one-batch run's primitive steps so far
+            store.set_steps_done(spec.run_id, int(value))
 
     def interrupted() -> str:
         rows = store.progress()
@@ -323,8 +332,8 @@ def run_batches(
             finished=finished,
             describe=lambda spec: f"run {spec.run_id}",
             interrupted=interrupted,
-            # An SB3 run reports its primitive steps so far while it trains.
-            progress=lambda spec, steps: store.set_steps_done(spec.run_id, int(steps)),
+            # An SB3 run reports its primitive steps and its checkpoints while it trains.
+            progress=reported,
             tick=bar.update,
             logs=logs,
         )
