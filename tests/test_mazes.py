@@ -317,6 +317,53 @@ def test_an_interrupted_generalisation_track_redoes_only_its_unfinished_part(tmp
         track.generalize(tmp_path, **{**kw, "budget_steps": 3000})
 
 
+def test_the_tracks_sb3_training_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from soda_bench.errors import StoreError
+    from soda_bench.experiments.lineup import sb3 as sb3_module
+    from soda_bench.experiments.tracks import generalize as track
+
+    kw = dict(
+        agent="a2c", train="random:seed=0..2,size=2x2", test="random:seed=100..101,size=2x2",
+        budget_steps=2000, eval_mazes=2, soda_mazes=0, max_episode_steps=150,
+    )  # fmt: skip
+    monkeypatch.setattr(sb3_module, "CHECKPOINT_EVERY_S", 0.0)  # one at every rollout
+    clean = track.generalize(tmp_path / "clean", **kw)
+    assert not (tmp_path / "clean" / "parts" / track.SB3_CHECKPOINT).exists()  # done: gone
+    learn = sb3_module.learn_recorded
+
+    def dies_after_40_checkpoints(model, budget, *, checkpoint, **rest):
+        calls = []
+
+        def sink(*args):
+            checkpoint(*args)
+            calls.append(1)
+            if len(calls) == 40:
+                raise KeyboardInterrupt  # the machine went away, its checkpoint written
+
+        return learn(model, budget, checkpoint=sink, **rest)
+
+    monkeypatch.setattr(sb3_module, "learn_recorded", dies_after_40_checkpoints)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        track.generalize(out, **kw)
+    ckpt = out / "parts" / track.SB3_CHECKPOINT
+    assert ckpt.is_file() and not (out / "parts" / "sb3.json").exists()
+    monkeypatch.setattr(sb3_module, "learn_recorded", learn)
+    kept = ckpt.read_bytes()
+    ckpt.write_bytes(b"{not json\n" + kept.split(b"\n", 1)[1])
+    with pytest.raises(StoreError, match="sb3-training.ckpt: cannot be read.*delete it"):
+        track.generalize(out, **kw)
+    ckpt.write_bytes(kept)
+    again = track.generalize(out, **kw)
+    same = lambda r: {k: v for k, v in r.items() if k != "train_seconds"}
+    assert same(again) == same(clean)  # the greedy episodes on train and test mazes too
+    from stable_baselines3 import A2C
+
+    a, b = (A2C.load(d / "model.zip").policy.state_dict() for d in (tmp_path / "clean", out))
+    assert all(np.array_equal(a[k].numpy(), b[k].numpy()) for k in a)  # the same network
+
+
 def test_the_generalisation_track_refuses_a_bad_restart_interval_before_training(tmp_path):
     from soda_bench.experiments.tracks.generalize import generalize
 

@@ -292,6 +292,48 @@ def preflight(cfg: Any) -> None:
         env.close()
 
 
+def learn_recorded(
+    model: Any,
+    budget_steps: int,
+    *,
+    report: Any = None,
+    checkpoint: CheckpointSink | None = None,
+    checkpoint_every_s: float | None = None,
+    resume: SB3Checkpoint | bytes | None = None,
+) -> tuple[Any, Any]:
+    """Train the SB3 ``model`` (freshly built on its env and seed), or the model a checkpoint
+    ``resume`` holds (then ``model`` is None), to ``budget_steps`` primitive steps, recording
+    its episodes; return the model and the recorder (its ``episodes``, ``steps_total``).
+    ``report``, ``checkpoint`` and ``checkpoint_every_s`` as :func:`train_sb3` takes them."""
+    every_s = check_number(
+        "checkpoint_every_s",
+        CHECKPOINT_EVERY_S if checkpoint_every_s is None else checkpoint_every_s,
+        lo=0.0,
+        allowed="seconds between checkpoints, 0 or more",
+    )
+    recorder_class = _callback_class()
+    if resume is None:
+        recorder = recorder_class(budget_steps, report, checkpoint, every_s)
+        # Options steps are worth many primitive steps: the callback, not total_timesteps,
+        # stops.
+        model.learn(total_timesteps=budget_steps, callback=recorder)
+        return model, recorder
+    import torch
+
+    ck = resume if isinstance(resume, SB3Checkpoint) else read_sb3_checkpoint(resume)
+    state = pickle.loads(ck.state)
+    model = state["model"]
+    torch.set_num_threads(1)  # as build_model: float sums depend on the thread count
+    recorder = recorder_class(budget_steps, report, checkpoint, every_s, state)
+    # learn() adds num_timesteps to its argument: its loop bound is the budget again.
+    model.learn(
+        total_timesteps=max(1, budget_steps - model.num_timesteps),
+        callback=recorder,
+        reset_num_timesteps=False,
+    )
+    return model, recorder
+
+
 def train_sb3(
     agent: str | AgentEntry,
     *,
@@ -334,14 +376,9 @@ def train_sb3(
         max_episode_steps=max_episode_steps,
         gng=gng_path,
     )
-    every_s = check_number(
-        "checkpoint_every_s",
-        CHECKPOINT_EVERY_S if checkpoint_every_s is None else checkpoint_every_s,
-        lo=0.0,
-        allowed="seconds between checkpoints, 0 or more",
-    )
+    model = None
     if resume is None:
-        model, env = build_model(
+        model, _ = build_model(
             entry,
             layout=layout,
             seed=seed,
@@ -350,24 +387,13 @@ def train_sb3(
             options=options,
             gamma=gamma,
         )
-        recorder = _callback_class()(budget_steps, report, checkpoint, every_s)
-        # Options steps are worth many primitive steps: the callback, not total_timesteps,
-        # stops.
-        model.learn(total_timesteps=budget_steps, callback=recorder)
-    else:
-        import torch
-
-        ck = resume if isinstance(resume, SB3Checkpoint) else read_sb3_checkpoint(resume)
-        state = pickle.loads(ck.state)
-        model = state["model"]
-        env = model.get_env()
-        torch.set_num_threads(1)  # as build_model: float sums depend on the thread count
-        recorder = _callback_class()(budget_steps, report, checkpoint, every_s, state)
-        # learn() adds num_timesteps to its argument: its loop bound is the budget again.
-        model.learn(
-            total_timesteps=max(1, budget_steps - model.num_timesteps),
-            callback=recorder,
-            reset_num_timesteps=False,
-        )
-    env.close()
+    model, recorder = learn_recorded(
+        model,
+        budget_steps,
+        report=report,
+        checkpoint=checkpoint,
+        checkpoint_every_s=checkpoint_every_s,
+        resume=resume,
+    )
+    model.get_env().close()
     return TrainedRun(recorder.episodes, recorder.steps_total)

@@ -21,7 +21,10 @@ Everything lands in ``out/generalize.json`` and ``out/generalize.md``; the train
 in ``out/model.zip``. The track resumes: its arguments are kept in ``out/track.json`` (another
 call with other arguments on the same ``out`` is refused, naming them), and each finished part
 (the SB3 agent's training and evaluation, each SODA maze) in ``out/parts/``, so an interrupted
-track redoes only the part in flight (an SB3 agent from its seed: the same episodes).
+track redoes only the part in flight. The SB3 agent's training also checkpoints as it goes
+(every :data:`~..lineup.sb3.CHECKPOINT_EVERY_S` seconds, its episodes so far and the whole
+model in ``out/parts/sb3-training.ckpt``), and resumes from there to the episodes and model an
+uninterrupted training has.
 """
 
 from __future__ import annotations
@@ -34,10 +37,11 @@ from typing import Any
 import numpy as np
 
 from ... import atomic
-from ...errors import ConfigError
+from ...errors import ConfigError, StoreError
 
 TRACK_FILE = "track.json"
 PARTS_DIR = "parts"
+SB3_CHECKPOINT = "sb3-training.ckpt"  # in PARTS_DIR while the SB3 agent trains
 
 
 def _part(out: Path, name: str) -> dict[str, Any] | None:
@@ -180,33 +184,69 @@ def _train_and_evaluate(
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from ...envs.registration import FAMILY_ID
-    from ..lineup.sb3 import _callback_class
+    from ..lineup.sb3 import learn_recorded
     from ..lineup.zoo import SB3_AGENTS, hyperparams, sb3_env_id, with_schedules
 
-    torch.set_num_threads(1)
-    params = hyperparams(agent, sb3_env_id("tmaze"))
-    policy = params.pop("policy", "MlpPolicy")
-    n_envs = int(params.pop("n_envs", 1))
-    env = DummyVecEnv([lambda: gym.make(FAMILY_ID, layouts=train)] * n_envs)
-    env.seed(seed)
-    model = getattr(sb3, SB3_AGENTS[agent][0])(
-        policy, env, seed=seed, device="cpu", verbose=0, **with_schedules(params)
-    )
+    ckpt = out / PARTS_DIR / SB3_CHECKPOINT
+    episodes, seconds_before, resume = _training_so_far(ckpt)
     t0 = time.perf_counter()
-    recorder = _callback_class()(budget_steps)
-    model.learn(total_timesteps=budget_steps, callback=recorder)
-    seconds = time.perf_counter() - t0
-    env.close()
+
+    def keep(new: list[dict[str, Any]], steps: int, blob: bytes) -> None:
+        episodes.extend(new)
+        header = {"episodes": episodes, "seconds": seconds_before + time.perf_counter() - t0}
+        atomic.write_bytes(ckpt, json.dumps(header).encode() + b"\n" + blob)
+
+    model = None
+    if resume is None:
+        torch.set_num_threads(1)
+        params = hyperparams(agent, sb3_env_id("tmaze"))
+        policy = params.pop("policy", "MlpPolicy")
+        n_envs = int(params.pop("n_envs", 1))
+        env = DummyVecEnv([lambda: gym.make(FAMILY_ID, layouts=train)] * n_envs)
+        env.seed(seed)
+        model = getattr(sb3, SB3_AGENTS[agent][0])(
+            policy, env, seed=seed, device="cpu", verbose=0, **with_schedules(params)
+        )
+    model, recorder = learn_recorded(model, budget_steps, checkpoint=keep, resume=resume)
+    seconds = seconds_before + time.perf_counter() - t0
+    episodes.extend(recorder.episodes)
+    model.get_env().close()
     atomic.write_with(out / "model.zip", model.save)
-    return {
+    result = {
         "train_seconds": seconds,
-        "training_episodes": len(recorder.episodes),
-        "training_success": float(np.mean([e["success"] for e in recorder.episodes[-200:]]))
-        if recorder.episodes
+        "training_episodes": len(episodes),
+        "training_success": float(np.mean([e["success"] for e in episodes[-200:]]))
+        if episodes
         else None,
         "eval_train": _evaluate(model, train, eval_mazes, max_episode_steps),
         "eval_test": _evaluate(model, test, eval_mazes, max_episode_steps),
     }
+    ckpt.unlink(missing_ok=True)  # the part's result is what the caller keeps now
+    return result
+
+
+def _training_so_far(ckpt: Path) -> tuple[list[dict[str, Any]], float, Any]:
+    """The SB3 training's episodes, seconds and checkpoint so far (none yet: [], 0, None);
+    a StoreError naming the file where it cannot be read."""
+    from ..lineup.sb3 import read_sb3_checkpoint
+
+    if not ckpt.is_file():
+        return [], 0.0, None
+    data = ckpt.read_bytes()
+    try:
+        end = data.index(b"\n")
+        header = json.loads(data[:end])
+        return (
+            list(header["episodes"]),
+            float(header["seconds"]),
+            read_sb3_checkpoint(data[end + 1 :]),
+        )
+    except (ValueError, KeyError, TypeError) as err:
+        raise StoreError(
+            ckpt,
+            f"cannot be read ({type(err).__name__}: {err}); delete it to train the SB3 agent "
+            "again from its seed (to the same episodes)",
+        ) from None
 
 
 def _soda_per_maze(
