@@ -140,7 +140,7 @@ def _freeze(hc, ds) -> None:
 @_jit
 def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
     """LearnedHillClimbing._step: one primitive step of a climb from ds (OptionRunner.act),
-    learned from; returns whether it collided."""
+    learned from; returns whether it collided and the rise in ds's activation."""
     ints, Q, N, scans, fpar, ipar = hc[0], hc[3], hc[4], hc[6], hc[7], hc[8]
     _sync_scan(robot, x, fresh)  # the scan before the step: its local state, or a scan to keep
     f0 = activation_of(d, ds, half_z)
@@ -152,8 +152,8 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
         for j in range(ranges.shape[0]):
             scans[ds, row, j] = ranges[j]
     code = act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
+    f1 = activation_of(d, ds, half_z)
     if frozen:
-        f1 = activation_of(d, ds, half_z)
         r = fpar[F_GAIN] * (f1 - f0) + kw.reward_of(robot[0], code)
         N[ds, s0, a] += 1
         alpha = fpar[F_ALPHA]
@@ -169,20 +169,18 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
         ints[ds, SCANS] += 1
         if ints[ds, SCANS] >= ipar[I_LOCAL_SCANS]:
             _freeze(hc, ds)
-    return (code & 1) == 1
+    return (code & 1) == 1, f1 - f0
 
 
 @_jit
 def _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh) -> None:
     """LearnedHillClimbing._move: a climbing move, then the climb's context."""
     ipar = hc[8]
-    if ipar[I_CONTEXTS] == 1:
-        _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
-        return
-    f0 = activation_of(d, ds, half_z)
-    _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
-    rose = activation_of(d, ds, half_z) > f0
-    ipar[I_CONTEXT] = 1 + a + (0 if rose else NUM_ACTIONS)
+    _, rise = _climb_step(
+        robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
+    )
+    if ipar[I_CONTEXTS] > 1:
+        ipar[I_CONTEXT] = 1 + a + (0 if rise > 0 else NUM_ACTIONS)
 
 
 @_jit
@@ -200,15 +198,13 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
         for j in range(NUM_ACTIONS):
             if ctr[TAU] >= cap:
                 return _HC_CAP, moves
-            before = activation_of(d, ds, half_z)
-            hit = _climb_step(
+            hit, delta = _climb_step(
                 robot, j, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
             )
             if _over(ctr):
                 return _EPISODE_END, moves
             if hit:
                 continue
-            delta = activation_of(d, ds, half_z) - before
             _climb_step(
                 robot, _REVERSE[j], ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache,
                 fresh,

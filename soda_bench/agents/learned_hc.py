@@ -234,7 +234,6 @@ class LearnedHillClimbing:
     ) -> tuple[str, int]:
         """The paper's climb from where the robot stands, for at most ``max_steps`` primitive
         steps: why it ended, and how many climbing moves (not probes) it made."""
-        feats = runner.features
         cap = out.tau + max_steps
         moves = 0
         imitate = self.config.policy == "imitate"
@@ -245,13 +244,11 @@ class LearnedHillClimbing:
             for j in range(NUM_ACTIONS):
                 if out.tau >= cap:
                     return HC_CAP, moves
-                before = feats.activation(runner.x, ds)
-                tr = self._step(runner, out, ds, c, j)
+                tr, delta = self._step(runner, out, ds, c, j)
                 if out.episode_over:
                     return EPISODE_END, moves
                 if tr.collided:
                     continue
-                delta = feats.activation(runner.x, ds) - before
                 self._step(runner, out, ds, c, REVERSE[j])
                 if out.episode_over:
                     return EPISODE_END, moves
@@ -349,13 +346,9 @@ class LearnedHillClimbing:
     def _move(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> None:
         """A climbing move (not a probe): a step, after which the climb's context is this
         move and whether it raised ds's activation."""
-        if self.config.contexts == 1:
-            self._step(runner, out, ds, c, a)
-            return
-        f0 = runner.features.activation(runner.x, ds)
-        self._step(runner, out, ds, c, a)
-        rose = runner.features.activation(runner.x, ds) > f0
-        self.context = 1 + a + (0 if rose else NUM_ACTIONS)
+        _, rise = self._step(runner, out, ds, c, a)
+        if self.config.contexts > 1:
+            self.context = 1 + a + (0 if rise > 0 else NUM_ACTIONS)
 
     def _choose(self, c: Climber, s: int) -> int:
         """The move whose step has been worth most from s, if it pays (> 0), else quit;
@@ -380,8 +373,11 @@ class LearnedHillClimbing:
         best = [i for i, v in enumerate(q) if v == top]
         return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
 
-    def _step(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> Any:
-        """One primitive step of a climb from ds, learned from."""
+    def _step(
+        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int
+    ) -> tuple[Any, float]:
+        """One primitive step of a climb from ds, learned from: its transition and the rise
+        in ds's activation (which the climb's choices read too: read once, here)."""
         feats = runner.features
         f0 = feats.activation(runner.x, ds)
         x0 = runner.x
@@ -405,7 +401,7 @@ class LearnedHillClimbing:
             c.scans.append(x0)
             if len(c.scans) >= self.config.local_scans:
                 self._freeze(c)
-        return tr
+        return tr, f1 - f0
 
     def _freeze(self, c: Climber) -> None:
         """Train ds's local GNG on its climbs' scans and fix it: its winner is the state."""
