@@ -351,6 +351,48 @@ def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cac
 
 
 @_jit
+def smdp_begin(Q, e, rng, s, ctr) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The start of an SMDP episode over options from state ``s`` (A1's, A2's): the option
+    counters, its return cell and the episode's tallies (``acc``, slots as ``ctr``'s), traces
+    cleared, and the first option."""
+    opt = np.zeros(N_COUNTERS, dtype=np.int64)
+    opt[ENV_STEPS] = ctr[ENV_STEPS]
+    e[:, :] = 0.0
+    return opt, np.zeros(1), np.zeros(N_COUNTERS, dtype=np.int64), greedy(Q, s, rng)
+
+
+@_jit
+def smdp_step(Q, e, rng, sarsa, s, o, opt, rho, acc, totals) -> tuple[int, int]:
+    """After option ``o`` from ``s`` has run (``opt``, ``rho``): the episode's tallies and
+    return, and the SMDP Sarsa update; the next option (-1: the episode is over) and state."""
+    tau = opt[TAU]
+    acc[DECISIONS] += 1
+    acc[TAU] += tau
+    acc[COLLISIONS] += opt[COLLISIONS]
+    totals[0] += rho[0]
+    s_next = opt[WINNER]
+    o = sarsa_update(
+        Q, e, rng, sarsa, acc[LAST_TAU], s, o, rho[0], tau, s_next,
+        opt[TERMINATED] != 0, opt[TRUNCATED] != 0,
+    )  # fmt: skip
+    acc[LAST_TAU] = tau
+    return o, s_next
+
+
+@_jit
+def smdp_end(ctr, acc, opt, s) -> None:
+    """An SMDP episode's exit counters (as :func:`a0_episode`'s, and the last option's τ)."""
+    ctr[TAU] = acc[TAU]
+    ctr[COLLISIONS] = acc[COLLISIONS]
+    ctr[DECISIONS] = acc[DECISIONS]
+    ctr[TERMINATED] = opt[TERMINATED]
+    ctr[TRUNCATED] = opt[TRUNCATED]
+    ctr[ENV_STEPS] = opt[ENV_STEPS]
+    ctr[WINNER] = s
+    ctr[LAST_TAU] = acc[LAST_TAU]
+
+
+@_jit
 def a1_episode(
     robot, Wt, half_z, tf_max, hc_max, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache
 ) -> None:
@@ -358,39 +400,11 @@ def a1_episode(
     updates until the episode ends (SodaAgent's loop over OptionRunner.option and
     SmdpSarsa.update). Entry and exit as :func:`a0_episode`; ``ctr[LAST_TAU]`` is the last
     option's τ (the learner's trace decay reads it)."""
-    gamma = sarsa[2]
-    opt = np.zeros(N_COUNTERS, dtype=np.int64)
-    opt[ENV_STEPS] = ctr[ENV_STEPS]
-    rho = np.zeros(1)
-    e[:, :] = 0.0
-    last_tau = 0
-    o = greedy(Q, s, rng)
-    ret = totals[0]
-    steps = collisions = decisions = 0
+    opt, rho, acc, o = smdp_begin(Q, e, rng, s, ctr)
     while o >= 0:
-        option(robot, Wt, half_z, o, tf_max, hc_max, gamma, max_steps, opt, rho, x, d, cache)
-        tau = opt[TAU]
-        decisions += 1
-        steps += tau
-        ret += rho[0]
-        collisions += opt[COLLISIONS]
-        terminated = opt[TERMINATED] != 0
-        truncated = opt[TRUNCATED] != 0
-        s_next = opt[WINNER]
-        o = sarsa_update(
-            Q, e, rng, sarsa, last_tau, s, o, rho[0], tau, s_next, terminated, truncated
-        )
-        last_tau = tau
-        s = s_next
-    ctr[TAU] = steps
-    ctr[COLLISIONS] = collisions
-    ctr[DECISIONS] = decisions
-    ctr[TERMINATED] = opt[TERMINATED]
-    ctr[TRUNCATED] = opt[TRUNCATED]
-    ctr[ENV_STEPS] = opt[ENV_STEPS]
-    ctr[WINNER] = s
-    ctr[LAST_TAU] = last_tau
-    totals[0] = ret
+        option(robot, Wt, half_z, o, tf_max, hc_max, sarsa[2], max_steps, opt, rho, x, d, cache)
+        o, s = smdp_step(Q, e, rng, sarsa, s, o, opt, rho, acc, totals)
+    smdp_end(ctr, acc, opt, s)
 
 
 def new_pose_cache(

@@ -32,20 +32,19 @@ from .fast import (
     DECISIONS,
     ENV_STEPS,
     LAST_TAU,
-    N_COUNTERS,
     REASON,
     TAU,
     TERMINATED,
     TF_REASON,
     TRUNCATED,
-    WINNER,
     CompiledLoops,
     _finish,
     _over,
     _sync_scan,
     act_code,
-    greedy,
-    sarsa_update,
+    smdp_begin,
+    smdp_end,
+    smdp_step,
     trajectory_follow,
 )
 from .features import FeatureMap, activation_of, argmin, sq_distances
@@ -382,42 +381,14 @@ def a2_option(robot, hc, rng, k, tf_max, hc_max, gamma, max_steps, ctr, rho, Wt,
 def a2_episode(robot, hc, hc_rng, Wt, half_z, tf_max, hc_max, Q, e, rng, sarsa, s, max_steps,
                ctr, totals, x, d, cache) -> None:  # fmt: skip
     """fast.a1_episode with A2's options (entry and exit as there)."""
-    gamma = sarsa[2]
-    opt = np.zeros(N_COUNTERS, dtype=np.int64)
-    opt[ENV_STEPS] = ctr[ENV_STEPS]
-    rho = np.zeros(1)
-    e[:, :] = 0.0
-    last_tau = 0
-    o = greedy(Q, s, rng)
-    ret = totals[0]
-    steps = collisions = decisions = 0
+    opt, rho, acc, o = smdp_begin(Q, e, rng, s, ctr)
     while o >= 0:
         a2_option(
-            robot, hc, hc_rng, o, tf_max, hc_max, gamma, max_steps, opt, rho, Wt, half_z, x, d,
-            cache,
+            robot, hc, hc_rng, o, tf_max, hc_max, sarsa[2], max_steps, opt, rho, Wt, half_z, x,
+            d, cache,
         )  # fmt: skip
-        tau = opt[TAU]
-        decisions += 1
-        steps += tau
-        ret += rho[0]
-        collisions += opt[COLLISIONS]
-        terminated = opt[TERMINATED] != 0
-        truncated = opt[TRUNCATED] != 0
-        s_next = opt[WINNER]
-        o = sarsa_update(
-            Q, e, rng, sarsa, last_tau, s, o, rho[0], tau, s_next, terminated, truncated
-        )
-        last_tau = tau
-        s = s_next
-    ctr[TAU] = steps
-    ctr[COLLISIONS] = collisions
-    ctr[DECISIONS] = decisions
-    ctr[TERMINATED] = opt[TERMINATED]
-    ctr[TRUNCATED] = opt[TRUNCATED]
-    ctr[ENV_STEPS] = opt[ENV_STEPS]
-    ctr[WINNER] = s
-    ctr[LAST_TAU] = last_tau
-    totals[0] = ret
+        o, s = smdp_step(Q, e, rng, sarsa, s, o, opt, rho, acc, totals)
+    smdp_end(ctr, acc, opt, s)
 
 
 class ClimbArrays:
