@@ -156,6 +156,12 @@ def test_a_stored_sb3_run_stopped_midway_resumes_from_its_last_checkpoint(tmp_pa
             s.commit_batch(spec.run_id, r.rows, r.checkpoint, r.episodes_done, finished=False,
                            steps_spent=r.steps_spent)  # fmt: skip
         assert s.run_state(spec.run_id)[0] == partial[1].episodes_done > 0
+        from soda_bench.experiments.records.accounting import run_records
+
+        s.set_steps_done(spec.run_id, partial[1].steps_spent + 500)  # it trained on, then died
+        (rec,) = run_records(s, cfg)
+        assert not rec.finished and rec.episodes == partial[1].episodes_done
+        assert rec.steps_spent == partial[1].steps_spent + 500  # what it spent, not its last commit
     # Resumed, not redone: a run trained again from its seed would hand back episode 0 on,
     # which the store refuses (the batch must continue the run where it stands).
     reproduce(cfg, out, cache_dir=tmp_path / "c", progress=False, outputs=False)

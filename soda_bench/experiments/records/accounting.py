@@ -75,8 +75,10 @@ def run_records(store: Store, cfg: ExperimentConfig) -> list[RunRecord]:
         spent = r["steps_spent"]
         if spent is None and r["episodes_target"] > 0:  # SODA: its episodes are all it played
             spent = int(episode_steps.get(r["run_id"]) or 0)
-        if spent is None and r["finished"] is None:  # a one-batch run's progress so far
-            spent = store.steps_done(r["run_id"])
+        if r["finished"] is None:  # a one-batch run's progress so far, past its checkpoint
+            live = store.steps_done(r["run_id"])
+            if live is not None:
+                spent = max(int(spent or 0), live)
         out.append(
             RunRecord(
                 r["run_id"],
