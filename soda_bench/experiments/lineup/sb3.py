@@ -8,7 +8,7 @@ the whole model with its env, replay or rollout buffer, optimiser and schedules,
 RNGs and the episode tally, taken where a rollout starts (after the last gradient step, before
 the next env step: the one point of SB3's loop where nothing is half-done). A run resumed from
 one (``resume=``) goes on to the episodes, bit for bit, that the uninterrupted run has
-(tests/test_baselines.py), and taking one changes nothing in the run. Which agents are
+(tests/test_sb3_checkpoints.py), and taking one changes nothing in the run. Which agents are
 shipped, and their hyperparameter files, is :mod:`.zoo`'s.
 """
 
