@@ -356,6 +356,14 @@ def cmd_runs(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_explore(args: argparse.Namespace) -> int:
+    from .experiments.analysis.exploration import explore, format_explore
+
+    agents = [a for a in args.agents.split(",") if a] if args.agents else None
+    print(format_explore(explore(args.results, episodes=args.episodes, agents=agents)))
+    return 0
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     from .experiments.records.check import check, format_check
 
@@ -602,6 +610,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--against", default="A1", help="the agent each run is set beside ('' none)")
     p.add_argument("--agents", help="comma-separated agents to list (default: all but --against)")
     p.set_defaults(func=cmd_runs)
+
+    p = sub.add_parser(
+        "explore",
+        help="how much of the maze each SODA run's first episodes cover (replayed, checked)",
+        description="Replays each SODA run's first episodes from its seed on its GNG, each "
+        "checked against the stored episode, on an env that records the path: per run, the "
+        "share of the reachable free area visited after each episode (cumulative), the first "
+        "episode that entered the goal region, and its GNG walk's coverage. Protocol: "
+        "soda_bench/experiments/analysis/exploration.py.",
+    )
+    p.add_argument(
+        "--results", required=True, action="append", help="a results store or published directory"
+    )
+    p.add_argument("--episodes", type=int, default=5, help="first episodes to replay (1-100)")
+    p.add_argument("--agents", help="comma-separated SODA agents (default: all of them)")
+    p.set_defaults(func=cmd_explore)
 
     p = sub.add_parser(
         "check",

@@ -159,6 +159,35 @@ def test_a_run_stopped_midway_resumes_to_the_same_episodes(finished, cache, tmp_
     assert rows(tmp_path) == rows(finished)  # episodes 2 and 3 replayed, bit for bit
 
 
+def test_explore_replays_each_runs_first_episodes_and_their_coverage(finished, tmp_path):
+    import shutil
+
+    from experiment_helpers import expect
+
+    from soda_bench.cli import main
+    from soda_bench.errors import ConfigError
+    from soda_bench.experiments.analysis.exploration import explore, format_explore
+
+    r = explore(finished, episodes=3)
+    (source,) = r["sources"]
+    assert [x["run_id"] for x in source["runs"]] == [s.run_id for s in plan(tiny())]
+    for run in source["runs"]:
+        cov = run["coverage"]
+        assert len(cov) == 3 and 0 < cov[0] and cov == sorted(cov) and cov[-1] <= 1
+        assert 0 < run["walk_coverage"] <= 1
+    assert "| A1-g0-r0 | " in format_explore(r)
+    assert main(["explore", "--results", str(finished), "--episodes", "2"]) == 0
+    # A store whose episodes are not what its seed replays is refused, naming the run.
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    shutil.copy(finished / DB_NAME, copy / DB_NAME)
+    with sqlite3.connect(copy / DB_NAME) as c:
+        c.execute("UPDATE episodes SET steps = steps + 1 WHERE run_id = 'A0-g0-r1' AND episode = 1")
+    expect(StoreError, lambda: explore(copy, episodes=2), "run A0-g0-r1: its episode 1 replayed")
+    expect(ConfigError, lambda: explore(finished, episodes=0), "episodes=0 is not allowed")
+    expect(ConfigError, lambda: explore(finished, agents=["ppo"]), "no SODA agent of ['ppo']")
+
+
 def test_another_config_in_the_same_directory_is_refused(finished, cache):
     with pytest.raises(StoreError, match="holds results of another experiment config"):
         reproduce(tiny(episodes=7), finished, cache_dir=cache, progress=False)

@@ -139,11 +139,17 @@ def restored_agent(
     checkpoint: bytes | None,
     where: str | Path = DB_NAME,
     results: str = "DIR",
+    track_coverage: bool = False,
 ) -> SodaAgent:
     """The SODA learner of run ``run_id`` of ``cfg`` on its GNG ``prototypes``, from
-    ``checkpoint`` where there is one. A damaged checkpoint is a StoreError at ``where`` that
-    names the run and its repair (``soda-bench check --results RESULTS --repair``)."""
-    env = ScanEnv(MazeConfig(layout=cfg.layout), max_episode_steps=cfg.max_episode_steps)
+    ``checkpoint`` where there is one (on an env that records where the robot goes, with
+    ``track_coverage``). A damaged checkpoint is a StoreError at ``where`` that names the run
+    and its repair (``soda-bench check --results RESULTS --repair``)."""
+    env = ScanEnv(
+        MazeConfig(layout=cfg.layout),
+        max_episode_steps=cfg.max_episode_steps,
+        track_coverage=track_coverage,
+    )
     agent = SodaAgent(
         env,
         FeatureMap(prototypes),
