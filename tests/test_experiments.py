@@ -173,7 +173,7 @@ def test_explore_replays_each_runs_first_episodes_and_their_coverage(finished, t
     assert [x["run_id"] for x in source["runs"]] == [s.run_id for s in plan(tiny())]
     for run in source["runs"]:
         cov = run["coverage"]
-        assert len(cov) == 3 and 0 < cov[0] and cov == sorted(cov) and cov[-1] <= 1
+        assert len(cov) == 3 and cov[0] > 0 and cov == sorted(cov) and cov[-1] <= 1
         assert 0 < run["walk_coverage"] <= 1
     assert "| A1-g0-r0 | " in format_explore(r)
     assert main(["explore", "--results", str(finished), "--episodes", "2"]) == 0

@@ -168,6 +168,24 @@ def test_a_stored_sb3_run_stopped_midway_resumes_from_its_last_checkpoint(tmp_pa
     assert rows(out) == rows(clean)
     with Store(out / DB_NAME) as s:
         assert not s.run_state(spec.run_id)[1]  # a finished SB3 run keeps no checkpoint
+    # A checkpoint taken before any episode ended (16 robots, 256 steps each) is resumed too.
+    assert partial[0].episodes_done == 0 and not partial[0].rows
+    with sqlite3.connect(out / DB_NAME) as c:
+        c.execute("DELETE FROM episodes")
+        c.execute(
+            "UPDATE runs SET episodes_done = 0, checkpoint = ?, finished = NULL",
+            (partial[0].checkpoint,),
+        )
+    resumed = tmp_path / "resumed-from"
+    learn = sb3_module.learn_recorded
+
+    def noting(model, budget, *, resume=None, **rest):  # in the worker: a file says how
+        resumed.write_text("checkpoint" if resume is not None else "seed")
+        return learn(model, budget, resume=resume, **rest)
+
+    monkeypatch.setattr(sb3_module, "learn_recorded", noting)
+    reproduce(cfg, out, cache_dir=tmp_path / "c", progress=False, outputs=False)
+    assert resumed.read_text() == "checkpoint" and rows(out) == rows(clean)
 
 
 def test_check_names_a_damaged_sb3_checkpoint_and_repair_redoes_the_run(tmp_path, monkeypatch):

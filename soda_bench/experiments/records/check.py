@@ -196,7 +196,7 @@ def check(results: str | Path, *, repair: bool = False) -> CheckResult:
                 else:
                     if covered != done:
                         problem = f"its checkpoint covers {covered} episodes, the store {done}"
-            elif target == 0 and done > 0 and finished is None:  # an SB3 run midway
+            elif target == 0 and (done > 0 or blob) and finished is None:  # SB3, midway
                 ck = sb3_checkpoint(blob or b"", episodes_done=done)
                 problem = ck if isinstance(ck, str) else None
             if problem is not None:

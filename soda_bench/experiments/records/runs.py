@@ -289,7 +289,12 @@ def _train_one_batch(
         ]
 
     if entry.kind == "sb3":
-        ck = sb3_checkpoint(batch.checkpoint or b"", episodes_done=done) if done else None
+        # (A checkpoint taken before the run's first episode ended counts no episode.)
+        ck = (
+            sb3_checkpoint(batch.checkpoint or b"", episodes_done=done)
+            if done or batch.checkpoint
+            else None
+        )
         if isinstance(ck, str):
             raise StoreError(
                 DB_NAME,
