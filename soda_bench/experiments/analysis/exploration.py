@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ...agents.checks import check_int
+from ...agents.soda import LEARNERS
 from ...envs.scan_env import ScanEnv
 from ...errors import ConfigError, StoreError
 from ..records.results import open_results
@@ -47,7 +48,7 @@ def explore(
         store, cfg = open_results(d)
         try:
             wanted = set(agents) if agents else None
-            soda = [c for c in cfg.conditions if c in ("A0", "A1", "A2", "A1A0")]
+            soda = [c for c in cfg.conditions if c in LEARNERS]
             if wanted is not None and not wanted & set(soda):
                 raise ConfigError(
                     f"{d}: no SODA agent of {sorted(wanted)} here (its SODA agents: "

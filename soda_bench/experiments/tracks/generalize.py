@@ -149,6 +149,8 @@ def generalize(
                 out, agent, train, test, budget_steps, eval_mazes, seed, max_episode_steps
             ),
         )
+        # Only once the part is kept: killed before, the track resumes from the checkpoint.
+        (out / PARTS_DIR / SB3_CHECKPOINT).unlink(missing_ok=True)
     result: dict[str, Any] = {
         "agent": agent,
         "train": train,
@@ -212,7 +214,7 @@ def _train_and_evaluate(
     episodes.extend(recorder.episodes)
     model.get_env().close()
     atomic.write_with(out / "model.zip", model.save)
-    result = {
+    return {
         "train_seconds": seconds,
         "training_episodes": len(episodes),
         "training_success": float(np.mean([e["success"] for e in episodes[-200:]]))
@@ -221,8 +223,6 @@ def _train_and_evaluate(
         "eval_train": _evaluate(model, train, eval_mazes, max_episode_steps),
         "eval_test": _evaluate(model, test, eval_mazes, max_episode_steps),
     }
-    ckpt.unlink(missing_ok=True)  # the part's result is what the caller keeps now
-    return result
 
 
 def _training_so_far(ckpt: Path) -> tuple[list[dict[str, Any]], float, Any]:
