@@ -41,7 +41,8 @@ from .envs.config import (
     MazeConfig,
 )
 from .envs.core import MazeSim, make_world
-from .envs.layouts import Layout, load_layout
+from .envs.layouts import Layout
+from .envs.loading import load_layout
 from .errors import ConfigError
 from .policies import ScriptedPolicy
 
@@ -57,6 +58,7 @@ ROUTE_SOURCES = (
     "envs/config.py",
     "envs/core.py",
     "envs/layouts.py",
+    "envs/loading.py",
 )
 
 

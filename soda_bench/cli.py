@@ -373,7 +373,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_layouts(args: argparse.Namespace) -> int:
-    from .envs.layouts import builtin_layouts, load_layout
+    from .envs.layouts import builtin_layouts
+    from .envs.loading import load_layout
     from .envs.registration import ENV_IDS
 
     for name in builtin_layouts():
@@ -397,7 +398,7 @@ def cmd_layouts(args: argparse.Namespace) -> int:
 
 
 def cmd_mjcf(args: argparse.Namespace) -> int:
-    from .envs.layouts import load_layout
+    from .envs.loading import load_layout
     from .envs.mjcf import build_mjcf
 
     sys.stdout.write(build_mjcf(load_layout(args.layout)))

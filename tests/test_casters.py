@@ -30,7 +30,8 @@ from soda_bench import dmc
 from soda_bench import world as kw
 from soda_bench.envs.config import NUM_BEAMS, ROBOT_RADIUS, MazeConfig
 from soda_bench.envs.core import MazeSim
-from soda_bench.envs.layouts import builtin_layouts, load_layout
+from soda_bench.envs.layouts import builtin_layouts
+from soda_bench.envs.loading import load_layout
 from soda_bench.envs.mjcf import wall_boxes, wall_geoms
 from soda_bench.envs.registration import ENV_IDS
 from soda_bench.measure.verify import (

@@ -18,7 +18,8 @@ from soda_bench.envs import core
 from soda_bench.envs.config import CONFIG_FIELDS, MazeConfig
 from soda_bench.envs.core import MazeSim, sample_start
 from soda_bench.envs.gym_env import MazeEnv
-from soda_bench.envs.layouts import Layout, describe, load_layout, parse_layout
+from soda_bench.envs.layouts import Layout, describe, parse_layout
+from soda_bench.envs.loading import load_layout
 from soda_bench.envs.scan_env import ScanEnv
 from soda_bench.envs.vector_env import MazeVectorEnv
 from soda_bench.errors import ConfigError

@@ -3,7 +3,8 @@ import math
 import pytest
 
 from soda_bench.envs.config import ROBOT_RADIUS
-from soda_bench.envs.layouts import Layout, builtin_layouts, load_layout, parse_layout
+from soda_bench.envs.layouts import Layout, builtin_layouts, parse_layout
+from soda_bench.envs.loading import load_layout
 from soda_bench.envs.registration import ENV_IDS
 
 TMAZE = """\

@@ -15,7 +15,7 @@ from soda_bench.envs.generate import (
     parse_family,
     parse_spec,
 )
-from soda_bench.envs.layouts import load_layout
+from soda_bench.envs.loading import load_layout
 from soda_bench.envs.registration import FAMILY_ID, FAMILY_TEST, FAMILY_TRAIN, LADDER_IDS
 from soda_bench.errors import ConfigError
 

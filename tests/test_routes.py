@@ -20,7 +20,8 @@ from soda_bench.a0_optimum import (
 )
 from soda_bench.envs.config import FORWARD, LEFT, RIGHT, MazeConfig
 from soda_bench.envs.core import MazeSim, make_world
-from soda_bench.envs.layouts import builtin_layouts, load_layout, parse_layout
+from soda_bench.envs.layouts import builtin_layouts, parse_layout
+from soda_bench.envs.loading import load_layout
 from soda_bench.errors import ConfigError
 from soda_bench.policies import make_policy
 

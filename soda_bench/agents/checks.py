@@ -15,7 +15,8 @@ from typing import Any, cast
 
 import numpy as np
 
-from ..envs.layouts import Layout, load_layout
+from ..envs.layouts import Layout
+from ..envs.loading import load_layout
 from ..errors import ConfigError
 
 MAX_COUNT = 2**31 - 1  # step caps, counts, seeds: far beyond any run, within every int32

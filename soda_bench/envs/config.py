@@ -11,7 +11,8 @@ from typing import Any, Literal, TypeGuard
 import numpy as np
 
 from ..errors import ConfigError
-from .layouts import Layout, describe, load_layout
+from .layouts import Layout, describe
+from .loading import load_layout
 
 # Robot and sensor (spec §2). robot.xml must agree with ROBOT_RADIUS (a test checks).
 ROBOT_RADIUS = 0.2  # m

@@ -26,7 +26,8 @@ from .config import (
 )
 from .core import MazeSim
 from .generate import MazeFamily, is_spec, parse_family
-from .layouts import Layout, describe, load_layout
+from .layouts import Layout, describe
+from .loading import load_layout
 
 if TYPE_CHECKING:
     from typing_extensions import Never  # typing's own from Python 3.11

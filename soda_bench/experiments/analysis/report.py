@@ -11,7 +11,7 @@ import numpy as np
 
 from ... import atomic
 from ...agents.soda import LEARNERS
-from ...envs.layouts import load_layout
+from ...envs.loading import load_layout
 from ...errors import StoreError
 from ..design.config import ExperimentConfig
 from ..records.accounting import FINISHED_ONLY, summarise

@@ -15,7 +15,7 @@ from typing import Any
 
 from ... import atomic
 from ...agents.gng import gng_config, load_gng
-from ...envs.layouts import load_layout
+from ...envs.loading import load_layout
 from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_differences, config_from_json
 from ..lineup.registry import names_only

@@ -25,7 +25,7 @@ def describe_ladder(
     import imageio.v3 as iio
 
     from ...envs.generate import LADDER, describe_maze, ladder_layouts
-    from ...envs.layouts import load_layout
+    from ...envs.loading import load_layout
 
     out = Path(out)
     rows = []
@@ -158,7 +158,7 @@ def run_ladder(
     from dataclasses import replace
 
     from ...envs.generate import LADDER, ladder_layouts
-    from ...envs.layouts import load_layout
+    from ...envs.loading import load_layout
     from ..running.runner import reproduce
 
     dirs = []
@@ -263,7 +263,7 @@ def ladder_report(
 
 
 def cfg_layout(cfg: Any) -> Any:
-    from ...envs.layouts import load_layout
+    from ...envs.loading import load_layout
 
     return load_layout(cfg.layout)
 
