@@ -220,6 +220,16 @@ def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
     assert (tmp_path / "fig.png").is_file() and "| L2 | 15 | A1 | 1 | 2 |" in format_ladder_report(
         result
     )
+    # Published (each maze's store exported), the ladder reads the same.
+    from soda_bench.experiments.records import published
+    from soda_bench.experiments.records.published import export
+
+    for d in dirs:
+        export(d, tmp_path / "published" / d.name)
+    assert ladder_report(tmp_path / "published")["rows"] == result["rows"]
+    nested = tmp_path / "published" / "ladder" / dirs[0].name
+    export(dirs[0], nested)  # a ladder's mazes in one published folder: named by their path
+    assert published.read_manifest(nested).data["name"] == f"ladder/{dirs[0].name}"
     # Another agent's runs of the same mazes, in a directory of their own, join the report;
     # the same agent twice, or another budget, is refused.
     other = tmp_path / "other"

@@ -362,16 +362,20 @@ def test_the_code_of_a_run_is_the_version_and_where_it_has_one_the_commit():
         assert code_version() == soda_bench.__version__
 
 
+PUBLISHED = Path(__file__).parent.parent / "published"
+
+
 @pytest.mark.parametrize(
     "directory",
-    sorted(p.name for p in (Path(__file__).parent.parent / "published").iterdir() if p.is_dir()),
+    # A published experiment, or a ladder's published mazes one level down.
+    sorted(str(p.parent.relative_to(PUBLISHED)) for p in PUBLISHED.rglob(published.MANIFEST)),
 )
 def test_every_published_directory_keeps_its_hash_and_run_keys(directory):
     """The published data is checked against configs by these hashes: a new setting of an
     agent must leave them as they were (a new field is left out of the hash at its default)."""
     from soda_bench.experiments.lineup.registry import names_only
 
-    m = published.read_manifest(Path(__file__).parent.parent / "published" / directory)
+    m = published.read_manifest(PUBLISHED / directory)
     with names_only():
         assert m.config.config_hash() == m.data["config_hash"]
         assert {c: m.config.run_key(c) for c in m.data["run_keys"]} == m.data["run_keys"]

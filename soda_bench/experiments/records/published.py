@@ -81,6 +81,17 @@ def is_published(path: str | Path) -> bool:
     return (Path(path) / MANIFEST).is_file()
 
 
+def published_name(path: str | Path) -> str:
+    """A published directory's name: its path below the nearest folder called ``published``
+    (``published/ladder13/L1-...`` is ``ladder13/L1-...``: a ladder's mazes, one directory
+    each), else its own name."""
+    path = Path(path).resolve()
+    for i, parent in enumerate(path.parents):
+        if parent.name == "published":
+            return path.relative_to(parent).as_posix() if i else path.name
+    return path.name
+
+
 def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
@@ -361,7 +372,7 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
             data = {
                 "format": FORMAT,
                 "format_version": FORMAT_VERSION,
-                "name": name or to.name,
+                "name": name or published_name(to),
                 "results_version": RESULTS_VERSION,
                 "columns": list(EPISODE_COLUMNS),
                 "gngs": {},

@@ -188,10 +188,11 @@ def ladder_report(
     seed: int = 0,
 ) -> dict[str, Any]:
     """Per rung and agent, the runs of every maze measured under ``out`` (a ladder's
-    directory, or several: e.g. SODA's in one and a baseline's in another, the same mazes and
-    budget): the IQM of their final success (each run's last 10% of episodes) with a 95%
-    bootstrap interval (runs resampled), the runs that learned, the route; and the figure of
-    final success against the rung's route length. The report's JSON goes to the first."""
+    directory: its mazes' stores or their published directories; or several, e.g. SODA's in
+    one and a baseline's in another, the same mazes and budget): the IQM of their final
+    success (each run's last 10% of episodes) with a 95% bootstrap interval (runs
+    resampled), the runs that learned, the route; and the figure of final success against
+    the rung's route length. The report's JSON goes to the first."""
     import numpy as np
 
     from ...envs.generate import describe_maze
@@ -199,6 +200,7 @@ def ladder_report(
     from ..analysis.learning import learned_at
     from ..analysis.report import _run_series
     from ..analysis.stats import bootstrap_ci, iqm
+    from ..records.published import is_published
     from ..records.results import open_results
 
     outs = [Path(out)] if isinstance(out, (str, Path)) else [Path(o) for o in out]
@@ -206,7 +208,13 @@ def ladder_report(
         raise ConfigError("the ladder's report needs at least one ladder directory")
     by_rung: dict[str, dict[str, Any]] = {}
     seen: dict[tuple[str, str], Path] = {}  # (maze, agent) -> the directory of its runs
-    dirs = [p for o in outs for p in sorted(o.iterdir()) if (p / "results.sqlite").is_file()]
+    # Each maze's runs: a store, or its published directory (`export` of each maze's store).
+    dirs = [
+        p
+        for o in outs
+        for p in sorted(o.iterdir())
+        if (p / "results.sqlite").is_file() or is_published(p)
+    ]
     for d in dirs:
         rung = d.name.split("-", 1)[0]
         store, cfg = open_results(d)
