@@ -305,7 +305,7 @@ def cmd_ladder(args: argparse.Namespace) -> int:
             workers=args.workers,
             progress=not args.quiet,
         )
-    result = ladder_report([args.out, *(args.also or [])], figure=args.figure)
+    result = ladder_report([args.out, *(args.also or [])], figure=args.figure, routes=args.routes)
     print(format_ladder_report(result))
     for p in result.get("figure", []):
         print(f"wrote {p}")
@@ -681,6 +681,12 @@ def build_parser() -> argparse.ArgumentParser:
         "mazes and budget); repeatable",
     )
     p.add_argument("--report-only", action="store_true", help="only the report of what ran")
+    p.add_argument(
+        "--routes",
+        action="store_true",
+        help="search each maze's A0 route (minutes a maze the first time, cached) and draw the "
+        "figure against the rung's optimal A0 steps",
+    )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_ladder)
 

@@ -205,7 +205,7 @@ def test_a_generated_mazes_a0_route_is_proven_or_bounded():
     assert route.lower_bound <= route.steps and route.steps > 0
 
 
-def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
+def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache, monkeypatch):
     from soda_bench.experiments.tracks.mazes import format_ladder_report, ladder_report, run_ladder
 
     dirs = run_ladder(
@@ -230,6 +230,24 @@ def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache):
     nested = tmp_path / "published" / "ladder" / dirs[0].name
     export(dirs[0], nested)  # a ladder's mazes in one published folder: named by their path
     assert published.read_manifest(nested).data["name"] == f"ladder/{dirs[0].name}"
+    # With routes, each rung's optimal A0 steps (the lattice search's: faked here, minutes a
+    # maze) are the mean of its mazes', and the table and the figure say so.
+    from types import SimpleNamespace
+
+    from soda_bench import a0_optimum
+
+    fake = {"2x3": (526, 510), "3x4": (1080, 1002)}  # L1's maze, L2's
+
+    def route(lay):
+        steps, bound = next(v for k, v in fake.items() if k in lay.name)
+        return SimpleNamespace(steps=steps, lower_bound=bound)
+
+    monkeypatch.setattr(a0_optimum, "a0_route", route)
+    with_routes = ladder_report(tmp_path, figure=tmp_path / "fig-routes", routes=True)
+    assert [(r["rung"], r["a0_steps"], r["a0_lower_bound"]) for r in with_routes["rows"]] == [
+        ("L1", 526, 510), ("L1", 526, 510), ("L2", 1080, 1002), ("L2", 1080, 1002),
+    ]  # fmt: skip
+    assert "| L2 | 15 | 1,080; 1,002 | A1 | 1 | 2 |" in format_ladder_report(with_routes)
     # Another agent's runs of the same mazes, in a directory of their own, join the report;
     # the same agent twice, or another budget, is refused.
     other = tmp_path / "other"

@@ -186,13 +186,17 @@ def ladder_report(
     *,
     figure: str | Path | None = None,
     seed: int = 0,
+    routes: bool = False,
 ) -> dict[str, Any]:
     """Per rung and agent, the runs of every maze measured under ``out`` (a ladder's
     directory: its mazes' stores or their published directories; or several, e.g. SODA's in
     one and a baseline's in another, the same mazes and budget): the IQM of their final
     success (each run's last 10% of episodes) with a 95% bootstrap interval (runs
     resampled), the runs that learned, the route; and the figure of final success against
-    the rung's route length. The report's JSON goes to the first."""
+    the rung's route length. With ``routes``, each maze's A0 route from the lattice search
+    (:func:`~soda_bench.a0_optimum.a0_route`: minutes a maze the first time, cached) gives
+    the rung's optimal A0 steps (the mean over its mazes, and of their lower bounds), and the
+    figure is drawn against them. The report's JSON goes to the first."""
     import numpy as np
 
     from ...envs.generate import describe_maze
@@ -221,7 +225,7 @@ def ladder_report(
         with store:
             series = {a: _run_series(store, a) for a in cfg.conditions}
         scores = final_scores(d)
-        r = by_rung.setdefault(rung, {"mazes": [], "routes": [], "agents": {}})
+        r = by_rung.setdefault(rung, {"mazes": [], "routes": [], "a0": [], "agents": {}})
         if r.get("budget_steps", cfg.budget_steps) != cfg.budget_steps:
             raise ConfigError(
                 f"ladder runs of {rung} under {str(d)!r} have a budget of {cfg.budget_steps:,} "
@@ -231,6 +235,11 @@ def ladder_report(
         if cfg.layout not in r["mazes"]:
             r["mazes"].append(cfg.layout)
             r["routes"].append(describe_maze(cfg_layout(cfg))["path_cells"])
+            if routes:
+                from ...a0_optimum import a0_route
+
+                found = a0_route(cfg_layout(cfg))
+                r["a0"].append((found.steps, found.lower_bound))
         r["budget_steps"] = cfg.budget_steps
         for agent, s in scores.items():
             if (cfg.layout, agent) in seen:
@@ -255,6 +264,14 @@ def ladder_report(
                     "mazes": len(r["mazes"]),
                     "runs": a["runs"],
                     "route_cells": float(np.mean(r["routes"])),
+                    **(
+                        {
+                            "a0_steps": float(np.mean([a for a, _ in r["a0"]])),
+                            "a0_lower_bound": float(np.mean([b for _, b in r["a0"]])),
+                        }
+                        if r["a0"]
+                        else {}
+                    ),
                     "iqm": ci.estimate,
                     "low": ci.low,
                     "high": ci.high,
@@ -277,15 +294,18 @@ def cfg_layout(cfg: Any) -> Any:
 
 
 def format_ladder_report(result: dict[str, Any]) -> str:
+    a0 = any("a0_steps" in r for r in result["rows"])
     lines = [
-        "| rung | route (cells) | agent | mazes | runs | IQM final success [95% CI] | mean | "
-        "runs learned |",
-        "|---|---:|---|---:|---:|---|---:|---:|",
+        "| rung | route (cells) | "
+        + ("A0 route (steps; lower bound) | " if a0 else "")
+        + "agent | mazes | runs | IQM final success [95% CI] | mean | runs learned |",
+        "|---|---:|" + ("---:|" if a0 else "") + "---|---:|---:|---|---:|---:|",
     ]
     for r in result["rows"]:
+        steps = f"{r['a0_steps']:,.0f}; {r['a0_lower_bound']:,.0f} | " if a0 else ""
         lines.append(
-            f"| {r['rung']} | {r['route_cells']:.0f} | {r['agent']} | {r['mazes']} | {r['runs']} | "
-            f"{r['iqm']:.2f} [{r['low']:.2f}, {r['high']:.2f}] | {r['mean']:.2f} | "
+            f"| {r['rung']} | {r['route_cells']:.0f} | {steps}{r['agent']} | {r['mazes']} | "
+            f"{r['runs']} | {r['iqm']:.2f} [{r['low']:.2f}, {r['high']:.2f}] | {r['mean']:.2f} | "
             f"{r['learned']} of {r['runs']} |"
         )
     return "\n".join(lines) + "\n"
@@ -299,13 +319,18 @@ def _ladder_figure(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     agents = list(dict.fromkeys(r["agent"] for r in rows))
     for k, agent in enumerate(agents):
         rs = [r for r in rows if r["agent"] == agent]
-        x = [r["route_cells"] * 2.0 for r in rs]  # a route cell is a 2 m maze cell
+        # The rung's A0 optimum where it was searched, else the route's cells (2 m each).
+        x = [r.get("a0_steps", r["route_cells"] * 2.0) for r in rs]
         y = [r["iqm"] for r in rs]
         err = [[r["iqm"] - r["low"] for r in rs], [r["high"] - r["iqm"] for r in rs]]
         ax.errorbar(x, y, yerr=err, fmt="o-", capsize=4, color=figures.COLORS[k % 8], label=agent)
         for r, xi, yi in zip(rs, x, y, strict=True):
             ax.annotate(r["rung"], (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
-    ax.set_xlabel("route length, start to goal (m, cell path)")
+    ax.set_xlabel(
+        "optimal A0 route, start to goal (primitive steps; mean of the rung's mazes)"
+        if all("a0_steps" in r for r in rows)
+        else "route length, start to goal (m, cell path)"
+    )
     ax.set_ylabel("IQM final success (95% CI)")
     ax.set_ylim(-0.05, 1.05)
     budget = rows[0]["budget_steps"]
