@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 from experiment_helpers import tiny
 
-from soda_bench.experiments.analysis.paper import lead_by_window, paper_numbers, solutions, write
+from soda_bench.experiments.analysis.paper import (
+    cycle_period,
+    endings,
+    lead_by_window,
+    paper_numbers,
+    solutions,
+    write,
+)
 from soda_bench.experiments.records.runs import DB_NAME
 from soda_bench.experiments.records.store import Store
 from soda_bench.experiments.running.runner import reproduce
@@ -49,6 +56,27 @@ def test_learned_solutions_are_read_from_the_last_tenth_of_learned_runs():
     assert sol["steps"][2] == pytest.approx(300.5)
 
 
+def test_a_run_that_repeats_its_episodes_is_found_in_its_cycle():
+    def run(pattern, n=500):  # rows of success, steps, decisions, return
+        rows = [pattern[i % len(pattern)] for i in range(n)]
+        return np.array([[s, st, d, -st] for s, st, d in rows], dtype=float)
+
+    stuck = run([(0, 10000, 65)])  # the same failing episode every time
+    alternating = run([(1, 2400, 20), (0, 10000, 152)])
+    three = run([(1, 2400, 20), (0, 10000, 65), (0, 10000, 71)])
+    learned = run([(1, 2400, 20)])
+    changing = np.array([[i % 2, 1000 + i, 10, 0] for i in range(500)], dtype=float)
+    assert cycle_period(stuck) == 1 and cycle_period(alternating) == 2
+    assert cycle_period(three) == 3 and cycle_period(changing) is None
+    runs = {"stuck": stuck, "alt": alternating, "three": three, "ok": learned, "var": changing}
+    finals = {k: float(v[-50:, 0].mean()) for k, v in runs.items()}
+    e = endings(runs, finals)
+    assert e["short_of_level"] == 4 and e["in_a_cycle"] == 3  # the learned run is not short
+    assert e["by_period"] == {1: 1, 2: 1, 3: 1} and e["cycle_never_completing"] == 1
+    assert e["runs"]["alt"] == {"final": 0.5, "period": 2, "completing": 1}
+    assert e["runs"]["var"]["period"] is None
+
+
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
@@ -75,4 +103,5 @@ def test_paper_numbers_of_a_store_and_the_files_they_go_to(finished, tmp_path):
     assert json.loads((tmp_path / "numbers.json").read_text())["runs_planned"] == {"A0": 2, "A1": 2}
     text = (tmp_path / "numbers.md").read_text()
     assert "| A1 | 2 (2) | 6 |" in text and "## GNGs" in text
+    assert set(data["endings"]) == {"A0", "A1"}
     assert data["lead"] == []  # 6 episodes: no whole 100-episode window

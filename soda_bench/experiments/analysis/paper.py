@@ -119,6 +119,45 @@ def solutions(runs: dict[str, np.ndarray], learned: dict[str, int]) -> dict[str,
     }
 
 
+MAX_PERIOD = 10  # the longest cycle of episodes looked for in a run's last 10%
+
+
+def cycle_period(tail: np.ndarray) -> int | None:
+    """The shortest period p <= MAX_PERIOD with which a run's episodes (rows of success,
+    steps, decisions) repeat exactly over ``tail``, or None. The world and a greedy learner
+    are deterministic, so a run that has stopped changing what it does repeats one episode,
+    or a few in turn, for ever: the updates of each episode undo those of the one before."""
+    key = tail[:, :3]
+    for p in range(1, min(MAX_PERIOD, len(key) - 1) + 1):
+        if np.array_equal(key[p:], key[:-p]):
+            return p
+    return None
+
+
+def endings(runs: dict[str, np.ndarray], finals: dict[str, float]) -> dict[str, Any]:
+    """How the runs that end below 0.9 end: per run its final completion and the period of
+    the exact cycle its last 10% of episodes repeat (None: no cycle of at most MAX_PERIOD)."""
+    short = {}
+    for run_id, a in runs.items():
+        if finals[run_id] < LEVEL:
+            tail = a[-final_block(len(a)) :]
+            period = cycle_period(tail)
+            short[run_id] = {
+                "final": finals[run_id],
+                "period": period,
+                # of the cycle's episodes, how many complete the task
+                "completing": None if period is None else int(tail[-period:, 0].sum()),
+            }
+    periods = [v["period"] for v in short.values() if v["period"] is not None]
+    return {
+        "short_of_level": len(short),
+        "in_a_cycle": len(periods),
+        "by_period": {p: periods.count(p) for p in sorted(set(periods))},
+        "cycle_never_completing": sum(v["completing"] == 0 for v in short.values()),
+        "runs": short,
+    }
+
+
 def gng_table(store: Store, cfg: ExperimentConfig, by_condition: dict[str, dict]) -> list[dict]:
     """Per GNG seed: its size and walk, and how its runs did (final completion, learned)."""
     meta = json.loads(store.artifact("gngs.json") or "{}")
@@ -170,6 +209,10 @@ def paper_numbers(results: str | Path) -> dict[str, Any]:
                 "per_run_shortest": sorted(best),
                 "solutions": solutions(a0, conds["A0"]["episodes_to_learn"]),
             }
+        out["endings"] = {
+            c: endings(r, dict(zip(conds[c]["run_ids"], conds[c]["finals"], strict=True)))
+            for c, r in runs.items()
+        }
         out["gngs"] = gng_table(store, cfg, conds)
         out["gng_spread"] = {}
         for c in conds:
@@ -305,6 +348,30 @@ def format_numbers(d: dict[str, Any]) -> str:
             lines.append(
                 f"Learned A0 runs ({sol['runs']}): successful episodes in their last 10% took "
                 f"{sq[0]:.0f} to {sq[4]:.0f} primitive steps (median {sq[2]:.0f})."
+            )
+    if d.get("endings"):
+        lines += [
+            "",
+            f"## How the runs short of {LEVEL} end",
+            "",
+            f"A run's last 10% of episodes repeat exactly (success, primitive steps, decisions) "
+            f"with a period of p episodes (p ≤ {MAX_PERIOD}), or not at all.",
+            "",
+            "| condition | runs below 0.9 final | in an exact cycle | by period (episodes: runs) "
+            "| cycles that never complete | the others: final completion |",
+            "|---|---:|---:|---|---:|---|",
+        ]
+        for c, e in d["endings"].items():
+            periods = ", ".join(f"{p}: {n}" for p, n in e["by_period"].items()) or "—"
+            rest = sorted(v["final"] for v in e["runs"].values() if v["period"] is None)
+            others = (
+                f"{len(rest)} runs, {rest[0]:.2f}–{rest[-1]:.2f} (median {np.median(rest):.2f})"
+                if rest
+                else "—"
+            )
+            lines.append(
+                f"| {c} | {e['short_of_level']} | {e['in_a_cycle']} | {periods} | "
+                f"{e['cycle_never_completing']} | {others} |"
             )
     lines += [
         "",
