@@ -9,7 +9,9 @@ theme:
 nav:
   - Home: index.md
   - The environment: environment.md
-  - The SODA agent: agent.md
+  - The SODA agent:
+      - agent.md
+      - Its report: agent/report.md
   - Experiments:
       - experiments.md
       - The quick preset's report: quick/report.md
@@ -17,12 +19,14 @@ nav:
       - paper.md
       - Its numbers: paper/numbers.md
       - Its report: paper/report.md
+      - With the printed GNG constants: paper-literal/numbers.md
   - Published results: published.md
   - Baselines: baselines.md
   - Your own agent: plugins.md
   - The maze family:
       - mazes.md
       - The ladder: mazes/ladder.md
+      - The generalisation track: mazes/generalize.md
   - Speed: speed.md
   - Reliability: reliability.md
   - Clusters: cluster.md

@@ -364,11 +364,13 @@ def format_numbers(d: dict[str, Any]) -> str:
         for c, e in d["endings"].items():
             periods = ", ".join(f"{p}: {n}" for p, n in e["by_period"].items()) or "—"
             rest = sorted(v["final"] for v in e["runs"].values() if v["period"] is None)
-            others = (
-                f"{len(rest)} runs, {rest[0]:.2f}–{rest[-1]:.2f} (median {np.median(rest):.2f})"
-                if rest
-                else "—"
-            )
+            others = "—"
+            if len(rest) == 1:
+                others = f"1 run, {rest[0]:.2f}"
+            elif rest:
+                others = (
+                    f"{len(rest)} runs, {rest[0]:.2f}–{rest[-1]:.2f} (median {np.median(rest):.2f})"
+                )
             lines.append(
                 f"| {c} | {e['short_of_level']} | {e['in_a_cycle']} | {periods} | "
                 f"{e['cycle_never_completing']} | {others} |"
