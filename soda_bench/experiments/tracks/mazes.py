@@ -264,14 +264,7 @@ def ladder_report(
                     "mazes": len(r["mazes"]),
                     "runs": a["runs"],
                     "route_cells": float(np.mean(r["routes"])),
-                    **(
-                        {
-                            "a0_steps": float(np.mean([a for a, _ in r["a0"]])),
-                            "a0_lower_bound": float(np.mean([b for _, b in r["a0"]])),
-                        }
-                        if r["a0"]
-                        else {}
-                    ),
+                    **_a0_means(r["a0"]),
                     "iqm": ci.estimate,
                     "low": ci.low,
                     "high": ci.high,
@@ -285,6 +278,14 @@ def ladder_report(
         result["figure"] = [str(p) for p in _ladder_figure(rows, Path(figure))]
     atomic.write_text(outs[0] / "ladder_report.json", json.dumps(result, indent=1))
     return result
+
+
+def _a0_means(found: list[tuple[int, int]]) -> dict[str, float]:
+    """A rung's A0 route: the means over its mazes of the route found and its lower bound."""
+    if not found:
+        return {}
+    steps, bounds = zip(*found, strict=True)
+    return {"a0_steps": float(sum(steps) / len(steps)), "a0_lower_bound": sum(bounds) / len(bounds)}
 
 
 def cfg_layout(cfg: Any) -> Any:
