@@ -1,6 +1,9 @@
 soda_bench/TMaze-v0:
   n_timesteps: 13000000          # for rl-zoo3's train: the comparison's budget (docs/baselines.md)
   policy: MlpPolicy
+  # 16 robots on the native vector env, as PPO and DQN: with one robot an update came every 16
+  # steps and 13 M steps took about 6 h a run here (630 steps/s); 16 x 16 = 256 steps an update.
+  n_envs: 16
   n_steps: 16                    # more than the default 5: smoother advantages over long hallways
   gamma: 0.999                   # long horizon
   ent_coef: 0.01                 # keep exploring
