@@ -8,7 +8,9 @@ bash scripts/setup.sh test
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 .venv/bin/mypy          # [tool.mypy] in pyproject.toml: the package, the public API strictly
-.venv/bin/mkdocs build --strict --quiet   # mkdocs.yml: docs/ and the API reference, into site/
+# mkdocs.yml: docs/ and the API reference, into site/. Not --quiet: it hides the warning for a
+# page left out of the nav, so --strict let one through.
+.venv/bin/mkdocs build --strict
 .venv/bin/python -m pytest -q "$@"
 # The package as a user installs it: sdist, a wheel built from it, a fresh venv, the smoke
 # experiment outside the checkout (about 1.5 min on 2 cores).
