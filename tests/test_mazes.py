@@ -353,25 +353,25 @@ def test_the_tracks_sb3_training_resumes_from_its_checkpoint(tmp_path, monkeypat
 
     kw = dict(
         agent="a2c", train="random:seed=0..2,size=2x2", test="random:seed=100..101,size=2x2",
-        budget_steps=2000, eval_mazes=2, soda_mazes=0, max_episode_steps=150,
+        budget_steps=8000, eval_mazes=2, soda_mazes=0, max_episode_steps=150,
     )  # fmt: skip
     monkeypatch.setattr(sb3_module, "CHECKPOINT_EVERY_S", 0.0)  # one at every rollout
     clean = track.generalize(tmp_path / "clean", **kw)
     assert not (tmp_path / "clean" / "parts" / track.SB3_CHECKPOINT).exists()  # done: gone
     learn = sb3_module.learn_recorded
 
-    def dies_after_40_checkpoints(model, budget, *, checkpoint, **rest):
+    def dies_after_10_checkpoints(model, budget, *, checkpoint, **rest):
         calls = []
 
         def sink(*args):
             checkpoint(*args)
             calls.append(1)
-            if len(calls) == 40:
+            if len(calls) == 10:  # of 31 rollouts (16 robots x 16 steps each)
                 raise KeyboardInterrupt  # the machine went away, its checkpoint written
 
         return learn(model, budget, checkpoint=sink, **rest)
 
-    monkeypatch.setattr(sb3_module, "learn_recorded", dies_after_40_checkpoints)
+    monkeypatch.setattr(sb3_module, "learn_recorded", dies_after_10_checkpoints)
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         track.generalize(out, **kw)

@@ -35,7 +35,9 @@ def strip(episodes):
 # the same native 16-robot vector env with a small buffer.
 CASES = [
     ("ppo", None, 20_000),  # on-policy, the native vector env, torch's RNG
-    ("a2c", None, 3_000),  # on-policy, one env (DummyVecEnv, Monitor)
+    # on-policy, one env (DummyVecEnv, Monitor): the shipped a2c steps 16 robots since the
+    # comparison's runs, so the one-env loop is SB3's own A2C with its n_steps
+    ("stable_baselines3:A2C", {"n_steps": 16}, 3_000),
     (
         "stable_baselines3:DQN",
         {"buffer_size": 2000, "learning_starts": 500, "n_envs": 16, "target_update_interval": 300},
