@@ -44,7 +44,7 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,37 +52,11 @@ from ..protocol import BACKWARD, FORWARD, LEFT, NUM_ACTIONS, REVERSE, RIGHT
 from .checks import check_bool, check_int, check_number
 from .episode import EpisodeStats, EpisodeTrace
 from .features import FeatureMap
-from .options import OptionRunner
 from .rng import TieRng
-from .sarsa import SarsaConfig, SmdpSarsa
+from .sarsa import SmdpSarsa
 
-
-class BootstrapHost(Protocol):
-    """What the bootstrap takes from the agent that owns it (:class:`.soda.SodaAgent`, which
-    imports this module): its A1 episodes, its option runner and the end of an episode."""
-
-    runner: OptionRunner
-    features: FeatureMap
-    sarsa_config: SarsaConfig
-    episodes_done: int
-
-    def episode_seed(self, episode: int) -> int | None: ...
-
-    def _run_episode(
-        self, condition: str, *, record: bool = False
-    ) -> tuple[EpisodeStats, EpisodeTrace | None]: ...
-
-    def _finish_episode(
-        self,
-        t0: float,
-        ret: float,
-        steps: int,
-        decisions: int,
-        collisions: int,
-        terminated: bool,
-        truncated: bool,
-    ) -> EpisodeStats: ...
-
+if TYPE_CHECKING:
+    from .soda import SodaAgent
 
 A1, DEMO, A0 = "A1", "demo", "A0"  # the phases
 
@@ -172,10 +146,10 @@ class _Demo:
 
 
 class A0Bootstrap:
-    """The phases of an A1A0 learner (see the module docstring), over its :class:`.soda.SodaAgent`:
+    """The phases of an A1A0 learner (see the module docstring), over its :class:`SodaAgent`:
     A1's episodes are the agent's own, A0's are played here."""
 
-    def __init__(self, agent: BootstrapHost, config: BootstrapConfig | None = None,
+    def __init__(self, agent: SodaAgent, config: BootstrapConfig | None = None,
                  *, rng: TieRng | None = None) -> None:  # fmt: skip
         self.agent = agent
         self.config = config or BootstrapConfig()

@@ -125,8 +125,8 @@ MAX_PERIOD = 10  # the longest cycle of episodes looked for in a run's last 10%
 def cycle_period(tail: np.ndarray) -> int | None:
     """The shortest period p <= MAX_PERIOD with which a run's episodes (rows of success,
     steps, decisions) repeat exactly over ``tail``, or None. The world and a greedy learner
-    are deterministic, so a run that has stopped changing what it does repeats one episode,
-    or a few in turn, for ever: the updates of each episode undo those of the one before."""
+    are deterministic, so a run whose choices have stopped changing repeats one episode, or a
+    few in turn, for ever."""
     key = tail[:, :3]
     for p in range(1, min(MAX_PERIOD, len(key) - 1) + 1):
         if np.array_equal(key[p:], key[:-p]):

@@ -86,9 +86,9 @@ def published_name(path: str | Path) -> str:
     (``published/ladder13/L1-...`` is ``ladder13/L1-...``: a ladder's mazes, one directory
     each), else its own name."""
     path = Path(path).resolve()
-    for i, parent in enumerate(path.parents):
+    for parent in path.parents:
         if parent.name == "published":
-            return path.relative_to(parent).as_posix() if i else path.name
+            return path.relative_to(parent).as_posix()
     return path.name
 
 

@@ -233,12 +233,13 @@ def ladder_report(
                 "compared on one budget"
             )
         if cfg.layout not in r["mazes"]:
+            maze = cfg_layout(cfg)
             r["mazes"].append(cfg.layout)
-            r["routes"].append(describe_maze(cfg_layout(cfg))["path_cells"])
+            r["routes"].append(describe_maze(maze)["path_cells"])
             if routes:
                 from ...a0_optimum import a0_route
 
-                found = a0_route(cfg_layout(cfg))
+                found = a0_route(maze)
                 r["a0"].append((found.steps, found.lower_bound))
         r["budget_steps"] = cfg.budget_steps
         for agent, s in scores.items():
