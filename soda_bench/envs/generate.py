@@ -43,8 +43,8 @@ _MASK = (1 << 64) - 1
 
 @dataclass(frozen=True)
 class MazeSpec:
-    """A generated maze: ``size`` (rows, cols) of maze cells (2..25 each), ``loops`` walls
-    opened after the tree is carved, ``cell`` metres a grid cell."""
+    """A generated maze: ``size`` (rows, cols) of maze cells (1..25 each, at least 2 in all),
+    ``loops`` walls opened after the tree is carved, ``cell`` metres a grid cell."""
 
     seed: int
     size: tuple[int, int] = (4, 4)
