@@ -262,23 +262,26 @@ def corridor_features():
 
 
 @pytest.mark.parametrize(
-    ("finish", "epsilon", "judge", "policy", "context"),
+    ("finish", "epsilon", "judge", "policy", "context", "settle"),
     [
-        ("none", 0.0, "peak", "worth", "none"),
-        ("probe", 0.0, "peak", "worth", "none"),
-        ("none", 0.05, "peak", "worth", "none"),
-        ("probe", 0.0, "cost", "worth", "none"),
-        ("probe", 0.05, "peak", "imitate", "none"),
-        ("probe", 0.05, "cost", "worth", "last_move"),
-        ("none", 0.0, "peak", "imitate", "last_move"),
+        ("none", 0.0, "peak", "worth", "none", 0),
+        ("probe", 0.0, "peak", "worth", "none", 0),
+        ("none", 0.05, "peak", "worth", "none", 0),
+        ("probe", 0.0, "cost", "worth", "none", 0),
+        ("probe", 0.05, "peak", "imitate", "none", 0),
+        ("probe", 0.05, "cost", "worth", "last_move", 0),
+        ("none", 0.0, "peak", "imitate", "last_move", 0),
+        ("probe", 0.05, "cost", "worth", "last_move", 3),
+        ("none", 0.05, "peak", "worth", "none", 2),
     ],
 )
 def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for_climber(
-    corridor_features, finish, epsilon, judge, policy, context
+    corridor_features, finish, epsilon, judge, policy, context, settle
 ):
     from dataclasses import replace
 
-    # Learned climbs from episode 5 on the corridor, where episodes climb often.
+    # Learned climbs from episode 5 on the corridor, where episodes climb often; settling
+    # with give_up=1, so that some climbers settle and others give up.
     cfg = replace(
         SMALL_HC,
         finish=finish,
@@ -287,6 +290,8 @@ def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for
         policy=policy,
         context=context,
         learned_level=0.0,
+        settle=settle,
+        give_up=1 if settle else 0,
     )
     fast, ref = (
         SodaAgent(
@@ -309,6 +314,37 @@ def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for
     assert summary["frozen"] >= 3 and summary["learned_climbs"] >= 20, summary
 
 
+def test_a_settled_climb_stops_learning_and_one_given_up_climbs_as_the_paper_does(
+    corridor_features,
+):
+    from dataclasses import replace
+
+    cfg = replace(SMALL_HC, learned_level=0.0, settle=2, give_up=1, epsilon=0.05)
+    agent = SodaAgent(
+        ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600),
+        corridor_features,
+        condition="A2",
+        seed=3,
+        learned_hc=cfg,
+    )
+    _episodes(agent, 30)
+    climbers = agent.climbing.climbers
+    settled = {ds: c for ds, c in climbers.items() if c.settled}
+    given_up = {ds: c for ds, c in climbers.items() if c.given_up(cfg)}
+    assert settled and given_up, agent.climbing.summary()
+    before = {ds: (c.Q.copy(), c.learned_climbs) for ds, c in settled.items()}
+    learned_before = {ds: (c.learned_climbs, c.probe_climbs) for ds, c in given_up.items()}
+    _episodes(agent, 20)
+    climbers = agent.climbing.climbers
+    for ds, (Q, _) in before.items():
+        assert np.array_equal(climbers[ds].Q, Q)  # nothing more learned
+        assert climbers[ds].settled and climbers[ds].wait == 0
+    assert sum(climbers[ds].learned_climbs > n for ds, (_, n) in before.items()) >= 1
+    for ds, (learned, _) in learned_before.items():
+        assert climbers[ds].learned_climbs == learned  # only the paper's climbs now
+    assert sum(climbers[ds].probe_climbs > p for ds, (_, p) in learned_before.items()) >= 1
+
+
 def _episodes_recorded(agent):
     s, trace = agent.run_episode(record=True)
     return (s.return_, s.steps, s.decisions, s.success, trace.actions)
@@ -325,6 +361,8 @@ def test_learned_climbs_refuse_an_unknown_finish_or_judge():
         LearnedHCConfig(context="heading")
     with pytest.raises(ValueError, match=r"policy='copy' is not allowed; use one of \('worth'"):
         LearnedHCConfig(policy="copy")
+    with pytest.raises(ValueError, match=r"settle=-1"):
+        LearnedHCConfig(settle=-1)
 
 
 @pytest.mark.parametrize("condition", ["A2", "A1A0"])

@@ -62,12 +62,13 @@ _QUIT = NUM_ACTIONS
 # 0 ints, 1 probe peaks, 2 recent misses, 3 Q, 4 N, 5 local prototypes (ds, D, units), 6 scans,
 # 7 fpar, 8 ipar, 9 a local GNG's template, 10 scratch distances, 11 probe steps, 12 C (imitate).
 # Columns of ClimbArrays.ints: one row per distinctive state.
-(ORDER, UPDATES, WAIT, LEARNED, PROBES, SCANS, UNITS, PEAKS, RECENT, PSTEPS) = range(10)
-N_INTS = 10
+(ORDER, UPDATES, WAIT, LEARNED, PROBES, SCANS, UNITS, PEAKS, RECENT, PSTEPS, STREAK, DISTRUSTS,
+ SETTLED) = range(13)  # fmt: skip
+N_INTS = 13
 # ClimbArrays.fpar and .ipar
 F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
 (I_TRUST, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED, I_CREATED,
- I_JUDGE_COST, I_IMITATE, I_CONTEXTS, I_CONTEXT) = range(12)  # fmt: skip
+ I_JUDGE_COST, I_IMITATE, I_CONTEXTS, I_CONTEXT, I_SETTLE, I_GIVE_UP) = range(14)  # fmt: skip
 # I_CONTEXT: the climb in progress's context (LearnedHillClimbing.context), not a setting.
 
 
@@ -152,7 +153,9 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
             scans[ds, row, j] = ranges[j]
     code = act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
     f1 = activation_of(d, ds, half_z)
-    if frozen:
+    if ints[ds, SETTLED] != 0:
+        pass  # its climb is fixed
+    elif frozen:
         r = fpar[F_GAIN] * (f1 - f0) + kw.reward_of(robot[0], code)
         N[ds, s0, a] += 1
         alpha = fpar[F_ALPHA]
@@ -242,21 +245,27 @@ def _ring_push(ring, ints, ds, col, v) -> None:
 def _judge(hc, ds, missed) -> None:
     """LearnedHillClimbing._judge over ds's ring of its last ``window`` learned climbs."""
     ints, recent, ipar = hc[0], hc[2], hc[8]
+    if ints[ds, SETTLED] != 0:
+        return
     _ring_push(recent, ints, ds, RECENT, missed)  # its row is ``window`` long
+    ints[ds, STREAK] = 0 if missed else ints[ds, STREAK] + 1
     total = 0
     for i in range(ints[ds, RECENT]):
         total += recent[ds, i]
     if total >= ipar[I_MISSES]:
         ints[ds, WAIT] = ipar[I_RETRY]
         ints[ds, RECENT] = 0
+        ints[ds, DISTRUSTS] += 1
+    elif ipar[I_SETTLE] > 0 and ints[ds, STREAK] >= ipar[I_SETTLE]:
+        ints[ds, SETTLED] = 1
 
 
 @_jit
 def _choose(hc, ds, s, rng) -> int:
     """LearnedHillClimbing._choose."""
-    Q, N, fpar, ipar, C = hc[3], hc[4], hc[7], hc[8], hc[12]
+    ints, Q, N, fpar, ipar, C = hc[0], hc[3], hc[4], hc[7], hc[8], hc[12]
     eps = fpar[F_EPSILON]
-    if eps > 0 and draw_unit(rng) < eps:
+    if eps > 0 and ints[ds, SETTLED] == 0 and draw_unit(rng) < eps:
         return np.int64(draw_index(rng, NUM_ACTIONS))  # (an index is typed uint64)
     if ipar[I_IMITATE] != 0:
         most = 0
@@ -307,7 +316,12 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     if ints[ds, ORDER] < 0:  # its Climber is created now (the reference's setdefault)
         ints[ds, ORDER] = ipar[I_CREATED]
         ipar[I_CREATED] += 1
-    trusted = ints[ds, UNITS] > 0 and ints[ds, UPDATES] >= ipar[I_TRUST] and ints[ds, WAIT] == 0
+    trusted = (
+        ints[ds, UNITS] > 0
+        and ints[ds, UPDATES] >= ipar[I_TRUST]
+        and ints[ds, WAIT] == 0
+        and not (ipar[I_GIVE_UP] > 0 and ints[ds, DISTRUSTS] >= ipar[I_GIVE_UP])
+    )
     start = ctr[TAU]
     cap = start + hc_max
     if not (ipar[I_ENABLED] != 0 and trusted):
@@ -423,7 +437,7 @@ class ClimbArrays:
         self.ipar = np.array(
             [cfg.trust_updates, cfg.misses, cfg.retry_after, cfg.local_scans,
              cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost",
-             cfg.policy == "imitate", cfg.contexts, 0],
+             cfg.policy == "imitate", cfg.contexts, 0, cfg.settle, cfg.give_up],
             dtype=np.int64,
         )  # fmt: skip
         self.ld = np.empty(cap)
@@ -441,6 +455,7 @@ class ClimbArrays:
             row = self.ints[ds]
             row[ORDER], row[UPDATES], row[WAIT] = i, c.updates, c.wait
             row[LEARNED], row[PROBES] = c.learned_climbs, c.probe_climbs
+            row[STREAK], row[DISTRUSTS], row[SETTLED] = c.streak, c.distrusts, c.settled
             row[PEAKS], row[RECENT] = len(c.probe_peaks), len(c.recent)
             self.peaks[ds, : len(c.probe_peaks)] = c.probe_peaks
             row[PSTEPS] = len(c.probe_steps)
@@ -480,6 +495,9 @@ class ClimbArrays:
                 wait=int(row[WAIT]),
                 learned_climbs=int(row[LEARNED]),
                 probe_climbs=int(row[PROBES]),
+                streak=int(row[STREAK]),
+                distrusts=int(row[DISTRUSTS]),
+                settled=bool(row[SETTLED]),
             )
             n = int(row[UNITS])
             if n:

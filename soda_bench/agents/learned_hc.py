@@ -24,6 +24,11 @@ holds:
   Q has had ``trust_updates`` updates; then the learned policy climbs (greedily, ε-greedy with
   ``epsilon``), and is distrusted again for ``retry_after`` climbs when ``misses`` of its last
   ``window`` climbs end more than ``margin`` below the mean peak of the probe climbs from ds;
+* settling (``settle``, ``give_up``; off by default): after ``settle`` learned climbs in a row
+  that are not misses, ds's learned climb is fixed (its Q stops learning, it no longer
+  explores or is judged), and after ``give_up`` distrusts ds climbs as the paper does for good:
+  every climber ends up with a climb that no longer changes, so the options' ends stop moving
+  under the SMDP learner above them;
 * ``finish="probe"``: a learned climb hands over to the paper's climb where it stops, so that
   every climb ends where a probe climb ends, at a point where no A0 move raises ds's
   activation (the options' next states, which A1's values were learned on, stay put); a
@@ -102,6 +107,11 @@ class LearnedHCConfig:
     # A learned climb's state: "none", the local GNG's winner; "last_move", that and the
     # climb's last climbing move with whether it raised ds's activation.
     context: str = "none"
+    # Settling: after `settle` learned climbs in a row that are not misses, ds's learned climb
+    # is fixed (no more Q learning, exploration or judging); after `give_up` distrusts, ds's
+    # climbs are the paper's for good. 0: never (the climbs go on learning and being judged).
+    settle: int = 0
+    give_up: int = 0
 
     @property
     def contexts(self) -> int:
@@ -133,6 +143,8 @@ class LearnedHCConfig:
             "learned_window",
         ):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
+        for name in ("settle", "give_up"):
+            object.__setattr__(self, name, check_int(name, getattr(self, name), lo=0))
         object.__setattr__(self, "local_units", check_int("local_units", self.local_units, lo=3))
         object.__setattr__(self, "misses", check_int("misses", self.misses, lo=1, hi=self.window))
         for name, hi in (
@@ -177,10 +189,17 @@ class Climber:
     wait: int = 0  # probe climbs to go before the learned policy tries again
     learned_climbs: int = 0
     probe_climbs: int = 0
+    streak: int = 0  # learned climbs in a row that were not misses (settle > 0)
+    distrusts: int = 0  # times the learned climb was distrusted
+    settled: bool = False  # the learned climb is fixed (settle)
 
     @property
     def frozen(self) -> bool:
         return self.local is not None
+
+    def given_up(self, config: LearnedHCConfig) -> bool:
+        """ds climbs as the paper does for good (``give_up`` distrusts)."""
+        return config.give_up > 0 and self.distrusts >= config.give_up
 
 
 class LearnedHillClimbing:
@@ -215,12 +234,22 @@ class LearnedHillClimbing:
         policy where it is trusted, else the paper's probe climb; both teach Q."""
         ds = runner.features.winner(runner.x)
         c = self.climbers.setdefault(ds, Climber())
-        cfg = self.config
         self.context = 0
-        if self.enabled and c.frozen and c.updates >= cfg.trust_updates and c.wait == 0:
+        if self._trusted(c):
             return self._learned(runner, out, ds, c)
         c.wait = max(0, c.wait - 1)
         return self._probe(runner, out, ds, c)
+
+    def _trusted(self, c: Climber) -> bool:
+        """The learned policy climbs from c's distinctive state now."""
+        cfg = self.config
+        return (
+            self.enabled
+            and c.frozen
+            and c.updates >= cfg.trust_updates
+            and c.wait == 0
+            and not c.given_up(cfg)
+        )
 
     def _probe(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber) -> OptionResult:
         """The paper's hill-climb (:meth:`OptionRunner.hill_climb`), step by step, each step
@@ -331,11 +360,18 @@ class LearnedHillClimbing:
 
     def _judge(self, c: Climber, missed: bool) -> None:
         """Count a learned climb: ``misses`` of the last ``window`` missed, and ds goes back
-        to probe climbs for ``retry_after`` climbs."""
+        to probe climbs for ``retry_after`` climbs; ``settle`` in a row not missed, and its
+        learned climb is fixed (a settled climb is not judged)."""
         cfg = self.config
+        if c.settled:
+            return
         c.recent = [*c.recent[-(cfg.window - 1) :], missed]
+        c.streak = 0 if missed else c.streak + 1
         if sum(c.recent) >= cfg.misses:
             c.wait, c.recent = cfg.retry_after, []
+            c.distrusts += 1
+        elif cfg.settle and c.streak >= cfg.settle:
+            c.settled = True
 
     # ------------------------------------------------------------------ learning
     def _state(self, c: Climber, x: np.ndarray) -> int:
@@ -353,8 +389,9 @@ class LearnedHillClimbing:
     def _choose(self, c: Climber, s: int) -> int:
         """The move whose step has been worth most from s, if it pays (> 0), else quit;
         ε-greedy over the moves, ties broken by the stream. A move never tried from s is not
-        chosen greedily: where s has shown no gradient, the climb stops."""
-        if self.config.epsilon > 0 and self.rng.random() < self.config.epsilon:
+        chosen greedily: where s has shown no gradient, the climb stops. A settled climb does
+        not explore."""
+        if self.config.epsilon > 0 and not c.settled and self.rng.random() < self.config.epsilon:
             return self.rng.integers(NUM_ACTIONS)
         if self.config.policy == "imitate":
             # The paper's climbs' most frequent choice from s (quit among them); none: quit.
@@ -384,7 +421,9 @@ class LearnedHillClimbing:
         s0 = self._state(c, x0)
         tr = runner.act(a, out)
         f1 = feats.activation(runner.x, ds)
-        if c.frozen:
+        if c.settled:
+            pass  # its climb is fixed: nothing more to learn from
+        elif c.frozen:
             # What a step of a from s0 is worth: gain x its rise in ds's activation plus its
             # own reward (a collision did not move: it is worth its -5). Q is the running mean
             # of that: the gradient s0 has shown, in reward per step.
@@ -437,6 +476,11 @@ class LearnedHillClimbing:
                 "wait": c.wait,
                 "learned_climbs": c.learned_climbs,
                 "probe_climbs": c.probe_climbs,
+                **(
+                    {"streak": c.streak, "distrusts": c.distrusts, "settled": c.settled}
+                    if self.config.settle or self.config.give_up
+                    else {}
+                ),
             }
             if c.frozen:
                 assert c.local is not None and c.Q is not None and c.N is not None  # frozen
@@ -465,6 +509,9 @@ class LearnedHillClimbing:
                 wait=int(m["wait"]),
                 learned_climbs=int(m["learned_climbs"]),
                 probe_climbs=int(m["probe_climbs"]),
+                streak=int(m.get("streak", 0)),
+                distrusts=int(m.get("distrusts", 0)),
+                settled=bool(m.get("settled", False)),
             )
             if f"hc_W_{ds}" in arrays:
                 c.local = FeatureMap(np.array(arrays[f"hc_W_{ds}"]), z=self.features.z)
@@ -483,10 +530,9 @@ class LearnedHillClimbing:
             "enabled": self.enabled,
             "climbers": len(cs),
             "frozen": sum(c.frozen for c in cs),
-            "trusted": sum(
-                self.enabled and c.frozen and c.updates >= self.config.trust_updates and c.wait == 0
-                for c in cs
-            ),
+            "trusted": sum(self._trusted(c) for c in cs),
+            "settled": sum(c.settled for c in cs),
+            "given_up": sum(c.given_up(self.config) for c in cs),
             "learned_climbs": sum(c.learned_climbs for c in cs),
             "probe_climbs": sum(c.probe_climbs for c in cs),
         }

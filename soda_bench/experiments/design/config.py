@@ -326,7 +326,13 @@ DEFAULTS_UNHASHED = {
 # Settings added to those fields later still: left out at their default, so that stores made
 # with the field off its default (e.g. learned_hc.finish=probe) keep their hash too.
 NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
-    "learned_hc": {"judge": "peak", "policy": "worth", "context": "none"},
+    "learned_hc": {
+        "judge": "peak",
+        "policy": "worth",
+        "context": "none",
+        "settle": 0,
+        "give_up": 0,
+    },
     "bootstrap": {"pair_turns": 0, "try_backoff": False},
 }
 # Fields that decide which runs an experiment has, not what any run does.
