@@ -345,6 +345,29 @@ def test_a_settled_climb_stops_learning_and_one_given_up_climbs_as_the_paper_doe
     assert sum(climbers[ds].probe_climbs > p for ds, (_, p) in learned_before.items()) >= 1
 
 
+@pytest.mark.parametrize("fallbacks", [0, 1])
+def test_learned_climbs_stop_below_the_fallback_level_and_after_fallbacks_stay_off(
+    corridor_features, fallbacks
+):
+    from soda_bench.agents.learned_hc import LearnedHillClimbing
+
+    cfg = LearnedHCConfig(
+        learned_window=4, learned_level=0.75, fallback_level=0.5, fallbacks=fallbacks
+    )
+    climbing = LearnedHillClimbing(corridor_features, cfg)
+    seen = []
+    for success in [1, 0, 1, 1, 0, 0, 0, 1, 1, 1, 1]:
+        climbing.episode_ended(bool(success))
+        seen.append(climbing.enabled)
+    # On at 3 of 4, off below 2 of 4 (the first fall), then on again only without fallbacks.
+    on_again = fallbacks == 0
+    assert seen == [False, False, False, True, True, True, False, False, False, on_again, on_again]
+    assert climbing.fell == 1
+    again = LearnedHillClimbing(corridor_features, cfg)
+    again.load_state_dict(climbing.state_dict())
+    assert (again.fell, again.enabled, again.recent) == (1, on_again, climbing.recent)
+
+
 def _episodes_recorded(agent):
     s, trace = agent.run_episode(record=True)
     return (s.return_, s.steps, s.decisions, s.success, trace.actions)

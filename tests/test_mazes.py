@@ -227,6 +227,8 @@ def test_the_ladder_runs_every_maze_and_reports_each_rung(tmp_path, cache, monke
     for d in dirs:
         export(d, tmp_path / "published" / d.name)
     assert ladder_report(tmp_path / "published")["rows"] == result["rows"]
+    assert (tmp_path / "ladder_report.json").is_file()
+    assert not (tmp_path / "published" / "ladder_report.json").exists()  # published: data only
     nested = tmp_path / "published" / "ladder" / dirs[0].name
     export(dirs[0], nested)  # a ladder's mazes in one published folder: named by their path
     assert published.read_manifest(nested).data["name"] == f"ladder/{dirs[0].name}"

@@ -29,6 +29,10 @@ holds:
   explores or is judged), and after ``give_up`` distrusts ds climbs as the paper does for good:
   every climber ends up with a climb that no longer changes, so the options' ends stop moving
   under the SMDP learner above them;
+* the agent's fallback (``fallback_level``, ``fallbacks``; off by default): the learned climbs
+  begin once the agent has learned (``learned_level`` of its last ``learned_window``
+  episodes), stop when its success falls below ``fallback_level``, and after ``fallbacks``
+  such falls stay off: the agent is A1 from then on;
 * ``finish="probe"``: a learned climb hands over to the paper's climb where it stops, so that
   every climb ends where a probe climb ends, at a point where no A0 move raises ds's
   activation (the options' next states, which A1's values were learned on, stay put); a
@@ -95,6 +99,9 @@ class LearnedHCConfig:
     learned_window: int = 25
     learned_level: float = 0.9
     fallback_level: float = 0.0  # 0: once begun, they go on (each climber judged on its own)
+    # After this many falls below fallback_level the learned climbs stay off for good (the
+    # agent is A1 from then on); 0: they begin again whenever it completes learned_level.
+    fallbacks: int = 0
     # How a learned climb ends: "none" where it stops; "probe": the paper's climb goes on
     # from there (see the module docstring).
     finish: str = "none"
@@ -143,7 +150,7 @@ class LearnedHCConfig:
             "learned_window",
         ):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
-        for name in ("settle", "give_up"):
+        for name in ("settle", "give_up", "fallbacks"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=0))
         object.__setattr__(self, "local_units", check_int("local_units", self.local_units, lo=3))
         object.__setattr__(self, "misses", check_int("misses", self.misses, lo=1, hi=self.window))
@@ -214,6 +221,7 @@ class LearnedHillClimbing:
         self.enabled = False  # the learned climbs may be used (see LearnedHCConfig)
         self.recent: list[bool] = []  # the agent's last episodes: completed?
         self.context = 0  # the climb in progress: its context (context="last_move")
+        self.fell = 0  # falls below fallback_level so far
 
     def episode_ended(self, success: bool) -> None:
         """Count an episode of the agent: the learned climbs begin once it has learned (and
@@ -224,9 +232,10 @@ class LearnedHillClimbing:
             return
         rate = sum(self.recent) / len(self.recent)
         if not self.enabled and rate >= cfg.learned_level - 1e-9:
-            self.enabled = True
+            self.enabled = not (cfg.fallbacks and self.fell >= cfg.fallbacks)
         elif self.enabled and rate < cfg.fallback_level:
             self.enabled = False
+            self.fell += 1
 
     # ------------------------------------------------------------------ the climb
     def climb(self, runner: OptionRunner, out: OptionResult) -> OptionResult:
@@ -465,6 +474,7 @@ class LearnedHillClimbing:
             "enabled": self.enabled,
             "recent": self.recent,
             "climbers": {},
+            **({"fell": self.fell} if self.config.fallback_level > 0 else {}),
         }
         arrays: dict[str, np.ndarray] = {}
         for ds, c in self.climbers.items():
@@ -498,6 +508,7 @@ class LearnedHillClimbing:
         self.rng.set_state(meta["rng"])
         self.enabled = bool(meta["enabled"])
         self.recent = [bool(v) for v in meta["recent"]]
+        self.fell = int(meta.get("fell", 0))
         self.climbers = {}
         for key, m in meta["climbers"].items():
             ds = int(key)

@@ -332,6 +332,7 @@ NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
         "context": "none",
         "settle": 0,
         "give_up": 0,
+        "fallbacks": 0,
     },
     "bootstrap": {"pair_turns": 0, "try_backoff": False},
 }

@@ -196,7 +196,8 @@ def ladder_report(
     the rung's route length. With ``routes``, each maze's A0 route from the lattice search
     (:func:`~soda_bench.a0_optimum.a0_route`: minutes a maze the first time, cached) gives
     the rung's optimal A0 steps (the mean over its mazes, and of their lower bounds), and the
-    figure is drawn against them. The report's JSON goes to the first."""
+    figure is drawn against them. The report's JSON goes to the first, unless it is a
+    published ladder (its mazes' published directories)."""
     import numpy as np
 
     from ...envs.generate import describe_maze
@@ -277,7 +278,9 @@ def ladder_report(
     result: dict[str, Any] = {"rows": rows}
     if figure is not None and rows:
         result["figure"] = [str(p) for p in _ladder_figure(rows, Path(figure))]
-    atomic.write_text(outs[0] / "ladder_report.json", json.dumps(result, indent=1))
+    if not any(is_published(d) for d in dirs if d.parent == outs[0]):
+        # Not into a published ladder: its directory holds the published data only.
+        atomic.write_text(outs[0] / "ladder_report.json", json.dumps(result, indent=1))
     return result
 
 
