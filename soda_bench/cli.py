@@ -352,7 +352,8 @@ def cmd_runs(args: argparse.Namespace) -> int:
     from .experiments.analysis.per_run import format_per_run, per_run
 
     agents = [a for a in args.agents.split(",") if a] if args.agents else None
-    print(format_per_run(per_run(args.results, against=args.against or None, agents=agents)))
+    result = per_run(args.results, against=args.against or None, agents=agents, parts=args.parts)
+    print(format_per_run(result))
     return 0
 
 
@@ -610,6 +611,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--against", default="A1", help="the agent each run is set beside ('' none)")
     p.add_argument("--agents", help="comma-separated agents to list (default: all but --against)")
+    p.add_argument(
+        "--parts",
+        action="store_true",
+        help="replay each SODA run's next episode from its final checkpoint: its steps of "
+        "trajectory-following, hill-climbing and learned climbing",
+    )
     p.set_defaults(func=cmd_runs)
 
     p = sub.add_parser(

@@ -52,3 +52,23 @@ def test_runs_refuses_directories_whose_seeds_are_other_runs_and_unknown_agents(
         per_run([quick, paper])
     with pytest.raises(ValueError, match=r"no finished runs of \['PPO'\].*agents with runs"):
         per_run([quick], agents=["PPO"])
+
+
+def test_parts_say_where_a_runs_next_episode_spends_its_steps():
+    from soda_bench.experiments.analysis.report import replay_episode
+    from soda_bench.experiments.records.results import open_results
+
+    quick, ctx = PUBLISHED / "learners-quick", PUBLISHED / "a2-context-quick"
+    if not (quick.is_dir() and ctx.is_dir()):
+        pytest.skip("the published directories are not in this checkout (an installed wheel)")
+    result = per_run([quick, ctx], agents=["A2"], parts=True)
+    row = next(r for r in result["rows"] if r["run"] == f"A2-g0-r2 ({ctx})")
+    a2, a1 = row["parts"], row["against"]["parts"]
+    assert a2["learned_climbing"] > 0 and a1["learned_climbing"] == 0  # A1 only probes
+    assert a1["trajectory_following"] > 0 and a1["hill_climbing"] > a1["trajectory_following"]
+    store, cfg = open_results(ctx)
+    with store:
+        run = next(r for r in store.runs() if r["run_id"] == "A2-g0-r2")
+        ep = replay_episode(store, cfg, run)
+    assert sum(a2.values()) == ep["steps"] and ep["parts"] == a2
+    assert "next episode: TF / HC / learned" in format_per_run(result)

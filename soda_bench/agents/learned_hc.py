@@ -347,6 +347,7 @@ class LearnedHillClimbing:
             if out.episode_over:
                 reason = EPISODE_END
                 break
+        out.learned_tau += out.tau - start
         c.learned_climbs += 1
         if cfg.finish == "probe" and reason != EPISODE_END:
             # The paper's climb ends it, within the climb's own step cap; if it had to climb

@@ -68,6 +68,8 @@ class OptionResult:
     collisions: int = 0
     reason: str = ""  # why the option ended
     tf_reason: str = ""  # why its trajectory-following part ended (A1 options)
+    tf_tau: int = 0  # primitive steps of its trajectory-following part (A1 options)
+    learned_tau: int = 0  # of its climb, the steps A2's learned policy chose (not probes)
     winner: int = -1  # the SMDP state it ended in
     terminated: bool = False
     truncated: bool = False
@@ -189,7 +191,7 @@ class OptionRunner:
         """A1 option k: trajectory-follow on a_k, then hill-climb on the new winner (with
         ``climb(runner, out)`` in place of :meth:`hill_climb` where given: A2's learned climb)."""
         out = self.trajectory_follow(k)
-        out.tf_reason = out.reason
+        out.tf_reason, out.tf_tau = out.reason, out.tau
         if out.episode_over:
             return out
         return self.hill_climb(out) if climb is None else climb(self, out)

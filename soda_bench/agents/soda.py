@@ -330,6 +330,8 @@ class SodaAgent:
                         "rho": res.rho,
                         "reason": res.reason,
                         "tf_reason": res.tf_reason,
+                        "tf_tau": res.tf_tau,
+                        "learned_tau": res.learned_tau,
                         "pose": pose,
                         "next_state": res.winner,
                     }

@@ -11,7 +11,9 @@ what a learner changes is read run by run, not only through the IQM of ``compare
 Per run: episodes; the episodes at which a trailing ``window``-episode success rate first
 reaches 50% and 90% (the paper's Figure 5 window, 100); over its last 10% of episodes (its
 final score, as ``compare``'s), the success rate, the mean and least primitive steps of a
-successful episode and its mean decisions.
+successful episode and its mean decisions. With ``parts``, also where the run's next episode
+(replayed from its final checkpoint, as the report's Figure 6) spends its primitive steps:
+trajectory-following, hill-climbing, and A2's learned climbing moves.
 """
 
 from __future__ import annotations
@@ -29,8 +31,10 @@ from .report import _episodes_by_run, final_block
 
 WINDOW = 100  # the paper's Figure 5 window
 # What two directories' runs of one seed must share to be the same runs but for the agent.
+# (Not the experiment's seed: a run's id names its GNG seed and index, which fix its seeds, so
+# a store of GNG 5 alone, seed=5, holds the same runs g5-r* as the paper design's.)
 SAME_SEEDS = (
-    "layout", "gng_config", "gng_steps", "gng_restart_every", "seed", "episodes",
+    "layout", "gng_config", "gng_steps", "gng_restart_every", "episodes",
     "max_episode_steps", "budget_steps", "sarsa", "options",
 )  # fmt: skip
 
@@ -70,9 +74,11 @@ def per_run(
     *,
     against: str | None = "A1",
     agents: Sequence[str] | None = None,
+    parts: bool = False,
 ) -> dict[str, Any]:
     """Each finished run of each agent in ``results`` (one or more stores or published
-    directories), with ``against``'s run of the same seeds where one is there."""
+    directories), with ``against``'s run of the same seeds where one is there; with
+    ``parts``, where each SODA run's next episode spends its steps (module docstring)."""
     dirs = [Path(results)] if isinstance(results, (str, Path)) else [Path(r) for r in results]
     if not dirs:
         raise ConfigError("runs needs at least one results directory")
@@ -110,6 +116,7 @@ def per_run(
             "runs from one directory"
         )
     ref = {_seeds(r): a for r, a in (refs[0] if refs else {}).items()}
+    ref_where = next((w for (w, agent) in series if agent == against), None)
     # An agent in two directories (two settings of one learner) is listed once from each.
     twice = {a for a in wanted if sum(agent == a for _, agent in series) > 1}
     rows = []
@@ -122,14 +129,47 @@ def per_run(
                 "run": f"{run_id} ({where})" if agent in twice else run_id,
                 **run_line(a),
             }
+            if parts:
+                row["parts"] = (where, run_id)  # replayed below
             b = ref.get(_seeds(run_id)) if agent != against else None
             if b is not None:
                 row["against"] = run_line(b)
+                if parts:
+                    row["against"]["parts"] = (ref_where, f"{against}-{_seeds(run_id)}")
                 n = min(len(a), len(b))
                 differ = np.flatnonzero((a[:n, :2] != b[:n, :2]).any(axis=1))
                 row["differs_from"] = int(differ[0]) if len(differ) else None
             rows.append(row)
+    if parts:
+        cells = [*rows, *(r["against"] for r in rows if "against" in r)]
+        replayed = _replayed({c["parts"] for c in cells})
+        for c in cells:
+            c["parts"] = replayed.get(c["parts"])
     return {"against": against, "rows": rows}
+
+
+def _replayed(wanted: set[tuple[str, str]]) -> dict[tuple[str, str], Any]:
+    """(directory, run id) -> where the run's next episode spends its steps
+    (:func:`~.report.steps_by_part`), for each of ``wanted`` that is a finished SODA run."""
+    from ...agents.soda import LEARNERS
+    from .report import replay_episode
+
+    out: dict[tuple[str, str], Any] = {}
+    for d in sorted({d for d, _ in wanted}):
+        store, cfg = open_results(d)
+        with store:
+            for run in store.runs():
+                key = (d, run["run_id"])
+                if key in wanted and run["condition"] in LEARNERS and run["finished"]:
+                    ep = replay_episode(store, cfg, run)
+                    out[key] = None if ep is None else ep["parts"]
+    return out
+
+
+def _parts_cell(p: dict[str, int] | None) -> str:
+    if not p:
+        return "—"
+    return f"{p['trajectory_following']:,} / {p['hill_climbing']:,} / {p['learned_climbing']:,}"
 
 
 def _cells(r: dict[str, Any]) -> str:
@@ -147,26 +187,44 @@ def format_per_run(result: dict[str, Any]) -> str:
     decisions"."""
     against = result["against"]
     has_ref = any("against" in r for r in result["rows"])
+    parts = any("parts" in r for r in result["rows"])
     head = "| run | episodes | 50% / 90%; final success; steps of a success (least); decisions |"
     rule = "|---|---:|---|"
+    if parts:
+        head += " next episode: TF / HC / learned |"
+        rule += "---:|"
     if has_ref:
-        head += f" {against}'s run of the same seeds | first episode that differs |"
-        rule += "---|---:|"
+        head += f" {against}'s run of the same seeds |" + (" its next episode |" if parts else "")
+        head += " first episode that differs |"
+        rule += "---|" + ("---:|" if parts else "") + "---:|"
     lines = [
         "Per run: the episodes at which 100 consecutive episodes first complete 50% and 90%; "
         "over the last 10% of episodes, the success rate, the mean (and least) primitive steps "
-        "of a successful episode and its mean decisions.",
+        "of a successful episode and its mean decisions."
+        + (
+            " Next episode: the run's episode after its last, replayed from its final "
+            "checkpoint: its primitive steps of trajectory-following (TF), hill-climbing (HC: "
+            "probes, their reverses and the paper's climbing moves) and A2's learned climbing "
+            "moves."
+            if parts
+            else ""
+        ),
         "",
         head,
         rule,
     ]
     for r in result["rows"]:
         line = f"| {r['run']} | {r['episodes']:,} | {_cells(r)} |"
+        if parts:
+            line += f" {_parts_cell(r.get('parts'))} |"
         if has_ref:
             if "against" in r:
                 d = r["differs_from"]
-                line += f" {_cells(r['against'])} | {'none' if d is None else d} |"
+                line += f" {_cells(r['against'])} |"
+                if parts:
+                    line += f" {_parts_cell(r['against'].get('parts'))} |"
+                line += f" {'none' if d is None else d} |"
             else:
-                line += " — | — |"
+                line += " — |" + (" — |" if parts else "") + " — |"
         lines.append(line)
     return "\n".join(lines) + "\n"

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from ... import atomic
+from ...agents.options import PRIMITIVE
 from ...agents.soda import LEARNERS
 from ...envs.loading import load_layout
 from ...errors import StoreError
@@ -185,6 +186,33 @@ def replay_episode(
         ].tolist(),
         "path": [list(p) for p in trace.path],
         "actions": trace.actions,
+        "parts": steps_by_part(trace.decisions, stats.steps),
+    }
+
+
+def _parts_text(parts: dict[str, int] | None) -> str:
+    """ "T trajectory-following, H hill-climbing[, L learned climbing]; " of an episode."""
+    if not parts:
+        return ""
+    learned = parts["learned_climbing"]
+    return (
+        f"{parts['trajectory_following']} trajectory-following, {parts['hill_climbing']} "
+        "hill-climbing" + (f", {learned} learned climbing" if learned else "") + "; "
+    )
+
+
+def steps_by_part(decisions: list[dict[str, Any]], steps: int) -> dict[str, int] | None:
+    """Where an episode of options spent its primitive steps: trajectory-following, the
+    learned policy's climbing moves (A2), and the paper's hill-climbing (probes, their
+    reverses and its moves; an initial climb too). None for an episode of A0 steps."""
+    if not decisions or any(d["reason"] == PRIMITIVE for d in decisions):
+        return None
+    tf = sum(d.get("tf_tau", 0) for d in decisions)
+    learned = sum(d.get("learned_tau", 0) for d in decisions)
+    return {
+        "trajectory_following": tf,
+        "learned_climbing": learned,
+        "hill_climbing": steps - tf - learned,
     }
 
 
@@ -464,7 +492,8 @@ def report(
             f"{what} ({ep['run_id']}, after {ep['after_episodes']} episodes): "
             f"success {ep['success']}, "
             f"**{ep['decisions']} decisions** and **{ep['steps']} primitive steps** "
-            f"(return {ep['return']:g}). {_a0_route_text(s['a0_route'])}"
+            f"({_parts_text(ep.get('parts'))}return {ep['return']:g}). "
+            f"{_a0_route_text(s['a0_route'])}"
             + (
                 f"; the shortest successful A0 episode in the store took "
                 f"{s['conditions']['A0']['best_successful_steps']}."
