@@ -120,6 +120,7 @@ def per_run(
     # An agent in two directories (two settings of one learner) is listed once from each.
     twice = {a for a in wanted if sum(agent == a for _, agent in series) > 1}
     rows = []
+    to_replay: list[tuple[dict[str, Any], tuple[str, str]]] = []  # (cell, its run), with parts
     for (where, agent), runs in series.items():
         if agent not in wanted:
             continue
@@ -129,22 +130,19 @@ def per_run(
                 "run": f"{run_id} ({where})" if agent in twice else run_id,
                 **run_line(a),
             }
-            if parts:
-                row["parts"] = (where, run_id)  # replayed below
+            to_replay.append((row, (where, run_id)))
             b = ref.get(_seeds(run_id)) if agent != against else None
             if b is not None:
                 row["against"] = run_line(b)
-                if parts:
-                    row["against"]["parts"] = (ref_where, f"{against}-{_seeds(run_id)}")
+                to_replay.append((row["against"], (str(ref_where), f"{against}-{_seeds(run_id)}")))
                 n = min(len(a), len(b))
                 differ = np.flatnonzero((a[:n, :2] != b[:n, :2]).any(axis=1))
                 row["differs_from"] = int(differ[0]) if len(differ) else None
             rows.append(row)
     if parts:
-        cells = [*rows, *(r["against"] for r in rows if "against" in r)]
-        replayed = _replayed({c["parts"] for c in cells})
-        for c in cells:
-            c["parts"] = replayed.get(c["parts"])
+        replayed = _replayed({run for _, run in to_replay})
+        for cell, run in to_replay:
+            cell["parts"] = replayed.get(run)
     return {"against": against, "rows": rows}
 
 

@@ -207,8 +207,8 @@ def steps_by_part(decisions: list[dict[str, Any]], steps: int) -> dict[str, int]
     reverses and its moves; an initial climb too). None for an episode of A0 steps."""
     if not decisions or any(d["reason"] == PRIMITIVE for d in decisions):
         return None
-    tf = sum(d.get("tf_tau", 0) for d in decisions)
-    learned = sum(d.get("learned_tau", 0) for d in decisions)
+    tf = sum(d["tf_tau"] for d in decisions)
+    learned = sum(d["learned_tau"] for d in decisions)
     return {
         "trajectory_following": tf,
         "learned_climbing": learned,
