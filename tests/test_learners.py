@@ -262,21 +262,23 @@ def corridor_features():
 
 
 @pytest.mark.parametrize(
-    ("finish", "epsilon", "judge", "policy", "context", "settle"),
+    ("finish", "epsilon", "judge", "policy", "context", "settle", "memory"),
     [
-        ("none", 0.0, "peak", "worth", "none", 0),
-        ("probe", 0.0, "peak", "worth", "none", 0),
-        ("none", 0.05, "peak", "worth", "none", 0),
-        ("probe", 0.0, "cost", "worth", "none", 0),
-        ("probe", 0.05, "peak", "imitate", "none", 0),
-        ("probe", 0.05, "cost", "worth", "last_move", 0),
-        ("none", 0.0, "peak", "imitate", "last_move", 0),
-        ("probe", 0.05, "cost", "worth", "last_move", 3),
-        ("none", 0.05, "peak", "worth", "none", 2),
+        ("none", 0.0, "peak", "worth", "none", 0, 16),
+        ("probe", 0.0, "peak", "worth", "none", 0, 16),
+        ("none", 0.05, "peak", "worth", "none", 0, 16),
+        ("probe", 0.0, "cost", "worth", "none", 0, 16),
+        ("probe", 0.05, "peak", "imitate", "none", 0, 16),
+        ("probe", 0.05, "cost", "worth", "last_move", 0, 16),
+        ("none", 0.0, "peak", "imitate", "last_move", 0, 16),
+        ("probe", 0.05, "cost", "worth", "last_move", 3, 16),
+        ("none", 0.05, "peak", "worth", "none", 2, 16),
+        ("none", 0.0, "peak", "replay", "none", 0, 16),
+        ("probe", 0.05, "cost", "replay", "last_move", 3, 2),
     ],
 )
 def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for_climber(
-    corridor_features, finish, epsilon, judge, policy, context, settle
+    corridor_features, finish, epsilon, judge, policy, context, settle, memory
 ):
     from dataclasses import replace
 
@@ -292,6 +294,7 @@ def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for
         learned_level=0.0,
         settle=settle,
         give_up=1 if settle else 0,
+        memory=memory,  # 2: replaying climbers forget
     )
     fast, ref = (
         SodaAgent(
@@ -343,6 +346,59 @@ def test_a_settled_climb_stops_learning_and_one_given_up_climbs_as_the_paper_doe
     for ds, (learned, _) in learned_before.items():
         assert climbers[ds].learned_climbs == learned  # only the paper's climbs now
     assert sum(climbers[ds].probe_climbs > p for ds, (_, p) in learned_before.items()) >= 1
+
+
+def test_a_replaying_climber_recalls_an_exact_start_and_forgets_the_least_recently_used():
+    from soda_bench.agents.learned_hc import Climber
+
+    c = Climber()
+    a, b, d = (np.full(3, v) for v in (1.0, 2.0, 3.0))
+    c.remember(a, [0, 2], 2)
+    c.remember(b, [1], 2)
+    assert c.recall(a + 1e-12) is None  # the same scan, not a near one
+    assert c.recall(a) == [0, 2]  # now the most recently used: b is forgotten next
+    c.remember(d, [3, 3, 0], 2)
+    assert c.recall(b) is None and c.recall(d) == [3, 3, 0] and c.recall(a) == [0, 2]
+    c.remember(a, [2], 2)  # a start remembered again keeps its newest climb
+    assert len(c.starts) == 2 and c.recall(a) == [2]
+
+
+@pytest.mark.parametrize("judge", ["peak", "cost"])
+def test_a_replayed_climb_ends_at_the_peak_its_probe_climb_reached_in_far_fewer_steps(
+    corridor_features, monkeypatch, judge
+):
+    from dataclasses import replace
+
+    from soda_bench.agents import learned_hc
+
+    # finish="probe" after a replay: the paper's climb would have to move (a miss, judged
+    # either way) wherever a replay stopped short of the peak that its probe climb reached.
+    cfg = replace(SMALL_HC, policy="replay", finish="probe", judge=judge, learned_level=0.0)
+    agent = SodaAgent(
+        ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600),
+        corridor_features,
+        condition="A2",
+        seed=3,
+        learned_hc=cfg,
+        compiled=False,
+    )
+    steps: dict[str, list[int]] = {"_replay": [], "_probe": []}
+    for name in steps:
+        real = getattr(learned_hc.LearnedHillClimbing, name)
+
+        def timed(self, runner, out, *a, _real=real, _name=name):
+            t = out.tau
+            res = _real(self, runner, out, *a)
+            if res.reason != learned_hc.EPISODE_END:
+                steps[_name].append(out.tau - t)
+            return res
+
+        monkeypatch.setattr(learned_hc.LearnedHillClimbing, name, timed)
+    _episodes(agent, 30)
+    summary = agent.climbing.summary()
+    assert summary["learned_climbs"] >= 20 and summary["remembered"] >= 1, summary
+    assert all(c.distrusts == 0 and not any(c.recent) for c in agent.climbing.climbers.values())
+    assert np.mean(steps["_replay"]) < 0.3 * np.mean(steps["_probe"]), steps
 
 
 @pytest.mark.parametrize("fallbacks", [0, 1])

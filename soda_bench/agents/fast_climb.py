@@ -60,15 +60,18 @@ _QUIT = NUM_ACTIONS
 
 # ``hc``, the climbers as ClimbArrays.arrays() hands them to the compiled functions, by index:
 # 0 ints, 1 probe peaks, 2 recent misses, 3 Q, 4 N, 5 local prototypes (ds, D, units), 6 scans,
-# 7 fpar, 8 ipar, 9 a local GNG's template, 10 scratch distances, 11 probe steps, 12 C (imitate).
+# 7 fpar, 8 ipar, 9 a local GNG's template, 10 scratch distances, 11 probe steps, 12 C (imitate),
+# policy="replay": 13 remembered starts (ds, memory, D: float32 metres), 14 their moves (ds,
+# memory, hc_max), 15 their lengths, 16 the moves of the probe climb in progress, 17 its start.
 # Columns of ClimbArrays.ints: one row per distinctive state.
 (ORDER, UPDATES, WAIT, LEARNED, PROBES, SCANS, UNITS, PEAKS, RECENT, PSTEPS, STREAK, DISTRUSTS,
- SETTLED) = range(13)  # fmt: skip
-N_INTS = 13
+ SETTLED, MEMORY) = range(14)  # fmt: skip
+N_INTS = 14
 # ClimbArrays.fpar and .ipar
 F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
 (I_TRUST, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED, I_CREATED,
- I_JUDGE_COST, I_IMITATE, I_CONTEXTS, I_CONTEXT, I_SETTLE, I_GIVE_UP) = range(14)  # fmt: skip
+ I_JUDGE_COST, I_IMITATE, I_CONTEXTS, I_CONTEXT, I_SETTLE, I_GIVE_UP,
+ I_REPLAY) = range(15)  # fmt: skip
 # I_CONTEXT: the climb in progress's context (LearnedHillClimbing.context), not a setting.
 
 
@@ -175,14 +178,71 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
 
 
 @_jit
-def _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh) -> None:
-    """LearnedHillClimbing._move: a climbing move, then the climb's context."""
+def _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh) -> bool:
+    """LearnedHillClimbing._move: a climbing move, then the climb's context; whether it
+    collided."""
     ipar = hc[8]
-    _, rise = _climb_step(
+    hit, rise = _climb_step(
         robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
     )
     if ipar[I_CONTEXTS] > 1:
         ipar[I_CONTEXT] = 1 + a + (0 if rise > 0 else NUM_ACTIONS)
+    return hit
+
+
+@_jit
+def _find(hc, ds, scan) -> int:
+    """The row of ds's remembered climb that started at ``scan`` (float32 metres), or -1."""
+    ints, starts = hc[0], hc[13]
+    for i in range(ints[ds, MEMORY]):
+        same = True
+        for j in range(scan.shape[0]):
+            if starts[ds, i, j] != scan[j]:
+                same = False
+                break
+        if same:
+            return i
+    return -1
+
+
+@_jit
+def _to_end(hc, ds, i) -> None:
+    """Make ds's remembered climb ``i`` the most recently used (Climber.recall's move)."""
+    ints, starts, routes, lengths = hc[0], hc[13], hc[14], hc[15]
+    last = ints[ds, MEMORY] - 1
+    start = starts[ds, i].copy()
+    route = routes[ds, i].copy()
+    n = lengths[ds, i]
+    for k in range(i, last):
+        starts[ds, k] = starts[ds, k + 1]
+        routes[ds, k] = routes[ds, k + 1]
+        lengths[ds, k] = lengths[ds, k + 1]
+    starts[ds, last] = start
+    routes[ds, last] = route
+    lengths[ds, last] = n
+
+
+@_jit
+def _remember(hc, ds, moves) -> None:
+    """Climber.remember: the probe climb just ended (its start and ``moves`` moves in the
+    scratch rows), as ds's most recently used."""
+    ints, starts, routes, lengths, taken, start = hc[0], hc[13], hc[14], hc[15], hc[16], hc[17]
+    i = _find(hc, ds, start)
+    if i >= 0:
+        _to_end(hc, ds, i)
+        n = ints[ds, MEMORY] - 1
+    else:
+        n = ints[ds, MEMORY]
+        if n == starts.shape[1]:  # full: the least recently used is forgotten
+            for k in range(n - 1):
+                starts[ds, k] = starts[ds, k + 1]
+                routes[ds, k] = routes[ds, k + 1]
+                lengths[ds, k] = lengths[ds, k + 1]
+            n -= 1
+        starts[ds, n] = start
+        ints[ds, MEMORY] = n + 1
+    routes[ds, n, :moves] = taken[:moves]
+    lengths[ds, n] = moves
 
 
 @_jit
@@ -224,6 +284,8 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
         if s >= 0:
             C[ds, s, best] += 1
         _move(robot, best, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+        if ipar[I_REPLAY] != 0:
+            hc[16][moves] = best  # the moves a replaying ds remembers
         moves += 1
         if _over(ctr):
             return _EPISODE_END, moves
@@ -316,19 +378,33 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     if ints[ds, ORDER] < 0:  # its Climber is created now (the reference's setdefault)
         ints[ds, ORDER] = ipar[I_CREATED]
         ipar[I_CREATED] += 1
+    replay = ipar[I_REPLAY] != 0
     trusted = (
-        ints[ds, UNITS] > 0
-        and ints[ds, UPDATES] >= ipar[I_TRUST]
+        ipar[I_ENABLED] != 0
+        and (replay or (ints[ds, UNITS] > 0 and ints[ds, UPDATES] >= ipar[I_TRUST]))
         and ints[ds, WAIT] == 0
         and not (ipar[I_GIVE_UP] > 0 and ints[ds, DISTRUSTS] >= ipar[I_GIVE_UP])
     )
     start = ctr[TAU]
     cap = start + hc_max
-    if not (ipar[I_ENABLED] != 0 and trusted):
-        ints[ds, WAIT] = max(0, ints[ds, WAIT] - 1)
-        reason, _ = _probe_steps(
+    route = -1
+    if replay:
+        _sync_scan(robot, x, fresh)  # the climb's start: a remembered one, or one to keep
+        if trusted:
+            route = _find(hc, ds, robot[3])
+            if route >= 0:
+                _to_end(hc, ds, route)
+                route = ints[ds, MEMORY] - 1
+        if route < 0:
+            hc[17][:] = robot[3]
+    if not trusted or (replay and route < 0):
+        if not trusted:
+            ints[ds, WAIT] = max(0, ints[ds, WAIT] - 1)
+        reason, moves = _probe_steps(
             robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
         )
+        if replay and reason == _CONVERGED:
+            _remember(hc, ds, moves)
         ints[ds, PROBES] += 1
         if reason == _CONVERGED:
             _ring_push(peaks, ints, ds, PEAKS, activation_of(d, ds, half_z))
@@ -336,22 +412,37 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
                 _ring_push(psteps, ints, ds, PSTEPS, float(ctr[TAU] - start))
         _finish(d, ctr, reason)
         return
-    # The learned climb (LearnedHillClimbing._learned).
+    # The learned climb (LearnedHillClimbing._learned, or _replay).
     reason = _LEARNED_QUIT
-    while True:
-        if ctr[TAU] >= cap:
-            reason = _HC_CAP
-            break
-        if argmin(d) != ds:
-            break  # climbed out of ds's region
-        _sync_scan(robot, x, fresh)
-        a = _choose(hc, ds, _state(hc, ds, x), rng)
-        if a == _QUIT:
-            break
-        _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
-        if _over(ctr):
-            reason = _EPISODE_END
-            break
+    if replay:
+        for k in range(hc[15][ds, route]):
+            if ctr[TAU] >= cap:
+                reason = _HC_CAP
+                break
+            hit = _move(
+                robot, np.int64(hc[14][ds, route, k]), ds, hc, gamma, max_steps, ctr, rho, Wt,
+                half_z, x, d, cache, fresh,
+            )  # fmt: skip
+            if _over(ctr):
+                reason = _EPISODE_END
+                break
+            if hit:
+                break
+    else:
+        while True:
+            if ctr[TAU] >= cap:
+                reason = _HC_CAP
+                break
+            if argmin(d) != ds:
+                break  # climbed out of ds's region
+            _sync_scan(robot, x, fresh)
+            a = _choose(hc, ds, _state(hc, ds, x), rng)
+            if a == _QUIT:
+                break
+            _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
+            if _over(ctr):
+                reason = _EPISODE_END
+                break
     ints[ds, LEARNED] += 1
     if ipar[I_FINISH_PROBE] != 0 and reason != _EPISODE_END:
         moves = 0
@@ -370,7 +461,7 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
         _finish(d, ctr, reason)
         return
     n = ints[ds, PEAKS]
-    if reason != _EPISODE_END and n > 0:
+    if reason != _EPISODE_END and n > 0 and not replay:
         peak = pairwise_sum(peaks[ds], n) / n  # np.mean of the list, bit for bit
         _judge(hc, ds, activation_of(d, ds, half_z) < peak - fpar[F_MARGIN])
     _finish(d, ctr, reason)
@@ -414,7 +505,7 @@ class ClimbArrays:
     millimetres the reference keeps are exactly those times 1000.
     """
 
-    def __init__(self, climbing: LearnedHillClimbing) -> None:
+    def __init__(self, climbing: LearnedHillClimbing, *, hc_max_steps: int) -> None:
         cfg = climbing.config
         dim, n_units = climbing.features.Wt.shape
         self.climbing = climbing
@@ -433,11 +524,19 @@ class ClimbArrays:
         self.C = np.zeros((n_units, states, NUM_ACTIONS + 1), dtype=np.int64)
         self.lWt = np.zeros((n_units, dim, cap))
         self.scans = np.zeros((n_units, cfg.local_scans, dim), dtype=np.float32)
+        # policy="replay": ds's remembered climbs (a climb makes at most hc_max_steps moves)
+        rows, moves = (cfg.memory, hc_max_steps) if cfg.policy == "replay" else (1, 1)
+        self.starts = np.zeros((n_units, rows, dim), dtype=np.float32)
+        self.routes = np.zeros((n_units, rows, moves), dtype=np.int8)
+        self.lengths = np.zeros((n_units, rows), dtype=np.int64)
+        self.taken = np.zeros(moves, dtype=np.int8)
+        self.start = np.zeros(dim, dtype=np.float32)
         self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin])
         self.ipar = np.array(
             [cfg.trust_updates, cfg.misses, cfg.retry_after, cfg.local_scans,
              cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost",
-             cfg.policy == "imitate", cfg.contexts, 0, cfg.settle, cfg.give_up],
+             cfg.policy == "imitate", cfg.contexts, 0, cfg.settle, cfg.give_up,
+             cfg.policy == "replay"],
             dtype=np.int64,
         )  # fmt: skip
         self.ld = np.empty(cap)
@@ -446,7 +545,8 @@ class ClimbArrays:
     def arrays(self) -> tuple[Any, ...]:
         """``hc`` of the compiled functions (its order: the comment at the top)."""
         return (self.ints, self.peaks, self.recent, self.Q, self.N, self.lWt, self.scans,
-                self.fpar, self.ipar, self.tmpl, self.ld, self.psteps, self.C)  # fmt: skip
+                self.fpar, self.ipar, self.tmpl, self.ld, self.psteps, self.C, self.starts,
+                self.routes, self.lengths, self.taken, self.start)  # fmt: skip
 
     def load(self) -> None:
         """Take the reference's climbers."""
@@ -477,6 +577,11 @@ class ClimbArrays:
                     self.scans[ds, : len(c.scans)] = (np.stack(c.scans) / MM_PER_M).astype(
                         np.float32
                     )
+            row[MEMORY] = len(c.starts)
+            for k, (start, route) in enumerate(zip(c.starts, c.routes, strict=True)):
+                self.starts[ds, k] = (start / MM_PER_M).astype(np.float32)
+                self.routes[ds, k, : len(route)] = route
+                self.lengths[ds, k] = len(route)
         self.ipar[I_CREATED] = len(self.climbing.climbers)
 
     def store(self) -> None:
@@ -510,6 +615,9 @@ class ClimbArrays:
             else:
                 xs = self.scans[ds, : row[SCANS]].astype(np.float64) * MM_PER_M
                 c.scans = list(xs)
+            for k in range(int(row[MEMORY])):
+                c.starts.append(self.starts[ds, k].astype(np.float64) * MM_PER_M)
+                c.routes.append(self.routes[ds, k, : self.lengths[ds, k]].tolist())
             climbers[int(ds)] = c
         self.climbing.climbers = climbers
 
@@ -528,7 +636,8 @@ class ClimbArrays:
         )
         scratch.load_scan()
         c = self.climbing
-        ClimbArrays(LearnedHillClimbing(c.features, c.config)).episode(
+        hc_max = loops.config.hc_max_steps
+        ClimbArrays(LearnedHillClimbing(c.features, c.config), hc_max_steps=hc_max).episode(
             scratch, SmdpSarsa(c.features.n_units, NUM_ACTIONS), 0, 0, 3
         )
 

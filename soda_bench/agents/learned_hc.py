@@ -48,7 +48,13 @@ holds:
   last climbing move and whether that move raised ds's activation (none at a climb's start:
   9 contexts a local unit). The paper's climbs move the way they moved before four times in
   five (GNG 0 of the quick design, a learned A1 solution's 167 climbs), which 8 local units
-  cannot tell apart: a climb's own course can.
+  cannot tell apart: a climb's own course can;
+* ``policy="replay"``: ds remembers its last ``memory`` probe climbs that converged, each as
+  its start scan and its climbing moves; a climb whose start is one of them (the same scan)
+  makes those moves and no probes, and ends where the paper's climb from there ends (its
+  moves are exactly reversible and the world deterministic), in a ninth of its steps; any
+  other start climbs as the paper does and is remembered. The options' ends are A1's: only
+  their cost changes. What it learns holds for one start, not a neighbourhood.
 """
 
 from __future__ import annotations
@@ -63,6 +69,7 @@ from ..protocol import NUM_ACTIONS, REVERSE
 from .checks import check_int, check_number, shown
 from .features import FeatureMap
 from .gng import EquilibriumGNG, gng_config
+from .interface import MM_PER_M
 from .options import CONVERGED, EPISODE_END, HC_CAP, OptionResult, OptionRunner
 from .rng import TieRng
 
@@ -70,7 +77,7 @@ QUIT = NUM_ACTIONS  # the fifth action of a local climb
 LEARNED_QUIT = "learned_quit"  # why a learned climb ended: it chose quit
 FINISHES = ("none", "probe")
 JUDGES = ("peak", "cost")
-POLICIES = ("worth", "imitate")
+POLICIES = ("worth", "imitate", "replay")
 CONTEXTS = ("none", "last_move")
 # context="last_move": 0 at a climb's start, 1 + a after a move a that raised ds's
 # activation, 1 + NUM_ACTIONS + a after one that did not.
@@ -119,6 +126,8 @@ class LearnedHCConfig:
     # climbs are the paper's for good. 0: never (the climbs go on learning and being judged).
     settle: int = 0
     give_up: int = 0
+    # policy="replay": the probe climbs that ds remembers (the least recently used forgotten).
+    memory: int = 16
 
     @property
     def contexts(self) -> int:
@@ -148,6 +157,7 @@ class LearnedHCConfig:
             "window",
             "retry_after",
             "learned_window",
+            "memory",
         ):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
         for name in ("settle", "give_up", "fallbacks"):
@@ -199,6 +209,9 @@ class Climber:
     streak: int = 0  # learned climbs in a row that were not misses (settle > 0)
     distrusts: int = 0  # times the learned climb was distrusted
     settled: bool = False  # the learned climb is fixed (settle)
+    # policy="replay": remembered probe climbs, least recently used first: start scan, moves
+    starts: list[np.ndarray] = field(default_factory=list)
+    routes: list[list[int]] = field(default_factory=list)
 
     @property
     def frozen(self) -> bool:
@@ -207,6 +220,26 @@ class Climber:
     def given_up(self, config: LearnedHCConfig) -> bool:
         """ds climbs as the paper does for good (``give_up`` distrusts)."""
         return config.give_up > 0 and self.distrusts >= config.give_up
+
+    def recall(self, x: np.ndarray) -> list[int] | None:
+        """The moves of the remembered climb that started at scan ``x`` (now the most
+        recently used), or None."""
+        for i, start in enumerate(self.starts):
+            if np.array_equal(start, x):
+                self.starts.append(self.starts.pop(i))
+                self.routes.append(self.routes.pop(i))
+                return self.routes[-1]
+        return None
+
+    def remember(self, x: np.ndarray, moves: list[int], memory: int) -> None:
+        """Keep a converged probe climb from scan ``x``: its climbing moves."""
+        if self.recall(x) is not None:
+            self.routes[-1] = moves
+            return
+        if len(self.starts) == memory:
+            del self.starts[0], self.routes[0]
+        self.starts.append(x)
+        self.routes.append(moves)
 
 
 class LearnedHillClimbing:
@@ -245,33 +278,49 @@ class LearnedHillClimbing:
         c = self.climbers.setdefault(ds, Climber())
         self.context = 0
         if self._trusted(c):
-            return self._learned(runner, out, ds, c)
-        c.wait = max(0, c.wait - 1)
+            if self.config.policy != "replay":
+                return self._learned(runner, out, ds, c)
+            route = c.recall(runner.x)
+            if route is not None:
+                return self._replay(runner, out, ds, c, route)
+        else:
+            c.wait = max(0, c.wait - 1)
         return self._probe(runner, out, ds, c)
 
     def _trusted(self, c: Climber) -> bool:
-        """The learned policy climbs from c's distinctive state now."""
+        """The learned policy climbs from c's distinctive state now (a replaying one needs
+        no local GNG or worths: only a remembered start)."""
         cfg = self.config
         return (
             self.enabled
-            and c.frozen
-            and c.updates >= cfg.trust_updates
+            and (cfg.policy == "replay" or (c.frozen and c.updates >= cfg.trust_updates))
             and c.wait == 0
             and not c.given_up(cfg)
         )
 
     def _probe(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber) -> OptionResult:
         """The paper's hill-climb (:meth:`OptionRunner.hill_climb`), step by step, each step
-        a Q-learning sample (and, until the local GNG is frozen, a training scan)."""
-        start = out.tau
-        reason, _ = self._probe_steps(runner, out, ds, c, runner.config.hc_max_steps)
+        a Q-learning sample (and, until the local GNG is frozen, a training scan); a
+        replaying ds remembers it."""
+        start, x = out.tau, runner.x
+        moves: list[int] | None = [] if self.config.policy == "replay" else None
+        reason, _ = self._probe_steps(runner, out, ds, c, runner.config.hc_max_steps, moves)
+        if moves is not None and reason == CONVERGED:
+            c.remember(x, moves, self.config.memory)
         return self._end_probe(runner, out, ds, c, reason, out.tau - start)
 
     def _probe_steps(
-        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, max_steps: int
+        self,
+        runner: OptionRunner,
+        out: OptionResult,
+        ds: int,
+        c: Climber,
+        max_steps: int,
+        taken: list[int] | None = None,
     ) -> tuple[str, int]:
         """The paper's climb from where the robot stands, for at most ``max_steps`` primitive
-        steps: why it ended, and how many climbing moves (not probes) it made."""
+        steps: why it ended, and how many climbing moves (not probes) it made (appended to
+        ``taken``, if given)."""
         cap = out.tau + max_steps
         moves = 0
         imitate = self.config.policy == "imitate"
@@ -304,6 +353,8 @@ class LearnedHillClimbing:
                 c.C[s, best] += 1
             self._move(runner, out, ds, c, best)
             moves += 1
+            if taken is not None:
+                taken.append(best)
             if out.episode_over:
                 return EPISODE_END, moves
 
@@ -329,7 +380,6 @@ class LearnedHillClimbing:
     ) -> OptionResult:
         """The local policy's climb: ε-greedy over A0 and quit, until quit, the cap or the
         episode's end; then judged against the probe climbs' peak."""
-        cfg = self.config
         start = out.tau
         cap = start + runner.config.hc_max_steps
         reason = LEARNED_QUIT
@@ -347,6 +397,36 @@ class LearnedHillClimbing:
             if out.episode_over:
                 reason = EPISODE_END
                 break
+        return self._end_learned(runner, out, ds, c, reason, start)
+
+    def _replay(
+        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, route: list[int]
+    ) -> OptionResult:
+        """A remembered climb's moves from its start, without probes (``policy="replay"``);
+        a move that collides (the world is not as it was) ends it."""
+        start = out.tau
+        cap = start + runner.config.hc_max_steps
+        reason = LEARNED_QUIT
+        for a in route:
+            if out.tau >= cap:
+                reason = HC_CAP
+                break
+            collided = self._move(runner, out, ds, c, a)
+            if out.episode_over:
+                reason = EPISODE_END
+                break
+            if collided:
+                break
+        return self._end_learned(runner, out, ds, c, reason, start)
+
+    def _end_learned(
+        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, reason: str,
+        start: int,
+    ) -> OptionResult:  # fmt: skip
+        """Count a learned climb, finish it (``finish="probe"``) and judge it. A replayed
+        climb ends where its probe climb did: unfinished, there is nothing to judge."""
+        cfg = self.config
+        cap = start + runner.config.hc_max_steps
         out.learned_tau += out.tau - start
         c.learned_climbs += 1
         if cfg.finish == "probe" and reason != EPISODE_END:
@@ -363,7 +443,7 @@ class LearnedHillClimbing:
                 else:
                     self._judge(c, moves > 0)
             return runner.finish(out, reason)
-        if reason != EPISODE_END and c.probe_peaks:
+        if reason != EPISODE_END and c.probe_peaks and cfg.policy != "replay":
             peak = float(np.mean(c.probe_peaks))
             self._judge(c, runner.features.activation(runner.x, ds) < peak - cfg.margin)
         return runner.finish(out, reason)
@@ -389,12 +469,13 @@ class LearnedHillClimbing:
             return -1
         return c.local.winner(x) * self.config.contexts + self.context
 
-    def _move(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> None:
+    def _move(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> bool:
         """A climbing move (not a probe): a step, after which the climb's context is this
-        move and whether it raised ds's activation."""
-        _, rise = self._step(runner, out, ds, c, a)
+        move and whether it raised ds's activation; whether it collided."""
+        tr, rise = self._step(runner, out, ds, c, a)
         if self.config.contexts > 1:
             self.context = 1 + a + (0 if rise > 0 else NUM_ACTIONS)
+        return bool(tr.collided)
 
     def _choose(self, c: Climber, s: int) -> int:
         """The move whose step has been worth most from s, if it pays (> 0), else quit;
@@ -502,6 +583,11 @@ class LearnedHillClimbing:
                     arrays[f"hc_C_{ds}"] = c.C
             elif c.scans:
                 arrays[f"hc_X_{ds}"] = np.stack(c.scans)
+            if c.starts:
+                # float32 metres, as the env gives them: x is exactly those times 1000
+                arrays[f"hc_S_{ds}"] = (np.stack(c.starts) / MM_PER_M).astype(np.float32)
+                arrays[f"hc_L_{ds}"] = np.array([len(r) for r in c.routes], dtype=np.int64)
+                arrays[f"hc_M_{ds}"] = np.array([m for r in c.routes for m in r], dtype=np.int8)
         return {"meta": out, "arrays": arrays}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -533,6 +619,13 @@ class LearnedHillClimbing:
                     c.C = np.array(arrays[f"hc_C_{ds}"], dtype=np.int64)
             elif f"hc_X_{ds}" in arrays:
                 c.scans = list(np.array(arrays[f"hc_X_{ds}"]))
+            if f"hc_S_{ds}" in arrays:
+                c.starts = list(np.asarray(arrays[f"hc_S_{ds}"]).astype(np.float64) * MM_PER_M)
+                ends = np.cumsum(arrays[f"hc_L_{ds}"])
+                moves = [int(m) for m in arrays[f"hc_M_{ds}"]]
+                c.routes = [
+                    moves[e - n : e] for e, n in zip(ends, arrays[f"hc_L_{ds}"], strict=True)
+                ]
             self.climbers[ds] = c
 
     def summary(self) -> dict[str, Any]:
@@ -546,5 +639,10 @@ class LearnedHillClimbing:
             "settled": sum(c.settled for c in cs),
             "given_up": sum(c.given_up(self.config) for c in cs),
             "learned_climbs": sum(c.learned_climbs for c in cs),
+            **(
+                {"remembered": sum(len(c.starts) for c in cs)}
+                if self.config.policy == "replay"
+                else {}
+            ),
             "probe_climbs": sum(c.probe_climbs for c in cs),
         }

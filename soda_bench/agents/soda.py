@@ -257,7 +257,7 @@ class SodaAgent:
         they were read or changed there; compiled on first use, before any episode's clock)."""
         if self._climb_arrays is None:
             assert self._climbing is not None  # an A2 agent has its climbs
-            self._climb_arrays = ClimbArrays(self._climbing)
+            self._climb_arrays = ClimbArrays(self._climbing, hc_max_steps=loops.config.hc_max_steps)
             if not self._a2_warm:
                 self._climb_arrays.warm_up(loops)
                 self._a2_warm = True

@@ -333,6 +333,7 @@ NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
         "settle": 0,
         "give_up": 0,
         "fallbacks": 0,
+        "memory": 16,
     },
     "bootstrap": {"pair_turns": 0, "try_backoff": False},
 }
