@@ -314,7 +314,8 @@ def test_compiled_a2_climbs_as_the_reference_episode_for_episode_and_climber_for
         if block == 1:  # a recorded episode runs the reference on both: the climbers go across
             assert _episodes_recorded(fast) == _episodes_recorded(ref)
     summary = fast.climbing.summary()
-    assert summary["frozen"] >= 3 and summary["learned_climbs"] >= 20, summary
+    kept = "remembered" if policy == "replay" else "frozen"  # a replaying ds keeps no local GNG
+    assert summary[kept] >= 3 and summary["learned_climbs"] >= 20, summary
 
 
 def test_a_settled_climb_stops_learning_and_one_given_up_climbs_as_the_paper_does(
@@ -363,9 +364,26 @@ def test_a_replaying_climber_recalls_an_exact_start_and_forgets_the_least_recent
     assert len(c.starts) == 2 and c.recall(a) == [2]
 
 
+@pytest.fixture(scope="module")
+def goal_aside(tmp_path_factory):
+    """The corridor with its goal beside the start, where many climbs end at the goal: its
+    env and features."""
+    from soda_bench.agents.gng import gng_config
+    from soda_bench.agents.walk import train_gng
+    from soda_bench.envs.loading import load_layout
+
+    text = load_layout("corridor").to_text().replace("goal: 4.0 1.0", "goal: 1.0 1.6")
+    assert "goal: 1.0 1.6" in text, text
+    path = tmp_path_factory.mktemp("layouts") / "aside.txt"
+    path.write_text(text)
+    config = MazeConfig(layout=str(path))
+    env = ScanEnv(config, max_episode_steps=600)
+    return config, FeatureMap(train_gng(env, gng_config("calibrated"), steps=6000, seed=0).W)
+
+
 @pytest.mark.parametrize("judge", ["peak", "cost"])
-def test_a_replayed_climb_ends_at_the_peak_its_probe_climb_reached_in_far_fewer_steps(
-    corridor_features, monkeypatch, judge
+def test_a_replayed_climb_ends_where_its_probe_climb_did_in_far_fewer_steps(
+    goal_aside, monkeypatch, judge
 ):
     from dataclasses import replace
 
@@ -373,16 +391,18 @@ def test_a_replayed_climb_ends_at_the_peak_its_probe_climb_reached_in_far_fewer_
 
     # finish="probe" after a replay: the paper's climb would have to move (a miss, judged
     # either way) wherever a replay stopped short of the peak that its probe climb reached.
+    config, features = goal_aside
     cfg = replace(SMALL_HC, policy="replay", finish="probe", judge=judge, learned_level=0.0)
     agent = SodaAgent(
-        ScanEnv(MazeConfig(layout="corridor"), max_episode_steps=600),
-        corridor_features,
+        ScanEnv(config, max_episode_steps=600),
+        features,
         condition="A2",
         seed=3,
         learned_hc=cfg,
         compiled=False,
     )
     steps: dict[str, list[int]] = {"_replay": [], "_probe": []}
+    goals = []  # replays that reached the goal (a climb that did is remembered with its end)
     for name in steps:
         real = getattr(learned_hc.LearnedHillClimbing, name)
 
@@ -391,14 +411,39 @@ def test_a_replayed_climb_ends_at_the_peak_its_probe_climb_reached_in_far_fewer_
             res = _real(self, runner, out, *a)
             if res.reason != learned_hc.EPISODE_END:
                 steps[_name].append(out.tau - t)
+            elif _name == "_replay" and res.terminated:
+                goals.append(out.tau - t)
             return res
 
         monkeypatch.setattr(learned_hc.LearnedHillClimbing, name, timed)
-    _episodes(agent, 30)
+    _episodes(agent, 40)
     summary = agent.climbing.summary()
     assert summary["learned_climbs"] >= 20 and summary["remembered"] >= 1, summary
     assert all(c.distrusts == 0 and not any(c.recent) for c in agent.climbing.climbers.values())
     assert np.mean(steps["_replay"]) < 0.3 * np.mean(steps["_probe"]), steps
+    assert len(goals) >= 10, goals
+
+
+def test_compiled_replaying_climbs_as_the_reference_where_climbs_end_at_the_goal(goal_aside):
+    from dataclasses import replace
+
+    config, features = goal_aside
+    cfg = replace(SMALL_HC, policy="replay", learned_level=0.0, memory=3)
+    fast, ref = (
+        SodaAgent(
+            ScanEnv(config, max_episode_steps=600),
+            features,
+            condition="A2",
+            seed=3,
+            compiled=compiled,
+            learned_hc=cfg,
+        )
+        for compiled in (True, False)
+    )
+    for _ in range(2):
+        assert _episodes(fast, 20) == _episodes(ref, 20)
+        assert runs.pack_checkpoint(fast) == runs.pack_checkpoint(ref)
+    assert fast.climbing.summary()["learned_climbs"] >= 20
 
 
 @pytest.mark.parametrize("fallbacks", [0, 1])

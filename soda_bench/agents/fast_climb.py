@@ -149,15 +149,17 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     f0 = activation_of(d, ds, half_z)
     frozen = ints[ds, UNITS] > 0
     s0 = _state(hc, ds, x) if frozen else -1
-    if not frozen:
+    if ipar[I_REPLAY] != 0:
+        pass  # a remembered climb keeps no local state
+    elif not frozen:
         ranges = robot[3]
         row = ints[ds, SCANS]
         for j in range(ranges.shape[0]):
             scans[ds, row, j] = ranges[j]
     code = act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
     f1 = activation_of(d, ds, half_z)
-    if ints[ds, SETTLED] != 0:
-        pass  # its climb is fixed
+    if ints[ds, SETTLED] != 0 or ipar[I_REPLAY] != 0:
+        pass  # its climb is fixed, or remembered whole
     elif frozen:
         r = fpar[F_GAIN] * (f1 - f0) + kw.reward_of(robot[0], code)
         N[ds, s0, a] += 1
@@ -248,8 +250,9 @@ def _remember(hc, ds, moves) -> None:
 @_jit
 def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
     """LearnedHillClimbing._probe_steps up to the climb's step ``cap``: (why it ended, its
-    climbing moves)."""
-    ints, ipar, C = hc[0], hc[8], hc[12]
+    climbing moves, the actions a replaying ds would remember: in hc[16])."""
+    ints, ipar, C, taken = hc[0], hc[8], hc[12], hc[16]
+    replay = ipar[I_REPLAY] != 0
     moves = 0
     while True:
         best, best_delta = -1, 0.0
@@ -259,12 +262,14 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
             s = _state(hc, ds, x)
         for j in range(NUM_ACTIONS):
             if ctr[TAU] >= cap:
-                return _HC_CAP, moves
+                return _HC_CAP, moves, moves
             hit, delta = _climb_step(
                 robot, j, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
             )
             if _over(ctr):
-                return _EPISODE_END, moves
+                if replay:
+                    taken[moves] = j
+                return _EPISODE_END, moves, moves + 1
             if hit:
                 continue
             _climb_step(
@@ -272,23 +277,26 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
                 fresh,
             )  # fmt: skip
             if _over(ctr):
-                return _EPISODE_END, moves
+                if replay:
+                    taken[moves] = j
+                    taken[moves + 1] = _REVERSE[j]
+                return _EPISODE_END, moves, moves + 2
             if delta > best_delta:
                 best, best_delta = j, delta
         if best < 0:
             if s >= 0:
                 C[ds, s, _QUIT] += 1
-            return _CONVERGED, moves
+            return _CONVERGED, moves, moves
         if ctr[TAU] >= cap:
-            return _HC_CAP, moves
+            return _HC_CAP, moves, moves
         if s >= 0:
             C[ds, s, best] += 1
         _move(robot, best, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh)
-        if ipar[I_REPLAY] != 0:
-            hc[16][moves] = best  # the moves a replaying ds remembers
+        if replay:
+            taken[moves] = best
         moves += 1
         if _over(ctr):
-            return _EPISODE_END, moves
+            return _EPISODE_END, moves, moves
 
 
 @_jit
@@ -400,11 +408,11 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     if not trusted or (replay and route < 0):
         if not trusted:
             ints[ds, WAIT] = max(0, ints[ds, WAIT] - 1)
-        reason, moves = _probe_steps(
+        reason, _, taken = _probe_steps(
             robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
         )
-        if replay and reason == _CONVERGED:
-            _remember(hc, ds, moves)
+        if replay and (reason == _CONVERGED or (reason == _EPISODE_END and ctr[TERMINATED])):
+            _remember(hc, ds, taken)
         ints[ds, PROBES] += 1
         if reason == _CONVERGED:
             _ring_push(peaks, ints, ds, PEAKS, activation_of(d, ds, half_z))
@@ -447,7 +455,7 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     if ipar[I_FINISH_PROBE] != 0 and reason != _EPISODE_END:
         moves = 0
         if reason != _HC_CAP:
-            reason, moves = _probe_steps(
+            reason, moves, _ = _probe_steps(
                 robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
             )
         if reason == _HC_CAP:

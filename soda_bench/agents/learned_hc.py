@@ -53,8 +53,10 @@ holds:
   its start scan and its climbing moves; a climb whose start is one of them (the same scan)
   makes those moves and no probes, and ends where the paper's climb from there ends (its
   moves are exactly reversible and the world deterministic), in a ninth of its steps; any
-  other start climbs as the paper does and is remembered. The options' ends are A1's: only
-  their cost changes. What it learns holds for one start, not a neighbourhood.
+  other start climbs as the paper does and is remembered (a climb that reached the goal
+  too, with the probe that reached it). The options' ends are A1's: only their cost
+  changes. No local GNG or worths are kept. What it learns holds for one start, not a
+  neighbourhood.
 """
 
 from __future__ import annotations
@@ -301,11 +303,13 @@ class LearnedHillClimbing:
     def _probe(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber) -> OptionResult:
         """The paper's hill-climb (:meth:`OptionRunner.hill_climb`), step by step, each step
         a Q-learning sample (and, until the local GNG is frozen, a training scan); a
-        replaying ds remembers it."""
+        replaying ds remembers it if it converged or reached the goal."""
         start, x = out.tau, runner.x
         moves: list[int] | None = [] if self.config.policy == "replay" else None
         reason, _ = self._probe_steps(runner, out, ds, c, runner.config.hc_max_steps, moves)
-        if moves is not None and reason == CONVERGED:
+        if moves is not None and (
+            reason == CONVERGED or (reason == EPISODE_END and out.terminated)
+        ):
             c.remember(x, moves, self.config.memory)
         return self._end_probe(runner, out, ds, c, reason, out.tau - start)
 
@@ -319,8 +323,9 @@ class LearnedHillClimbing:
         taken: list[int] | None = None,
     ) -> tuple[str, int]:
         """The paper's climb from where the robot stands, for at most ``max_steps`` primitive
-        steps: why it ended, and how many climbing moves (not probes) it made (appended to
-        ``taken``, if given)."""
+        steps: why it ended, and how many climbing moves (not probes) it made. ``taken``, if
+        given, gets the moves, and the probe (and its reverse) that ended the episode, if one
+        did: a replay of them ends it too."""
         cap = out.tau + max_steps
         moves = 0
         imitate = self.config.policy == "imitate"
@@ -333,11 +338,15 @@ class LearnedHillClimbing:
                     return HC_CAP, moves
                 tr, delta = self._step(runner, out, ds, c, j)
                 if out.episode_over:
+                    if taken is not None:
+                        taken.append(j)
                     return EPISODE_END, moves
                 if tr.collided:
                     continue
                 self._step(runner, out, ds, c, REVERSE[j])
                 if out.episode_over:
+                    if taken is not None:
+                        taken += [j, REVERSE[j]]
                     return EPISODE_END, moves
                 if delta > best_delta:
                     best, best_delta = j, delta
@@ -512,8 +521,8 @@ class LearnedHillClimbing:
         s0 = self._state(c, x0)
         tr = runner.act(a, out)
         f1 = feats.activation(runner.x, ds)
-        if c.settled:
-            pass  # its climb is fixed: nothing more to learn from
+        if c.settled or self.config.policy == "replay":
+            pass  # its climb is fixed, or remembered whole: no local state to learn
         elif c.frozen:
             # What a step of a from s0 is worth: gain x its rise in ds's activation plus its
             # own reward (a collision did not move: it is worth its -5). Q is the running mean
