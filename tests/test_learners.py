@@ -446,6 +446,28 @@ def test_compiled_replaying_climbs_as_the_reference_where_climbs_end_at_the_goal
     assert fast.climbing.summary()["learned_climbs"] >= 20
 
 
+def test_a_replaying_learner_resumed_from_a_checkpoint_continues_as_an_uninterrupted_one(
+    goal_aside,
+):
+    from dataclasses import replace
+
+    config, features = goal_aside
+    cfg = replace(SMALL_HC, policy="replay", learned_level=0.0, memory=3)
+
+    def agent():
+        env = ScanEnv(config, max_episode_steps=600)
+        return SodaAgent(env, features, condition="A2", seed=3, learned_hc=cfg)
+
+    whole = agent()
+    first, rest = _episodes(whole, 15), _episodes(whole, 15)
+    part = agent()
+    assert _episodes(part, 15) == first
+    assert part.climbing.summary()["remembered"] >= 3  # the checkpoint carries memories
+    again = agent()
+    again.load_state_dict(runs.unpack_checkpoint(runs.pack_checkpoint(part)))
+    assert _episodes(again, 15) == rest
+
+
 @pytest.mark.parametrize("fallbacks", [0, 1])
 def test_learned_climbs_stop_below_the_fallback_level_and_after_fallbacks_stay_off(
     corridor_features, fallbacks

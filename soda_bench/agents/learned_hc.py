@@ -50,7 +50,7 @@ holds:
   five (GNG 0 of the quick design, a learned A1 solution's 167 climbs), which 8 local units
   cannot tell apart: a climb's own course can;
 * ``policy="replay"``: ds remembers its last ``memory`` probe climbs that converged, each as
-  its start scan and its climbing moves; a climb whose start is one of them (the same scan)
+  its start scan and its climbing moves (docs/agent.md, "A2 that remembers its climbs"); a climb whose start is one of them (the same scan)
   makes those moves and no probes, and ends where the paper's climb from there ends (its
   moves are exactly reversible and the world deterministic), in a ninth of its steps; any
   other start climbs as the paper does and is remembered (a climb that reached the goal
@@ -234,7 +234,8 @@ class Climber:
         return None
 
     def remember(self, x: np.ndarray, moves: list[int], memory: int) -> None:
-        """Keep a converged probe climb from scan ``x``: its climbing moves."""
+        """Keep a probe climb from scan ``x`` that converged or reached the goal: its moves
+        (with the probe that reached the goal), as the most recently used."""
         if self.recall(x) is not None:
             self.routes[-1] = moves
             return
