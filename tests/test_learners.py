@@ -381,38 +381,49 @@ def goal_aside(tmp_path_factory):
     return config, FeatureMap(train_gng(env, gng_config("calibrated"), steps=6000, seed=0).W)
 
 
-@pytest.mark.parametrize("judge", ["peak", "cost"])
+@pytest.mark.parametrize(
+    ("finish", "judge", "hc_max"),
+    [("none", "peak", 500), ("probe", "peak", 500), ("probe", "cost", 40)],
+)
 def test_a_replayed_climb_ends_where_its_probe_climb_did_in_far_fewer_steps(
-    goal_aside, monkeypatch, judge
+    goal_aside, monkeypatch, finish, judge, hc_max
 ):
     from dataclasses import replace
 
     from soda_bench.agents import learned_hc
+    from soda_bench.agents.options import OptionConfig
 
-    # finish="probe" after a replay: the paper's climb would have to move (a miss, judged
-    # either way) wherever a replay stopped short of the peak that its probe climb reached.
+    # With finish="probe" the paper's climb would have to move (a miss, judged either way)
+    # wherever a replay stopped short of the peak that its probe climb reached; a cap of 40
+    # steps cuts many climbs off, whose replays end where the cap did.
     config, features = goal_aside
-    cfg = replace(SMALL_HC, policy="replay", finish="probe", judge=judge, learned_level=0.0)
+    cfg = replace(SMALL_HC, policy="replay", finish=finish, judge=judge, learned_level=0.0)
     agent = SodaAgent(
         ScanEnv(config, max_episode_steps=600),
         features,
         condition="A2",
         seed=3,
         learned_hc=cfg,
+        options=OptionConfig(hc_max_steps=hc_max),
         compiled=False,
     )
     steps: dict[str, list[int]] = {"_replay": [], "_probe": []}
-    goals = []  # replays that reached the goal (a climb that did is remembered with its end)
+    ends: dict[bytes, bytes] = {}  # a probe climb's start scan -> its end scan
+    reasons = []  # of the replays
     for name in steps:
         real = getattr(learned_hc.LearnedHillClimbing, name)
 
         def timed(self, runner, out, *a, _real=real, _name=name):
-            t = out.tau
+            t, x = out.tau, runner.x.tobytes()
             res = _real(self, runner, out, *a)
+            if _name == "_probe":
+                ends[x] = runner.x.tobytes()
+            else:
+                reasons.append((res.reason, res.terminated))
+                if not res.episode_over:  # (the step limit may come first)
+                    assert runner.x.tobytes() == ends[x]  # where its probe climb ended
             if res.reason != learned_hc.EPISODE_END:
                 steps[_name].append(out.tau - t)
-            elif _name == "_replay" and res.terminated:
-                goals.append(out.tau - t)
             return res
 
         monkeypatch.setattr(learned_hc.LearnedHillClimbing, name, timed)
@@ -421,11 +432,15 @@ def test_a_replayed_climb_ends_where_its_probe_climb_did_in_far_fewer_steps(
     assert summary["learned_climbs"] >= 20 and summary["remembered"] >= 1, summary
     assert all(c.distrusts == 0 and not any(c.recent) for c in agent.climbing.climbers.values())
     assert np.mean(steps["_replay"]) < 0.3 * np.mean(steps["_probe"]), steps
-    assert len(goals) >= 10, goals
+    # Replays that reached the goal, or (with the short cap) ones whose probe climb was cut.
+    ended = (learned_hc.EPISODE_END, True) if hc_max == 500 else (learned_hc.HC_CAP, False)
+    assert reasons.count(ended) >= 10, reasons
 
 
 def test_compiled_replaying_climbs_as_the_reference_where_climbs_end_at_the_goal(goal_aside):
     from dataclasses import replace
+
+    from soda_bench.agents.options import OptionConfig
 
     config, features = goal_aside
     cfg = replace(SMALL_HC, policy="replay", learned_level=0.0, memory=3)
@@ -437,6 +452,7 @@ def test_compiled_replaying_climbs_as_the_reference_where_climbs_end_at_the_goal
             seed=3,
             compiled=compiled,
             learned_hc=cfg,
+            options=OptionConfig(hc_max_steps=40),  # climbs cut off by the cap, replayed
         )
         for compiled in (True, False)
     )

@@ -50,13 +50,14 @@ from .fast import (
 from .features import FeatureMap, activation_of, argmin, sq_distances
 from .gng import C_UNITS, GNGArrays, gng_step, pairwise_sum
 from .interface import MM_PER_M
-from .learned_hc import PROBE_PEAKS, Climber, LearnedHillClimbing, new_local_gng
+from .learned_hc import CAPPED, PROBE_PEAKS, Climber, LearnedHillClimbing, new_local_gng
 from .rng import draw_index, draw_unit
 
 _jit = numba.njit(cache=True, nogil=True)
 _REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
 _LEARNED_QUIT = 7  # fast.REASONS has 7 codes; a learned climb that chose quit is the 8th
 _QUIT = NUM_ACTIONS
+_CAPPED = CAPPED
 
 # ``hc``, the climbers as ClimbArrays.arrays() hands them to the compiled functions, by index:
 # 0 ints, 1 probe peaks, 2 recent misses, 3 Q, 4 N, 5 local prototypes (ds, D, units), 6 scans,
@@ -411,7 +412,10 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
         reason, _, taken = _probe_steps(
             robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
         )
-        if replay and (reason == _CONVERGED or (reason == _EPISODE_END and ctr[TERMINATED])):
+        if replay and (reason != _EPISODE_END or ctr[TERMINATED]):
+            if reason == _HC_CAP:
+                hc[16][taken] = _CAPPED
+                taken += 1
             _remember(hc, ds, taken)
         ints[ds, PROBES] += 1
         if reason == _CONVERGED:
@@ -424,13 +428,13 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     reason = _LEARNED_QUIT
     if replay:
         for k in range(hc[15][ds, route]):
-            if ctr[TAU] >= cap:
+            m = np.int64(hc[14][ds, route, k])
+            if ctr[TAU] >= cap or m == _CAPPED:
                 reason = _HC_CAP
                 break
             hit = _move(
-                robot, np.int64(hc[14][ds, route, k]), ds, hc, gamma, max_steps, ctr, rho, Wt,
-                half_z, x, d, cache, fresh,
-            )  # fmt: skip
+                robot, m, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
+            )
             if _over(ctr):
                 reason = _EPISODE_END
                 break
@@ -452,6 +456,9 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
                 reason = _EPISODE_END
                 break
     ints[ds, LEARNED] += 1
+    if replay and reason == _HC_CAP:  # a replayed climb that the cap had cut off
+        _finish(d, ctr, reason)
+        return
     if ipar[I_FINISH_PROBE] != 0 and reason != _EPISODE_END:
         moves = 0
         if reason != _HC_CAP:

@@ -49,14 +49,14 @@ holds:
   9 contexts a local unit). The paper's climbs move the way they moved before four times in
   five (GNG 0 of the quick design, a learned A1 solution's 167 climbs), which 8 local units
   cannot tell apart: a climb's own course can;
-* ``policy="replay"``: ds remembers its last ``memory`` probe climbs that converged, each as
-  its start scan and its climbing moves (docs/agent.md, "A2 that remembers its climbs"); a climb whose start is one of them (the same scan)
-  makes those moves and no probes, and ends where the paper's climb from there ends (its
-  moves are exactly reversible and the world deterministic), in a ninth of its steps; any
-  other start climbs as the paper does and is remembered (a climb that reached the goal
-  too, with the probe that reached it). The options' ends are A1's: only their cost
-  changes. No local GNG or worths are kept. What it learns holds for one start, not a
-  neighbourhood.
+* ``policy="replay"``: ds remembers its last ``memory`` probe climbs, each as its start scan
+  and its climbing moves (docs/agent.md, "A2 that remembers its climbs"); a climb whose start
+  is one of them (the same scan) makes those moves and no probes, and ends where the paper's
+  climb from there ends (its moves are exactly reversible and the world deterministic), in a
+  ninth of its steps; any other start climbs as the paper does and is remembered (one that
+  reached the goal too, with the probe that reached it, and one the step cap cut off, marked
+  so). The options' ends are A1's: only their cost changes. No local GNG or worths are
+  kept. What it learns holds for one start, not a neighbourhood.
 """
 
 from __future__ import annotations
@@ -85,6 +85,9 @@ CONTEXTS = ("none", "last_move")
 # activation, 1 + NUM_ACTIONS + a after one that did not.
 N_CONTEXTS = 1 + 2 * NUM_ACTIONS
 PROBE_PEAKS = 20  # the probe climbs' last peaks that a learned climb is judged against
+# policy="replay": a remembered climb's last entry when the step cap cut it off; its replay
+# ends there too, unfinished (a replay costs less than the cap, so it is never cut itself).
+CAPPED = -1
 
 
 @dataclass(frozen=True)
@@ -234,8 +237,8 @@ class Climber:
         return None
 
     def remember(self, x: np.ndarray, moves: list[int], memory: int) -> None:
-        """Keep a probe climb from scan ``x`` that converged or reached the goal: its moves
-        (with the probe that reached the goal), as the most recently used."""
+        """Keep a probe climb from scan ``x``: its moves (with the probe that reached the
+        goal, or CAPPED where the cap cut it off), as the most recently used."""
         if self.recall(x) is not None:
             self.routes[-1] = moves
             return
@@ -304,14 +307,14 @@ class LearnedHillClimbing:
     def _probe(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber) -> OptionResult:
         """The paper's hill-climb (:meth:`OptionRunner.hill_climb`), step by step, each step
         a Q-learning sample (and, until the local GNG is frozen, a training scan); a
-        replaying ds remembers it if it converged or reached the goal."""
+        replaying ds remembers it, unless the episode's step limit ended it."""
         start, x = out.tau, runner.x
         moves: list[int] | None = [] if self.config.policy == "replay" else None
         reason, _ = self._probe_steps(runner, out, ds, c, runner.config.hc_max_steps, moves)
-        if moves is not None and (
-            reason == CONVERGED or (reason == EPISODE_END and out.terminated)
-        ):
-            c.remember(x, moves, self.config.memory)
+        if moves is not None and (reason != EPISODE_END or out.terminated):
+            # Cut off by the cap, it ended after its last move (the cap is checked before a
+            # probe or a move): its replay ends there, marked as cut off.
+            c.remember(x, [*moves, CAPPED] if reason == HC_CAP else moves, self.config.memory)
         return self._end_probe(runner, out, ds, c, reason, out.tau - start)
 
     def _probe_steps(
@@ -418,7 +421,7 @@ class LearnedHillClimbing:
         cap = start + runner.config.hc_max_steps
         reason = LEARNED_QUIT
         for a in route:
-            if out.tau >= cap:
+            if out.tau >= cap or a == CAPPED:
                 reason = HC_CAP
                 break
             collided = self._move(runner, out, ds, c, a)
@@ -434,11 +437,14 @@ class LearnedHillClimbing:
         start: int,
     ) -> OptionResult:  # fmt: skip
         """Count a learned climb, finish it (``finish="probe"``) and judge it. A replayed
-        climb ends where its probe climb did: unfinished, there is nothing to judge."""
+        climb ends where its probe climb did: unfinished, there is nothing to judge, and one
+        whose probe climb was cut off is not finished either."""
         cfg = self.config
         cap = start + runner.config.hc_max_steps
         out.learned_tau += out.tau - start
         c.learned_climbs += 1
+        if cfg.policy == "replay" and reason == HC_CAP:
+            return runner.finish(out, reason)
         if cfg.finish == "probe" and reason != EPISODE_END:
             # The paper's climb ends it, within the climb's own step cap; if it had to climb
             # (or the cap came first), the learned climb stopped short of the peak.
