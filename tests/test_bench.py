@@ -47,6 +47,7 @@ def test_bench_prints_every_row_against_the_floor():
         "env physics (gymnasium.make)",
         "A0 primitive step all-in (compiled)",
         "A1 primitive step all-in (Python reference)",
+        "A2 replay primitive step all-in (compiled)",
     ):
         assert want in names
     g = result["gng"]

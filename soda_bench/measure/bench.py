@@ -14,8 +14,8 @@ Sections (``soda-bench bench [SECTION ...]``):
   ones (the default, whose allocations dominate at N = 1).
 * ``agent``: a primitive step of A0, A1 and A2 runs all-in (fresh learners over real
   episodes, learning included: a fresh A2 climbs the paper's way, learning from every step and
-  training its local GNGs), compiled and, for scale, the Python reference; GNG training per
-  walk step.
+  training its local GNGs; and an A2 remembering its climbs, ``policy="replay"``), compiled
+  and, for scale, the Python reference; GNG training per walk step.
 * ``compile``: first-call compile time in a process with an empty numba cache, and in a second
   process that reuses it.
 * ``runner`` (only when named): a small experiment through the whole runner on the local pool
@@ -147,7 +147,13 @@ def _vector_runner(
 
 
 def _agent_runner(
-    features: Any, condition: Condition, steps: int, seed: int, *, compiled: bool
+    features: Any,
+    condition: Condition,
+    steps: int,
+    seed: int,
+    *,
+    compiled: bool,
+    learned_hc: Any = None,
 ) -> Callable[[], int]:
     """A fresh learner (Q = 0) playing whole episodes until ``steps`` primitive steps: what a
     run's first episodes cost, learning included."""
@@ -155,7 +161,14 @@ def _agent_runner(
     from ..envs.scan_env import ScanEnv
 
     def run() -> int:
-        agent = SodaAgent(ScanEnv(), features, condition=condition, seed=seed, compiled=compiled)
+        agent = SodaAgent(
+            ScanEnv(),
+            features,
+            condition=condition,
+            seed=seed,
+            compiled=compiled,
+            learned_hc=learned_hc,
+        )
         done = 0
         while done < steps:
             done += agent.run_episode()[0].steps
@@ -358,6 +371,13 @@ def bench(
             variants[f"{condition} primitive step all-in (Python reference)"] = _agent_runner(
                 features, condition, python_agent_steps, seed, compiled=False
             )
+        # A2 remembering its climbs (docs/agent.md): a fresh one probes and remembers.
+        from ..agents.learned_hc import LearnedHCConfig
+
+        replay = LearnedHCConfig(policy="replay", finish="probe")
+        variants["A2 replay primitive step all-in (compiled)"] = _agent_runner(
+            features, "A2", agent_steps, seed, compiled=True, learned_hc=replay
+        )
     if "runner" in sections:
         extra["runner"] = runner_scaling(seed=seed)
     for run in variants.values():  # warm up (and compile)
