@@ -437,7 +437,10 @@ def test_a_replayed_climb_ends_where_its_probe_climb_did_in_far_fewer_steps(
     assert reasons.count(ended) >= 10, reasons
 
 
-def test_compiled_replaying_climbs_as_the_reference_where_climbs_end_at_the_goal(goal_aside):
+@pytest.mark.parametrize("hc_max", [500, 40])  # climbs that reach the goal; cut off by the cap
+def test_compiled_replaying_climbs_as_the_reference_where_climbs_end_at_the_goal_or_cap(
+    goal_aside, hc_max
+):
     from dataclasses import replace
 
     from soda_bench.agents.options import OptionConfig
@@ -452,7 +455,7 @@ def test_compiled_replaying_climbs_as_the_reference_where_climbs_end_at_the_goal
             seed=3,
             compiled=compiled,
             learned_hc=cfg,
-            options=OptionConfig(hc_max_steps=40),  # climbs cut off by the cap, replayed
+            options=OptionConfig(hc_max_steps=hc_max),
         )
         for compiled in (True, False)
     )
