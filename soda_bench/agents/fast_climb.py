@@ -150,16 +150,15 @@ def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     f0 = activation_of(d, ds, half_z)
     frozen = ints[ds, UNITS] > 0
     s0 = _state(hc, ds, x) if frozen else -1
-    if ipar[I_REPLAY] != 0:
-        pass  # a remembered climb keeps no local state
-    elif not frozen:
+    replay = ipar[I_REPLAY] != 0  # a remembered climb keeps no local state
+    if not frozen and not replay:
         ranges = robot[3]
         row = ints[ds, SCANS]
         for j in range(ranges.shape[0]):
             scans[ds, row, j] = ranges[j]
     code = act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
     f1 = activation_of(d, ds, half_z)
-    if ints[ds, SETTLED] != 0 or ipar[I_REPLAY] != 0:
+    if ints[ds, SETTLED] != 0 or replay:
         pass  # its climb is fixed, or remembered whole
     elif frozen:
         r = fpar[F_GAIN] * (f1 - f0) + kw.reward_of(robot[0], code)
@@ -231,19 +230,14 @@ def _remember(hc, ds, moves) -> None:
     scratch rows), as ds's most recently used."""
     ints, starts, routes, lengths, taken, start = hc[0], hc[13], hc[14], hc[15], hc[16], hc[17]
     i = _find(hc, ds, start)
+    if i < 0 and ints[ds, MEMORY] == starts.shape[1]:
+        i = 0  # full: the least recently used is forgotten, its row taken for this climb
     if i >= 0:
         _to_end(hc, ds, i)
-        n = ints[ds, MEMORY] - 1
     else:
-        n = ints[ds, MEMORY]
-        if n == starts.shape[1]:  # full: the least recently used is forgotten
-            for k in range(n - 1):
-                starts[ds, k] = starts[ds, k + 1]
-                routes[ds, k] = routes[ds, k + 1]
-                lengths[ds, k] = lengths[ds, k + 1]
-            n -= 1
-        starts[ds, n] = start
-        ints[ds, MEMORY] = n + 1
+        ints[ds, MEMORY] += 1
+    n = ints[ds, MEMORY] - 1
+    starts[ds, n] = start
     routes[ds, n, :moves] = taken[:moves]
     lengths[ds, n] = moves
 

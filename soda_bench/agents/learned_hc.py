@@ -637,11 +637,9 @@ class LearnedHillClimbing:
                 c.scans = list(np.array(arrays[f"hc_X_{ds}"]))
             if f"hc_S_{ds}" in arrays:
                 c.starts = list(np.asarray(arrays[f"hc_S_{ds}"]).astype(np.float64) * MM_PER_M)
-                ends = np.cumsum(arrays[f"hc_L_{ds}"])
-                moves = [int(m) for m in arrays[f"hc_M_{ds}"]]
-                c.routes = [
-                    moves[e - n : e] for e, n in zip(ends, arrays[f"hc_L_{ds}"], strict=True)
-                ]
+                moves = np.asarray(arrays[f"hc_M_{ds}"], dtype=np.int64)
+                ends = np.cumsum(arrays[f"hc_L_{ds}"])[:-1]
+                c.routes = [r.tolist() for r in np.split(moves, ends)]
             self.climbers[ds] = c
 
     def summary(self) -> dict[str, Any]:

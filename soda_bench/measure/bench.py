@@ -53,6 +53,7 @@ from ..envs.registration import ENV_IDS
 from ..errors import ConfigError
 
 if TYPE_CHECKING:
+    from ..agents.learned_hc import LearnedHCConfig
     from ..agents.soda import Condition
 
 SECTIONS = ("env", "vector", "agent", "compile")
@@ -153,7 +154,7 @@ def _agent_runner(
     seed: int,
     *,
     compiled: bool,
-    learned_hc: Any = None,
+    learned_hc: LearnedHCConfig | None = None,
 ) -> Callable[[], int]:
     """A fresh learner (Q = 0) playing whole episodes until ``steps`` primitive steps: what a
     run's first episodes cost, learning included."""
