@@ -11,15 +11,16 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
+venv="${SODA_BENCH_VENV:-.venv}"
 full=0
 case "${1:-}" in
   "") ;;
   --full) full=1 ;;
   *) echo "usage: scripts/package_check.sh [--full]" >&2; exit 2 ;;
 esac
-[ -x .venv/bin/python ] || { echo "[package] run scripts/setup.sh test first" >&2; exit 2; }
+[ -x "$venv"/bin/python ] || { echo "[package] run scripts/setup.sh test first ($venv)" >&2; exit 2; }
 # The fresh venvs use the interpreter .venv was made from, so that its packages fit them.
-python=$(.venv/bin/python -c 'import sys; print(sys._base_executable)')
+python=$("$venv"/bin/python -c 'import sys; print(sys._base_executable)')
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/soda-package-check.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
 start=$SECONDS
@@ -27,7 +28,12 @@ say() { echo "[package] $* ($((SECONDS - start)) s)"; }
 
 # 1. sdist, with hatchling (the build backend) in a venv of its own
 "$python" -m venv "$tmp/build"
-"$tmp/build/bin/python" -m pip install -q hatchling
+# the lock's hatchling (SODA_BENCH_LATEST=1: the newest)
+if [ "${SODA_BENCH_LATEST:-0}" = 1 ]; then
+  "$tmp/build/bin/python" -m pip install -q hatchling
+else
+  "$tmp/build/bin/python" -m pip install -q -c requirements/test.txt hatchling
+fi
 sdist=$("$tmp/build/bin/python" -c \
   'import sys, hatchling.build as b; print(b.build_sdist(sys.argv[1]))' "$tmp/dist")
 sdist="$tmp/dist/$sdist"
@@ -59,13 +65,14 @@ EOF
 # 3. a fresh venv with the wheel
 "$python" -m venv "$tmp/venv"
 if [ "$full" = 1 ]; then
-  "$tmp/venv/bin/python" -m pip install -q -c "$root/constraints.txt" "$wheel[sb3]"
+  "$tmp/venv/bin/python" -m pip install -q -c "$root/constraints.txt" -c "$root/requirements/test.txt" \
+    "$wheel[sb3]"
 else
   "$tmp/venv/bin/python" -m pip install -q --no-deps "$wheel"
   # .venv's site-packages after the venv's own: only its modules, not its .pth files, so its
   # editable soda_bench (the checkout) stays out of sight
   site=$("$tmp/venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
-  .venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])' \
+  "$venv"/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])' \
     >"$site/zz_borrowed_dependencies.pth"
 fi
 say "installed the wheel into a fresh venv"

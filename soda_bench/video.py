@@ -33,8 +33,9 @@ def write_mp4(frames: list[np.ndarray], out: str | Path, *, fps: float = 10) -> 
         imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=16) as writer,
     ):
         for frame in frames:
-            # imageio's stubs type __enter__ as returning the base class, not the Writer.
-            writer.append_data(frame)  # type: ignore[attr-defined]
+            # Some imageio releases type __enter__ as returning the base class, not the Writer;
+            # others (2.39) leave get_writer untyped: unused-ignore keeps mypy quiet on both.
+            writer.append_data(frame)  # type: ignore[attr-defined, unused-ignore]
     return out
 
 
