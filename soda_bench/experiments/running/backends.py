@@ -201,6 +201,92 @@ def _ray_call(fn: Job, arg: Any) -> Any:
     return fn(arg, None)
 
 
+_RAY_REACH_SECONDS = 10.0  # to open a TCP connection to RAY_ADDRESS before calling it unreachable
+_RAY_AUTH_MODES = ("token", "disabled")  # what Ray's RAY_AUTH_MODE takes
+_RAY_DOCS = "docs/cluster.md"
+
+
+def _ray_token_source() -> str | None:
+    """Where Ray would read this driver's token from, by Ray's own precedence, or None."""
+    if os.environ.get("RAY_AUTH_TOKEN"):
+        return "RAY_AUTH_TOKEN"
+    path = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    if path:
+        return f"RAY_AUTH_TOKEN_PATH={path}"
+    default = os.path.expanduser("~/.ray/auth_token")
+    return default if os.path.isfile(default) else None
+
+
+def _check_ray_address(address: str) -> None:
+    """Refuse an address that is not HOST:PORT (or ray://HOST:PORT), or that nothing answers at
+    within _RAY_REACH_SECONDS: ray.init retries an unreachable address for minutes, silently."""
+    target = address.removeprefix("ray://")
+    host, _, port_text = target.rpartition(":")
+    port = int(port_text) if port_text.isascii() and port_text.isdigit() else 0
+    if not host or "/" in host or not 0 < port < 65536:
+        raise ConfigError(
+            f"RAY_ADDRESS={address!r} is not an address; use HOST:PORT (the head's port, 6379 "
+            f"unless `ray start --head --port` says otherwise), ray://HOST:10001 (Ray Client), "
+            f"'auto' (the cluster `ray start` runs on this machine) or leave it unset for a "
+            f"local Ray instance ({_RAY_DOCS})"
+        )
+    import socket
+
+    try:
+        socket.create_connection((host.strip("[]"), port), timeout=_RAY_REACH_SECONDS).close()
+    except OSError as err:
+        raise ConfigError(
+            f"no Ray cluster answers at RAY_ADDRESS={address!r} ({err or type(err).__name__}, "
+            f"{_RAY_REACH_SECONDS:g} s): start its head (`ray start --head`), check the address "
+            f"and that this machine may reach it, or unset RAY_ADDRESS for a local instance "
+            f"({_RAY_DOCS})"
+        ) from None
+
+
+def _connect_ray(ray: Any, workers: int) -> None:
+    """ray.init, with every way a connection fails as one ConfigError naming what to do, in
+    bounded time. Without RAY_ADDRESS, a fresh local instance ("local"): ray.init() alone
+    would join any cluster that `ray start` left running on this machine."""
+    mode = os.environ.get("RAY_AUTH_MODE")
+    if mode and mode not in _RAY_AUTH_MODES:
+        raise ConfigError(
+            f"RAY_AUTH_MODE={mode!r} is not allowed; use 'token' (Ray's default: every node and "
+            f"this driver share one token) or 'disabled' (as the cluster was started) "
+            f"({_RAY_DOCS})"
+        )
+    address = os.environ.get("RAY_ADDRESS", "")
+    if address and address not in ("auto", "local"):
+        _check_ray_address(address)
+    kwargs: dict[str, Any] = (
+        {"address": address} if address else {"address": "local", "num_cpus": _workers(workers)}
+    )
+    try:
+        ray.init(ignore_reinit_error=True, log_to_driver=False, **kwargs)
+    except ray.exceptions.AuthenticationError:
+        source = _ray_token_source()
+        which = (
+            f"its token ({source}) is not the cluster's"
+            if source
+            else "this driver has no token (RAY_AUTH_TOKEN, RAY_AUTH_TOKEN_PATH, ~/.ray/auth_token)"
+        )
+        if address == "auto":  # Ray asks for the token before it looks for the cluster
+            which += " (and if no cluster runs on this machine, start one with `ray start --head`)"
+        raise ConfigError(
+            f"the Ray cluster at RAY_ADDRESS={address!r} refused this driver: {which}. Copy the "
+            f"head's token (`ray get-auth-token` there) to ~/.ray/auth_token here or point "
+            f"RAY_AUTH_TOKEN_PATH at it; a cluster started with RAY_AUTH_MODE=disabled needs "
+            f"RAY_AUTH_MODE=disabled here too ({_RAY_DOCS})"
+        ) from None
+    except ValueError as err:  # ray:// without Ray Client's grpcio, an address Ray rejects
+        raise ConfigError(f"Ray refused RAY_ADDRESS={address!r}: {err} ({_RAY_DOCS})") from None
+    except ConnectionError as err:  # 'auto' with no cluster on this machine, a lost head
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ConfigError(
+            f"Ray found no cluster at RAY_ADDRESS={address!r} ({first}): start one with "
+            f"`ray start --head`, or unset RAY_ADDRESS for a local instance ({_RAY_DOCS})"
+        ) from None
+
+
 class RayBackend:
     """Ray tasks on the cluster ``RAY_ADDRESS`` points at (or a local Ray instance)."""
 
@@ -215,15 +301,7 @@ class RayBackend:
             ) from None
         self.ray = ray
         if not ray.is_initialized():
-            address = os.environ.get("RAY_ADDRESS")
-            # Without RAY_ADDRESS, a fresh local instance ("local"): ray.init() alone would
-            # join any cluster `ray start` left running on this machine.
-            kwargs: dict[str, Any] = (
-                {"address": address}
-                if address
-                else {"address": "local", "num_cpus": _workers(workers)}
-            )
-            ray.init(ignore_reinit_error=True, log_to_driver=False, **kwargs)
+            _connect_ray(ray, workers)
         self.workers = workers
         # A task whose worker or node is lost is run again elsewhere, from the same batch
         # inputs, so its result is the one the lost attempt would have returned; an exception

@@ -19,6 +19,7 @@ from ...envs.loading import load_layout
 from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_differences, config_from_json
 from ..lineup.registry import names_only
+from ..records.published import refuse_published_output
 from ..records.runs import DB_NAME, plan
 from ..records.store import (
     RESULTS_VERSION,
@@ -157,91 +158,97 @@ def reproduce(
         from ..records.published import check_compatible, read_manifest
 
         check_compatible(read_manifest(source), cfg, what="this experiment")
-    out = check_writable_dir(out, what="results directory (--out)")
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    t0 = time.perf_counter()
-    specs = plan(cfg)
-    with DirectoryLock(out), open_store(cfg, out) as store:
-        store.ensure_runs(
-            {
-                "run_id": s.run_id,
-                "condition": s.condition,
-                "gng_seed": s.gng_seed,
-                "run_index": s.run_index,
-                "run_seed": s.run_seed,
-                "episodes_target": 0 if one_batch(s.condition) else cfg.episodes,
-                "config": s.config_json,
-                "config_hash": cfg.config_hash(),
-            }
-            for s in specs
-        )
-        if command:  # now, not only at the end: an export while it runs records it
-            store.set_meta("command", command)
-        if source is not None:
-            from ..records.published import import_runs
+    refuse_published_output(out, what="--out")  # published data is export's to write
+    # Connected before the results directory exists: a cluster that refuses this driver (no
+    # token, no cluster, a bad address) leaves nothing behind.
+    backend = get_backend(cfg.backend, workers=cfg.workers)
+    try:
+        out = check_writable_dir(out, what="results directory (--out)")
+        cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        t0 = time.perf_counter()
+        specs = plan(cfg)
+        with DirectoryLock(out), open_store(cfg, out) as store:
+            store.ensure_runs(
+                {
+                    "run_id": s.run_id,
+                    "condition": s.condition,
+                    "gng_seed": s.gng_seed,
+                    "run_index": s.run_index,
+                    "run_seed": s.run_seed,
+                    "episodes_target": 0 if one_batch(s.condition) else cfg.episodes,
+                    "config": s.config_json,
+                    "config_hash": cfg.config_hash(),
+                }
+                for s in specs
+            )
+            if command:  # now, not only at the end: an export while it runs records it
+                store.set_meta("command", command)
+            if source is not None:
+                from ..records.published import import_runs
 
-            imported = import_runs(source, store, cfg)
-            print(f"[reproduce] {len(imported)} finished run(s) from {source}", flush=True)
-        seeds = sorted({s.gng_seed for s in specs})
-        missing = [g for g in seeds if store.artifact(f"gng-{g}.npz") is None]
-        to_train = [g for g in missing if not gng_path(cfg, g, cache).is_file()]
-        if to_train:  # before any run starts: a cache that cannot be written fails now
-            check_writable_dir(cache, what="GNG cache directory (--cache)")
-            check_writable_dir(cache / "gng", what="GNG cache directory (--cache)")
-        # Longest runs first, so that no core idles at the end while one long run finishes:
-        # an SB3 (or plugin) step costs ~10x a SODA step, and A0 runs use their whole episode
-        # budget.
-        pending = sorted(
-            (s for s in specs if not store.run_finished(s.run_id)),
-            key=lambda s: 0 if one_batch(s.condition) else (1 if s.condition == "A0" else 2),
-        )
-        backend = get_backend(cfg.backend, workers=cfg.workers)
-        if to_train or pending:  # forked now, before any thread of the progress bar
-            backend.start(max(len(to_train), len(pending)))
-        try:
-            if to_train:
+                imported = import_runs(source, store, cfg)
+                print(f"[reproduce] {len(imported)} finished run(s) from {source}", flush=True)
+            seeds = sorted({s.gng_seed for s in specs})
+            missing = [g for g in seeds if store.artifact(f"gng-{g}.npz") is None]
+            to_train = [g for g in missing if not gng_path(cfg, g, cache).is_file()]
+            if to_train:  # before any run starts: a cache that cannot be written fails now
+                check_writable_dir(cache, what="GNG cache directory (--cache)")
+                check_writable_dir(cache / "gng", what="GNG cache directory (--cache)")
+            # Longest runs first, so that no core idles at the end while one long run finishes:
+            # an SB3 (or plugin) step costs ~10x a SODA step, and A0 runs use their whole episode
+            # budget.
+            pending = sorted(
+                (s for s in specs if not store.run_finished(s.run_id)),
+                key=lambda s: 0 if one_batch(s.condition) else (1 if s.condition == "A0" else 2),
+            )
+            if to_train or pending:  # forked now, before any thread of the progress bar
+                backend.start(max(len(to_train), len(pending)))
+            try:
+                if to_train:
+                    print(
+                        f"[reproduce] training {len(to_train)} GNG(s) into {cache / 'gng'}",
+                        flush=True,
+                    )
+                    networks = run_jobs(
+                        backend,
+                        _train_gng_job,
+                        [(cfg.to_json(), g) for g in to_train],
+                        describe=lambda job: f"GNG training (seed {job[1]})",
+                        logs=out / "logs",
+                    )
+                    for g, blob in zip(to_train, networks, strict=True):
+                        atomic.write_bytes(gng_path(cfg, g, cache), blob)
+                _record_gngs(store, cfg, missing, cache)
+                left = {r: t - d for r, d, t, _ in store.progress() if t > 0}
+                soda_left = sum(left.get(s.run_id, 0) for s in pending)
                 print(
-                    f"[reproduce] training {len(to_train)} GNG(s) into {cache / 'gng'}",
+                    f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do "
+                    f"(at most {soda_left} SODA episodes; runs of other agents: "
+                    f"{sum(1 for s in pending if s.run_id not in left)}) on {backend.describe()}",
                     flush=True,
                 )
-                networks = run_jobs(
-                    backend,
-                    _train_gng_job,
-                    [(cfg.to_json(), g) for g in to_train],
-                    describe=lambda job: f"GNG training (seed {job[1]})",
-                    logs=out / "logs",
-                )
-                for g, blob in zip(to_train, networks, strict=True):
-                    atomic.write_bytes(gng_path(cfg, g, cache), blob)
-            _record_gngs(store, cfg, missing, cache)
-            left = {r: t - d for r, d, t, _ in store.progress() if t > 0}
-            soda_left = sum(left.get(s.run_id, 0) for s in pending)
-            print(
-                f"[reproduce] {cfg.name}: {len(specs)} runs, {len(pending)} to do "
-                f"(at most {soda_left} SODA episodes; runs of other agents: "
-                f"{sum(1 for s in pending if s.run_id not in left)}) on {backend.describe()}",
-                flush=True,
-            )
-            cost: dict[str, float] = {}
-            if pending:
-                for condition in cfg.conditions:  # they follow the final Q-tables
-                    store.delete_artifact(learned_episode_artifact(condition))
-                cost = run_batches(
-                    pending, store=store, backend=backend, progress=progress, logs=out / "logs"
-                )
-                if cost["batches"]:
-                    ms = 1e3 * cost["commit_seconds"] / cost["batches"]
-                    store.set_meta("driver_ms_per_batch", f"{ms:.3f}")
-        finally:
-            backend.shutdown()
-        store.set_meta("last_reproduce_seconds", f"{time.perf_counter() - t0:.1f}")
-        if command:
-            store.set_meta("command", command)
-        result: dict[str, Any] = {"out": str(out), "runs": len(specs), "driver": cost}
-        if outputs:  # under the lock: a second process must not rewrite them meanwhile
-            from ..analysis.report import write_outputs
+                cost: dict[str, float] = {}
+                if pending:
+                    for condition in cfg.conditions:  # they follow the final Q-tables
+                        store.delete_artifact(learned_episode_artifact(condition))
+                    cost = run_batches(
+                        pending, store=store, backend=backend, progress=progress, logs=out / "logs"
+                    )
+                    if cost["batches"]:
+                        ms = 1e3 * cost["commit_seconds"] / cost["batches"]
+                        store.set_meta("driver_ms_per_batch", f"{ms:.3f}")
+            finally:
+                backend.shutdown()
+            store.set_meta("last_reproduce_seconds", f"{time.perf_counter() - t0:.1f}")
+            if command:
+                store.set_meta("command", command)
+            result: dict[str, Any] = {"out": str(out), "runs": len(specs), "driver": cost}
+            if outputs:  # under the lock: a second process must not rewrite them meanwhile
+                from ..analysis.report import write_outputs
 
-            result.update(write_outputs(out, video_frames=cfg.video_frames, command=command))
+                result.update(write_outputs(out, video_frames=cfg.video_frames, command=command))
+    finally:
+        backend.shutdown()
     return result
 
 
