@@ -170,7 +170,7 @@ def test_an_interrupted_export_leaves_nothing_half_written(whole, half, tmp_path
     assert not [p for p in pub.rglob(".*") if p.name != ".lock"]  # no half-written file
     result = check(pub)
     assert result.ok and result.runs == result.finished == 2  # the half design, whole
-    assert len(result.unlisted) == 1  # the one run file written before the kill
+    assert result.unlisted == []  # the run file written before the interrupt is removed
     store, _ = load(pub)  # readers read what the manifest lists
     with store:
         assert store.conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0] == 2 * 6

@@ -46,12 +46,17 @@ def draw_unit(rng: np.ndarray) -> float:
     return float(z >> _S11) / 9007199254740992.0  # 2^53
 
 
+def stream_key(seed: int | list[int] | None) -> int:
+    """The key of the stream ``TieRng(seed)``; it never changes as the stream draws, so a
+    checkpoint's key says which seed's learner it is."""
+    return int(np.random.SeedSequence(seed).generate_state(1, np.uint64)[0])
+
+
 class TieRng:
     """A tie-breaking stream: ``integers(n)`` like numpy's, state ``(key, counter)``."""
 
     def __init__(self, seed: int | list[int] | None = None) -> None:
-        key = np.random.SeedSequence(seed).generate_state(1, np.uint64)[0]
-        self.state = np.array([key, 0], dtype=np.uint64)
+        self.state = np.array([stream_key(seed), 0], dtype=np.uint64)
 
     def integers(self, n: int) -> int:
         """An index in [0, n), for the small n of ties and actions (n <= 2**10)."""

@@ -18,7 +18,7 @@ from .features import FeatureMap
 from .interface import AgentEnv, CompiledEnv
 from .learned_hc import LearnedHCConfig, LearnedHillClimbing
 from .options import OptionConfig, OptionRunner
-from .rng import TieRng
+from .rng import TieRng, stream_key
 from .sarsa import SarsaConfig, SmdpSarsa
 
 Condition = Literal["A0", "A1", "A2", "A1A0"]
@@ -28,6 +28,14 @@ CONDITIONS = ("A0", "A1")  # the paper's two: the experiment presets' agents
 LEARNERS = ("A0", "A1", "A2", "A1A0")
 MAX_SEED = 2**63 - 1  # run seeds are 1000 * GNG seed + run: beyond int32, within SQLite's int64
 MAX_COUNT = 2**62  # episodes and primitive steps a checkpoint may count: an int64, with room
+# The Sarsa learner's tie-breaking stream is (seed, 1); A2's climbs (seed, 2), A1A0's A0 phase
+# (seed, 3).
+SARSA_STREAM = 1
+
+
+def checkpoint_key(seed: int) -> int:
+    """The RNG key in the checkpoint of the agent seeded ``seed``: whose checkpoint it is."""
+    return stream_key([seed, SARSA_STREAM])
 
 
 class SodaAgent:
@@ -81,7 +89,7 @@ class SodaAgent:
             env, features, gamma=self.sarsa_config.gamma, config=options or OptionConfig()
         )
         self.seed = seed
-        rng = TieRng(None if seed is None else [seed, 1])
+        rng = TieRng(None if seed is None else [seed, SARSA_STREAM])
         self.learner = SmdpSarsa(features.n_units, NUM_ACTIONS, self.sarsa_config, rng=rng)
         self.episodes_done = 0
         self.steps_done = 0  # primitive steps over all episodes

@@ -12,7 +12,9 @@ from ...agents.checks import check_layout
 from ...errors import ConfigError
 from ..lineup.zoo import SB3_AGENTS
 from ..records.accounting import FINISHED_ONLY, summarise
+from ..records.published import reader_output, refuse_published_output
 from ..records.results import open_results
+from ..records.store import check_writable_dir
 from . import figures
 from .learning import LEVEL, WINDOW, learned_at
 from .report import _run_series, run_scores
@@ -138,7 +140,10 @@ def compare(
 ) -> dict[str, Any]:
     """Final-performance statistics of every agent in ``results`` (one results directory or
     several, see :func:`final_scores`); figures go to ``figures_dir`` (default: the first
-    directory's ``figures/``)."""
+    directory's ``figures/``; ``reports/NAME/figures`` for a published one)."""
+    if plots and figures_dir is not None:  # a file, or read-only: said now, not after reading
+        refuse_published_output(figures_dir, what="--figures")
+        check_writable_dir(figures_dir, what="figures directory (--figures)")
     accounts: list[dict[str, Any]] = []
     gathered = _gather(results, accounts)
     scores = {agent: s for agent, (s, _) in gathered.items()}
@@ -191,7 +196,10 @@ def compare(
         )
     written = []
     if plots and scores:
-        figdir = Path(figures_dir) if figures_dir is not None else first / "figures"
+        figdir = (
+            Path(figures_dir) if figures_dir is not None else reader_output(first, None) / "figures"
+        )
+        refuse_published_output(figdir, what="--figures")
         written = _plots(figdir, scores, seed)
         series = {agent: s for agent, (_, s) in gathered.items()}
         written += figures.plot_completion_vs_steps(  # the learning curves on one step axis

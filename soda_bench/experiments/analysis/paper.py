@@ -16,6 +16,7 @@ import numpy as np
 
 from ... import atomic
 from ..design.config import ExperimentConfig
+from ..records.published import reader_output
 from ..records.results import open_results
 from ..records.store import Store
 from .figures import moving_average
@@ -247,7 +248,7 @@ def _typical(store: Store, cfg: ExperimentConfig, sol: dict[str, Any]) -> dict[s
 def write(results: str | Path, out: str | Path) -> dict[str, Any]:
     """``out/numbers.json`` and ``out/numbers.md``, and figures 6-7 of the typical solution
     under ``out/figures`` (``*_typical``)."""
-    out = Path(out)
+    out = reader_output(results, out)
     data = paper_numbers(results)
     if data["typical"] is not None:
         store, cfg = open_results(results)

@@ -16,6 +16,7 @@ from ...envs.loading import load_layout
 from ...errors import StoreError
 from ..design.config import ExperimentConfig
 from ..records.accounting import FINISHED_ONLY, summarise
+from ..records.published import reader_output, refuse_published_output
 from ..records.results import open_results
 from ..records.runs import gng_prototypes, restored_agent
 from ..records.store import Store, learned_episode_artifact
@@ -225,10 +226,11 @@ def _gng_prototypes(store: Store, gng_seed: int) -> np.ndarray:
 
 
 def plot(results: str | Path, *, out: str | Path | None = None) -> list[Path]:
-    """Write figures 3–7 (PNG and PDF) under ``out/figures`` (default: ``results``)."""
+    """Write figures 3–7 (PNG and PDF) under ``out/figures`` (default: ``results``, or
+    ``reports/NAME`` for a published directory: :func:`~..records.published.reader_output`)."""
     results = Path(results)
+    figdir = reader_output(results, out) / "figures"
     store, cfg = open_results(results)
-    figdir = Path(out if out is not None else results) / "figures"
     written: list[Path] = []
     with store:
         c = curves(store, cfg)
@@ -422,7 +424,7 @@ def report(
     """Write ``report.md`` and ``summary.json`` to ``out`` (default: ``results``): the
     headline numbers with their figures (those ``plot`` wrote to ``out/figures``)."""
     results = Path(results)
-    where = Path(out if out is not None else results)
+    where = reader_output(results, out)
     s = summary(results)
     cfg = s["config"]
     command = command or s["command"]
@@ -592,7 +594,9 @@ def video(
         if t % stride == 0 or t == last:
             frames.append(cast(np.ndarray, env.render()))  # rgb_array: a frame
     env.close()
-    return write_mp4(frames, out or results / "learned_a1.mp4", fps=20)
+    if out is not None:
+        refuse_published_output(out, what="the video's path")
+    return write_mp4(frames, out or reader_output(results, None) / "learned_a1.mp4", fps=20)
 
 
 def write_outputs(
@@ -604,9 +608,9 @@ def write_outputs(
     out: str | Path | None = None,
 ) -> dict[str, Any]:
     """Figures, video and report, in that order (the report links what exists), to ``out``
-    (default: ``results``). ``video_frames`` None takes the experiment's own setting; 0 makes
-    no video."""
-    where = Path(out if out is not None else results)
+    (default: ``results``, or ``reports/NAME`` for a published directory). ``video_frames``
+    None takes the experiment's own setting; 0 makes no video."""
+    where = reader_output(results, out)
     if video_frames is None:
         store, cfg = open_results(results)
         store.close()

@@ -42,7 +42,8 @@ from pathlib import Path
 from typing import Any
 
 from ... import __version__, atomic
-from ...errors import StoreError
+from ...agents.soda import checkpoint_key
+from ...errors import ConfigError, StoreError
 from ..design.config import (
     DESIGN_SIZE_FIELDS,
     ExperimentConfig,
@@ -50,7 +51,8 @@ from ..design.config import (
     field_differences,
 )
 from ..lineup.registry import names_only
-from .runs import DB_NAME, gng_prototypes, same_network
+from .runs import DB_NAME, gng_prototypes, same_network, unpack_checkpoint
+from .safe_files import check_relative, gunzip_bounded, read_inside
 from .store import EPISODE_COLUMNS, RESULTS_VERSION, DirectoryLock, Store, check_writable_dir
 
 MANIFEST = "manifest.json"
@@ -75,6 +77,20 @@ assert tuple(COLUMN_DOCS) == EPISODE_COLUMNS
 
 _INTEGER_COLUMNS = ("gng_seed", "run_seed", "episode", "steps", "decisions", "collisions")
 
+# Bounds on what a published directory's files may take (safe_files: every read is bounded).
+# The largest manifest published here is 0.2 MB (the paper design's 240 runs), the largest
+# checkpoint 1.2 MB (an A2 run's remembered climbs), a GNG 0.3 MB.
+MANIFEST_MAX_BYTES = 64 * 2**20
+CHECKPOINT_MAX_BYTES = 2**30  # an SB3 run's model with its replay buffer may be large
+GNG_MAX_BYTES = 64 * 2**20
+
+
+def _run_file_limit(run_id: str, episodes: int) -> int:
+    """The most bytes a run file of ``episodes`` rows can inflate to: a header, and per row
+    its run id and agent (each at most the run id's length) and ten numbers (at most 20
+    characters each, as written)."""
+    return 1024 + (episodes + 1) * (2 * len(run_id.encode()) + 256)
+
 
 def is_published(path: str | Path) -> bool:
     """Whether ``path`` is a published directory (it has a manifest)."""
@@ -90,6 +106,35 @@ def published_name(path: str | Path) -> str:
         if parent.name == "published":
             return path.relative_to(parent).as_posix()
     return path.name
+
+
+def published_root(path: str | Path) -> Path | None:
+    """The published directory that ``path`` is or lies inside, or None."""
+    here = Path(path).resolve()
+    return next((p for p in (here, *here.parents) if is_published(p)), None)
+
+
+def reader_output(results: str | Path, out: str | Path | None) -> Path:
+    """Where a reader of ``results`` (report, plot, compare, paper) writes: ``out``, or else
+    ``results`` itself where it is a results store. A published directory holds data only and
+    only ``export`` writes it, so a reader of one writes to ``reports/NAME`` by default, and an
+    ``out`` inside one is refused."""
+    if out is None:
+        if published_root(results) is None:
+            return Path(results)
+        out = Path("reports") / published_name(results)
+    refuse_published_output(out, what="--out")
+    return Path(out)
+
+
+def refuse_published_output(out: str | Path, *, what: str) -> None:
+    """A ConfigError where ``out`` is, or lies inside, a published directory."""
+    root = published_root(out)
+    if root is not None:
+        raise ConfigError(
+            f"{what} {out} is inside the published directory {root}, which only `soda-bench "
+            f"export` writes; give another {what} (e.g. reports/{published_name(root)})"
+        )
 
 
 def _sha256(data: bytes) -> str:
@@ -151,18 +196,20 @@ _RUN_FIELDS = {
 
 def read_manifest(path: str | Path) -> Manifest:
     """The manifest of the published directory ``path``, or a StoreError naming the file and
-    what is wrong with it (missing, not JSON, not a soda_bench manifest, a newer format)."""
+    what is wrong with it (missing, not a regular file, too large, not JSON, not a soda_bench
+    manifest, a newer format, a field of the wrong type: each named)."""
     path = Path(path)
     mf = path / MANIFEST
-    if not mf.is_file():
+    if not os.path.lexists(mf):
         raise StoreError(
             path,
             "is not a published results directory (no manifest.json); "
             "`soda-bench export --results DIR --to PATH` makes one",
         )
+    blob = read_inside(path, MANIFEST, what="the manifest", limit=MANIFEST_MAX_BYTES)
     try:
-        data = json.loads(mf.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        data = json.loads(blob.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
         why = f"{type(err).__name__}: {err}".splitlines()[0][:120]
         raise _manifest_error(
             path, f"is damaged or not a published-results manifest ({why})"
@@ -187,7 +234,7 @@ def read_manifest(path: str | Path) -> Manifest:
         ("runs", dict),
         ("exports", list),
     ):
-        if not isinstance(data.get(key), typ):
+        if not _is(data.get(key), typ):
             raise _manifest_error(
                 path, f"is damaged: its {key!r} is missing or not a {typ.__name__}"
             )
@@ -195,19 +242,80 @@ def read_manifest(path: str | Path) -> Manifest:
         raise _manifest_error(
             path, f"lists columns {data['columns']}; this soda_bench reads {list(EPISODE_COLUMNS)}"
         )
+    _check_gng_entries(path, data["gngs"])
     for run_id, r in data["runs"].items():
-        bad = (
-            [k for k, t in _RUN_FIELDS.items() if not isinstance(r.get(k), t)]
-            if isinstance(r, dict)
-            else ["the whole entry"]
-        )
-        if bad:
-            raise _manifest_error(path, f"is damaged: run {run_id!r} has no valid {', '.join(bad)}")
-        if r["condition"] not in data["run_keys"]:
-            raise _manifest_error(path, f"is damaged: run {run_id!r}'s agent has no run key")
+        _check_run_entry(path, run_id, r, data["run_keys"])
+    for k, e in enumerate(data["exports"]):
+        if not isinstance(e, dict) or not all(
+            v is None or _is(v, str) for k2, v in e.items() if k2 in ("command", "date")
+        ):
+            raise _manifest_error(path, f"is damaged: export {k} is not a record of an export")
     with names_only():  # reading needs no plugin installed
         cfg = config_from_json(json.dumps(data["config"]), source=mf)
     return Manifest(path, data, cfg)
+
+
+def _is(value: Any, typ: type) -> bool:
+    """isinstance, with a bool never taken for an int (JSON's true is no episode count)."""
+    return isinstance(value, typ) and not (typ is int and isinstance(value, bool))
+
+
+def _check_gng_entries(path: Path, gngs: dict[str, Any]) -> None:
+    for seed, g in gngs.items():
+        if not (seed.isascii() and seed.lstrip("-").isdigit()):
+            raise _manifest_error(path, f"is damaged: GNG entry {seed!r} is not a GNG seed")
+        bad = (
+            [k for k in ("file", "sha256") if not _is(g.get(k), str)]
+            if isinstance(g, dict)
+            else ["the whole entry"]
+        )
+        if bad:
+            raise _manifest_error(
+                path, f"is damaged: GNG seed {seed} has no valid {', '.join(bad)}"
+            )
+        check_relative(path, g["file"], f"GNG seed {seed}")
+
+
+def _check_run_entry(path: Path, run_id: str, r: Any, run_keys: dict[str, Any]) -> None:
+    """One run's manifest entry: every field of its type, counts not negative, times that
+    parse, paths inside the directory; one line naming the run and the field otherwise."""
+    bad = (
+        [k for k, t in _RUN_FIELDS.items() if not _is(r.get(k), t)]
+        if isinstance(r, dict)
+        else ["the whole entry"]
+    )
+    if bad:
+        raise _manifest_error(path, f"is damaged: run {run_id!r} has no valid {', '.join(bad)}")
+
+    def damaged(problem: str) -> StoreError:
+        return _manifest_error(path, f"is damaged: run {run_id!r}: its {problem}")
+
+    if r["condition"] not in run_keys:
+        raise _manifest_error(path, f"is damaged: run {run_id!r}'s agent has no run key")
+    for k in ("episodes", "run_index", "steps_spent", "primitive_steps", "successes", "export"):
+        if k in r and r[k] is not None and (not _is(r[k], int) or r[k] < 0):
+            raise damaged(f"{k} is {r[k]!r}, not a whole number >= 0")
+    if "agent_seconds" in r and r["agent_seconds"] is not None:
+        v = r["agent_seconds"]
+        if not (_is(v, float) or _is(v, int)) or not v >= 0:
+            raise damaged(f"agent_seconds is {v!r}, not a number >= 0")
+    for k in ("started", "finished"):
+        v = r.get(k)
+        if v is not None:
+            try:
+                if not isinstance(v, str):
+                    raise TypeError
+                datetime.fromisoformat(v)
+            except (TypeError, ValueError):
+                raise damaged(f"{k} is {v!r}, not a date and time (ISO 8601)") from None
+    for k in ("outcome", "code"):
+        if r.get(k) is not None and not _is(r[k], str):
+            raise damaged(f"{k} is {r[k]!r}, not text")
+    check_relative(path, r["file"], f"run {run_id}")
+    if r.get("checkpoint") is not None:
+        check_relative(path, r["checkpoint"], f"run {run_id}'s checkpoint")
+        if not _is(r.get("checkpoint_sha256"), str):
+            raise damaged("checkpoint has no valid checkpoint_sha256")
 
 
 # ---------------------------------------------------------------------- checks
@@ -358,9 +466,13 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
                 f"holds results version {version}; this soda_bench publishes version "
                 f"{RESULTS_VERSION} (export with the soda_bench that made them)",
             )
-        if is_published(to):
+        fresh = not is_published(to)
+        if not fresh:
             manifest = read_manifest(to)
             check_compatible(manifest, cfg, what=f"the store {results}")
+            # Every file it lists whole before anything joins them: a missing run file or a
+            # swapped GNG is named now, not left there under a new export record.
+            load(to)[0].close()
             data = manifest.data
             merged = _merged(manifest.config, cfg)
         else:
@@ -380,6 +492,10 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
                 "exports": [],
             }
         merged = _normalised(merged)
+        # Whatever can fail without writing, first (a plugin agent's run key, say, from a
+        # FILE.py that is not where this process looks): a failed export writes nothing.
+        run_keys = {c: merged.run_key(c) for c in merged.conditions}
+        config_json = json.loads(merged.to_json())
         out = ExportResult(to)
         stored = {r["run_id"]: r for r in store.runs()}
         planned = {s.run_id for s in plan(cfg)}
@@ -397,96 +513,114 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
         export_index = len(data["exports"])
         new_runs: dict[str, dict[str, Any]] = {}
         new_gngs: dict[str, dict[str, Any]] = {}
-        for seed in sorted({r["gng_seed"] for r in todo}):
-            blob = store.artifact(f"gng-{seed}.npz")
-            if blob is None:
-                continue  # an agent that was given no GNG of this seed group
-            gng_prototypes(blob, name=f"gng-{seed}.npz", store_path=store.path)
-            digest = _sha256(blob)
-            known = data["gngs"].get(str(seed))
-            if known is not None:
-                if known["sha256"] != digest and not same_network(
-                    (to / known["file"]).read_bytes(), blob
-                ):
+        written: list[Path] = []
+        readme = None
+        if not fresh and os.path.lexists(to / "README.md"):
+            readme = read_inside(to, "README.md", what="its README", limit=2**24)
+
+        def put(rel: str, blob: bytes) -> None:
+            atomic.write_bytes(to / rel, blob)
+            written.append(to / rel)
+
+        try:
+            for seed in sorted({r["gng_seed"] for r in todo}):
+                blob = store.artifact(f"gng-{seed}.npz")
+                if blob is None:
+                    continue  # an agent that was given no GNG of this seed group
+                gng_prototypes(blob, name=f"gng-{seed}.npz", store_path=store.path)
+                digest = _sha256(blob)
+                known = data["gngs"].get(str(seed))
+                if known is not None:
+                    if known["sha256"] != digest and not same_network(
+                        (to / known["file"]).read_bytes(), blob
+                    ):
+                        raise StoreError(
+                            results,
+                            f"its GNG of seed {seed} differs from the one published in {to} "
+                            "(another GNG training): its runs cannot join those",
+                        )
+                    continue
+                rel = f"gngs/gng-{seed}.npz"
+                put(rel, blob)
+                meta = {k: v for k, v in gng_meta.get(str(seed), {}).items() if k != "path"}
+                new_gngs[str(seed)] = {"file": rel, "sha256": digest, **meta}
+            for r in todo:
+                run_id = r["run_id"]
+                rows = store.conn.execute(
+                    f"SELECT {', '.join(EPISODE_COLUMNS)} FROM episodes WHERE run_id = ?"
+                    " ORDER BY episode",
+                    (run_id,),
+                ).fetchall()
+                if len(rows) != r["episodes_done"]:
                     raise StoreError(
-                        results,
-                        f"its GNG of seed {seed} differs from the one published in {to} "
-                        "(another GNG training): its runs cannot join those",
+                        store.path,
+                        f"run {run_id} has {len(rows)} episode rows for {r['episodes_done']} "
+                        f"committed; `soda-bench check --results {results}` says more",
                     )
-                continue
-            rel = f"gngs/gng-{seed}.npz"
-            atomic.write_bytes(to / rel, blob)
-            meta = {k: v for k, v in gng_meta.get(str(seed), {}).items() if k != "path"}
-            new_gngs[str(seed)] = {"file": rel, "sha256": digest, **meta}
-        for r in todo:
-            run_id = r["run_id"]
-            rows = store.conn.execute(
-                f"SELECT {', '.join(EPISODE_COLUMNS)} FROM episodes WHERE run_id = ?"
-                " ORDER BY episode",
-                (run_id,),
-            ).fetchall()
-            if len(rows) != r["episodes_done"]:
-                raise StoreError(
-                    store.path,
-                    f"run {run_id} has {len(rows)} episode rows for {r['episodes_done']} "
-                    f"committed; `soda-bench check --results {results}` says more",
-                )
-            blob = _csv_bytes(rows)
-            stem = file_stem(run_id)
-            rel = f"runs/{stem}.csv.gz"
-            atomic.write_bytes(to / rel, blob)
-            entry: dict[str, Any] = {
-                "condition": r["condition"],
-                "gng_seed": r["gng_seed"],
-                "run_index": r["run_index"],
-                "run_seed": r["run_seed"],
-                "episodes": len(rows),
-                "primitive_steps": sum(int(x[6]) for x in rows),
-                # All it spent, unfinished episodes included (None: a store older than the
-                # record, for a run whose episodes do not tell it: SB3's and plugins').
-                "steps_spent": _steps_spent(r, rows),
-                "outcome": r.get("outcome"),
-                "code": r.get("code"),  # the code that finished it (store.code_version)
-                "successes": sum(int(x[9]) for x in rows),
-                "agent_seconds": round(sum(float(x[11]) for x in rows), 3),
-                "started": _iso(r["started"]),
-                "finished": _iso(r["finished"]),
-                "file": rel,
-                "sha256": _sha256(blob),
-                "checkpoint": None,
-                "export": export_index,
-            }
-            ckpt = store.conn.execute(
-                "SELECT checkpoint FROM runs WHERE run_id = ?", (run_id,)
-            ).fetchone()[0]
-            if ckpt:
-                crel = f"checkpoints/{stem}.npz"
-                atomic.write_bytes(to / crel, ckpt)
-                entry["checkpoint"] = crel
-                entry["checkpoint_sha256"] = _sha256(ckpt)
-            new_runs[run_id] = entry
-            out.added.append(run_id)
-        if new_runs or not is_published(to):
-            data["gngs"].update(new_gngs)
-            data["runs"].update(new_runs)
-            data["runs"] = dict(sorted(data["runs"].items()))
-            data["config"] = json.loads(merged.to_json())
-            data["config_hash"] = merged.config_hash()
-            data["run_keys"] = {c: merged.run_key(c) for c in merged.conditions}
-            data["exports"].append(
-                {
-                    "date": _iso(time.time()),
-                    "runs_added": len(new_runs),
-                    "source": str(results.resolve()),
-                    "command": store.meta("command"),
-                    "reproduce_seconds": _float(store.meta("last_reproduce_seconds")),
-                    "machine": _machine(),
-                    "versions": package_versions(),
+                blob = _csv_bytes(rows)
+                stem = file_stem(run_id)
+                rel = f"runs/{stem}.csv.gz"
+                put(rel, blob)
+                entry: dict[str, Any] = {
+                    "condition": r["condition"],
+                    "gng_seed": r["gng_seed"],
+                    "run_index": r["run_index"],
+                    "run_seed": r["run_seed"],
+                    "episodes": len(rows),
+                    "primitive_steps": sum(int(x[6]) for x in rows),
+                    # All it spent, unfinished episodes included (None: a store older than the
+                    # record, for a run whose episodes do not tell it: SB3's and plugins').
+                    "steps_spent": _steps_spent(r, rows),
+                    "outcome": r.get("outcome"),
+                    "code": r.get("code"),  # the code that finished it (store.code_version)
+                    "successes": sum(int(x[9]) for x in rows),
+                    "agent_seconds": round(sum(float(x[11]) for x in rows), 3),
+                    "started": _iso(r["started"]),
+                    "finished": _iso(r["finished"]),
+                    "file": rel,
+                    "sha256": _sha256(blob),
+                    "checkpoint": None,
+                    "export": export_index,
                 }
-            )
-            atomic.write_text(to / "README.md", describe(data, merged))
-            # Last: until the manifest names them, the files written above are not published.
-            atomic.write_text(to / MANIFEST, json.dumps(data, indent=1, sort_keys=False) + "\n")
+                ckpt = store.conn.execute(
+                    "SELECT checkpoint FROM runs WHERE run_id = ?", (run_id,)
+                ).fetchone()[0]
+                if ckpt:
+                    crel = f"checkpoints/{stem}.npz"
+                    put(crel, ckpt)
+                    entry["checkpoint"] = crel
+                    entry["checkpoint_sha256"] = _sha256(ckpt)
+                new_runs[run_id] = entry
+                out.added.append(run_id)
+            if new_runs or fresh:
+                data["gngs"].update(new_gngs)
+                data["runs"].update(new_runs)
+                data["runs"] = dict(sorted(data["runs"].items()))
+                data["config"] = config_json
+                data["config_hash"] = merged.config_hash()
+                data["run_keys"] = run_keys
+                data["exports"].append(
+                    {
+                        "date": _iso(time.time()),
+                        "runs_added": len(new_runs),
+                        "source": str(results.resolve()),
+                        "command": store.meta("command"),
+                        "reproduce_seconds": _float(store.meta("last_reproduce_seconds")),
+                        "machine": _machine(),
+                        "versions": package_versions(),
+                    }
+                )
+                put("README.md", describe(data, merged).encode("utf-8"))
+                # Last: until the manifest names them, the files written above are not published.
+                atomic.write_text(to / MANIFEST, json.dumps(data, indent=1, sort_keys=False) + "\n")
+        except BaseException:
+            # A failed export leaves what it found: the files it wrote, which no manifest
+            # lists, are removed, and the README it rewrote is put back.
+            for f in written:
+                f.unlink(missing_ok=True)
+            if readme is not None:
+                atomic.write_bytes(to / "README.md", readme)
+            raise
         out.total = len(data["runs"])
         out.bytes = sum(
             p.stat().st_size for p in to.rglob("*") if p.is_file() and p.name != DirectoryLock.NAME
@@ -515,21 +649,14 @@ def format_export(result: ExportResult) -> str:
 
 
 # ---------------------------------------------------------------------- reading
-def _read_checked(path: Path, rel: str, digest: str, what: str) -> bytes:
-    """The bytes of ``path / rel``, or a StoreError naming it: missing, or not the file the
-    manifest lists (damaged, edited, or another file put in its place)."""
-    f = path / rel
-    if ".." in Path(rel).parts or Path(rel).is_absolute():
-        raise _manifest_error(path, f"is damaged: {what} has the path {rel!r}, outside it")
-    try:
-        blob = f.read_bytes()
-    except FileNotFoundError:
-        raise StoreError(f, f"is missing: the manifest lists it ({what})") from None
-    except OSError as err:
-        raise StoreError(f, f"cannot be read ({err.strerror or err})") from None
+def _read_checked(path: Path, rel: str, digest: str, what: str, *, limit: int) -> bytes:
+    """The bytes of ``path / rel``, or a StoreError naming it: missing, not a regular file
+    inside the directory, over ``limit`` bytes, or not the file the manifest lists (damaged,
+    edited, or another file put in its place)."""
+    blob = read_inside(path, rel, what=what, limit=limit)
     if _sha256(blob) != digest:
         raise StoreError(
-            f,
+            path / rel,
             f"is damaged or not the file the manifest lists ({what}: its SHA-256 differs); "
             "restore it from git (`git checkout -- PATH`) or export the run again",
         )
@@ -538,11 +665,13 @@ def _read_checked(path: Path, rel: str, digest: str, what: str) -> bytes:
 
 def _episode_rows(path: Path, run_id: str, entry: dict[str, Any]) -> list[list[str]]:
     f = path / entry["file"]
-    blob = _read_checked(path, entry["file"], entry["sha256"], f"run {run_id}")
+    what = f"run {run_id}'s {entry['episodes']} episodes"
+    limit = _run_file_limit(run_id, entry["episodes"])
+    blob = _read_checked(path, entry["file"], entry["sha256"], f"run {run_id}", limit=limit)
+    inflated = gunzip_bounded(blob, limit=limit, name=f, what=what)
     try:
-        text = gzip.decompress(blob).decode("utf-8")
-        rows = list(csv.reader(io.StringIO(text)))
-    except (OSError, EOFError, UnicodeDecodeError, csv.Error, gzip.BadGzipFile) as err:
+        rows = list(csv.reader(io.StringIO(inflated.decode("utf-8"))))
+    except (UnicodeDecodeError, csv.Error) as err:
         raise StoreError(
             f, f"is not a gzip CSV of episodes ({type(err).__name__}: {err})"
         ) from None
@@ -551,9 +680,13 @@ def _episode_rows(path: Path, run_id: str, entry: dict[str, Any]) -> list[list[s
     body = rows[1:]
     if len(body) != entry["episodes"]:
         raise StoreError(f, f"holds {len(body)} episodes; the manifest lists {entry['episodes']}")
+    # The run's own rows: its id, agent and seeds as the manifest lists them, in order.
+    own = (run_id, entry["condition"], str(entry["gng_seed"]), str(entry["run_seed"]))
     for k, r in enumerate(body):
-        if len(r) != len(EPISODE_COLUMNS) or r[0] != run_id or r[4] != str(k):
-            raise StoreError(f, f"row {k + 2} is not episode {k} of run {run_id}")
+        if len(r) != len(EPISODE_COLUMNS) or tuple(r[:4]) != own or r[4] != str(k):
+            raise StoreError(
+                f, f"row {k + 2} is not episode {k} of run {run_id} ({', '.join(own)})"
+            )
     return body
 
 
@@ -581,7 +714,9 @@ def load(path: str | Path) -> tuple[Store, ExperimentConfig]:
             _insert_runs(c, cfg, plan(cfg), manifest, data["runs"])
             gngs = {}
             for seed, g in data["gngs"].items():
-                blob = _read_checked(path, g["file"], g["sha256"], f"GNG seed {seed}")
+                blob = _read_checked(
+                    path, g["file"], g["sha256"], f"GNG seed {seed}", limit=GNG_MAX_BYTES
+                )
                 gng_prototypes(blob, name=g["file"], store_path=path / g["file"])
                 c.execute(
                     "INSERT INTO artifacts (name, value) VALUES (?, ?)", (f"gng-{seed}.npz", blob)
@@ -591,7 +726,8 @@ def load(path: str | Path) -> tuple[Store, ExperimentConfig]:
                 "INSERT INTO artifacts (name, value) VALUES ('gngs.json', ?)",
                 (json.dumps(gngs, sort_keys=True).encode(),),
             )
-        _check_types(store, path)
+        _check_types(store, path, cfg)
+        _check_runs_agree(store, manifest)
     except BaseException:
         store.close()
         raise
@@ -644,7 +780,9 @@ def _insert_runs(
                 entry["checkpoint"],
                 entry.get("checkpoint_sha256", ""),
                 f"run {run_id}'s checkpoint",
+                limit=CHECKPOINT_MAX_BYTES,
             )
+
         c.execute(
             "UPDATE runs SET episodes_done = ?, checkpoint = ?, started = ?, finished = ?,"
             " steps_spent = ?, outcome = ?, code = ? WHERE run_id = ?",
@@ -668,9 +806,10 @@ def _target(cfg: ExperimentConfig, condition: str) -> int:
         return 0 if resolve(condition).one_batch else cfg.episodes
 
 
-def _check_types(store: Store, path: Path) -> None:
-    """Every value read as the number its column holds: a file that passed its hash but was
-    written by hand (or by another tool) shows here."""
+def _check_types(store: Store, path: Path, cfg: ExperimentConfig) -> None:
+    """Every value read as the number its column holds, and within what an episode of the
+    config can be: a file that passed its hash but was written by hand (or by another tool)
+    shows here."""
     checks = [f"typeof({c}) != 'integer'" for c in (*_INTEGER_COLUMNS, "success", "truncated")]
     checks += ["typeof(return) != 'real'", "typeof(wall_time) != 'real'"]
     checks += ["success NOT IN (0, 1)", "truncated NOT IN (0, 1)"]
@@ -683,6 +822,83 @@ def _check_types(store: Store, path: Path) -> None:
             f"run {bad[0]}, episode {bad[1]}: a value is not of its column's type "
             "(see the columns in README.md)",
         )
+    # The env's reward: -1 a step, -5 a colliding one, 0 the step that reaches the goal.
+    ranges = {
+        "steps": f"steps BETWEEN 0 AND {int(cfg.max_episode_steps)}",
+        "decisions": "decisions BETWEEN 0 AND steps",
+        "collisions": "collisions BETWEEN 0 AND steps",
+        "return": "return BETWEEN -5.0 * steps AND 0.0",
+        "wall_time": "wall_time >= 0.0",
+    }
+    for column, rule in ranges.items():
+        bad = store.conn.execute(
+            f"SELECT run_id, episode, {column} FROM episodes WHERE NOT ({rule}) LIMIT 1"
+        ).fetchone()
+        if bad is not None:
+            raise StoreError(
+                path / "runs",
+                f"run {bad[0]}, episode {bad[1]}: {column} {bad[2]!r} is outside what an "
+                f"episode of this experiment can have ({rule})",
+            )
+
+
+def _check_runs_agree(store: Store, manifest: Manifest) -> None:
+    """What the manifest says of each run agrees with its episodes: no more episodes than the
+    config plays, no fewer steps spent than its episodes took, and a SODA run's checkpoint is
+    its own (it counts the run's episodes and primitive steps, as only that run's does)."""
+    path, cfg = manifest.path, manifest.config
+    totals = {
+        r[0]: (int(r[1]), int(r[2]))
+        for r in store.conn.execute(
+            "SELECT run_id, SUM(steps), SUM(success) FROM episodes GROUP BY run_id"
+        )
+    }
+
+    def damaged(run_id: str, problem: str) -> StoreError:
+        return _manifest_error(path, f"is damaged: run {run_id!r} {problem}")
+
+    for run_id, entry in manifest.runs.items():
+        steps, successes = totals.get(run_id, (0, 0))
+        for k, value in (("primitive_steps", steps), ("successes", successes)):
+            if entry.get(k) is not None and entry[k] != value:
+                raise damaged(run_id, f"lists {k} {entry[k]}; its episodes have {value}")
+        spent = entry.get("steps_spent")
+        if spent is not None and spent < steps:
+            raise damaged(
+                run_id, f"spent {spent} primitive steps, fewer than its episodes' {steps}"
+            )
+        if _target(cfg, entry["condition"]) == 0:
+            continue  # an SB3 or plugin run: its checkpoint is its trainer's own format
+        if entry["episodes"] > cfg.episodes:
+            raise damaged(
+                run_id, f"has {entry['episodes']} episodes; its config plays {cfg.episodes}"
+            )
+        if not entry.get("checkpoint"):
+            continue
+        (blob,) = store.conn.execute(
+            "SELECT checkpoint FROM runs WHERE run_id = ?", (run_id,)
+        ).fetchone()
+        try:
+            state = unpack_checkpoint(blob)
+            counts = (int(state["episodes_done"]), int(state["steps_done"]))
+            int(state["rng"]["key"])
+        except Exception as err:  # whatever np.load or json make of a foreign file
+            raise StoreError(
+                path / entry["checkpoint"],
+                f"is not a SODA checkpoint ({type(err).__name__}: {str(err)[:120]})",
+            ) from None
+        if int(state["rng"]["key"]) != checkpoint_key(entry["run_seed"]):
+            raise StoreError(
+                path / entry["checkpoint"],
+                f"is not run {run_id}'s checkpoint: its learner was seeded with another seed "
+                f"than the run's {entry['run_seed']}",
+            )
+        if counts != (entry["episodes"], steps):
+            raise StoreError(
+                path / entry["checkpoint"],
+                f"is not run {run_id}'s checkpoint: it counts {counts[0]} episodes and "
+                f"{counts[1]} primitive steps, the run {entry['episodes']} and {steps}",
+            )
 
 
 def unlisted_files(path: str | Path) -> list[str]:
