@@ -289,6 +289,17 @@ def cmd_mazes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _agent_list(text: str) -> list[str]:
+    """--agents: comma-separated names, at least one (an empty list would silently mean the
+    preset's agents)."""
+    agents = [a.strip() for a in text.split(",") if a.strip()]
+    if not agents:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} names no agent; give one or more, comma-separated (soda-a1,ppo)"
+        )
+    return agents
+
+
 def cmd_ladder(args: argparse.Namespace) -> int:
     from .experiments.design.config import parse_assignments
     from .experiments.tracks.mazes import format_ladder_report, ladder_report, run_ladder
@@ -506,7 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive_int)
     p.add_argument(
         "--agents",
-        type=lambda t: [a.strip() for a in t.split(",") if a.strip()],
+        type=_agent_list,
         help="comma-separated agents: soda-a0, soda-a1, the SB3 baselines (dqn, ppo, ...), "
         "MODULE:ATTR or FILE.py:ATTR (an SB3 algorithm class or an agent factory), or a "
         "soda_bench.agents entry point (docs/plugins.md)",
@@ -665,7 +676,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument(
         "--agents",
-        type=lambda t: [a.strip() for a in t.split(",") if a.strip()],
+        type=_agent_list,
         default=["A0", "A1", "ppo"],
     )
     p.add_argument("--budget-steps", type=_positive_int, default=5_000_000)

@@ -146,3 +146,58 @@ def test_a_file_that_is_no_model_is_refused(tmp_path):
     np.savez(bad, meta=np.array("{}"))
     with pytest.raises(StoreError, match="is not a saved SODA model"):
         SODA.load(bad, env=line())
+
+
+@pytest.fixture(scope="module")
+def small_model():
+    return SODA(line(), condition="A1", gng_steps=2000, seed=3).learn(500)
+
+
+@pytest.mark.parametrize(
+    ("observation", "needle"),
+    [
+        (np.zeros(3), "shape (3,) is not allowed; this SODA's GNG reads 2 ranges"),
+        (np.zeros((2, 4)), "shape (2, 4) is not allowed"),
+        (np.zeros((1, 1, 2)), "shape (1, 1, 2) is not allowed"),
+        (np.array([0.5, np.nan]), "holds nan at index 1"),
+        (np.array([[0.5, 1.0], [np.inf, 1.0]]), "holds inf at index (1, 0)"),
+        (np.array(["a", "b"]), "dtype <U1 is not allowed"),
+        (np.zeros(0), "shape (0,) is not allowed"),
+    ],
+)
+def test_predict_refuses_observations_its_gng_cannot_read(small_model, observation, needle):
+    with pytest.raises(ConfigError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        small_model.predict(observation)
+
+
+def test_settings_may_be_dicts_of_their_fields_and_an_unknown_field_is_named():
+    from soda_bench.agents.learned_hc import LearnedHCConfig
+
+    model = SODA(line(), condition="A2", learned_hc={"policy": "replay", "memory": 4})
+    assert model.settings["learned_hc"] == LearnedHCConfig(policy="replay", memory=4)
+    with pytest.raises(ConfigError, match="learned_hc has no setting 'memroy'"):
+        SODA(line(), condition="A2", learned_hc={"memroy": 4})
+    with pytest.raises(ConfigError, match="sarsa=3 is not allowed; use a SarsaConfig"):
+        SODA(line(), sarsa=3)
+
+
+@pytest.mark.parametrize("field", ["local_units", "local_scans", "memory", "local_passes"])
+def test_learner_sizes_past_what_fits_in_memory_are_refused_naming_the_bound(field):
+    from soda_bench.agents.learned_hc import LearnedHCConfig
+
+    with pytest.raises(ConfigError, match=f"{field}=1000000000 is not allowed.*a bound on what"):
+        LearnedHCConfig(**{field: 10**9})
+
+
+def test_a_saved_model_with_an_unknown_setting_is_refused_naming_the_file(small_model, tmp_path):
+    import json
+
+    path = small_model.save(tmp_path / "m.npz")
+    with np.load(path) as data:
+        parts = {k: data[k] for k in data.files}
+    meta = json.loads(str(parts["meta"]))
+    meta["settings"]["sarsa"] = {"alpha": 0.2, "warp": 9}
+    parts["meta"] = np.array(json.dumps(meta))
+    np.savez(path, **parts)
+    with pytest.raises(StoreError, match="m.npz: holds settings .*sarsa has no setting 'warp'"):
+        SODA.load(path, env=line())

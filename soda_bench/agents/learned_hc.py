@@ -90,6 +90,13 @@ PROBE_PEAKS = 20  # the probe climbs' last peaks that a learned climb is judged 
 CAPPED = -1
 
 
+MAX_LOCAL_SCANS = 20_000
+MAX_LOCAL_PASSES = 100
+MAX_LOCAL_UNITS = 1_000
+MAX_MEMORY = 1_000
+SIZE_BOUND = " (a bound on what one distinctive state's climbs may allocate)"
+
+
 @dataclass(frozen=True)
 class LearnedHCConfig:
     """Learned hill-climbing's settings ([decision]s, docs/agent.md)."""
@@ -155,19 +162,25 @@ class LearnedHCConfig:
                 f"judge='cost' is not allowed with finish={shown(self.finish)}: a climb is "
                 "judged by its cost only when the paper's climb finishes it (finish='probe')"
             )
-        for name in (
-            "local_scans",
-            "local_passes",
-            "trust_updates",
-            "window",
-            "retry_after",
-            "learned_window",
-            "memory",
-        ):
+        for name in ("trust_updates", "window", "retry_after", "learned_window"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
+        # What the climbs allocate per distinctive state grows with these: local_scans scans
+        # (180 float32 each), local_units units, local_scans x local_passes training inputs,
+        # memory remembered climbs (a start scan and up to hc_max_steps moves). The bounds
+        # keep a GNG of 200 units' climbs within a few GB; the defaults are far below them.
+        for name, most in (
+            ("local_scans", MAX_LOCAL_SCANS),
+            ("local_passes", MAX_LOCAL_PASSES),
+            ("memory", MAX_MEMORY),
+        ):
+            size = check_int(name, getattr(self, name), lo=1, hi=most, what=SIZE_BOUND)
+            object.__setattr__(self, name, size)
         for name in ("settle", "give_up", "fallbacks"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=0))
-        object.__setattr__(self, "local_units", check_int("local_units", self.local_units, lo=3))
+        units = check_int(
+            "local_units", self.local_units, lo=3, hi=MAX_LOCAL_UNITS, what=SIZE_BOUND
+        )
+        object.__setattr__(self, "local_units", units)
         object.__setattr__(self, "misses", check_int("misses", self.misses, lo=1, hi=self.window))
         for name, hi in (
             ("alpha", 1.0),

@@ -25,6 +25,7 @@ learning happens in :meth:`SODA.learn`.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 from collections.abc import Callable, Generator
@@ -96,10 +97,13 @@ class SODA:
         self.gng_steps = check_int("gng_steps", gng_steps, lo=1)
         self.seed = None if seed is None else check_int("seed", seed, lo=0, hi=2**63 - 1)
         self.settings: dict[str, Any] = {
-            "sarsa": sarsa,
-            "options": options,
-            "learned_hc": learned_hc,
-            "bootstrap": bootstrap,
+            name: _setting(name, value)
+            for name, value in (
+                ("sarsa", sarsa),
+                ("options", options),
+                ("learned_hc", learned_hc),
+                ("bootstrap", bootstrap),
+            )
         }
         self.verbose = check_int("verbose", verbose, lo=0, hi=2)
         self.features = None if gng is None else _features(gng)
@@ -198,7 +202,7 @@ class SODA:
         env's) and the recurrent state: the options in progress. Pass the state back, with
         ``episode_start`` True where an env has just been reset."""
         agent = self._build()
-        obs = np.asarray(observation, dtype=np.float64)
+        obs = _checked_observation(observation, beams=agent.features.W.shape[1])
         batched = obs.ndim == 2
         rows = obs if batched else obs[None]
         n = len(rows)
@@ -262,15 +266,18 @@ class SODA:
             ) from None
         if env is None:
             raise ConfigError("SODA.load needs env=: the env is not saved with the model")
-        kinds = {
-            "sarsa": SarsaConfig,
-            "options": OptionConfig,
-            "learned_hc": LearnedHCConfig,
-            "bootstrap": BootstrapConfig,
-        }
-        settings: dict[str, Any] = {
-            k: (None if v is None else kinds[k](**v)) for k, v in meta["settings"].items()
-        }
+        try:
+            saved = meta["settings"]
+            if not isinstance(saved, dict) or set(saved) - set(_SETTINGS):
+                raise ConfigError(
+                    f"its settings are {sorted(saved) if isinstance(saved, dict) else saved!r}; "
+                    f"a SODA model's are {sorted(_SETTINGS)}"
+                )
+            settings: dict[str, Any] = {k: _setting(k, v) for k, v in saved.items()}
+        except ConfigError as err:
+            raise StoreError(
+                path, f"holds settings this soda_bench does not take ({err})"
+            ) from None
         model = cls(
             env,
             condition=meta["condition"],
@@ -405,6 +412,60 @@ def _checked_env(env: Any) -> Any:
             "1-D vector (a range scan)"
         )
     return env
+
+
+_SETTINGS: dict[str, type] = {
+    "sarsa": SarsaConfig,
+    "options": OptionConfig,
+    "learned_hc": LearnedHCConfig,
+    "bootstrap": BootstrapConfig,
+}
+
+
+def _setting(name: str, value: Any) -> Any:
+    """A learner setting: None (the paper's), its config, or a dict of that config's fields."""
+    kind = _SETTINGS[name]
+    if value is None or isinstance(value, kind):
+        return value
+    if isinstance(value, dict):
+        fields = [f.name for f in dataclasses.fields(kind)]
+        unknown = [k for k in value if k not in fields]
+        if unknown:
+            raise ConfigError(
+                f"{name} has no setting {shown(unknown[0])}; {kind.__name__}'s are "
+                f"{', '.join(fields)}"
+            )
+        return kind(**value)
+    raise ConfigError(
+        f"{name}={shown(value)} is not allowed; use a {kind.__name__} (or a dict of its "
+        f"fields), or None for the paper's"
+    )
+
+
+def _checked_observation(observation: Any, *, beams: int) -> np.ndarray:
+    """``observation`` as float64, one scan (beams,) or a batch (n, beams) of finite ranges,
+    or a ConfigError: the compiled loops read ``beams`` values a row, and a shorter row would
+    be read past its end."""
+    obs = np.asarray(observation)
+    if obs.dtype.kind not in "fiu":
+        raise ConfigError(
+            f"observation of dtype {obs.dtype} is not allowed; use numbers: the {beams} ranges "
+            f"of a scan (metres)"
+        )
+    if obs.ndim not in (1, 2) or obs.shape[-1] != beams or obs.size == 0:
+        raise ConfigError(
+            f"observation of shape {obs.shape} is not allowed; this SODA's GNG reads {beams} "
+            f"ranges: shape ({beams},), or (n_envs, {beams}) for a vector env's batch"
+        )
+    obs = obs.astype(np.float64, copy=False)
+    bad = ~np.isfinite(obs)
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ConfigError(
+            f"observation holds {obs[where]} at index {where[0] if len(where) == 1 else where}; "
+            f"ranges are finite numbers (metres)"
+        )
+    return obs
 
 
 def _features(gng: Any) -> FeatureMap:

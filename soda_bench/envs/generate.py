@@ -207,13 +207,18 @@ class MazeFamily:
     last: int
     base: MazeSpec  # the family's other keys (its seed is ``first``)
 
-    def __len__(self) -> int:
+    @property
+    def count(self) -> int:
+        """How many mazes: up to 2**63, past what ``len()`` can return (sys.maxsize)."""
         return self.last - self.first + 1
 
+    def __len__(self) -> int:
+        return self.count
+
     def __getitem__(self, i: int) -> str:
-        if not 0 <= i < len(self):
+        if not 0 <= i < self.count:
             raise ConfigError(
-                f"maze index {i} is not allowed; this family has mazes 0..{len(self) - 1} "
+                f"maze index {i} is not allowed; this family has mazes 0..{self.count - 1} "
                 f"(seeds {self.first}..{self.last})"
             )
         return replace(self.base, seed=self.first + i).text

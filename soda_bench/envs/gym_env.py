@@ -279,7 +279,8 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         """This episode's maze: ``options["layout"]`` (an index into layouts) or
         ``options["layout_seed"]`` (a generated family's seed), else drawn uniformly."""
         assert self._choices is not None  # called only for an env made with layouts=
-        n = len(self._choices)
+        choices = self._choices
+        n = choices.count if isinstance(choices, MazeFamily) else len(choices)
         if "layout" in options and "layout_seed" in options:
             raise ConfigError("reset options layout and layout_seed both name the maze; give one")
         if "layout" in options:

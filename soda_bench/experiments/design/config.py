@@ -417,7 +417,9 @@ def preset(name: str) -> ExperimentConfig:
 
 
 # ---------------------------------------------------------------------- overrides and files
-_INT_TEXT = re.compile(r"[+-]?\d+(_\d+)*")
+# ASCII digits only: Python's int() and float() also take other scripts' digits ("１２"), which
+# no config file means.
+_INT_TEXT = re.compile(r"[+-]?[0-9]+(_[0-9]+)*")
 _TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
 
 
@@ -482,7 +484,7 @@ def _coerce(value: Any, typ: Any, where: str, *, text: bool) -> Any:
         got = "" if from_text else f", not {_type_name(value)}"
         raise ConfigError(f"{where}={shown(value)} is not allowed; use an integer{got}")
     if typ is float:
-        if from_text:
+        if from_text and value.isascii():
             try:
                 return float(value.strip())
             except ValueError:

@@ -118,16 +118,33 @@ def generalize(
 ) -> dict[str, Any]:
     """Run the track (module docstring) into ``out``."""
     from ...agents.checks import check_int
-
-    # Checked before the SB3 agent trains for minutes, not after.
-    gng_restart_every = check_int(
-        "gng_restart_every", gng_restart_every, lo=0, what=" (0: one walk)"
-    )
+    from ...envs.generate import parse_family
     from ...envs.registration import FAMILY_TEST, FAMILY_TRAIN
     from ..lineup.zoo import SB3_AGENTS
 
+    # Every argument checked before the SB3 agent trains for minutes, and before the track's
+    # arguments are recorded in ``out`` (a corrected command must not be refused as "other
+    # arguments").
+    gng_restart_every = check_int(
+        "gng_restart_every", gng_restart_every, lo=0, what=" (0: one walk)"
+    )
     out = Path(out)
     train, test = train or FAMILY_TRAIN, test or FAMILY_TEST
+    families = {"--train": parse_family(train), "--test": parse_family(test)}
+    smallest = min(f.count for f in families.values())
+    eval_mazes = check_int(
+        "eval_mazes", eval_mazes, lo=1, hi=smallest, what=" (the mazes of the smaller family)"
+    )
+    soda_mazes = check_int("soda_mazes", soda_mazes, lo=0, hi=families["--test"].count)
+    # SB3 seeds numpy's global RNG, which takes seeds below 2**32.
+    seed = check_int("seed", seed, lo=0, hi=2**32 - 1, what=" (SB3 seeds numpy with it)")
+    for name, value in (
+        ("budget_steps", budget_steps),
+        ("soda_budget_steps", soda_budget_steps),
+        ("gng_steps", gng_steps),
+        ("max_episode_steps", max_episode_steps),
+    ):
+        check_int(name, value, lo=1)
     if agent not in SB3_AGENTS or SB3_AGENTS[agent][1] != "discrete":
         raise ConfigError(
             f"agent={agent!r} is not allowed; the track trains a shipped SB3 baseline on A0: "
@@ -266,7 +283,7 @@ def _soda_per_maze(
 
     family = parse_family(test)
     rows = []
-    for i in range(min(mazes, len(family))):
+    for i in range(min(mazes, family.count)):
         done = _part(out, f"soda-{i}")
         if done is not None:
             rows.append(done)
