@@ -9,6 +9,7 @@ theme:
 nav:
   - Home: index.md
   - The environment: environment.md
+  - The real-world challenge: robustness.md
   - The SODA agent:
       - agent.md
       - Its report: agent/report.md

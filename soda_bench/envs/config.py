@@ -11,6 +11,7 @@ from typing import Any, Literal, TypeGuard
 import numpy as np
 
 from ..errors import ConfigError
+from .challenge import ChallengeSpec, challenge_spec
 from .layouts import Layout, describe
 from .loading import load_layout
 
@@ -77,6 +78,10 @@ class MazeConfig:
         collision_reward: the reward of a step that collided.
         goal_reward: the reward of the step that reaches the goal.
         physics_substeps: MuJoCo steps per 0.1 s control step in physics mode (1..1000).
+        challenge: the real-world challenge (:mod:`~soda_bench.envs.challenge`): ``None`` or
+            ``"none"`` (the exact world), a level (``"easy"``, ``"medium"``, ``"hard"``), a
+            :class:`~soda_bench.envs.challenge.ChallengeSpec` or a mapping of its fields.
+            Discrete actions only.
         scan: the kinematic mode's caster and collision test: ``"analytic"`` (compiled 2-D
             ray cast and disk-box test against the wall boxes the MJCF is built from, held beam
             for beam against MuJoCo by the tests) or ``"mujoco"`` (MuJoCo's rangefinders and
@@ -94,6 +99,7 @@ class MazeConfig:
     goal_reward: float = 0.0
     physics_substeps: int = 20
     scan: Scan | None = None
+    challenge: ChallengeSpec | str | Mapping[str, Any] | None = None
     maze: Layout = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -141,6 +147,14 @@ class MazeConfig:
                 "scan='analytic' is not allowed with dynamics='physics': the physics mode casts "
                 "with MuJoCo (the robot may tilt); use scan='mujoco' or None"
             )
+        spec = challenge_spec(self.challenge)
+        if spec.active and self.action_type != "discrete":
+            raise ConfigError(
+                f"challenge={describe(spec.describe())} is not allowed with action_type="
+                f"{describe(self.action_type)}: the challenge perturbs A0 commands; use "
+                "action_type='discrete'"
+            )
+        object.__setattr__(self, "challenge", spec)
         object.__setattr__(self, "maze", load_layout(self.layout, robot_radius=ROBOT_RADIUS))
 
 

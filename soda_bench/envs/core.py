@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import world as kw
 from ..errors import ConfigError
+from .challenge import ChallengeSpec, ChallengeState
 from .config import (
     ACTION_NAMES,
     BACKWARD,
@@ -67,8 +68,8 @@ def sample_start(
     """
     layout = config.maze
     x0, y0, th0 = layout.start
-    noise = config.start_position_noise
-    noisy = rng is not None and (noise > 0 or config.start_heading_noise > 0)
+    noise, heading_noise = start_noise(config)
+    noisy = rng is not None and (noise > 0 or heading_noise > 0)
     # Per axis: x0 + u * noise while the noise interval lies inside the region's box (the
     # draws of a small noise are unchanged by the clipping), else uniform over their overlap.
     bx0, by0, bx1, by1 = layout.start_region_bounds
@@ -86,7 +87,7 @@ def sample_start(
             dx, dy, dth = rng.uniform(-1.0, 1.0, size=3)
             x = x_lo + (dx + 1.0) * 0.5 * (x_hi - x_lo) if clip_x else x0 + dx * noise
             y = y_lo + (dy + 1.0) * 0.5 * (y_hi - y_lo) if clip_y else y0 + dy * noise
-            th += dth * config.start_heading_noise
+            th += dth * heading_noise
         if (
             layout.cell_of(x, y) in region
             and math.hypot(x - gx, y - gy) > goal_r
@@ -97,6 +98,17 @@ def sample_start(
         f"start_position_noise={noise:g}: no start pose clear of the walls, in the start's free "
         f"region and outside the goal found within {noise:g} m of {layout.start[:2]} in "
         f"{_START_TRIES} draws; use a smaller start_position_noise"
+    )
+
+
+def start_noise(config: MazeConfig) -> tuple[float, float]:
+    """The start noise of a task (position m, heading rad): the larger of the config's own
+    and its challenge's, each."""
+    ch = config.challenge
+    assert isinstance(ch, ChallengeSpec)  # MazeConfig made it one
+    return (
+        max(config.start_position_noise, ch.start_position_noise),
+        max(config.start_heading_noise, ch.start_heading_noise),
     )
 
 
@@ -200,6 +212,12 @@ class MazeSim:
         self._raw = np.empty(NUM_BEAMS, dtype=np.float64)  # unrounded ranges
         self._ranges = np.empty(NUM_BEAMS, dtype=np.float32)
         self._stale = False  # the MjData lags the pose (analytic caster); see sync()
+        spec = config.challenge
+        assert isinstance(spec, ChallengeSpec)  # MazeConfig made it one
+        # The challenge's noise, stuck beams and delay lines: what the robot reads and does
+        # departs from the exact world, which the sim keeps stepping underneath (its pose,
+        # _raw and _ranges stay the truth).
+        self._challenge = ChallengeState(spec, NUM_BEAMS, MAX_RANGE) if spec.active else None
         if reset:
             self.reset()
         else:  # bind to data that already holds a state (a copy); see restore_state
@@ -208,12 +226,15 @@ class MazeSim:
 
     def state(self) -> dict[str, Any]:
         """What MjData does not hold: the world state (pose and lattice) and the scan."""
-        return {
+        state: dict[str, Any] = {
             "world": self._state.copy(),
             "raw": self._raw.copy(),
             "ranges": self._ranges.copy(),
             "stale": self._stale,
         }
+        if self._challenge is not None:
+            state["challenge"] = self._challenge.state()
+        return state
 
     def restore_state(self, state: dict[str, Any]) -> None:
         """Take over :meth:`state` from another sim whose MjData this sim's data copies."""
@@ -221,6 +242,8 @@ class MazeSim:
         self._raw[:] = state["raw"]
         self._ranges[:] = state["ranges"]
         self._stale = state["stale"]
+        if self._challenge is not None:
+            self._challenge.restore(state["challenge"])
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -263,12 +286,20 @@ class MazeSim:
     # ------------------------------------------------------------------ state
     def reset(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Put the robot at the start pose (perturbed when the config has noise and ``rng``
-        is given), zero the clock and return the scan (a view; copy it to keep it)."""
-        return self.reset_to(*sample_start(self.config, rng, self._collides_at))
+        is given), zero the clock and return the scan (a view; copy it to keep it). With a
+        challenge, its noise for the episode is seeded from ``rng`` (after the start)."""
+        pose = sample_start(self.config, rng, self._collides_at)
+        seed = None
+        if self._challenge is not None and rng is not None:
+            seed = int(rng.integers(2**63))
+        return self.reset_to(*pose, noise_seed=seed)
 
-    def reset_to(self, x: float, y: float, th: float) -> np.ndarray:
+    def reset_to(
+        self, x: float, y: float, th: float, *, noise_seed: int | None = None
+    ) -> np.ndarray:
         """:meth:`reset` at the pose (x, y, heading) instead of the start (the caller checks
-        that the robot may be there: :meth:`collides_at`)."""
+        that the robot may be there: :meth:`collides_at`); a challenge's noise is seeded
+        with ``noise_seed`` (None: 0)."""
         m, d = self.model, self._data
         mujoco.mj_resetData(m, d)
         kw.set_origin(self._state, x, y, th)
@@ -280,6 +311,8 @@ class MazeSim:
         else:
             mujoco.mj_forward(m, d)
             self._read_sensors()
+        if self._challenge is not None:
+            return self._challenge.reset(noise_seed or 0, self._raw)
         return self._ranges
 
     def _write_pose(self, x: float, y: float, th: float) -> None:
@@ -364,7 +397,14 @@ class MazeSim:
     # ------------------------------------------------------------------ readers
     @property
     def ranges(self) -> np.ndarray:
-        """The latest scan: float32[180], metres, beam order right to left (a view)."""
+        """The latest scan: float32[180], metres, beam order right to left (a view). With a
+        challenge, what the robot reads (noisy, delayed); :attr:`true_ranges` is the truth."""
+        return self._ranges if self._challenge is None else self._challenge.observed
+
+    @property
+    def true_ranges(self) -> np.ndarray:
+        """The exact scan at the pose, rounded to 10 mm (a view): :attr:`ranges` without the
+        challenge."""
         return self._ranges
 
     @property
@@ -450,6 +490,9 @@ class MazeSim:
             if self._discrete and type(action) is int and 0 <= action < NUM_ACTIONS
             else self.check_action(action)
         )
+        if self._challenge is not None:
+            assert type(a) is int  # a challenge is for discrete actions: MazeConfig checks
+            return self._challenged_step(a)
         d = self._data
         if self._physics:
             if type(a) is int:
@@ -475,11 +518,43 @@ class MazeSim:
             x, y = float(self._state[kw.X]), float(self._state[kw.Y])
         return self._results[bool(collided) | (self.within_goal(x, y) << 1)]
 
+    def _challenged_step(self, chosen: int) -> StepResult:
+        """A step under the challenge: the command the robot executes for ``chosen`` (lost,
+        repeated, delayed, slipping), the exact world's step of it, then what it reads."""
+        ch = self._challenge
+        assert ch is not None
+        a, scale = ch.command(chosen)
+        d = self._data
+        drive = (a == FORWARD) - (a == BACKWARD)
+        turn = (a == LEFT) - (a == RIGHT)
+        if self._physics:
+            collided = self._physics_step(
+                DRIVE_SPEED * drive * scale, TURN_RATE * turn * scale
+            )  # a lost command: the wheels told to stop
+        elif a < 0:  # it stands still: nothing moves, nothing collides, time passes
+            collided = False
+            d.time += CONTROL_DT
+        elif scale == 1.0 and self._analytic:  # no slip: the exact lattice step
+            code = _analytic_step(self._flat_world, self._state, a, self._raw, self._ranges)
+            self._stale = True
+            collided = bool(code & 1)
+            d.time += CONTROL_DT
+        elif scale == 1.0:
+            collided = self._mujoco_lattice_step(a)
+            d.time += CONTROL_DT
+        else:  # slip: the move of (scale x 25 mm) or (scale x 9 deg), off the lattice
+            collided = self._arc_step(float(drive * scale), float(turn * scale))
+            d.time += CONTROL_DT
+        ch.observe(self._raw)
+        x, y, _ = self.pose
+        return self._results[bool(collided) | (self.within_goal(x, y) << 1)]
+
     def robot(self) -> kw.Robot | None:
         """This sim as a compiled loop steps it (views of its own buffers), or None when its
         steps are not the analytic kinematic A0 steps (physics, ``scan="mujoco"``, continuous
-        actions). A loop that stepped it must call :meth:`advance_clock` with its steps."""
-        if self._physics or not self._analytic or not self._discrete:
+        actions, a challenge: its agents take the reference path). A loop that stepped it must
+        call :meth:`advance_clock` with its steps."""
+        if self._physics or not self._analytic or not self._discrete or self._challenge:
             return None
         return kw.Robot(self.world, self._state, self._raw, self._ranges)
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import collections
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -30,6 +30,7 @@ from dm_control.utils import containers
 from dm_env import specs
 
 from ..errors import ConfigError
+from .challenge import ChallengeSpec
 from .config import (
     CONTROL_DT,
     MAX_EPISODE_STEPS,
@@ -313,6 +314,7 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
         goal_reward: float = 0.0,
         physics_substeps: int = 20,
         scan: Scan | None = None,
+        challenge: ChallengeSpec | str | Mapping[str, Any] | None = None,
         **unknown: Never,  # none: refused, naming the allowed keywords
     ) -> control.Environment:
         """Returns the navigate task of this domain's layout.
@@ -321,7 +323,8 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
             random: the task's seed (an integer in 0..2**32-1), a numpy RandomState or None.
             environment_kwargs: ``control.Environment``'s options (see :func:`load`).
             dynamics, action_type, start_position_noise, start_heading_noise, step_reward,
-                collision_reward, goal_reward, physics_substeps, scan: the task's settings,
+                collision_reward, goal_reward, physics_substeps, scan, challenge: the task's
+                settings,
                 with the defaults and meanings of :class:`~soda_bench.envs.gym_env.MazeEnv`'s
                 keywords of those names (the layout is the domain's).
         """
@@ -341,6 +344,7 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
             goal_reward=goal_reward,
             physics_substeps=physics_substeps,
             scan=scan,
+            challenge=challenge,
         )
         cfg = config_from(
             "task_kwargs", {**settings, **unknown}, also=("random",), fixed={"layout": layout}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, SupportsFloat
@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..errors import ConfigError, EpisodeOver
+from .challenge import ChallengeSpec
 from .config import (
     MAX_RANGE,
     NUM_ACTIONS,
@@ -127,6 +128,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
     | ``goal_reward`` | ``float`` | ``0.0`` | the reward of the step that reaches the goal |
     | ``physics_substeps`` | ``int`` | ``20`` | MuJoCo steps of 5 ms per 0.1 s step in physics mode, 1..1000 |
     | ``scan`` | ``"analytic"``, ``"mujoco"`` or ``None`` | ``None`` | kinematic mode's caster and collision test: compiled 2-D ray casts against the wall boxes (held beam for beam against MuJoCo by the tests) or MuJoCo's rangefinders; ``None``: analytic in kinematic mode, MuJoCo in physics mode |
+    | ``challenge`` | ``None``, ``"none"``, ``"easy"``, ``"medium"``, ``"hard"``, a ``ChallengeSpec`` or a mapping of its fields | ``None`` | the real-world challenge (``docs/robustness.md``): noisy, dropped and stuck ranges, wheel slip, lost and repeated commands, observation and action delays, a noisy start; seeded by ``reset(seed=...)``; discrete actions only |
     | ``layouts`` | list of layouts, a family spec or ``None`` | ``None`` | mazes to draw each episode's from (``"random:seed=0..199,size=3x3"``: a generated family); ``None``: ``layout`` only |
 
     ## Version History
@@ -141,7 +143,9 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
       (``EpisodeOver``; it had been undefined); ``MazeLadder-L1..L4-v0`` and
       ``MazeFamily-v0`` with ``layouts=`` and the reset options ``layout`` /
       ``layout_seed``; every setting a typed keyword (unknown keywords were, and are, refused
-      naming the allowed ones).
+      naming the allowed ones); the ``challenge`` keyword (default ``None``: every
+      episode as before) and the ``TMaze-easy-v0``, ``TMaze-medium-v0``, ``TMaze-hard-v0``
+      ids.
     """
 
     # Not a ClassVar: gymnasium.Env declares metadata an instance attribute.
@@ -163,6 +167,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         goal_reward: float = 0.0,
         physics_substeps: int = 20,
         scan: Scan | None = None,
+        challenge: ChallengeSpec | str | Mapping[str, Any] | None = None,
         layouts: str | Sequence[str | Path | Layout] | None = None,
         **unknown: Never,  # none: refused below, naming the allowed keywords
     ) -> None:
@@ -189,6 +194,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
                 goal_reward=goal_reward,
                 physics_substeps=physics_substeps,
                 scan=scan,
+                challenge=challenge,
                 **unknown,
             ),
             also=("render_mode", "render_beams", "render_size", "layouts"),

@@ -29,6 +29,12 @@ CONTINUOUS_IDS = {
 }
 
 
+# The T-maze at each level of the real-world challenge (soda_bench/envs/challenge.py,
+# docs/robustness.md): MazeEnv(challenge=LEVEL) under an id of its own, as realworldrl's
+# combined challenges are named tasks.
+CHALLENGE_LEVELS = ("easy", "medium", "hard")
+CHALLENGE_IDS = {level: f"{NAMESPACE}/TMaze-{level}-v{VERSION}" for level in CHALLENGE_LEVELS}
+
 # The maze family (soda_bench/envs/generate.py): each rung of the difficulty ladder, its
 # episodes drawn from the rung's mazes, and generated mazes by seed range (Procgen's train and
 # test levels: the default is the training levels 0..199; give layouts= for others).
@@ -56,6 +62,14 @@ def register_envs() -> None:
                 id=env_id,
                 entry_point="soda_bench.envs.gym_env:MazeEnv",
                 kwargs={"layout": layout, "action_type": "continuous"},
+                max_episode_steps=MAX_EPISODE_STEPS,
+            )
+    for level, env_id in CHALLENGE_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="soda_bench.envs.gym_env:MazeEnv",
+                kwargs={"layout": "tmaze", "challenge": level},
                 max_episode_steps=MAX_EPISODE_STEPS,
             )
     for rung, env_id in LADDER_IDS.items():

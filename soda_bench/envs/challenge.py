@@ -1,0 +1,337 @@
+"""The real-world challenge: what an imperfect laser and imperfect wheels do to the robot.
+
+A :class:`ChallengeSpec` says how far the robot is from the exact world of the paper's
+simulator: noisy, dropped and stuck range readings, wheel slip, dropped and repeated
+commands, observation and action delays, a noisy start. :data:`LEVELS` names four frozen
+values: ``none`` (today's exact world, the default), ``easy``, ``medium`` and ``hard``; their
+values and the reasons for them are in ``docs/robustness.md``. The spec is the Real-World RL
+suite's (Dulac-Arnold et al. 2020: ``noise_spec``, ``delay_spec``, combined challenge levels)
+cut to this robot: a 180-beam rangefinder read at 10 mm and a robot that moves 25 mm or turns
+9 deg a step.
+
+:class:`ChallengeState` applies a spec, one robot at a time: it is the simulation core's
+(:class:`~soda_bench.envs.core.MazeSim` calls it), so every face that steps the core (the
+Gymnasium env, the dm-control task, :class:`~soda_bench.envs.scan_env.ScanEnv` and so every
+agent) sees the same challenge. Its noise comes from a generator seeded at each episode's
+reset from the episode's own generator, so the same seed gives the same noise, and a run
+resumed at an episode boundary (every checkpoint is one) plays the noise of the uninterrupted
+run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError
+from .layouts import describe
+
+MAX_DELAY = 20  # steps (2 s): a longer delay is no longer a robot's, it is another task
+MAX_STUCK_STEPS = 100  # steps (10 s)
+MAX_RANGE_NOISE_MM = 1000.0  # 1 m of noise on an 8 m sensor read at 10 mm: nothing left
+
+
+@dataclass(frozen=True)
+class ChallengeSpec:
+    """How the robot departs from the exact world; every default is today's exact world.
+
+    Observation (the 180 range readings, each step):
+        range_noise_mm: standard deviation (mm) of Gaussian noise added to each true range,
+            before the 10 mm rounding and the [0, 8 m] clip.
+        drop_prob: probability that a beam returns no echo this step; it then reads the
+            sensor's maximum, 8 m, as a beam that hits nothing does (what a real scanner
+            reports for a missing echo: an agent cannot tell a dropout from open space).
+        stuck_prob: probability that a working beam sticks this step: it then repeats the
+            reading it gave last, for ``stuck_steps`` steps.
+        stuck_steps: how long a stuck beam holds (steps, >= 1 when ``stuck_prob`` > 0).
+        obs_delay: the agent reads the scan of this many steps ago (the episode's first scan
+            while there is none that old).
+
+    Action (the A0 command, each step):
+        slip_drive: relative standard deviation of the distance a drive step covers (25 mm
+            times 1 + slip_drive * N(0, 1), clipped to [0, 2] times).
+        slip_turn: the same for the angle a turn covers (9 deg).
+        drop_action_prob: probability that the command is lost: the robot stands still for
+            the step.
+        repeat_action_prob: probability that the robot repeats the command it executed last
+            instead of the new one (the first step of an episode has none to repeat).
+        action_delay: the robot executes the command of this many steps ago (it stands still
+            for the episode's first steps).
+
+    Start:
+        start_position_noise: half-width (m) of a uniform square around the start position
+            (the env's own start noise, :class:`~soda_bench.envs.config.MazeConfig`; the larger
+            of the two is used).
+        start_heading_noise: half-width (rad) of a uniform interval around the start heading.
+    """
+
+    range_noise_mm: float = 0.0
+    drop_prob: float = 0.0
+    stuck_prob: float = 0.0
+    stuck_steps: int = 0
+    obs_delay: int = 0
+    slip_drive: float = 0.0
+    slip_turn: float = 0.0
+    drop_action_prob: float = 0.0
+    repeat_action_prob: float = 0.0
+    action_delay: int = 0
+    start_position_noise: float = 0.0
+    start_heading_noise: float = 0.0
+
+    def __post_init__(self) -> None:
+        # The one place a challenge's values are checked: every face builds one through here.
+        def number(name: str, lo: float, hi: float, allowed: str) -> None:
+            v = getattr(self, name)
+            if not (
+                isinstance(v, (int, float, np.integer, np.floating))
+                and not isinstance(v, (bool, np.bool_))
+                and math.isfinite(v)
+                and lo <= v <= hi
+            ):
+                raise ConfigError(f"challenge {name}={describe(v)} is not allowed; use {allowed}")
+            object.__setattr__(self, name, float(v))
+
+        def integer(name: str, hi: int) -> None:
+            v = getattr(self, name)
+            if (
+                not isinstance(v, (int, np.integer))
+                or isinstance(v, (bool, np.bool_))
+                or not 0 <= v <= hi
+            ):
+                raise ConfigError(
+                    f"challenge {name}={describe(v)} is not allowed; use an integer in 0..{hi}"
+                )
+            object.__setattr__(self, name, int(v))
+
+        number(
+            "range_noise_mm",
+            0.0,
+            MAX_RANGE_NOISE_MM,
+            f"a number of mm in [0, {MAX_RANGE_NOISE_MM:g}]",
+        )
+        for name in ("drop_prob", "stuck_prob", "drop_action_prob", "repeat_action_prob"):
+            number(name, 0.0, 1.0, "a probability in [0, 1]")
+        for name in ("slip_drive", "slip_turn"):
+            number(name, 0.0, 1.0, "a relative standard deviation in [0, 1]")
+        number("start_position_noise", 0.0, math.inf, "a finite number of metres >= 0")
+        number("start_heading_noise", 0.0, math.pi, "a number of radians in [0, pi]")
+        integer("stuck_steps", MAX_STUCK_STEPS)
+        integer("obs_delay", MAX_DELAY)
+        integer("action_delay", MAX_DELAY)
+        if self.stuck_prob > 0 and self.stuck_steps == 0:
+            raise ConfigError(
+                f"challenge stuck_prob={self.stuck_prob:g} needs stuck_steps >= 1 (how long a "
+                "stuck beam holds)"
+            )
+        if self.drop_action_prob + self.repeat_action_prob > 1.0:
+            raise ConfigError(
+                f"challenge drop_action_prob={self.drop_action_prob:g} and repeat_action_prob="
+                f"{self.repeat_action_prob:g} add up to more than 1; each step's command is "
+                "lost, repeated or executed"
+            )
+
+    @property
+    def active(self) -> bool:
+        """Whether anything departs from the exact world (``none`` is not active)."""
+        return self != NONE
+
+    @property
+    def level(self) -> str | None:
+        """The level this spec is, or None for a spec of its own."""
+        return next((name for name, spec in LEVELS.items() if spec == self), None)
+
+    def describe(self) -> str:
+        """The level's name, or the fields that differ from ``none``."""
+        if self.level is not None:
+            return self.level
+        return ", ".join(
+            f"{f.name}={getattr(self, f.name):g}"
+            for f in fields(self)
+            if getattr(self, f.name) != getattr(NONE, f.name)
+        )
+
+    def to_dict(self) -> dict[str, float | int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+FIELDS = tuple(f.name for f in fields(ChallengeSpec))
+NONE = ChallengeSpec()
+# Grounded in the sensor's datasheet and the robot's steps: docs/robustness.md says why each.
+LEVELS: dict[str, ChallengeSpec] = {
+    "none": NONE,
+    "easy": ChallengeSpec(
+        range_noise_mm=5.0,
+        drop_prob=0.001,
+        slip_drive=0.02,
+        slip_turn=0.02,
+        start_position_noise=0.0125,
+        start_heading_noise=math.radians(4.5),
+    ),
+    "medium": ChallengeSpec(
+        range_noise_mm=15.0,
+        drop_prob=0.01,
+        stuck_prob=0.002,
+        stuck_steps=3,
+        slip_drive=0.05,
+        slip_turn=0.05,
+        drop_action_prob=0.01,
+        repeat_action_prob=0.01,
+        start_position_noise=0.025,
+        start_heading_noise=math.radians(9.0),
+    ),
+    "hard": ChallengeSpec(
+        range_noise_mm=30.0,
+        drop_prob=0.05,
+        stuck_prob=0.01,
+        stuck_steps=5,
+        obs_delay=1,
+        slip_drive=0.1,
+        slip_turn=0.1,
+        drop_action_prob=0.05,
+        repeat_action_prob=0.05,
+        action_delay=1,
+        start_position_noise=0.05,
+        start_heading_noise=math.radians(18.0),
+    ),
+}
+
+
+def challenge_spec(value: Any) -> ChallengeSpec:
+    """A challenge from what a user gives: None or a level name (``"medium"``), a
+    :class:`ChallengeSpec`, or a mapping of its fields (optionally with ``level``, the values
+    it starts from: ``{"level": "medium", "obs_delay": 2}``)."""
+    if value is None:
+        return NONE
+    if isinstance(value, ChallengeSpec):
+        return value
+    if isinstance(value, str):
+        if value not in LEVELS:
+            raise ConfigError(
+                f"challenge={describe(value)} is not allowed; use a level ({', '.join(LEVELS)}), "
+                "a ChallengeSpec or a table of its fields"
+            )
+        return LEVELS[value]
+    if isinstance(value, Mapping):
+        items = dict(value)
+        base = challenge_spec(items.pop("level", "none"))
+        unknown = [k for k in items if k not in FIELDS]
+        if unknown:
+            raise ConfigError(
+                f"challenge has no field {describe(unknown[0])}; its fields are level, "
+                f"{', '.join(FIELDS)}"
+            )
+        return replace(base, **items)
+    raise ConfigError(
+        f"challenge={describe(value)} is not allowed; use a level ({', '.join(LEVELS)}), a "
+        "ChallengeSpec or a table of its fields"
+    )
+
+
+class ChallengeState:
+    """One robot's challenge during an episode: the noise generator, the stuck beams, the
+    delay lines and the last executed command. Plain Python and numpy: the reference path."""
+
+    def __init__(self, spec: ChallengeSpec, num_beams: int, max_range: float) -> None:
+        self.spec = spec
+        self.max_range = max_range
+        self.num_beams = num_beams
+        self.rng = np.random.default_rng(0)
+        self.observed = np.zeros(num_beams, dtype=np.float32)
+        self.held = np.zeros(num_beams, dtype=np.float32)  # what a stuck beam repeats
+        self.stuck_left = np.zeros(num_beams, dtype=np.int64)
+        self.scans: deque[np.ndarray] = deque(maxlen=spec.obs_delay + 1)
+        self.commands: deque[int] = deque(maxlen=spec.action_delay + 1)
+        self.last_command = -1  # none executed yet this episode
+        self._first = True  # the episode's first observation is next
+
+    def reset(self, seed: int, raw: np.ndarray) -> np.ndarray:
+        """A new episode: the generator from ``seed``, the delay lines empty, and the first
+        observation of the true ranges ``raw`` (metres, unrounded)."""
+        self.rng = np.random.default_rng(seed)
+        self.stuck_left[:] = 0
+        self.scans.clear()
+        self.commands.clear()
+        self.last_command = -1
+        self._first = True
+        return self.observe(raw)
+
+    def command(self, chosen: int) -> tuple[int, float]:
+        """The A0 command the robot executes this step for the ``chosen`` one, -1 for none
+        (lost, or the delay line not yet full), and the scale of its motion (slip)."""
+        s = self.spec
+        self.commands.append(chosen)
+        a = self.commands[0] if len(self.commands) > s.action_delay else -1
+        if a >= 0 and (s.drop_action_prob > 0 or s.repeat_action_prob > 0):
+            u = self.rng.random()
+            if u < s.drop_action_prob:
+                a = -1
+            elif u < s.drop_action_prob + s.repeat_action_prob and self.last_command >= 0:
+                a = self.last_command
+        if a < 0:
+            return -1, 0.0
+        self.last_command = a
+        slip = s.slip_drive if a < 2 else s.slip_turn
+        scale = 1.0
+        if slip > 0:
+            scale = min(2.0, max(0.0, 1.0 + slip * float(self.rng.standard_normal())))
+        return a, scale
+
+    def observe(self, raw: np.ndarray) -> np.ndarray:
+        """The scan the agent reads for the true ranges ``raw`` (metres, unrounded): noise,
+        10 mm rounding, dropouts, stuck beams, then the observation delay. Returns the
+        observation buffer (float32 metres; copy it to keep it)."""
+        s = self.spec
+        n = self.num_beams
+        ranges = np.asarray(raw, dtype=np.float64)
+        if s.range_noise_mm > 0:
+            ranges = ranges + self.rng.standard_normal(n) * (s.range_noise_mm * 1e-3)
+        scan = (np.rint(np.clip(ranges, 0.0, self.max_range) * 100.0) * 0.01).astype(np.float32)
+        if s.drop_prob > 0:
+            scan[self.rng.random(n) < s.drop_prob] = np.float32(self.max_range)
+        if s.stuck_prob > 0:
+            if self._first:  # nothing read before: a beam that sticks now holds this reading
+                self.held[:] = scan
+            stuck = self.stuck_left > 0
+            scan[stuck] = self.held[stuck]
+            self.stuck_left[stuck] -= 1
+            new = ~stuck & (self.rng.random(n) < s.stuck_prob)
+            # A beam that sticks now repeats what it gave last step, from this step on.
+            scan[new] = self.held[new]
+            self.stuck_left[new] = s.stuck_steps - 1
+            self.held[:] = scan
+        if s.obs_delay:
+            if not self.scans:  # the episode's first scan stands for the ones before it
+                for _ in range(s.obs_delay):
+                    self.scans.append(scan.copy())
+            self.scans.append(scan.copy())
+            scan = self.scans[0]
+        self._first = False
+        self.observed[:] = scan
+        return self.observed
+
+    def state(self) -> dict[str, Any]:
+        return {
+            "rng": self.rng.bit_generator.state,
+            "held": self.held.copy(),
+            "stuck_left": self.stuck_left.copy(),
+            "scans": [s.copy() for s in self.scans],
+            "commands": list(self.commands),
+            "last_command": self.last_command,
+            "observed": self.observed.copy(),
+            "first": self._first,
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        self.rng.bit_generator.state = state["rng"]
+        self.held[:] = state["held"]
+        self.stuck_left[:] = state["stuck_left"]
+        self.scans = deque((s.copy() for s in state["scans"]), maxlen=self.spec.obs_delay + 1)
+        self.commands = deque(state["commands"], maxlen=self.spec.action_delay + 1)
+        self.last_command = state["last_command"]
+        self.observed[:] = state["observed"]
+        self._first = state["first"]
