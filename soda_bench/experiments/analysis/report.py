@@ -12,6 +12,7 @@ import numpy as np
 from ... import atomic
 from ...agents.options import PRIMITIVE
 from ...agents.soda import LEARNERS
+from ...envs.challenge import ChallengeSpec
 from ...envs.loading import load_layout
 from ...errors import StoreError
 from ..design.config import ExperimentConfig
@@ -435,7 +436,8 @@ def report(
         "",
         f"Design: {cfg['n_gngs']} GNG(s) ({cfg['gng_config']}, {cfg['gng_steps']} walk steps) × "
         f"{cfg['runs_per_gng']} runs × {cfg['episodes']} episodes × {', '.join(cfg['conditions'])} "
-        f"in `{cfg['layout']}`; at most {cfg['max_episode_steps']} steps an episode; "
+        f"in `{cfg['layout']}`{_challenge_words(cfg)}; at most {cfg['max_episode_steps']} "
+        "steps an episode; "
         f"seed {cfg['seed']}; Sarsa λ={cfg['sarsa']['lam']}, α={cfg['sarsa']['alpha']}, "
         f"γ={cfg['sarsa']['gamma']}.",
         "",
@@ -560,6 +562,12 @@ def report(
     atomic.write_text(path, "\n".join(lines))
     atomic.write_text(where / "summary.json", json.dumps(s, indent=2, default=str))
     return path
+
+
+def _challenge_words(cfg: dict[str, Any]) -> str:
+    """ ", under the challenge `medium`" for a stored config under one, else nothing."""
+    spec = ChallengeSpec(**cfg.get("challenge", {}))
+    return f", under the challenge `{spec.describe()}`" if spec.active else ""
 
 
 def video(

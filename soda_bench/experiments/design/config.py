@@ -32,7 +32,8 @@ from ...agents.learned_hc import LearnedHCConfig
 from ...agents.options import OptionConfig
 from ...agents.sarsa import SarsaConfig
 from ...agents.soda import CONDITIONS
-from ...envs.config import MAX_EPISODE_STEPS
+from ...envs.challenge import ChallengeSpec, challenge_spec
+from ...envs.config import MAX_EPISODE_STEPS, MazeConfig
 from ...errors import ConfigError, StoreError
 from ...yaml_strict import load_yaml_strict, read_bounded, yaml_error
 from ..lineup import registry
@@ -93,6 +94,9 @@ class ExperimentConfig:
     # shipped baselines' are in baselines/); results depend on them, so they are part of the
     # config (and its hash) rather than a file path that only the driver's machine has.
     hyperparams: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # The real-world challenge every run and the GNG's walk play under (docs/robustness.md):
+    # none (the exact world), a level (--set challenge=medium) or a table of its fields.
+    challenge: ChallengeSpec = field(default_factory=ChallengeSpec)
 
     def __hash__(self) -> int:  # the dict field: hash what the config says, as JSON
         return hash(self.to_json())
@@ -158,6 +162,8 @@ class ExperimentConfig:
             v = getattr(self, name)
             if not isinstance(v, str) or v not in allowed:
                 raise ConfigError(f"{name}={shown(v)} is not allowed; use one of {allowed}")
+        if not isinstance(self.challenge, ChallengeSpec):  # a level's name or a mapping
+            setf("challenge", challenge_spec(self.challenge))
         for name, kind in (
             ("sarsa", SarsaConfig),
             ("options", OptionConfig),
@@ -200,6 +206,12 @@ class ExperimentConfig:
                 f"stable-baselines3 and plugin agents ({', '.join(others)}) need a primitive-step "
                 "budget: set budget_steps (e.g. --set budget_steps=2000000); SODA runs then get "
                 "the same budget"
+            )
+        if self.challenge.active and others:
+            raise ConfigError(
+                f"challenge={self.challenge.describe()!r} is not allowed with "
+                f"{', '.join(others)}: stable-baselines3 and plugin agents do not run under a "
+                "challenge yet (SODA's A0, A1, A2 and A1A0 do; docs/robustness.md)"
             )
         last_seed = self.run_seed(self.seed + self.n_gngs - 1, self.runs_per_gng - 1)
         if last_seed > MAX_SB3_SEED and others:
@@ -252,6 +264,13 @@ class ExperimentConfig:
         object.__setattr__(self, "hyperparams", clean)
 
     # ------------------------------------------------------------------ derived
+    def maze_config(self, layout: Any = None) -> MazeConfig:
+        """The task every run of this experiment (and the GNG's walk) plays: its layout (or
+        ``layout``, an already loaded one) under its challenge."""
+        return MazeConfig(
+            layout=self.layout if layout is None else layout, challenge=self.challenge
+        )
+
     def gng_seeds(self) -> list[int]:
         return [self.seed + g for g in range(self.n_gngs)]
 
@@ -320,6 +339,7 @@ UNHASHED_FIELDS = ("name", "workers", "backend", "video_frames", "checkpoint_eve
 # stores (whose configs lack them) keep their hash.
 DEFAULTS_UNHASHED = {
     "gng_restart_every": 0,
+    "challenge": asdict(ChallengeSpec()),
     "learned_hc": asdict(LearnedHCConfig()),
     "bootstrap": asdict(BootstrapConfig()),
 }
@@ -439,6 +459,8 @@ def _coerce(value: Any, typ: Any, where: str, *, text: bool) -> Any:
     if isinstance(typ, type) and dataclasses.is_dataclass(typ):
         if isinstance(value, typ):
             return value
+        if typ is ChallengeSpec and isinstance(value, str):  # a level: challenge=medium
+            return challenge_spec(value.strip() if text else value)
         known = ", ".join(f"{where}.{f.name}" for f in fields(typ))
         raise ConfigError(
             f"{where}={shown(value)} is not allowed: {where} is a table of fields ({known})"

@@ -1011,6 +1011,11 @@ def describe(data: dict[str, Any], cfg: ExperimentConfig) -> str:
         f"{cfg.runs_per_gng} runs × {cfg.episodes} episodes in `{cfg.layout}`, at most "
         f"{cfg.max_episode_steps} steps an episode"
         + (f", {cfg.budget_steps:,} primitive steps a run" if cfg.budget_steps else "")
+        + (
+            f", under the challenge `{cfg.challenge.describe()}` (docs/robustness.md)"
+            if cfg.challenge.active
+            else ""
+        )
         + f"; seed {cfg.seed}; results version {data['results_version']}; config hash "
         f"`{data['config_hash']}` (the full config is in `manifest.json`).",
         "",

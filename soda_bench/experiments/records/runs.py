@@ -29,7 +29,6 @@ import numpy as np
 from ...agents.checkpoint import pack_checkpoint, unpack_checkpoint
 from ...agents.features import FeatureMap
 from ...agents.soda import Condition, SodaAgent
-from ...envs.config import MazeConfig
 from ...envs.scan_env import ScanEnv
 from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_from_json
@@ -146,7 +145,7 @@ def restored_agent(
     ``track_coverage``). A damaged checkpoint is a StoreError at ``where`` that names the run
     and its repair (``soda-bench check --results RESULTS --repair``)."""
     env = ScanEnv(
-        MazeConfig(layout=cfg.layout),
+        cfg.maze_config(),
         max_episode_steps=cfg.max_episode_steps,
         track_coverage=track_coverage,
     )

@@ -19,6 +19,7 @@ from ...agents.gng import EquilibriumGNG, GNGFile, gng_config, load_gng
 from ...agents.interface import scan_to_mm
 from ...agents.walk import train_gng
 from ...atomic import write_with
+from ...envs.challenge import ChallengeSpec, challenge_spec
 from ...envs.config import MazeConfig
 from ...envs.scan_env import ScanEnv
 from ...errors import ConfigError, StoreError
@@ -68,14 +69,16 @@ def train_feature_map(
     steps: int = 500_000,
     restart_every: int = 0,
     layout: str = "tmaze",
+    challenge: ChallengeSpec | str | None = None,
     out: str | Path | None = None,
     progress: bool = True,
     **overrides: Any,
 ) -> tuple[EquilibriumGNG, dict[str, Any]]:
     """Train one GNG on a seeded random walk (restarted at a uniformly drawn free pose every
     ``restart_every`` steps, if > 0: :func:`~soda_bench.agents.walk.train_gng`); return it and
-    its statistics (and save both to ``out`` when given). Warns when the walk never entered
-    the goal region."""
+    its statistics (and save both to ``out`` when given). The walk plays under ``challenge``
+    (:mod:`~soda_bench.envs.challenge`), as the runs that will use the GNG do. Warns when the
+    walk never entered the goal region."""
     # Everything is checked before the walk: a bad layout file or an unwritable --out must not
     # cost a training run. The layout's message names its file and line.
     cfg = gng_config(config, **overrides)
@@ -87,7 +90,8 @@ def train_feature_map(
     layout = str(layout)  # as the file's metadata records it (a Path is not JSON)
     if out is not None:
         out = check_output_file(out, what="GNG file")
-    env = ScanEnv(MazeConfig(layout=maze), track_coverage=True)
+    spec = challenge_spec(challenge)
+    env = ScanEnv(MazeConfig(layout=maze, challenge=spec), track_coverage=True)
     t0 = time.perf_counter()
     with _progress_bar(steps, f"GNG {cfg.name} seed {seed}", progress) as bar:
         gng = train_gng(
@@ -97,6 +101,7 @@ def train_feature_map(
     walk = env.coverage()
     stats = {
         "layout": layout,
+        **({"challenge": spec.to_dict()} if spec.active else {}),
         "config": asdict(cfg),
         "seed": seed,
         "steps": steps,

@@ -42,6 +42,8 @@ def gng_cache_key(cfg: ExperimentConfig, gng_seed: int) -> str:
         "gng": asdict(gng_config(cfg.gng_config)),
         "steps": cfg.gng_steps,
         **({"restart_every": cfg.gng_restart_every} if cfg.gng_restart_every else {}),
+        # A walk under a challenge reads other scans: another network.
+        **({"challenge": cfg.challenge.to_dict()} if cfg.challenge.active else {}),
         "seed": gng_seed,
         # A new results version may train other networks from the same walk: retrain.
         "results_version": RESULTS_VERSION,
@@ -72,6 +74,7 @@ def _train_gng_job(args: tuple[str, int], report: object = None) -> bytes:
                 steps=cfg.gng_steps,
                 restart_every=cfg.gng_restart_every,
                 layout=cfg.layout,
+                challenge=cfg.challenge,
                 out=out,
                 progress=False,
             )

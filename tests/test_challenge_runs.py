@@ -1,0 +1,109 @@
+"""The challenge as an experiment field: --set challenge=LEVEL (or a table), hashed only off
+its default, the GNG's walk under it, every SODA learner under it, and a killed run that
+resumes to the uninterrupted run's episodes."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from experiment_helpers import TINY, episodes_in, rows, tiny
+
+from soda_bench.envs.challenge import LEVELS
+from soda_bench.errors import ConfigError
+from soda_bench.experiments.design.config import PRESETS, with_overrides
+from soda_bench.experiments.records.runs import DB_NAME
+from soda_bench.experiments.records.store import Store
+from soda_bench.experiments.running.runner import reproduce
+
+
+def test_the_field_is_hashed_only_off_its_default():
+    paper = PRESETS["paper"]
+    assert paper.config_hash() == "0cfbb17affe44436"  # published/paper's hash, as before
+    assert with_overrides(paper, {"challenge": "none"}).config_hash() == paper.config_hash()
+    medium = with_overrides(paper, {"challenge": "medium"})
+    assert medium.challenge == LEVELS["medium"] and medium.config_hash() != paper.config_hash()
+    table = with_overrides(paper, {"challenge.range_noise_mm": "10"})
+    assert table.challenge.range_noise_mm == 10.0 and table.challenge.level is None
+    with pytest.raises(ConfigError, match="challenge='bogus' is not allowed"):
+        with_overrides(paper, {"challenge": "bogus"})
+    with pytest.raises(ConfigError, match="challenge slip_turn=-1.0 is not allowed"):
+        with_overrides(paper, {"challenge.slip_turn": "-1"})
+
+
+def test_agents_that_cannot_run_under_it_yet_are_refused_before_anything_runs():
+    with pytest.raises(ConfigError, match="do not run under a challenge yet"):
+        with_overrides(
+            PRESETS["smoke"],
+            {"challenge": "easy", "conditions": "A1,ppo", "budget_steps": "5000"},
+        )
+
+
+@pytest.fixture(scope="module")
+def noisy(tmp_path_factory, cache):
+    out = tmp_path_factory.mktemp("noisy")
+    cfg = tiny(conditions=("A0", "A1", "A2", "A1A0"), challenge="medium", episodes=8)
+    reproduce(cfg, out, cache_dir=cache, progress=False, outputs=False)
+    return out
+
+
+def test_every_soda_learner_runs_under_the_challenge_on_a_gng_walked_under_it(
+    noisy, cache, tmp_path
+):
+    r = rows(noisy)
+    assert {x["condition"] for x in r} == {"A0", "A1", "A2", "A1A0"}
+    assert len(r) == 4 * 2 * 8
+    exact = tmp_path / "exact"
+    reproduce(tiny(), exact, cache_dir=cache, progress=False, outputs=False)
+    with Store(noisy / DB_NAME) as a, Store(exact / DB_NAME) as b:
+        assert a.artifact("gng-0.npz") != b.artifact("gng-0.npz")  # another walk's network
+    same = [x for x in r if x["condition"] in ("A0", "A1")]
+    assert same != [x for x in rows(exact) if x["episode"] < 8]
+
+
+def test_a_killed_noisy_run_resumes_to_the_uninterrupted_episodes(cache, tmp_path):
+    out = tmp_path / "killed"
+    sets = {**TINY, "episodes": 30, "challenge": "medium", "checkpoint_every": 2}
+    args = [sys.executable, "-m", "soda_bench.cli", "reproduce", "--preset", "smoke"]
+    args += ["--out", str(out), "--cache", str(cache), "--quiet", "--workers", "2"]
+    args += [f"--set={k}={v}" for k, v in sets.items() if k != "name"]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent.parent)}
+    proc = subprocess.Popen(
+        args, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    deadline = time.time() + 240
+    done = 0
+    while time.time() < deadline and proc.poll() is None:
+        done = episodes_in(out / DB_NAME)
+        if done >= 20:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished (or failed) before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    again = subprocess.run(args, env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-2000:]
+    whole = tmp_path / "whole"
+    cfg = tiny(episodes=30, challenge="medium", checkpoint_every=2)
+    reproduce(cfg, whole, cache_dir=cache, progress=False, outputs=False)
+    assert rows(out) == rows(whole)
+
+
+def test_compare_refuses_to_pool_runs_of_different_levels_and_the_readme_says_the_level(
+    noisy, cache, tmp_path
+):
+    from soda_bench.experiments.analysis.compare import compare
+    from soda_bench.experiments.records.published import export
+
+    exact = tmp_path / "exact"
+    reproduce(
+        tiny(conditions=("A2",), episodes=8), exact, cache_dir=cache, progress=False, outputs=False
+    )
+    with pytest.raises(ConfigError, match="differ in the challenge: medium vs none"):
+        compare([noisy, exact], plots=False)
+    pub = tmp_path / "pub"
+    export(noisy, pub)
+    assert "under the challenge `medium`" in (pub / "README.md").read_text()
