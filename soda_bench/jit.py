@@ -30,6 +30,7 @@ _PKG = Path(__file__).resolve().parent
 # Every module with numba-compiled functions (a test checks that none is missing).
 COMPILED_SOURCES = (
     "world.py",
+    "noise.py",
     "measure/verify.py",
     "agents/fast.py",
     "agents/fast_climb.py",

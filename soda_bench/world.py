@@ -28,7 +28,7 @@ its reverse returns to the bit-identical pose, and so to the bit-identical scan.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -100,13 +100,18 @@ class Robot(NamedTuple):
         world: the maze.
         state: float64[STATE_SIZE], the pose and lattice (see the module docstring).
         raw: float64[180], the latest unrounded ranges.
-        ranges: float32[180], the latest scan as the env reports it (10 mm, 8 m cap).
+        ranges: float32[180], the latest scan as the env reports it (10 mm, 8 m cap; under a
+            challenge, what the robot reads).
+        noise: the challenge's state (:class:`soda_bench.noise.Noise`).
     """
 
     world: World
     state: np.ndarray
     raw: np.ndarray
     ranges: np.ndarray
+    # soda_bench.noise.Noise: the real-world challenge's state (an inactive one in the exact
+    # world). Not typed here: this layer imports nothing above it.
+    noise: Any
 
 
 def make_world(

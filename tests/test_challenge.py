@@ -228,7 +228,7 @@ def test_soda_runs_under_the_challenge_and_a_resumed_agent_plays_the_same_episod
         return ScanEnv(MazeConfig(challenge="medium"), max_episode_steps=400)
 
     straight = SodaAgent(env(), features, condition=condition, seed=11)
-    assert straight.env.kernel() is None  # the reference path: the noise is the core's
+    assert straight.env.kernel() is not None  # the compiled path, noise and all
     whole = _episodes(straight, 4)
     first = SodaAgent(env(), features, condition=condition, seed=11)
     head = _episodes(first, 2)
@@ -240,6 +240,26 @@ def test_soda_runs_under_the_challenge_and_a_resumed_agent_plays_the_same_episod
     exact = SodaAgent(ScanEnv(max_episode_steps=400), features, condition=condition, seed=11)
     _episodes(exact, 4)
     assert not np.array_equal(exact.Q, straight.Q)  # the noise changed what it learned
+
+
+@pytest.mark.parametrize("level", ["easy", "medium", "hard"])
+@pytest.mark.parametrize("condition", ["A0", "A1", "A2", "A1A0"])
+def test_compiled_and_reference_agents_play_the_same_noisy_episodes(features, condition, level):
+    """The compiled loops draw the challenge from the same compiled code, in the same order,
+    as the reference agent stepping the env: the same episodes and the same learning."""
+    from soda_bench.agents.learned_hc import LearnedHCConfig
+
+    kwargs = {}
+    if condition == "A2":
+        kwargs["learned_hc"] = LearnedHCConfig(policy="replay", finish="probe")
+    runs = []
+    for compiled in (True, False):
+        env = ScanEnv(MazeConfig(challenge=level), max_episode_steps=600)
+        agent = SodaAgent(env, features, condition=condition, seed=5, compiled=compiled, **kwargs)
+        runs.append((_episodes(agent, 3), agent.Q.copy(), env.sim.pose))
+    assert runs[0][0] == runs[1][0]
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][2] == runs[1][2]
 
 
 def test_the_dm_control_task_has_the_same_challenge_seeded_by_its_random():

@@ -15,6 +15,7 @@ LAYERS = [
     ["errors"],
     ["atomic", "yaml_strict", "protocol", "jit"],
     ["world"],  # the compiled kinematic world: below envs and agents, imports neither
+    ["noise"],  # the compiled real-world challenge, on the world
     ["envs"],
     ["agents"],  # only envs' data modules (config, layouts), never MuJoCo (test_agent.py)
     ["policies", "wrappers", "video", "dmc"],

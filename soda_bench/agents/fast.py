@@ -24,8 +24,10 @@ from typing import Any
 import numba
 import numpy as np
 
+from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
+from ..noise import copy_noise
 from ..protocol import NUM_ACTIONS
 from .features import activation_of, argmin, sq_distances
 from .interface import MM_PER_M
@@ -101,8 +103,8 @@ def _slot(keys, used, state) -> tuple[int, bool]:
 @_jit
 def _sync_scan(robot, x, fresh) -> None:
     """Cast the scan of the current pose into the env's buffers (and ``x``) if it is behind."""
-    if not fresh[0]:
-        world, state, raw, ranges = robot
+    if not fresh[0]:  # never under a challenge: its steps keep the scan fresh
+        world, state, raw, ranges, _ = robot
         kw.reset_scan(world, state, raw, ranges)
         _to_mm(ranges, x)
         fresh[0] = True
@@ -115,7 +117,15 @@ def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
     the cache casts nothing: the env's scan is then behind the pose (``fresh[0]`` False) until
     :func:`_sync_scan`."""
     keys, rows, used, fill = cache
-    world, state, raw, ranges = robot
+    world, state, raw, ranges, noise = robot
+    if noise.spec[nz.S_ACTIVE] != 0.0:
+        # Under the challenge every step reads a fresh noisy scan, from a pose that may be
+        # off the lattice: no cache (its keys are lattice poses, its rows exact scans).
+        code = nz.noisy_step(world, state, a, raw, ranges, noise)
+        fresh[0] = True
+        _to_mm(ranges, x)
+        sq_distances(Wt, x, d)
+        return code
     k_old = int(state[kw.K])
     table = kw.on_table(world, state)
     collided = kw.move(world, state, a)
@@ -201,10 +211,13 @@ def trajectory_follow(robot, Wt, a, tf_max, gamma, max_steps, ctr, rho, x, d, ca
 
 @_jit
 def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cache, fresh):
-    """OptionRunner.hill_climb (f_ds before each probe of a round is the same number: computed
-    once a round)."""
+    """OptionRunner.hill_climb. In the exact world f_ds before each probe of a round is the
+    same number (a reverse returns to the bit-identical scan): computed once a round. Under a
+    challenge the scan after a reverse is another reading: computed before each probe, as
+    the reference does."""
     ds = argmin(d)
     cap = ctr[TAU] + hc_max
+    noisy = robot[4].spec[nz.S_ACTIVE] != 0.0
     while True:
         best, best_delta = -1, 0.0
         before = activation_of(d, ds, half_z)
@@ -212,6 +225,8 @@ def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cach
             if ctr[TAU] >= cap:
                 _finish(d, ctr, _HC_CAP)
                 return
+            if noisy and j > 0:
+                before = activation_of(d, ds, half_z)
             collided = _act(robot, j, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
             if _over(ctr):
                 _finish(d, ctr, _EPISODE_END)
@@ -467,7 +482,7 @@ class CompiledLoops:
 
         r = self.robot
         scratch = CompiledLoops(
-            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy()),
+            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy(), copy_noise(r.noise)),
             self.Wt,
             half_z=self.half_z,
             config=self.config,

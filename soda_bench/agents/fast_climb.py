@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from .. import world as kw
+from ..noise import copy_noise
 from ..protocol import NUM_ACTIONS
 from .fast import (
     _CONVERGED,
@@ -637,7 +638,7 @@ class ClimbArrays:
 
         r = loops.robot
         scratch = CompiledLoops(
-            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy()),
+            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy(), copy_noise(r.noise)),
             loops.Wt,
             half_z=loops.half_z,
             config=loops.config,

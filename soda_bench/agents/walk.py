@@ -14,8 +14,10 @@ from typing import Any, cast
 import numba
 import numpy as np
 
+from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
+from ..noise import Noise
 from ..protocol import NUM_ACTIONS
 from .checks import check_int
 from .gng import EquilibriumGNG, GNGArrays, GNGConfig, gng_step
@@ -40,6 +42,7 @@ def _walk_chunk(
     state: np.ndarray,
     raw: np.ndarray,
     ranges: np.ndarray,
+    noise: Noise,
     actions: np.ndarray,
     net: GNGArrays,
     x: np.ndarray,
@@ -50,7 +53,7 @@ def _walk_chunk(
     # (xs, ys) for the env's coverage record. The input is scan_to_mm's arithmetic: the float32
     # reading widened to float64, times 1000.
     for i in range(actions.shape[0]):
-        kw.step(world, state, actions[i], raw, ranges)
+        nz.any_step(world, state, actions[i], raw, ranges, noise)
         xs[i] = state[kw.X]
         ys[i] = state[kw.Y]
         for j in range(x.shape[0]):
@@ -118,6 +121,7 @@ def train_gng(
                 robot.state,
                 robot.raw,
                 robot.ranges,
+                robot.noise,
                 actions,
                 net,
                 x,

@@ -9,19 +9,18 @@ suite's (Dulac-Arnold et al. 2020: ``noise_spec``, ``delay_spec``, combined chal
 cut to this robot: a 180-beam rangefinder read at 10 mm and a robot that moves 25 mm or turns
 9 deg a step.
 
-:class:`ChallengeState` applies a spec, one robot at a time: it is the simulation core's
-(:class:`~soda_bench.envs.core.MazeSim` calls it), so every face that steps the core (the
-Gymnasium env, the dm-control task, :class:`~soda_bench.envs.scan_env.ScanEnv` and so every
-agent) sees the same challenge. Its noise comes from a generator seeded at each episode's
-reset from the episode's own generator, so the same seed gives the same noise, and a run
-resumed at an episode boundary (every checkpoint is one) plays the noise of the uninterrupted
-run.
+A spec is applied by compiled code (:mod:`soda_bench.noise`), one robot at a time: the
+simulation core (:class:`~soda_bench.envs.core.MazeSim`) calls it, so every face that steps
+the core (the Gymnasium env, the dm-control task, :class:`~soda_bench.envs.scan_env.ScanEnv`
+and so every agent) sees the same challenge, and the compiled agent loops call the same code.
+Its noise comes from a generator seeded at each episode's reset from the episode's own
+generator, so the same seed gives the same noise, and a run resumed at an episode boundary
+(every checkpoint is one) plays the noise of the uninterrupted run.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -29,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..noise import Noise, make_noise
 from .layouts import describe
 
 MAX_DELAY = 20  # steps (2 s): a longer delay is no longer a robot's, it is another task
@@ -232,106 +232,20 @@ def challenge_spec(value: Any) -> ChallengeSpec:
     )
 
 
-class ChallengeState:
-    """One robot's challenge during an episode: the noise generator, the stuck beams, the
-    delay lines and the last executed command. Plain Python and numpy: the reference path."""
-
-    def __init__(self, spec: ChallengeSpec, num_beams: int, max_range: float) -> None:
-        self.spec = spec
-        self.max_range = max_range
-        self.num_beams = num_beams
-        self.rng = np.random.default_rng(0)
-        self.observed = np.zeros(num_beams, dtype=np.float32)
-        self.held = np.zeros(num_beams, dtype=np.float32)  # what a stuck beam repeats
-        self.stuck_left = np.zeros(num_beams, dtype=np.int64)
-        self.scans: deque[np.ndarray] = deque(maxlen=spec.obs_delay + 1)
-        self.commands: deque[int] = deque(maxlen=spec.action_delay + 1)
-        self.last_command = -1  # none executed yet this episode
-        self._first = True  # the episode's first observation is next
-
-    def reset(self, seed: int, raw: np.ndarray) -> np.ndarray:
-        """A new episode: the generator from ``seed``, the delay lines empty, and the first
-        observation of the true ranges ``raw`` (metres, unrounded)."""
-        self.rng = np.random.default_rng(seed)
-        self.stuck_left[:] = 0
-        self.scans.clear()
-        self.commands.clear()
-        self.last_command = -1
-        self._first = True
-        return self.observe(raw)
-
-    def command(self, chosen: int) -> tuple[int, float]:
-        """The A0 command the robot executes this step for the ``chosen`` one, -1 for none
-        (lost, or the delay line not yet full), and the scale of its motion (slip)."""
-        s = self.spec
-        self.commands.append(chosen)
-        a = self.commands[0] if len(self.commands) > s.action_delay else -1
-        if a >= 0 and (s.drop_action_prob > 0 or s.repeat_action_prob > 0):
-            u = self.rng.random()
-            if u < s.drop_action_prob:
-                a = -1
-            elif u < s.drop_action_prob + s.repeat_action_prob and self.last_command >= 0:
-                a = self.last_command
-        if a < 0:
-            return -1, 0.0
-        self.last_command = a
-        slip = s.slip_drive if a < 2 else s.slip_turn
-        scale = 1.0
-        if slip > 0:
-            scale = min(2.0, max(0.0, 1.0 + slip * float(self.rng.standard_normal())))
-        return a, scale
-
-    def observe(self, raw: np.ndarray) -> np.ndarray:
-        """The scan the agent reads for the true ranges ``raw`` (metres, unrounded): noise,
-        10 mm rounding, dropouts, stuck beams, then the observation delay. Returns the
-        observation buffer (float32 metres; copy it to keep it)."""
-        s = self.spec
-        n = self.num_beams
-        ranges = np.asarray(raw, dtype=np.float64)
-        if s.range_noise_mm > 0:
-            ranges = ranges + self.rng.standard_normal(n) * (s.range_noise_mm * 1e-3)
-        scan = (np.rint(np.clip(ranges, 0.0, self.max_range) * 100.0) * 0.01).astype(np.float32)
-        if s.drop_prob > 0:
-            scan[self.rng.random(n) < s.drop_prob] = np.float32(self.max_range)
-        if s.stuck_prob > 0:
-            if self._first:  # nothing read before: a beam that sticks now holds this reading
-                self.held[:] = scan
-            stuck = self.stuck_left > 0
-            scan[stuck] = self.held[stuck]
-            self.stuck_left[stuck] -= 1
-            new = ~stuck & (self.rng.random(n) < s.stuck_prob)
-            # A beam that sticks now repeats what it gave last step, from this step on.
-            scan[new] = self.held[new]
-            self.stuck_left[new] = s.stuck_steps - 1
-            self.held[:] = scan
-        if s.obs_delay:
-            if not self.scans:  # the episode's first scan stands for the ones before it
-                for _ in range(s.obs_delay):
-                    self.scans.append(scan.copy())
-            self.scans.append(scan.copy())
-            scan = self.scans[0]
-        self._first = False
-        self.observed[:] = scan
-        return self.observed
-
-    def state(self) -> dict[str, Any]:
-        return {
-            "rng": self.rng.bit_generator.state,
-            "held": self.held.copy(),
-            "stuck_left": self.stuck_left.copy(),
-            "scans": [s.copy() for s in self.scans],
-            "commands": list(self.commands),
-            "last_command": self.last_command,
-            "observed": self.observed.copy(),
-            "first": self._first,
-        }
-
-    def restore(self, state: dict[str, Any]) -> None:
-        self.rng.bit_generator.state = state["rng"]
-        self.held[:] = state["held"]
-        self.stuck_left[:] = state["stuck_left"]
-        self.scans = deque((s.copy() for s in state["scans"]), maxlen=self.spec.obs_delay + 1)
-        self.commands = deque(state["commands"], maxlen=self.spec.action_delay + 1)
-        self.last_command = state["last_command"]
-        self.observed[:] = state["observed"]
-        self._first = state["first"]
+def noise_state(spec: ChallengeSpec) -> Noise:
+    """The compiled challenge state (:mod:`soda_bench.noise`) of one robot under ``spec``:
+    the exact world's inactive one for ``none``."""
+    if not spec.active:
+        return make_noise(active=False)
+    return make_noise(
+        range_noise_mm=spec.range_noise_mm,
+        drop_prob=spec.drop_prob,
+        stuck_prob=spec.stuck_prob,
+        stuck_steps=spec.stuck_steps,
+        obs_delay=spec.obs_delay,
+        slip_drive=spec.slip_drive,
+        slip_turn=spec.slip_turn,
+        drop_action_prob=spec.drop_action_prob,
+        repeat_action_prob=spec.repeat_action_prob,
+        action_delay=spec.action_delay,
+    )

@@ -21,9 +21,11 @@ import mujoco
 import numba
 import numpy as np
 
+from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
-from .challenge import ChallengeSpec, ChallengeState
+from ..noise import copy_noise
+from .challenge import ChallengeSpec, noise_state
 from .config import (
     ACTION_NAMES,
     BACKWARD,
@@ -134,6 +136,11 @@ def _analytic_step(flat_world, state, a, raw, ranges):
     return kw.step(kw.unpack_world(flat_world), state, a, raw, ranges)
 
 
+@numba.njit(cache=True, nogil=True)
+def _noisy_analytic_step(flat_world, state, a, raw, ranges, noise):
+    return nz.noisy_step(kw.unpack_world(flat_world), state, a, raw, ranges, noise)
+
+
 class StepResult(NamedTuple):
     """What one control step did."""
 
@@ -214,10 +221,11 @@ class MazeSim:
         self._stale = False  # the MjData lags the pose (analytic caster); see sync()
         spec = config.challenge
         assert isinstance(spec, ChallengeSpec)  # MazeConfig made it one
-        # The challenge's noise, stuck beams and delay lines: what the robot reads and does
-        # departs from the exact world, which the sim keeps stepping underneath (its pose,
-        # _raw and _ranges stay the truth).
-        self._challenge = ChallengeState(spec, NUM_BEAMS, MAX_RANGE) if spec.active else None
+        # The challenge's noise, stuck beams and delay lines (soda_bench.noise, compiled): what
+        # the robot reads and does departs from the exact world, which the sim keeps stepping
+        # underneath. Its pose and _raw stay the truth; _ranges is what the robot reads.
+        self._noise = noise_state(spec)
+        self._challenged = spec.active
         if reset:
             self.reset()
         else:  # bind to data that already holds a state (a copy); see restore_state
@@ -232,8 +240,8 @@ class MazeSim:
             "ranges": self._ranges.copy(),
             "stale": self._stale,
         }
-        if self._challenge is not None:
-            state["challenge"] = self._challenge.state()
+        if self._challenged:
+            state["noise"] = copy_noise(self._noise)
         return state
 
     def restore_state(self, state: dict[str, Any]) -> None:
@@ -242,8 +250,9 @@ class MazeSim:
         self._raw[:] = state["raw"]
         self._ranges[:] = state["ranges"]
         self._stale = state["stale"]
-        if self._challenge is not None:
-            self._challenge.restore(state["challenge"])
+        if self._challenged:
+            for mine, theirs in zip(self._noise, state["noise"], strict=True):
+                mine[...] = theirs
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -290,7 +299,7 @@ class MazeSim:
         challenge, its noise for the episode is seeded from ``rng`` (after the start)."""
         pose = sample_start(self.config, rng, self._collides_at)
         seed = None
-        if self._challenge is not None and rng is not None:
+        if self._challenged and rng is not None:
             seed = int(rng.integers(2**63))
         return self.reset_to(*pose, noise_seed=seed)
 
@@ -311,8 +320,9 @@ class MazeSim:
         else:
             mujoco.mj_forward(m, d)
             self._read_sensors()
-        if self._challenge is not None:
-            return self._challenge.reset(noise_seed or 0, self._raw)
+        if self._challenged:
+            nz.reset_noise(self._noise, nz.noise_key(noise_seed or 0))
+            nz.observe(self._noise, self._raw, self._ranges)
         return self._ranges
 
     def _write_pose(self, x: float, y: float, th: float) -> None:
@@ -399,13 +409,15 @@ class MazeSim:
     def ranges(self) -> np.ndarray:
         """The latest scan: float32[180], metres, beam order right to left (a view). With a
         challenge, what the robot reads (noisy, delayed); :attr:`true_ranges` is the truth."""
-        return self._ranges if self._challenge is None else self._challenge.observed
+        return self._ranges
 
     @property
     def true_ranges(self) -> np.ndarray:
-        """The exact scan at the pose, rounded to 10 mm (a view): :attr:`ranges` without the
+        """The exact scan at the pose, rounded to 10 mm (a copy): :attr:`ranges` without the
         challenge."""
-        return self._ranges
+        out = np.empty(NUM_BEAMS, dtype=np.float32)
+        kw.round_scan(self._raw, out)
+        return out
 
     @property
     def raw_ranges(self) -> np.ndarray:
@@ -490,7 +502,7 @@ class MazeSim:
             if self._discrete and type(action) is int and 0 <= action < NUM_ACTIONS
             else self.check_action(action)
         )
-        if self._challenge is not None:
+        if self._challenged:
             assert type(a) is int  # a challenge is for discrete actions: MazeConfig checks
             return self._challenged_step(a)
         d = self._data
@@ -520,32 +532,33 @@ class MazeSim:
 
     def _challenged_step(self, chosen: int) -> StepResult:
         """A step under the challenge: the command the robot executes for ``chosen`` (lost,
-        repeated, delayed, slipping), the exact world's step of it, then what it reads."""
-        ch = self._challenge
-        assert ch is not None
-        a, scale = ch.command(chosen)
+        repeated, delayed, slipping), the exact world's step of it, then what it reads. The
+        analytic caster's is one compiled call (:func:`soda_bench.noise.noisy_step`, which
+        the compiled agent loops call too); the other paths draw the same command and
+        observation from the same compiled code around their own step."""
         d = self._data
+        if self._analytic and not self._physics:
+            code = _noisy_analytic_step(
+                self._flat_world, self._state, chosen, self._raw, self._ranges, self._noise
+            )
+            self._stale = True
+            d.time += CONTROL_DT
+            return self._results[code]
+        a, scale = nz.command(self._noise, chosen)
         drive = (a == FORWARD) - (a == BACKWARD)
         turn = (a == LEFT) - (a == RIGHT)
         if self._physics:
-            collided = self._physics_step(
-                DRIVE_SPEED * drive * scale, TURN_RATE * turn * scale
-            )  # a lost command: the wheels told to stop
-        elif a < 0:  # it stands still: nothing moves, nothing collides, time passes
-            collided = False
+            # a lost command: the wheels told to stop
+            collided = self._physics_step(DRIVE_SPEED * drive * scale, TURN_RATE * turn * scale)
+        else:
+            if a < 0:  # it stands still: nothing moves, nothing collides
+                collided = False
+            elif scale == 1.0:
+                collided = self._mujoco_lattice_step(a)
+            else:  # slip: the move of (scale x 25 mm) or (scale x 9 deg), off the lattice
+                collided = self._arc_step(float(drive * scale), float(turn * scale))
             d.time += CONTROL_DT
-        elif scale == 1.0 and self._analytic:  # no slip: the exact lattice step
-            code = _analytic_step(self._flat_world, self._state, a, self._raw, self._ranges)
-            self._stale = True
-            collided = bool(code & 1)
-            d.time += CONTROL_DT
-        elif scale == 1.0:
-            collided = self._mujoco_lattice_step(a)
-            d.time += CONTROL_DT
-        else:  # slip: the move of (scale x 25 mm) or (scale x 9 deg), off the lattice
-            collided = self._arc_step(float(drive * scale), float(turn * scale))
-            d.time += CONTROL_DT
-        ch.observe(self._raw)
+        nz.observe(self._noise, self._raw, self._ranges)
         x, y, _ = self.pose
         return self._results[bool(collided) | (self.within_goal(x, y) << 1)]
 
@@ -554,9 +567,9 @@ class MazeSim:
         steps are not the analytic kinematic A0 steps (physics, ``scan="mujoco"``, continuous
         actions, a challenge: its agents take the reference path). A loop that stepped it must
         call :meth:`advance_clock` with its steps."""
-        if self._physics or not self._analytic or not self._discrete or self._challenge:
+        if self._physics or not self._analytic or not self._discrete:
             return None
-        return kw.Robot(self.world, self._state, self._raw, self._ranges)
+        return kw.Robot(self.world, self._state, self._raw, self._ranges, self._noise)
 
     def advance_clock(self, steps: int) -> None:
         """Account for ``steps`` A0 steps that a compiled loop took on :meth:`robot`."""

@@ -155,15 +155,16 @@ def _agent_runner(
     *,
     compiled: bool,
     learned_hc: LearnedHCConfig | None = None,
+    challenge: str | None = None,
 ) -> Callable[[], int]:
     """A fresh learner (Q = 0) playing whole episodes until ``steps`` primitive steps: what a
-    run's first episodes cost, learning included."""
+    run's first episodes cost, learning included (under ``challenge``, a level)."""
     from ..agents.soda import SodaAgent
     from ..envs.scan_env import ScanEnv
 
     def run() -> int:
         agent = SodaAgent(
-            ScanEnv(),
+            ScanEnv(MazeConfig(challenge=challenge)),
             features,
             condition=condition,
             seed=seed,
@@ -341,6 +342,15 @@ def bench(
             variants[f"env kinematic {scan} (gymnasium.make)"] = _env_runner(
                 gym.make(env_id, layout=layout, scan=scan), actions
             )
+        # The real-world challenge at its middle level (docs/robustness.md): noise, slip,
+        # lost commands, all drawn by compiled code in the core.
+        sim = MazeSim(MazeConfig(layout=layout, challenge="medium"))
+        variants["core kinematic analytic challenge=medium (MazeSim.step)"] = _core_runner(
+            sim, actions
+        )
+        variants["env kinematic analytic challenge=medium (gymnasium.make)"] = _env_runner(
+            gym.make(env_id, layout=layout, challenge="medium"), actions
+        )
         variants["env physics (gymnasium.make)"] = _env_runner(
             gym.make(env_id, layout=layout, dynamics="physics"), actions[:physics_steps]
         )
@@ -371,6 +381,12 @@ def bench(
             )
             variants[f"{condition} primitive step all-in (Python reference)"] = _agent_runner(
                 features, condition, python_agent_steps, seed, compiled=False
+            )
+        for condition in ("A0", "A1"):  # under the challenge's middle level
+            variants[f"{condition} primitive step all-in challenge=medium (compiled)"] = (
+                _agent_runner(
+                    features, condition, agent_steps, seed, compiled=True, challenge="medium"
+                )
             )
         # A2 remembering its climbs (docs/agent.md): a fresh one probes and remembers.
         from ..agents.learned_hc import LearnedHCConfig
