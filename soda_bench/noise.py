@@ -13,9 +13,10 @@ counter-based SplitMix64 stream (key, counter), as the learner's tie-breaking st
 world) costs the loops one branch a step.
 
 Draws, in this order, a step: the command's (one uniform when commands can be lost or
-repeated, one normal for slip when the executed command slips), then the observation's (180
-normals for range noise, 180 uniforms for dropouts, 180 for stuck beams; each only when its
-value is not 0). A normal is one uniform's quantile (:func:`normal`).
+repeated, one normal for slip when the executed command slips), then the observation's (90
+draws for range noise, each two beams' normals; one draw per dropped beam and one per beam
+that sticks, the geometric gaps between them, plus one; each only when its value is not 0). A
+normal is a uniform's quantile (:func:`normal`).
 """
 
 from __future__ import annotations
@@ -174,6 +175,30 @@ def normal(rng: np.ndarray) -> float:
     return _QUANTILES[k] + f * (_QUANTILES[k + 1] - _QUANTILES[k])
 
 
+_LOW32 = np.uint64(0xFFFFFFFF)
+_S32, _S20 = np.uint64(32), np.uint64(20)
+_FRAC20 = np.uint64(0xFFFFF)
+
+
+@_inline
+def _quantile32(u: np.uint64) -> float:
+    """The interpolated quantile of a 32-bit uniform: its top 12 bits the bin, the other 20
+    the fraction within it."""
+    k = int(u >> _S20)
+    f = float(u & _FRAC20) * (1.0 / 1048576.0)
+    return _QUANTILES[k] + f * (_QUANTILES[k + 1] - _QUANTILES[k])
+
+
+@_inline
+def gap(rng: np.ndarray, log_q: float) -> int:
+    """Bernoulli trials (each a success with probability p, ``log_q`` = log(1 - p)) up to and
+    including the next success, minus one: a geometric draw, so that rare events among 180
+    beams cost one draw per event instead of one per beam."""
+    u = 1.0 - uniform(rng)  # (0, 1]
+    g = math.log(u) / log_q
+    return int(g) if g < 1e9 else 1_000_000_000
+
+
 # ---------------------------------------------------------------------------- the episode
 @_jit
 def reset_noise(noise: Noise, key: np.uint64) -> None:
@@ -236,26 +261,41 @@ def observe(noise: Noise, raw: np.ndarray, out: np.ndarray) -> None:
     spec, rng, held, stuck, m = noise.spec, noise.rng, noise.held, noise.stuck, noise.misc
     n = raw.shape[0]
     sigma = spec[S_RANGE_SIGMA]
-    for i in range(n):
-        _noisy_beam(raw, out, i, sigma * normal(rng) if sigma > 0.0 else 0.0)
-    p_drop = spec[S_DROP]
-    if p_drop > 0.0:
+    if sigma > 0.0:  # two beams' normals from each 64-bit draw (32 bits each)
+        for i in range(0, n, 2):
+            z = _next(rng)
+            _noisy_beam(raw, out, i, sigma * _quantile32(z >> _S32))
+            if i + 1 < n:
+                _noisy_beam(raw, out, i + 1, sigma * _quantile32(z & _LOW32))
+    else:
         for i in range(n):
-            if uniform(rng) < p_drop:
-                out[i] = np.float32(kw.MAX_RANGE)
+            _noisy_beam(raw, out, i, 0.0)
+    p_drop = spec[S_DROP]
+    if p_drop > 0.0:  # each beam drops with p_drop: the gaps between drops are geometric
+        log_q = math.log1p(-p_drop) if p_drop < 1.0 else -math.inf
+        i = gap(rng, log_q) if p_drop < 1.0 else 0
+        while i < n:
+            out[i] = np.float32(kw.MAX_RANGE)
+            i += 1 + (gap(rng, log_q) if p_drop < 1.0 else 0)
     p_stuck = spec[S_STUCK]
     if p_stuck > 0.0:
         if m[M_FIRST]:  # nothing read before: a beam that sticks now holds this reading
             held[:] = out
         hold = int(spec[S_STUCK_STEPS])
+        # Each working beam sticks with p_stuck (an event on a stuck beam is no event): the
+        # events' gaps are geometric; a stuck beam repeats what it gave last step.
+        log_q = math.log1p(-p_stuck) if p_stuck < 1.0 else -math.inf
+        nxt = gap(rng, log_q) if p_stuck < 1.0 else 0
         for i in range(n):
-            u = uniform(rng)
             if stuck[i] > 0:
                 out[i] = held[i]
                 stuck[i] -= 1
-            elif u < p_stuck:  # sticks now: repeats what it gave last step, from now on
+                if i == nxt:
+                    nxt += 1 + (gap(rng, log_q) if p_stuck < 1.0 else 0)
+            elif i == nxt:  # sticks now, from this step on
                 out[i] = held[i]
                 stuck[i] = hold - 1
+                nxt += 1 + (gap(rng, log_q) if p_stuck < 1.0 else 0)
             held[i] = out[i]
     depth = noise.scans.shape[0]  # obs_delay + 1
     if depth > 1:

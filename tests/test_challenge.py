@@ -75,11 +75,36 @@ def test_bad_challenges_are_refused_naming_the_value(value, said):
         MazeEnv(challenge=value)
 
 
-def test_a_challenge_is_for_discrete_actions_and_the_native_vector_env_says_where_to_go():
+def test_a_challenge_is_for_discrete_actions():
     with pytest.raises(ConfigError, match="action_type='continuous'"):
         MazeEnv(challenge="easy", action_type="continuous")
-    with pytest.raises(ConfigError, match="SyncVectorEnv"):
-        gym.make_vec("soda_bench/TMaze-v0", num_envs=2, challenge="easy")
+
+
+@pytest.mark.parametrize("level", ["medium", "hard"])
+def test_the_native_vector_env_draws_each_sub_envs_noise_as_its_single_env(level):
+    n, steps = 3, 120
+    vec = gym.make_vec("soda_bench/TMaze-v0", num_envs=n, challenge=level, max_episode_steps=50)
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, 4, size=(steps, n))
+    obs, _ = vec.reset(seed=7)
+    seen = [obs.copy()]
+    for a in actions:
+        obs, *_ = vec.step(a)
+        seen.append(obs.copy())
+    for i in range(n):  # sub-env i is the single env seeded 7 + i, autoresets included
+        env = gym.make("soda_bench/TMaze-v0", challenge=level, max_episode_steps=50)
+        o, _ = env.reset(seed=7 + i)
+        mine, done = [o.copy()], False
+        for a in actions[:, i]:
+            if done:  # next-step autoreset: the action is ignored, the reset scan returned
+                o, _ = env.reset()
+                done = False
+            else:
+                o, _, term, trunc, _ = env.step(int(a))
+                done = term or trunc
+            mine.append(o.copy())
+        np.testing.assert_array_equal(np.array(seen)[:, i], np.array(mine))
+    vec.close()
 
 
 def test_a_table_starts_from_its_level():

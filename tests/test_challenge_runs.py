@@ -34,12 +34,25 @@ def test_the_field_is_hashed_only_off_its_default():
         with_overrides(paper, {"challenge.slip_turn": "-1"})
 
 
-def test_agents_that_cannot_run_under_it_yet_are_refused_before_anything_runs():
-    with pytest.raises(ConfigError, match="do not run under a challenge yet"):
-        with_overrides(
-            PRESETS["smoke"],
-            {"challenge": "easy", "conditions": "A1,ppo", "budget_steps": "5000"},
-        )
+def test_sb3_agents_on_primitive_actions_and_on_the_options_run_under_it(cache, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    # The short corridor, where exploring robots reach the goal; under a challenge that loses
+    # every command none can: the SB3 env (the native vector env) plays under the
+    # experiment's challenge. DQN on the options, in the T-maze (its one options entry), runs
+    # under it too.
+    sets = {"budget_steps": 4800, "max_episode_steps": 150, "episodes": 40}
+    frozen = {"drop_action_prob": 1.0}
+    successes = {}
+    for name, challenge in (("exact", "none"), ("frozen", frozen)):
+        out = tmp_path / name
+        cfg = tiny(conditions=("dqn",), layout="short", challenge=challenge, **sets)
+        reproduce(cfg, out, cache_dir=cache, progress=False, outputs=False)
+        successes[name] = sum(x["success"] for x in rows(out))
+    assert successes["exact"] > 0 and successes["frozen"] == 0
+    out = tmp_path / "options"
+    cfg = tiny(conditions=("dqn-options",), layout="tmaze", challenge="medium", **sets)
+    reproduce(cfg, out, cache_dir=cache, progress=False, outputs=False)
+    assert sum(x["steps"] for x in rows(out)) > 0
 
 
 @pytest.fixture(scope="module")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import inspect
 import math
+from collections.abc import Mapping
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -33,8 +34,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
+from .challenge import ChallengeSpec, noise_state
 from .config import (
     CONTROL_DT,
     MAX_EPISODE_STEPS,
@@ -47,7 +50,7 @@ from .config import (
     Scan,
     is_integer,
 )
-from .core import make_world, sample_start
+from .core import make_world, sample_start, start_noise
 from .gym_env import MazeEnv
 from .layouts import Layout, describe
 
@@ -75,6 +78,7 @@ _NO_LIMIT = float(2**62)  # max_episode_steps=-1: never truncate
 _SYNC_HINT = "use gymnasium.make_vec(..., vectorization_mode='sync') (a SyncVectorEnv) for it"
 
 _jit = numba.njit(cache=True, nogil=True)
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 _INT64 = np.dtype(np.int64)  # builtin dtypes are singletons: ``is`` is the cheap test
 
 
@@ -90,13 +94,25 @@ def _write_pose(world, s, i, floats, pose):
     floats[_DISTANCE, i] = math.hypot(x - p[kw.P_GOAL_X], y - p[kw.P_GOAL_Y])
 
 
+@_inline
+def _noise_of(noise, i):
+    """Sub-env ``i``'s challenge state, as views of the stacked arrays (spec shared)."""
+    spec, rng, held, stuck, scans, cmds, misc = noise
+    return nz.Noise(spec, rng[i], held[i], stuck[i], scans[i], cmds[i], misc[i])
+
+
 @_jit
-def _start_episode(world, states, raw, ranges, book, i, floats, flags, pose):
+def _start_episode(world, states, raw, ranges, book, i, floats, flags, pose, noise, keys):
     """Put sub-env ``i`` at its start pose (book columns 0-2), zero its clock and steps, and
-    write its reset outputs: the info MazeSim.info() gives with no step result."""
+    write its reset outputs: the info MazeSim.info() gives with no step result. Under a
+    challenge its noise starts from ``keys[i]`` and the scan is its first reading."""
     s = states[i]
     kw.set_origin(s, book[i, _START_X], book[i, _START_Y], book[i, _START_TH])
     kw.reset_scan(world, s, raw[i], ranges[i])
+    if noise[0][nz.S_ACTIVE] != 0.0:
+        mine = _noise_of(noise, i)
+        nz.reset_noise(mine, keys[i])
+        nz.observe(mine, raw[i], ranges[i])
     book[i, _CLOCK] = 0.0
     book[i, _ELAPSED] = 0.0
     book[i, _DONE] = 0.0
@@ -113,18 +129,32 @@ def _start_episode(world, states, raw, ranges, book, i, floats, flags, pose):
 
 
 @_jit
-def _reset_kernel(flat_world, states, raw, ranges, book, mask, obs, floats, flags, pose):
+def _reset_kernel(
+    flat_world, states, raw, ranges, book, noise, keys, mask, obs, floats, flags, pose
+):
     """Start an episode in every sub-env where ``mask``; ``obs`` gets every sub-env's scan."""
     world = kw.unpack_world(flat_world)
     for i in range(states.shape[0]):
         if mask[i]:
-            _start_episode(world, states, raw, ranges, book, i, floats, flags, pose)
+            _start_episode(world, states, raw, ranges, book, i, floats, flags, pose, noise, keys)
         obs[i] = ranges[i]
 
 
 @_jit
 def _step_kernel(
-    actions, flat_world, states, raw, ranges, book, max_steps, obs, floats, flags, pose
+    actions,
+    flat_world,
+    states,
+    raw,
+    ranges,
+    book,
+    noise,
+    keys,
+    max_steps,
+    obs,
+    floats,
+    flags,
+    pose,
 ):
     """One step of every sub-env, next-step autoreset included (a sub-env whose episode ended
     on the previous step starts its next one and ignores its action). Returns how many
@@ -135,6 +165,7 @@ def _step_kernel(
         if actions[i] < 0 or actions[i] >= NUM_ACTIONS:
             return -(i + 1)
     world = kw.unpack_world(flat_world)
+    noisy = noise[0][nz.S_ACTIVE] != 0.0
     params = world.params
     step_r = params[kw.P_STEP_REWARD]
     collision_r = params[kw.P_COLLISION_REWARD]
@@ -142,11 +173,14 @@ def _step_kernel(
     ended = 0
     for i in range(n):
         if book[i, _DONE] != 0.0:
-            _start_episode(world, states, raw, ranges, book, i, floats, flags, pose)
+            _start_episode(world, states, raw, ranges, book, i, floats, flags, pose, noise, keys)
             obs[i] = ranges[i]
             continue
         s = states[i]
-        code = kw.step(world, s, actions[i], raw[i], ranges[i])
+        if noisy:
+            code = nz.noisy_step(world, s, actions[i], raw[i], ranges[i], _noise_of(noise, i))
+        else:
+            code = kw.step(world, s, actions[i], raw[i], ranges[i])
         obs[i] = ranges[i]
         t = book[i, _CLOCK] + CONTROL_DT  # the same float sums as MazeSim's clock
         book[i, _CLOCK] = t
@@ -203,6 +237,8 @@ class MazeVectorEnv(VectorEnv):
         start_position_noise: half-width (m) of uniform noise on the start position.
         start_heading_noise: half-width (rad) of uniform noise on the start heading.
         step_reward / collision_reward / goal_reward: as :class:`MazeConfig`.
+        challenge: the real-world challenge (a level, a spec or a mapping of its fields; as
+            MazeEnv's): each sub-env draws its noise as the single env of its seed does.
         max_episode_steps: truncate an episode after this many steps: an integer >= 1, -1 for
             no time limit, ``None`` (the default) for the registered 10 000. The same meanings
             as ``gymnasium.make``'s and ``make_vec``'s (whose ``max_episode_steps=-1`` makes
@@ -239,6 +275,7 @@ class MazeVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
         copy: bool = True,
+        challenge: ChallengeSpec | str | Mapping[str, Any] | None = None,
         **unsupported: Any,
     ) -> None:
         if unsupported:
@@ -277,6 +314,7 @@ class MazeVectorEnv(VectorEnv):
             step_reward=step_reward,
             collision_reward=collision_reward,
             goal_reward=goal_reward,
+            challenge=challenge,
         )
         if self.config.dynamics != "kinematic":
             raise ConfigError(
@@ -310,7 +348,11 @@ class MazeVectorEnv(VectorEnv):
         self._flat_world = kw.pack_world(self.world)
         self._radius = float(self.world.params[kw.P_RADIUS])
         self._limit = limit
-        self._noisy = self.config.start_position_noise > 0 or self.config.start_heading_noise > 0
+        spec = self.config.challenge
+        assert isinstance(spec, ChallengeSpec)  # MazeConfig made it one
+        self._challenged = spec.active
+        # Something to draw at each episode's start: a noisy start, or the challenge's key.
+        self._noisy = any(v > 0 for v in start_noise(self.config)) or self._challenged
 
         try:
             self._allocate(n)
@@ -337,6 +379,11 @@ class MazeVectorEnv(VectorEnv):
         self._ranges = np.zeros((n, NUM_BEAMS), dtype=np.float32)
         self._book = np.zeros((n, _NUM_BOOK))
         self._rngs: list[np.random.Generator | None] = [None] * n
+        # The challenge's state of every sub-env, stacked (soda_bench.noise.Noise's arrays
+        # with a leading sub-env axis; the spec shared), and each episode's noise key.
+        template = noise_state(self.config.challenge)  # type: ignore[arg-type]
+        self._noise = (template.spec, *(np.stack([a] * n) for a in template[1:]))
+        self._keys = np.zeros(n, dtype=np.uint64)
         # copy=False: the one set of output blocks every call fills.
         self._blocks = self._new_blocks()
         self._bind()
@@ -355,6 +402,8 @@ class MazeVectorEnv(VectorEnv):
             self._raw,
             self._ranges,
             self._book,
+            self._noise,
+            self._keys,
             self._limit,
         )
         self._shared_args = (*self._state_args, *self._blocks)
@@ -412,7 +461,10 @@ class MazeVectorEnv(VectorEnv):
         )
 
     def _draw_start(self, i: int | np.integer[Any]) -> None:
-        self._book[i, :3] = sample_start(self.config, self._rng(i), self._collides)
+        rng = self._rng(i)
+        self._book[i, :3] = sample_start(self.config, rng, self._collides)
+        if self._challenged:  # the same draw, after the start, as MazeSim.reset's
+            self._keys[i] = nz.noise_key(int(rng.integers(2**63)))
 
     # ------------------------------------------------------------------ reset
     def reset(
@@ -458,8 +510,8 @@ class MazeVectorEnv(VectorEnv):
         for block in (floats, flags, pose):  # sub-envs outside the mask: zeros, as SyncVectorEnv
             block.fill(0)
         _reset_kernel(
-            self._flat_world, self._states, self._raw, self._ranges, self._book, mask, obs,
-            floats, flags, pose,
+            self._flat_world, self._states, self._raw, self._ranges, self._book, self._noise,
+            self._keys, mask, obs, floats, flags, pose,
         )  # fmt: skip
         self._pending = bool(self._book[:, _DONE].any())
         self._ready = True

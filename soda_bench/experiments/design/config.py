@@ -207,12 +207,6 @@ class ExperimentConfig:
                 "budget: set budget_steps (e.g. --set budget_steps=2000000); SODA runs then get "
                 "the same budget"
             )
-        if self.challenge.active and others:
-            raise ConfigError(
-                f"challenge={self.challenge.describe()!r} is not allowed with "
-                f"{', '.join(others)}: stable-baselines3 and plugin agents do not run under a "
-                "challenge yet (SODA's A0, A1, A2 and A1A0 do; docs/robustness.md)"
-            )
         last_seed = self.run_seed(self.seed + self.n_gngs - 1, self.runs_per_gng - 1)
         if last_seed > MAX_SB3_SEED and others:
             raise ConfigError(

@@ -112,6 +112,7 @@ def train_plugin(
     gamma: float = 1.0,
     hyperparameters: dict[str, Any] | None = None,
     report: Callable[[int], None] | None = None,
+    challenge: Any = None,
 ) -> TrainedRun:
     """Train one plugin agent for ``budget_steps`` primitive steps; return its finished
     episodes (dicts of the episode metrics), the steps it spent and how it broke the protocol,
@@ -135,6 +136,7 @@ def train_plugin(
         gng=gng,
         options=options,
         gamma=gamma,
+        **({} if challenge is None else {"challenge": challenge}),
     )
     tally = EpisodeTally(1)
     recorded = RecordedEnv(
