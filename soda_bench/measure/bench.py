@@ -131,9 +131,12 @@ def _floor_runner(layout: str, actions: list[int]) -> Callable[[], int]:
 
 
 def _vector_runner(
-    env_id: str, n: int, robot_steps: int, seed: int, *, copy: bool
+    env_id: str, n: int, robot_steps: int, seed: int, *, copy: bool, challenge: str | None = None
 ) -> Callable[[], int]:
-    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", copy=copy)
+    under: dict[str, Any] = {} if challenge is None else {"challenge": challenge}
+    env = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", copy=copy, **under
+    )
     steps = max(1, robot_steps // n)
     actions = np.random.default_rng(seed).integers(0, 4, (steps, n))
 
@@ -360,6 +363,9 @@ def bench(
                 variants[f"vector env copy={copy} N={n} (per robot-step)"] = _vector_runner(
                     env_id, n, 4 * steps, seed, copy=copy
                 )
+        variants["vector env copy=False N=16 challenge=medium (per robot-step)"] = _vector_runner(
+            env_id, 16, 4 * steps, seed, copy=False, challenge="medium"
+        )
     if "agent" in sections:
         from ..agents.features import FeatureMap
         from ..experiments.running.gng_train import train_feature_map
