@@ -352,3 +352,15 @@ def test_an_export_that_fails_writes_nothing(source, cache, tmp_path, monkeypatc
     with pytest.raises(OSError, match="No space"):
         export(store, to)
     assert [p.name for p in to.rglob("*") if p.is_file() and p.name != ".lock"] == []
+
+
+def test_a_run_file_that_is_a_device_is_refused_unread(pub):
+    import stat
+
+    f = pub / _manifest(pub)["runs"]["A1-g0-r0"]["file"]
+    f.unlink()
+    try:
+        os.mknod(f, stat.S_IFCHR | 0o600, os.makedev(1, 5))  # /dev/zero's numbers
+    except PermissionError:
+        pytest.skip("making a device node needs root")
+    _refused(pub, "is a character device")
