@@ -61,6 +61,8 @@ OPTIONAL_SECTIONS = ("runner", "sb3")  # minutes, and Ray or SB3: run only when 
 FLOOR = "mujoco floor (kinematics+collision+180 rays)"
 # The speed targets of the compiled fast path, as ratios to the floor (docs/speed.md), by the
 # start of a row's name.
+# Rows under the challenge ("medium: ...") are read against their exact twins, not a floor
+# target (docs/robustness.md).
 TARGETS = {
     "env kinematic analytic (gymnasium.make)": 0.5,
     "vector env copy=False N=": 0.1,
@@ -348,10 +350,8 @@ def bench(
         # The real-world challenge at its middle level (docs/robustness.md): noise, slip,
         # lost commands, all drawn by compiled code in the core.
         sim = MazeSim(MazeConfig(layout=layout, challenge="medium"))
-        variants["core kinematic analytic challenge=medium (MazeSim.step)"] = _core_runner(
-            sim, actions
-        )
-        variants["env kinematic analytic challenge=medium (gymnasium.make)"] = _env_runner(
+        variants["medium: core kinematic analytic (MazeSim.step)"] = _core_runner(sim, actions)
+        variants["medium: env kinematic analytic (gymnasium.make)"] = _env_runner(
             gym.make(env_id, layout=layout, challenge="medium"), actions
         )
         variants["env physics (gymnasium.make)"] = _env_runner(
@@ -363,7 +363,7 @@ def bench(
                 variants[f"vector env copy={copy} N={n} (per robot-step)"] = _vector_runner(
                     env_id, n, 4 * steps, seed, copy=copy
                 )
-        variants["vector env copy=False N=16 challenge=medium (per robot-step)"] = _vector_runner(
+        variants["medium: vector env copy=False N=16 (per robot-step)"] = _vector_runner(
             env_id, 16, 4 * steps, seed, copy=False, challenge="medium"
         )
     if "agent" in sections:
@@ -389,10 +389,8 @@ def bench(
                 features, condition, python_agent_steps, seed, compiled=False
             )
         for condition in ("A0", "A1"):  # under the challenge's middle level
-            variants[f"{condition} primitive step all-in challenge=medium (compiled)"] = (
-                _agent_runner(
-                    features, condition, agent_steps, seed, compiled=True, challenge="medium"
-                )
+            variants[f"medium: {condition} primitive step all-in (compiled)"] = _agent_runner(
+                features, condition, agent_steps, seed, compiled=True, challenge="medium"
             )
         # A2 remembering its climbs (docs/agent.md): a fresh one probes and remembers.
         from ..agents.learned_hc import LearnedHCConfig
