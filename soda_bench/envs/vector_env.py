@@ -109,7 +109,7 @@ def _start_episode(world, states, raw, ranges, book, i, floats, flags, pose, noi
     s = states[i]
     kw.set_origin(s, book[i, _START_X], book[i, _START_Y], book[i, _START_TH])
     kw.reset_scan(world, s, raw[i], ranges[i])
-    if noise[0][nz.S_ACTIVE] != 0.0:
+    if noise is not None and noise[0][nz.S_ACTIVE] != 0.0:  # None: compiled away
         mine = _noise_of(noise, i)
         nz.reset_noise(mine, keys[i])
         nz.observe(mine, raw[i], ranges[i])
@@ -142,6 +142,30 @@ def _reset_kernel(
 
 @_jit
 def _step_kernel(
+    actions, flat_world, states, raw, ranges, book, max_steps, obs, floats, flags, pose
+):
+    """:func:`_step_all` in the exact world: no challenge arguments, because numba's dispatch
+    from Python costs per argument (the one-robot env pays it every step)."""
+    return _step_all(
+        actions, flat_world, states, raw, ranges, book, None, None, max_steps, obs, floats,
+        flags, pose,
+    )  # fmt: skip
+
+
+@_jit
+def _noisy_step_kernel(
+    actions, flat_world, states, raw, ranges, book, noise, keys, max_steps, obs, floats, flags,
+    pose,
+):  # fmt: skip
+    """:func:`_step_all` under a challenge (``noise``: the stacked states, ``keys``)."""
+    return _step_all(
+        actions, flat_world, states, raw, ranges, book, noise, keys, max_steps, obs, floats,
+        flags, pose,
+    )  # fmt: skip
+
+
+@_inline
+def _step_all(
     actions,
     flat_world,
     states,
@@ -159,13 +183,12 @@ def _step_kernel(
     """One step of every sub-env, next-step autoreset included (a sub-env whose episode ended
     on the previous step starts its next one and ignores its action). Returns how many
     episodes ended on this step, or -(i + 1) for an action out of range at index i (then
-    nothing has moved)."""
+    nothing has moved). ``noise`` None (the exact world) compiles the challenge away."""
     n = states.shape[0]
     for i in range(n):
         if actions[i] < 0 or actions[i] >= NUM_ACTIONS:
             return -(i + 1)
     world = kw.unpack_world(flat_world)
-    noisy = noise[0][nz.S_ACTIVE] != 0.0
     params = world.params
     step_r = params[kw.P_STEP_REWARD]
     collision_r = params[kw.P_COLLISION_REWARD]
@@ -177,10 +200,10 @@ def _step_kernel(
             obs[i] = ranges[i]
             continue
         s = states[i]
-        if noisy:
-            code = nz.noisy_step(world, s, actions[i], raw[i], ranges[i], _noise_of(noise, i))
-        else:
+        if noise is None:
             code = kw.step(world, s, actions[i], raw[i], ranges[i])
+        else:
+            code = nz.noisy_step(world, s, actions[i], raw[i], ranges[i], _noise_of(noise, i))
         obs[i] = ranges[i]
         t = book[i, _CLOCK] + CONTROL_DT  # the same float sums as MazeSim's clock
         book[i, _CLOCK] = t
@@ -396,14 +419,15 @@ class MazeVectorEnv(VectorEnv):
             m.flags.writeable = False
         # The step kernel's arguments after the actions: the state, and with copy=False the
         # output blocks too (numba's dispatch cost is per argument; the tuple is free).
+        noise = (self._noise, self._keys) if self._challenged else ()
+        self._kernel: Any = _noisy_step_kernel if self._challenged else _step_kernel
         self._state_args = (
             self._flat_world,
             self._states,
             self._raw,
             self._ranges,
             self._book,
-            self._noise,
-            self._keys,
+            *noise,
             self._limit,
         )
         self._shared_args = (*self._state_args, *self._blocks)
@@ -418,7 +442,7 @@ class MazeVectorEnv(VectorEnv):
     # A pickle (an SB3 checkpoint holds its env) keeps arrays, not which is a view of which:
     # the step's returns are rebuilt as views of the unpickled blocks, or a step would hand
     # out the rows of stale copies.
-    _BOUND = ("_all_true", "_state_args", "_shared_args", "_step_out")
+    _BOUND = ("_all_true", "_kernel", "_state_args", "_shared_args", "_step_out")
 
     def __getstate__(self) -> dict[str, Any]:
         return {k: v for k, v in self.__dict__.items() if k not in self._BOUND}
@@ -567,14 +591,14 @@ class MazeVectorEnv(VectorEnv):
             for i in np.flatnonzero(self._book[:, _DONE]):
                 self._draw_start(i)
         if not self.copy:  # every argument but the actions prebuilt: one star-call
-            ended = _step_kernel(a, *self._shared_args)
+            ended = self._kernel(a, *self._shared_args)
             if ended < 0:
                 self._bad_action(actions, -ended - 1)
             self._pending = ended > 0
             out = self._step_out
             return out[0], out[1], out[2], out[3], out[4].copy()
         obs, floats, flags, pose = self._new_blocks()
-        ended = _step_kernel(a, *self._state_args, obs, floats, flags, pose)
+        ended = self._kernel(a, *self._state_args, obs, floats, flags, pose)
         if ended < 0:
             self._bad_action(actions, -ended - 1)
         self._pending = ended > 0
