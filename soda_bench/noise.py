@@ -9,8 +9,9 @@ and the compiled agent draw the same noise in the same order and play the same e
 A robot's challenge state is one :class:`Noise` of plain arrays (its spec, its generator,
 its stuck beams and delay lines): plain data to copy and checkpoint. The generator is a
 counter-based SplitMix64 stream (key, counter), as the learner's tie-breaking stream
-(:mod:`soda_bench.agents.rng`), seeded at each episode's reset. An inactive Noise (the exact
-world) costs the loops one branch a step.
+(:mod:`soda_bench.agents.rng`), seeded at each episode's reset. In the exact world a robot
+carries None instead: numba compiles the loops for it with the challenge's branches pruned
+(their arguments are None), so the exact loops pay nothing for it.
 
 Draws, in this order, a step: the command's (one uniform when commands can be lost or
 repeated, one normal for slip when the executed command slips), then the observation's (90
@@ -364,7 +365,10 @@ def noisy_step(
 def any_step(
     world: kw.World, state: np.ndarray, a: int, raw: np.ndarray, ranges: np.ndarray, noise: Noise
 ) -> int:
-    """:func:`world.step` in the exact world (an inactive ``noise``), else :func:`noisy_step`."""
+    """:func:`world.step` in the exact world (``noise`` None, compiled away, or inactive),
+    else :func:`noisy_step`."""
+    if noise is None:
+        return kw.step(world, state, a, raw, ranges)
     if noise.spec[S_ACTIVE] == 0.0:
         return kw.step(world, state, a, raw, ranges)
     return noisy_step(world, state, a, raw, ranges, noise)

@@ -102,15 +102,16 @@ class Robot(NamedTuple):
         raw: float64[180], the latest unrounded ranges.
         ranges: float32[180], the latest scan as the env reports it (10 mm, 8 m cap; under a
             challenge, what the robot reads).
-        noise: the challenge's state (:class:`soda_bench.noise.Noise`).
+        noise: the challenge's state (:class:`soda_bench.noise.Noise`), None in the exact
+            world.
     """
 
     world: World
     state: np.ndarray
     raw: np.ndarray
     ranges: np.ndarray
-    # soda_bench.noise.Noise: the real-world challenge's state (an inactive one in the exact
-    # world). Not typed here: this layer imports nothing above it.
+    # soda_bench.noise.Noise: the real-world challenge's state, or None in the exact world.
+    # Not typed here: this layer imports nothing above it.
     noise: Any
 
 

@@ -55,6 +55,7 @@ _REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
 N_COUNTERS = 10
 
 _jit = numba.njit(cache=True, nogil=True)
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 # The pose cache: open addressing over int16 keys (heading count, 20 move counts), a row of
 # distances per slot.
@@ -110,22 +111,38 @@ def _sync_scan(robot, x, fresh) -> None:
         fresh[0] = True
 
 
+@_jit  # not inlined: numba prunes `noise is None` branches on a function's own arguments
+def _noisy_pose_step(noise, robot, a, Wt, x, d, fresh) -> int:
+    """:func:`_pose_step` under the challenge, or -1 in the exact world (``noise`` None: a
+    robot without one compiles this away, so the exact loops carry no challenge at all).
+    Every step reads a fresh noisy scan, from a pose that may be off the lattice: no cache
+    (its keys are lattice poses, its rows exact scans)."""
+    if noise is None:
+        return -1
+    world, state, raw, ranges, _ = robot
+    code = nz.noisy_step(world, state, a, raw, ranges, noise)
+    fresh[0] = True
+    _to_mm(ranges, x)
+    sq_distances(Wt, x, d)
+    return code
+
+
+@_inline
+def _noisy(noise) -> bool:
+    return noise is not None
+
+
 @_jit
 def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
     """One A0 env step (ScanEnv.step), leaving in ``d`` the distances of the scan after it, as
     ``sq_distances`` gives them; returns the step code (bit 0 collided, bit 1 goal). A pose in
     the cache casts nothing: the env's scan is then behind the pose (``fresh[0]`` False) until
     :func:`_sync_scan`."""
-    keys, rows, used, fill = cache
-    world, state, raw, ranges, noise = robot
-    if noise.spec[nz.S_ACTIVE] != 0.0:
-        # Under the challenge every step reads a fresh noisy scan, from a pose that may be
-        # off the lattice: no cache (its keys are lattice poses, its rows exact scans).
-        code = nz.noisy_step(world, state, a, raw, ranges, noise)
-        fresh[0] = True
-        _to_mm(ranges, x)
-        sq_distances(Wt, x, d)
+    code = _noisy_pose_step(robot[4], robot, a, Wt, x, d, fresh)
+    if code >= 0:
         return code
+    keys, rows, used, fill = cache
+    world, state, raw, ranges, _ = robot
     k_old = int(state[kw.K])
     table = kw.on_table(world, state)
     collided = kw.move(world, state, a)
@@ -217,7 +234,7 @@ def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cach
     the reference does."""
     ds = argmin(d)
     cap = ctr[TAU] + hc_max
-    noisy = robot[4].spec[nz.S_ACTIVE] != 0.0
+    noisy = _noisy(robot[4])
     while True:
         best, best_delta = -1, 0.0
         before = activation_of(d, ds, half_z)
@@ -482,7 +499,13 @@ class CompiledLoops:
 
         r = self.robot
         scratch = CompiledLoops(
-            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy(), copy_noise(r.noise)),
+            kw.Robot(
+                r.world,
+                r.state.copy(),
+                r.raw.copy(),
+                r.ranges.copy(),
+                None if r.noise is None else copy_noise(r.noise),
+            ),
             self.Wt,
             half_z=self.half_z,
             config=self.config,

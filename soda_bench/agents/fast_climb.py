@@ -638,7 +638,13 @@ class ClimbArrays:
 
         r = loops.robot
         scratch = CompiledLoops(
-            kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy(), copy_noise(r.noise)),
+            kw.Robot(
+                r.world,
+                r.state.copy(),
+                r.raw.copy(),
+                r.ranges.copy(),
+                None if r.noise is None else copy_noise(r.noise),
+            ),
             loops.Wt,
             half_z=loops.half_z,
             config=loops.config,

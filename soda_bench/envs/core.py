@@ -569,7 +569,8 @@ class MazeSim:
         call :meth:`advance_clock` with its steps."""
         if self._physics or not self._analytic or not self._discrete:
             return None
-        return kw.Robot(self.world, self._state, self._raw, self._ranges, self._noise)
+        noise = self._noise if self._challenged else None  # None: the loops' exact build
+        return kw.Robot(self.world, self._state, self._raw, self._ranges, noise)
 
     def advance_clock(self, steps: int) -> None:
         """Account for ``steps`` A0 steps that a compiled loop took on :meth:`robot`."""
