@@ -65,7 +65,8 @@ COLUMN_DOCS = {
     "gng_seed": "the GNG the run used (its seed group, for agents that use none)",
     "run_seed": "the run's seed, 1000 * gng_seed + run index",
     "episode": "0, 1, 2, ... in the order played",
-    "return": "the episode's undiscounted return (-1 a step, -5 more a collision)",
+    "return": "the episode's undiscounted return (-1 a step, -5 a step that collides instead, "
+    "0 the step that reaches the goal)",
     "steps": "primitive steps (0.1 s moves) in the episode",
     "decisions": "decisions the agent made (options chosen; = steps for primitive actions)",
     "collisions": "primitive steps that hit a wall",

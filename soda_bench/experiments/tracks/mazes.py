@@ -332,7 +332,7 @@ def _ladder_figure(rows: list[dict[str, Any]], out: Path) -> list[Path]:
         for r, xi, yi in zip(rs, x, y, strict=True):
             ax.annotate(r["rung"], (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
     ax.set_xlabel(
-        "optimal A0 route, start to goal (primitive steps; mean of the rung's mazes)"
+        "A0 route found, start to goal (primitive steps; mean of the rung's mazes' best)"
         if all("a0_steps" in r for r in rows)
         else "route length, start to goal (m, cell path)"
     )
