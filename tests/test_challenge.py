@@ -301,3 +301,32 @@ def test_the_dm_control_task_has_the_same_challenge_seeded_by_its_random():
     assert not np.array_equal(play(4), play(5))
     exact = dmc.load("tmaze", "navigate", task_kwargs={"random": 4})
     assert not np.array_equal(play(4)[0], exact.reset().observation["ranges"])
+
+
+def test_a2s_tolerant_recall_takes_the_nearest_remembered_start_within_its_tolerance():
+    from soda_bench.agents.learned_hc import Climber
+
+    c = Climber()
+    base = np.full(180, 2000.0)  # mm, as the runner's scans
+    for k, shift in enumerate((0.0, 40.0, 100.0)):
+        c.remember(base + shift, [k], memory=4)
+    assert c.recall(base + 35.0) is None  # exact only
+    assert c.recall(base + 35.0, tolerance=10.0) == [1]  # 5 mm RMS from the 40 mm start
+    assert c.recall(base + 65.0, tolerance=10.0) is None  # 25 mm from the nearest
+    assert c.recall(base + 65.0, tolerance=40.0) == [1]  # the nearer of two within 40 mm
+    c.remember(base + 2.0, [9], memory=4, tolerance=5.0)  # replaces the climb it recalls
+    assert len(c.starts) == 3 and c.recall(base, tolerance=5.0) == [9]
+
+
+@pytest.mark.parametrize("level", ["medium", "hard"])
+def test_a2_with_a_tolerant_recall_is_the_same_compiled_and_reference(features, level):
+    from soda_bench.agents.learned_hc import LearnedHCConfig
+
+    hc = LearnedHCConfig(policy="replay", finish="probe", tolerance=40.0)
+    runs = []
+    for compiled in (True, False):
+        env = ScanEnv(MazeConfig(challenge=level), max_episode_steps=800)
+        agent = SodaAgent(env, features, condition="A2", seed=2, compiled=compiled, learned_hc=hc)
+        runs.append((_episodes(agent, 4), agent.Q.copy()))
+    assert runs[0][0] == runs[1][0]
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])

@@ -48,7 +48,7 @@ from .fast import (
     smdp_step,
     trajectory_follow,
 )
-from .features import FeatureMap, activation_of, argmin, sq_distances
+from .features import FeatureMap, activation_of, argmin, nearest_within, sq_distances
 from .gng import C_UNITS, GNGArrays, gng_step, pairwise_sum
 from .interface import MM_PER_M
 from .learned_hc import CAPPED, PROBE_PEAKS, Climber, LearnedHillClimbing, new_local_gng
@@ -70,7 +70,7 @@ _CAPPED = CAPPED
  SETTLED, MEMORY) = range(14)  # fmt: skip
 N_INTS = 14
 # ClimbArrays.fpar and .ipar
-F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN = range(4)
+F_GAIN, F_ALPHA, F_EPSILON, F_MARGIN, F_TOLERANCE = range(5)
 (I_TRUST, I_MISSES, I_RETRY, I_LOCAL_SCANS, I_PASSES, I_FINISH_PROBE, I_ENABLED, I_CREATED,
  I_JUDGE_COST, I_IMITATE, I_CONTEXTS, I_CONTEXT, I_SETTLE, I_GIVE_UP,
  I_REPLAY) = range(15)  # fmt: skip
@@ -195,8 +195,12 @@ def _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache,
 
 @_jit
 def _find(hc, ds, scan) -> int:
-    """The row of ds's remembered climb that started at ``scan`` (float32 metres), or -1."""
-    ints, starts = hc[0], hc[13]
+    """The row of ds's remembered climb that started at ``scan`` (float32 metres), or -1;
+    with a tolerance (learned_hc.tolerance, mm RMS a beam), the nearest within it."""
+    ints, starts, fpar = hc[0], hc[13], hc[7]
+    tol = fpar[F_TOLERANCE]
+    if tol > 0.0:
+        return nearest_within(starts[ds], ints[ds, MEMORY], scan, tol * tol * scan.shape[0])
     for i in range(ints[ds, MEMORY]):
         same = True
         for j in range(scan.shape[0]):
@@ -541,7 +545,7 @@ class ClimbArrays:
         self.lengths = np.zeros((n_units, rows), dtype=np.int64)
         self.taken = np.zeros(moves, dtype=np.int8)
         self.start = np.zeros(dim, dtype=np.float32)
-        self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin])
+        self.fpar = np.array([cfg.gain, cfg.alpha, cfg.epsilon, cfg.margin, cfg.tolerance])
         self.ipar = np.array(
             [cfg.trust_updates, cfg.misses, cfg.retry_after, cfg.local_scans,
              cfg.local_passes, cfg.finish == "probe", 0, 0, cfg.judge == "cost",

@@ -18,6 +18,26 @@ RESPONSE_EXPONENT = 4.0  # z
 
 
 @numba.njit(cache=True, nogil=True)
+def nearest_within(starts: np.ndarray, count: int, scan: np.ndarray, limit: float) -> int:
+    """The row of ``starts[:count]`` (float32 metres) nearest ``scan`` (float32 metres) in
+    squared distance between their millimetre readings, summed over the beams in order, if
+    that is at most ``limit`` (mm²); -1 if none is. Ties: the first row. A2's tolerant recall
+    of its remembered climbs, for the reference and the compiled climb alike (one function:
+    the same bits)."""
+    best, best_d = -1, limit
+    for i in range(count):
+        d = 0.0
+        for j in range(scan.shape[0]):
+            e = np.float64(starts[i, j]) * 1000.0 - np.float64(scan[j]) * 1000.0
+            d += e * e
+            if d > best_d:
+                break
+        if d <= best_d and (best < 0 or d < best_d):
+            best, best_d = i, d
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
 def sq_distances(Wt: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """‖x − w_j‖² for every unit j into ``out``; ``Wt`` holds the prototypes as columns (D, n).
 

@@ -69,7 +69,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS, REVERSE
 from .checks import check_int, check_number, shown
-from .features import FeatureMap
+from .features import FeatureMap, nearest_within
 from .gng import EquilibriumGNG, gng_config
 from .interface import MM_PER_M
 from .options import CONVERGED, EPISODE_END, HC_CAP, OptionResult, OptionRunner
@@ -140,6 +140,11 @@ class LearnedHCConfig:
     give_up: int = 0
     # policy="replay": the probe climbs that ds remembers (the least recently used forgotten).
     memory: int = 16
+    # policy="replay": a climb is recalled from a start whose scan is within this RMS distance
+    # (mm a beam) of a remembered start, the nearest; 0: the exact start scan only, which in
+    # the exact world repeats bit for bit. Under the real-world challenge's range noise no
+    # start repeats exactly (docs/agent.md, "A2 under the challenge").
+    tolerance: float = 0.0
 
     @property
     def contexts(self) -> int:
@@ -193,6 +198,10 @@ class LearnedHCConfig:
                 name, getattr(self, name), lo=0.0, hi=hi, allowed=f"a number in [0, {hi:g}]"
             )
             object.__setattr__(self, name, v)
+        tol = check_number(
+            "tolerance", self.tolerance, lo=0.0, hi=1000.0, allowed="mm in [0, 1000]"
+        )
+        object.__setattr__(self, "tolerance", tol)
         g = check_number("gain", self.gain, lo=0.0, allowed="a finite number >= 0")
         object.__setattr__(self, "gain", g)
 
@@ -239,20 +248,36 @@ class Climber:
         """ds climbs as the paper does for good (``give_up`` distrusts)."""
         return config.give_up > 0 and self.distrusts >= config.give_up
 
-    def recall(self, x: np.ndarray) -> list[int] | None:
+    def recall(self, x: np.ndarray, tolerance: float = 0.0) -> list[int] | None:
         """The moves of the remembered climb that started at scan ``x`` (now the most
-        recently used), or None."""
-        for i, start in enumerate(self.starts):
-            if np.array_equal(start, x):
-                self.starts.append(self.starts.pop(i))
-                self.routes.append(self.routes.pop(i))
-                return self.routes[-1]
-        return None
+        recently used), or None; with ``tolerance`` (mm RMS a beam), of the nearest one
+        within it."""
+        if tolerance > 0.0:
+            i = self._nearest(x, tolerance)
+        else:
+            i = next((k for k, start in enumerate(self.starts) if np.array_equal(start, x)), -1)
+        if i < 0:
+            return None
+        self.starts.append(self.starts.pop(i))
+        self.routes.append(self.routes.pop(i))
+        return self.routes[-1]
 
-    def remember(self, x: np.ndarray, moves: list[int], memory: int) -> None:
+    def _nearest(self, x: np.ndarray, tolerance: float) -> int:
+        if not self.starts:
+            return -1
+        # The compiled climb's own arithmetic: its starts and scans are float32 metres.
+        starts = (np.stack(self.starts) / MM_PER_M).astype(np.float32)
+        scan = (np.asarray(x) / MM_PER_M).astype(np.float32)
+        limit = tolerance * tolerance * float(scan.shape[0])
+        return int(nearest_within(starts, len(self.starts), scan, limit))
+
+    def remember(
+        self, x: np.ndarray, moves: list[int], memory: int, tolerance: float = 0.0
+    ) -> None:
         """Keep a probe climb from scan ``x``: its moves (with the probe that reached the
-        goal, or CAPPED where the cap cut it off), as the most recently used."""
-        if self.recall(x) is not None:
+        goal, or CAPPED where the cap cut it off), as the most recently used (replacing the
+        one it recalls, within ``tolerance``)."""
+        if self.recall(x, tolerance) is not None:
             self.routes[-1] = moves
             return
         if len(self.starts) == memory:
@@ -299,7 +324,7 @@ class LearnedHillClimbing:
         if self._trusted(c):
             if self.config.policy != "replay":
                 return self._learned(runner, out, ds, c)
-            route = c.recall(runner.x)
+            route = c.recall(runner.x, self.config.tolerance)
             if route is not None:
                 return self._replay(runner, out, ds, c, route)
         else:
@@ -327,7 +352,12 @@ class LearnedHillClimbing:
         if moves is not None and (reason != EPISODE_END or out.terminated):
             # Cut off by the cap, it ended after its last move (the cap is checked before a
             # probe or a move): its replay ends there, marked as cut off.
-            c.remember(x, [*moves, CAPPED] if reason == HC_CAP else moves, self.config.memory)
+            c.remember(
+                x,
+                [*moves, CAPPED] if reason == HC_CAP else moves,
+                self.config.memory,
+                self.config.tolerance,
+            )
         return self._end_probe(runner, out, ds, c, reason, out.tau - start)
 
     def _probe_steps(

@@ -348,6 +348,7 @@ NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
         "give_up": 0,
         "fallbacks": 0,
         "memory": 16,
+        "tolerance": 0.0,
     },
     "bootstrap": {"pair_turns": 0, "try_backoff": False},
 }
