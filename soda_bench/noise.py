@@ -126,6 +126,13 @@ def copy_noise(noise: Noise) -> Noise:
     return Noise(*(a.copy() for a in noise))
 
 
+def copy_robot(r: kw.Robot) -> kw.Robot:
+    """A robot of its own with ``r``'s world and copies of its buffers and challenge state:
+    what a compile warm-up steps without moving ``r``."""
+    noise = None if r.noise is None else copy_noise(r.noise)
+    return kw.Robot(r.world, r.state.copy(), r.raw.copy(), r.ranges.copy(), noise)
+
+
 def noise_key(seed: int) -> np.uint64:
     """The generator's key for an episode's noise seed (numpy's SeedSequence, as the
     learner's tie-breaking streams)."""

@@ -27,7 +27,7 @@ import numpy as np
 from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
-from ..noise import copy_noise
+from ..noise import copy_robot
 from ..protocol import NUM_ACTIONS
 from .features import activation_of, argmin, sq_distances
 from .interface import MM_PER_M
@@ -499,13 +499,7 @@ class CompiledLoops:
 
         r = self.robot
         scratch = CompiledLoops(
-            kw.Robot(
-                r.world,
-                r.state.copy(),
-                r.raw.copy(),
-                r.ranges.copy(),
-                None if r.noise is None else copy_noise(r.noise),
-            ),
+            copy_robot(r),
             self.Wt,
             half_z=self.half_z,
             config=self.config,

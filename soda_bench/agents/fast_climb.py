@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from .. import world as kw
-from ..noise import copy_noise
+from ..noise import copy_robot
 from ..protocol import NUM_ACTIONS
 from .fast import (
     _CONVERGED,
@@ -642,13 +642,7 @@ class ClimbArrays:
 
         r = loops.robot
         scratch = CompiledLoops(
-            kw.Robot(
-                r.world,
-                r.state.copy(),
-                r.raw.copy(),
-                r.ranges.copy(),
-                None if r.noise is None else copy_noise(r.noise),
-            ),
+            copy_robot(r),
             loops.Wt,
             half_z=loops.half_z,
             config=loops.config,
