@@ -364,3 +364,12 @@ def test_a_run_file_that_is_a_device_is_refused_unread(pub):
     except PermissionError:
         pytest.skip("making a device node needs root")
     _refused(pub, "is a character device")
+
+
+def test_check_names_a_stray_file_anywhere_in_a_published_directory(pub):
+    from soda_bench.experiments.records.check import check
+
+    (pub / "report.md").write_text("drawn into the directory by hand")
+    (pub / "figures").mkdir()
+    (pub / "figures" / "fig.png").write_bytes(b"png")
+    assert check(pub).unlisted == ["figures/fig.png", "report.md"]

@@ -254,7 +254,8 @@ def format_check(result: CheckResult) -> str:
     lines += [f"  {line}" if not line.startswith("  ") else line for line in result.accounting]
     lines += [f"  problem: {p}" for p in result.problems]
     lines += [
-        f"  not listed in the manifest (an interrupted export? the next one lists it): {f}"
+        f"  not listed in the manifest (an interrupted export, the next one lists it; or a "
+        f"file put there by hand or by another tool): {f}"
         for f in result.unlisted
     ]
     lines += [f"  run {r}: {why}" for r, why in result.bad_runs.items()]

@@ -902,9 +902,14 @@ def _check_runs_agree(store: Store, manifest: Manifest) -> None:
             )
 
 
+# What a published directory holds besides the files its manifest lists.
+_OWN_FILES = (MANIFEST, "README.md", DirectoryLock.NAME)
+
+
 def unlisted_files(path: str | Path) -> list[str]:
-    """Files under a published directory's ``runs/``, ``checkpoints/`` and ``gngs/`` that its
-    manifest does not list (relative paths)."""
+    """Files in a published directory that its manifest does not list (relative paths):
+    under ``runs/``, ``checkpoints/`` and ``gngs/``, and anything else in it but the manifest,
+    the README and the exporter's lock (a report or figures drawn into it, a stray copy)."""
     path = Path(path)
     data = read_manifest(path).data
     listed = {g["file"] for g in data["gngs"].values()}
@@ -918,6 +923,14 @@ def unlisted_files(path: str | Path) -> list[str]:
         for p in (path / sub).glob("*")
         if p.is_file() and not p.name.startswith(".")  # an atomic write's temporary file
     }
+    nested = {p for p in path.iterdir() if (p / MANIFEST).is_file()}  # a ladder's mazes
+    for p in path.rglob("*"):
+        rel = p.relative_to(path)
+        if rel.parts[0] in ("runs", "checkpoints", "gngs") or any(q in p.parents for q in nested):
+            continue
+        if p in nested or p.is_dir() or rel.as_posix() in _OWN_FILES:
+            continue
+        found.add(rel.as_posix())
     return sorted(found - listed)
 
 
@@ -1034,7 +1047,10 @@ def describe(data: dict[str, Any], cfg: ExperimentConfig) -> str:
         "",
         "- `manifest.json`: the config, each agent's run key, every run (file, SHA-256, "
         "episodes, primitive steps, agent seconds, start and finish in UTC), every export "
-        "(date, machine, package versions, the command that made the runs).",
+        "(date, machine, package versions, the command that made the runs). A run's agent "
+        "seconds are the sum of its episodes' `wall_time`: for an agent that steps N robots "
+        "side by side (an SB3 baseline's `n_envs`), each episode's time runs beside the other "
+        "robots', so the sum is about N times the run's wall clock.",
         "- `runs/RUN.csv.gz`: one run's episodes, one row each, in the order played:",
         "",
         "| column | meaning |",
