@@ -260,3 +260,11 @@ def test_learned_at_is_the_end_of_the_first_window_that_holds():
     assert learned_at(steps, success, level=0.5) == 100.0 * 43  # 13 of 25 successes
     assert learned_at(steps[:20], success[:20]) is None  # fewer episodes than the window
     assert learned_at(steps, np.zeros(60)) is None
+
+
+def test_every_agent_has_one_colour_in_every_figure():
+    from soda_bench.experiments.analysis.figures import AGENT_COLORS, color_of
+
+    assert color_of("A1") != color_of("A0") and len(set(AGENT_COLORS.values())) == len(AGENT_COLORS)
+    assert color_of("mypkg.agents:make") == color_of("mypkg.agents:make")  # stable, by name
+    assert color_of("mypkg.agents:make") not in AGENT_COLORS.values()

@@ -329,7 +329,7 @@ def _plots(figdir: Path, scores: dict[str, dict[str, np.ndarray]], seed: int) ->
     agents = list(scores)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.2))
     taus = np.linspace(0, 1, 101)
-    colors = {a: figures.COLORS[k % len(figures.COLORS)] for k, a in enumerate(agents)}
+    colors = {a: figures.color_of(a) for a in agents}
     for agent in agents:  # the same colour per agent as in the learning curves
         frac, lo, hi = performance_profile(scores[agent]["success"], taus, seed=seed)
         c = colors[agent]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 from pathlib import Path
 from typing import Any
@@ -121,8 +122,8 @@ def plot_completion(
     across agents (runs x episodes arrays of 0/1)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.2))
-    for k, cond in enumerate(success):
-        color = COLORS[k % len(COLORS)]
+    for cond in success:
+        color = color_of(cond)
         s = np.asarray(success[cond], dtype=float)
         if window > 1:
             s = np.stack([moving_average(r, window) for r in s])
@@ -173,7 +174,28 @@ def plot_episode_on_maze(
     return paths
 
 
-COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f")
+# One colour per agent in every figure (figure 5 and the comparison's curves once drew A1 and
+# A0 in each other's colours): SODA's learners and the shipped baselines by name, any other
+# agent by a stable hash of its name into the rest of the palette.
+AGENT_COLORS = {
+    "A1": "#d62728",
+    "A0": "#1f77b4",
+    "A2": "#2ca02c",
+    "A1A0": "#9467bd",
+    "ppo": "#ff7f0e",
+    "dqn": "#8c564b",
+    "dqn-options": "#e377c2",
+    "a2c": "#7f7f7f",
+}
+_OTHER_COLORS = ("#bcbd22", "#17becf", "#393b79", "#637939", "#8c6d31", "#843c39")
+
+
+def color_of(agent: str) -> str:
+    """The agent's colour, the same in every figure."""
+    if agent in AGENT_COLORS:
+        return AGENT_COLORS[agent]
+    h = int.from_bytes(hashlib.sha256(agent.encode()).digest()[:4], "big")
+    return _OTHER_COLORS[h % len(_OTHER_COLORS)]
 
 
 def plot_completion_vs_steps(
@@ -188,7 +210,7 @@ def plot_completion_vs_steps(
     common grid of primitive steps; mean ± 1 SE across runs."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.2))
-    for k, (agent, rs) in enumerate(runs.items()):
+    for agent, rs in runs.items():
         horizon = min(float(steps.sum()) for steps, _ in rs)
         grid = np.linspace(0, horizon, points)
         curves = []
@@ -200,7 +222,7 @@ def plot_completion_vs_steps(
         c = np.array(curves)
         mean = c.mean(0)
         se = c.std(0, ddof=1) / np.sqrt(len(c)) if len(c) > 1 else np.zeros_like(mean)
-        color = COLORS[k % len(COLORS)]
+        color = color_of(agent)
         ax.plot(
             grid,
             mean,
@@ -254,7 +276,7 @@ def plot_solution_steps(
     ``optimum``: the shortest route, drawn as a line."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    for k, (agent, rs) in enumerate(runs.items()):
+    for agent, rs in runs.items():
         n = max(len(steps) for steps, _ in rs)
         c = np.full((len(rs), n), np.nan)
         for i, (steps, success) in enumerate(rs):
@@ -262,7 +284,7 @@ def plot_solution_steps(
         won_any = int((~np.isnan(c)).any(1).sum())
         if not won_any:
             continue
-        color = COLORS[k % len(COLORS)]
+        color = color_of(agent)
         label = f"{agent} ({won_any} of {len(rs)} runs succeed)"
         x = np.arange(1, n + 1)
         if len(rs) <= max_lines:

@@ -322,13 +322,13 @@ def _ladder_figure(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     plt = figures._pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 3.4))
     agents = list(dict.fromkeys(r["agent"] for r in rows))
-    for k, agent in enumerate(agents):
+    for agent in agents:
         rs = [r for r in rows if r["agent"] == agent]
         # The rung's A0 optimum where it was searched, else the route's cells (2 m each).
         x = [r.get("a0_steps", r["route_cells"] * 2.0) for r in rs]
         y = [r["iqm"] for r in rs]
         err = [[r["iqm"] - r["low"] for r in rs], [r["high"] - r["iqm"] for r in rs]]
-        ax.errorbar(x, y, yerr=err, fmt="o-", capsize=4, color=figures.COLORS[k % 8], label=agent)
+        ax.errorbar(x, y, yerr=err, fmt="o-", capsize=4, color=figures.color_of(agent), label=agent)
         for r, xi, yi in zip(rs, x, y, strict=True):
             ax.annotate(r["rung"], (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
     ax.set_xlabel(
