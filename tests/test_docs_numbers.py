@@ -1,0 +1,95 @@
+"""The docs' headline numbers, recomputed from published/ with the project's readers: a doc
+that disagrees with the data fails here, in CI, instead of being found by a reader (issue 33).
+Each check formats the number as the doc prints it and looks for it in the doc's text."""
+
+from pathlib import Path
+from statistics import median
+
+import numpy as np
+import pytest
+
+from soda_bench.experiments.analysis.compare import final_scores
+
+ROOT = Path(__file__).parent.parent
+DOCS = ROOT / "docs"
+PUBLISHED = ROOT / "published"
+
+
+def _doc(name: str) -> str:
+    return " ".join((DOCS / name).read_text().split())  # line breaks as spaces
+
+
+def _means_by_gng(scores: dict[str, np.ndarray]) -> np.ndarray:
+    s, g = scores["success"], scores["gng_seed"]
+    return np.array([s[g == k].mean() for k in np.unique(g)])
+
+
+@pytest.fixture(scope="module")
+def paper():
+    if not (PUBLISHED / "paper" / "manifest.json").is_file():
+        pytest.skip("published/paper is not in this checkout")
+    return final_scores(PUBLISHED / "paper")
+
+
+def test_paper_md_final_completion_over_runs_and_over_gngs(paper):
+    text = _doc("paper.md")
+    for agent in ("A0", "A1"):
+        s = paper[agent]["success"]
+        runs = f"{s.mean():.3f} ± {s.std(ddof=1) / np.sqrt(len(s)):.3f}"
+        per = _means_by_gng(paper[agent])
+        gngs = f"{per.mean():.3f} ± {per.std(ddof=1) / np.sqrt(len(per)):.3f}"
+        assert runs in text, f"docs/paper.md should give {agent}'s final completion as {runs}"
+        assert gngs in text, f"docs/paper.md should give {agent}'s GNG-level figure as {gngs}"
+
+
+def test_paper_md_a1_over_a0_paired_by_gng(paper):
+    d = _means_by_gng(paper["A1"]) - _means_by_gng(paper["A0"])
+    paired = f"{d.mean():.3f} ± {d.std(ddof=1) / np.sqrt(len(d)):.3f}"
+    text = _doc("paper.md")
+    assert paired in text, f"docs/paper.md should give A1 - A0 paired by GNG as {paired}"
+    assert f"{int((d > 0).sum())} of the {len(d)} GNGs" in text
+
+
+def _success_steps(directory: Path, agent: str) -> dict[str, float]:
+    """Per run of ``agent``: the mean primitive steps of a success over its last 10% of
+    episodes (the figure `soda-bench runs` prints), for runs ending at >= 0.9."""
+    from soda_bench.experiments.records.results import open_results
+
+    store, _ = open_results(directory)
+    with store:
+        rows = store.conn.execute(
+            "SELECT run_id, episode, steps, success FROM episodes WHERE condition = ? "
+            "ORDER BY run_id, episode",
+            (agent,),
+        ).fetchall()
+    runs: dict[str, list[tuple[int, int]]] = {}
+    for run_id, _, steps, success in rows:
+        runs.setdefault(run_id, []).append((steps, success))
+    out = {}
+    for run_id, eps in runs.items():
+        last = eps[len(eps) - len(eps) // 10 :]
+        wins = [st for st, ok in last if ok]
+        if len(wins) >= 0.9 * len(last):
+            out[run_id.split("-", 1)[1]] = float(np.mean(wins))
+    return out
+
+
+def test_agent_md_held_out_medians():
+    directory = PUBLISHED / "paper-heldout"
+    if not (directory / "manifest.json").is_file():
+        pytest.skip("published/paper-heldout is not in this checkout")
+    a1 = _success_steps(directory, "A1")
+    text = _doc("agent.md")
+    for agent in ("A2", "A1A0"):
+        mine = _success_steps(directory, agent)
+        both = sorted(set(mine) & set(a1))
+        assert len(both) == 18
+        m = _as_printed(median(mine[k] for k in both))
+        assert m in text, f"docs/agent.md should give {agent}'s held-out median as {m}"
+    m1 = _as_printed(median(a1.values()))
+    assert m1 in text, f"docs/agent.md should give A1's held-out median as {m1}"
+
+
+def _as_printed(x: float) -> str:
+    """A whole number as the docs print one: rounded half up, thousands set off by a space."""
+    return f"{int(x + 0.5):,}".replace(",", " ")
