@@ -119,9 +119,6 @@ def make_noise(
     )
 
 
-INACTIVE = make_noise(active=False)
-
-
 def copy_noise(noise: Noise) -> Noise:
     return Noise(*(a.copy() for a in noise))
 
@@ -379,15 +376,3 @@ def any_step(
     if noise.spec[S_ACTIVE] == 0.0:
         return kw.step(world, state, a, raw, ranges)
     return noisy_step(world, state, a, raw, ranges, noise)
-
-
-@_jit
-def start_episode(
-    world: kw.World, state: np.ndarray, raw, ranges, noise: Noise, key: np.uint64
-) -> None:
-    """The scan at the state's pose (after a reset of the pose), and under a challenge the
-    episode's noise from ``key`` and its first observation."""
-    kw.reset_scan(world, state, raw, ranges)
-    if noise.spec[S_ACTIVE] != 0.0:
-        reset_noise(noise, key)
-        observe(noise, raw, ranges)
