@@ -323,6 +323,29 @@ def cmd_ladder(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    from .experiments.tracks.tune import TuneConfig, format_study, open_study, tune
+
+    cfg = TuneConfig(
+        agent=args.agent,
+        trials=args.trials,
+        budget_steps=args.budget_steps,
+        seed=args.seed,
+        reports=args.reports,
+        warmup=args.warmup,
+        startup_trials=args.startup_trials,
+        sampler_seed=args.sampler_seed,
+    )
+    if args.report_only:
+        if not (Path(args.out) / "journal.log").is_file():
+            raise ConfigError(f"--out {args.out!r} holds no tuning study (no journal.log in it)")
+        study = open_study(cfg, Path(args.out))
+    else:
+        study = tune(cfg, args.out, log=(lambda m: None) if args.quiet else print)
+    print(format_study(study, cfg))
+    return 0
+
+
 def cmd_generalize(args: argparse.Namespace) -> int:
     from .experiments.tracks.generalize import format_generalize, generalize
 
@@ -629,6 +652,34 @@ def build_parser() -> argparse.ArgumentParser:
         "trajectory-following, hill-climbing and learned climbing",
     )
     p.set_defaults(func=cmd_runs)
+
+    p = sub.add_parser(
+        "tune",
+        help="search an SB3 baseline's hyperparameters with Optuna (TPE, median pruner)",
+        description="Runs an Optuna study (rl-baselines3-zoo's TPE sampler and median pruner, "
+        "its search spaces less activation_fn: soda_bench/experiments/lineup/search.py) of "
+        "one shipped SB3 baseline on the T-maze, on the tuning seed (no evaluation uses it). "
+        "A trial is one run of --budget-steps primitive steps scored as compare scores it (its "
+        "last 10%% of episodes' success rate). The study lives in --out (Optuna's journal "
+        "file, checkpoints of trials in flight, trials.csv, best.yml); the same command goes on "
+        "with an interrupted study, losing nothing. docs/baselines.md has the studies' results.",
+    )
+    p.add_argument("--agent", required=True, help="ppo, a2c, dqn, dqn-options or ppo-options")
+    p.add_argument("--out", required=True, help="the study's directory")
+    p.add_argument("--trials", type=int, default=30, help="finished trials to run to (30)")
+    p.add_argument(
+        "--budget-steps", type=int, default=6_500_000, help="primitive steps a trial (6.5 M)"
+    )
+    p.add_argument("--seed", type=int, default=900, help="tuning seed (900: no evaluation's)")
+    p.add_argument("--reports", type=int, default=10, help="intermediate values a trial (10)")
+    p.add_argument(
+        "--warmup", type=float, default=0.5, help="share of a budget before pruning (0.5)"
+    )
+    p.add_argument("--startup-trials", type=int, default=5, help="trials before pruning (5)")
+    p.add_argument("--sampler-seed", type=int, default=0, help="the TPE sampler's seed (0)")
+    p.add_argument("--report-only", action="store_true", help="print the study; run nothing")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser(
         "explore",

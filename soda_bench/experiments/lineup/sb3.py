@@ -37,6 +37,9 @@ CHECKPOINT_EVERY_S = 600.0
 _MAGIC = b"soda-bench sb3 checkpoint\n"
 # (episodes, primitive steps, checkpoint) each time a run checkpoints: see train_sb3.
 CheckpointSink = Callable[[list[dict[str, Any]], int, bytes], None]
+# (primitive steps so far, episodes finished since the last checkpoint) -> stop now: see
+# learn_recorded.
+StopHook = Callable[[int, list[dict[str, Any]]], bool]
 
 
 @dataclass(frozen=True)
@@ -148,9 +151,11 @@ def _callback_class() -> Any:
             sink: CheckpointSink | None = None,
             every_s: float = 0.0,
             restored: dict[str, Any] | None = None,
+            stop: StopHook | None = None,
         ) -> None:
             super().__init__()
             self.budget = budget
+            self.stop = stop
             self.report = report  # called with the primitive steps so far, every few seconds
             self._last_report = time.perf_counter()
             self.sink, self.every_s = sink, every_s
@@ -203,6 +208,8 @@ def _callback_class() -> Any:
             if self.report is not None and time.perf_counter() - self._last_report > REPORT_EVERY_S:
                 self._last_report = time.perf_counter()
                 self.report(steps)
+            if self.stop is not None and self.stop(steps, self.tally.episodes):
+                return False
             return steps < self.budget
 
     return EpisodeRecorder
@@ -307,11 +314,15 @@ def learn_recorded(
     checkpoint: CheckpointSink | None = None,
     checkpoint_every_s: float | None = None,
     resume: SB3Checkpoint | bytes | None = None,
+    stop: StopHook | None = None,
 ) -> tuple[Any, Any]:
     """Train the SB3 ``model`` (freshly built on its env and seed), or the model a checkpoint
     ``resume`` holds (then ``model`` is None), to ``budget_steps`` primitive steps, recording
     its episodes; return the model and the recorder (its ``episodes``, ``steps_total``).
-    ``report``, ``checkpoint`` and ``checkpoint_every_s`` as :func:`train_sb3` takes them."""
+    ``report``, ``checkpoint`` and ``checkpoint_every_s`` as :func:`train_sb3` takes them;
+    ``stop``, if given, is asked after every env step (with the primitive steps so far and the
+    episodes finished since the last checkpoint) and ends training early when it says so (a
+    tuning trial that is pruned)."""
     every_s = check_number(
         "checkpoint_every_s",
         CHECKPOINT_EVERY_S if checkpoint_every_s is None else checkpoint_every_s,
@@ -320,7 +331,7 @@ def learn_recorded(
     )
     recorder_class = _callback_class()
     if resume is None:
-        recorder = recorder_class(budget_steps, report, checkpoint, every_s)
+        recorder = recorder_class(budget_steps, report, checkpoint, every_s, stop=stop)
         # Options steps are worth many primitive steps: the callback, not total_timesteps,
         # stops.
         model.learn(total_timesteps=budget_steps, callback=recorder)
@@ -331,7 +342,7 @@ def learn_recorded(
     state = pickle.loads(ck.state)
     model = state["model"]
     torch.set_num_threads(1)  # as build_model: float sums depend on the thread count
-    recorder = recorder_class(budget_steps, report, checkpoint, every_s, state)
+    recorder = recorder_class(budget_steps, report, checkpoint, every_s, state, stop)
     # learn() adds num_timesteps to its argument: its loop bound is the budget again.
     model.learn(
         total_timesteps=max(1, budget_steps - model.num_timesteps),

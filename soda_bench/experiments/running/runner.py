@@ -55,29 +55,46 @@ def gng_path(cfg: ExperimentConfig, gng_seed: int, cache_dir: Path) -> Path:
     return cache_dir / "gng" / f"{cfg.gng_config}-s{gng_seed}-{gng_cache_key(cfg, gng_seed)}.npz"
 
 
+def write_gng(cfg: ExperimentConfig, gng_seed: int, out: Path) -> None:
+    """Train GNG ``gng_seed`` of ``cfg`` (its layout, network, walk and challenge) into file
+    ``out``: what every run of ``cfg`` on that GNG is given."""
+    from .gng_train import train_feature_map
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the walk statistics record it; the report says it
+        train_feature_map(
+            config=cfg.gng_config,
+            seed=gng_seed,
+            steps=cfg.gng_steps,
+            restart_every=cfg.gng_restart_every,
+            layout=cfg.layout,
+            challenge=cfg.challenge,
+            out=out,
+            progress=False,
+        )
+
+
+def cached_gng(cfg: ExperimentConfig, gng_seed: int, cache_dir: Path) -> Path:
+    """The cached file of GNG ``gng_seed`` of ``cfg``, trained into the cache first if it is
+    not there (for a caller outside the pipeline: ``soda-bench tune``)."""
+    path = gng_path(cfg, gng_seed, cache_dir)
+    if not path.is_file():
+        check_writable_dir(cache_dir, what="GNG cache directory")
+        check_writable_dir(cache_dir / "gng", what="GNG cache directory")
+        with atomic.atomic_path(path) as tmp:
+            write_gng(cfg, gng_seed, tmp)
+    return path
+
+
 def _train_gng_job(args: tuple[str, int], report: object = None) -> bytes:
     """Train one GNG in a worker; its file's bytes come back to the driver, which caches and
     stores them (no worker needs the driver's cache directory)."""
     import tempfile
 
-    from .gng_train import train_feature_map
-
     cfg_json, seed = args
-    cfg = config_from_json(cfg_json)
     with tempfile.TemporaryDirectory(prefix="soda-bench-gng-") as tmp:
         out = Path(tmp) / "gng.npz"
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the walk statistics record it; the report says it
-            train_feature_map(
-                config=cfg.gng_config,
-                seed=seed,
-                steps=cfg.gng_steps,
-                restart_every=cfg.gng_restart_every,
-                layout=cfg.layout,
-                challenge=cfg.challenge,
-                out=out,
-                progress=False,
-            )
+        write_gng(config_from_json(cfg_json), seed, out)
         return out.read_bytes()
 
 
