@@ -10,6 +10,7 @@ nav:
   - Home: index.md
   - The environment: environment.md
   - The real-world challenge: robustness.md
+  - Under MuJoCo's dynamics: physics.md
   - The SODA agent:
       - agent.md
       - Its report: agent/report.md

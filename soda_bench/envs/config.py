@@ -36,6 +36,7 @@ MAX_EPISODE_STEPS = 10_000  # truncation: 1000 s of simulated time (Gymnasium an
 # than the default) a step costs more without being more accurate, and a huge count would
 # simply hang the first step.
 MAX_PHYSICS_SUBSTEPS = 1000
+MAX_PHYSICS_SETTLE = 10  # control periods of 0.1 s with the wheels stopped after each step
 HEADING_STEPS = 40  # 360 / 9 deg: the kinematic heading lattice of the discrete actions
 DRIVE_STEP = DRIVE_SPEED * CONTROL_DT  # 0.025 m
 TURN_STEP = TURN_RATE * CONTROL_DT  # 9 deg
@@ -78,6 +79,9 @@ class MazeConfig:
         collision_reward: the reward of a step that collided.
         goal_reward: the reward of the step that reaches the goal.
         physics_substeps: MuJoCo steps per 0.1 s control step in physics mode (1..1000).
+        physics_settle: control periods of 0.1 s after each step, in physics mode, with the
+            wheels commanded to stop before the robot senses (0..10; 0: none, the robot carries
+            each step's velocity into the next, docs/physics.md). MuJoCo's clock counts them.
         challenge: the real-world challenge (:mod:`~soda_bench.envs.challenge`): ``None`` or
             ``"none"`` (the exact world), a level (``"easy"``, ``"medium"``, ``"hard"``), a
             :class:`~soda_bench.envs.challenge.ChallengeSpec` or a mapping of its fields.
@@ -98,6 +102,7 @@ class MazeConfig:
     collision_reward: float = -5.0
     goal_reward: float = 0.0
     physics_substeps: int = 20
+    physics_settle: int = 0
     scan: Scan | None = None
     challenge: ChallengeSpec | str | Mapping[str, Any] | None = None
     maze: Layout = field(init=False, repr=False, compare=False)
@@ -135,6 +140,19 @@ class MazeConfig:
                 f"1..{MAX_PHYSICS_SUBSTEPS}"
             )
         object.__setattr__(self, "physics_substeps", int(value))
+        value = self.physics_settle
+        if not is_integer(value) or not 0 <= value <= MAX_PHYSICS_SETTLE:
+            raise ConfigError(
+                f"physics_settle={describe(value)} is not allowed; use an integer in "
+                f"0..{MAX_PHYSICS_SETTLE} (control periods of 0.1 s with the wheels stopped)"
+            )
+        if value and self.dynamics != "physics":
+            raise ConfigError(
+                f"physics_settle={describe(value)} is not allowed with dynamics="
+                f"{describe(self.dynamics)}: a kinematic step ends at rest; use "
+                "dynamics='physics' or physics_settle=0"
+            )
+        object.__setattr__(self, "physics_settle", int(value))
         if self.scan is None:
             default = "analytic" if self.dynamics == "kinematic" else "mujoco"
             object.__setattr__(self, "scan", default)

@@ -625,10 +625,19 @@ class MazeSim:
         return False
 
     def _physics_step(self, v: float, w: float) -> bool:
-        m, d = self.model, self._data
+        """One control step of wheel speeds for (v, w), then ``physics_settle`` control
+        periods with the wheels told to stop; True if the chassis touched a wall in any."""
         r, b = self._wheel_radius, self._half_track
-        d.ctrl[0] = (v - w * b) / r
-        d.ctrl[1] = (v + w * b) / r
+        collided = self._drive((v - w * b) / r, (v + w * b) / r)
+        for _ in range(self.config.physics_settle):
+            collided = self._drive(0.0, 0.0) or collided
+        self._read_sensors()
+        return collided
+
+    def _drive(self, left: float, right: float) -> bool:
+        """0.1 s of MuJoCo with these wheel speed commands (rad/s); True on chassis contact."""
+        m, d = self.model, self._data
+        d.ctrl[0], d.ctrl[1] = left, right
         # Rangefinders are only read at the end of the step: skip them in the substeps.
         m.opt.disableflags |= self._sensor_flag
         collided = False
@@ -645,9 +654,7 @@ class MazeSim:
         # The state the step ended in, which no mj_step looked at: its contact is this step's.
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
-        collided = collided or self._chassis_contact()
-        self._read_sensors()
-        return collided
+        return collided or self._chassis_contact()
 
     def info(self, result: StepResult | None = None) -> dict[str, Any]:
         """The per-step facts both wrappers report (spec §2), with the reward split into terms

@@ -313,6 +313,7 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
         collision_reward: float = -5.0,
         goal_reward: float = 0.0,
         physics_substeps: int = 20,
+        physics_settle: int = 0,
         scan: Scan | None = None,
         challenge: ChallengeSpec | str | Mapping[str, Any] | None = None,
         **unknown: Never,  # none: refused, naming the allowed keywords
@@ -323,7 +324,8 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
             random: the task's seed (an integer in 0..2**32-1), a numpy RandomState or None.
             environment_kwargs: ``control.Environment``'s options (see :func:`load`).
             dynamics, action_type, start_position_noise, start_heading_noise, step_reward,
-                collision_reward, goal_reward, physics_substeps, scan, challenge: the task's
+                collision_reward, goal_reward, physics_substeps, physics_settle, scan,
+                challenge: the task's
                 settings,
                 with the defaults and meanings of :class:`~soda_bench.envs.gym_env.MazeEnv`'s
                 keywords of those names (the layout is the domain's).
@@ -343,6 +345,7 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
             collision_reward=collision_reward,
             goal_reward=goal_reward,
             physics_substeps=physics_substeps,
+            physics_settle=physics_settle,
             scan=scan,
             challenge=challenge,
         )
@@ -407,7 +410,9 @@ def load(
         task_name: ``navigate``.
         task_kwargs: the ``navigate`` task's keywords: ``random`` (seed or RandomState) and
             the task's settings (``dynamics``, ``action_type``, ``start_position_noise``,
-            ``start_heading_noise``, the three rewards, ``physics_substeps``, ``scan``).
+            ``start_heading_noise``, the three rewards, ``physics_substeps``,
+            ``physics_settle``, ``scan``; with ``physics_settle`` a step takes more than
+            0.1 s of MuJoCo time, and ``time_limit`` counts MuJoCo's seconds).
         environment_kwargs: passed to ``control.Environment``: ``time_limit`` in seconds (> 0,
             ``float('inf')`` for none; default 1000 s = 10 000 steps), ``flat_observation``,
             ``legacy_step``; ``control_timestep`` may only be the task's 0.1 s.

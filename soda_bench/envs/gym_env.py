@@ -127,6 +127,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
     | ``collision_reward`` | ``float`` | ``-5.0`` | the reward of a step that collided |
     | ``goal_reward`` | ``float`` | ``0.0`` | the reward of the step that reaches the goal |
     | ``physics_substeps`` | ``int`` | ``20`` | MuJoCo steps of 5 ms per 0.1 s step in physics mode, 1..1000 |
+    | ``physics_settle`` | ``int`` | ``0`` | physics mode: 0.1 s periods after each step with the wheels stopped, so the robot senses at rest, 0..10 (``docs/physics.md``) |
     | ``scan`` | ``"analytic"``, ``"mujoco"`` or ``None`` | ``None`` | kinematic mode's caster and collision test: compiled 2-D ray casts against the wall boxes (held beam for beam against MuJoCo by the tests) or MuJoCo's rangefinders; ``None``: analytic in kinematic mode, MuJoCo in physics mode |
     | ``challenge`` | ``None``, ``"none"``, ``"easy"``, ``"medium"``, ``"hard"``, a ``ChallengeSpec`` or a mapping of its fields | ``None`` | the real-world challenge (``docs/robustness.md``): noisy, dropped and stuck ranges, wheel slip, lost and repeated commands, observation and action delays, a noisy start; seeded by ``reset(seed=...)``; discrete actions only |
     | ``layouts`` | list of layouts, a family spec or ``None`` | ``None`` | mazes to draw each episode's from (``"random:seed=0..199,size=3x3"``: a generated family); ``None``: ``layout`` only |
@@ -166,6 +167,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         collision_reward: float = -5.0,
         goal_reward: float = 0.0,
         physics_substeps: int = 20,
+        physics_settle: int = 0,
         scan: Scan | None = None,
         challenge: ChallengeSpec | str | Mapping[str, Any] | None = None,
         layouts: str | Sequence[str | Path | Layout] | None = None,
@@ -193,6 +195,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
                 collision_reward=collision_reward,
                 goal_reward=goal_reward,
                 physics_substeps=physics_substeps,
+                physics_settle=physics_settle,
                 scan=scan,
                 challenge=challenge,
                 **unknown,

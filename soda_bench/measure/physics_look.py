@@ -1,0 +1,241 @@
+"""Why SODA barely reaches the goal under MuJoCo's dynamics: the measurements of
+docs/physics.md's first look, printed as its tables.
+
+    python -m soda_bench.measure.physics_look [--gng FILE] [--episodes 5] [--transfer 10]
+
+1. What one A0 step does in physics, at rest and after other steps (the kinematic step is
+   25 mm or 9 deg whatever came before).
+2. A hill-climbing probe and its reverse: where they leave the robot.
+3. The paper's options over the first episodes of an A1 learner: how climbs end, their
+   steps, collisions per option.
+4. A policy learned in the kinematic world (A1, 500 episodes, the same GNG), run on in physics.
+5. The physics step's own timestep: a scripted route at 10, 20 and 40 substeps against 80.
+6. (``--scratch N``) A1 learning from scratch for N episodes in each world: success per 50.
+
+Each physics row is measured with ``physics_settle`` 0 (today's default: a step carries its
+velocity into the next) and 1 (the wheels stopped for 0.1 s after each step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from ..agents.features import FeatureMap
+from ..agents.gng import load_gng
+from ..agents.options import HC_CAP, OptionRunner
+from ..agents.soda import SodaAgent
+from ..envs.config import MazeConfig
+from ..envs.core import MazeSim
+from ..envs.scan_env import ScanEnv
+from ..protocol import BACKWARD, FORWARD, LEFT, REVERSE, RIGHT
+
+NAMES = {FORWARD: "forward", BACKWARD: "backward", LEFT: "left", RIGHT: "right"}
+WORLDS: dict[str, dict[str, Any]] = {
+    "kinematic": {"dynamics": "kinematic"},
+    "physics": {"dynamics": "physics"},
+    "physics, settle 1": {"dynamics": "physics", "physics_settle": 1},
+}
+
+
+def _moved(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float]:
+    """(mm, deg) from pose a to pose b."""
+    dth = (b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi
+    return 1000 * math.hypot(b[0] - a[0], b[1] - a[1]), math.degrees(dth)
+
+
+def step_table() -> str:
+    """Each step of a fixed sequence from rest: what it moved, per world."""
+    seq = [FORWARD, FORWARD, FORWARD, LEFT, LEFT, RIGHT, BACKWARD, FORWARD]
+    lines = ["step      " + "".join(f"{w:>22}" for w in WORLDS)]
+    moves = {}
+    for name, kw in WORLDS.items():
+        sim = MazeSim(MazeConfig(**kw))
+        p, out = sim.pose, []
+        for a in seq:
+            sim.step(a)
+            out.append(_moved(p, sim.pose))
+            p = sim.pose
+        moves[name] = out
+    for i, a in enumerate(seq):
+        cells = "".join(f"{moves[w][i][0]:>10.1f} mm {moves[w][i][1]:>6.1f}°" for w in WORLDS)
+        lines.append(f"{NAMES[a]:<10}{cells}")
+    return "\n".join(lines)
+
+
+def probe_table(trials: int = 20, seed: int = 0) -> str:
+    """A probe and its reverse from poses reached by random driving: the residual."""
+    lines = ["world               probe     residual mm (mean, max)   deg (mean, max)"]
+    for name, kw in WORLDS.items():
+        rows: dict[int, list[tuple[float, float]]] = {a: [] for a in NAMES}
+        for t in range(trials):
+            rng = np.random.default_rng([seed, t])
+            sim = MazeSim(MazeConfig(**kw))
+            for a in rng.integers(0, 4, 12):  # a few steps in the start hallway
+                sim.step(int(a))
+            for j in NAMES:
+                p = sim.pose
+                if sim.step(j).collided:
+                    continue
+                sim.step(REVERSE[j])
+                mm, deg = _moved(p, sim.pose)
+                rows[j].append((mm, abs(deg)))
+        for j, r in rows.items():
+            a = np.array(r)
+            lines.append(
+                f"{name:<20}{NAMES[j]:<10}{a[:, 0].mean():>8.1f} {a[:, 0].max():>6.1f}"
+                f"{a[:, 1].mean():>19.2f} {a[:, 1].max():>6.2f}"
+            )
+    return "\n".join(lines)
+
+
+def _logged_agent(env: ScanEnv, features: FeatureMap, seed: int) -> tuple[SodaAgent, list]:
+    """An A1 agent whose options are logged (TF end, option end, TF steps, steps, collisions)."""
+    agent = SodaAgent(env, features, condition="A1", seed=seed, compiled=False)
+    log: list[tuple[str, str, int, int, int]] = []
+    runner = agent.runner
+    option = OptionRunner.option
+
+    def logged(k: int, *, climb: Any = None) -> Any:
+        out = option(runner, k, climb=climb)
+        log.append((out.tf_reason, out.reason, out.tf_tau, out.tau, out.collisions))
+        return out
+
+    runner.option = logged  # type: ignore[method-assign]
+    return agent, log
+
+
+def option_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
+    """The first ``episodes`` episodes of an A1 learner in each world: its options."""
+    lines = [
+        "world               options  TF ends on collision  climbs capped  TF steps  "
+        "climb steps (median, 90%)  collisions/option  success"
+    ]
+    for name, kw in WORLDS.items():
+        agent, log = _logged_agent(ScanEnv(MazeConfig(**kw)), features, seed)
+        wins = sum(agent.run_episode()[0].success for _ in range(episodes))
+        a = np.array([r[2:] for r in log], dtype=float)
+        tf, ends = Counter(r[0] for r in log), Counter(r[1] for r in log)
+        hc = a[:, 1] - a[:, 0]
+        lines.append(
+            f"{name:<20}{len(log):>7}{tf['collision'] / len(log):>22.1%}"
+            f"{ends[HC_CAP] / len(log):>15.1%}{a[:, 0].mean():>10.1f}"
+            f"{np.median(hc):>14.0f}, {np.percentile(hc, 90):>5.0f}"
+            f"{a[:, 2].mean():>20.2f}{wins:>6} of {episodes}"
+        )
+    return "\n".join(lines)
+
+
+def transfer_table(features: FeatureMap, learn: int, episodes: int, seed: int = 0) -> str:
+    """A1 learned for ``learn`` episodes in the kinematic world, then ``episodes`` more in
+    each world (learning on): successes and steps."""
+    lines = ["world               success   steps of each episode"]
+    for name, kw in WORLDS.items():
+        agent = SodaAgent(ScanEnv(MazeConfig()), features, condition="A1", seed=seed)
+        for _ in range(learn):
+            agent.run_episode()
+        env = ScanEnv(MazeConfig(**kw))
+        agent.env = agent.runner.env = env  # the learner goes on in the other world
+        stats = [agent.run_episode()[0] for _ in range(episodes)]
+        lines.append(
+            f"{name:<20}{sum(s.success for s in stats):>3} of {episodes:<4}"
+            + " ".join(str(s.steps) for s in stats)
+        )
+    return "\n".join(lines)
+
+
+def timestep_table(steps: int = 600, seed: int = 0) -> str:
+    """A scripted route (runs of one action) at several substep counts, against 80."""
+    rng = np.random.default_rng(seed)
+    route: list[int] = []
+    while len(route) < steps:
+        route += [int(rng.integers(0, 4))] * int(rng.integers(1, 15))
+    route = route[:steps]
+
+    def drive(sub: int) -> tuple[np.ndarray, np.ndarray, float]:
+        sim = MazeSim(MazeConfig(dynamics="physics", physics_substeps=sub))
+        poses, hits = [], []
+        t0 = time.perf_counter()
+        for a in route:
+            hits.append(sim.step(a).collided)
+            poses.append(sim.pose)
+        return np.array(poses), np.array(hits), (time.perf_counter() - t0) / steps * 1e6
+
+    ref, hits, _ = drive(80)
+    first = int(np.argmax(hits)) if hits.any() else steps
+    lines = [
+        f"route of {steps} steps, first wall contact at step {first} (at 80 substeps)",
+        "substeps  µs a step  error before first contact (mm, deg)   at the route's end (mm)",
+    ]
+    for sub in (10, 20, 40):
+        p, _, us = drive(sub)
+        mm = 1000 * np.hypot(*(p[:, :2] - ref[:, :2]).T)
+        deg = np.degrees(np.abs((p[:, 2] - ref[:, 2] + np.pi) % (2 * np.pi) - np.pi))
+        lines.append(
+            f"{sub:>8}{us:>11.0f}{mm[:first].max():>17.1f}, {deg[:first].max():>5.2f}"
+            f"{mm.max():>26.1f}"
+        )
+    return "\n".join(lines)
+
+
+def scratch_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
+    """A1 learning from scratch in each world: success and mean steps per 50 episodes."""
+    lines = ["world               success (mean steps) per 50 episodes"]
+    for name, kw in WORLDS.items():
+        agent = SodaAgent(ScanEnv(MazeConfig(**kw)), features, condition="A1", seed=seed)
+        stats = [agent.run_episode()[0] for _ in range(episodes)]
+        blocks = [stats[i : i + 50] for i in range(0, episodes, 50)]
+        lines.append(
+            f"{name:<20}"
+            + "  ".join(
+                f"{np.mean([s.success for s in b]):.2f} ({np.mean([s.steps for s in b]):.0f})"
+                for b in blocks
+            )
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m soda_bench.measure.physics_look")
+    p.add_argument("--gng", default="published/paper/gngs/gng-0.npz", help="a GNG file")
+    p.add_argument("--episodes", type=int, default=5, help="A1 episodes a world (5)")
+    p.add_argument("--learn", type=int, default=500, help="kinematic episodes to learn (500)")
+    p.add_argument("--transfer", type=int, default=10, help="episodes in each world after (10)")
+    p.add_argument("--scratch", type=int, default=0, help="A1 episodes from scratch (0: skip)")
+    p.add_argument("--only", type=int, action="append", help="a section to run (1-6)")
+    args = p.parse_args(argv)
+    features = FeatureMap(load_gng(args.gng).gng.W)
+    t0 = time.perf_counter()
+    sections = [
+        ("1. One A0 step from rest, in sequence", step_table),
+        ("2. A probe and its reverse (20 poses)", probe_table),
+        (
+            f"3. The options of an A1 learner's first {args.episodes} episodes ({args.gng})",
+            lambda: option_table(features, args.episodes),
+        ),
+        (
+            f"4. A1 learned {args.learn} episodes in the kinematic world, then {args.transfer} "
+            "more in each world",
+            lambda: transfer_table(features, args.learn, args.transfer),
+        ),
+        ("5. The physics step's timestep", timestep_table),
+        (
+            f"6. A1 learning from scratch, {args.scratch} episodes a world",
+            lambda: scratch_table(features, args.scratch),
+        ),
+    ]
+    for i, (title, table) in enumerate(sections, 1):
+        if (args.only and i not in args.only) or (i == 6 and not args.scratch):
+            continue
+        print(f"\n{title}\n{table()}", flush=True)
+    print(f"\n({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
