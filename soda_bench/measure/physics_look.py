@@ -9,7 +9,8 @@ docs/physics.md's first look, printed as its tables.
 3. The paper's options over the first episodes of an A1 learner: how climbs end, their
    steps, collisions per option.
 4. A policy learned in the kinematic world (A1, 500 episodes, the same GNG), run on in physics.
-5. The physics step's own timestep: a scripted route at 10, 20 and 40 substeps against 80.
+5. The physics step's own timestep: a scripted route at 10, 20 and 40 substeps against 80,
+   and cheaper settings against today's 20 x 5 ms on short scripted routes.
 6. (``--scratch N``) A1 learning from scratch for N episodes in each world: success per 50.
 
 Each physics row is measured with ``physics_settle`` 0 (today's default: a step carries its
@@ -200,6 +201,57 @@ def scratch_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
     return "\n".join(lines)
 
 
+# Short scripted routes: the options' building blocks (runs of one action, probes).
+SHORT_ROUTES = {
+    "forward 10": [FORWARD] * 10,
+    "left 10": [LEFT] * 10,
+    "right 10": [RIGHT] * 10,
+    "backward 10": [BACKWARD] * 10,
+    "square": [FORWARD] * 5 + [LEFT] * 5 + [BACKWARD] * 5 + [RIGHT] * 5,
+    "zigzag": [FORWARD, LEFT] * 10,
+    "probes": [FORWARD, BACKWARD, BACKWARD, FORWARD, LEFT, RIGHT, RIGHT, LEFT] * 3,
+}
+
+
+def _short_drive(route: list[int], sub: int = 20, iterations: int | None = None) -> Any:
+    sim = MazeSim(MazeConfig(dynamics="physics", physics_substeps=sub))
+    if iterations is not None:
+        sim.model.opt.iterations = iterations
+    poses = []
+    t0 = time.perf_counter()
+    for a in route:
+        sim.step(a)
+        poses.append(sim.pose)
+    return np.array(poses), (time.perf_counter() - t0) / len(route) * 1e6
+
+
+def settings_table() -> str:
+    """Cheaper settings against today's 20 x 5 ms over the short routes: the worst error."""
+    ref = {name: _short_drive(r)[0] for name, r in SHORT_ROUTES.items()}
+    lines = [
+        f"{len(SHORT_ROUTES)} short routes ({', '.join(SHORT_ROUTES)}) against 20 x 5 ms",
+        "setting                  µs a step   worst error (mm, deg)",
+    ]
+    for name, kw in (
+        ("20 substeps (today)", {}),
+        ("10 substeps", {"sub": 10}),
+        ("15 substeps", {"sub": 15}),
+        ("40 substeps", {"sub": 40}),
+        ("solver iterations 5", {"iterations": 5}),
+    ):
+        mm = deg = 0.0
+        cost = []
+        for route_name, route in SHORT_ROUTES.items():
+            p, us = _short_drive(route, **kw)
+            cost.append(us)
+            r = ref[route_name]
+            mm = max(mm, float(1000 * np.hypot(*(p[:, :2] - r[:, :2]).T).max()))
+            dth = (p[:, 2] - r[:, 2] + np.pi) % (2 * np.pi) - np.pi
+            deg = max(deg, float(np.degrees(np.abs(dth)).max()))
+        lines.append(f"{name:<24}{np.mean(cost):>10.0f}{mm:>14.2f}, {deg:.3f}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m soda_bench.measure.physics_look")
     p.add_argument("--gng", default="published/paper/gngs/gng-0.npz", help="a GNG file")
@@ -223,7 +275,10 @@ def main(argv: list[str] | None = None) -> int:
             "more in each world",
             lambda: transfer_table(features, args.learn, args.transfer),
         ),
-        ("5. The physics step's timestep", timestep_table),
+        (
+            "5. The physics step's timestep",
+            lambda: timestep_table() + "\n\n" + settings_table(),
+        ),
         (
             f"6. A1 learning from scratch, {args.scratch} episodes a world",
             lambda: scratch_table(features, args.scratch),

@@ -41,8 +41,8 @@ from ..lineup.search import SAMPLERS
 from ..lineup.zoo import SB3_AGENTS, check_hyperparams, check_values, sb3_env_id, with_schedules
 from ..records.store import DirectoryLock, check_writable_dir
 
-# GNG seed and run-seed base of tuning: no published evaluation uses it (the paper design
-# 0-9, its held-out runs 10-19, the comparisons 0-2 and 200-202).
+# GNG seed and run-seed base of tuning: nothing published uses it (the paper design 0-9, its
+# held-out runs 10-19, the comparisons 0-2 and 200-202, the hand-tuning pass 100-101).
 TUNING_SEED = 900
 DEFAULT_BUDGET = 6_500_000  # half the comparison's 13 M: where PPO's shipped settings learn
 JOURNAL = "journal.log"
