@@ -38,7 +38,8 @@ def uses_gng(agent: str) -> bool:
     return agent not in SB3_AGENTS or SB3_AGENTS[agent][1] == "options"
 
 
-# What must agree for runs from several stores to be compared: the maze and its challenge, and
+# What must agree for runs from several stores to be compared: the maze, its challenge and
+# dynamics, and
 # the budget and episode limit every agent was held to. (Seeds, GNGs and run counts may differ:
 # each agent's intervals say what they rest on.)
 COMPARABLE = ("budget_steps", "max_episode_steps")
@@ -75,14 +76,22 @@ def _gather(
             key = {k: getattr(cfg, k) for k in COMPARABLE}
             key["layout"] = check_layout(cfg.layout).to_text()
             key["challenge"] = cfg.challenge.describe()  # a robot under other noise
+            key["dynamics"] = (
+                ", ".join(  # another robot: MuJoCo's wheels, not the lattice
+                    f"{k}={v}" for k, v in cfg.task_settings().items() if k != "challenge"
+                )
+                or "kinematic"
+            )
             if first is None:
                 first = (results_dir, key)
             else:
                 for k in key:
                     if key[k] != first[1][k]:
-                        shown_k = {"layout": "the maze (layout)", "challenge": "the challenge"}.get(
-                            k, k
-                        )
+                        shown_k = {
+                            "layout": "the maze (layout)",
+                            "challenge": "the challenge",
+                            "dynamics": "the dynamics",
+                        }.get(k, k)
                         what = "" if k == "layout" else f": {first[1][k]} vs {key[k]}"
                         raise ConfigError(
                             f"results {str(first[0])!r} and {str(results_dir)!r} differ in "

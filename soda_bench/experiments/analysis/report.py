@@ -436,7 +436,7 @@ def report(
         "",
         f"Design: {cfg['n_gngs']} GNG(s) ({cfg['gng_config']}, {cfg['gng_steps']} walk steps) × "
         f"{cfg['runs_per_gng']} runs × {cfg['episodes']} episodes × {', '.join(cfg['conditions'])} "
-        f"in `{cfg['layout']}`{_challenge_words(cfg)}; at most {cfg['max_episode_steps']} "
+        f"in `{cfg['layout']}`{_task_words(cfg)}; at most {cfg['max_episode_steps']} "
         "steps an episode; "
         f"seed {cfg['seed']}; Sarsa λ={cfg['sarsa']['lam']}, α={cfg['sarsa']['alpha']}, "
         f"γ={cfg['sarsa']['gamma']}.",
@@ -564,10 +564,20 @@ def report(
     return path
 
 
-def _challenge_words(cfg: dict[str, Any]) -> str:
-    """ ", under the challenge `medium`" for a stored config under one, else nothing."""
+def _task_words(cfg: dict[str, Any]) -> str:
+    """ ", under the challenge `medium`" (and MuJoCo's dynamics) for a stored config under
+    them, else nothing."""
     spec = ChallengeSpec(**cfg.get("challenge", {}))
-    return f", under the challenge `{spec.describe()}`" if spec.active else ""
+    words = f", under the challenge `{spec.describe()}`" if spec.active else ""
+    if cfg.get("dynamics", "kinematic") != "kinematic":
+        words += f", under MuJoCo's dynamics ({_physics_words(cfg)})"
+    return words
+
+
+def _physics_words(cfg: dict[str, Any]) -> str:
+    """ "20 substeps, settle 1" of a stored physics config."""
+    settle = cfg.get("physics_settle", 0)
+    return f"{cfg.get('physics_substeps', 20)} substeps" + (f", settle {settle}" if settle else "")
 
 
 def video(

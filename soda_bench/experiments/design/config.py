@@ -33,7 +33,7 @@ from ...agents.options import OptionConfig
 from ...agents.sarsa import SarsaConfig
 from ...agents.soda import CONDITIONS
 from ...envs.challenge import ChallengeSpec, challenge_spec
-from ...envs.config import MAX_EPISODE_STEPS, MazeConfig
+from ...envs.config import DYNAMICS, MAX_EPISODE_STEPS, MazeConfig
 from ...errors import ConfigError, StoreError
 from ...yaml_strict import load_yaml_strict, read_bounded, yaml_error
 from ..lineup import registry
@@ -97,6 +97,11 @@ class ExperimentConfig:
     # The real-world challenge every run and the GNG's walk play under (docs/robustness.md):
     # none (the exact world), a level (--set challenge=medium) or a table of its fields.
     challenge: ChallengeSpec = field(default_factory=ChallengeSpec)
+    # The robot's dynamics (docs/physics.md): "kinematic" (the paper's exact lattice) or
+    # "physics" (MuJoCo's wheels), with physics mode's substeps and settle (MazeConfig's).
+    dynamics: str = "kinematic"
+    physics_substeps: int = 20
+    physics_settle: int = 0
 
     def __hash__(self) -> int:  # the dict field: hash what the config says, as JSON
         return hash(self.to_json())
@@ -219,6 +224,18 @@ class ExperimentConfig:
                 "file or layout text"
             )
         check_layout(self.layout)
+        if not isinstance(self.dynamics, str) or self.dynamics not in DYNAMICS:
+            raise ConfigError(
+                f"dynamics={shown(self.dynamics)} is not allowed; use one of {DYNAMICS}"
+            )
+        if self.dynamics == "kinematic":
+            for name, default in (("physics_substeps", 20), ("physics_settle", 0)):
+                if getattr(self, name) != default:
+                    raise ConfigError(
+                        f"{name}={shown(getattr(self, name))} is not allowed with dynamics="
+                        f"'kinematic': it is a physics setting; set dynamics=physics too"
+                    )
+        self.maze_config()  # the task's own checks: substeps and settle, named as MazeConfig does
         for e in entries:
             if e.kind == "sb3" and not e.imported:  # a missing entry fails here, not later
                 hyperparams(e.name, sb3_env_id(self.layout))
@@ -261,9 +278,21 @@ class ExperimentConfig:
     def maze_config(self, layout: Any = None) -> MazeConfig:
         """The task every run of this experiment (and the GNG's walk) plays: its layout (or
         ``layout``, an already loaded one) under its challenge."""
-        return MazeConfig(
-            layout=self.layout if layout is None else layout, challenge=self.challenge
-        )
+        return MazeConfig(layout=self.layout if layout is None else layout, **self.task_settings())
+
+    def task_settings(self) -> dict[str, Any]:
+        """The task's settings beyond its layout, as MazeEnv's keywords, those off their
+        defaults only (an exact kinematic experiment has none): what every agent's env and the
+        GNG's walk are built with."""
+        out: dict[str, Any] = {}
+        if self.challenge.active:
+            out["challenge"] = self.challenge
+        if self.dynamics != "kinematic":
+            out["dynamics"] = self.dynamics
+            out["physics_substeps"] = self.physics_substeps
+            if self.physics_settle:
+                out["physics_settle"] = self.physics_settle
+        return out
 
     def gng_seeds(self) -> list[int]:
         return [self.seed + g for g in range(self.n_gngs)]
@@ -334,6 +363,9 @@ UNHASHED_FIELDS = ("name", "workers", "backend", "video_frames", "checkpoint_eve
 DEFAULTS_UNHASHED = {
     "gng_restart_every": 0,
     "challenge": asdict(ChallengeSpec()),
+    "dynamics": "kinematic",
+    "physics_substeps": 20,
+    "physics_settle": 0,
     "learned_hc": asdict(LearnedHCConfig()),
     "bootstrap": asdict(BootstrapConfig()),
 }

@@ -18,7 +18,7 @@ stored when it ends, redone from its seed if interrupted.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -112,12 +112,13 @@ def train_plugin(
     gamma: float = 1.0,
     hyperparameters: dict[str, Any] | None = None,
     report: Callable[[int], None] | None = None,
-    challenge: Any = None,
+    task: Mapping[str, Any] | None = None,
 ) -> TrainedRun:
     """Train one plugin agent for ``budget_steps`` primitive steps; return its finished
     episodes (dicts of the episode metrics), the steps it spent and how it broke the protocol,
     if it did (its run then ends at the refused step). ``report``, if given, is called now and
-    then with the primitive steps spent so far."""
+    then with the primitive steps spent so far; ``task``: its env's further settings
+    (MazeEnv's keywords: the experiment's challenge and dynamics; None: the exact world)."""
     entry, seed, budget_steps, max_episode_steps = check_run(
         agent,
         "plugin",
@@ -136,7 +137,7 @@ def train_plugin(
         gng=gng,
         options=options,
         gamma=gamma,
-        **({} if challenge is None else {"challenge": challenge}),
+        **({"task": task} if task else {}),
     )
     tally = EpisodeTally(1)
     recorded = RecordedEnv(

@@ -21,7 +21,7 @@ import pickle
 import random
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -224,7 +224,7 @@ def build_model(
     gng: Any = None,
     options: Any = None,
     gamma: float = 1.0,
-    challenge: Any = None,
+    task: Mapping[str, Any] | None = None,
 ) -> tuple[Any, Any]:
     """The SB3 model of bound entry ``entry`` (:func:`.registry.bind`) on its env (a vector env
     where it has ``n_envs``), and the env: what a run trains, and what :func:`preflight`
@@ -245,7 +245,7 @@ def build_model(
     )
     make_env = entry.make_env
 
-    under = {} if challenge is None else {"challenge": challenge}
+    task = dict(task or {})
 
     def one_env() -> Any:
         return make_env(
@@ -254,15 +254,16 @@ def build_model(
             gng=gng,
             options=options,
             gamma=gamma,
-            **under,
+            **({"task": task} if task else {}),
         )
 
     # SB3 seeds env i with seed + i; episodes are recorded in the order they end.
     if n_envs == 1:
         env = one_env()
-    elif supports_native(entry.space):  # n robots in one compiled call, the same transitions
+    elif supports_native(entry.space) and set(task) <= {"challenge"}:
+        # n robots in one compiled call, the same transitions (the kinematic world only)
         env = make_sb3_vec_env(
-            layout=layout, max_episode_steps=max_episode_steps, n_envs=n_envs, **under
+            layout=layout, max_episode_steps=max_episode_steps, n_envs=n_envs, **task
         )
     else:
         from stable_baselines3.common.vec_env import DummyVecEnv
@@ -301,7 +302,7 @@ def preflight(cfg: Any) -> None:
             gng=stand_in,
             options=cfg.options,
             gamma=cfg.sarsa.gamma,
-            challenge=cfg.challenge if cfg.challenge.active else None,
+            task=cfg.task_settings(),
         )
         env.close()
 
@@ -367,7 +368,7 @@ def train_sb3(
     checkpoint: CheckpointSink | None = None,
     checkpoint_every_s: float | None = None,
     resume: SB3Checkpoint | bytes | None = None,
-    challenge: Any = None,
+    task: Mapping[str, Any] | None = None,
 ) -> TrainedRun:
     """Train one SB3 agent (a shipped baseline's name, an SB3 class's import path, see
     :mod:`.registry`, or a bound entry); return its finished episodes (dicts of the episode
@@ -384,7 +385,8 @@ def train_sb3(
     the episodes it was given are not returned again. ``resume`` (such a checkpoint, taken
     with the same arguments) goes on from it: what is returned then are the episodes after
     it, and with the checkpoint's own episodes before them they are the uninterrupted run's.
-    ``challenge``: the real-world challenge its env plays under (None: the exact world).
+    ``task``: its env's further settings (MazeEnv's keywords: the experiment's challenge and
+    dynamics; None: the exact kinematic world).
     """
     entry, seed, budget_steps, max_episode_steps = check_run(
         agent,
@@ -406,7 +408,7 @@ def train_sb3(
             gng=gng_path,
             options=options,
             gamma=gamma,
-            challenge=challenge,
+            task=task,
         )
     model, recorder = learn_recorded(
         model,

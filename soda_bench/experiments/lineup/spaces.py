@@ -15,6 +15,7 @@ factory.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from ...errors import ConfigError
@@ -32,12 +33,14 @@ def make_env(
     options: Any = None,
     gamma: float = 1.0,
     env_id: str | None = None,
-    challenge: Any = None,
+    task: Mapping[str, Any] | None = None,
 ) -> Any:
     """The Gymnasium env of ``space`` (see the module docstring); ``gng`` (a FeatureMap or
     GNG file) and the control-law ``options`` are used by the options space only. ``env_id``:
     the layout's (:func:`.zoo.sb3_env_id`, which a bound entry's factory has already).
-    ``challenge``: the real-world challenge the env plays under (None: the exact world)."""
+    ``task``: the env's further settings, MazeEnv's keywords (the experiment's challenge and
+    dynamics: :meth:`~soda_bench.experiments.design.config.ExperimentConfig.task_settings`;
+    None or empty: the exact kinematic world)."""
     import gymnasium as gym
 
     from ...envs.gym_env import EpisodeEnds
@@ -46,8 +49,7 @@ def make_env(
     kwargs: dict[str, Any] = {"layout": layout, "max_episode_steps": max_episode_steps}
     if space == "continuous":
         kwargs["action_type"] = "continuous"
-    if challenge is not None:
-        kwargs["challenge"] = challenge
+    kwargs.update(task or {})
     # A step after an episode's end (truncation included) is refused: no learner's steps
     # can be counted in an episode that is over.
     env: gym.Env[Any, Any] = EpisodeEnds(gym.make(env_id or sb3_env_id(layout), **kwargs))

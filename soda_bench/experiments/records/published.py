@@ -1030,6 +1030,13 @@ def describe(data: dict[str, Any], cfg: ExperimentConfig) -> str:
             if cfg.challenge.active
             else ""
         )
+        + (
+            f", under MuJoCo's dynamics ({cfg.physics_substeps} substeps"
+            + (f", settle {cfg.physics_settle}" if cfg.physics_settle else "")
+            + ", docs/physics.md)"
+            if cfg.dynamics != "kinematic"
+            else ""
+        )
         + f"; seed {cfg.seed}; results version {data['results_version']}; config hash "
         f"`{data['config_hash']}` (the full config is in `manifest.json`).",
         "",

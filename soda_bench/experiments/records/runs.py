@@ -267,8 +267,8 @@ def _train_one_batch(
         "gamma": cfg.sarsa.gamma,
         "report": report,
     }
-    if cfg.challenge.active:  # only then: the trainers' calls of exact runs stay as they were
-        kwargs["challenge"] = cfg.challenge
+    if cfg.task_settings():  # only then: the trainers' calls of exact runs stay as they were
+        kwargs["task"] = cfg.task_settings()
     gng = FeatureMap(batch.prototypes)
     # The two trainers name the GNG as their own APIs always have.
     kwargs["gng_path" if entry.kind == "sb3" else "gng"] = gng

@@ -6,6 +6,7 @@ import json
 import os
 import time
 import warnings
+from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
@@ -70,6 +71,7 @@ def train_feature_map(
     restart_every: int = 0,
     layout: str = "tmaze",
     challenge: ChallengeSpec | str | None = None,
+    task: Mapping[str, Any] | None = None,
     out: str | Path | None = None,
     progress: bool = True,
     **overrides: Any,
@@ -77,7 +79,8 @@ def train_feature_map(
     """Train one GNG on a seeded random walk (restarted at a uniformly drawn free pose every
     ``restart_every`` steps, if > 0: :func:`~soda_bench.agents.walk.train_gng`); return it and
     its statistics (and save both to ``out`` when given). The walk plays under ``challenge``
-    (:mod:`~soda_bench.envs.challenge`), as the runs that will use the GNG do. Warns when the
+    (:mod:`~soda_bench.envs.challenge`), and with the further task settings ``task`` (MazeEnv's
+    keywords: ``dynamics="physics"``), as the runs that will use the GNG do. Warns when the
     walk never entered the goal region."""
     # Everything is checked before the walk: a bad layout file or an unwritable --out must not
     # cost a training run. The layout's message names its file and line.
@@ -91,7 +94,8 @@ def train_feature_map(
     if out is not None:
         out = check_output_file(out, what="GNG file")
     spec = challenge_spec(challenge)
-    env = ScanEnv(MazeConfig(layout=maze, challenge=spec), track_coverage=True)
+    task = dict(task or {})
+    env = ScanEnv(MazeConfig(layout=maze, challenge=spec, **task), track_coverage=True)
     t0 = time.perf_counter()
     with _progress_bar(steps, f"GNG {cfg.name} seed {seed}", progress) as bar:
         gng = train_gng(
@@ -102,6 +106,7 @@ def train_feature_map(
     stats = {
         "layout": layout,
         **({"challenge": spec.to_dict()} if spec.active else {}),
+        **task,
         "config": asdict(cfg),
         "seed": seed,
         "steps": steps,

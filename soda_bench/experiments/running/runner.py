@@ -44,6 +44,8 @@ def gng_cache_key(cfg: ExperimentConfig, gng_seed: int) -> str:
         **({"restart_every": cfg.gng_restart_every} if cfg.gng_restart_every else {}),
         # A walk under a challenge reads other scans: another network.
         **({"challenge": cfg.challenge.to_dict()} if cfg.challenge.active else {}),
+        # A walk under physics moves otherwise: another network.
+        **{k: v for k, v in cfg.task_settings().items() if k != "challenge"},
         "seed": gng_seed,
         # A new results version may train other networks from the same walk: retrain.
         "results_version": RESULTS_VERSION,
@@ -56,8 +58,8 @@ def gng_path(cfg: ExperimentConfig, gng_seed: int, cache_dir: Path) -> Path:
 
 
 def write_gng(cfg: ExperimentConfig, gng_seed: int, out: Path) -> None:
-    """Train GNG ``gng_seed`` of ``cfg`` (its layout, network, walk and challenge) into file
-    ``out``: what every run of ``cfg`` on that GNG is given."""
+    """Train GNG ``gng_seed`` of ``cfg`` (its layout, network, walk, challenge and dynamics)
+    into file ``out``: what every run of ``cfg`` on that GNG is given."""
     from .gng_train import train_feature_map
 
     with warnings.catch_warnings():
@@ -69,6 +71,7 @@ def write_gng(cfg: ExperimentConfig, gng_seed: int, out: Path) -> None:
             restart_every=cfg.gng_restart_every,
             layout=cfg.layout,
             challenge=cfg.challenge,
+            task={k: v for k, v in cfg.task_settings().items() if k != "challenge"},
             out=out,
             progress=False,
         )
