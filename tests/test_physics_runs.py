@@ -152,9 +152,7 @@ def test_an_sb3_physics_run_resumes_mid_episode_to_the_uninterrupted_episodes():
     agent = "stable_baselines3:A2C"
     clean = train_sb3(agent, **kw)
     taken = []
-    train_sb3(
-        agent, **kw, checkpoint=lambda e, s, b: taken.append((e, s, b)), checkpoint_every_s=0
-    )
+    train_sb3(agent, **kw, checkpoint=lambda e, s, b: taken.append((e, s, b)), checkpoint_every_s=0)
     assert len(clean.episodes) >= 10 and len(taken) >= 20
     k = len(taken) // 2
     assert taken[k][1] % 90 != 0  # mid-episode
