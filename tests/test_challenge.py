@@ -287,6 +287,23 @@ def test_compiled_and_reference_agents_play_the_same_noisy_episodes(features, co
     assert runs[0][2] == runs[1][2]
 
 
+@pytest.mark.parametrize("condition", ["A1", "A1A0"])
+def test_a_climb_with_a_margin_is_the_same_compiled_and_reference(features, condition):
+    from soda_bench.agents.options import OptionConfig
+
+    runs = []
+    for compiled in (True, False):
+        env = ScanEnv(MazeConfig(challenge="medium"), max_episode_steps=600)
+        agent = SodaAgent(
+            env, features, condition=condition, seed=5, compiled=compiled,
+            options=OptionConfig(hc_margin=0.005),
+        )  # fmt: skip
+        runs.append((_episodes(agent, 3), agent.Q.copy(), env.sim.pose))
+    assert runs[0][0] == runs[1][0]
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][2] == runs[1][2]
+
+
 def test_the_dm_control_task_has_the_same_challenge_seeded_by_its_random():
     from soda_bench.envs import dmc
 

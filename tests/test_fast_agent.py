@@ -36,6 +36,8 @@ def _stats(st):
         ("A0", SarsaConfig(gamma=0.97, truncation_is_terminal=True), OptionConfig(), 700),
         ("A1", SarsaConfig(), OptionConfig(initial_hill_climb=True), 2000),
         ("A0", SarsaConfig(), OptionConfig(initial_hill_climb=True, hc_max_steps=30), 600),
+        ("A1", SarsaConfig(), OptionConfig(hc_margin=0.005), 3000),
+        ("A0", SarsaConfig(), OptionConfig(initial_hill_climb=True, hc_margin=0.02), 600),
     ],
 )
 def test_compiled_episodes_equal_the_python_agent(features, condition, sarsa, options, max_steps):

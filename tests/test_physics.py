@@ -78,3 +78,25 @@ def test_the_settle_reaches_every_face():
 def test_the_first_looks_tables_run():
     text = physics_look.step_table()
     assert "settle 1" in text and text.count("\n") == 8
+
+
+def test_a_climb_margin_is_checked_and_refused_with_a2():
+    from soda_bench.agents import FeatureMap, SodaAgent
+    from soda_bench.agents.options import OptionConfig
+    from soda_bench.envs.scan_env import ScanEnv
+    from soda_bench.experiments.design.config import PRESETS, with_overrides
+
+    with pytest.raises(ConfigError, match=r"hc_margin=-0.1 is not allowed; use an activation"):
+        OptionConfig(hc_margin=-0.1)
+    with pytest.raises(ConfigError, match="hc_margin=2 is not allowed"):
+        OptionConfig(hc_margin=2)
+    features = FeatureMap(np.random.default_rng(0).uniform(200.0, 4000.0, (4, 180)))
+    with pytest.raises(ConfigError, match="not allowed with condition A2"):
+        SodaAgent(ScanEnv(), features, condition="A2", options=OptionConfig(hc_margin=0.01))
+    paper = PRESETS["paper"]
+    assert with_overrides(paper, {"options.hc_margin": "0"}).config_hash() == paper.config_hash()
+    assert with_overrides(paper, {"options.hc_margin": "0.005"}).config_hash() != (
+        paper.config_hash()
+    )
+    with pytest.raises(ConfigError, match="not allowed with agent A2"):
+        with_overrides(paper, {"options.hc_margin": "0.005", "conditions": "A1,A2"})

@@ -227,7 +227,9 @@ def trajectory_follow(robot, Wt, a, tf_max, gamma, max_steps, ctr, rho, x, d, ca
 
 
 @_jit
-def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cache, fresh):
+def hill_climb(
+    robot, Wt, half_z, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache, fresh
+):
     """OptionRunner.hill_climb. In the exact world f_ds before each probe of a round is the
     same number (a reverse returns to the bit-identical scan): computed once a round. Under a
     challenge the scan after a reverse is another reading: computed before each probe, as
@@ -236,7 +238,7 @@ def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cach
     cap = ctr[TAU] + hc_max
     noisy = _noisy(robot[4])
     while True:
-        best, best_delta = -1, 0.0
+        best, best_delta = -1, hc_margin
         before = activation_of(d, ds, half_z)
         for j in range(NUM_ACTIONS):
             if ctr[TAU] >= cap:
@@ -270,7 +272,9 @@ def hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cach
 
 
 @_jit
-def option(robot, Wt, half_z, k, tf_max, hc_max, gamma, max_steps, ctr, rho, x, d, cache):
+def option(
+    robot, Wt, half_z, k, tf_max, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache
+):
     """OptionRunner.option: TF on a_k, then HC on the winner it ended in; ``k < 0`` is HC
     alone (the initial hill-climb). ``d`` holds the distances of the current scan on entry;
     the env's scan is up to date on exit."""
@@ -282,7 +286,9 @@ def option(robot, Wt, half_z, k, tf_max, hc_max, gamma, max_steps, ctr, rho, x, 
         trajectory_follow(robot, Wt, k, tf_max, gamma, max_steps, ctr, rho, x, d, cache, fresh)
         ctr[TF_REASON] = ctr[REASON]
     if not _over(ctr):
-        hill_climb(robot, Wt, half_z, hc_max, gamma, max_steps, ctr, rho, x, d, cache, fresh)
+        hill_climb(
+            robot, Wt, half_z, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache, fresh
+        )
     _sync_scan(robot, x, fresh)
 
 
@@ -426,7 +432,23 @@ def smdp_end(ctr, acc, opt, s) -> None:
 
 @_jit
 def a1_episode(
-    robot, Wt, half_z, tf_max, hc_max, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache
+    robot,
+    Wt,
+    half_z,
+    tf_max,
+    hc_max,
+    hc_margin,
+    Q,
+    e,
+    rng,
+    sarsa,
+    s,
+    max_steps,
+    ctr,
+    totals,
+    x,
+    d,
+    cache,
 ) -> None:
     """The rest of an A1 episode from state ``s``: begin_episode, then options and SMDP Sarsa
     updates until the episode ends (SodaAgent's loop over OptionRunner.option and
@@ -434,7 +456,10 @@ def a1_episode(
     option's τ (the learner's trace decay reads it)."""
     opt, rho, acc, o = smdp_begin(Q, e, rng, s, ctr)
     while o >= 0:
-        option(robot, Wt, half_z, o, tf_max, hc_max, sarsa[2], max_steps, opt, rho, x, d, cache)
+        option(
+            robot, Wt, half_z, o, tf_max, hc_max, hc_margin, sarsa[2], max_steps, opt, rho, x,
+            d, cache,
+        )  # fmt: skip
         o, s = smdp_step(Q, e, rng, sarsa, s, o, opt, rho, acc, totals)
     smdp_end(ctr, acc, opt, s)
 
@@ -535,6 +560,7 @@ class CompiledLoops:
             k,
             c.tf_max_steps,
             c.hc_max_steps,
+            c.hc_margin,
             self.gamma,
             max_steps,
             ctr,
@@ -577,6 +603,7 @@ class CompiledLoops:
                 self.half_z,
                 c.tf_max_steps,
                 c.hc_max_steps,
+                c.hc_margin,
                 *common,
                 self.x,
                 self.d,

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS, REVERSE
-from .checks import check_bool, check_int
+from .checks import check_bool, check_int, check_number
 from .features import FeatureMap
 from .interface import AgentEnv, scan_to_mm
 
@@ -44,17 +44,26 @@ class OptionConfig:
             is checked between probes, never between a probe and its reverse.
         initial_hill_climb: hill-climb once at the start of each episode before the first
             decision (off: the first decision is taken at the start pose).
+        hc_margin: how much a probe must raise the activation to count as a climb (0, the
+            paper's: any rise). Where a probe and its reverse do not return the robot exactly
+            (MuJoCo's dynamics, the challenge), their residual raises some activation in most
+            rounds and a climb with no margin wanders (docs/physics.md); in [0, 1].
     """
 
     tf_max_steps: int = 400
     hc_max_steps: int = 500
     initial_hill_climb: bool = False
+    hc_margin: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("tf_max_steps", "hc_max_steps"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), lo=1))
         hc = check_bool("initial_hill_climb", self.initial_hill_climb)
         object.__setattr__(self, "initial_hill_climb", hc)
+        m = check_number(
+            "hc_margin", self.hc_margin, lo=0.0, hi=1.0, allowed="an activation rise in [0, 1]"
+        )
+        object.__setattr__(self, "hc_margin", m)
 
 
 @dataclass
@@ -162,7 +171,7 @@ class OptionRunner:
         ds = feats.winner(self.x)
         cap = out.tau + self.config.hc_max_steps
         while True:
-            best, best_delta = -1, 0.0
+            best, best_delta = -1, self.config.hc_margin
             for j in range(NUM_ACTIONS):
                 if out.tau >= cap:
                     return self.finish(out, HC_CAP)

@@ -102,6 +102,12 @@ class SodaAgent:
         self._climb_arrays: ClimbArrays | None = None
         self._a2_warm = False
         if condition == "A2":
+            if self.runner.config.hc_margin:
+                raise ConfigError(
+                    f"options.hc_margin={self.runner.config.hc_margin!r} is not allowed with "
+                    "condition A2: its climbs are its own (learned_hc), not the paper's "
+                    "hill-climbing; use hc_margin=0"
+                )
             self._climbing = LearnedHillClimbing(
                 features, learned_hc, rng=TieRng(None if seed is None else [seed, 2])
             )

@@ -198,6 +198,12 @@ class ExperimentConfig:
                 "agent names (each is run once per GNG and run index)"
             )
         setf("conditions", conds)
+        if self.options.hc_margin and "A2" in conds:
+            raise ConfigError(
+                f"options.hc_margin={self.options.hc_margin!r} is not allowed with agent A2: "
+                "its climbs are its own (learned_hc), not the paper's hill-climbing; run A2 "
+                "with options.hc_margin=0"
+            )
         self._check_hyperparams(entries)
         total = self.n_gngs * self.runs_per_gng * len(conds)
         if total > MAX_RUNS:
@@ -383,6 +389,7 @@ NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
         "tolerance": 0.0,
     },
     "bootstrap": {"pair_turns": 0, "try_backoff": False},
+    "options": {"hc_margin": 0.0},
 }
 # Fields that decide which runs an experiment has, not what any run does.
 DESIGN_SIZE_FIELDS = ("n_gngs", "runs_per_gng")
