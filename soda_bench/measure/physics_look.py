@@ -11,7 +11,10 @@ docs/physics.md's first look, printed as its tables.
 4. A policy learned in the kinematic world (A1, 500 episodes, the same GNG), run on in physics.
 5. The physics step's own timestep: a scripted route at 10, 20 and 40 substeps against 80,
    and cheaper settings against today's 20 x 5 ms on short scripted routes.
-6. (``--scratch N``) A1 learning from scratch for N episodes in each world: success per 50.
+6. (``--scratch N``) A1 learning from scratch for N episodes in each world, and settled with
+   a climb margin: success per 50 episodes.
+7. Table 4's transfer with a climb margin (``options.hc_margin``): a probe counts as a climb
+   only if it raises the activation by more than the margin.
 
 Each physics row is measured with ``physics_settle`` 0 (today's default: a step carries its
 velocity into the next) and 1 (the wheels stopped for 0.1 s after each step).
@@ -29,7 +32,7 @@ import numpy as np
 
 from ..agents.features import FeatureMap
 from ..agents.gng import load_gng
-from ..agents.options import HC_CAP, OptionRunner
+from ..agents.options import HC_CAP, OptionConfig, OptionRunner
 from ..agents.soda import SodaAgent
 from ..envs.config import MazeConfig
 from ..envs.core import MazeSim
@@ -132,22 +135,47 @@ def option_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
     return "\n".join(lines)
 
 
-def transfer_table(features: FeatureMap, learn: int, episodes: int, seed: int = 0) -> str:
-    """A1 learned for ``learn`` episodes in the kinematic world, then ``episodes`` more in
-    each world (learning on): successes and steps."""
-    lines = ["world               success   steps of each episode"]
-    for name, kw in WORLDS.items():
-        agent = SodaAgent(ScanEnv(MazeConfig()), features, condition="A1", seed=seed)
-        for _ in range(learn):
-            agent.run_episode()
+def transfer_table(
+    features: FeatureMap,
+    learn: int,
+    episodes: int,
+    seed: int = 0,
+    rows: list[tuple[str, dict[str, Any], float]] | None = None,
+) -> str:
+    """A1 learned for ``learn`` episodes in the kinematic world (the paper's climbs), then
+    ``episodes`` more (learning on) in each row's world with its climb margin: successes and
+    steps. Rows: (name, the world's MazeConfig keywords, hc_margin); default each world, no
+    margin."""
+    if rows is None:
+        rows = [(name, kw, 0.0) for name, kw in WORLDS.items()]
+    width = max(20, *(len(r[0]) + 2 for r in rows))
+    lines = [f"{'world':<{width}}success   steps of each episode"]
+    learned = SodaAgent(ScanEnv(MazeConfig()), features, condition="A1", seed=seed)
+    for _ in range(learn):
+        learned.run_episode()
+    state = learned.state_dict()
+    for name, kw, margin in rows:
         env = ScanEnv(MazeConfig(**kw))
-        agent.env = agent.runner.env = env  # the learner goes on in the other world
+        agent = SodaAgent(
+            env, features, condition="A1", seed=seed, options=OptionConfig(hc_margin=margin)
+        )
+        agent.load_state_dict(state)  # the kinematic learner goes on in this world
         stats = [agent.run_episode()[0] for _ in range(episodes)]
         lines.append(
-            f"{name:<20}{sum(s.success for s in stats):>3} of {episodes:<4}"
+            f"{name:<{width}}{sum(s.success for s in stats):>3} of {episodes:<4}"
             + " ".join(str(s.steps) for s in stats)
         )
     return "\n".join(lines)
+
+
+MARGIN_ROWS: list[tuple[str, dict[str, Any], float]] = [
+    ("kinematic, margin 0.005", WORLDS["kinematic"], 0.005),
+    ("physics, margin 0.005", WORLDS["physics"], 0.005),
+    *(
+        (f"physics, settle 1, margin {m}", WORLDS["physics, settle 1"], m)
+        for m in (0.001, 0.002, 0.005, 0.01)
+    ),
+]
 
 
 def timestep_table(steps: int = 600, seed: int = 0) -> str:
@@ -185,14 +213,23 @@ def timestep_table(steps: int = 600, seed: int = 0) -> str:
 
 
 def scratch_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
-    """A1 learning from scratch in each world: success and mean steps per 50 episodes."""
-    lines = ["world               success (mean steps) per 50 episodes"]
-    for name, kw in WORLDS.items():
-        agent = SodaAgent(ScanEnv(MazeConfig(**kw)), features, condition="A1", seed=seed)
+    """A1 learning from scratch in each world, and settled with a climb margin of 0.005:
+    success and mean steps per 50 episodes."""
+    lines = ["world                            success (mean steps) per 50 episodes"]
+    rows = [(name, kw, 0.0) for name, kw in WORLDS.items()]
+    rows.append(("physics, settle 1, margin 0.005", WORLDS["physics, settle 1"], 0.005))
+    for name, kw, margin in rows:
+        agent = SodaAgent(
+            ScanEnv(MazeConfig(**kw)),
+            features,
+            condition="A1",
+            seed=seed,
+            options=OptionConfig(hc_margin=margin),
+        )
         stats = [agent.run_episode()[0] for _ in range(episodes)]
         blocks = [stats[i : i + 50] for i in range(0, episodes, 50)]
         lines.append(
-            f"{name:<20}"
+            f"{name:<33}"
             + "  ".join(
                 f"{np.mean([s.success for s in b]):.2f} ({np.mean([s.steps for s in b]):.0f})"
                 for b in blocks
@@ -259,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--learn", type=int, default=500, help="kinematic episodes to learn (500)")
     p.add_argument("--transfer", type=int, default=10, help="episodes in each world after (10)")
     p.add_argument("--scratch", type=int, default=0, help="A1 episodes from scratch (0: skip)")
-    p.add_argument("--only", type=int, action="append", help="a section to run (1-6)")
+    p.add_argument("--only", type=int, action="append", help="a section to run (1-7)")
     args = p.parse_args(argv)
     features = FeatureMap(load_gng(args.gng).gng.W)
     t0 = time.perf_counter()
@@ -282,6 +319,10 @@ def main(argv: list[str] | None = None) -> int:
         (
             f"6. A1 learning from scratch, {args.scratch} episodes a world",
             lambda: scratch_table(features, args.scratch),
+        ),
+        (
+            f"7. Table 4 with a climb margin (options.hc_margin): {args.transfer} episodes",
+            lambda: transfer_table(features, args.learn, args.transfer, rows=MARGIN_ROWS),
         ),
     ]
     for i, (title, table) in enumerate(sections, 1):
