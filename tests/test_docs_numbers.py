@@ -93,3 +93,58 @@ def test_agent_md_held_out_medians():
 def _as_printed(x: float) -> str:
     """A whole number as the docs print one: rounded half up, thousands set off by a space."""
     return f"{int(x + 0.5):,}".replace(",", " ")
+
+
+LABELS = {
+    "A1": "SODA A1",
+    "A0": "SODA A0",
+    "ppo": "PPO",
+    "dqn-options": "DQN on the options",
+    "dqn": "DQN",
+    "a2c": "A2C",
+}
+
+
+def _compare(name: str) -> dict:
+    directory = PUBLISHED / name
+    if not (directory / "manifest.json").is_file():
+        pytest.skip(f"published/{name} is not in this checkout")
+    from soda_bench.experiments.analysis.compare import compare
+
+    return {r["agent"]: r for r in compare(directory, plots=False)["rows"]}
+
+
+def _interval(iv, digits=3) -> str:
+    return f"[{iv.low:.{digits}f}, {iv.high:.{digits}f}]"
+
+
+def test_baselines_md_comparison_table():
+    """docs/baselines.md's results table, row by row: runs, the IQM and both intervals, how
+    many runs learned and at how many steps."""
+    text = _doc("baselines.md")
+    for agent, r in _compare("comparison").items():
+        s, g = r["success"], r["success_gng"]
+        gng = "= runs" if r["gngs"] == 0 else _interval(g)
+        learned = sorted(x for x in r["learned"] if x is not None)
+        at = f": {', '.join(f'{x / 1e6:.2f}' for x in learned)} M steps" if learned else ""
+        row = (
+            f"| {LABELS[agent]} | {r['runs']} | {s.estimate:.3f} {_interval(s)} | {gng} | "
+            f"{len(learned)} of {r['runs']}{at} |"
+        )
+        assert row in text, f"docs/baselines.md should have the row {row!r}"
+
+
+def test_baselines_md_held_out_headline():
+    text = _doc("baselines.md")
+    rows = _compare("comparison-heldout")
+    for agent in ("A1", "A0"):
+        s, g = rows[agent]["success"], rows[agent]["success_gng"]
+        digits = 2 if agent == "A1" else 3
+        est = f"{s.estimate:.{digits}f}"
+        ivs = f"[{s.low:.2f}, {s.high:.2f}; {g.low:.2f}, {g.high:.2f}]"
+        assert f"{agent} {est} {ivs}" in text, f"docs/baselines.md: {agent} {est} {ivs}"
+    for agent in ("A2", "A1A0"):  # "A2 and A1A0 the same"
+        assert rows[agent]["success"] == rows["A1"]["success"]
+    learned = sorted(x for x in rows["A1"]["learned"] if x is not None)
+    by = ", ".join(f"{x / 1e6:.2f}" for x in learned[:-1]) + f" and {learned[-1] / 1e6:.2f} M"
+    assert f"{len(learned)} of {rows['A1']['runs']} runs, by {by}" in text
