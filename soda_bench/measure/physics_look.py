@@ -7,7 +7,7 @@ docs/physics.md's first look, printed as its tables.
    25 mm or 9 deg whatever came before).
 2. A hill-climbing probe and its reverse: where they leave the robot.
 3. The paper's options over the first episodes of an A1 learner: how climbs end, their
-   steps, collisions per option.
+   steps, collisions per option, and the drift of a climb that made no move.
 4. A policy learned in the kinematic world (A1, 500 episodes, the same GNG), run on in physics.
 5. The physics step's own timestep: a scripted route at 10, 20 and 40 substeps against 80,
    and cheaper settings against today's 20 x 5 ms on short scripted routes.
@@ -32,7 +32,7 @@ import numpy as np
 
 from ..agents.features import FeatureMap
 from ..agents.gng import load_gng
-from ..agents.options import HC_CAP, OptionConfig, OptionRunner
+from ..agents.options import CONVERGED, HC_CAP, OptionConfig, OptionRunner
 from ..agents.soda import SodaAgent
 from ..envs.config import MazeConfig
 from ..envs.core import MazeSim
@@ -98,16 +98,31 @@ def probe_table(trials: int = 20, seed: int = 0) -> str:
     return "\n".join(lines)
 
 
+def _idle_round(actions: list[int]) -> bool:
+    """Whether a climb's actions are one round of probes and no climbing move: each action's
+    probe followed by its reverse, or alone (a probe that collided)."""
+    i = 0
+    for j in NAMES:
+        if i < len(actions) and actions[i] == j:
+            i += 2 if i + 1 < len(actions) and actions[i + 1] == REVERSE[j] else 1
+    return i == len(actions)
+
+
 def _logged_agent(env: ScanEnv, features: FeatureMap, seed: int) -> tuple[SodaAgent, list]:
-    """An A1 agent whose options are logged (TF end, option end, TF steps, steps, collisions)."""
+    """An A1 agent whose options are logged: (TF end, option end, TF steps, steps,
+    collisions, the drift of a climb that made no move (mm, deg) or None)."""
     agent = SodaAgent(env, features, condition="A1", seed=seed, compiled=False)
-    log: list[tuple[str, str, int, int, int]] = []
+    log: list[tuple[Any, ...]] = []
     runner = agent.runner
     option = OptionRunner.option
 
     def logged(k: int, *, climb: Any = None) -> Any:
         out = option(runner, k, climb=climb)
-        log.append((out.tf_reason, out.reason, out.tf_tau, out.tau, out.collisions))
+        drift = None
+        climbed = out.actions[out.tf_tau :]
+        if out.reason == CONVERGED and out.tf_tau and climbed and _idle_round(climbed):
+            drift = _moved(out.poses[out.tf_tau - 1], out.poses[-1])
+        log.append((out.tf_reason, out.reason, out.tf_tau, out.tau, out.collisions, drift))
         return out
 
     runner.option = logged  # type: ignore[method-assign]
@@ -115,22 +130,28 @@ def _logged_agent(env: ScanEnv, features: FeatureMap, seed: int) -> tuple[SodaAg
 
 
 def option_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
-    """The first ``episodes`` episodes of an A1 learner in each world: its options."""
+    """The first ``episodes`` episodes of an A1 learner in each world: its options, and the
+    drift a climb leaves that made no move (one round of probes and reverses: in the
+    kinematic world it puts the robot back exactly)."""
     lines = [
         "world               options  TF ends on collision  climbs capped  TF steps  "
-        "climb steps (median, 90%)  collisions/option  success"
+        "climb steps (median, 90%)  collisions/option  success   idle climbs' drift "
+        "(mean mm, mean deg)"
     ]
     for name, kw in WORLDS.items():
         agent, log = _logged_agent(ScanEnv(MazeConfig(**kw)), features, seed)
         wins = sum(agent.run_episode()[0].success for _ in range(episodes))
-        a = np.array([r[2:] for r in log], dtype=float)
+        a = np.array([r[2:5] for r in log], dtype=float)
         tf, ends = Counter(r[0] for r in log), Counter(r[1] for r in log)
         hc = a[:, 1] - a[:, 0]
+        drift = np.array([r[5] for r in log if r[5] is not None])
         lines.append(
             f"{name:<20}{len(log):>7}{tf['collision'] / len(log):>22.1%}"
             f"{ends[HC_CAP] / len(log):>15.1%}{a[:, 0].mean():>10.1f}"
             f"{np.median(hc):>14.0f}, {np.percentile(hc, 90):>5.0f}"
             f"{a[:, 2].mean():>20.2f}{wins:>6} of {episodes}"
+            f"{len(drift):>8} climbs: {drift[:, 0].mean():.1f} mm, "
+            f"{np.abs(drift[:, 1]).mean():.2f}°"
         )
     return "\n".join(lines)
 
