@@ -44,7 +44,7 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -52,11 +52,40 @@ from ..protocol import BACKWARD, FORWARD, LEFT, NUM_ACTIONS, REVERSE, RIGHT
 from .checks import check_bool, check_int, check_number
 from .episode import EpisodeStats, EpisodeTrace
 from .features import FeatureMap
+from .options import OptionRunner
 from .rng import TieRng
-from .sarsa import SmdpSarsa
+from .sarsa import SarsaConfig, SmdpSarsa
 
-if TYPE_CHECKING:
-    from .soda import SodaAgent
+
+class A1Host(Protocol):
+    """What the bootstrap uses of the learner it is part of (a
+    :class:`~soda_bench.agents.soda.SodaAgent`): its A1 episodes, its option runner, features and
+    learning settings, its episode seeds and count, and its end-of-episode step. An interface,
+    so that the bootstrap depends on what it uses and not on the agent module, which imports
+    it."""
+
+    runner: OptionRunner
+    features: FeatureMap
+    sarsa_config: SarsaConfig
+    episodes_done: int
+
+    def _run_episode(
+        self, condition: str, *, record: bool = False
+    ) -> tuple[EpisodeStats, EpisodeTrace | None]: ...
+
+    def episode_seed(self, episode: int) -> int | None: ...
+
+    def _finish_episode(
+        self,
+        t0: float,
+        ret: float,
+        steps: int,
+        decisions: int,
+        collisions: int,
+        terminated: bool,
+        truncated: bool,
+    ) -> EpisodeStats: ...
+
 
 A1, DEMO, A0 = "A1", "demo", "A0"  # the phases
 
@@ -146,10 +175,10 @@ class _Demo:
 
 
 class A0Bootstrap:
-    """The phases of an A1A0 learner (see the module docstring), over its :class:`SodaAgent`:
-    A1's episodes are the agent's own, A0's are played here."""
+    """The phases of an A1A0 learner (see the module docstring), over its agent (an
+    :class:`A1Host`): A1's episodes are the agent's own, A0's are played here."""
 
-    def __init__(self, agent: SodaAgent, config: BootstrapConfig | None = None,
+    def __init__(self, agent: A1Host, config: BootstrapConfig | None = None,
                  *, rng: TieRng | None = None) -> None:  # fmt: skip
         self.agent = agent
         self.config = config or BootstrapConfig()
