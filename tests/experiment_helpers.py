@@ -1,6 +1,11 @@
 """A tiny experiment config and readers of its store, shared by the experiment tests."""
 
+import os
+import signal
 import sqlite3
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -40,6 +45,28 @@ def episodes_in(db):
             return c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
     except sqlite3.Error:
         return 0
+
+
+def kill_and_resume(out, cache, sets, *, after: int, workers: int = 2) -> None:
+    """``reproduce --preset smoke`` with ``sets`` into ``out`` in a subprocess, killed with
+    SIGKILL once ``after`` episodes are committed, then the same command again to the end."""
+    args = [sys.executable, "-m", "soda_bench.cli", "reproduce", "--preset", "smoke"]
+    args += ["--out", str(out), "--cache", str(cache), "--quiet", "--workers", str(workers)]
+    args += [f"--set={k}={v}" for k, v in sets.items() if k != "name"]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent.parent)}
+    proc = subprocess.Popen(
+        args, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if episodes_in(Path(out) / DB_NAME) >= after:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run finished (or failed) before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    again = subprocess.run(args, env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-2000:]
 
 
 def expect(error: type, call, *needles: str) -> str:

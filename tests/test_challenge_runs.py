@@ -2,15 +2,8 @@
 its default, the GNG's walk under it, every SODA learner under it, and a killed run that
 resumes to the uninterrupted run's episodes."""
 
-import os
-import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
-
 import pytest
-from experiment_helpers import TINY, episodes_in, rows, tiny
+from experiment_helpers import TINY, kill_and_resume, rows, tiny
 
 from soda_bench.envs.challenge import LEVELS
 from soda_bench.errors import ConfigError
@@ -80,25 +73,7 @@ def test_every_soda_learner_runs_under_the_challenge_on_a_gng_walked_under_it(
 def test_a_killed_noisy_run_resumes_to_the_uninterrupted_episodes(cache, tmp_path):
     out = tmp_path / "killed"
     sets = {**TINY, "episodes": 30, "challenge": "medium", "checkpoint_every": 2}
-    args = [sys.executable, "-m", "soda_bench.cli", "reproduce", "--preset", "smoke"]
-    args += ["--out", str(out), "--cache", str(cache), "--quiet", "--workers", "2"]
-    args += [f"--set={k}={v}" for k, v in sets.items() if k != "name"]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent.parent)}
-    proc = subprocess.Popen(
-        args, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    deadline = time.time() + 240
-    done = 0
-    while time.time() < deadline and proc.poll() is None:
-        done = episodes_in(out / DB_NAME)
-        if done >= 20:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the run finished (or failed) before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    again = subprocess.run(args, env=env, capture_output=True, text=True)
-    assert again.returncode == 0, again.stderr[-2000:]
+    kill_and_resume(out, cache, sets, after=20)
     whole = tmp_path / "whole"
     cfg = tiny(episodes=30, challenge="medium", checkpoint_every=2)
     reproduce(cfg, whole, cache_dir=cache, progress=False, outputs=False)

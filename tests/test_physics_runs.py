@@ -2,15 +2,8 @@
 GNG's walk in physics, every agent in physics, and a killed physics run that resumes to the
 uninterrupted run's episodes."""
 
-import os
-import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
-
 import pytest
-from experiment_helpers import TINY, episodes_in, rows, tiny
+from experiment_helpers import TINY, kill_and_resume, rows, tiny
 
 from soda_bench.errors import ConfigError
 from soda_bench.experiments.design.config import PRESETS, with_overrides
@@ -87,23 +80,7 @@ def test_sb3_agents_run_in_physics(cache, tmp_path):
 def test_a_killed_physics_run_resumes_to_the_uninterrupted_episodes(cache, tmp_path):
     out = tmp_path / "killed"
     sets = {**TINY, "episodes": 24, "checkpoint_every": 2, "max_episode_steps": 150, **PHYSICS}
-    args = [sys.executable, "-m", "soda_bench.cli", "reproduce", "--preset", "smoke"]
-    args += ["--out", str(out), "--cache", str(cache), "--quiet", "--workers", "1"]
-    args += [f"--set={k}={v}" for k, v in sets.items() if k != "name"]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent.parent)}
-    proc = subprocess.Popen(
-        args, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    deadline = time.time() + 240
-    while time.time() < deadline and proc.poll() is None:
-        if episodes_in(out / DB_NAME) >= 30:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, "the run finished (or failed) before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    again = subprocess.run(args, env=env, capture_output=True, text=True)
-    assert again.returncode == 0, again.stderr[-2000:]
+    kill_and_resume(out, cache, sets, after=30, workers=1)
     whole = tmp_path / "whole"
     cfg = tiny(episodes=24, checkpoint_every=2, max_episode_steps=150, **PHYSICS)
     reproduce(cfg, whole, cache_dir=cache, progress=False, outputs=False)
