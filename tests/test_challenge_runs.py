@@ -95,3 +95,11 @@ def test_compare_refuses_to_pool_runs_of_different_levels_and_the_readme_says_th
     pub = tmp_path / "pub"
     export(noisy, pub)
     assert "under the challenge `medium`" in (pub / "README.md").read_text()
+
+
+def test_the_video_replays_the_learned_episode_under_the_challenge(noisy, tmp_path):
+    """The video re-steps the learned episode in the experiment's own task, seeded as the
+    episode was, and holds it to the recorded path (it replayed it in the exact world)."""
+    from soda_bench.experiments.analysis.report import video
+
+    assert video(noisy, out=tmp_path / "a1.mp4", max_frames=20) is not None

@@ -138,3 +138,9 @@ def test_an_sb3_physics_run_resumes_mid_episode_to_the_uninterrupted_episodes():
     torch.manual_seed(2)
     resumed = train_sb3(agent, **kw, resume=taken[k][2])
     assert strip(before + resumed.episodes) == strip(clean.episodes)
+
+
+def test_the_video_replays_the_learned_episode_in_physics(physical, tmp_path):
+    from soda_bench.experiments.analysis.report import video
+
+    assert video(physical, out=tmp_path / "a1.mp4", max_frames=20) is not None

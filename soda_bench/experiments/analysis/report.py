@@ -137,7 +137,10 @@ def learned_episode(
     cached = store.artifact(artifact)
     if cached is not None:
         data = json.loads(cached)
-        if (data["run_id"], data["after_episodes"]) == (best["run_id"], best["episodes_done"]):
+        same = (data["run_id"], data["after_episodes"]) == (best["run_id"], best["episodes_done"])
+        # One cached before the episode's env seed was kept is replayable in the exact world
+        # only (under a challenge the seed draws the noise): replay it again otherwise.
+        if same and ("reset_seed" in data or not cfg.task_settings()):
             return data
     final = all(r["finished"] for r in runs)  # cache only what no later episode can change
     data = replay_episode(store, cfg, best)
@@ -165,6 +168,7 @@ def replay_episode(
         where=store.path,
         results=str(store.path.parent),
     )
+    reset_seed = agent.episode_seed(agent.episodes_done)  # the env seed the episode starts from
     stats, trace = agent.run_episode(record=True)
     assert trace is not None  # record=True: the episode's trace
     if not trace.actions:
@@ -176,6 +180,7 @@ def replay_episode(
         "run_id": run["run_id"],
         "gng_seed": run["gng_seed"],
         "after_episodes": run["episodes_done"],
+        "reset_seed": reset_seed,
         "success": stats.success,
         "steps": stats.steps,
         "decisions": stats.decisions,
@@ -584,7 +589,9 @@ def video(
     results: str | Path, *, out: str | Path | None = None, max_frames: int = 400
 ) -> Path | None:
     """An mp4 of the learned A1 episode, replayed, with a marker at each decision; long
-    episodes are shown every k-th step so that the video has at most ``max_frames`` frames."""
+    episodes are shown every k-th step so that the video has at most ``max_frames`` frames.
+    The replay plays in the experiment's own task (its challenge, seeded as the episode was,
+    and its dynamics) and is held to the recorded path step by step."""
     import gymnasium as gym
 
     from ...video import write_mp4
@@ -596,9 +603,14 @@ def video(
     if ep is None:
         return None
     env = gym.make(
-        "soda_bench/TMaze-v0", layout=cfg.layout, render_mode="rgb_array", render_beams=True
+        "soda_bench/TMaze-v0",
+        layout=cfg.layout,
+        render_mode="rgb_array",
+        render_beams=True,
+        **cfg.task_settings(),
     )
-    env.reset(seed=0)
+    # Episodes cached before the seed was recorded are of the exact world, where it is moot.
+    env.reset(seed=ep.get("reset_seed") or 0)
     starts = set(ep["decision_steps"])
     base = cast("MazeEnv", env.unwrapped)
     stride = max(1, -(-len(ep["actions"]) // max_frames))
@@ -607,6 +619,13 @@ def video(
     for t, a in enumerate([None, *ep["actions"]]):
         if a is not None:
             env.step(a)
+            pose, recorded = base.sim.pose, ep["path"][t]
+            if max(abs(p - q) for p, q in zip(pose[:2], recorded[:2], strict=True)) > 1e-9:
+                env.close()
+                raise AssertionError(
+                    f"the video's replay left the recorded episode at step {t} (pose {pose}, "
+                    f"recorded {tuple(recorded)}): its env is not the episode's"
+                )
         if t in starts:
             base.render_markers.append(tuple(ep["path"][t]))
         if t % stride == 0 or t == last:
