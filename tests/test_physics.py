@@ -100,3 +100,25 @@ def test_a_climb_margin_is_checked_and_refused_with_a2():
     )
     with pytest.raises(ConfigError, match="not allowed with agent A2"):
         with_overrides(paper, {"options.hc_margin": "0.005", "conditions": "A1,A2"})
+
+
+@pytest.mark.parametrize("settle", [0, 1])
+def test_the_contact_verdict_is_mujocos_contact_list_verdict_for_verdict(settle):
+    """The physics step's analytic chassis-wall test against MuJoCo's own contacts, on
+    seeded random routes that hit walls often: the same verdict every step, the same path."""
+    from soda_bench.envs import core
+
+    for seed in range(3):
+        sims = [
+            MazeSim(MazeConfig(dynamics="physics", physics_settle=settle)) for _ in range(2)
+        ]
+        sims[1]._drive = sims[1]._drive_reference  # the reference
+        rng = np.random.default_rng(seed)
+        hits = 0
+        for a in np.repeat(rng.integers(0, 4, 60), rng.integers(1, 12, 60)):
+            fast, ref = (s.step(int(a)) for s in sims)
+            assert fast.collided == ref.collided
+            assert sims[0].pose == sims[1].pose
+            hits += fast.collided
+        assert hits > 5, "the route should hit walls"
+    assert core.MazeSim._drive is not core.MazeSim._drive_reference

@@ -635,23 +635,47 @@ class MazeSim:
         return collided
 
     def _drive(self, left: float, right: float) -> bool:
-        """0.1 s of MuJoCo with these wheel speed commands (rad/s); True on chassis contact."""
+        """0.1 s of MuJoCo with these wheel speed commands (rad/s); True on chassis contact.
+
+        The contact verdict is the chassis sphere against the wall boxes in MuJoCo's own
+        sphere-box arithmetic (:func:`soda_bench.world.disk_collides`, at the sphere's centre,
+        which the walls' height always spans), on the state each substep starts from, as
+        MuJoCo's contacts of that substep are: :meth:`_drive_reference` reads those contacts
+        and is held equal to this, verdict for verdict (tests/test_physics.py); this one skips
+        the contact list, about 2 µs a substep."""
         m, d = self.model, self._data
         d.ctrl[0], d.ctrl[1] = left, right
+        walls, r, centre = self.world.walls, self.robot_radius, d.geom_xpos[self._chassis]
         # Rangefinders are only read at the end of the step: skip them in the substeps.
         m.opt.disableflags |= self._sensor_flag
         collided = False
         try:
             for k in range(self.config.physics_substeps):
                 mujoco.mj_step(m, d)
-                # mj_step's contacts are those of the state it started from: from the second
+                # mj_step's kinematics are those of the state it started from: from the second
                 # substep on that is the state the previous substep ended in. The first one
                 # started from the previous step's end, which that step already checked.
+                if k and not collided:
+                    collided = kw.disk_collides(walls, centre[0], centre[1], r)
+        finally:
+            m.opt.disableflags &= ~self._sensor_flag
+        # The state the step ended in, which no mj_step looked at: its contact is this step's.
+        mujoco.mj_kinematics(m, d)
+        return bool(collided or kw.disk_collides(walls, centre[0], centre[1], r))
+
+    def _drive_reference(self, left: float, right: float) -> bool:
+        """:meth:`_drive` with MuJoCo's own contact list as the verdict: the reference."""
+        m, d = self.model, self._data
+        d.ctrl[0], d.ctrl[1] = left, right
+        m.opt.disableflags |= self._sensor_flag
+        collided = False
+        try:
+            for k in range(self.config.physics_substeps):
+                mujoco.mj_step(m, d)
                 if k and not collided and self._chassis_contact():
                     collided = True
         finally:
             m.opt.disableflags &= ~self._sensor_flag
-        # The state the step ended in, which no mj_step looked at: its contact is this step's.
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         return collided or self._chassis_contact()
