@@ -109,9 +109,7 @@ def test_the_contact_verdict_is_mujocos_contact_list_verdict_for_verdict(settle)
     from soda_bench.envs import core
 
     for seed in range(3):
-        sims = [
-            MazeSim(MazeConfig(dynamics="physics", physics_settle=settle)) for _ in range(2)
-        ]
+        sims = [MazeSim(MazeConfig(dynamics="physics", physics_settle=settle)) for _ in range(2)]
         sims[1]._drive = sims[1]._drive_reference  # the reference
         rng = np.random.default_rng(seed)
         hits = 0
