@@ -148,3 +148,20 @@ def test_baselines_md_held_out_headline():
     learned = sorted(x for x in rows["A1"]["learned"] if x is not None)
     by = ", ".join(f"{x / 1e6:.2f}" for x in learned[:-1]) + f" and {learned[-1] / 1e6:.2f} M"
     assert f"{len(learned)} of {rows['A1']['runs']} runs, by {by}" in text
+
+
+def test_paper_md_lead_by_window_with_the_gng_as_the_unit():
+    if not (PUBLISHED / "paper" / "manifest.json").is_file():
+        pytest.skip("published/paper is not in this checkout")
+    from soda_bench.experiments.analysis.paper import paper_numbers
+
+    lead = paper_numbers(PUBLISHED / "paper")["lead"]
+    text = _doc("paper.md")
+    n = len(lead)
+    assert "20 of 20** (A1 − s.e. > A0 + s.e.;" in text and n == 20
+    above_gng = sum(w["above_gng"] for w in lead)
+    paired = sum(w["paired_above"] for w in lead)
+    assert f"beyond ±1 s.e. in {above_gng} of {n} windows" in text
+    assert f"above 0 beyond its s.e. in {paired} of {n}" in text
+    dm, de = lead[0]["paired_gng"]
+    assert f"(in the first window {dm:+.3f} ± {de:.3f})" in text

@@ -74,22 +74,48 @@ def condition_numbers(runs: dict[str, np.ndarray]) -> dict[str, Any]:
     }
 
 
+def _gng_of(run_id: str) -> str:
+    """The GNG part of a run id ("A1-g3-r7" -> "g3"); an id without one is its own group."""
+    parts = run_id.split("-")
+    return parts[-2] if len(parts) >= 3 else run_id
+
+
+def _by_gng(values: np.ndarray, run_ids: list[str]) -> dict[str, float]:
+    """Each GNG's mean of its runs' ``values``."""
+    gngs = np.array([_gng_of(r) for r in run_ids])
+    return {g: float(values[gngs == g].mean()) for g in dict.fromkeys(gngs)}
+
+
 def lead_by_window(a1: dict[str, np.ndarray], a0: dict[str, np.ndarray]) -> list[dict[str, Any]]:
     """For each 100-episode window of the first 2000 episodes: A1's and A0's mean completion
     (each run's mean over the window, then mean and s.e. over runs) and whether A1 - 1 s.e.
-    lies above A0 + 1 s.e."""
+    lies above A0 + 1 s.e.; and the same with the GNG as the unit (each GNG's mean of its
+    runs, then mean and s.e. over GNGs), and A1 - A0 paired by GNG (mean ± s.e. of the GNGs'
+    differences) with whether it lies above 0 beyond 1 s.e. Runs that share a GNG are not
+    independent: the GNG-level errors are the honest ones."""
     s1, s0 = _rectangular(a1, 0), _rectangular(a0, 0)
+    ids1, ids0 = list(a1), list(a0)
     n = min(EARLY, s1.shape[1], s0.shape[1])
     out = []
     for lo in range(0, n - n % BLOCK, BLOCK):
         w1, w0 = s1[:, lo : lo + BLOCK].mean(1), s0[:, lo : lo + BLOCK].mean(1)
         m1, e1, m0, e0 = float(w1.mean()), _se(w1), float(w0.mean()), _se(w0)
+        g1, g0 = _by_gng(w1, ids1), _by_gng(w0, ids0)
+        shared = sorted(set(g1) & set(g0))
+        v1, v0 = np.array([g1[g] for g in shared]), np.array([g0[g] for g in shared])
+        d = v1 - v0
         out.append(
             {
                 "episodes": (lo + 1, lo + BLOCK),
                 "A1": (m1, e1),
                 "A0": (m0, e0),
                 "above": m1 - e1 > m0 + e0,
+                "A1_gng": (float(v1.mean()), _se(v1)),
+                "A0_gng": (float(v0.mean()), _se(v0)),
+                "above_gng": float(v1.mean()) - _se(v1) > float(v0.mean()) + _se(v0),
+                "paired_gng": (float(d.mean()), _se(d)),
+                "paired_above": float(d.mean()) - _se(d) > 0.0,
+                "gngs": len(shared),
             }
         )
     return out
@@ -304,20 +330,31 @@ def format_numbers(d: dict[str, Any]) -> str:
     if "lead" in d:
         lead = d["lead"]
         above = sum(w["above"] for w in lead)
+        above_gng = sum(w.get("above_gng", False) for w in lead)
+        paired = sum(w.get("paired_above", False) for w in lead)
+        gngs = lead[0].get("gngs", 0) if lead else 0
         lines += [
             "",
             f"## A1 above A0 beyond ±1 s.e., {BLOCK}-episode windows of the first "
             f"{lead[-1]['episodes'][1] if lead else 0} episodes: {above} of {len(lead)}",
             "",
-            "| episodes | A1 mean ± s.e. | A0 mean ± s.e. | A1 − s.e. > A0 + s.e. |",
-            "|---|---:|---:|:---:|",
+            f"With the GNG as the unit (each GNG's mean of its runs, s.e. over the {gngs} GNGs): "
+            f"{above_gng} of {len(lead)}; A1 − A0 paired by GNG above 0 beyond its s.e.: "
+            f"{paired} of {len(lead)}.",
+            "",
+            "| episodes | A1 mean ± s.e. (runs) | A0 mean ± s.e. (runs) | A1 − s.e. > A0 + s.e. "
+            "| A1 ± s.e. (GNGs) | A0 ± s.e. (GNGs) | A1 − A0 paired by GNG |",
+            "|---|---:|---:|:---:|---:|---:|---:|",
         ]
         for w in lead:
             (m1, e1), (m0, e0) = w["A1"], w["A0"]
+            (g1, f1), (g0, f0) = w["A1_gng"], w["A0_gng"]
+            dm, de = w["paired_gng"]
             lo, hi = w["episodes"]
             lines.append(
                 f"| {lo}–{hi} | {m1:.3f} ± {e1:.3f} | {m0:.3f} ± {e0:.3f} | "
-                f"{'yes' if w['above'] else 'no'} |"
+                f"{'yes' if w['above'] else 'no'} | {g1:.3f} ± {f1:.3f} | {g0:.3f} ± {f0:.3f} | "
+                f"{dm:+.3f} ± {de:.3f} |"
             )
     for key, what in (("a1_solutions", "A1"),):
         sol = d.get(key)
