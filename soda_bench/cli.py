@@ -339,7 +339,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.report_only:
         if not (Path(args.out) / "journal.log").is_file():
             raise ConfigError(f"--out {args.out!r} holds no tuning study (no journal.log in it)")
-        study = open_study(cfg, Path(args.out))
+        study = open_study(cfg, Path(args.out), create=False)
     else:
         study = tune(cfg, args.out, log=(lambda m: None) if args.quiet else print)
     print(format_study(study, cfg))

@@ -78,11 +78,17 @@ def test_a_study_runs_and_writes_a_baselines_entry(tmp_path):
     assert len(list(csv.DictReader((tmp_path / "trials.csv").open()))) == 3
 
 
-def test_a_directory_holds_one_study(tmp_path):
+def test_a_directory_holds_one_study(tmp_path, capsys):
     tune(TuneConfig(agent="ppo", trials=0, **SMALL), tmp_path, log=lambda m: None)
     other = dict(SMALL, budget_steps=4000)
-    with pytest.raises(ConfigError, match="holds a study with other settings"):
+    with pytest.raises(ConfigError, match="other settings .*budget_steps=3000, not 4000"):
         tune(TuneConfig(agent="ppo", trials=0, **other), tmp_path, log=lambda m: None)
+    # Refused before anything was written: the study's own settings still go on, and a
+    # report of other settings neither creates a study nor passes.
+    tune(TuneConfig(agent="ppo", trials=0, **SMALL), tmp_path, log=lambda m: None)
+    with pytest.raises(ConfigError, match="other settings"):
+        tune_mod.open_study(TuneConfig(agent="ppo", **other), tmp_path, create=False)
+    assert "b4000" not in (tmp_path / "journal.log").read_text()
 
 
 def test_an_interrupted_trial_goes_on_to_the_uninterrupted_result(tmp_path, monkeypatch):

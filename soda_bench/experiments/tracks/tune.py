@@ -127,14 +127,36 @@ def _optuna() -> Any:
     return optuna
 
 
-def open_study(cfg: TuneConfig, out: Path) -> Any:
-    """The study of ``cfg`` in directory ``out`` (created, or loaded to go on)."""
+def _settings(cfg: TuneConfig) -> dict[str, Any]:
+    """What a study's trials are: every setting but how many trials to run to."""
+    mine = asdict(cfg)
+    mine.pop("trials")
+    return mine
+
+
+def open_study(cfg: TuneConfig, out: Path, *, create: bool = True) -> Any:
+    """The study of ``cfg`` in directory ``out``: created (``create``) or loaded to go on. A
+    directory holds one study: one of other settings in it is refused, naming what differs,
+    before anything is written to its journal."""
     optuna = _optuna()
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     storage = JournalStorage(JournalFileBackend(str(out / JOURNAL)))
-    return optuna.create_study(
+    mine = _settings(cfg)
+    known = storage.get_all_studies()
+    for other in known:
+        theirs = other.user_attrs.get("config", {})
+        if other.study_name != cfg.study_name or theirs not in ({}, mine):
+            diff = sorted(k for k in mine if theirs.get(k) != mine[k])
+            raise ConfigError(
+                f"{out} holds a study with other settings ({other.study_name}: "
+                + ", ".join(f"{k}={theirs.get(k)!r}, not {mine[k]!r}" for k in diff)
+                + "); give another --out, or the study's own settings"
+            )
+    if not create and not known:
+        raise ConfigError(f"{out} holds no tuning study yet (its journal is empty)")
+    study = optuna.create_study(
         study_name=cfg.study_name,
         storage=storage,
         direction="maximize",
@@ -145,13 +167,16 @@ def open_study(cfg: TuneConfig, out: Path) -> Any:
             n_warmup_steps=math.ceil(cfg.warmup * cfg.reports) - 1,
         ),
     )
+    if create and "config" not in study.user_attrs:
+        study.set_user_attr("config", mine)
+    return study
 
 
 def _requeue_dead(study: Any) -> None:
     """Trials a process did not finish (left running by one that was killed, or failed by one
     that was interrupted) are queued again with their settings, once per call: the rerun keeps
-    unfinished trial's run index (``run``): its seed and checkpoint. One process tunes a
-    study at a time (the directory's lock), so a running trial here is a dead one."""
+    the unfinished trial's run index (``run``), and so its seed and checkpoint. One process
+    tunes a study at a time (the directory's lock), so a running trial here is a dead one."""
     from optuna.trial import TrialState
 
     by_origin: dict[int, list[Any]] = {}
@@ -342,7 +367,6 @@ def tune(
     try:
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         study = open_study(cfg, out)
-        _check_same_study(study, cfg)  # (a new study of other settings: its own, refused)
         _requeue_dead(study)
         gng = None
         if SB3_AGENTS[cfg.agent][1] == "options":
@@ -360,22 +384,6 @@ def tune(
         return study
     finally:
         lock.release()
-
-
-def _check_same_study(study: Any, cfg: TuneConfig) -> None:
-    """A directory holds one study: refuse to add trials of other settings to it."""
-    mine = asdict(cfg)
-    mine.pop("trials")  # how far to go is not part of what the trials are
-    for other in study._storage.get_all_studies():
-        known = other.user_attrs.get("config", mine if other.study_name == cfg.study_name else {})
-        if known != mine:
-            diff = sorted(k for k in mine if known.get(k) != mine[k])
-            raise ConfigError(
-                f"this tuning directory holds a study with other settings ("
-                f"{', '.join(f'{k}={known.get(k)!r}, not {mine[k]!r}' for k in diff)}); give "
-                "another --out"
-            )
-    study.set_user_attr("config", mine)
 
 
 def trial_rows(study: Any) -> list[dict[str, Any]]:
