@@ -283,7 +283,7 @@ class ExperimentConfig:
     # ------------------------------------------------------------------ derived
     def maze_config(self, layout: Any = None) -> MazeConfig:
         """The task every run of this experiment (and the GNG's walk) plays: its layout (or
-        ``layout``, an already loaded one) under its challenge."""
+        ``layout``, an already loaded one) under its challenge and dynamics."""
         return MazeConfig(layout=self.layout if layout is None else layout, **self.task_settings())
 
     def task_settings(self) -> dict[str, Any]:
