@@ -1,4 +1,4 @@
-# soda-bench tune --agent ppo: study ppo-tmaze-b6500000-s900, trial 0 of 1 complete,
+# soda-bench tune --agent ppo: study ppo-tmaze-b6500000-s900, trial 0 of 2 complete,
 # success 0.337 over its last 10% of episodes at 6,500,000 steps (seed 900000)
 soda_bench/TMaze-v0:
   n_timesteps: 13000000
