@@ -120,3 +120,88 @@ def test_the_contact_verdict_is_mujocos_contact_list_verdict_for_verdict(settle)
             hits += fast.collided
         assert hits > 5, "the route should hit walls"
     assert core.MazeSim._drive is not core.MazeSim._drive_reference
+
+
+@pytest.mark.parametrize(
+    ("challenge", "match"),
+    [
+        ({"wheel_radius": 0.6}, r"wheel_radius=0.6 is not allowed; use a relative change in"),
+        ({"chassis_mass": True}, r"chassis_mass=True is not allowed"),
+        ({"perturb": "walk"}, r"perturb='walk' is not allowed; use one of \('constant'"),
+    ],
+)
+def test_bad_perturbations_are_refused(challenge, match):
+    with pytest.raises(ConfigError, match=match):
+        MazeConfig(dynamics="physics", challenge=challenge)
+
+
+def test_a_perturbed_robot_is_for_physics_only():
+    with pytest.raises(ConfigError, match="perturbs the robot's physical parameters"):
+        MazeConfig(challenge={"wheel_radius": 0.1})
+
+
+def _forward(sim, n=6):
+    p = sim.pose
+    for _ in range(n):
+        sim.step(FORWARD)
+    return physics_look._moved(p, sim.pose)[0]
+
+
+def test_constant_perturbations_are_the_robot_of_every_episode():
+    nominal = MazeSim(MazeConfig(dynamics="physics"))
+    big = MazeSim(
+        MazeConfig(dynamics="physics", challenge={"wheel_radius": 0.1, "perturb": "constant"})
+    )
+    for sim in (nominal, big):
+        sim.reset(np.random.default_rng(0))
+    # Wheels 10% larger turning at the nominal robot's commands cover 10% more ground.
+    assert _forward(big) / _forward(nominal) == pytest.approx(1.1, rel=0.03)
+    heavy = MazeSim(
+        MazeConfig(
+            dynamics="physics",
+            challenge={"chassis_mass": 0.2, "actuator_gain": -0.5, "perturb": "constant"},
+        )
+    )
+    heavy.reset(np.random.default_rng(0))
+    robot = heavy._nominal["robot"]
+    assert heavy.model.body_mass[robot] == pytest.approx(4.8)
+    assert heavy.model.actuator_gainprm[0, 0] == pytest.approx(0.15)
+    assert heavy.model.actuator_biasprm[0, 2] == pytest.approx(-0.15)
+
+
+def test_uniform_perturbations_are_drawn_per_episode_from_its_seed():
+    cfg = MazeConfig(dynamics="physics", challenge={"wheel_friction": 0.3, "chassis_mass": 0.2})
+    sims = [MazeSim(cfg) for _ in range(2)]
+    robot = sims[0]._nominal["robot"]
+    g = sims[0]._nominal["wheels"][0][0]
+
+    def robot_of(sim):
+        return float(sim.model.geom_friction[g][0]), float(sim.model.body_mass[robot])
+
+    seen = set()
+    for seed in range(20):
+        a, b = (s.reset(np.random.default_rng(seed)) for s in sims)
+        assert robot_of(sims[0]) == robot_of(sims[1])  # the same seed, the same robot
+        mu, mass = robot_of(sims[0])
+        assert 1.2 * 0.7 <= mu <= 1.2 * 1.3 and 4.0 * 0.8 <= mass <= 4.0 * 1.2
+        seen.add((mu, mass))
+    assert len(seen) == 20
+    sims[0].reset()  # no seed: the nominal robot
+    assert robot_of(sims[0]) == (1.2, 4.0)
+
+
+def test_a_perturbed_physics_experiment_runs(tmp_path):
+    from experiment_helpers import rows, tiny
+
+    from soda_bench.experiments.running.runner import reproduce
+
+    cfg = tiny(
+        conditions=("A1",),
+        episodes=2,
+        runs_per_gng=1,
+        dynamics="physics",
+        challenge={"wheel_radius": 0.1, "chassis_mass": 0.2},
+    )
+    assert cfg.challenge.perturbs and cfg.task_settings()["challenge"].wheel_radius == 0.1
+    reproduce(cfg, tmp_path, cache_dir=tmp_path / "cache", progress=False, outputs=False)
+    assert len(rows(tmp_path)) == 2

@@ -34,6 +34,10 @@ from .layouts import describe
 MAX_DELAY = 20  # steps (2 s): a longer delay is no longer a robot's, it is another task
 MAX_STUCK_STEPS = 100  # steps (10 s)
 MAX_RANGE_NOISE_MM = 1000.0  # 1 m of noise on an 8 m sensor read at 10 mm: nothing left
+MAX_PERTURBATION = 0.5  # a robot half again (or half) as heavy, as grippy, ...: still this robot
+# The robot's physical parameters a challenge may perturb (physics mode only).
+PERTURBED = ("wheel_radius", "wheel_friction", "chassis_mass", "actuator_gain")
+SCHEDULERS = ("constant", "uniform")
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,17 @@ class ChallengeSpec:
             (the env's own start noise, :class:`~soda_bench.envs.config.MazeConfig`; the larger
             of the two is used).
         start_heading_noise: half-width (rad) of a uniform interval around the start heading.
+
+    The robot (MuJoCo's dynamics only: ``dynamics="physics"``), the Real-World RL suite's
+    ``perturb_spec`` cut to this robot; each a relative change in [-0.5, 0.5] of its nominal
+    value, set at each episode's start by ``perturb``:
+        wheel_radius: both wheels' radius (the robot's controller still assumes the nominal
+            one, so a step covers more or less ground).
+        wheel_friction: the wheels' sliding friction with the floor.
+        chassis_mass: the chassis' mass and inertia.
+        actuator_gain: the wheel servos' velocity gain.
+        perturb: ``"constant"`` (every episode's robot is nominal times 1 + the value) or
+            ``"uniform"`` (each episode draws 1 + U(-|value|, |value|), from its seed).
     """
 
     range_noise_mm: float = 0.0
@@ -82,6 +97,11 @@ class ChallengeSpec:
     action_delay: int = 0
     start_position_noise: float = 0.0
     start_heading_noise: float = 0.0
+    wheel_radius: float = 0.0
+    wheel_friction: float = 0.0
+    chassis_mass: float = 0.0
+    actuator_gain: float = 0.0
+    perturb: str = "uniform"
 
     def __post_init__(self) -> None:
         # The one place a challenge's values are checked: every face builds one through here.
@@ -120,6 +140,18 @@ class ChallengeSpec:
             number(name, 0.0, 1.0, "a relative standard deviation in [0, 1]")
         number("start_position_noise", 0.0, math.inf, "a finite number of metres >= 0")
         number("start_heading_noise", 0.0, math.pi, "a number of radians in [0, pi]")
+        for name in PERTURBED:
+            number(
+                name,
+                -MAX_PERTURBATION,
+                MAX_PERTURBATION,
+                f"a relative change in [-{MAX_PERTURBATION:g}, {MAX_PERTURBATION:g}]",
+            )
+        if not (isinstance(self.perturb, str) and self.perturb in SCHEDULERS):
+            raise ConfigError(
+                f"challenge perturb={describe(self.perturb)} is not allowed; use one of "
+                f"{SCHEDULERS}"
+            )
         integer("stuck_steps", MAX_STUCK_STEPS)
         integer("obs_delay", MAX_DELAY)
         integer("action_delay", MAX_DELAY)
@@ -136,6 +168,11 @@ class ChallengeSpec:
             )
 
     @property
+    def perturbs(self) -> bool:
+        """Whether it perturbs the robot's physical parameters (physics mode only)."""
+        return any(getattr(self, name) for name in PERTURBED)
+
+    @property
     def active(self) -> bool:
         """Whether anything departs from the exact world (``none`` is not active)."""
         return self != NONE
@@ -150,16 +187,23 @@ class ChallengeSpec:
         if self.level is not None:
             return self.level
         return ", ".join(
-            f"{f.name}={getattr(self, f.name):g}"
+            f"{f.name}={v:g}" if not isinstance(v, str) else f"{f.name}={v}"
             for f in fields(self)
-            if getattr(self, f.name) != getattr(NONE, f.name)
+            if (v := getattr(self, f.name)) != getattr(NONE, f.name)
         )
 
-    def to_dict(self) -> dict[str, float | int]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+    def to_dict(self) -> dict[str, float | int | str]:
+        """Its fields; the robot's (newer than the rest) only where they are set, so that a
+        challenge of noise alone keeps the dict, and the GNG cache keys, it always had."""
+        return {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name not in ROBOT_FIELDS or getattr(self, f.name) != getattr(NONE, f.name)
+        }
 
 
 FIELDS = tuple(f.name for f in fields(ChallengeSpec))
+ROBOT_FIELDS = (*PERTURBED, "perturb")
 NONE = ChallengeSpec()
 # Grounded in the sensor's datasheet and the robot's steps: docs/robustness.md says why each.
 LEVELS: dict[str, ChallengeSpec] = {
@@ -230,6 +274,23 @@ def challenge_spec(value: Any) -> ChallengeSpec:
         f"challenge={describe(value)} is not allowed; use a level ({', '.join(LEVELS)}), a "
         "ChallengeSpec or a table of its fields"
     )
+
+
+def robot_factors(spec: ChallengeSpec, seed: int | None) -> dict[str, float]:
+    """This episode's robot: each perturbed parameter's factor on its nominal value, drawn
+    from the episode's challenge seed (``None``: nominal, as an env reset without a seed
+    starts at the nominal start)."""
+    out = {}
+    rng = np.random.default_rng([seed, 7]) if seed is not None else None  # its own stream
+    for name in PERTURBED:
+        x = getattr(spec, name)
+        if not x:
+            continue
+        if spec.perturb == "constant":
+            out[name] = 1.0 + x
+        else:
+            out[name] = 1.0 + (float(rng.uniform(-abs(x), abs(x))) if rng is not None else 0.0)
+    return out
 
 
 def noise_state(spec: ChallengeSpec) -> Noise:

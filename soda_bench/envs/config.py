@@ -172,6 +172,13 @@ class MazeConfig:
                 f"{describe(self.action_type)}: the challenge perturbs A0 commands; use "
                 "action_type='discrete'"
             )
+        if spec.perturbs and self.dynamics != "physics":
+            raise ConfigError(
+                f"challenge={describe(spec.describe())} is not allowed with dynamics="
+                f"{describe(self.dynamics)}: it perturbs the robot's physical parameters "
+                "(wheel radius, friction, mass, servo gain), which the kinematic world does not "
+                "have; use dynamics='physics'"
+            )
         object.__setattr__(self, "challenge", spec)
         object.__setattr__(self, "maze", load_layout(self.layout, robot_radius=ROBOT_RADIUS))
 

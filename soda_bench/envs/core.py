@@ -25,7 +25,7 @@ from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
 from ..noise import copy_noise
-from .challenge import ChallengeSpec, noise_state
+from .challenge import ChallengeSpec, noise_state, robot_factors
 from .config import (
     ACTION_NAMES,
     BACKWARD,
@@ -226,6 +226,9 @@ class MazeSim:
         # underneath. Its pose and _raw stay the truth; _ranges is what the robot reads.
         self._noise = noise_state(spec)
         self._challenged = spec.active
+        # A perturbed robot (physics only, MazeConfig checks): its nominal parameters, which
+        # each episode's start scales (robot_factors).
+        self._nominal = self._robot_parameters() if spec.perturbs else None
         if reset:
             self.reset()
         else:  # bind to data that already holds a state (a copy); see restore_state
@@ -310,6 +313,9 @@ class MazeSim:
         that the robot may be there: :meth:`collides_at`); a challenge's noise is seeded
         with ``noise_seed`` (None: 0)."""
         m, d = self.model, self._data
+        if self._nominal is not None:  # this episode's robot, before its state is set
+            assert isinstance(self.config.challenge, ChallengeSpec)
+            self._set_robot(robot_factors(self.config.challenge, noise_seed))
         mujoco.mj_resetData(m, d)
         kw.set_origin(self._state, x, y, th)
         d.time = 0.0
@@ -324,6 +330,47 @@ class MazeSim:
             nz.reset_noise(self._noise, nz.noise_key(noise_seed or 0))
             nz.observe(self._noise, self._raw, self._ranges)
         return self._ranges
+
+    def _robot_parameters(self) -> dict[str, Any]:
+        """The nominal values of what a challenge may perturb (see :meth:`_set_robot`)."""
+        m = self.model
+        wheels = []
+        for name in ("wheel_left", "wheel_right"):
+            g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
+            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+            wheels.append((g, b, float(m.geom_size[g][0]), float(m.geom_size[g][1])))
+        robot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "robot")
+        return {
+            "wheels": wheels,
+            "axle_z": float(m.body_pos[wheels[0][1]][2]),
+            "friction": float(m.geom_friction[wheels[0][0]][0]),
+            "robot": robot,
+            "mass": float(m.body_mass[robot]),
+            "inertia": m.body_inertia[robot].copy(),
+            "kv": m.actuator_gainprm[:, 0].copy(),
+        }
+
+    def _set_robot(self, factors: dict[str, float]) -> None:
+        """Scale the robot's nominal parameters by ``factors`` (a challenge's
+        :func:`~soda_bench.envs.challenge.robot_factors`): the wheels' radius (their axles at
+        that height, so they stay on the floor; the controller keeps the nominal radius), the
+        wheels' friction, the chassis' mass and inertia, the servos' gain."""
+        m, nom = self.model, self._nominal
+        assert nom is not None
+        r = factors.get("wheel_radius", 1.0)
+        mu = factors.get("wheel_friction", 1.0)
+        for g, b, radius, half in nom["wheels"]:
+            m.geom_size[g][0] = radius * r
+            m.geom_rbound[g] = math.hypot(radius * r, half)  # the broadphase's bound
+            m.body_pos[b][2] = nom["axle_z"] * r
+            m.geom_friction[g][0] = nom["friction"] * mu
+        mass = factors.get("chassis_mass", 1.0)
+        m.body_mass[nom["robot"]] = nom["mass"] * mass
+        m.body_inertia[nom["robot"]] = nom["inertia"] * mass
+        kv = nom["kv"] * factors.get("actuator_gain", 1.0)
+        m.actuator_gainprm[:, 0] = kv
+        m.actuator_biasprm[:, 2] = -kv
+        mujoco.mj_setConst(m, self._data)  # the constants derived from masses and geometry
 
     def _write_pose(self, x: float, y: float, th: float) -> None:
         qpos = self._data.qpos

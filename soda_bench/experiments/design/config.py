@@ -390,6 +390,14 @@ NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
     },
     "bootstrap": {"pair_turns": 0, "try_backoff": False},
     "options": {"hc_margin": 0.0},
+    # the robot's perturbations (physics only), newer than the noise
+    "challenge": {
+        "wheel_radius": 0.0,
+        "wheel_friction": 0.0,
+        "chassis_mass": 0.0,
+        "actuator_gain": 0.0,
+        "perturb": "uniform",
+    },
 }
 # Fields that decide which runs an experiment has, not what any run does.
 DESIGN_SIZE_FIELDS = ("n_gngs", "runs_per_gng")
