@@ -205,3 +205,38 @@ def test_a_perturbed_physics_experiment_runs(tmp_path):
     assert cfg.challenge.perturbs and cfg.task_settings()["challenge"].wheel_radius == 0.1
     reproduce(cfg, tmp_path, cache_dir=tmp_path / "cache", progress=False, outputs=False)
     assert len(rows(tmp_path)) == 2
+
+
+def test_a_random_walk_robot_drifts_and_resumes_from_a_checkpoint():
+    """A random walk's robot is carried from episode to episode by the env, and by an
+    agent's checkpoint: a run resumed from one plays the uninterrupted run's robots and
+    episodes."""
+    from soda_bench.agents import FeatureMap, SodaAgent
+    from soda_bench.agents.checkpoint import pack_checkpoint, unpack_checkpoint
+    from soda_bench.envs.scan_env import ScanEnv
+
+    cfg = MazeConfig(dynamics="physics", challenge={"chassis_mass": 0.4, "perturb": "random_walk"})
+    features = FeatureMap(np.random.default_rng(0).uniform(200.0, 4000.0, (6, 180)))
+
+    def agent():
+        return SodaAgent(ScanEnv(cfg, max_episode_steps=40), features, condition="A0", seed=3)
+
+    def play(a, n):
+        out = []
+        for _ in range(n):
+            stats = a.run_episode()[0]
+            out.append((stats.steps, stats.return_, a.env.sim._factors["chassis_mass"]))
+        return out
+
+    whole = play(agent(), 6)
+    masses = [m for _, _, m in whole]
+    assert len(set(masses)) == 6 and all(0.6 <= m <= 1.4 for m in masses)
+    assert abs(masses[0] - 1.0) <= 0.4 * 0.25 * 5  # the first step moves from the nominal
+    first = agent()
+    head = play(first, 3)
+    blob = pack_checkpoint(first)
+    resumed = agent()
+    resumed.load_state_dict(unpack_checkpoint(blob))
+    assert head + play(resumed, 3) == whole
+    exact = SodaAgent(ScanEnv(max_episode_steps=40), features, condition="A0", seed=3)
+    assert "env" not in exact.state_dict()  # a world that carries nothing: checkpoints as ever

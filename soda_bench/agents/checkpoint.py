@@ -20,6 +20,8 @@ def pack_checkpoint(agent: SodaAgent) -> bytes:
     state = agent.state_dict()
     buf = io.BytesIO()
     meta = {k: state[k] for k in ("rng", "episodes_done", "steps_done")}
+    if "env" in state:  # what the env carries between episodes (a drifting robot)
+        meta["env"] = state["env"]
     arrays = {}
     if "extra" in state:
         meta["extra"] = state["extra"]["meta"]

@@ -154,6 +154,10 @@ class SodaAgent:
         part = self._climbing or self.bootstrap
         if part is not None:
             state["extra"] = part.state_dict()
+        carried = getattr(self.env, "carry_state", None)
+        env_state = carried() if carried is not None else None
+        if env_state is not None:  # the env's robot drifts between episodes: it resumes too
+            state["env"] = env_state
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -162,7 +166,7 @@ class SodaAgent:
         wrong, and leaves the agent as it was (the caller names the run and the store)."""
         if not isinstance(state, dict):
             raise ConfigError(f"checkpoint is {type(state).__name__}, not a dict of agent state")
-        known = {"Q", "rng", "episodes_done", "steps_done", "extra"}
+        known = {"Q", "rng", "episodes_done", "steps_done", "extra", "env"}
         missing = sorted({"Q", "rng", "episodes_done"} - set(state))
         unknown = sorted(set(state) - known, key=str)
         if missing or unknown:
@@ -183,6 +187,12 @@ class SodaAgent:
         rng = TieRng.checked_state(state["rng"])
         done = check_int("checkpoint episodes_done", state["episodes_done"], lo=0, hi=MAX_COUNT)
         steps = check_int("checkpoint steps_done", state.get("steps_done", 0), lo=0, hi=MAX_COUNT)
+        loader = getattr(self.env, "load_carry_state", None)
+        if "env" in state and loader is None:
+            raise ConfigError(
+                "checkpoint carries an env's state (a drifting robot) that this agent's env "
+                "cannot take: a checkpoint of another task?"
+            )
         part = self.climbing or self.bootstrap
         if (part is not None) != ("extra" in state):
             raise ConfigError(
@@ -196,6 +206,8 @@ class SodaAgent:
                 raise ConfigError(
                     f"checkpoint's {self.condition} state is damaged ({type(err).__name__}: {err})"
                 ) from None
+        if loader is not None and "env" in state:
+            loader(state["env"])  # it checks its values before it changes anything
         self.learner.Q[:] = Q
         self.learner.rng.state[:] = rng
         self.episodes_done = done

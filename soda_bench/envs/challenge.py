@@ -37,7 +37,8 @@ MAX_RANGE_NOISE_MM = 1000.0  # 1 m of noise on an 8 m sensor read at 10 mm: noth
 MAX_PERTURBATION = 0.5  # a robot half again (or half) as heavy, as grippy, ...: still this robot
 # The robot's physical parameters a challenge may perturb (physics mode only).
 PERTURBED = ("wheel_radius", "wheel_friction", "chassis_mass", "actuator_gain")
-SCHEDULERS = ("constant", "uniform")
+SCHEDULERS = ("constant", "uniform", "random_walk")
+WALK_STEP = 0.25  # a random walk's step: this share of its bound, each episode
 
 
 @dataclass(frozen=True)
@@ -81,8 +82,10 @@ class ChallengeSpec:
         wheel_friction: the wheels' sliding friction with the floor.
         chassis_mass: the chassis' mass and inertia.
         actuator_gain: the wheel servos' velocity gain.
-        perturb: ``"constant"`` (every episode's robot is nominal times 1 + the value) or
-            ``"uniform"`` (each episode draws 1 + U(-|value|, |value|), from its seed).
+        perturb: ``"constant"`` (every episode's robot is nominal times 1 + the value),
+            ``"uniform"`` (each episode draws 1 + U(-|value|, |value|), from its seed) or
+            ``"random_walk"`` (each episode moves the last one's robot by N(0, (|value| / 4)^2),
+            held within 1 ± |value|: a robot that drifts, from 1 at the first episode).
     """
 
     range_noise_mm: float = 0.0
@@ -276,10 +279,13 @@ def challenge_spec(value: Any) -> ChallengeSpec:
     )
 
 
-def robot_factors(spec: ChallengeSpec, seed: int | None) -> dict[str, float]:
+def robot_factors(
+    spec: ChallengeSpec, seed: int | None, walk: dict[str, float] | None = None
+) -> dict[str, float]:
     """This episode's robot: each perturbed parameter's factor on its nominal value, drawn
     from the episode's challenge seed (``None``: nominal, as an env reset without a seed
-    starts at the nominal start)."""
+    starts at the nominal start). A random walk moves ``walk`` (each parameter's deviation,
+    carried from episode to episode by the env) one step first."""
     out = {}
     rng = np.random.default_rng([seed, 7]) if seed is not None else None  # its own stream
     for name in PERTURBED:
@@ -288,8 +294,15 @@ def robot_factors(spec: ChallengeSpec, seed: int | None) -> dict[str, float]:
             continue
         if spec.perturb == "constant":
             out[name] = 1.0 + x
+        elif rng is None:
+            out[name] = 1.0
+        elif spec.perturb == "uniform":
+            out[name] = 1.0 + float(rng.uniform(-abs(x), abs(x)))
         else:
-            out[name] = 1.0 + (float(rng.uniform(-abs(x), abs(x))) if rng is not None else 0.0)
+            assert walk is not None, "a random walk needs the walk it goes on from"
+            w = walk.get(name, 0.0) + WALK_STEP * abs(x) * float(rng.standard_normal())
+            walk[name] = min(max(w, -abs(x)), abs(x))
+            out[name] = 1.0 + walk[name]
     return out
 
 

@@ -229,6 +229,8 @@ class MazeSim:
         # A perturbed robot (physics only, MazeConfig checks): its nominal parameters, which
         # each episode's start scales (robot_factors).
         self._nominal = self._robot_parameters() if spec.perturbs else None
+        self._walk: dict[str, float] = {}  # a random walk's deviations, episode to episode
+        self._factors: dict[str, float] = {}  # this episode's robot (robot_factors)
         if reset:
             self.reset()
         else:  # bind to data that already holds a state (a copy); see restore_state
@@ -245,7 +247,27 @@ class MazeSim:
         }
         if self._challenged:
             state["noise"] = copy_noise(self._noise)
+        if self._nominal is not None:  # the robot, which a model rebuilt from the config lacks
+            state["robot"] = {"walk": dict(self._walk), "factors": dict(self._factors)}
         return state
+
+    def carry_state(self) -> dict[str, Any] | None:
+        """What this sim carries from one episode to the next (a random walk's robot), as
+        JSON-able values for an agent's checkpoint; None when it carries nothing."""
+        spec = self.config.challenge
+        assert isinstance(spec, ChallengeSpec)  # MazeConfig made it one
+        if self._nominal is None or spec.perturb != "random_walk":
+            return None
+        return {"walk": dict(self._walk)}
+
+    def load_carry_state(self, state: dict[str, Any] | None) -> None:
+        """Take back :meth:`carry_state` (a resumed run's env goes on from its robot)."""
+        walk = (state or {}).get("walk", {})
+        if not isinstance(walk, dict) or not all(
+            isinstance(k, str) and isinstance(v, (int, float)) for k, v in walk.items()
+        ):
+            raise ConfigError(f"an env's carried state {state!r} is not a random walk's")
+        self._walk = {k: float(v) for k, v in walk.items()}
 
     def restore_state(self, state: dict[str, Any]) -> None:
         """Take over :meth:`state` from another sim whose MjData this sim's data copies."""
@@ -253,6 +275,9 @@ class MazeSim:
         self._raw[:] = state["raw"]
         self._ranges[:] = state["ranges"]
         self._stale = state["stale"]
+        if self._nominal is not None:
+            self._walk = dict(state["robot"]["walk"])
+            self._set_robot(dict(state["robot"]["factors"]), scratch=True)
         if self._challenged:
             for mine, theirs in zip(self._noise, state["noise"], strict=True):
                 mine[...] = theirs
@@ -315,7 +340,7 @@ class MazeSim:
         m, d = self.model, self._data
         if self._nominal is not None:  # this episode's robot, before its state is set
             assert isinstance(self.config.challenge, ChallengeSpec)
-            self._set_robot(robot_factors(self.config.challenge, noise_seed))
+            self._set_robot(robot_factors(self.config.challenge, noise_seed, self._walk))
         mujoco.mj_resetData(m, d)
         kw.set_origin(self._state, x, y, th)
         d.time = 0.0
@@ -350,13 +375,16 @@ class MazeSim:
             "kv": m.actuator_gainprm[:, 0].copy(),
         }
 
-    def _set_robot(self, factors: dict[str, float]) -> None:
+    def _set_robot(self, factors: dict[str, float], *, scratch: bool = False) -> None:
         """Scale the robot's nominal parameters by ``factors`` (a challenge's
         :func:`~soda_bench.envs.challenge.robot_factors`): the wheels' radius (their axles at
         that height, so they stay on the floor; the controller keeps the nominal radius), the
-        wheels' friction, the chassis' mass and inertia, the servos' gain."""
+        wheels' friction, the chassis' mass and inertia, the servos' gain. MuJoCo derives its
+        constants on a data it overwrites: the sim's own before a reset, a ``scratch`` one
+        when the sim's data holds a state to keep."""
         m, nom = self.model, self._nominal
         assert nom is not None
+        self._factors = dict(factors)
         r = factors.get("wheel_radius", 1.0)
         mu = factors.get("wheel_friction", 1.0)
         for g, b, radius, half in nom["wheels"]:
@@ -370,7 +398,8 @@ class MazeSim:
         kv = nom["kv"] * factors.get("actuator_gain", 1.0)
         m.actuator_gainprm[:, 0] = kv
         m.actuator_biasprm[:, 2] = -kv
-        mujoco.mj_setConst(m, self._data)  # the constants derived from masses and geometry
+        # the constants derived from masses and geometry
+        mujoco.mj_setConst(m, mujoco.MjData(m) if scratch else self._data)
 
     def _write_pose(self, x: float, y: float, th: float) -> None:
         qpos = self._data.qpos

@@ -86,6 +86,14 @@ class ScanEnv:
             self._record()
         return scan
 
+    def carry_state(self) -> dict[str, Any] | None:
+        """What the env carries between episodes, for an agent's checkpoint (a random walk's
+        robot: :meth:`~soda_bench.envs.core.MazeSim.carry_state`); None when nothing."""
+        return self.sim.carry_state()
+
+    def load_carry_state(self, state: dict[str, Any] | None) -> None:
+        self.sim.load_carry_state(state)
+
     def reset_to(self, pose: tuple[float, float, float]) -> np.ndarray:
         """A new episode at ``pose`` (x, y, heading) instead of the start: for a feature walk
         restarted across the maze; the pose must be collision-free."""
