@@ -78,7 +78,7 @@ def _gather(
             key["challenge"] = cfg.challenge.describe()  # a robot under other noise
             key["dynamics"] = (
                 ", ".join(  # another robot: MuJoCo's wheels, not the lattice
-                    f"{k}={v}" for k, v in cfg.task_settings().items() if k != "challenge"
+                    f"{k}={v}" for k, v in cfg.physics_settings().items()
                 )
                 or "kinematic"
             )

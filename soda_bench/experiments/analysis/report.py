@@ -15,7 +15,7 @@ from ...agents.soda import LEARNERS
 from ...envs.challenge import ChallengeSpec
 from ...envs.loading import load_layout
 from ...errors import StoreError
-from ..design.config import ExperimentConfig
+from ..design.config import ExperimentConfig, physics_words
 from ..records.accounting import FINISHED_ONLY, summarise
 from ..records.published import reader_output, refuse_published_output
 from ..records.results import open_results
@@ -574,15 +574,8 @@ def _task_words(cfg: dict[str, Any]) -> str:
     them, else nothing."""
     spec = ChallengeSpec(**cfg.get("challenge", {}))
     words = f", under the challenge `{spec.describe()}`" if spec.active else ""
-    if cfg.get("dynamics", "kinematic") != "kinematic":
-        words += f", under MuJoCo's dynamics ({_physics_words(cfg)})"
-    return words
-
-
-def _physics_words(cfg: dict[str, Any]) -> str:
-    """ "20 substeps, settle 1" of a stored physics config."""
-    settle = cfg.get("physics_settle", 0)
-    return f"{cfg.get('physics_substeps', 20)} substeps" + (f", settle {settle}" if settle else "")
+    physics = physics_words(cfg)
+    return words + (f", under MuJoCo's dynamics ({physics})" if physics else "")
 
 
 def video(

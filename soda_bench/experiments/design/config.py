@@ -22,6 +22,7 @@ import numbers
 import re
 import types
 import typing
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -229,19 +230,20 @@ class ExperimentConfig:
                 f"layout={shown(self.layout)} is not allowed; use a shipped layout name, a layout "
                 "file or layout text"
             )
-        check_layout(self.layout)
+        maze = check_layout(self.layout)
         if not isinstance(self.dynamics, str) or self.dynamics not in DYNAMICS:
             raise ConfigError(
                 f"dynamics={shown(self.dynamics)} is not allowed; use one of {DYNAMICS}"
             )
         if self.dynamics == "kinematic":
-            for name, default in (("physics_substeps", 20), ("physics_settle", 0)):
-                if getattr(self, name) != default:
+            for name in ("physics_substeps", "physics_settle"):
+                if getattr(self, name) != self.__dataclass_fields__[name].default:
                     raise ConfigError(
                         f"{name}={shown(getattr(self, name))} is not allowed with dynamics="
                         f"'kinematic': it is a physics setting; set dynamics=physics too"
                     )
-        self.maze_config()  # the task's own checks: substeps and settle, named as MazeConfig does
+        if self.task_settings():  # the task's own checks (substeps, settle, a perturbed robot)
+            self.maze_config(maze)
         for e in entries:
             if e.kind == "sb3" and not e.imported:  # a missing entry fails here, not later
                 hyperparams(e.name, sb3_env_id(self.layout))
@@ -290,14 +292,16 @@ class ExperimentConfig:
         """The task's settings beyond its layout, as MazeEnv's keywords, those off their
         defaults only (an exact kinematic experiment has none): what every agent's env and the
         GNG's walk are built with."""
-        out: dict[str, Any] = {}
-        if self.challenge.active:
-            out["challenge"] = self.challenge
-        if self.dynamics != "kinematic":
-            out["dynamics"] = self.dynamics
-            out["physics_substeps"] = self.physics_substeps
-            if self.physics_settle:
-                out["physics_settle"] = self.physics_settle
+        out: dict[str, Any] = {"challenge": self.challenge} if self.challenge.active else {}
+        return {**out, **self.physics_settings()}
+
+    def physics_settings(self) -> dict[str, Any]:
+        """:meth:`task_settings` but the challenge: the dynamics, in physics mode only."""
+        if self.dynamics == "kinematic":
+            return {}
+        out = {"dynamics": self.dynamics, "physics_substeps": self.physics_substeps}
+        if self.physics_settle:
+            out["physics_settle"] = self.physics_settle
         return out
 
     def gng_seeds(self) -> list[int]:
@@ -470,6 +474,16 @@ PRESETS: dict[str, ExperimentConfig] = {
     "paper": ExperimentConfig(name="paper"),
     "paper-literal": ExperimentConfig(name="paper-literal", gng_config="literal"),
 }
+
+
+def physics_words(settings: Mapping[str, Any]) -> str:
+    """ "20 substeps, settle 1" of physics settings (:meth:`ExperimentConfig.physics_settings`,
+    or a stored config's fields); "" in the kinematic world."""
+    if settings.get("dynamics", "kinematic") == "kinematic":
+        return ""
+    settle = settings.get("physics_settle", 0)
+    substeps = f"{settings.get('physics_substeps', 20)} substeps"
+    return substeps + (f", settle {settle}" if settle else "")
 
 
 def preset(name: str) -> ExperimentConfig:

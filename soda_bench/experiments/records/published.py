@@ -49,6 +49,7 @@ from ..design.config import (
     ExperimentConfig,
     config_from_json,
     field_differences,
+    physics_words,
 )
 from ..lineup.registry import names_only
 from .runs import DB_NAME, gng_prototypes, same_network, unpack_checkpoint
@@ -1031,10 +1032,8 @@ def describe(data: dict[str, Any], cfg: ExperimentConfig) -> str:
             else ""
         )
         + (
-            f", under MuJoCo's dynamics ({cfg.physics_substeps} substeps"
-            + (f", settle {cfg.physics_settle}" if cfg.physics_settle else "")
-            + ", docs/physics.md)"
-            if cfg.dynamics != "kinematic"
+            f", under MuJoCo's dynamics ({physics_words(cfg.physics_settings())}, docs/physics.md)"
+            if cfg.physics_settings()
             else ""
         )
         + f"; seed {cfg.seed}; results version {data['results_version']}; config hash "

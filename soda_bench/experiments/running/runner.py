@@ -45,7 +45,7 @@ def gng_cache_key(cfg: ExperimentConfig, gng_seed: int) -> str:
         # A walk under a challenge reads other scans: another network.
         **({"challenge": cfg.challenge.to_dict()} if cfg.challenge.active else {}),
         # A walk under physics moves otherwise: another network.
-        **{k: v for k, v in cfg.task_settings().items() if k != "challenge"},
+        **cfg.physics_settings(),
         "seed": gng_seed,
         # A new results version may train other networks from the same walk: retrain.
         "results_version": RESULTS_VERSION,
@@ -71,7 +71,7 @@ def write_gng(cfg: ExperimentConfig, gng_seed: int, out: Path) -> None:
             restart_every=cfg.gng_restart_every,
             layout=cfg.layout,
             challenge=cfg.challenge,
-            task={k: v for k, v in cfg.task_settings().items() if k != "challenge"},
+            task=cfg.physics_settings(),
             out=out,
             progress=False,
         )
