@@ -9,6 +9,7 @@ runs, as the paper's Figure 5 draws it. A run *learned* when its success rate fi
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -74,25 +75,25 @@ def condition_numbers(runs: dict[str, np.ndarray]) -> dict[str, Any]:
     }
 
 
-def _gng_of(run_id: str) -> str:
-    """The GNG part of a run id ("A1-g3-r7" -> "g3"); an id without one is its own group."""
-    parts = run_id.split("-")
-    return parts[-2] if len(parts) >= 3 else run_id
-
-
-def _by_gng(values: np.ndarray, run_ids: list[str]) -> dict[str, float]:
-    """Each GNG's mean of its runs' ``values``."""
-    gngs = np.array([_gng_of(r) for r in run_ids])
+def _by_gng(values: np.ndarray, run_ids: list[str], gng_of: Mapping[str, Any]) -> dict[Any, float]:
+    """Each GNG's mean of its runs' ``values`` (a run not in ``gng_of`` is its own group)."""
+    gngs = np.array([gng_of.get(r, r) for r in run_ids], dtype=object)
     return {g: float(values[gngs == g].mean()) for g in dict.fromkeys(gngs)}
 
 
-def lead_by_window(a1: dict[str, np.ndarray], a0: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+def lead_by_window(
+    a1: dict[str, np.ndarray],
+    a0: dict[str, np.ndarray],
+    gng_of: Mapping[str, Any] | None = None,
+) -> list[dict[str, Any]]:
     """For each 100-episode window of the first 2000 episodes: A1's and A0's mean completion
     (each run's mean over the window, then mean and s.e. over runs) and whether A1 - 1 s.e.
     lies above A0 + 1 s.e.; and the same with the GNG as the unit (each GNG's mean of its
     runs, then mean and s.e. over GNGs), and A1 - A0 paired by GNG (mean ± s.e. of the GNGs'
     differences) with whether it lies above 0 beyond 1 s.e. Runs that share a GNG are not
-    independent: the GNG-level errors are the honest ones."""
+    independent: the GNG-level errors are the honest ones. ``gng_of``: each run's GNG seed
+    (the store's runs table); a run it does not name is its own group."""
+    gng_of = gng_of or {}
     s1, s0 = _rectangular(a1, 0), _rectangular(a0, 0)
     ids1, ids0 = list(a1), list(a0)
     n = min(EARLY, s1.shape[1], s0.shape[1])
@@ -100,7 +101,7 @@ def lead_by_window(a1: dict[str, np.ndarray], a0: dict[str, np.ndarray]) -> list
     for lo in range(0, n - n % BLOCK, BLOCK):
         w1, w0 = s1[:, lo : lo + BLOCK].mean(1), s0[:, lo : lo + BLOCK].mean(1)
         m1, e1, m0, e0 = float(w1.mean()), _se(w1), float(w0.mean()), _se(w0)
-        g1, g0 = _by_gng(w1, ids1), _by_gng(w0, ids0)
+        g1, g0 = _by_gng(w1, ids1, gng_of), _by_gng(w0, ids0, gng_of)
         shared = sorted(set(g1) & set(g0))
         v1, v0 = np.array([g1[g] for g in shared]), np.array([g0[g] for g in shared])
         d = v1 - v0
@@ -224,7 +225,8 @@ def paper_numbers(results: str | Path) -> dict[str, Any]:
             conds[c] = condition_numbers(r)
             conds[c]["run_ids"] = list(r)
         if "A1" in runs and "A0" in runs:
-            out["lead"] = lead_by_window(runs["A1"], runs["A0"])
+            gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
+            out["lead"] = lead_by_window(runs["A1"], runs["A0"], gng_of)
         if "A1" in runs:
             out["a1_solutions"] = solutions(runs["A1"], conds["A1"]["episodes_to_learn"])
         if "A0" in runs:
