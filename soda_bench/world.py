@@ -215,6 +215,14 @@ def disk_collides(walls: np.ndarray, x: float, y: float, r: float) -> bool:
     return False
 
 
+@_jit
+def geom_collides(walls: np.ndarray, xpos: np.ndarray, g: int, r: float) -> bool:
+    """:func:`disk_collides` at geom ``g``'s centre in ``xpos`` (MjData.geom_xpos): the
+    physics step's per-substep verdict, which passes the array rather than two floats read
+    from it (a third of the call's cost)."""
+    return disk_collides(walls, xpos[g, 0], xpos[g, 1], r)
+
+
 _SPAN_MIN = 30
 
 
@@ -319,6 +327,44 @@ def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
     dirs = np.empty((4, NUM_BEAMS))
     beam_dirs(world, th, dirs)
     _faces(world.boxes, x, y, th, dirs, 0, world.params[P_BEAM0_DEG], out)
+
+
+# IEEE division (1/0 is a signed infinity, as beam_dirs writes it by hand): branch-free, so the
+# direction loop vectorises.
+_jit_ieee = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit_ieee
+def cast_tilted(world: World, x: float, y: float, xmat: np.ndarray, out: np.ndarray) -> None:
+    """Unrounded ranges of the 180 beams of a robot that may tilt (physics mode): the beams
+    leave (x, y) (the beam sites' centre, at the chassis geom) along the body frame's beam
+    directions, rotated by ``xmat`` (the chassis' rotation matrix as MuJoCo holds it: 9
+    numbers, row major), and a range is measured along the tilted ray, as MuJoCo's
+    rangefinder measures it.
+
+    Each beam is cast in the floor plane along its direction's horizontal part (the walls are
+    vertical, so a tilted ray meets a wall where its shadow does) and the horizontal distance
+    is stretched back to the ray's length; the cap is the rangefinder's cutoff, on the ray's
+    length. The faces' beam culling takes the x-axis' heading: a tilt of a few milliradians
+    turns a beam's horizontal direction far less than the culling's one-beam margin.
+    """
+    dirs = np.empty((4, NUM_BEAMS))
+    stretch = np.empty(NUM_BEAMS)
+    for i in range(NUM_BEAMS):
+        c, s = world.beam_cos[i], world.beam_sin[i]
+        dx = xmat[0] * c + xmat[1] * s
+        dy = xmat[3] * c + xmat[4] * s
+        h = math.sqrt(dx * dx + dy * dy)
+        dx, dy = dx / h, dy / h
+        dirs[0, i] = dx
+        dirs[1, i] = dy
+        dirs[2, i] = 1.0 / dx
+        dirs[3, i] = 1.0 / dy
+        stretch[i] = 1.0 / h
+    th = math.atan2(xmat[3], xmat[0])
+    _faces(world.boxes, x, y, th, dirs, 0, world.params[P_BEAM0_DEG], out)
+    for i in range(NUM_BEAMS):
+        out[i] = min(out[i] * stretch[i], MAX_RANGE)
 
 
 @_inline

@@ -44,7 +44,9 @@ def test_bench_prints_every_row_against_the_floor():
         "core kinematic analytic (MazeSim.step)",
         "core kinematic mujoco (MazeSim.step)",
         "env kinematic analytic (gymnasium.make)",
-        "env physics (gymnasium.make)",
+        "env physics direct 20 substeps (gymnasium.make)",
+        "env physics geared 10 substeps (gymnasium.make)",
+        "bare mj_step loop, physics geared 10 substeps",
         "A0 primitive step all-in (compiled)",
         "A1 primitive step all-in (Python reference)",
         "A2 replay primitive step all-in (compiled)",
@@ -59,6 +61,7 @@ def test_bench_prints_every_row_against_the_floor():
     with_target = {r["variant"] for r in result["rows"] if "target" in r}
     assert with_target == {
         "env kinematic analytic (gymnasium.make)",
+        "env physics geared 10 substeps (gymnasium.make)",
         "A0 primitive step all-in (compiled)",
         "A1 primitive step all-in (compiled)",
     }

@@ -280,9 +280,7 @@ def test_bad_config_values_name_the_value_and_the_choices():
         MazeConfig(step_reward=float("nan"))
     with pytest.raises(ValueError, match="scan='raytrace'.*'analytic', 'mujoco'"):
         MazeConfig(scan="raytrace")
-    with pytest.raises(ValueError, match="scan='analytic' is not allowed with dynamics='physics'"):
-        MazeConfig(dynamics="physics", scan="analytic")
-    assert MazeConfig().scan == "analytic" and MazeConfig(dynamics="physics").scan == "mujoco"
+    assert MazeConfig().scan == "analytic" and MazeConfig(dynamics="physics").scan == "analytic"
 
 
 def test_start_noise_is_seeded_and_collision_free():

@@ -80,6 +80,16 @@ def test_the_first_looks_tables_run():
     assert "settle 1" in text and text.count("\n") == 8
 
 
+def test_the_drive_table_runs_and_the_geared_drive_converges(monkeypatch):
+    monkeypatch.setattr(physics_look, "DRIVE_REFERENCE", 80)  # coarser: the table's shape
+    monkeypatch.setattr(physics_look, "DRIVE_SUBSTEPS", (10,))
+    text = physics_look.drive_table()
+    errors, moves = (line.split() for line in text.splitlines() if line.startswith("geared"))
+    assert float(errors[1].rstrip(",")) < 1.5  # mm at 10 substeps
+    assert 200 < float(moves[1]) < 250  # ten forward steps, short of the kinematic 250 mm
+    assert "forward 10 mm" in text and text.count("geared") == 2
+
+
 def test_a_climb_margin_is_checked_and_refused_with_a2():
     from soda_bench.agents import FeatureMap, SodaAgent
     from soda_bench.agents.options import OptionConfig
@@ -240,3 +250,111 @@ def test_a_random_walk_robot_drifts_and_resumes_from_a_checkpoint():
     assert head + play(resumed, 3) == whole
     exact = SodaAgent(ScanEnv(max_episode_steps=40), features, condition="A0", seed=3)
     assert "env" not in exact.state_dict()  # a world that carries nothing: checkpoints as ever
+
+
+# ---------------------------------------------------------------- the fast physics path
+def _route(seed, n=40):
+    rng = np.random.default_rng(seed)
+    return [int(a) for a in np.repeat(rng.integers(0, 4, n), rng.integers(1, 12, n))]
+
+
+@pytest.mark.parametrize("drive, substeps", [("direct", 20), ("geared", 10)])
+def test_the_physics_scan_is_mujocos_rangefinders_beam_for_beam(drive, substeps):
+    """The analytic caster from the tilted physics pose against MuJoCo's rangefinders, on
+    seeded random routes that tilt the robot (braking, wall bumps): the same rounded scan at
+    every step (the raw ranges to 1e-9 m), so the same path; the robot did tilt."""
+    from soda_bench.measure.verify import near_boundary
+
+    task = {"dynamics": "physics", "physics_drive": drive, "physics_substeps": substeps}
+    fast = MazeSim(MazeConfig(scan="analytic", **task))
+    ref = MazeSim(MazeConfig(scan="mujoco", **task))
+    tilt = 0.0
+    for a in _route(0):
+        f, r = fast.step(a), ref.step(a)
+        assert f == r and fast.pose == ref.pose
+        assert np.abs(fast.raw_ranges - ref.raw_ranges).max() < 1e-9
+        sure = ~near_boundary(ref.raw_ranges, 1e-9)
+        assert (fast.ranges[sure] == ref.ranges[sure]).all()
+        if f.success:
+            fast.reset(), ref.reset()
+        up = fast.bound_data.geom_xmat[fast._chassis][8]  # the chassis z axis' height
+        tilt = max(tilt, float(np.arccos(min(1.0, up))))
+    assert tilt > 5e-4, "the route should tilt the robot"  # 0.1 mm at the beams
+    # The sim steps a model without beam sites; the renderer's full twin, at its pose, has
+    # rangefinders that read the analytic scan.
+    assert fast.model.nsensor == 0 and ref.model.nsensor == 180
+    sd = fast.view()[1].sensordata[:180].copy()
+    np.copyto(sd, 8.0, where=sd < 0)
+    assert np.abs(sd - fast.raw_ranges).max() < 1e-9
+
+
+def test_the_geared_drive_converges_at_ten_substeps():
+    """The geared drive's point of being: 10 substeps of 10 ms stay within 1.5 mm and 0.35
+    deg of 80 substeps over a route of every action (docs/physics.md gives the table), where
+    the direct drive at its default 20 is millimetres off already (centimetres on longer
+    routes)."""
+
+    def drive(name, substeps):
+        sim = MazeSim(MazeConfig(dynamics="physics", physics_drive=name, physics_substeps=substeps))
+        route = [FORWARD] * 5 + [LEFT] * 5 + [REVERSE[FORWARD]] * 5 + [REVERSE[LEFT]] * 5
+        return np.array([(sim.step(a), sim.pose)[1] for a in route])
+
+    def error(p, q):
+        dth = (p[:, 2] - q[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        return 1000 * np.hypot(*(p[:, :2] - q[:, :2]).T).max(), np.degrees(np.abs(dth)).max()
+
+    geared, deg = error(drive("geared", 10), drive("geared", 80))
+    assert geared < 1.5 and deg < 0.35
+    direct, _ = error(drive("direct", 20), drive("direct", 80))
+    assert direct > 2 * geared
+
+
+def test_the_geared_model_has_geared_point_contact_wheels():
+    import mujoco
+
+    from soda_bench.envs.mjcf import GEARED_ARMATURE
+
+    direct = MazeSim(MazeConfig(dynamics="physics")).model
+    geared = MazeSim(MazeConfig(dynamics="physics", physics_drive="geared")).model
+    for name in ("wheel_left", "wheel_right"):
+        j = mujoco.mj_name2id(geared, mujoco.mjtObj.mjOBJ_JOINT, name)
+        g = mujoco.mj_name2id(geared, mujoco.mjtObj.mjOBJ_GEOM, name)
+        assert geared.dof_armature[geared.jnt_dofadr[j]] == GEARED_ARMATURE
+        assert geared.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+        same = mujoco.mj_name2id(direct, mujoco.mjtObj.mjOBJ_GEOM, name)
+        assert geared.geom_size[g][0] == direct.geom_size[same][0]  # the same wheel radius
+        look = mujoco.mj_name2id(geared, mujoco.mjtObj.mjOBJ_GEOM, f"{name}_look")
+        assert geared.geom_contype[look] == 0 and geared.geom_conaffinity[look] == 0
+        assert direct.dof_armature[direct.jnt_dofadr[j]] == 0
+    # the mass stays the robot's: the look weighs nothing
+    assert np.isclose(geared.body_subtreemass[1], direct.body_subtreemass[1])
+
+
+def test_a_perturbed_geared_robot_bounds_its_point_wheels_by_their_radius():
+    cfg = MazeConfig(
+        dynamics="physics",
+        physics_drive="geared",
+        challenge={"wheel_radius": 0.1, "perturb": "constant"},
+    )
+    sim = MazeSim(cfg)
+    sim.reset()
+    g = sim._nominal["wheels"][0][0]
+    assert sim.model.geom_rbound[g] == sim.model.geom_size[g][0]
+    assert np.isclose(sim.model.geom_size[g][0], 0.04 * 1.1)
+
+
+def test_the_drive_is_an_experiment_field_hashed_only_off_its_default():
+    from soda_bench.experiments.design.config import physics_words, preset, with_overrides
+
+    quick = preset("quick")
+    physics = with_overrides(quick, {"dynamics": "physics"})
+    geared = with_overrides(physics, {"physics_drive": "geared", "physics_substeps": "10"})
+    assert "physics_drive" not in physics.physics_settings()
+    assert geared.physics_settings()["physics_drive"] == "geared"
+    assert geared.maze_config().physics_drive == "geared"
+    assert physics.config_hash() != geared.config_hash()
+    assert physics_words(geared.physics_settings()) == "10 substeps, geared drive"
+    with pytest.raises(ConfigError, match="physics_drive='geared' is not allowed with dyn"):
+        with_overrides(quick, {"physics_drive": "geared"})
+    with pytest.raises(ConfigError, match="physics_drive='chain' is not allowed; use one of"):
+        with_overrides(physics, {"physics_drive": "chain"})

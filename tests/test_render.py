@@ -44,6 +44,27 @@ def test_beams_can_be_switched_and_the_robot_moves_in_the_frame():
     without.close()
 
 
+@pytest.mark.parametrize("drive", ["direct", "geared"])
+def test_a_physics_frame_draws_the_analytic_scans_beams(drive):
+    """A physics env steps a model without beam sites; its frames come from a full twin at
+    its pose, whose rays are the scan's: drawn, and moving with the robot."""
+    env = gym.make(
+        "soda_bench/TMaze-v0", render_mode="rgb_array", dynamics="physics", physics_drive=drive
+    )
+    env.reset(seed=0)
+    assert env.unwrapped.sim.model.nsensor == 0
+    first = env.render()
+    reddish = lambda f: ((f[..., 0] > 200) & (f[..., 1] < 150)).sum()
+    assert reddish(first) > 1000 and first.std() > 20
+    for _ in range(10):
+        env.step(0)
+    moved = env.render()
+    assert not np.array_equal(moved, first)
+    env.unwrapped.render_beams = False
+    assert reddish(env.render()) * 10 < reddish(moved)
+    env.close()
+
+
 def red(frame):
     return (frame[..., 0] > 180) & (frame[..., 1] < 110) & (frame[..., 2] < 110)
 

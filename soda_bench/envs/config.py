@@ -54,7 +54,12 @@ from ..protocol import RIGHT as RIGHT  # noqa: E402
 Dynamics = Literal["kinematic", "physics"]
 ActionType = Literal["discrete", "continuous"]
 Scan = Literal["analytic", "mujoco"]
+Drive = Literal["direct", "geared"]
 DYNAMICS = ("kinematic", "physics")
+# The physics robot's wheel drives (docs/physics.md, "The geared drive"): "direct" wheels of
+# their own small inertia, whose 0.5 ms servo MuJoCo's step does not resolve, and "geared"
+# ones carrying a gearbox's reflected inertia, whose step converges at 10 substeps.
+DRIVES = ("direct", "geared")
 ACTION_TYPES = ("discrete", "continuous")
 SCANS = ("analytic", "mujoco")
 
@@ -79,6 +84,11 @@ class MazeConfig:
         collision_reward: the reward of a step that collided.
         goal_reward: the reward of the step that reaches the goal.
         physics_substeps: MuJoCo steps per 0.1 s control step in physics mode (1..1000).
+        physics_drive: the physics robot's wheel drives: ``"direct"`` (the wheels' own
+            inertia behind a stiff servo: 20 substeps are tens of millimetres from converged)
+            or ``"geared"`` (a gearbox's reflected inertia, 0.02 kg m^2 a wheel, and point
+            contact wheels: within about 1 mm and 0.3 deg of converged at 10 substeps, 0.5 mm
+            and 0.13 deg at 20; docs/physics.md).
         physics_settle: control periods of 0.1 s after each step, in physics mode, with the
             wheels commanded to stop before the robot senses (0..10; 0: none, the robot carries
             each step's velocity into the next, docs/physics.md). MuJoCo's clock counts them.
@@ -86,11 +96,11 @@ class MazeConfig:
             ``"none"`` (the exact world), a level (``"easy"``, ``"medium"``, ``"hard"``), a
             :class:`~soda_bench.envs.challenge.ChallengeSpec` or a mapping of its fields.
             Discrete actions only.
-        scan: the kinematic mode's caster and collision test: ``"analytic"`` (compiled 2-D
-            ray cast and disk-box test against the wall boxes the MJCF is built from, held beam
-            for beam against MuJoCo by the tests) or ``"mujoco"`` (MuJoCo's rangefinders and
-            collision, the reference). ``None`` picks ``"analytic"`` in kinematic mode and
-            ``"mujoco"`` in physics mode, which has no other caster.
+        scan: the caster: ``"analytic"`` (compiled 2-D ray casts against the wall boxes the
+            MJCF is built from, held beam for beam against MuJoCo by the tests; in physics mode
+            from the chassis' tilted pose, :func:`~soda_bench.world.cast_tilted`) or
+            ``"mujoco"`` (MuJoCo's rangefinders, the reference; in kinematic mode MuJoCo's
+            collision test too). ``None`` picks ``"analytic"``.
     """
 
     layout: str | Path | Layout = "tmaze"
@@ -103,6 +113,7 @@ class MazeConfig:
     goal_reward: float = 0.0
     physics_substeps: int = 20
     physics_settle: int = 0
+    physics_drive: Drive = "direct"
     scan: Scan | None = None
     challenge: ChallengeSpec | str | Mapping[str, Any] | None = None
     maze: Layout = field(init=False, repr=False, compare=False)
@@ -153,17 +164,22 @@ class MazeConfig:
                 "dynamics='physics' or physics_settle=0"
             )
         object.__setattr__(self, "physics_settle", int(value))
+        value = self.physics_drive
+        if not (isinstance(value, str) and value in DRIVES):
+            raise ConfigError(
+                f"physics_drive={describe(value)} is not allowed; use one of {DRIVES}"
+            )
+        if value != "direct" and self.dynamics != "physics":
+            raise ConfigError(
+                f"physics_drive={describe(value)} is not allowed with dynamics="
+                f"{describe(self.dynamics)}: the kinematic robot has no wheels to drive; use "
+                "dynamics='physics' or physics_drive='direct'"
+            )
         if self.scan is None:
-            default = "analytic" if self.dynamics == "kinematic" else "mujoco"
-            object.__setattr__(self, "scan", default)
+            object.__setattr__(self, "scan", "analytic")
         elif not (isinstance(self.scan, str) and self.scan in SCANS):
             raise ConfigError(
                 f"scan={describe(self.scan)} is not allowed; use one of {SCANS} or None"
-            )
-        elif self.scan == "analytic" and self.dynamics == "physics":
-            raise ConfigError(
-                "scan='analytic' is not allowed with dynamics='physics': the physics mode casts "
-                "with MuJoCo (the robot may tilt); use scan='mujoco' or None"
             )
         spec = challenge_spec(self.challenge)
         if spec.active and self.action_type != "discrete":

@@ -159,6 +159,14 @@ def reward_for(config: MazeConfig, collided: bool, success: bool) -> float:
     return config.collision_reward if collided else config.step_reward
 
 
+def a0_twist(a: int) -> tuple[float, float]:
+    """The twist (m/s forward, rad/s to the left) an A0 action commands (spec §3)."""
+    return (
+        DRIVE_SPEED * ((a == FORWARD) - (a == BACKWARD)),
+        TURN_RATE * ((a == LEFT) - (a == RIGHT)),
+    )
+
+
 def _step_results(config: MazeConfig) -> tuple[StepResult, ...]:
     """The four results a step can have, indexed by its step code (bit 0 collided, bit 1
     reached the goal): built once per sim, so that a step only picks one."""
@@ -187,9 +195,13 @@ class MazeSim:
             raise ConfigError(f"config={describe(config)} is not allowed; use a MazeConfig")
         self.config = config
         self.layout = config.maze
+        # A physics sim that casts analytically and compiles its own model steps one without
+        # the beam sites (mjcf.build_mjcf); renderers get a full twin of it (view()).
+        self._lean = model is None and config.dynamics == "physics" and config.scan == "analytic"
         if model is None:
-            model = compile_model(self.layout)
+            model = compile_model(self.layout, drive=config.physics_drive, beams=not self._lean)
         self.model = model
+        self._view: tuple[mujoco.MjModel, mujoco.MjData] | None = None
         self._data = mujoco.MjData(model) if data is None else data
         m = model
         self._chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
@@ -285,6 +297,9 @@ class MazeSim:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         del state["_flat_world"]  # rebuilt from the world on the other side
+        if state.get("_view") is not None:  # a renderer's twin: rebuilt when asked for
+            state["_view"] = None
+            state["_stale"] = True
         state.pop("_results", None)  # and from the config
         return state
 
@@ -307,14 +322,31 @@ class MazeSim:
         return self._data
 
     def sync(self) -> None:
-        """Bring the MjData's pose, kinematics and rangefinders up to the core's pose. The
-        analytic caster leaves them behind for speed; renderers and readers call this."""
+        """Bring the MjData's pose, kinematics and rangefinders up to the core's pose (and a
+        lean physics sim's view, :meth:`view`). The analytic caster leaves them behind for
+        speed; renderers and readers call this."""
         if self._stale:
-            self._write_pose(*self._pose3())
-            mujoco.mj_kinematics(self.model, self._data)
-            mujoco.mj_camlight(self.model, self._data)  # the tracking and top cameras
-            mujoco.mj_sensorPos(self.model, self._data)
+            if not self._physics:  # in physics the MjData holds the pose
+                self._write_pose(*self._pose3())
+            for m, d in [(self.model, self._data)] + ([self._view] if self._view else []):
+                if d is not self._data:
+                    d.qpos[:] = self._data.qpos
+                    d.time = self._data.time
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_camlight(m, d)  # the tracking and top cameras
+                mujoco.mj_sensorPos(m, d)
             self._stale = False
+
+    def view(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """The model and data a renderer draws, synced: the sim's own, or for a lean physics
+        sim (which steps a model without the beam sites) a full twin at the sim's pose, its
+        rangefinders drawing the analytic scan's rays (held to them beam for beam)."""
+        if self._lean and self._view is None:
+            model = compile_model(self.layout, drive=self.config.physics_drive)
+            self._view = (model, mujoco.MjData(model))
+            self._stale = True
+        self.sync()
+        return self._view if self._view is not None else (self.model, self._data)
 
     def _pose3(self) -> tuple[float, float, float]:
         s = self._state
@@ -363,7 +395,10 @@ class MazeSim:
         for name in ("wheel_left", "wheel_right"):
             g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
             b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
-            wheels.append((g, b, float(m.geom_size[g][0]), float(m.geom_size[g][1])))
+            # A cylinder's bounding sphere spans its half-length too; the geared drive's
+            # point-contact wheel is a sphere, bounded by its radius.
+            half = m.geom_size[g][1] if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER else 0
+            wheels.append((g, b, float(m.geom_size[g][0]), float(half)))
         robot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "robot")
         return {
             "wheels": wheels,
@@ -584,8 +619,7 @@ class MazeSim:
         d = self._data
         if self._physics:
             if type(a) is int:
-                v = DRIVE_SPEED * ((a == FORWARD) - (a == BACKWARD))
-                w = TURN_RATE * ((a == LEFT) - (a == RIGHT))
+                v, w = a0_twist(a)
             else:
                 assert isinstance(a, np.ndarray)  # check_action's continuous action
                 v, w = a[0] * DRIVE_SPEED, a[1] * TURN_RATE
@@ -703,12 +737,32 @@ class MazeSim:
     def _physics_step(self, v: float, w: float) -> bool:
         """One control step of wheel speeds for (v, w), then ``physics_settle`` control
         periods with the wheels told to stop; True if the chassis touched a wall in any."""
-        r, b = self._wheel_radius, self._half_track
-        collided = self._drive((v - w * b) / r, (v + w * b) / r)
+        collided = self._drive(*self.wheel_commands(v, w))
         for _ in range(self.config.physics_settle):
             collided = self._drive(0.0, 0.0) or collided
-        self._read_sensors()
+        if self._analytic:
+            self._cast_tilted()
+        else:
+            self._read_sensors()
         return collided
+
+    def wheel_commands(self, v: float, w: float) -> tuple[float, float]:
+        """The wheel speed commands (rad/s, left and right) of a twist: ``v`` m/s forward,
+        ``w`` rad/s to the left, for the nominal wheels (a perturbed robot's controller does
+        not know its wheels changed)."""
+        r, b = self._wheel_radius, self._half_track
+        return (v - w * b) / r, (v + w * b) / r
+
+    def _cast_tilted(self) -> None:
+        """The analytic scan of the physics pose at the current kinematics: from the chassis
+        geom's centre (the beam sites' own point) along its tilted frame, as MuJoCo's
+        rangefinders cast (held beam for beam, tests/test_physics.py). The rangefinders are
+        left behind until :meth:`sync`."""
+        d, g = self._data, self._chassis
+        xpos = d.geom_xpos[g]
+        kw.cast_tilted(self.world, xpos[0], xpos[1], d.geom_xmat[g], self._raw)
+        kw.round_scan(self._raw, self._ranges)
+        self._stale = True
 
     def _drive(self, left: float, right: float) -> bool:
         """0.1 s of MuJoCo with these wheel speed commands (rad/s); True on chassis contact.
@@ -721,23 +775,27 @@ class MazeSim:
         the contact list, about 2 µs a substep."""
         m, d = self.model, self._data
         d.ctrl[0], d.ctrl[1] = left, right
-        walls, r, centre = self.world.walls, self.robot_radius, d.geom_xpos[self._chassis]
-        # Rangefinders are only read at the end of the step: skip them in the substeps.
-        m.opt.disableflags |= self._sensor_flag
+        walls, r, g, xpos = self.world.walls, self.robot_radius, self._chassis, d.geom_xpos
+        step, collides = mujoco.mj_step, kw.geom_collides
+        # Rangefinders are only read at the end of the step: skip them in the substeps (a
+        # lean model has none to skip).
+        if not self._lean:
+            m.opt.disableflags |= self._sensor_flag
         collided = False
         try:
             for k in range(self.config.physics_substeps):
-                mujoco.mj_step(m, d)
+                step(m, d)
                 # mj_step's kinematics are those of the state it started from: from the second
                 # substep on that is the state the previous substep ended in. The first one
                 # started from the previous step's end, which that step already checked.
                 if k and not collided:
-                    collided = kw.disk_collides(walls, centre[0], centre[1], r)
+                    collided = collides(walls, xpos, g, r)
         finally:
-            m.opt.disableflags &= ~self._sensor_flag
+            if not self._lean:
+                m.opt.disableflags &= ~self._sensor_flag
         # The state the step ended in, which no mj_step looked at: its contact is this step's.
         mujoco.mj_kinematics(m, d)
-        return bool(collided or kw.disk_collides(walls, centre[0], centre[1], r))
+        return bool(collided or collides(walls, xpos, g, r))
 
     def _drive_reference(self, left: float, right: float) -> bool:
         """:meth:`_drive` with MuJoCo's own contact list as the verdict: the reference."""

@@ -36,6 +36,7 @@ from .config import (
     MAX_EPISODE_STEPS,
     NUM_ACTIONS,
     ActionType,
+    Drive,
     Dynamics,
     MazeConfig,
     Scan,
@@ -72,7 +73,8 @@ class MazePhysics(dm_mujoco.Physics):
 
     @classmethod
     def from_config(cls, config: MazeConfig) -> MazePhysics:
-        physics: MazePhysics = cls.from_xml_string(build_mjcf(config.maze))
+        xml = build_mjcf(config.maze, drive=config.physics_drive)
+        physics: MazePhysics = cls.from_xml_string(xml)
         fit_top_camera(physics.model.ptr, config.maze)
         physics.bind(config)
         return physics
@@ -314,6 +316,7 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
         goal_reward: float = 0.0,
         physics_substeps: int = 20,
         physics_settle: int = 0,
+        physics_drive: Drive = "direct",
         scan: Scan | None = None,
         challenge: ChallengeSpec | str | Mapping[str, Any] | None = None,
         **unknown: Never,  # none: refused, naming the allowed keywords
@@ -324,10 +327,9 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
             random: the task's seed (an integer in 0..2**32-1), a numpy RandomState or None.
             environment_kwargs: ``control.Environment``'s options (see :func:`load`).
             dynamics, action_type, start_position_noise, start_heading_noise, step_reward,
-                collision_reward, goal_reward, physics_substeps, physics_settle, scan,
-                challenge: the task's
-                settings,
-                with the defaults and meanings of :class:`~soda_bench.envs.gym_env.MazeEnv`'s
+                collision_reward, goal_reward, physics_substeps, physics_settle,
+                physics_drive, scan, challenge: the task's settings, with the defaults and
+                meanings of :class:`~soda_bench.envs.gym_env.MazeEnv`'s
                 keywords of those names (the layout is the domain's).
         """
         if "layout" in unknown:
@@ -346,6 +348,7 @@ def _navigate_factory(layout: str) -> Callable[..., control.Environment]:
             goal_reward=goal_reward,
             physics_substeps=physics_substeps,
             physics_settle=physics_settle,
+            physics_drive=physics_drive,
             scan=scan,
             challenge=challenge,
         )
@@ -411,8 +414,8 @@ def load(
         task_kwargs: the ``navigate`` task's keywords: ``random`` (seed or RandomState) and
             the task's settings (``dynamics``, ``action_type``, ``start_position_noise``,
             ``start_heading_noise``, the three rewards, ``physics_substeps``,
-            ``physics_settle``, ``scan``; with ``physics_settle`` a step takes more than
-            0.1 s of MuJoCo time, and ``time_limit`` counts MuJoCo's seconds).
+            ``physics_settle``, ``physics_drive``, ``scan``; with ``physics_settle`` a step
+            takes more than 0.1 s of MuJoCo time, and ``time_limit`` counts MuJoCo's seconds).
         environment_kwargs: passed to ``control.Environment``: ``time_limit`` in seconds (> 0,
             ``float('inf')`` for none; default 1000 s = 10 000 steps), ``flat_observation``,
             ``legacy_step``; ``control_timestep`` may only be the task's 0.1 s.

@@ -19,6 +19,7 @@ from .config import (
     NUM_ACTIONS,
     NUM_BEAMS,
     ActionType,
+    Drive,
     Dynamics,
     MazeConfig,
     Scan,
@@ -128,7 +129,8 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
     | ``goal_reward`` | ``float`` | ``0.0`` | the reward of the step that reaches the goal |
     | ``physics_substeps`` | ``int`` | ``20`` | MuJoCo steps of 5 ms per 0.1 s step in physics mode, 1..1000 |
     | ``physics_settle`` | ``int`` | ``0`` | physics mode: 0.1 s periods after each step with the wheels stopped, so the robot senses at rest, 0..10 (``docs/physics.md``) |
-    | ``scan`` | ``"analytic"``, ``"mujoco"`` or ``None`` | ``None`` | kinematic mode's caster and collision test: compiled 2-D ray casts against the wall boxes (held beam for beam against MuJoCo by the tests) or MuJoCo's rangefinders; ``None``: analytic in kinematic mode, MuJoCo in physics mode |
+    | ``physics_drive`` | ``"direct"`` or ``"geared"`` | ``"direct"`` | physics mode's wheel drives: the wheels' own inertia behind a stiff servo, or a gearbox's reflected inertia (converges at 10 substeps; ``docs/physics.md``) |
+    | ``scan`` | ``"analytic"``, ``"mujoco"`` or ``None`` | ``None`` | the caster: compiled 2-D ray casts against the wall boxes (in physics mode from the tilted chassis; held beam for beam against MuJoCo by the tests) or MuJoCo's rangefinders (in kinematic mode its collision test too); ``None``: analytic |
     | ``challenge`` | ``None``, ``"none"``, ``"easy"``, ``"medium"``, ``"hard"``, a ``ChallengeSpec`` or a mapping of its fields | ``None`` | the real-world challenge (``docs/robustness.md``): noisy, dropped and stuck ranges, wheel slip, lost and repeated commands, observation and action delays, a noisy start; seeded by ``reset(seed=...)``; discrete actions only |
     | ``layouts`` | list of layouts, a family spec or ``None`` | ``None`` | mazes to draw each episode's from (``"random:seed=0..199,size=3x3"``: a generated family); ``None``: ``layout`` only |
 
@@ -168,6 +170,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         goal_reward: float = 0.0,
         physics_substeps: int = 20,
         physics_settle: int = 0,
+        physics_drive: Drive = "direct",
         scan: Scan | None = None,
         challenge: ChallengeSpec | str | Mapping[str, Any] | None = None,
         layouts: str | Sequence[str | Path | Layout] | None = None,
@@ -196,6 +199,7 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
                 goal_reward=goal_reward,
                 physics_substeps=physics_substeps,
                 physics_settle=physics_settle,
+                physics_drive=physics_drive,
                 scan=scan,
                 challenge=challenge,
                 **unknown,
@@ -345,10 +349,9 @@ class MazeEnv(gym.Env[np.ndarray, Any]):
         if self._renderer is None:  # lazily, so that an unrendered env pickles into workers
             from .render import MazeRenderer
 
-            self._renderer = MazeRenderer(self.sim.model, *self.render_size)
-        self.sim.sync()
+            self._renderer = MazeRenderer(self.sim.view()[0], *self.render_size)
         return self._renderer.render(
-            self.sim.data, beams=self.render_beams, markers=self.render_markers
+            self.sim.view()[1], beams=self.render_beams, markers=self.render_markers
         )
 
     def close(self) -> None:

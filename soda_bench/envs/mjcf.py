@@ -26,6 +26,12 @@ ROBOT_XML = ASSETS_DIR / "robot.xml"
 # compiled model, so a maze taller than ~175 m (a 180 x 180 grid of 1 m cells) still builds.
 _MJCF_MAX_FOVY = 179.0
 TOP_CAMERA_HEIGHT = 10.0  # m above the floor
+# The geared drive (MazeConfig.physics_drive): the inertia a gearbox reflects onto each wheel
+# (a rotor of about 3e-6 kg m^2 behind an 80:1 gear), 125 times the wheel's own. The direct
+# wheel's servo (kv 0.3 on 1.6e-4 kg m^2: 0.5 ms) is far stiffer than any affordable MuJoCo
+# step and slips the wheel at every speed change; behind this inertia the drive's time
+# constant is about 70 ms and the step converges (docs/physics.md, "The geared drive").
+GEARED_ARMATURE = 0.02  # kg m^2
 
 
 def beam_angles() -> list[float]:
@@ -76,16 +82,41 @@ def fit_top_camera(model: mujoco.MjModel, layout: Layout) -> None:
         model.vis.map.znear = 1.0 / extent  # 1 m below the camera
 
 
-def compile_model(layout: Layout) -> mujoco.MjModel:
+def compile_model(layout: Layout, *, drive: str = "direct", beams: bool = True) -> mujoco.MjModel:
     """The compiled MuJoCo model of ``layout`` (:func:`build_mjcf`, then
     :func:`fit_top_camera`)."""
-    model = mujoco.MjModel.from_xml_string(build_mjcf(layout))
+    model = mujoco.MjModel.from_xml_string(build_mjcf(layout, drive=drive, beams=beams))
     fit_top_camera(model, layout)
     return model
 
 
-def build_mjcf(layout: Layout) -> str:
-    """The complete MJCF model of ``layout`` as an XML string.
+def _gear_wheels(root: ET.Element, robot: ET.Element) -> None:
+    """The geared drive: each wheel joint carries :data:`GEARED_ARMATURE`, and each wheel
+    touches the floor at one point (a sphere of the wheel's radius, hidden like the chassis;
+    the cylinder stays as its look). One contact a wheel instead of a cylinder's two: 10
+    constraint rows a substep instead of 18, and no scrub across the tread to stiffen a turn."""
+    wheel = root.find("default/default[@class='wheel']/geom")
+    assert wheel is not None  # robot.xml's wheel class
+    radius = wheel.get("size", "").split()[0]
+    for side in ("left", "right"):
+        body = robot.find(f"body[@name='wheel_{side}']")
+        assert body is not None  # robot.xml has both wheels
+        joint, geom = body.find("joint"), body.find("geom")
+        assert joint is not None and geom is not None
+        joint.set("armature", _fmt(GEARED_ARMATURE))
+        ET.SubElement(
+            body, "geom", name=f"wheel_{side}_look", attrib={"class": "wheel"},
+            contype="0", conaffinity="0", mass="0",
+        )  # fmt: skip
+        geom.attrib.update(type="sphere", size=radius, euler="0 0 0", group="3")
+
+
+def build_mjcf(layout: Layout, *, drive: str = "direct", beams: bool = True) -> str:
+    """The complete MJCF model of ``layout`` as an XML string, with the physics robot's
+    wheel ``drive`` (``"direct"``, robot.xml as it is, or ``"geared"``: :func:`_gear_wheels`)
+    and, unless ``beams`` is False, the 180 beam sites and their rangefinders. A physics sim
+    that casts analytically steps a model without them: MuJoCo places every site at every
+    substep, and the 180 beams' sites cost more than the rest of the kinematics.
 
     The top camera's fovy is capped below 180 (MuJoCo's limit): a model compiled from this
     text alone frames at most ~175 m of a bigger maze; :func:`compile_model` fits it.
@@ -98,6 +129,10 @@ def build_mjcf(layout: Layout) -> str:
     robot = world.find("body[@name='robot']")
     assert robot is not None  # robot.xml has it
     robot.set("pos", _fmt(*layout.start[:2], 0.0))
+    if drive == "geared":
+        _gear_wheels(root, robot)
+    elif drive != "direct":
+        raise ValueError(f"drive={drive!r} is not allowed; use 'direct' or 'geared'")
 
     # Walls: static boxes on contact channel 2 (the chassis' channel), never the floor's.
     for i, (cx, cy, hx, hy) in enumerate(wall_geoms(layout)):
@@ -140,7 +175,7 @@ def build_mjcf(layout: Layout) -> str:
     sensor = root.find("sensor")
     if sensor is None:
         sensor = ET.SubElement(root, "sensor")
-    for i, a in enumerate(beam_angles()):
+    for i, a in enumerate(beam_angles() if beams else []):
         ET.SubElement(
             robot,
             "site",

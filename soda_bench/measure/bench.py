@@ -47,8 +47,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from ..envs.config import MazeConfig
-from ..envs.core import MazeSim
+from ..envs.config import Drive, MazeConfig
+from ..envs.core import MazeSim, a0_twist
 from ..envs.registration import ENV_IDS
 from ..errors import ConfigError
 
@@ -68,6 +68,7 @@ TARGETS = {
     "vector env copy=False N=": 0.1,
     "A0 primitive step all-in (compiled)": 0.2,
     "A1 primitive step all-in (compiled)": 0.15,
+    "env physics geared 10 substeps (gymnasium.make)": 4.0,
 }
 
 
@@ -128,6 +129,35 @@ def _floor_runner(layout: str, actions: list[int]) -> Callable[[], int]:
             collision(m, d)
             sensor_pos(m, d)
         return len(poses)
+
+    return run
+
+
+def _bare_physics_runner(
+    layout: str, actions: list[int], *, drive: Drive, substeps: int
+) -> Callable[[], int]:
+    """MuJoCo's own stepping of a physics env's settings: the same model, the same wheel
+    commands, ``substeps`` bare ``mj_step`` calls a control step with the sensors off, and
+    nothing else (no verdict, no scan, no Python around a step): what the env's step is
+    measured against."""
+    sim = MazeSim(
+        MazeConfig(
+            layout=layout, dynamics="physics", physics_drive=drive, physics_substeps=substeps
+        )
+    )
+    m, d = sim.model, sim.bound_data
+    ctrls = [sim.wheel_commands(*a0_twist(a)) for a in actions]
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    step = mujoco.mj_step
+
+    def run() -> int:
+        sim.reset()
+        ctrl = d.ctrl
+        for left, right in ctrls:
+            ctrl[0], ctrl[1] = left, right
+            for _ in range(substeps):
+                step(m, d)
+        return len(ctrls)
 
     return run
 
@@ -354,9 +384,27 @@ def bench(
         variants["medium: env kinematic analytic (gymnasium.make)"] = _env_runner(
             gym.make(env_id, layout=layout, challenge="medium"), actions
         )
-        variants["env physics (gymnasium.make)"] = _env_runner(
-            gym.make(env_id, layout=layout, dynamics="physics"), actions[:physics_steps]
-        )
+        # Physics (docs/physics.md): each drive at its substeps beside MuJoCo's own stepping
+        # of the same settings, the direct drive's with MuJoCo's rangefinders too.
+        route = actions[:physics_steps]
+        drives: tuple[tuple[Drive, int], ...] = (("direct", 20), ("geared", 10))
+        for drive, substeps in drives:
+            name = f"physics {drive} {substeps} substeps"
+            task: dict[str, Any] = {
+                "dynamics": "physics",
+                "physics_drive": drive,
+                "physics_substeps": substeps,
+            }
+            variants[f"env {name} (gymnasium.make)"] = _env_runner(
+                gym.make(env_id, layout=layout, **task), route
+            )
+            if drive == "direct":
+                variants[f"env {name}, MuJoCo's rangefinders (gymnasium.make)"] = _env_runner(
+                    gym.make(env_id, layout=layout, scan="mujoco", **task), route
+                )
+            variants[f"bare mj_step loop, {name}"] = _bare_physics_runner(
+                layout, route, drive=drive, substeps=substeps
+            )
     if "vector" in sections:
         for copy in (False, True):
             for n in vector_sizes:

@@ -15,6 +15,8 @@ docs/physics.md's first look, printed as its tables.
    a climb margin: success per 50 episodes.
 7. Table 4's transfer with a climb margin (``options.hc_margin``): a probe counts as a climb
    only if it raises the activation by more than the margin.
+8. The wheel drives (``physics_drive``): each at 5-40 substeps against itself converged, and
+   what its converged robot does.
 
 Each physics row is measured with ``physics_settle`` 0 (today's default: a step carries its
 velocity into the next) and 1 (the wheels stopped for 0.1 s after each step).
@@ -34,7 +36,7 @@ from ..agents.features import FeatureMap
 from ..agents.gng import load_gng
 from ..agents.options import CONVERGED, HC_CAP, OptionConfig, OptionRunner
 from ..agents.soda import SodaAgent
-from ..envs.config import MazeConfig
+from ..envs.config import Drive, MazeConfig
 from ..envs.core import MazeSim
 from ..envs.scan_env import ScanEnv
 from ..protocol import BACKWARD, FORWARD, LEFT, REVERSE, RIGHT
@@ -271,8 +273,10 @@ SHORT_ROUTES = {
 }
 
 
-def _short_drive(route: list[int], sub: int = 20, iterations: int | None = None) -> Any:
-    sim = MazeSim(MazeConfig(dynamics="physics", physics_substeps=sub))
+def _short_drive(
+    route: list[int], sub: int = 20, iterations: int | None = None, drive: Drive = "direct"
+) -> Any:
+    sim = MazeSim(MazeConfig(dynamics="physics", physics_substeps=sub, physics_drive=drive))
     if iterations is not None:
         sim.model.opt.iterations = iterations
     poses = []
@@ -290,23 +294,71 @@ def settings_table() -> str:
         f"{len(SHORT_ROUTES)} short routes ({', '.join(SHORT_ROUTES)}) against 20 x 5 ms",
         "setting                  µs a step   worst error (mm, deg)",
     ]
-    for name, kw in (
+    settings: tuple[tuple[str, dict[str, Any]], ...] = (
         ("20 substeps (today)", {}),
         ("10 substeps", {"sub": 10}),
         ("15 substeps", {"sub": 15}),
         ("40 substeps", {"sub": 40}),
         ("solver iterations 5", {"iterations": 5}),
-    ):
-        mm = deg = 0.0
-        cost = []
-        for route_name, route in SHORT_ROUTES.items():
-            p, us = _short_drive(route, **kw)
-            cost.append(us)
-            r = ref[route_name]
-            mm = max(mm, float(1000 * np.hypot(*(p[:, :2] - r[:, :2]).T).max()))
-            dth = (p[:, 2] - r[:, 2] + np.pi) % (2 * np.pi) - np.pi
-            deg = max(deg, float(np.degrees(np.abs(dth)).max()))
+    )
+    for name, kw in settings:
+        runs = {n: _short_drive(r, **kw) for n, r in SHORT_ROUTES.items()}
+        mm, deg = _worst({n: p for n, (p, _) in runs.items()}, ref)
+        cost = [us for _, us in runs.values()]
         lines.append(f"{name:<24}{np.mean(cost):>10.0f}{mm:>14.2f}, {deg:.3f}")
+    return "\n".join(lines)
+
+
+def _worst(poses: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> tuple[float, float]:
+    """The worst (mm, deg) between two drives of every short route."""
+    mm = deg = 0.0
+    for name, p in poses.items():
+        r = ref[name]
+        mm = max(mm, float(1000 * np.hypot(*(p[:, :2] - r[:, :2]).T).max()))
+        dth = (p[:, 2] - r[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        deg = max(deg, float(np.degrees(np.abs(dth)).max()))
+    return mm, deg
+
+
+DRIVE_SUBSTEPS = (5, 10, 20, 40)
+DRIVE_REFERENCE = 400  # substeps of 0.25 ms: converged to 0.03 mm on these routes
+
+
+def drive_table() -> str:
+    """Each drive at several substep counts against itself at :data:`DRIVE_REFERENCE` over
+    the short routes (the worst error, the cost), and what its converged robot does: ten
+    forward steps, ten left turns, one forward step from rest, a probe and its reverse."""
+    lines = [
+        f"{len(SHORT_ROUTES)} short routes, each drive against itself at {DRIVE_REFERENCE} "
+        "substeps: worst error (mm, deg) and µs a step",
+        "drive   " + "".join(f"{f'{n} substeps':>24}" for n in DRIVE_SUBSTEPS),
+    ]
+    moves = []
+    drives: tuple[Drive, ...] = ("direct", "geared")
+    for drive in drives:
+        ref = {n: _short_drive(r, DRIVE_REFERENCE, drive=drive)[0] for n, r in SHORT_ROUTES.items()}
+        cells = []
+        for sub in DRIVE_SUBSTEPS:
+            runs = {n: _short_drive(r, sub, drive=drive) for n, r in SHORT_ROUTES.items()}
+            mm, deg = _worst({n: p for n, (p, _) in runs.items()}, ref)
+            us = np.mean([u for _, u in runs.values()])
+            cells.append(f"{mm:8.2f}, {deg:6.3f} {us:6.0f}")
+        lines.append(f"{drive:<8}" + "".join(f"{c:>24}" for c in cells))
+        start = MazeSim(MazeConfig(dynamics="physics")).pose
+        first = _short_drive([FORWARD], DRIVE_REFERENCE, drive=drive)[0][-1]
+        back = _short_drive([FORWARD, BACKWARD], DRIVE_REFERENCE, drive=drive)[0][-1]
+        moves.append(
+            f"{drive:<8}{_moved(start, tuple(ref['forward 10'][-1]))[0]:>14.0f}"
+            f"{_moved(start, tuple(ref['left 10'][-1]))[1]:>14.1f}"
+            f"{_moved(start, tuple(first))[0]:>18.1f}{_moved(start, tuple(back))[0]:>20.1f}"
+        )
+    lines += [
+        "",
+        f"the converged robot ({DRIVE_REFERENCE} substeps; the kinematic robot: 250 mm, 90.0 "
+        "deg, 25.0 mm, 0.0 mm)",
+        "drive     forward 10 mm   left 10 deg   first step mm   probe+reverse mm",
+        *moves,
+    ]
     return "\n".join(lines)
 
 
@@ -317,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--learn", type=int, default=500, help="kinematic episodes to learn (500)")
     p.add_argument("--transfer", type=int, default=10, help="episodes in each world after (10)")
     p.add_argument("--scratch", type=int, default=0, help="A1 episodes from scratch (0: skip)")
-    p.add_argument("--only", type=int, action="append", help="a section to run (1-7)")
+    p.add_argument("--only", type=int, action="append", help="a section to run (1-8)")
     args = p.parse_args(argv)
     features = FeatureMap(load_gng(args.gng).gng.W)
     t0 = time.perf_counter()
@@ -345,6 +397,7 @@ def main(argv: list[str] | None = None) -> int:
             f"7. Table 4 with a climb margin (options.hc_margin): {args.transfer} episodes",
             lambda: transfer_table(features, args.learn, args.transfer, rows=MARGIN_ROWS),
         ),
+        ("8. The geared drive (physics_drive)", drive_table),
     ]
     for i, (title, table) in enumerate(sections, 1):
         if (args.only and i not in args.only) or (i == 6 and not args.scratch):

@@ -99,10 +99,12 @@ class ExperimentConfig:
     # none (the exact world), a level (--set challenge=medium) or a table of its fields.
     challenge: ChallengeSpec = field(default_factory=ChallengeSpec)
     # The robot's dynamics (docs/physics.md): "kinematic" (the paper's exact lattice) or
-    # "physics" (MuJoCo's wheels), with physics mode's substeps and settle (MazeConfig's).
+    # "physics" (MuJoCo's wheels), with physics mode's substeps, settle and wheel drive
+    # (MazeConfig's).
     dynamics: str = "kinematic"
     physics_substeps: int = 20
     physics_settle: int = 0
+    physics_drive: str = "direct"
 
     def __hash__(self) -> int:  # the dict field: hash what the config says, as JSON
         return hash(self.to_json())
@@ -236,7 +238,7 @@ class ExperimentConfig:
                 f"dynamics={shown(self.dynamics)} is not allowed; use one of {DYNAMICS}"
             )
         if self.dynamics == "kinematic":
-            for name in ("physics_substeps", "physics_settle"):
+            for name in ("physics_substeps", "physics_settle", "physics_drive"):
                 if getattr(self, name) != self.__dataclass_fields__[name].default:
                     raise ConfigError(
                         f"{name}={shown(getattr(self, name))} is not allowed with dynamics="
@@ -302,6 +304,8 @@ class ExperimentConfig:
         out = {"dynamics": self.dynamics, "physics_substeps": self.physics_substeps}
         if self.physics_settle:
             out["physics_settle"] = self.physics_settle
+        if self.physics_drive != "direct":
+            out["physics_drive"] = self.physics_drive
         return out
 
     def gng_seeds(self) -> list[int]:
@@ -376,6 +380,7 @@ DEFAULTS_UNHASHED = {
     "dynamics": "kinematic",
     "physics_substeps": 20,
     "physics_settle": 0,
+    "physics_drive": "direct",
     "learned_hc": asdict(LearnedHCConfig()),
     "bootstrap": asdict(BootstrapConfig()),
 }
@@ -477,13 +482,18 @@ PRESETS: dict[str, ExperimentConfig] = {
 
 
 def physics_words(settings: Mapping[str, Any]) -> str:
-    """ "20 substeps, settle 1" of physics settings (:meth:`ExperimentConfig.physics_settings`,
-    or a stored config's fields); "" in the kinematic world."""
+    """ "20 substeps, settle 1, geared drive" of physics settings (a stored config's fields,
+    or :meth:`ExperimentConfig.physics_settings`); "" in the kinematic world."""
     if settings.get("dynamics", "kinematic") == "kinematic":
         return ""
     settle = settings.get("physics_settle", 0)
-    substeps = f"{settings.get('physics_substeps', 20)} substeps"
-    return substeps + (f", settle {settle}" if settle else "")
+    drive = settings.get("physics_drive", "direct")
+    words = f"{settings.get('physics_substeps', 20)} substeps"
+    return (
+        words
+        + (f", settle {settle}" if settle else "")
+        + (f", {drive} drive" if drive != "direct" else "")
+    )
 
 
 def preset(name: str) -> ExperimentConfig:
