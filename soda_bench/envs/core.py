@@ -159,6 +159,11 @@ def reward_for(config: MazeConfig, collided: bool, success: bool) -> float:
     return config.collision_reward if collided else config.step_reward
 
 
+# What a physics state is for a batched stepper: everything MjData carries from one substep to
+# the next when the solver starts cold.
+FULL_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
 def a0_twist(a: int) -> tuple[float, float]:
     """The twist (m/s forward, rad/s to the left) an A0 action commands (spec §3)."""
     return (
@@ -745,6 +750,31 @@ class MazeSim:
         else:
             self._read_sensors()
         return collided
+
+    def get_physics_state(self, out: np.ndarray) -> None:
+        """MuJoCo's full physics state of the robot (``mjSTATE_FULLPHYSICS``: the clock, qpos,
+        qvel) into ``out``: what a batched stepper (the physics vector env's
+        ``mujoco.rollout``) starts this robot's next control step from."""
+        mujoco.mj_getState(self.model, self._data, out, FULL_PHYSICS)
+
+    def finish_physics_step(self, state: np.ndarray, collided: bool) -> StepResult:
+        """End a control step that a batched stepper took for this sim: ``state`` is where
+        the robot's substeps left it (from :meth:`get_physics_state`'s state, this sim's
+        commands and substeps, with this sim's model), ``collided`` their contact verdict on
+        every state but this last one. The last state's verdict, the scan and the result are
+        this sim's own, as :meth:`step` gives them (a lean sim of a drive whose solver starts
+        each substep cold, the geared one: then the state is all MjData carries)."""
+        m, d = self.model, self._data
+        cold = m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_WARMSTART
+        assert self._lean and cold and not self._challenged  # the physics vector env checks
+        mujoco.mj_setState(m, d, state, FULL_PHYSICS)
+        mujoco.mj_kinematics(m, d)
+        if not collided:
+            collided = kw.geom_collides(
+                self.world.walls, d.geom_xpos, self._chassis, self.robot_radius
+            )
+        self._cast_tilted()
+        return self._results[bool(collided) | (self.within_goal(d.qpos[0], d.qpos[1]) << 1)]
 
     def wheel_commands(self, v: float, w: float) -> tuple[float, float]:
         """The wheel speed commands (rad/s, left and right) of a twist: ``v`` m/s forward,

@@ -82,10 +82,13 @@ def fit_top_camera(model: mujoco.MjModel, layout: Layout) -> None:
         model.vis.map.znear = 1.0 / extent  # 1 m below the camera
 
 
-def compile_model(layout: Layout, *, drive: str = "direct", beams: bool = True) -> mujoco.MjModel:
+def compile_model(
+    layout: Layout, *, drive: str = "direct", beams: bool = True, chassis_pos: bool = False
+) -> mujoco.MjModel:
     """The compiled MuJoCo model of ``layout`` (:func:`build_mjcf`, then
     :func:`fit_top_camera`)."""
-    model = mujoco.MjModel.from_xml_string(build_mjcf(layout, drive=drive, beams=beams))
+    xml = build_mjcf(layout, drive=drive, beams=beams, chassis_pos=chassis_pos)
+    model = mujoco.MjModel.from_xml_string(xml)
     fit_top_camera(model, layout)
     return model
 
@@ -94,7 +97,15 @@ def _gear_wheels(root: ET.Element, robot: ET.Element) -> None:
     """The geared drive: each wheel joint carries :data:`GEARED_ARMATURE`, and each wheel
     touches the floor at one point (a sphere of the wheel's radius, hidden like the chassis;
     the cylinder stays as its look). One contact a wheel instead of a cylinder's two: 10
-    constraint rows a substep instead of 18, and no scrub across the tread to stiffen a turn."""
+    constraint rows a substep instead of 18, and no scrub across the tread to stiffen a turn.
+
+    The constraint solver starts every substep cold (no warm start): a state is then its
+    qpos, qvel and clock alone, so ``mujoco.rollout`` (which returns no warm start) steps N
+    robots exactly as N sims do (the physics vector env), and a substep is no dearer (Newton
+    needs 1.6 iterations instead of 1.2, and skips comparing the warm start)."""
+    option = root.find("option")
+    assert option is not None  # robot.xml sets the timestep and integrator
+    ET.SubElement(option, "flag", warmstart="disable")
     wheel = root.find("default/default[@class='wheel']/geom")
     assert wheel is not None  # robot.xml's wheel class
     radius = wheel.get("size", "").split()[0]
@@ -111,12 +122,16 @@ def _gear_wheels(root: ET.Element, robot: ET.Element) -> None:
         geom.attrib.update(type="sphere", size=radius, euler="0 0 0", group="3")
 
 
-def build_mjcf(layout: Layout, *, drive: str = "direct", beams: bool = True) -> str:
+def build_mjcf(
+    layout: Layout, *, drive: str = "direct", beams: bool = True, chassis_pos: bool = False
+) -> str:
     """The complete MJCF model of ``layout`` as an XML string, with the physics robot's
     wheel ``drive`` (``"direct"``, robot.xml as it is, or ``"geared"``: :func:`_gear_wheels`)
     and, unless ``beams`` is False, the 180 beam sites and their rangefinders. A physics sim
     that casts analytically steps a model without them: MuJoCo places every site at every
-    substep, and the 180 beams' sites cost more than the rest of the kinematics.
+    substep, and the 180 beams' sites cost more than the rest of the kinematics. With
+    ``chassis_pos`` a last sensor reads the chassis geom's centre: ``mujoco.rollout`` returns
+    it for every substep (the physics vector env's contact verdict), as MuJoCo placed it.
 
     The top camera's fovy is capped below 180 (MuJoCo's limit): a model compiled from this
     text alone frames at most ~175 m of a bigger maze; :func:`compile_model` fits it.
@@ -188,5 +203,7 @@ def build_mjcf(layout: Layout, *, drive: str = "direct", beams: bool = True) -> 
         ET.SubElement(
             sensor, "rangefinder", name=f"range{i}", site=f"beam{i}", cutoff=_fmt(MAX_RANGE)
         )
+    if chassis_pos:
+        ET.SubElement(sensor, "framepos", name="chassis_pos", objtype="geom", objname="chassis")
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 
 from .config import MAX_EPISODE_STEPS
@@ -44,6 +46,20 @@ FAMILY_TRAIN = "random:seed=0..199,size=3x3"
 FAMILY_TEST = "random:seed=100000..100099,size=3x3"
 
 
+def make_vector_env(num_envs: int = 1, **kwargs: Any) -> gym.vector.VectorEnv:
+    """``make_vec``'s native vector env: :class:`~soda_bench.envs.vector_env.MazeVectorEnv`
+    (one compiled call for N kinematic robots), or for ``dynamics="physics"``
+    :class:`~soda_bench.envs.physics_vector_env.PhysicsVectorEnv` (one ``mujoco.rollout``
+    for N geared robots). Each refuses what it does not take, naming the sync mode."""
+    if kwargs.get("dynamics") == "physics":
+        from .physics_vector_env import PhysicsVectorEnv
+
+        return PhysicsVectorEnv(num_envs, **kwargs)
+    from .vector_env import MazeVectorEnv
+
+    return MazeVectorEnv(num_envs, **kwargs)
+
+
 def register_envs() -> None:
     for layout, env_id in ENV_IDS.items():
         if env_id not in gym.registry:
@@ -51,8 +67,8 @@ def register_envs() -> None:
                 id=env_id,
                 entry_point="soda_bench.envs.gym_env:MazeEnv",
                 # make_vec(..., vectorization_mode="vector_entry_point") (and make_vec's
-                # default): N robots stepped by one compiled call, kinematic A0 only.
-                vector_entry_point="soda_bench.envs.vector_env:MazeVectorEnv",
+                # default): N robots stepped together, kinematic or geared physics A0 only.
+                vector_entry_point="soda_bench.envs.registration:make_vector_env",
                 kwargs={"layout": layout},
                 max_episode_steps=MAX_EPISODE_STEPS,
             )

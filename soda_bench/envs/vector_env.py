@@ -228,6 +228,100 @@ def _step_all(
     return ended
 
 
+def parse_seeds(seed: Any, n: int) -> list[int | None]:
+    """``reset(seed=...)`` as SyncVectorEnv takes it, one seed (or None) per sub-env: None
+    keeps the generators, an int ``s`` seeds sub-env i with ``s + i``, a list gives each its
+    own (``None`` entries keep theirs); anything else is refused, saying what is allowed."""
+    if seed is None:
+        return [None] * n
+    if is_integer(seed) and seed >= 0:
+        return [int(seed) + i for i in range(n)]
+    if isinstance(seed, (list, tuple)) and all(
+        s is None or (is_integer(s) and s >= 0) for s in seed
+    ):
+        if len(seed) != n:
+            raise ConfigError(
+                f"seed={describe(seed)} is not allowed: a list of seeds has one per sub-env, "
+                f"num_envs={n}, not {len(seed)}"
+            )
+        return [None if s is None else int(s) for s in seed]
+    raise ConfigError(
+        f"seed={describe(seed)} is not allowed; use None, an integer >= 0 or a list of "
+        f"{n} (integers >= 0 or None)"
+    )
+
+
+def parse_reset_mask(options: dict[str, Any] | None, n: int, owner: str) -> np.ndarray | None:
+    """``options["reset_mask"]``, checked as SyncVectorEnv checks it (None: all). Other
+    options are refused: the sub-envs take none."""
+    if options is None:
+        return None
+    if not isinstance(options, dict):
+        raise ConfigError(
+            f"options={describe(options)} is not allowed; use None or a dict with 'reset_mask'"
+        )
+    extra = [k for k in options if k != "reset_mask"]
+    if extra:
+        raise ConfigError(
+            f"reset option {describe(extra[0])} is not allowed; {owner}.reset takes only "
+            "'reset_mask'"
+        )
+    if "reset_mask" not in options:
+        return None
+    mask = options["reset_mask"]
+    if not (
+        isinstance(mask, np.ndarray)
+        and mask.shape == (n,)
+        and mask.dtype == np.bool_
+        and mask.any()
+    ):
+        raise ConfigError(
+            f"options['reset_mask']={describe(mask)} is not allowed; use a numpy bool array "
+            f"of shape ({n},) with at least one True"
+        )
+    return np.ascontiguousarray(mask)
+
+
+def vector_infos(
+    floats: np.ndarray, flags: np.ndarray, pose: np.ndarray, masks: tuple[np.ndarray, ...]
+) -> dict[str, Any]:
+    """Gymnasium vector infos (MazeEnv's keys, each with its ``_key`` mask) from the output
+    blocks' rows."""
+    return {
+        "pose": pose,
+        "_pose": masks[0],
+        "collided": flags[_COLLIDED],
+        "_collided": masks[1],
+        "distance_to_goal": floats[_DISTANCE],
+        "_distance_to_goal": masks[2],
+        "is_success": flags[_SUCCESS],
+        "_is_success": masks[3],
+        "time": floats[_TIME],
+        "_time": masks[4],
+        "reward_time": floats[_REWARD_TIME],
+        "_reward_time": masks[5],
+        "reward_collision": floats[_REWARD_COLLISION],
+        "_reward_collision": masks[6],
+        "reward_goal": floats[_REWARD_GOAL],
+        "_reward_goal": masks[7],
+    }
+
+
+def time_limit(max_episode_steps: Any) -> float:
+    """The step count that truncates an episode, as ``gymnasium.make`` reads
+    ``max_episode_steps``: None the registered 10 000, -1 none, else an integer >= 1."""
+    if max_episode_steps is None:
+        return float(MAX_EPISODE_STEPS)
+    if is_integer(max_episode_steps) and max_episode_steps == -1:
+        return _NO_LIMIT
+    if is_integer(max_episode_steps) and max_episode_steps >= 1:
+        return float(max_episode_steps)
+    raise ConfigError(
+        f"max_episode_steps={describe(max_episode_steps)} is not allowed; use an integer "
+        f">= 1, -1 for no time limit, or None for the registered {MAX_EPISODE_STEPS}"
+    )
+
+
 def _maze_env_options() -> frozenset[str]:
     """MazeEnv's keyword arguments (its own and MazeConfig's), to tell an option that only the
     single env has from a typo."""
@@ -316,17 +410,7 @@ class MazeVectorEnv(VectorEnv):
             )
         if not is_integer(num_envs) or num_envs < 1:
             raise ConfigError(f"num_envs={describe(num_envs)} is not allowed; use an integer >= 1")
-        if max_episode_steps is None:
-            limit = float(MAX_EPISODE_STEPS)
-        elif is_integer(max_episode_steps) and max_episode_steps == -1:
-            limit = _NO_LIMIT
-        elif is_integer(max_episode_steps) and max_episode_steps >= 1:
-            limit = float(max_episode_steps)
-        else:
-            raise ConfigError(
-                f"max_episode_steps={describe(max_episode_steps)} is not allowed; use an integer "
-                f">= 1, -1 for no time limit, or None for the registered {MAX_EPISODE_STEPS}"
-            )
+        limit = time_limit(max_episode_steps)
         self.config = MazeConfig(
             layout=layout,
             dynamics=dynamics,
@@ -503,24 +587,7 @@ class MazeVectorEnv(VectorEnv):
         with ``s + i``, a list gives each its own (``None`` entries keep theirs).
         """
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif is_integer(seed) and seed >= 0:
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, (list, tuple)) and all(
-            s is None or (is_integer(s) and s >= 0) for s in seed
-        ):
-            seeds = [None if s is None else int(s) for s in seed]
-            if len(seeds) != n:
-                raise ConfigError(
-                    f"seed={describe(seed)} is not allowed: a list of seeds has one per sub-env, "
-                    f"num_envs={n}, not {len(seeds)}"
-                )
-        else:
-            raise ConfigError(
-                f"seed={describe(seed)} is not allowed; use None, an integer >= 0 or a list of "
-                f"{n} (integers >= 0 or None)"
-            )
+        seeds = parse_seeds(seed, n)
         mask = self._reset_mask(options)
         full = mask is None
         if full:
@@ -542,35 +609,7 @@ class MazeVectorEnv(VectorEnv):
         return obs, self._infos(floats, flags, pose, mask if not full else None)
 
     def _reset_mask(self, options: dict[str, Any] | None) -> np.ndarray | None:
-        """``options["reset_mask"]``, checked as SyncVectorEnv checks it (None: all). Other
-        options are refused: the sub-envs take none."""
-        if options is None:
-            return None
-        if not isinstance(options, dict):
-            raise ConfigError(
-                f"options={describe(options)} is not allowed; use None or a dict with 'reset_mask'"
-            )
-        extra = [k for k in options if k != "reset_mask"]
-        if extra:
-            raise ConfigError(
-                f"reset option {describe(extra[0])} is not allowed; MazeVectorEnv.reset takes "
-                "only 'reset_mask'"
-            )
-        if "reset_mask" not in options:
-            return None
-        mask = options["reset_mask"]
-        n = self.num_envs
-        if not (
-            isinstance(mask, np.ndarray)
-            and mask.shape == (n,)
-            and mask.dtype == np.bool_
-            and mask.any()
-        ):
-            raise ConfigError(
-                f"options['reset_mask']={describe(mask)} is not allowed; use a numpy bool array "
-                f"of shape ({n},) with at least one True"
-            )
-        return np.ascontiguousarray(mask)
+        return parse_reset_mask(options, self.num_envs, type(self).__name__)
 
     # ------------------------------------------------------------------ step
     def step(
@@ -639,24 +678,7 @@ class MazeVectorEnv(VectorEnv):
         all True: those are built once, read-only, so that a step allocates none; a partial
         reset gives each key its own copy of the reset mask."""
         masks = self._all_true if mask is None else tuple(mask.copy() for _ in INFO_KEYS)
-        return {
-            "pose": pose,
-            "_pose": masks[0],
-            "collided": flags[_COLLIDED],
-            "_collided": masks[1],
-            "distance_to_goal": floats[_DISTANCE],
-            "_distance_to_goal": masks[2],
-            "is_success": flags[_SUCCESS],
-            "_is_success": masks[3],
-            "time": floats[_TIME],
-            "_time": masks[4],
-            "reward_time": floats[_REWARD_TIME],
-            "_reward_time": masks[5],
-            "reward_collision": floats[_REWARD_COLLISION],
-            "_reward_collision": masks[6],
-            "reward_goal": floats[_REWARD_GOAL],
-            "_reward_goal": masks[7],
-        }
+        return vector_infos(floats, flags, pose, masks)
 
     # ------------------------------------------------------------------ rest
     def render(self) -> None:

@@ -163,9 +163,17 @@ def _bare_physics_runner(
 
 
 def _vector_runner(
-    env_id: str, n: int, robot_steps: int, seed: int, *, copy: bool, challenge: str | None = None
+    env_id: str,
+    n: int,
+    robot_steps: int,
+    seed: int,
+    *,
+    copy: bool,
+    challenge: str | None = None,
+    task: Mapping[str, Any] | None = None,
 ) -> Callable[[], int]:
     under: dict[str, Any] = {} if challenge is None else {"challenge": challenge}
+    under.update(task or {})
     env = gym.make_vec(
         env_id, num_envs=n, vectorization_mode="vector_entry_point", copy=copy, **under
     )
@@ -414,6 +422,15 @@ def bench(
         variants["medium: vector env copy=False N=16 (per robot-step)"] = _vector_runner(
             env_id, 16, 4 * steps, seed, copy=False, challenge="medium"
         )
+        # Physics (the geared drive: docs/physics.md), per robot-step, beside the env
+        # section's bare mj_step loop of the same settings.
+        geared = {"dynamics": "physics", "physics_drive": "geared", "physics_substeps": 10}
+        for threads in (None, 0):  # the rollout's pool (one thread per core), and none
+            name = "vector env physics geared 10 substeps N=16"
+            name += "" if threads is None else f" threads={threads}"
+            variants[f"{name} (per robot-step)"] = _vector_runner(
+                env_id, 16, physics_steps, seed, copy=False, task={**geared, "threads": threads}
+            )
     if "agent" in sections:
         from ..agents.features import FeatureMap
         from ..experiments.running.gng_train import train_feature_map

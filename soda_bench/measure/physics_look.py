@@ -46,6 +46,14 @@ WORLDS: dict[str, dict[str, Any]] = {
     "kinematic": {"dynamics": "kinematic"},
     "physics": {"dynamics": "physics"},
     "physics, settle 1": {"dynamics": "physics", "physics_settle": 1},
+    # The geared drive (section 8) at its fast setting.
+    "geared": {"dynamics": "physics", "physics_drive": "geared", "physics_substeps": 10},
+    "geared, settle 1": {
+        "dynamics": "physics",
+        "physics_drive": "geared",
+        "physics_substeps": 10,
+        "physics_settle": 1,
+    },
 }
 
 
@@ -198,6 +206,8 @@ MARGIN_ROWS: list[tuple[str, dict[str, Any], float]] = [
         (f"physics, settle 1, margin {m}", WORLDS["physics, settle 1"], m)
         for m in (0.001, 0.002, 0.005, 0.01)
     ),
+    ("geared, margin 0.005", WORLDS["geared"], 0.005),
+    ("geared, settle 1, margin 0.005", WORLDS["geared, settle 1"], 0.005),
 ]
 
 
@@ -235,12 +245,21 @@ def timestep_table(steps: int = 600, seed: int = 0) -> str:
     return "\n".join(lines)
 
 
-def scratch_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
-    """A1 learning from scratch in each world, and settled with a climb margin of 0.005:
-    success and mean steps per 50 episodes."""
+def scratch_table(
+    features: FeatureMap, episodes: int, seed: int = 0, worlds: list[str] | None = None
+) -> str:
+    """A1 learning from scratch in each world (or those of ``worlds``, by their row names),
+    and settled with a climb margin of 0.005: success and mean steps per 50 episodes."""
     lines = ["world                            success (mean steps) per 50 episodes"]
     rows = [(name, kw, 0.0) for name, kw in WORLDS.items()]
-    rows.append(("physics, settle 1, margin 0.005", WORLDS["physics, settle 1"], 0.005))
+    for world in ("physics, settle 1", "geared, settle 1"):
+        rows.append((f"{world}, margin 0.005", WORLDS[world], 0.005))
+    if worlds:
+        unknown = sorted(set(worlds) - {name for name, _, _ in rows})
+        if unknown:
+            raise SystemExit(f"--world {unknown[0]!r} is not a row; use one of "
+                             f"{[name for name, _, _ in rows]}")  # fmt: skip
+        rows = [row for row in rows if row[0] in worlds]
     for name, kw, margin in rows:
         agent = SodaAgent(
             ScanEnv(MazeConfig(**kw)),
@@ -369,6 +388,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--learn", type=int, default=500, help="kinematic episodes to learn (500)")
     p.add_argument("--transfer", type=int, default=10, help="episodes in each world after (10)")
     p.add_argument("--scratch", type=int, default=0, help="A1 episodes from scratch (0: skip)")
+    p.add_argument("--world", action="append", help="section 6's rows: only this one (repeatable)")
     p.add_argument("--only", type=int, action="append", help="a section to run (1-8)")
     args = p.parse_args(argv)
     features = FeatureMap(load_gng(args.gng).gng.W)
@@ -391,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         (
             f"6. A1 learning from scratch, {args.scratch} episodes a world",
-            lambda: scratch_table(features, args.scratch),
+            lambda: scratch_table(features, args.scratch, worlds=args.world),
         ),
         (
             f"7. Table 4 with a climb margin (options.hc_margin): {args.transfer} episodes",
