@@ -12,6 +12,7 @@ from soda_bench.experiments.records.store import Store
 from soda_bench.experiments.running.runner import reproduce
 
 PHYSICS = {"dynamics": "physics"}
+GEARED = {"dynamics": "physics", "physics_drive": "geared", "physics_substeps": 10}
 
 
 def test_the_fields_are_hashed_only_off_their_defaults():
@@ -104,10 +105,12 @@ def test_compare_refuses_to_pool_dynamics_and_the_readme_says_them(physical, cac
     )
 
 
-def test_an_sb3_physics_run_resumes_mid_episode_to_the_uninterrupted_episodes():
+@pytest.mark.parametrize("drive, n_envs", [("direct", 1), ("geared", 3)])
+def test_an_sb3_physics_run_resumes_mid_episode_to_the_uninterrupted_episodes(drive, n_envs):
     """An SB3 checkpoint is taken where a rollout starts, mid-episode: the robot moving, its
     MuJoCo state (velocities, actuators, warm start) in the pickled env; resumed, the run has
-    the uninterrupted run's episodes."""
+    the uninterrupted run's episodes. The geared drive's three robots run on the physics
+    vector env (one rollout a step), pickled with the checkpoint."""
     pytest.importorskip("stable_baselines3")
     import numpy as np
     import torch
@@ -119,8 +122,8 @@ def test_an_sb3_physics_run_resumes_mid_episode_to_the_uninterrupted_episodes():
         "seed": 3,
         "budget_steps": 1500,
         "max_episode_steps": 90,
-        "hyperparameters": {"n_steps": 16},
-        "task": PHYSICS,
+        "hyperparameters": {"n_steps": 16, "n_envs": n_envs},
+        "task": PHYSICS if drive == "direct" else GEARED,
     }
 
     def strip(episodes):
@@ -130,7 +133,7 @@ def test_an_sb3_physics_run_resumes_mid_episode_to_the_uninterrupted_episodes():
     clean = train_sb3(agent, **kw)
     taken = []
     train_sb3(agent, **kw, checkpoint=lambda e, s, b: taken.append((e, s, b)), checkpoint_every_s=0)
-    assert len(clean.episodes) >= 10 and len(taken) >= 20
+    assert len(clean.episodes) >= 10 and len(taken) >= 20 // n_envs
     k = len(taken) // 2
     assert taken[k][1] % 90 != 0  # mid-episode
     before = [e for episodes, _, _ in taken[: k + 1] for e in episodes]

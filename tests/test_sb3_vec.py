@@ -262,3 +262,33 @@ def test_an_sb3_run_records_the_same_episodes_as_on_dummy_vec_env(algo):
     assert native.episodes == dummy.episodes
     assert all(np.array_equal(a, b) for a, b in zip(native.rewards, dummy.rewards, strict=True))
     assert all(torch.equal(a, b) for a, b in zip(p_native, p_dummy, strict=True))
+
+
+GEARED = {"dynamics": "physics", "physics_drive": "geared", "physics_substeps": 10}
+
+
+def test_the_geared_physics_robot_steps_as_on_dummy_vec_env():
+    native, dummy = make_pair("short", n=3, max_episode_steps=30, **GEARED)
+    from soda_bench.envs.physics_vector_env import PhysicsVectorEnv
+
+    assert isinstance(native.venv, PhysicsVectorEnv)
+    assert np.array_equal(native.reset(), dummy.reset())
+    ends = 0
+    for actions in forward_biased(1, 120, n=3):
+        out = native.step(actions)
+        assert_same_step(out, dummy.step(actions))
+        for x, y in zip(native.reset_infos, dummy.reset_infos, strict=True):
+            assert_same_info(x, y)
+        ends += int(out[2].sum())
+    assert ends > 3
+    native.close()
+    dummy.close()
+
+
+def test_which_tasks_have_a_native_vector_env():
+    from soda_bench.experiments.lineup.sb3_vec import native_task
+
+    assert native_task({}) and native_task({"challenge": "medium"})
+    assert native_task(GEARED) and native_task({**GEARED, "physics_settle": 1})
+    assert not native_task({"dynamics": "physics", "physics_substeps": 20})  # the direct drive
+    assert not native_task({**GEARED, "challenge": "easy"})

@@ -232,7 +232,7 @@ def build_model(
     agent."""
     import torch
 
-    from .sb3_vec import make_sb3_vec_env, supports_native  # imports SB3
+    from .sb3_vec import make_sb3_vec_env, native_task, supports_native  # imports SB3
 
     assert entry.hyperparameters is not None and entry.make_env is not None, "a bound entry"
     name = entry.name
@@ -260,8 +260,8 @@ def build_model(
     # SB3 seeds env i with seed + i; episodes are recorded in the order they end.
     if n_envs == 1:
         env = one_env()
-    elif supports_native(entry.space) and set(task) <= {"challenge"}:
-        # n robots in one compiled call, the same transitions (the kinematic world only)
+    elif supports_native(entry.space) and native_task(task):
+        # n robots in one compiled call (one rollout in physics), the same transitions
         env = make_sb3_vec_env(
             layout=layout, max_episode_steps=max_episode_steps, n_envs=n_envs, **task
         )

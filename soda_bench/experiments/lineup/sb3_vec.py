@@ -16,18 +16,22 @@ masked reset in the step where some episode ended: ``reset(options={"reset_mask"
 starts exactly those sub-envs' next episodes (drawing their start poses from their own
 generators, as the single env's ``reset()`` does) and leaves the others as they are.
 
-Kinematic A0 with the analytic caster only, as MazeVectorEnv: continuous actions, physics
-dynamics and the options wrapper keep ``DummyVecEnv`` (:func:`supports_native`).
+A0 with the analytic caster, kinematic (MazeVectorEnv) or the geared physics robot
+(:class:`~soda_bench.envs.physics_vector_env.PhysicsVectorEnv`, which takes its MuJoCo
+substeps in one ``mujoco.rollout`` call): continuous actions, the direct physics drive and
+the options wrapper keep ``DummyVecEnv`` (:func:`supports_native`, :func:`native_task`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
+from ...envs.physics_vector_env import PhysicsVectorEnv
+from ...envs.registration import make_vector_env
 from ...envs.vector_env import INFO_KEYS, MazeVectorEnv
 from ...errors import ConfigError
 
@@ -41,8 +45,18 @@ def supports_native(action_type: str) -> bool:
     return action_type in NATIVE_ACTION_TYPES
 
 
+def native_task(task: Mapping[str, Any]) -> bool:
+    """Whether a run's task settings (``ExperimentConfig.task_settings()``) have a native
+    vector env: the kinematic world (with or without the challenge), or the geared physics
+    robot in the exact world."""
+    if task.get("dynamics", "kinematic") == "kinematic":
+        return set(task) <= {"challenge"}
+    return task.get("physics_drive") == "geared" and "challenge" not in task
+
+
 class MazeSB3VecEnv(VecEnv):
-    """An SB3 VecEnv over one MazeVectorEnv (``venv``), with SB3's same-step reset.
+    """An SB3 VecEnv over one native vector env (``venv``: a MazeVectorEnv or a
+    PhysicsVectorEnv), with SB3's same-step reset.
 
     ``venv`` should be built with ``copy=False`` (what :func:`make_sb3_vec_env` does): this
     class copies what it hands out, so the vector env's own arrays can be reused every step.
@@ -51,9 +65,12 @@ class MazeSB3VecEnv(VecEnv):
     vector env's method once and gives its result for each index asked for.
     """
 
-    def __init__(self, venv: MazeVectorEnv) -> None:
-        if not isinstance(venv, MazeVectorEnv):
-            raise ConfigError(f"MazeSB3VecEnv wraps a MazeVectorEnv, not {type(venv).__name__}")
+    def __init__(self, venv: MazeVectorEnv | PhysicsVectorEnv) -> None:
+        if not isinstance(venv, (MazeVectorEnv, PhysicsVectorEnv)):
+            raise ConfigError(
+                f"MazeSB3VecEnv wraps a MazeVectorEnv or a PhysicsVectorEnv, not "
+                f"{type(venv).__name__}"
+            )
         self.venv = venv
         n = venv.num_envs
         self._actions: np.ndarray | None = None
@@ -193,16 +210,18 @@ def make_sb3_vec_env(
 
     ``action_type`` must be ``"discrete"`` (:func:`supports_native`); ``seed``, if given, seeds
     the first reset as ``VecEnv.seed`` does (an SB3 model given ``seed=`` does this itself).
-    ``env_kwargs`` go to :class:`MazeVectorEnv` (start noise, rewards).
+    ``env_kwargs`` go to the native vector env (start noise, rewards, the task's settings:
+    ``dynamics="physics", physics_drive="geared"`` makes it a PhysicsVectorEnv).
     """
     if not supports_native(action_type):
         raise ConfigError(
             f"action_type={action_type!r} is not supported by the native vector env (discrete "
             "A0 only); use DummyVecEnv for continuous and options agents"
         )
-    venv = MazeVectorEnv(
+    venv = make_vector_env(
         n_envs, layout=layout, max_episode_steps=max_episode_steps, copy=False, **env_kwargs
     )
+    assert isinstance(venv, (MazeVectorEnv, PhysicsVectorEnv))  # make_vector_env's two
     env = MazeSB3VecEnv(venv)
     if seed is not None:
         env.seed(seed)
