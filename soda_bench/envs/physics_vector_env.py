@@ -29,19 +29,15 @@ from typing import Any
 import mujoco
 import numba
 import numpy as np
-from gymnasium import error, spaces
+from gymnasium import error
 from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
 from mujoco import rollout
 
 from .. import world as kw
 from ..errors import ConfigError
 from .challenge import ChallengeSpec
 from .config import (
-    MAX_RANGE,
     NUM_ACTIONS,
-    NUM_BEAMS,
     ActionType,
     Drive,
     Dynamics,
@@ -56,8 +52,6 @@ from .vector_env import (
     _COLLIDED,
     _DISTANCE,
     _NO_LIMIT,
-    _NUM_FLAGS,
-    _NUM_FLOATS,
     _REWARD,
     _REWARD_COLLISION,
     _REWARD_GOAL,
@@ -68,6 +62,7 @@ from .vector_env import (
     _TIME,
     _TRUNCATED,
     INFO_KEYS,
+    NativeVectorEnv,
     parse_reset_mask,
     parse_seeds,
     time_limit,
@@ -89,7 +84,7 @@ def _substep_contacts(walls: np.ndarray, sens: np.ndarray, r: float, out: np.nda
         out[i] = hit
 
 
-class PhysicsVectorEnv(VectorEnv):
+class PhysicsVectorEnv(NativeVectorEnv):
     """``num_envs`` physics robots (the geared drive) in the maze of
     :class:`~soda_bench.envs.gym_env.MazeEnv`, their substeps taken by one ``mujoco.rollout``
     call per :meth:`step`.
@@ -114,13 +109,6 @@ class PhysicsVectorEnv(VectorEnv):
         threads: the rollout's threads: ``None`` (default) one per core up to ``num_envs``,
             0 for the calling thread only, else a count >= 1. The results do not depend on it.
     """
-
-    # Not a ClassVar: gymnasium's VectorEnv declares metadata an instance attribute.
-    metadata: dict[str, Any] = {  # noqa: RUF012
-        "render_modes": [],
-        "render_fps": 10,
-        "autoreset_mode": AutoresetMode.NEXT_STEP,
-    }
 
     def __init__(
         self,
@@ -205,12 +193,7 @@ class PhysicsVectorEnv(VectorEnv):
         self.metadata = dict(self.metadata)
         self._limit = limit
 
-        self.single_observation_space = spaces.Box(
-            0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32
-        )
-        self.single_action_space = spaces.Discrete(NUM_ACTIONS)
-        self.observation_space = batch_space(self.single_observation_space, n)
-        self.action_space = batch_space(self.single_action_space, n)
+        self._make_spaces(n)
 
         self._sims = [MazeSim(cfg) for _ in range(n)]
         sim = self._sims[0]
@@ -253,31 +236,6 @@ class PhysicsVectorEnv(VectorEnv):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._start_pool()
-
-    @property
-    def layout(self) -> Layout:
-        return self.config.maze
-
-    @property  # type: ignore[misc]
-    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
-        """The sub-envs' generators (the start-noise draws), as SyncVectorEnv's np_random."""
-        return tuple(self._rng(i) for i in range(self.num_envs))
-
-    def _rng(self, i: int | np.integer[Any]) -> np.random.Generator:
-        if self._rngs[i] is None:  # as Env.np_random: seeded from entropy on first use
-            self._rngs[i] = seeding.np_random()[0]
-        rng = self._rngs[i]
-        assert rng is not None  # drawn just above
-        return rng
-
-    def _new_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        n = self.num_envs
-        return (
-            np.empty((n, NUM_BEAMS), dtype=np.float32),
-            np.zeros((_NUM_FLOATS, n)),
-            np.zeros((_NUM_FLAGS, n), dtype=np.bool_),
-            np.zeros((n, 3)),
-        )
 
     def _write(self, i: int, blocks: tuple[np.ndarray, ...], result: StepResult | None) -> None:
         """Sub-env ``i``'s outputs of a step (or of a reset: ``result`` None), from its sim's

@@ -329,7 +329,59 @@ def _maze_env_options() -> frozenset[str]:
     return frozenset(own | {f.name for f in fields(MazeConfig) if f.init})
 
 
-class MazeVectorEnv(VectorEnv):
+class NativeVectorEnv(VectorEnv):
+    """What the native vector envs share (:class:`MazeVectorEnv`, and physics mode's
+    :class:`~soda_bench.envs.physics_vector_env.PhysicsVectorEnv`): the A0 spaces, the
+    sub-envs' generators seeded as SyncVectorEnv's, the output blocks, the maze."""
+
+    # Not a ClassVar: gymnasium's VectorEnv declares metadata an instance attribute.
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": [],
+        "render_fps": 10,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+    config: MazeConfig
+    _rngs: list[np.random.Generator | None]
+
+    def _make_spaces(self, n: int) -> None:
+        """The spaces of ``n`` A0 robots reading 180 ranges."""
+        self.single_observation_space = spaces.Box(
+            0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32
+        )
+        self.single_action_space = spaces.Discrete(NUM_ACTIONS)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+
+    @property
+    def layout(self) -> Layout:
+        return self.config.maze
+
+    # A tuple, as gymnasium's own SyncVectorEnv.np_random, where VectorEnv types a settable
+    # Generator.
+    @property  # type: ignore[misc]
+    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
+        """The sub-envs' generators (the start-noise draws), as SyncVectorEnv's np_random."""
+        return tuple(self._rng(i) for i in range(self.num_envs))
+
+    def _rng(self, i: int | np.integer[Any]) -> np.random.Generator:
+        if self._rngs[i] is None:  # as Env.np_random: seeded from entropy on first use
+            self._rngs[i] = seeding.np_random()[0]
+        rng = self._rngs[i]
+        assert rng is not None  # drawn just above
+        return rng
+
+    def _new_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Output blocks for one call: observations, the float and flag rows, the poses."""
+        n = self.num_envs
+        return (
+            np.empty((n, NUM_BEAMS), dtype=np.float32),
+            np.empty((_NUM_FLOATS, n)),
+            np.empty((_NUM_FLAGS, n), dtype=np.bool_),
+            np.empty((n, 3)),
+        )
+
+
+class MazeVectorEnv(NativeVectorEnv):
     """``num_envs`` robots in the maze of :class:`~soda_bench.envs.gym_env.MazeEnv`, kinematic
     A0, stepped together by one compiled call per :meth:`step`.
 
@@ -368,13 +420,6 @@ class MazeVectorEnv(VectorEnv):
             does for observations: the fastest mode for a learner that copies what it keeps
             (a rollout or replay buffer). ``make_vec(..., copy=False)`` passes it.
     """
-
-    # Not a ClassVar: gymnasium's VectorEnv declares metadata an instance attribute.
-    metadata: dict[str, Any] = {  # noqa: RUF012
-        "render_modes": [],
-        "render_fps": 10,
-        "autoreset_mode": AutoresetMode.NEXT_STEP,
-    }
 
     def __init__(
         self,
@@ -474,12 +519,7 @@ class MazeVectorEnv(VectorEnv):
 
     def _allocate(self, n: int) -> None:
         """The spaces and the arrays of ``n`` sub-envs."""
-        self.single_observation_space = spaces.Box(
-            0.0, MAX_RANGE, shape=(NUM_BEAMS,), dtype=np.float32
-        )
-        self.single_action_space = spaces.Discrete(NUM_ACTIONS)
-        self.observation_space = batch_space(self.single_observation_space, n)
-        self.action_space = batch_space(self.single_action_space, n)
+        self._make_spaces(n)
 
         self._states = np.zeros((n, kw.STATE_SIZE))
         self._raw = np.zeros((n, NUM_BEAMS))
@@ -535,38 +575,10 @@ class MazeVectorEnv(VectorEnv):
         self.__dict__.update(state)
         self._bind()
 
-    @property
-    def layout(self) -> Layout:
-        return self.config.maze
-
-    # A tuple, as gymnasium's own SyncVectorEnv.np_random, where VectorEnv types a settable
-    # Generator.
-    @property  # type: ignore[misc]
-    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
-        """The sub-envs' generators (the start-noise draws), as SyncVectorEnv's np_random."""
-        return tuple(self._rng(i) for i in range(self.num_envs))
-
-    def _rng(self, i: int | np.integer[Any]) -> np.random.Generator:
-        if self._rngs[i] is None:  # as Env.np_random: seeded from entropy on first use
-            self._rngs[i] = seeding.np_random()[0]
-        rng = self._rngs[i]
-        assert rng is not None  # drawn just above
-        return rng
-
     def _collides(self, x: float, y: float, th: float) -> bool:
         """The start's collision test: the world's compiled disk-versus-wall test, which the
         single env's analytic caster uses too."""
         return bool(kw.disk_collides(self.world.walls, x, y, self._radius))
-
-    def _new_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Output blocks for one call: observations, the float and flag rows, the poses."""
-        n = self.num_envs
-        return (
-            np.empty((n, NUM_BEAMS), dtype=np.float32),
-            np.empty((_NUM_FLOATS, n)),
-            np.empty((_NUM_FLAGS, n), dtype=np.bool_),
-            np.empty((n, 3)),
-        )
 
     def _draw_start(self, i: int | np.integer[Any]) -> None:
         rng = self._rng(i)
