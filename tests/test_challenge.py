@@ -55,7 +55,11 @@ def test_none_is_the_exact_world_episode_for_episode(none):
 
 
 BAD = [
-    ("extreme", "challenge='extreme' is not allowed; use a level (none, easy, medium, hard)"),
+    (
+        "extreme",
+        "challenge='extreme' is not allowed; use a level (none, easy, medium, hard, physics-easy, "
+        "physics-medium, physics-hard)",
+    ),
     ({"range_noise_mm": -1.0}, "challenge range_noise_mm=-1.0 is not allowed"),
     ({"drop_prob": 1.5}, "drop_prob=1.5 is not allowed; use a probability in [0, 1]"),
     ({"drop_prob": True}, "drop_prob=True is not allowed"),
@@ -347,3 +351,26 @@ def test_a2_with_a_tolerant_recall_is_the_same_compiled_and_reference(features, 
         runs.append((_episodes(agent, 4), agent.Q.copy()))
     assert runs[0][0] == runs[1][0]
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+@pytest.mark.parametrize("level", ["easy", "medium", "hard"])
+def test_a_physics_level_is_its_levels_sensor_and_commands_on_a_perturbed_robot(level):
+    """physics-LEVEL: LEVEL's noise, delays and start without the command slip (a physics
+    robot slips for itself), and a robot perturbed per episode; refused in the kinematic
+    world, and run in physics (each episode's robot drawn from its seed)."""
+    from soda_bench.envs.challenge import PERTURBED
+
+    spec, base = LEVELS[f"physics-{level}"], LEVELS[level]
+    assert spec.level == f"physics-{level}" and spec.perturbs and not base.perturbs
+    assert replace(spec, slip_drive=base.slip_drive, slip_turn=base.slip_turn, **{
+        name: 0.0 for name in PERTURBED}, perturb=base.perturb) == base  # fmt: skip
+    assert all(0 < getattr(spec, name) <= 0.5 for name in PERTURBED)
+    with pytest.raises(ValueError, match="not allowed with dynamics='kinematic'"):
+        MazeConfig(challenge=f"physics-{level}")
+    from soda_bench.envs.core import MazeSim
+
+    sim = MazeSim(MazeConfig(dynamics="physics", physics_drive="geared", challenge=spec))
+    sim.reset(np.random.default_rng(0))
+    first = dict(sim._factors)
+    sim.reset(np.random.default_rng(1))
+    assert sim._factors != first and all(abs(v - 1) <= 0.5 for v in first.values())

@@ -2,12 +2,13 @@
 
 A :class:`ChallengeSpec` says how far the robot is from the exact world of the paper's
 simulator: noisy, dropped and stuck range readings, wheel slip, dropped and repeated
-commands, observation and action delays, a noisy start. :data:`LEVELS` names four frozen
-values: ``none`` (today's exact world, the default), ``easy``, ``medium`` and ``hard``; their
-values and the reasons for them are in ``docs/robustness.md``. The spec is the Real-World RL
-suite's (Dulac-Arnold et al. 2020: ``noise_spec``, ``delay_spec``, combined challenge levels)
-cut to this robot: a 180-beam rangefinder read at 10 mm and a robot that moves 25 mm or turns
-9 deg a step.
+commands, observation and action delays, a noisy start. :data:`LEVELS` names seven frozen
+values: ``none`` (today's exact world, the default), ``easy``, ``medium`` and ``hard``, and
+for MuJoCo's dynamics ``physics-easy``, ``physics-medium`` and ``physics-hard`` (a perturbed
+robot too); their values and the reasons for them are in ``docs/robustness.md``. The spec is
+the Real-World RL suite's (Dulac-Arnold et al. 2020: ``noise_spec``, ``delay_spec``, combined
+challenge levels) cut to this robot: a 180-beam rangefinder read at 10 mm and a robot that
+moves 25 mm or turns 9 deg a step.
 
 A spec is applied by compiled code (:mod:`soda_bench.noise`), one robot at a time: the
 simulation core (:class:`~soda_bench.envs.core.MazeSim`) calls it, so every face that steps
@@ -246,6 +247,20 @@ LEVELS: dict[str, ChallengeSpec] = {
         start_heading_noise=math.radians(18.0),
     ),
 }
+# The robot at each level (MuJoCo's dynamics only, docs/robustness.md says why each): the
+# level's sensor, commands and start, without the command slip (a physics robot's wheels slip
+# for themselves), and its wheels, floor, load and battery perturbed per episode (drifting at
+# hard).
+_ROBOT_AT: dict[str, dict[str, Any]] = {
+    "easy": {"wheel_radius": 0.01, "wheel_friction": 0.1, "chassis_mass": 0.05,
+             "actuator_gain": 0.05, "perturb": "uniform"},
+    "medium": {"wheel_radius": 0.02, "wheel_friction": 0.25, "chassis_mass": 0.1,
+               "actuator_gain": 0.1, "perturb": "uniform"},
+    "hard": {"wheel_radius": 0.05, "wheel_friction": 0.5, "chassis_mass": 0.25,
+             "actuator_gain": 0.2, "perturb": "random_walk"},
+}  # fmt: skip
+for _level, _robot in _ROBOT_AT.items():
+    LEVELS[f"physics-{_level}"] = replace(LEVELS[_level], slip_drive=0.0, slip_turn=0.0, **_robot)
 
 
 def challenge_spec(value: Any) -> ChallengeSpec:
