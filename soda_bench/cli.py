@@ -366,9 +366,15 @@ def cmd_generalize(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    from .experiments.records import index
     from .experiments.records.published import export, format_export
 
     print(format_export(export(args.results, args.to)))
+    if Path(args.to).resolve().parent == index.PUBLISHED:  # the repository's own published/
+        index.INDEX.write_text(index.render())
+        for line in index.problems():
+            print(f"soda-bench export: {line}", file=sys.stderr)
+        print(f"index: {index.INDEX.relative_to(index.ROOT)} rewritten")
     return 0
 
 
