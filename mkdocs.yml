@@ -8,6 +8,7 @@ theme:
   name: readthedocs
 nav:
   - Home: index.md
+  - The manual: manual.md
   - The environment: environment.md
   - The real-world challenge: robustness.md
   - Under MuJoCo's dynamics: physics.md
