@@ -75,6 +75,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         physics_steps=args.physics_steps,
         vector_sizes=tuple(args.vector_sizes),
         agent_steps=args.agent_steps,
+        workload_episodes=args.workload_episodes,
         gng_steps=args.gng_steps,
         rounds=args.rounds,
         sb3_sizes=tuple(args.sb3_sizes),
@@ -488,6 +489,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=_positive_int, default=5000, help="env steps per round")
     p.add_argument("--physics-steps", type=_positive_int, default=500)
     p.add_argument("--agent-steps", type=_positive_int, default=100_000)
+    p.add_argument(
+        "--workload-episodes",
+        type=_positive_int,
+        default=300,
+        help="episodes of A1 and A0 on published/paper's GNG 0, checked against its runs (300)",
+    )
     p.add_argument("--gng-steps", type=_positive_int, default=500_000)
     p.add_argument("--vector-sizes", type=_positive_int, nargs="+", default=[1, 16, 256])
     p.add_argument("--rounds", type=_positive_int, default=5)

@@ -33,7 +33,9 @@ def test_rows_are_medians_against_the_floor_with_targets_on_the_named_rows():
 
 @pytest.mark.filterwarnings("ignore:GNG seed 0")
 def test_bench_prints_every_row_against_the_floor():
-    result = bench(("env", "agent"), steps=60, rounds=1, agent_steps=300, gng_steps=3000)
+    result = bench(
+        ("env", "agent"), steps=60, rounds=1, agent_steps=300, gng_steps=3000, workload_episodes=5
+    )
     names = [r["variant"] for r in result["rows"]]
     assert names[0] == FLOOR
     floor = result["rows"][0]["us_per_step"]
@@ -50,8 +52,14 @@ def test_bench_prints_every_row_against_the_floor():
         "A0 primitive step all-in (compiled)",
         "A1 primitive step all-in (Python reference)",
         "A2 replay primitive step all-in (compiled)",
+        "A1 on published/paper GNG 0, 5 episodes (compiled)",
+        "A0 on published/paper GNG 0, 5 episodes (compiled)",
     ):
         assert want in names
+    # The workload is the published run's: its first episodes, step for step.
+    for condition in ("A1", "A0"):
+        check = result["workload"][condition]
+        assert check["equal"] and check["episodes"] == 5 and check["steps"] > 0
     g = result["gng"]
     assert g["steps"] == 3000 and g["ratio"] == pytest.approx(g["us_per_step"] / floor, rel=1e-12)
     assert g["us_per_step"] == pytest.approx(1e6 * g["seconds"] / g["steps"], rel=1e-9)

@@ -133,6 +133,55 @@ def _floor_runner(layout: str, actions: list[int]) -> Callable[[], int]:
     return run
 
 
+def _workload_runner(
+    condition: Condition, episodes: int
+) -> tuple[Callable[[], int] | None, dict[str, Any]]:
+    """The paper design's own work (issue 36): a fresh learner of ``condition`` on
+    ``published/paper``'s GNG 0 with its run 0's seed, for the run's first ``episodes``
+    episodes, compiled; and the check that those episodes are the published run's (steps and
+    return, episode for episode). None, and a note, where the repository's published runs
+    are not at hand (an installed package)."""
+    import csv
+    import gzip
+
+    from ..agents.features import FeatureMap
+    from ..agents.gng import load_gng
+    from ..agents.soda import SodaAgent
+    from ..envs.scan_env import ScanEnv
+    from ..experiments.records.index import PUBLISHED
+
+    run = PUBLISHED / "paper" / "runs" / f"{condition}-g0-r0.csv.gz"
+    gng = PUBLISHED / "paper" / "gngs" / "gng-0.npz"
+    if not (run.is_file() and gng.is_file()):
+        return None, {"note": f"{run.parent.parent} is not here: no workload row"}
+    with gzip.open(run, "rt") as f:
+        published = [
+            (int(r["steps"]), float(r["return"]), int(r["run_seed"])) for r in csv.DictReader(f)
+        ]
+    features = FeatureMap(load_gng(gng).gng.W)
+    seed = published[0][2]
+
+    def play() -> list[tuple[int, float]]:
+        agent = SodaAgent(
+            ScanEnv(MazeConfig()), features, condition=condition, seed=seed, compiled=True
+        )
+        return [(s.steps, s.return_) for s in (agent.run_episode()[0] for _ in range(episodes))]
+
+    got = play()
+    want = [(steps, ret) for steps, ret, _ in published[:episodes]]
+    check = {
+        "episodes": episodes,
+        "steps": sum(s for s, _ in got),
+        "equal": got == want,
+        "run": f"published/paper {condition}-g0-r0",
+    }
+
+    def runner() -> int:
+        return sum(steps for steps, _ in play())
+
+    return runner, check
+
+
 def _bare_physics_runner(
     layout: str, actions: list[int], *, drive: Drive, substeps: int
 ) -> Callable[[], int]:
@@ -341,6 +390,7 @@ def bench(
     vector_sizes: tuple[int, ...] = (1, 16, 256),
     agent_steps: int = 100_000,
     python_agent_steps: int = 10_000,
+    workload_episodes: int = 300,
     gng_steps: int = 500_000,
     rounds: int = 5,
     seed: int = 0,
@@ -363,6 +413,7 @@ def bench(
             "physics_steps": physics_steps,
             "agent_steps": agent_steps,
             "python_agent_steps": python_agent_steps,
+            "workload_episodes": workload_episodes,
             "gng_steps": gng_steps,
             "rounds": rounds,
             "sb3_steps": sb3_steps,
@@ -457,6 +508,15 @@ def bench(
             variants[f"medium: {condition} primitive step all-in (compiled)"] = _agent_runner(
                 features, condition, agent_steps, seed, compiled=True, challenge="medium"
             )
+        # The paper design's own work: a published GNG, a run's first episodes, checked.
+        if workload_episodes:
+            extra["workload"] = {}
+            for condition in ("A1", "A0"):
+                runner, check = _workload_runner(condition, workload_episodes)
+                extra["workload"][condition] = check
+                if runner is not None:
+                    name = f"{condition} on published/paper GNG 0, {workload_episodes} episodes"
+                    variants[f"{name} (compiled)"] = runner
         # A2 remembering its climbs (docs/agent.md): a fresh one probes and remembers.
         from ..agents.learned_hc import LearnedHCConfig
 
@@ -789,6 +849,15 @@ def format_table(result: dict[str, Any]) -> str:
             f"{g['seconds']:.1f} s, {g['us_per_step']:.2f} µs per walk step "
             f"({g['ratio']:.3f} × floor)"
         )
+    for condition, check in result.get("workload", {}).items():
+        if "note" in check:
+            lines.append(f"workload {condition}: {check['note']}")
+        else:
+            verdict = "equal to" if check["equal"] else "NOT equal to"
+            lines.append(
+                f"workload {condition}: {check['episodes']} episodes, {check['steps']} primitive "
+                f"steps, {verdict} {check['run']}'s first {check['episodes']} (steps, returns)"
+            )
     if "runner" in result:
         lines.append(
             f"runner: {RUNNER_OVERRIDES['runs_per_gng'] * 2} runs x "
