@@ -70,6 +70,8 @@ def test_bench_prints_every_row_against_the_floor():
     assert with_target == {
         "env kinematic analytic (gymnasium.make)",
         "env physics geared 10 substeps (gymnasium.make)",
+        "A1 on published/paper GNG 0, 5 episodes (compiled)",
+        "A0 on published/paper GNG 0, 5 episodes (compiled)",
         "A0 primitive step all-in (compiled)",
         "A1 primitive step all-in (compiled)",
     }

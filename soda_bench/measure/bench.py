@@ -69,6 +69,9 @@ TARGETS = {
     "A0 primitive step all-in (compiled)": 0.2,
     "A1 primitive step all-in (compiled)": 0.15,
     "env physics geared 10 substeps (gymnasium.make)": 4.0,
+    # issue 36: the paper design's own work, against the independent reference's figures
+    "A1 on published/paper GNG 0": 0.055,
+    "A0 on published/paper GNG 0": 0.09,
 }
 
 
