@@ -216,6 +216,15 @@ def disk_collides(walls: np.ndarray, x: float, y: float, r: float) -> bool:
 
 
 @_jit
+def clock_after(t: float, steps: int, dt: float) -> float:
+    """``t`` after ``steps`` control periods of ``dt``, added one at a time as stepping one
+    at a time adds them (the same float sum), without a Python loop a step."""
+    for _ in range(steps):
+        t += dt
+    return t
+
+
+@_jit
 def geom_collides(walls: np.ndarray, xpos: np.ndarray, g: int, r: float) -> bool:
     """:func:`disk_collides` at geom ``g``'s centre in ``xpos`` (MjData.geom_xpos): the
     physics step's per-substep verdict, which passes the array rather than two floats read

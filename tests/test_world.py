@@ -174,3 +174,13 @@ def test_culling_faces_by_angle_and_boxes_behind_changes_no_bit(layout):
         x, y, th = cfg.maze.sample_free_pose(rng, robot_radius=0.2)
         kw.cast(world, x, y, th, out)
         assert np.array_equal(out, _plain_cast(world, x, y, th))
+
+
+def test_the_compiled_clock_adds_as_stepping_one_at_a_time():
+    from soda_bench import world as kw
+
+    for start, steps in ((0.0, 0), (0.0, 1), (0.0, 9_999), (12.3, 271), (1e4, 5_000)):
+        t = start
+        for _ in range(steps):
+            t += 0.1
+        assert kw.clock_after(start, steps, 0.1) == t

@@ -690,10 +690,7 @@ class MazeSim:
     def advance_clock(self, steps: int) -> None:
         """Account for ``steps`` A0 steps that a compiled loop took on :meth:`robot`."""
         d = self._data
-        t = d.time
-        for _ in range(steps):  # the same float sums as stepping one at a time
-            t += CONTROL_DT
-        d.time = t
+        d.time = kw.clock_after(d.time, steps, CONTROL_DT)  # the sums of stepping one at a time
         self._stale = True
 
     def _mujoco_lattice_step(self, a: int) -> bool:
