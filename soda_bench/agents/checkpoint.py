@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import io
 import json
+import zipfile
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+# What a checkpoint may unpack to. Checkpoints are written compressed (A2's climbers and
+# A1A0's route scans shrink about 3x); a member's declared size bounds what zipfile inflates
+# for it, so checking the declared sizes before reading stops a hostile npz (a zip bomb in a
+# published directory) from filling memory. The largest published checkpoint unpacks to
+# under 2 MB.
+MAX_UNPACKED = 1 << 30  # bytes
 
 if TYPE_CHECKING:
     from .soda import SodaAgent
@@ -26,12 +34,22 @@ def pack_checkpoint(agent: SodaAgent) -> bytes:
     if "extra" in state:
         meta["extra"] = state["extra"]["meta"]
         arrays = {f"x_{k}": v for k, v in state["extra"]["arrays"].items()}
-    np.savez(buf, Q=state["Q"], meta=np.array(json.dumps(meta)), **arrays)
+    np.savez_compressed(buf, Q=state["Q"], meta=np.array(json.dumps(meta)), **arrays)
     return buf.getvalue()
 
 
 def unpack_checkpoint(blob: bytes) -> dict[str, Any]:
-    with np.load(io.BytesIO(blob)) as data:
+    """:func:`pack_checkpoint`'s state again, from a compressed checkpoint or an
+    uncompressed one (every checkpoint written before they were compressed); one that would
+    unpack to more than :data:`MAX_UNPACKED` bytes is refused before anything inflates."""
+    with zipfile.ZipFile(io.BytesIO(blob)) as z:
+        total = sum(info.file_size for info in z.infolist())
+    if total > MAX_UNPACKED:
+        raise ValueError(
+            f"it would unpack to {total:,} bytes, more than the {MAX_UNPACKED:,} a checkpoint "
+            "may (a zip bomb?)"
+        )
+    with np.load(io.BytesIO(blob), allow_pickle=False) as data:
         meta = json.loads(str(data["meta"]))
         state = {"Q": data["Q"], **meta}
         if "extra" in meta:
