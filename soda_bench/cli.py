@@ -389,6 +389,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from .experiments.analysis.robustness import format_robustness, write_robustness
+
+    result, paths = write_robustness(args.results, args.out)
+    print(format_robustness(result))
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def cmd_runs(args: argparse.Namespace) -> int:
     from .experiments.analysis.per_run import format_per_run, per_run
 
@@ -640,6 +650,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", help="where the figures go (default: the first --results/figures)")
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser(
+        "robustness",
+        help="final completion and steps a success against the challenge's level, per agent",
+        description="The robustness figure (docs/robustness.md): one results directory per "
+        "level (read from its config), each agent's final completion and primitive steps a "
+        "success against the level, +-1 s.e. with the GNG as the unit.",
+    )
+    p.add_argument(
+        "--results", required=True, action="append", help="a results directory: one a level"
+    )
+    p.add_argument("--out", required=True, help="where the figure and its table go")
+    p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser(
         "runs",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -83,14 +84,18 @@ def _episodes_by_run(store: Store, condition: str, columns: str) -> dict[str, np
 def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
     """Per run of ``condition``, from its own episodes (runs may differ in length, e.g. under a
     step budget): success rate, return, primitive steps and decisions over its last 10% of
-    episodes, success over its first 10%, episodes played and primitive steps used."""
+    episodes, the steps of its successful episodes there (NaN: none), success over its first
+    10%, episodes played and primitive steps used."""
     out = {}
     for run_id, a in _episodes_by_run(
         store, condition, "return, steps, success, decisions"
     ).items():
         k = final_block(len(a))
+        won = a[-k:, 2] > 0
         out[run_id] = {
             "success": float(a[-k:, 2].mean()),
+            # the mean steps of the last 10%'s successful episodes (NaN: none succeeded)
+            "steps_success_last": float(a[-k:, 1][won].mean()) if won.any() else math.nan,
             "return": float(a[-k:, 0].mean()),
             "steps_last": float(a[-k:, 1].mean()),
             "decisions_last": float(a[-k:, 3].mean()),
