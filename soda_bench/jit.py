@@ -40,6 +40,7 @@ COMPILED_SOURCES = (
     "agents/walk.py",
     "envs/core.py",
     "envs/vector_env.py",
+    "envs/physics_vector_env.py",
     "a0_optimum.py",
 )
 

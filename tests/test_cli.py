@@ -57,6 +57,8 @@ def test_bench_command_prints_and_writes_the_vector_rows(tmp_path, capsys):
         "vector env copy=True N=1 (per robot-step)",
         "vector env copy=True N=4 (per robot-step)",
         "medium: vector env copy=False N=16 (per robot-step)",
+        "vector env physics geared 10 substeps N=16 (per robot-step)",
+        "vector env physics geared 10 substeps N=16 threads=0 (per robot-step)",
     ]
     rows = result["rows"]
     floor = rows[0]["us_per_step"]
@@ -66,7 +68,7 @@ def test_bench_command_prints_and_writes_the_vector_rows(tmp_path, capsys):
         assert f"{r['variant']:52s} {r['us_per_step']:9.2f} {r['steps_per_s']:11.0f}" in table
     # The target is on the copy=False rows; the default's fresh arrays are shown beside them.
     target = TARGETS["vector env copy=False N="]
-    assert [r.get("target") for r in rows] == [None, target, target, None, None, None]
+    assert [r.get("target") for r in rows] == [None, target, target, None, None, None, None, None]
     for r in rows[1:3]:
         verdict = "ok" if r["ratio"] <= target else "MISS"
         assert f"{r['ratio']:8.3f} {f'≤{target:g} {verdict}':>7s}" in table
