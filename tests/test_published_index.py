@@ -8,8 +8,11 @@ def test_every_published_directory_has_a_purpose_and_a_row():
 
 
 def test_the_index_is_what_the_files_say():
-    # Regenerate with `python -m soda_bench.experiments.records.index` (export does it).
-    assert index.INDEX.read_text() == index.render()
+    assert index.INDEX.read_text() == index.render(), (
+        "published/README.md is stale: regenerate it with `python -m "
+        "soda_bench.experiments.records.index` (export does it; a doc that names a published "
+        "directory changes its docs column)"
+    )
     assert index.main(["--check"]) == 0
 
 
