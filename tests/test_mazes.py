@@ -317,7 +317,8 @@ def test_the_generalisation_track_keeps_train_and_test_apart(tmp_path):
         "random-s100-2x2-l0-c2", "random-s101-2x2-l0-c2", "random-s102-2x2-l0-c2",
     ]  # fmt: skip
     assert all(e["layout"].startswith("random-s") for e in r["eval_train"]["episodes"])
-    assert 0.0 <= r["eval_test"]["completed"] <= 1.0 and r["soda"][0]["episodes"] >= 1
+    assert 0.0 <= r["eval_test"]["completed"] <= 1.0
+    assert r["soda"][0]["episodes"] >= 2000 // 200  # SODA held to the track's episode limit
     text = (tmp_path / "generalize.md").read_text()
     assert (tmp_path / "model.zip").is_file() and "held-out test mazes" in text
     assert "its walk restarted every 500 steps" in text and r["soda_gng_restart_every"] == 500

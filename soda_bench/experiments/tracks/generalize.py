@@ -177,7 +177,14 @@ def generalize(
         **sb3_part,
         "soda_gng_restart_every": gng_restart_every,
         "soda": _soda_per_maze(
-            out, test, soda_mazes, soda_budget_steps, seed, gng_steps, gng_restart_every
+            out,
+            test,
+            soda_mazes,
+            soda_budget_steps,
+            seed,
+            gng_steps,
+            gng_restart_every,
+            max_episode_steps,
         ),
     }
     atomic.write_text(out / "generalize.json", json.dumps(result, indent=1))
@@ -267,11 +274,18 @@ def _training_so_far(ckpt: Path) -> tuple[list[dict[str, Any]], float, Any]:
 
 
 def _soda_per_maze(
-    out: Path, test: str, mazes: int, budget: int, seed: int, gng_steps: int, restart_every: int
+    out: Path,
+    test: str,
+    mazes: int,
+    budget: int,
+    seed: int,
+    gng_steps: int,
+    restart_every: int,
+    max_episode_steps: int,
 ) -> list[dict[str, Any]]:
     """SODA A1 from scratch on each of the first ``mazes`` test mazes, its GNG its own (its
-    walk restarted at a uniformly drawn free pose every ``restart_every`` steps, if > 0);
-    each maze's row kept as a part when it ends."""
+    walk restarted at a uniformly drawn free pose every ``restart_every`` steps, if > 0), its
+    episodes held to the SB3 agent's limit; each maze's row kept as a part when it ends."""
     from ...agents.features import FeatureMap
     from ...agents.soda import SodaAgent
     from ...envs.config import MazeConfig
@@ -298,7 +312,10 @@ def _soda_per_maze(
             progress=False,
         )
         agent = SodaAgent(
-            ScanEnv(MazeConfig(layout=spec)), FeatureMap(np.array(gng.W)), condition="A1", seed=seed
+            ScanEnv(MazeConfig(layout=spec), max_episode_steps=max_episode_steps),
+            FeatureMap(np.array(gng.W)),
+            condition="A1",
+            seed=seed,
         )
         episodes = []
         while agent.steps_done < budget:
