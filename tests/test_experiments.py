@@ -467,3 +467,17 @@ def test_an_a0_episode_is_drawn_as_its_path_alone(tmp_path):
         "fig6_learned_episode_A1A0.png",
         "fig6_learned_episode_A1A0.pdf",
     }
+
+
+def test_the_frozen_defaults_of_the_hash_are_todays_defaults():
+    """DEFAULTS_UNHASHED holds the learners' settings as literals. While they equal today's
+    defaults nothing is hashed differently; when a default changes on purpose, the literal
+    stays (every store keeps its hash) and this test's expectation moves with it."""
+    from dataclasses import asdict
+
+    from soda_bench.agents.bootstrap import BootstrapConfig
+    from soda_bench.agents.learned_hc import LearnedHCConfig
+    from soda_bench.experiments.design.config import DEFAULTS_UNHASHED
+
+    assert DEFAULTS_UNHASHED["learned_hc"] == asdict(LearnedHCConfig())
+    assert DEFAULTS_UNHASHED["bootstrap"] == asdict(BootstrapConfig())

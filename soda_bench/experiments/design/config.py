@@ -381,9 +381,22 @@ DEFAULTS_UNHASHED = {
     "physics_substeps": 20,
     "physics_settle": 0,
     "physics_drive": "direct",
-    "learned_hc": asdict(LearnedHCConfig()),
-    "bootstrap": asdict(BootstrapConfig()),
-}
+    # The learners' settings as their defaults stood when stores began to hold them: frozen
+    # here, not read from the dataclasses, so that a later change of a default (a name that
+    # gives the measured best) moves no existing store's hash.
+    "learned_hc": {
+        "gain": 100.0, "local_scans": 600, "local_units": 8, "local_passes": 10, "alpha": 0.1,
+        "epsilon": 0.02, "trust_updates": 300, "window": 5, "misses": 2, "margin": 0.02,
+        "retry_after": 5, "learned_window": 25, "learned_level": 0.9, "fallback_level": 0.0,
+        "fallbacks": 0, "finish": "none", "judge": "peak", "policy": "worth", "context": "none",
+        "settle": 0, "give_up": 0, "memory": 16, "tolerance": 0.0,
+    },
+    "bootstrap": {
+        "learned_window": 25, "learned_level": 0.9, "demos": 3, "epsilon": 0.0,
+        "deviation": 1.0, "fallback_window": 50, "fallback_level": 0.5, "shorten_every": 0,
+        "pair_turns": 0, "try_backoff": False,
+    },
+}  # fmt: skip
 # Settings added to those fields later still: left out at their default, so that stores made
 # with the field off its default (e.g. learned_hc.finish=probe) keep their hash too.
 NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
