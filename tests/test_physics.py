@@ -358,3 +358,19 @@ def test_the_drive_is_an_experiment_field_hashed_only_off_its_default():
         with_overrides(quick, {"physics_drive": "geared"})
     with pytest.raises(ConfigError, match="physics_drive='chain' is not allowed; use one of"):
         with_overrides(physics, {"physics_drive": "chain"})
+
+
+def test_the_render_twin_of_a_perturbed_robot_has_its_wheels():
+    sim = MazeSim(
+        MazeConfig(
+            dynamics="physics",
+            physics_drive="geared",
+            challenge={"wheel_radius": 0.3, "perturb": "constant"},
+        )
+    )
+    sim.reset()
+    sim.step(FORWARD)
+    model, data = sim.view()
+    assert np.array_equal(model.geom_size, sim.model.geom_size)
+    assert np.array_equal(model.body_pos, sim.model.body_pos)
+    assert np.array_equal(data.qpos, sim.bound_data.qpos)

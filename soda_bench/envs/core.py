@@ -337,6 +337,9 @@ class MazeSim:
                 if d is not self._data:
                     d.qpos[:] = self._data.qpos
                     d.time = self._data.time
+                    if self._nominal is not None:  # this episode's perturbed wheels
+                        m.geom_size[:] = self.model.geom_size
+                        m.body_pos[:] = self.model.body_pos
                 mujoco.mj_kinematics(m, d)
                 mujoco.mj_camlight(m, d)  # the tracking and top cameras
                 mujoco.mj_sensorPos(m, d)
