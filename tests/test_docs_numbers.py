@@ -165,3 +165,53 @@ def test_paper_md_lead_by_window_with_the_gng_as_the_unit():
     assert f"above 0 beyond its s.e. in {paired} of {n}" in text
     dm, de = lead[0]["paired_gng"]
     assert f"(in the first window {dm:+.3f} ± {de:.3f})" in text
+
+
+def _ladder_rows(*directories: str) -> dict[tuple[str, str], dict]:
+    from soda_bench.experiments.tracks.mazes import ladder_report
+
+    dirs = [PUBLISHED / d for d in directories]
+    if not all(d.is_dir() for d in dirs):
+        pytest.skip(f"{directories} are not in this checkout")
+    return {(r["rung"], r["agent"]): r for r in ladder_report(dirs)["rows"]}
+
+
+def _cell(r: dict) -> str:
+    return f"{r['iqm']:.2f} [{r['low']:.2f}, {r['high']:.2f}]"
+
+
+def test_mazes_md_ladder_at_13m():
+    """The 13 M ladder's table: each rung and agent's IQM [CI], mean and runs learned, on the
+    rung's own line (one line for both agents where their figures are the same)."""
+    rows = _ladder_rows("ladder13")
+    lines = (DOCS / "mazes.md").read_text().splitlines()
+    for rung in ("L1", "L2", "L3", "L4"):
+        a0, a1 = rows[(rung, "A0")], rows[(rung, "A1")]
+        start = f"| {rung} | {a0['route_cells']:.0f} | "
+
+        def tail(r: dict, agents: str, runs: str) -> str:
+            learned = f"{r['learned']} of {r['runs']}"
+            return f"| {agents} | {runs} | {_cell(r)} | {r['mean']:.2f} | {learned} |"
+
+        same = (_cell(a0), a0["mean"], a0["learned"]) == (_cell(a1), a1["mean"], a1["learned"])
+        want = (
+            [tail(a0, "A0, A1", f"{a0['runs']} each")]
+            if same
+            else [tail(a0, "A0", str(a0["runs"])), tail(a1, "A1", str(a1["runs"]))]
+        )
+        for end in want:
+            assert any(ln.startswith(start) and ln.endswith(end) for ln in lines), (
+                f"docs/mazes.md should have a 13 M row {start}...{end}"
+            )
+
+
+def test_mazes_md_ladder_at_3m_with_ppo():
+    """The 3 M ladder's table: A0, A1 and PPO per rung, each 'IQM [CI], learned of runs'."""
+    rows = _ladder_rows("ladder3", "ladder3-ppo")
+    text = _doc("mazes.md")
+    for rung in ("L1", "L2", "L3", "L4"):
+        cells = [
+            f"{_cell(rows[(rung, a)])}, {rows[(rung, a)]['learned']} of {rows[(rung, a)]['runs']}"
+            for a in ("A0", "A1", "ppo")
+        ]
+        assert " | ".join(cells) + " |" in text, f"docs/mazes.md's 3 M row of {rung}: {cells}"
