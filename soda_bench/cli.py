@@ -14,6 +14,10 @@ from . import atomic
 from .envs.config import DYNAMICS
 from .errors import ConfigError, Interrupted, RunFailed, SodaBenchError
 
+# design.config.PRESETS' names, written here so that `--help` imports no experiment code (a
+# test holds the two equal).
+PRESET_NAMES = ("smoke", "demo", "quick", "paper", "paper-literal", "physics", "physics-twin")
+
 
 def _positive_int(text: str) -> int:
     try:
@@ -554,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("reproduce", help="run the paper's experiment (a preset) end to end")
-    p.add_argument("--preset", choices=("smoke", "demo", "quick", "paper", "paper-literal"))
+    p.add_argument("--preset", choices=tuple(PRESET_NAMES))
     p.add_argument("--config", help="a TOML or YAML experiment file (may name a preset)")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field")
     p.add_argument("--out", required=True, help="results directory (resumed if it exists)")
@@ -606,7 +610,7 @@ def build_parser() -> argparse.ArgumentParser:
         "max(total / W, longest run).",
     )
     p.add_argument("--results", required=True, help="a results directory that holds runs")
-    p.add_argument("--preset", choices=("smoke", "demo", "quick", "paper", "paper-literal"))
+    p.add_argument("--preset", choices=tuple(PRESET_NAMES))
     p.add_argument("--config", help="a TOML or YAML experiment file (may name a preset)")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field")
     p.add_argument("--workers", type=_positive_int, nargs="+", default=[2, 16, 64, 240])

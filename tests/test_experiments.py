@@ -481,3 +481,19 @@ def test_the_frozen_defaults_of_the_hash_are_todays_defaults():
 
     assert DEFAULTS_UNHASHED["learned_hc"] == asdict(LearnedHCConfig())
     assert DEFAULTS_UNHASHED["bootstrap"] == asdict(BootstrapConfig())
+
+
+def test_the_command_line_offers_every_preset_and_the_physics_pair_is_one_design():
+    from soda_bench.cli import PRESET_NAMES
+
+    assert set(PRESET_NAMES) == set(PRESETS)
+    physics, twin = PRESETS["physics"], PRESETS["physics-twin"]
+    assert physics.physics_settings() == {
+        "dynamics": "physics", "physics_substeps": 10, "physics_settle": 1,
+        "physics_drive": "geared",
+    }  # fmt: skip
+    assert twin.dynamics == "kinematic" and physics.gng_seeds() == twin.gng_seeds()
+    assert (physics.n_gngs, physics.runs_per_gng, physics.episodes) == (5, 2, 2000)
+    assert [physics.run_seed(g, r) for g in physics.gng_seeds() for r in range(2)] == [
+        twin.run_seed(g, r) for g in twin.gng_seeds() for r in range(2)
+    ]

@@ -491,6 +491,21 @@ PRESETS: dict[str, ExperimentConfig] = {
     # The paper: 10 GNGs x 12 runs x 5000 episodes x {A0, A1}.
     "paper": ExperimentConfig(name="paper"),
     "paper-literal": ExperimentConfig(name="paper-literal", gng_config="literal"),
+    # Issue 32's published physics design (docs/physics.md): A0 and A1 on 5 GNGs (walked in
+    # physics) x 2 runs x 2000 episodes, on the robot whose step converges (the geared drive at
+    # its fast setting), sensing at rest; and its kinematic twin, the same seeds and design on
+    # the paper's lattice. About 40 min a physics run while it has not learned.
+    "physics": ExperimentConfig(
+        name="physics",
+        n_gngs=5,
+        runs_per_gng=2,
+        episodes=2000,
+        dynamics="physics",
+        physics_drive="geared",
+        physics_substeps=10,
+        physics_settle=1,
+    ),
+    "physics-twin": ExperimentConfig(name="physics-twin", n_gngs=5, runs_per_gng=2, episodes=2000),
 }
 
 
