@@ -51,7 +51,6 @@ from .mjcf import compile_model
 from .vector_env import (
     _COLLIDED,
     _DISTANCE,
-    _NO_LIMIT,
     _REWARD,
     _REWARD_COLLISION,
     _REWARD_GOAL,
@@ -185,13 +184,8 @@ class PhysicsVectorEnv(NativeVectorEnv):
                 "calling thread) or an integer >= 1"
             )
         n = int(num_envs)
-        self.num_envs = n
-        self.copy = bool(copy)
+        self._set_size(n, copy, limit)
         self.threads = int(threads)
-        self.max_episode_steps = None if limit == _NO_LIMIT else int(limit)
-        self.render_mode = None
-        self.metadata = dict(self.metadata)
-        self._limit = limit
 
         self._make_spaces(n)
 
@@ -300,7 +294,7 @@ class PhysicsVectorEnv(NativeVectorEnv):
             if self.closed:
                 raise error.ClosedEnvironmentError("step() called on a closed PhysicsVectorEnv")
             raise error.ResetNeeded("Cannot call PhysicsVectorEnv.step() before calling reset()")
-        a = self._check_actions(actions)
+        a = self._valid_actions(actions)
         self._ctrl[:, : self._substeps] = self._wheels[a][:, None, :]
         for i, sim in enumerate(self._sims):
             if not self._done[i]:
@@ -327,25 +321,13 @@ class PhysicsVectorEnv(NativeVectorEnv):
         infos = vector_infos(floats, flags, pose, self._all_true)
         return obs, floats[_REWARD], flags[_TERMINATED], flags[_TRUNCATED], infos
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
-        n = self.num_envs
-        try:
-            arr = np.asarray(actions)
-        except (TypeError, ValueError, OverflowError):  # e.g. a ragged list
-            arr = None
-        if arr is None or arr.shape != (n,) or arr.dtype.kind not in "iu":
-            raise ConfigError(
-                f"actions {describe(actions)} are not allowed: give an integer array of shape "
-                f"({n},), one A0 action 0..3 per sub-env"
-            )
+    def _valid_actions(self, actions: Any) -> np.ndarray:
+        """:meth:`_check_actions`, and every value in 0..3 (checked before anything steps)."""
+        arr = self._check_actions(actions)
         bad = np.flatnonzero((arr < 0) | (arr >= NUM_ACTIONS))
         if bad.size:
-            raise ConfigError(
-                f"action {describe(arr[bad[0]].item())} of sub-env {int(bad[0])} is not allowed: "
-                "discrete actions are the integers 0..3 (0 forward, 1 backward, 2 left, "
-                "3 right); nothing was stepped"
-            )
-        return arr.astype(np.intp, copy=False)
+            self._bad_action(arr, int(bad[0]))
+        return arr
 
     # ------------------------------------------------------------------ rest
     def render(self) -> None:

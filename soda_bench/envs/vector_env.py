@@ -343,6 +343,16 @@ class NativeVectorEnv(VectorEnv):
     config: MazeConfig
     _rngs: list[np.random.Generator | None]
 
+    def _set_size(self, n: int, copy: bool, limit: float) -> None:
+        """What every native vector env holds of its checked arguments: its sub-env count,
+        copy mode and time limit (``limit``: :func:`time_limit`'s)."""
+        self.num_envs = n
+        self.copy = bool(copy)
+        self.max_episode_steps = None if limit == _NO_LIMIT else int(limit)
+        self.render_mode = None
+        self.metadata = dict(self.metadata)
+        self._limit = limit
+
     def _make_spaces(self, n: int) -> None:
         """The spaces of ``n`` A0 robots reading 180 ranges."""
         self.single_observation_space = spaces.Box(
@@ -378,6 +388,29 @@ class NativeVectorEnv(VectorEnv):
             np.empty((_NUM_FLOATS, n)),
             np.empty((_NUM_FLAGS, n), dtype=np.bool_),
             np.empty((n, 3)),
+        )
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        """The actions as the kernel takes them (C-contiguous int64, shape (num_envs,)), or a
+        ConfigError that says what is allowed. Values are checked in the kernel."""
+        n = self.num_envs
+        try:
+            arr = np.asarray(actions)
+        except (TypeError, ValueError, OverflowError):  # e.g. a ragged list
+            arr = None
+        if arr is None or arr.shape != (n,) or arr.dtype.kind not in "iu":
+            raise ConfigError(
+                f"actions {describe(actions)} are not allowed: give an integer array of shape "
+                f"({n},), one A0 action 0..3 per sub-env"
+            )
+        return np.ascontiguousarray(arr, dtype=np.int64)
+
+    def _bad_action(self, actions: Any, i: int) -> None:
+        """The ConfigError of sub-env ``i``'s action out of 0..3 (nothing has moved)."""
+        a = np.asarray(actions)[i].item()  # the value, as the user wrote it (not np.int64(7))
+        raise ConfigError(
+            f"action {describe(a)} of sub-env {i} is not allowed: discrete actions are the "
+            "integers 0..3 (0 forward, 1 backward, 2 left, 3 right); nothing was stepped"
         )
 
 
@@ -491,15 +524,10 @@ class MazeVectorEnv(NativeVectorEnv):
         if not isinstance(copy, (bool, np.bool_)):
             raise ConfigError(f"copy={describe(copy)} is not allowed; use True or False")
         n = int(num_envs)
-        self.num_envs = n
-        self.copy = bool(copy)
-        self.max_episode_steps = None if limit == _NO_LIMIT else int(limit)
-        self.render_mode = None
-        self.metadata = dict(self.metadata)
+        self._set_size(n, copy, limit)
         self.world = make_world(self.config)
         self._flat_world = kw.pack_world(self.world)
         self._radius = float(self.world.params[kw.P_RADIUS])
-        self._limit = limit
         spec = self.config.challenge
         assert isinstance(spec, ChallengeSpec)  # MazeConfig made it one
         self._challenged = spec.active
@@ -659,28 +687,6 @@ class MazeVectorEnv(NativeVectorEnv):
             flags[_TERMINATED],
             flags[_TRUNCATED],
             self._infos(floats, flags, pose, None),
-        )
-
-    def _check_actions(self, actions: Any) -> np.ndarray:
-        """The actions as the kernel takes them (C-contiguous int64, shape (num_envs,)), or a
-        ConfigError that says what is allowed. Values are checked in the kernel."""
-        n = self.num_envs
-        try:
-            arr = np.asarray(actions)
-        except (TypeError, ValueError, OverflowError):  # e.g. a ragged list
-            arr = None
-        if arr is None or arr.shape != (n,) or arr.dtype.kind not in "iu":
-            raise ConfigError(
-                f"actions {describe(actions)} are not allowed: give an integer array of shape "
-                f"({n},), one A0 action 0..3 per sub-env"
-            )
-        return np.ascontiguousarray(arr, dtype=np.int64)
-
-    def _bad_action(self, actions: Any, i: int) -> None:
-        a = np.asarray(actions)[i]
-        raise ConfigError(
-            f"action {describe(a)} of sub-env {i} is not allowed: discrete actions are the "
-            "integers 0..3 (0 forward, 1 backward, 2 left, 3 right); nothing was stepped"
         )
 
     def _infos(
