@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple, cast
 
-import numba
 import numpy as np
 
 from . import atomic
@@ -44,7 +43,11 @@ from .envs.core import MazeSim, make_world
 from .envs.layouts import Layout
 from .envs.loading import load_layout
 from .errors import ConfigError
+from .jit import compiled
 from .policies import ScriptedPolicy
+
+# Run once per layout, for the docs: every function keeps numba's runtime (they allocate).
+_jit = compiled(allocates=True)
 
 # The cache file's own format; what a route depends on is keyed by the sources' digest.
 ROUTE_VERSION = 1
@@ -147,7 +150,7 @@ def _edges(poly: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _visible(px, py, qx, qy, pverts, pstart, edges, estart) -> bool:
     """Does the segment p-q miss the interior of every polygon? Borderline cases count as
     visible (a shorter geodesic keeps the bound a bound)."""
@@ -173,7 +176,7 @@ def _visible(px, py, qx, qy, pverts, pstart, edges, estart) -> bool:
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _geodesic_moves(x, y, nodes, node_dist, pverts, pstart, edges, estart, goal, inv_step) -> int:
     """A lower bound on the moves from (x, y) to the goal disc: the geodesic around the polygons
     (through a visible node and its distance to the goal centre) less the radius, in steps."""
@@ -195,7 +198,7 @@ def _geodesic_moves(x, y, nodes, node_dist, pverts, pstart, edges, estart, goal,
 _TURN_HORIZON = 10
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _gauge(vx, vy, base, lo, hi):
     """The fewest moves (fractional) that displace by (vx, vy) in move lengths along the
     headings ``base + j * 9 deg``, ``lo <= j <= hi``, forward or backward: the norm whose unit
@@ -224,7 +227,7 @@ def _gauge(vx, vy, base, lo, hi):
     return n * (math.sin(b - psi) + math.sin(psi - a)) / math.sin(b - a)
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _support(nx, ny, base, lo, hi):
     """The support function at the normal n of the unit ball of :func:`_gauge`: the largest
     ``|n . d|`` over its headings d."""
@@ -235,7 +238,7 @@ def _support(nx, ny, base, lo, hi):
     return h
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _gauge_to_disc(vx, vy, r, base, lo, hi):
     """The fewest moves (fractional, in metres) along :func:`_gauge`'s headings that end
     inside the disc of radius r around the displacement v: the least l with v in l B + r D
@@ -272,7 +275,7 @@ def _gauge_to_disc(vx, vy, r, base, lo, hi):
     return best
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _may_see_disc(px, py, goal, pverts, pstart, edges, estart) -> bool:
     """False only when some polygon hides the whole goal disc from p: the disc lies strictly
     inside the polygon's angular cone from p and strictly beyond the chord between the cone's
@@ -326,7 +329,7 @@ def _windows() -> np.ndarray:
     return np.array(sorted(out, key=lambda w: w[2]), np.int64)
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _graph(nodes, goal, pverts, pstart, edges, estart):
     """The visibility graph of the nodes, and which nodes may see the goal disc."""
     nn = nodes.shape[0]
@@ -342,7 +345,7 @@ def _graph(nodes, goal, pverts, pstart, edges, estart):
     return vis, sees
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _disc_distances(nodes, vis, sees, goal, base, lo, hi, dist):
     """Into ``dist``: each node's shortest distance to the goal disc over the visibility graph
     in :func:`_gauge` of the headings base + lo .. hi (the last leg from a node that may see
@@ -371,7 +374,7 @@ def _disc_distances(nodes, vis, sees, goal, base, lo, hi, dist):
                 dist[v] = min(dist[v], d)
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _gauge_tables(nodes, pverts, pstart, edges, estart, th0, goal, windows):
     """:func:`_disc_distances` per heading k and turn budget t (1.._TURN_HORIZON, the
     headings within t of k), and per window of :func:`_windows` at the start's heading."""
@@ -387,7 +390,7 @@ def _gauge_tables(nodes, pverts, pstart, edges, estart, th0, goal, windows):
     return out, win
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _straight_moves(x, y, base, goal, inv_step):
     """The moves of one straight run along heading ``base`` into the goal disc (walls
     ignored), or 1e300 where that line misses the disc."""
@@ -399,7 +402,7 @@ def _straight_moves(x, y, base, goal, inv_step):
     return max(0.0, abs(along) - math.sqrt(goal[2] ** 2 - lat * lat)) * inv_step
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _leg_moves(x, y, base, lo, hi, row, visible, direct, nodes, goal):
     """The geodesic (metres) from (x, y) into the goal disc in :func:`_gauge` of the headings
     base + lo .. hi: straight into it where (x, y) may see it, else through a visible node
@@ -413,7 +416,7 @@ def _leg_moves(x, y, base, lo, hi, row, visible, direct, nodes, goal):
     return m
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _sight(x, y, nodes, goal, pverts, pstart, edges, estart):
     """Which nodes (x, y) sees, and whether it may see the goal disc."""
     nn = nodes.shape[0]
@@ -423,7 +426,7 @@ def _sight(x, y, nodes, goal, pverts, pstart, edges, estart):
     return visible, _may_see_disc(x, y, goal, pverts, pstart, edges, estart)
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _steps(best):
     if best >= 1e299:
         return 0
@@ -431,7 +434,7 @@ def _steps(best):
     return max(0, int(math.ceil(best - 1e-7)))  # noqa: RUF046
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _budget_moves(x, y, base, windows, rows, nodes, pverts, pstart, edges, estart, goal, inv_step):
     """The least, over heading windows (lo, hi, turns) sorted by turns, of the turns plus
     :func:`_leg_moves` in the window's gauge (``rows``: its nodes' :func:`_disc_distances`),
@@ -453,7 +456,7 @@ def _budget_moves(x, y, base, windows, rows, nodes, pverts, pstart, edges, estar
 _SYMMETRIC = np.array([(-t, t, t) for t in range(1, _TURN_HORIZON + 1)], np.int64)
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _turn_moves(x, y, k, th0, nodes, tables, pverts, pstart, edges, estart, goal, inv_step):
     """A lower bound on the steps (turns and moves) from heading count k at (x, y) to the goal
     disc: the least over turn budgets t of t plus the moves of a route that only uses the
@@ -464,7 +467,7 @@ def _turn_moves(x, y, k, th0, nodes, tables, pverts, pstart, edges, estart, goal
     )
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _window_moves(
     x, y, th0, nodes, window_tables, windows, pverts, pstart, edges, estart, goal, inv_step
 ):
@@ -476,7 +479,7 @@ def _window_moves(
     )
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _lattice_search(
     flat_world,
     x0,
@@ -764,7 +767,7 @@ def _replay(config: MazeConfig, actions: list[int]) -> list[int] | None:
     return None
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _move_code(flat_world, state, a):
     w = kw.unpack_world(flat_world)
     return kw.step_code(w, state, kw.move(w, state, a))

@@ -1,4 +1,19 @@
-"""numba's on-disk cache for soda_bench: one directory per version of the compiled sources.
+"""How soda_bench compiles: the one decorator every numba function of the package is made
+with (:func:`compiled`), and numba's on-disk cache, one directory per version of the compiled
+sources.
+
+**No reference counting in the kernels.** numba's runtime counts references to every array a
+compiled function binds (arguments, views, tuple members) with atomic increments and
+decrements, and its pruning pass does not remove the pairs around a call to another compiled
+function (numba issue #2345). The agents' loops pass the world (a tuple of arrays), the
+robot's buffers and the pose cache through a chain of such calls every primitive step: on the
+paper design's A1 workload 56% of the time was in ``NRT_incref``/``NRT_decref`` (a perf
+profile, 2026-12-24), and A1 took 1.66 µs a step against 0.67 without them. So a kernel is
+compiled with the runtime off (numba's ``_nrt=False``): it may read, write and slice the arrays
+it is handed, never allocate one, and never return one (its caller would own a reference that
+was never taken). A function that allocates says so (``allocates=True``: the runtime on, for it
+alone); numba compiles a callee that does not say either way with its caller's setting, so every
+function says. The arithmetic is the same either way: the same bits, the same episodes.
 
 ``numba.njit(cache=True)`` checks only the source file of the function it caches, so a cached
 function that inlined a function of another file (the agent loops inline the world's step)
@@ -22,7 +37,9 @@ import os
 import re
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numba
 
@@ -42,7 +59,24 @@ COMPILED_SOURCES = (
     "envs/vector_env.py",
     "envs/physics_vector_env.py",
     "a0_optimum.py",
+    "jit.py",  # the decorator's flags: numba's cache key does not include them
 )
+
+
+def compiled(*, allocates: bool = False, inline: bool = False, **options: Any) -> Callable:
+    """The numba decorator of a soda_bench function: cached on disk, the GIL released, the
+    runtime (reference counting) off unless it ``allocates``; ``inline=True`` inlines it into
+    its callers at numba's IR level (it then compiles as part of each caller, with the
+    caller's setting). ``options`` go to ``numba.njit`` as they are (``error_model``)."""
+    if inline:
+        if allocates:
+            raise ValueError(
+                "allocates=True with inline=True is not allowed: an inlined function compiles "
+                "with its caller's runtime setting; give the caller allocates=True"
+            )
+        return numba.njit(cache=True, nogil=True, inline="always", **options)
+    # ``_nrt`` is numba's own (private) switch for its runtime; the stubs do not list it.
+    return numba.njit(cache=True, nogil=True, _nrt=allocates, **options)  # type: ignore[call-overload]
 
 
 KEEP = 4  # cache directories of other versions kept, the most recently used

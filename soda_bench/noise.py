@@ -25,10 +25,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
 from . import world as kw
+from .jit import compiled
 
 # spec: the challenge's values, packed (the order of ChallengeSpec's fields that the step uses)
 (
@@ -58,8 +58,8 @@ DRIVE_SPEED = 0.25  # m/s: the same factors as MazeSim's continuous step, for th
 TURN_RATE = math.pi / 2
 CONTROL_DT = 0.1
 
-_jit = numba.njit(cache=True, nogil=True)
-_inline = numba.njit(cache=True, nogil=True, inline="always")
+_jit = compiled()
+_inline = compiled(inline=True)
 
 
 class Noise(NamedTuple):
@@ -285,7 +285,7 @@ def observe(noise: Noise, raw: np.ndarray, out: np.ndarray) -> None:
     p_stuck = spec[S_STUCK]
     if p_stuck > 0.0:
         if m[M_FIRST]:  # nothing read before: a beam that sticks now holds this reading
-            held[:] = out
+            kw.copy_into(out, held)
         hold = int(spec[S_STUCK_STEPS])
         # Each working beam sticks with p_stuck (an event on a stuck beam is no event): the
         # events' gaps are geometric; a stuck beam repeats what it gave last step.
@@ -307,15 +307,15 @@ def observe(noise: Noise, raw: np.ndarray, out: np.ndarray) -> None:
         scans = noise.scans
         if m[M_SCANS] == 0:  # the episode's first scan stands for the ones before it
             for k in range(depth):
-                scans[k] = out
+                kw.copy_into(out, scans[k])
             m[M_SCANS] = depth
             m[M_SCAN_HEAD] = 0
         else:  # the newest replaces the oldest; the agent reads the oldest left
             head = m[M_SCAN_HEAD]
-            scans[head] = out
+            kw.copy_into(out, scans[head])
             head = (head + 1) % depth
             m[M_SCAN_HEAD] = head
-            out[:] = scans[head]
+            kw.copy_into(scans[head], out)
     m[M_FIRST] = 0
 
 

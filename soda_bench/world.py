@@ -30,8 +30,9 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
+
+from .jit import compiled
 
 # Kept equal to soda_bench.envs.config (a test checks); this module imports nothing of the envs.
 NUM_BEAMS = 180
@@ -64,10 +65,11 @@ STATE_SIZE = STEPS + 2 * HALF_HEADINGS
 NUM_PARAMS = 9
 LATTICE_DIRS = 9 * (HEADING_STEPS - 1) + NUM_BEAMS
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = compiled()
+_alloc = compiled(allocates=True)
 # Small functions the hot loops call many times a step: inlined into their callers (numba's
 # IR inlining), so that the World tuple is not copied into every call.
-_inline = numba.njit(cache=True, nogil=True, inline="always")
+_inline = compiled(inline=True)
 
 
 class World(NamedTuple):
@@ -330,7 +332,7 @@ def beam_dirs(world: World, th: float, out: np.ndarray) -> None:
         out[3, i] = 1.0 / dy if dy != 0.0 else math.copysign(math.inf, dy)
 
 
-@_jit
+@_alloc
 def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
     """Unrounded ranges of the 180 beams from the pose (x, y, th), capped at 8 m."""
     dirs = np.empty((4, NUM_BEAMS))
@@ -340,7 +342,7 @@ def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
 
 # IEEE division (1/0 is a signed infinity, as beam_dirs writes it by hand): branch-free, so the
 # direction loop vectorises.
-_jit_ieee = numba.njit(cache=True, nogil=True, error_model="numpy")
+_jit_ieee = compiled(allocates=True, error_model="numpy")
 
 
 @_jit_ieee
@@ -374,6 +376,14 @@ def cast_tilted(world: World, x: float, y: float, xmat: np.ndarray, out: np.ndar
     _faces(world.boxes, x, y, th, dirs, 0, world.params[P_BEAM0_DEG], out)
     for i in range(NUM_BEAMS):
         out[i] = min(out[i] * stretch[i], MAX_RANGE)
+
+
+@_inline
+def copy_into(src: np.ndarray, out: np.ndarray) -> None:
+    """``out[:] = src`` (1-D) as a loop: numba's slice assignment from an array allocates a
+    temporary in case the two overlap, which a kernel may not (soda_bench/jit.py)."""
+    for i in range(out.shape[0]):
+        out[i] = src[i]
 
 
 @_inline

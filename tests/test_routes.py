@@ -372,6 +372,7 @@ def test_the_route_cache_is_keyed_by_every_source_a_route_depends_on():
         if isinstance(node, ast.ImportFrom) and node.level == 1 and not node.module
         for alias in node.names
     }
-    harmless = {"atomic.py", "errors.py"}  # file writing and error classes: no route changes
+    # File writing, error classes and the compile flags (how, not what, the code computes).
+    harmless = {"atomic.py", "errors.py", "jit.py"}
     assert imported - harmless <= set(a0_optimum.ROUTE_SOURCES)
     assert "a0_optimum.py" in a0_optimum.ROUTE_SOURCES

@@ -95,24 +95,6 @@ def test_make_world_checks_its_inputs():
     assert (out == kw.MAX_RANGE).all()
 
 
-def test_every_compiled_module_keys_the_numba_cache():
-    from pathlib import Path
-
-    import numba
-
-    from soda_bench import jit
-
-    pkg = Path(jit.__file__).parent
-    using = {
-        str(p.relative_to(pkg))
-        for p in pkg.rglob("*.py")
-        if "numba.njit" in p.read_text() and p.name != "jit.py"
-    }
-    assert using <= set(jit.COMPILED_SOURCES)
-    assert str(jit.cache_dir()) == numba.config.CACHE_DIR
-    assert jit.sources_digest() in numba.config.CACHE_DIR
-
-
 @pytest.mark.parametrize("prefix", ["", "soda_bench-"], ids=["default", "NUMBA_CACHE_DIR"])
 def test_the_cache_directories_of_other_versions_are_pruned(tmp_path, prefix):
     import os

@@ -21,12 +21,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numba
 import numpy as np
 
 from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
+from ..jit import compiled
 from ..noise import copy_robot
 from ..protocol import NUM_ACTIONS
 from .features import activation_of, argmin, sq_distances
@@ -54,8 +54,9 @@ _REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
  LAST_TAU) = range(10)  # fmt: skip
 N_COUNTERS = 10
 
-_jit = numba.njit(cache=True, nogil=True)
-_inline = numba.njit(cache=True, nogil=True, inline="always")
+_jit = compiled()
+_alloc = compiled(allocates=True)
+_inline = compiled(inline=True)
 
 # The pose cache: open addressing over int16 keys (heading count, 20 move counts), a row of
 # distances per slot.
@@ -151,7 +152,7 @@ def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
         return code  # it did not move: the same scan, the same distances
     i, hit = _slot(keys, used, state)
     if hit:
-        d[:] = rows[i]
+        kw.copy_into(rows[i], d)
         fresh[0] = False
         return code
     kw.rescan(world, state, a, k_old, table and fresh[0], raw, ranges)
@@ -165,7 +166,7 @@ def _pose_step(robot, a, Wt, x, d, cache, fresh) -> int:
             i, _ = _slot(keys, used, state)
         for c in range(_KEY):
             keys[i, c] = int(state[_KEY_SLOTS[c]])
-        rows[i] = d
+        kw.copy_into(d, rows[i])
         used[i] = True
         fill[0] += 1
     return code
@@ -271,7 +272,7 @@ def hill_climb(
             return
 
 
-@_jit
+@_alloc
 def option(
     robot, Wt, half_z, k, tf_max, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache
 ):
@@ -344,7 +345,7 @@ def sarsa_update(Q, e, rng, sarsa, last_tau, s, o, rho, tau, s_next, terminated,
     return -1 if end else o_next
 
 
-@_jit
+@_alloc
 def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache) -> None:
     """The rest of an A0 episode from state ``s``: begin_episode, then one-step options and
     Sarsa updates until the episode ends. ``ctr[ENV_STEPS]`` is the env's step count and
@@ -352,8 +353,14 @@ def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cac
     ``ctr[COLLISIONS]`` the collisions, ``ctr[DECISIONS]`` the decisions, and ``totals[0]``
     the return (summed on from its entry value, in the Python agent's order). ``d`` holds the
     distances of the current scan on entry; the env's scan is up to date on exit."""
-    world = robot[0]
     fresh = np.ones(1, dtype=np.bool_)
+    _a0_steps(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache, fresh)
+
+
+@_jit
+def _a0_steps(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cache, fresh) -> None:
+    """:func:`a0_episode`'s steps, a kernel (the episode's one allocation stays outside)."""
+    world = robot[0]
     gamma = sarsa[2]
     env_steps = ctr[ENV_STEPS]
     e[:, :] = 0.0
@@ -388,7 +395,7 @@ def a0_episode(robot, Wt, Q, e, rng, sarsa, s, max_steps, ctr, totals, x, d, cac
     totals[0] = ret
 
 
-@_jit
+@_alloc
 def smdp_begin(Q, e, rng, s, ctr) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """The start of an SMDP episode over options from state ``s`` (A1's, A2's): the option
     counters, its return cell and the episode's tallies (``acc``, slots as ``ctr``'s), traces
@@ -430,7 +437,7 @@ def smdp_end(ctr, acc, opt, s) -> None:
     ctr[LAST_TAU] = acc[LAST_TAU]
 
 
-@_jit
+@_alloc
 def a1_episode(
     robot,
     Wt,

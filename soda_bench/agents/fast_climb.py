@@ -19,10 +19,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba
 import numpy as np
 
 from .. import world as kw
+from ..jit import compiled
 from ..noise import copy_robot
 from ..protocol import NUM_ACTIONS
 from .fast import (
@@ -54,7 +54,8 @@ from .interface import MM_PER_M
 from .learned_hc import CAPPED, PROBE_PEAKS, Climber, LearnedHillClimbing, new_local_gng
 from .rng import draw_index, draw_unit
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = compiled()
+_alloc = compiled(allocates=True)
 _REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
 _LEARNED_QUIT = 7  # fast.REASONS has 7 codes; a learned climb that chose quit is the 8th
 _QUIT = NUM_ACTIONS
@@ -94,7 +95,7 @@ def _state(hc, ds, x) -> int:
     return _local_winner(hc, ds, x) * ipar[I_CONTEXTS] + ipar[I_CONTEXT]
 
 
-@_jit
+@_alloc
 def _freeze(hc, ds) -> None:
     """LearnedHillClimbing._freeze: ds's local GNG trained on its scans, then fixed."""
     ints, Q, N, lWt, scans, ipar, tmpl = hc[0], hc[3], hc[4], hc[5], hc[6], hc[8], hc[9]
@@ -212,7 +213,7 @@ def _find(hc, ds, scan) -> int:
     return -1
 
 
-@_jit
+@_alloc  # copies of two rows (a recall, once a climb)
 def _to_end(hc, ds, i) -> None:
     """Make ds's remembered climb ``i`` the most recently used (Climber.recall's move)."""
     ints, starts, routes, lengths = hc[0], hc[13], hc[14], hc[15]
@@ -242,8 +243,8 @@ def _remember(hc, ds, moves) -> None:
     else:
         ints[ds, MEMORY] += 1
     n = ints[ds, MEMORY] - 1
-    starts[ds, n] = start
-    routes[ds, n, :moves] = taken[:moves]
+    kw.copy_into(start, starts[ds, n])
+    kw.copy_into(taken[:moves], routes[ds, n, :moves])
     lengths[ds, n] = moves
 
 
@@ -404,7 +405,7 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
                 _to_end(hc, ds, route)
                 route = ints[ds, MEMORY] - 1
         if route < 0:
-            hc[17][:] = robot[3]
+            kw.copy_into(robot[3], hc[17])
     if not trusted or (replay and route < 0):
         if not trusted:
             ints[ds, WAIT] = max(0, ints[ds, WAIT] - 1)
@@ -481,7 +482,7 @@ def climb(robot, hc, rng, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d, 
     _finish(d, ctr, reason)
 
 
-@_jit
+@_alloc
 def a2_option(robot, hc, rng, k, tf_max, hc_max, gamma, max_steps, ctr, rho, Wt, half_z, x, d,
               cache) -> None:  # fmt: skip
     """OptionRunner.option with A2's climb (fast.option's entry and exit)."""
@@ -496,7 +497,7 @@ def a2_option(robot, hc, rng, k, tf_max, hc_max, gamma, max_steps, ctr, rho, Wt,
     _sync_scan(robot, x, fresh)
 
 
-@_jit
+@_alloc
 def a2_episode(robot, hc, hc_rng, Wt, half_z, tf_max, hc_max, Q, e, rng, sarsa, s, max_steps,
                ctr, totals, x, d, cache) -> None:  # fmt: skip
     """fast.a1_episode with A2's options (entry and exit as there)."""

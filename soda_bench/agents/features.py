@@ -8,16 +8,16 @@ winner, argmax_j f_j = the nearest prototype, is the SMDP state.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from ..errors import ConfigError
+from ..jit import compiled
 from .checks import check_number
 
 RESPONSE_EXPONENT = 4.0  # z
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def nearest_within(starts: np.ndarray, count: int, scan: np.ndarray, limit: float) -> int:
     """The row of ``starts[:count]`` (float32 metres) nearest ``scan`` (float32 metres) in
     squared distance between their millimetre readings, summed over the beams in order, if
@@ -37,7 +37,7 @@ def nearest_within(starts: np.ndarray, count: int, scan: np.ndarray, limit: floa
     return best
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def sq_distances(Wt: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """‖x − w_j‖² for every unit j into ``out``; ``Wt`` holds the prototypes as columns (D, n).
 
@@ -68,7 +68,7 @@ def sq_distances(Wt: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         i += 1
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def argmin(d: np.ndarray) -> int:
     """The first index of the smallest value (numpy's argmin tie rule)."""
     best = 0
@@ -78,7 +78,7 @@ def argmin(d: np.ndarray) -> int:
     return best
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def activation_of(d: np.ndarray, unit: int, half_z: float) -> float:
     """f_unit from the squared distances ``d`` (eq. 5): (d_min / d_j)^(z/2) normalised, which
     keeps d^(-z/2) from underflowing; one-hot on an exact match (d_min == 0)."""

@@ -26,12 +26,12 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple, cast
 
-import numba
 import numpy as np
 
 from ..atomic import write_with
 from ..envs.config import NUM_BEAMS
 from ..errors import ConfigError, StoreError
+from ..jit import compiled
 from .checks import check_int, check_number, shown
 
 FORMAT = "soda_bench.gng"
@@ -119,7 +119,8 @@ def gng_config(name: str, **overrides: Any) -> GNGConfig:
 # columns (``WT``: the distance loop, whose inner loop over units vectorises); every write goes
 # to both, so they always hold the same bits.
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = compiled()
+_alloc = compiled(allocates=True)
 
 # GNGArrays.counters
 C_UNITS, C_T, C_INSERTIONS, C_DELETIONS = range(4)
@@ -167,7 +168,7 @@ def plan_rows(n: int) -> int:
     return 2 * (n // 32) + 4
 
 
-@_jit
+@_alloc
 def pairwise_plan(n: int, plan: np.ndarray) -> tuple[int, int]:
     """numpy's pairwise summation of ``n`` terms as a postfix program: rows (op, lo, length),
     a leaf block summed as numpy sums up to 128 terms, or the sum of the two results before it.
@@ -199,7 +200,7 @@ def pairwise_plan(n: int, plan: np.ndarray) -> tuple[int, int]:
     return m, depth
 
 
-@_jit
+@_alloc
 def _leaf_sum(a: np.ndarray, lo: int, n: int) -> float:
     # numpy's pairwise_sum of n <= 128 terms: 8 running sums combined as a tree, then the rest.
     if n < 8:
@@ -218,7 +219,7 @@ def _leaf_sum(a: np.ndarray, lo: int, n: int) -> float:
     return res
 
 
-@_jit
+@_alloc
 def pairwise_sum(a: np.ndarray, n: int) -> float:
     """``np.sum(a[:n])``, bit for bit."""
     plan = np.empty((plan_rows(n), 3), dtype=np.int64)
@@ -324,7 +325,7 @@ def _set_row(net: GNGArrays, u: int, j: int, v: float) -> None:
     net.WT[j, u] = v
 
 
-@_jit
+@_alloc  # slice copies (numba allocates a temporary for them); a deletion is rare
 def _delete(net: GNGArrays, r: int) -> None:
     # Remove unit r: its successors shift down one place (indices are positions).
     n = net.counters[C_UNITS]

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numbers
 from typing import Any, cast
 
-import numba
 import numpy as np
 
 from ..errors import ConfigError
+from ..jit import compiled
 from .checks import shown
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -23,7 +23,7 @@ _S30, _S27, _S31, _S11, _S53 = (np.uint64(v) for v in (30, 27, 31, 11, 53))
 KEY, COUNTER = 0, 1
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def draw_index(rng: np.ndarray, n: int) -> int:
     """The next draw of stream ``rng`` (uint64[2]: key, counter) as an index in [0, n)."""
     rng[COUNTER] += np.uint64(1)
@@ -35,7 +35,7 @@ def draw_index(rng: np.ndarray, n: int) -> int:
     return int(((z >> _S11) * np.uint64(n)) >> _S53)
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def draw_unit(rng: np.ndarray) -> float:
     """The next draw of stream ``rng`` as a float in [0, 1) (its top 53 bits)."""
     rng[COUNTER] += np.uint64(1)

@@ -11,12 +11,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, cast
 
-import numba
 import numpy as np
 
 from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
+from ..jit import compiled
 from ..noise import Noise
 from ..protocol import NUM_ACTIONS
 from .checks import check_int
@@ -36,7 +36,7 @@ def initial_units(env: AgentEnv, rng: np.random.Generator) -> np.ndarray:
     return np.stack([first, second])
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def _walk_chunk(
     world: kw.World,
     state: np.ndarray,

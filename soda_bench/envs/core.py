@@ -18,12 +18,12 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import mujoco
-import numba
 import numpy as np
 
 from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
+from ..jit import compiled
 from ..noise import copy_noise
 from .challenge import ChallengeSpec, noise_state, robot_factors
 from .config import (
@@ -130,13 +130,13 @@ def make_world(config: MazeConfig) -> kw.World:
     )
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def _analytic_step(flat_world, state, a, raw, ranges):
     # The one Python -> compiled call of an analytic A0 step (few plain arrays dispatch fastest).
     return kw.step(kw.unpack_world(flat_world), state, a, raw, ranges)
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def _noisy_analytic_step(flat_world, state, a, raw, ranges, noise):
     return nz.noisy_step(kw.unpack_world(flat_world), state, a, raw, ranges, noise)
 

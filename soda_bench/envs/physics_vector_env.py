@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
-import numba
 import numpy as np
 from gymnasium import error
 from gymnasium.utils import seeding
@@ -35,6 +34,7 @@ from mujoco import rollout
 
 from .. import world as kw
 from ..errors import ConfigError
+from ..jit import compiled
 from .challenge import ChallengeSpec
 from .config import (
     NUM_ACTIONS,
@@ -69,7 +69,7 @@ from .vector_env import (
 )
 
 
-@numba.njit(cache=True, nogil=True)
+@compiled()
 def _substep_contacts(walls: np.ndarray, sens: np.ndarray, r: float, out: np.ndarray) -> None:
     """Whether each robot's chassis touched a wall at the start of any substep but its first
     (``sens[i, k, :2]``: the chassis centre MuJoCo placed for substep k): the single env's

@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import numba
 import numpy as np
 from gymnasium import error, spaces
 from gymnasium.utils import seeding
@@ -37,6 +36,7 @@ from gymnasium.vector.utils import batch_space
 from .. import noise as nz
 from .. import world as kw
 from ..errors import ConfigError
+from ..jit import compiled
 from .challenge import ChallengeSpec, noise_state
 from .config import (
     CONTROL_DT,
@@ -77,8 +77,8 @@ INFO_KEYS = (
 _NO_LIMIT = float(2**62)  # max_episode_steps=-1: never truncate
 _SYNC_HINT = "use gymnasium.make_vec(..., vectorization_mode='sync') (a SyncVectorEnv) for it"
 
-_jit = numba.njit(cache=True, nogil=True)
-_inline = numba.njit(cache=True, nogil=True, inline="always")
+_jit = compiled()
+_inline = compiled(inline=True)
 _INT64 = np.dtype(np.int64)  # builtin dtypes are singletons: ``is`` is the cheap test
 
 
@@ -137,7 +137,7 @@ def _reset_kernel(
     for i in range(states.shape[0]):
         if mask[i]:
             _start_episode(world, states, raw, ranges, book, i, floats, flags, pose, noise, keys)
-        obs[i] = ranges[i]
+        kw.copy_into(ranges[i], obs[i])
 
 
 @_jit
@@ -197,14 +197,14 @@ def _step_all(
     for i in range(n):
         if book[i, _DONE] != 0.0:
             _start_episode(world, states, raw, ranges, book, i, floats, flags, pose, noise, keys)
-            obs[i] = ranges[i]
+            kw.copy_into(ranges[i], obs[i])
             continue
         s = states[i]
         if noise is None:
             code = kw.step(world, s, actions[i], raw[i], ranges[i])
         else:
             code = nz.noisy_step(world, s, actions[i], raw[i], ranges[i], _noise_of(noise, i))
-        obs[i] = ranges[i]
+        kw.copy_into(ranges[i], obs[i])
         t = book[i, _CLOCK] + CONTROL_DT  # the same float sums as MazeSim's clock
         book[i, _CLOCK] = t
         steps = book[i, _ELAPSED] + 1.0

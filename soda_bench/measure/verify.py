@@ -36,7 +36,6 @@ from fractions import Fraction
 from typing import Any
 
 import mujoco
-import numba
 import numpy as np
 
 from .. import world as kw
@@ -54,6 +53,10 @@ from ..envs.core import MazeSim
 from ..envs.layouts import Layout, builtin_layouts, parse_layout
 from ..envs.mjcf import wall_boxes
 from ..errors import ConfigError, SodaBenchError
+from ..jit import compiled
+
+# Verification, not a hot path: every function keeps numba's runtime.
+_jit = compiled(allocates=True)
 
 #: The default tolerance (m) on unrounded ranges; tests/test_casters.py says how it was chosen.
 TOL = 1e-9
@@ -191,14 +194,14 @@ def random_layouts(n: int, seed: int) -> list[Layout]:
 
 
 # ---------------------------------------------------------------------------- the two sides
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _cast_many(world: kw.World, poses: np.ndarray, out: np.ndarray) -> None:
     # One compiled call for a batch of poses: the per-call dispatch dominates a single cast.
     for i in range(poses.shape[0]):
         kw.cast(world, poses[i, 0], poses[i, 1], poses[i, 2], out[i])
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _collides_many(walls: np.ndarray, xy: np.ndarray, r: float, out: np.ndarray) -> None:
     for i in range(xy.shape[0]):
         out[i] = kw.disk_collides(walls, xy[i, 0], xy[i, 1], r)
@@ -276,7 +279,7 @@ def near_boundary(raw: np.ndarray, tol: float) -> np.ndarray:
     return np.abs(scaled - np.floor(scaled) - 0.5) <= tol / RANGE_RESOLUTION + 1e-12
 
 
-@numba.njit(cache=True, nogil=True)
+@_jit
 def _round_many(raw: np.ndarray, out: np.ndarray) -> None:
     for i in range(raw.shape[0]):
         kw.round_scan(raw[i], out[i])
