@@ -421,11 +421,16 @@ def cmd_explore(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from .experiments.records.check import check, format_check
+    from .experiments.records.check import check, compare, format_check, format_comparison
 
     result = check(args.results, repair=args.repair)
     print(format_check(result))
-    return 0 if result.ok or result.repaired or result.orphans_removed else 1
+    whole = result.ok or bool(result.repaired) or bool(result.orphans_removed)
+    if args.against is None:
+        return 0 if whole else 1
+    same = compare(args.results, args.against)
+    print(format_comparison(same))
+    return 0 if whole and same.ok else 1
 
 
 def cmd_layouts(args: argparse.Namespace) -> int:
@@ -745,6 +750,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", required=True)
     p.add_argument(
         "--repair", action="store_true", help="reset inconsistent runs so they are redone"
+    )
+    p.add_argument(
+        "--against",
+        help="a published directory or store: are the finished runs its runs, episode for "
+        "episode (wall time aside)? Exit 1 if any differs",
     )
     p.set_defaults(func=cmd_check)
 

@@ -426,3 +426,33 @@ def test_runs_on_the_same_network_trained_again_join_and_another_network_is_refu
     export(half, tmp_path / "q")
     with pytest.raises(StoreError, match="its GNG of seed 0 differs from the one published"):
         export(again, tmp_path / "q")
+
+
+def test_check_against_holds_a_rerun_to_the_published_runs(whole, half, cache, tmp_path, capsys):
+    from soda_bench.cli import main
+    from soda_bench.experiments.records.check import compare
+
+    pub = tmp_path / "pub"
+    export(whole, pub)
+    same = compare(half, pub)  # the half store: its finished runs are run 0 of each agent
+    assert same.ok and same.runs == 2 and same.episodes == 2 * tiny().episodes
+    assert main(["check", "--results", str(half), "--against", str(pub)]) == 0
+    assert "every compared run is the same" in capsys.readouterr().out
+
+    copy = tmp_path / "edited"
+    shutil.copytree(whole, copy)
+    with sqlite3.connect(copy / DB_NAME) as c:
+        c.execute("UPDATE episodes SET steps = steps + 1 WHERE run_id = 'A1-g0-r1' AND episode = 3")
+        c.execute("UPDATE episodes SET wall_time = wall_time + 9")  # time is not compared
+    differs = compare(copy, pub)
+    assert not differs.ok and list(differs.differ) == ["A1-g0-r1"]
+    assert differs.differ["A1-g0-r1"].startswith("episode 3 differs: steps ")
+    assert main(["check", "--results", str(copy), "--against", str(pub)]) == 1
+    assert "run A1-g0-r1: episode 3 differs" in capsys.readouterr().out
+
+    # Another experiment's runs of the same ids are not the same runs: named, not compared.
+    other = tmp_path / "other"
+    reproduce(tiny(runs_per_gng=1, episodes=4, max_episode_steps=200), other, cache_dir=cache,
+              progress=False, outputs=False)  # fmt: skip
+    wrong = compare(other, pub)
+    assert not wrong.ok and all("run key" in why for why in wrong.differ.values())

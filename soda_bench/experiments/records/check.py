@@ -6,6 +6,10 @@ episodes 0..n-1 of its count, that its checkpoint loads and covers that count, a
 marked finished has its episodes. A run that fails is reported with what is wrong; ``repair``
 resets it (its episodes deleted, its checkpoint and finish cleared) so that the next
 ``reproduce`` redoes it from the start, the only state that is certainly consistent.
+
+``--against PUBLISHED``: are the store's finished runs the published ones, episode for episode
+(every column but the wall time)? How a rerun of a published design (on other code, another
+machine) is held to the runs it must not change.
 """
 
 from __future__ import annotations
@@ -19,8 +23,12 @@ from ..lineup.registry import names_only
 from .accounting import summarise
 from .published import MANIFEST, is_published, unlisted_files
 from .published import load as load_published
+from .results import open_results
 from .runs import DB_NAME, gng_prototypes, plan, sb3_checkpoint, unpack_checkpoint
-from .store import RESULTS_VERSION, DirectoryLock, Store
+from .store import EPISODE_COLUMNS, RESULTS_VERSION, DirectoryLock, Store
+
+# What two runs of the same seeds must agree on: everything an episode records but its time.
+COMPARED_COLUMNS = tuple(c for c in EPISODE_COLUMNS if c != "wall_time")
 
 
 @dataclass
@@ -244,6 +252,94 @@ def _check_published(path: Path) -> CheckResult:
         out.accounting = [acc["experiment"], *acc["agents"]]
     out.unlisted = unlisted_files(path)
     return out
+
+
+@dataclass
+class Comparison:
+    results: Path
+    against: Path
+    runs: int = 0  # finished runs of ``results`` compared
+    episodes: int = 0
+    differ: dict[str, str] = field(default_factory=dict)  # run id -> the first difference
+    missing: list[str] = field(default_factory=list)  # finished here, not in ``against``
+
+    @property
+    def ok(self) -> bool:
+        return self.runs > 0 and not self.differ and not self.missing
+
+
+def compare(results: str | Path, against: str | Path) -> Comparison:
+    """Every finished run of ``results`` against the run of the same id in ``against`` (a
+    store or a published directory): the same run key (config), the same number of episodes,
+    and each episode's record equal but for its wall time. ``against`` may hold more runs (a
+    rerun in progress is compared as far as it has finished runs)."""
+    out = Comparison(Path(results), Path(against))
+    mine, cfg = open_results(results)
+    with mine:
+        theirs, their_cfg = open_results(against)
+        with theirs:
+            finished = {r["run_id"]: r for r in mine.runs() if r["finished"] is not None}
+            known = {r["run_id"]: r for r in theirs.runs()}
+            for condition in sorted({r["condition"] for r in finished.values()}):
+                if condition in their_cfg.conditions and cfg.run_key(
+                    condition
+                ) != their_cfg.run_key(condition):
+                    for run_id in sorted(finished):
+                        if finished[run_id]["condition"] == condition:
+                            out.differ[run_id] = (
+                                f"another {condition} run key (config) than {against}'s: "
+                                "its runs are not the same runs"
+                            )
+            rows = _episodes_by_run(mine)
+            their_rows = _episodes_by_run(theirs)
+            for run_id in sorted(finished):
+                if run_id in out.differ:
+                    continue
+                if run_id not in known:
+                    out.missing.append(run_id)
+                    continue
+                out.runs += 1
+                a, b = rows.get(run_id, []), their_rows.get(run_id, [])
+                out.episodes += len(a)
+                why = _first_difference(a, b)
+                if why:
+                    out.differ[run_id] = why
+    return out
+
+
+def _episodes_by_run(store: Store) -> dict[str, list[tuple]]:
+    by_run: dict[str, list[tuple]] = {}
+    for e in store.episodes():
+        by_run.setdefault(e["run_id"], []).append(tuple(e[c] for c in COMPARED_COLUMNS))
+    return by_run
+
+
+def _first_difference(a: list[tuple], b: list[tuple]) -> str:
+    for i, (x, y) in enumerate(zip(a, b, strict=False)):  # the shorter: compared below
+        if x != y:
+            cols = [
+                f"{c} {u!r} against {v!r}"
+                for c, u, v in zip(COMPARED_COLUMNS, x, y, strict=True)
+                if u != v
+            ]
+            return f"episode {i} differs: {', '.join(cols)}"
+    if len(a) != len(b):
+        return f"{len(a)} episodes against {len(b)}: the same first {min(len(a), len(b))}"
+    return ""
+
+
+def format_comparison(c: Comparison) -> str:
+    lines = [
+        f"{c.results} against {c.against}: {c.runs} finished runs compared, {c.episodes} "
+        f"episodes, {len(c.differ)} differ"
+    ]
+    lines += [f"  run {r}: {why}" for r, why in c.differ.items()]
+    lines += [f"  run {r}: finished here, not in {c.against}" for r in c.missing]
+    if c.runs == 0 and not c.differ:
+        lines.append("  nothing to compare: no finished run of the store is in the other")
+    elif c.ok:
+        lines.append("  every compared run is the same, episode for episode (wall time aside)")
+    return "\n".join(lines)
 
 
 def format_check(result: CheckResult) -> str:
