@@ -427,9 +427,10 @@ def best_entry(study: Any, cfg: TuneConfig) -> str | None:
     key = sb3_env_id(cfg.layout) + ("" if space == "discrete" else f"/{space}")
     body = yaml.safe_dump({key: {"n_timesteps": 13_000_000, **params}}, sort_keys=False)
     head = (
-        f"# soda-bench tune --agent {cfg.agent}: study {cfg.study_name}, trial {best.number} "
-        f"of {len(done)} complete,\n# success {best.value:.3f} over its last 10% of episodes "
-        f"at {cfg.budget_steps:,} steps (seed {best.user_attrs.get('seed')})\n"
+        f"# soda-bench tune --agent {cfg.agent}: study {cfg.study_name}, the best of "
+        f"{len(done)} complete trials: trial {best.number},\n# success {best.value:.3f} over "
+        f"its last 10% of episodes at {cfg.budget_steps:,} steps "
+        f"(seed {best.user_attrs.get('seed')})\n"
     )
     return head + body
 
