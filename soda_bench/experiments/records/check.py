@@ -279,21 +279,20 @@ def compare(results: str | Path, against: str | Path) -> Comparison:
         theirs, their_cfg = open_results(against)
         with theirs:
             finished = {r["run_id"]: r for r in mine.runs() if r["finished"] is not None}
-            known = {r["run_id"]: r for r in theirs.runs()}
-            for condition in sorted({r["condition"] for r in finished.values()}):
-                if condition in their_cfg.conditions and cfg.run_key(
-                    condition
-                ) != their_cfg.run_key(condition):
-                    for run_id in sorted(finished):
-                        if finished[run_id]["condition"] == condition:
-                            out.differ[run_id] = (
-                                f"another {condition} run key (config) than {against}'s: "
-                                "its runs are not the same runs"
-                            )
+            known = {r["run_id"] for r in theirs.runs()}
+            rekeyed = {
+                c
+                for c in {r["condition"] for r in finished.values()}
+                if c in their_cfg.conditions and cfg.run_key(c) != their_cfg.run_key(c)
+            }
             rows = _episodes_by_run(mine)
             their_rows = _episodes_by_run(theirs)
-            for run_id in sorted(finished):
-                if run_id in out.differ:
+            for run_id, run in sorted(finished.items()):
+                if run["condition"] in rekeyed:
+                    out.differ[run_id] = (
+                        f"another {run['condition']} run key (config) than {against}'s: its "
+                        "runs are not the same runs"
+                    )
                     continue
                 if run_id not in known:
                     out.missing.append(run_id)
