@@ -372,8 +372,21 @@ def cmd_generalize(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .experiments.records import index
-    from .experiments.records.published import export, format_export
+    from .experiments.records.published import export, format_export, rekey
 
+    if args.rekey is not None:
+        if args.results is not None or args.to is not None:
+            raise ConfigError(
+                f"export --rekey {args.rekey} takes no --results or --to: it rewrites the run "
+                "keys of the published directory it names, and nothing else"
+            )
+        stale = rekey(args.rekey)
+        for agent, (old, new) in stale.items():
+            print(f"{args.rekey}: {agent}'s run key {old} -> {new}")
+        print(f"{args.rekey}: {'manifest rewritten' if stale else 'its run keys are current'}")
+        return 0
+    if args.results is None or args.to is None:
+        raise ConfigError("export needs --results DIR and --to PUBLISHED (or --rekey PUBLISHED)")
     print(format_export(export(args.results, args.to)))
     if Path(args.to).resolve().parent == index.PUBLISHED:  # the repository's own published/
         index.INDEX.write_text(index.render())
@@ -603,8 +616,14 @@ def build_parser() -> argparse.ArgumentParser:
         "manifest (last, atomically); files already there are never rewritten. The store may "
         "be in use by a running reproduce.",
     )
-    p.add_argument("--results", required=True, help="a results directory (its store)")
-    p.add_argument("--to", required=True, help="the published directory, e.g. published/paper")
+    p.add_argument("--results", help="a results directory (its store)")
+    p.add_argument("--to", help="the published directory, e.g. published/paper")
+    p.add_argument(
+        "--rekey",
+        metavar="PUBLISHED",
+        help="instead: rewrite the run keys a published directory records to this "
+        "soda_bench's (after a change of what a run key covers; no run file changes)",
+    )
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser(

@@ -90,6 +90,45 @@ def test_agent_md_held_out_medians():
     assert m1 in text, f"docs/agent.md should give A1's held-out median as {m1}"
 
 
+# The paper-design tries of each learner that docs/agent.md's "Which A2 and A1A0 a name
+# gives" chose from, with the section of settings they vary.
+NAME_TABLE = {
+    "A2": (
+        "learned_hc",
+        ["paper-a2-probe", "paper-a2-context", "paper-a2-eps0", "paper-a2-settle",
+         "paper-a2-replay", "paper-a2-replay-probe", "paper-a2-replay-probe-m4"],
+    ),
+    "A1A0": ("bootstrap", ["paper-a1a0-shorten", "paper-a1a0-turns3", "paper-a1a0-backoff"]),
+}  # fmt: skip
+
+
+def name_table_row(directory: str, agent: str, section: str) -> str:
+    """A row of that table: the settings off the learner's old defaults, the mean final
+    success of its runs, how many end at >= 0.9, and their median steps of a success."""
+    from soda_bench.experiments.design.config import DEFAULTS_UNHASHED
+    from soda_bench.experiments.records.published import read_manifest
+
+    held = read_manifest(PUBLISHED / directory).data["config"][section]
+    off = {k: v for k, v in held.items() if DEFAULTS_UNHASHED[section].get(k) != v}
+    settings = ", ".join(f"{k}={v}" for k, v in sorted(off.items()))
+    s = final_scores(PUBLISHED / directory)[agent]["success"]
+    steps = _success_steps(PUBLISHED / directory, agent)
+    return (
+        f"| `{directory}` | {settings} | {s.mean():.3f} | {len(steps)} of {len(s)} | "
+        f"{_as_printed(median(steps.values()))} |"
+    )
+
+
+def test_agent_md_the_table_that_chose_what_a_name_gives():
+    text = _doc("agent.md")
+    for agent, (section, directories) in NAME_TABLE.items():
+        for directory in directories:
+            if not (PUBLISHED / directory / "manifest.json").is_file():
+                pytest.skip(f"published/{directory} is not in this checkout")
+            row = name_table_row(directory, agent, section)
+            assert row in text, f"docs/agent.md should have the row {row!r}"
+
+
 def _as_printed(x: float) -> str:
     """A whole number as the docs print one: rounded half up, thousands set off by a space."""
     return f"{int(x + 0.5):,}".replace(",", " ")

@@ -469,18 +469,21 @@ def test_an_a0_episode_is_drawn_as_its_path_alone(tmp_path):
     }
 
 
-def test_the_frozen_defaults_of_the_hash_are_todays_defaults():
-    """DEFAULTS_UNHASHED holds the learners' settings as literals. While they equal today's
-    defaults nothing is hashed differently; when a default changes on purpose, the literal
-    stays (every store keeps its hash) and this test's expectation moves with it."""
+def test_the_frozen_defaults_of_the_hash_are_the_historic_defaults():
+    """DEFAULTS_UNHASHED holds the learners' settings as literals: the defaults as they stood
+    when stores began to hold them. When a default changes on purpose (issue 35: the names give
+    the measured best) the literal stays, so every store keeps its hash, and this test names
+    the fields that moved."""
     from dataclasses import asdict
 
     from soda_bench.agents.bootstrap import BootstrapConfig
     from soda_bench.agents.learned_hc import LearnedHCConfig
     from soda_bench.experiments.design.config import DEFAULTS_UNHASHED
 
-    assert DEFAULTS_UNHASHED["learned_hc"] == asdict(LearnedHCConfig())
-    assert DEFAULTS_UNHASHED["bootstrap"] == asdict(BootstrapConfig())
+    moved = {"learned_hc": {"policy": "worth", "finish": "none"}}
+    moved["bootstrap"] = {"shorten_every": 0, "pair_turns": 0}
+    assert DEFAULTS_UNHASHED["learned_hc"] == {**asdict(LearnedHCConfig()), **moved["learned_hc"]}
+    assert DEFAULTS_UNHASHED["bootstrap"] == {**asdict(BootstrapConfig()), **moved["bootstrap"]}
 
 
 def test_the_command_line_offers_every_preset_and_the_physics_pair_is_one_design():

@@ -73,8 +73,15 @@ def features():
     return FeatureMap(train_gng(env, gng_config("calibrated"), steps=6000, seed=0).W)
 
 
-SMALL_HC = LearnedHCConfig(local_scans=60, trust_updates=20, learned_window=5, window=3, misses=2)
-SMALL_BOOT = BootstrapConfig(learned_window=5, demos=2, fallback_window=10, shorten_every=3)
+# The variants these tests exercise by name (the defaults are the measured best, replay and
+# finish=probe, shorten_every=5 and pair_turns=3: tests set what they test).
+SMALL_HC = LearnedHCConfig(
+    local_scans=60, trust_updates=20, learned_window=5, window=3, misses=2, policy="worth",
+    finish="none",
+)  # fmt: skip
+SMALL_BOOT = BootstrapConfig(
+    learned_window=5, demos=2, fallback_window=10, shorten_every=3, pair_turns=0
+)
 
 
 def _agent(condition, features, *, seed=3, compiled=True, **kw):
@@ -494,8 +501,9 @@ def test_learned_climbs_stop_below_the_fallback_level_and_after_fallbacks_stay_o
     from soda_bench.agents.learned_hc import LearnedHillClimbing
 
     cfg = LearnedHCConfig(
-        learned_window=4, learned_level=0.75, fallback_level=0.5, fallbacks=fallbacks
-    )
+        learned_window=4, learned_level=0.75, fallback_level=0.5, fallbacks=fallbacks,
+        policy="worth", finish="none",
+    )  # fmt: skip
     climbing = LearnedHillClimbing(corridor_features, cfg)
     seen = []
     for success in [1, 0, 1, 1, 0, 0, 0, 1, 1, 1, 1]:
@@ -521,7 +529,7 @@ def test_learned_climbs_refuse_an_unknown_finish_or_judge():
     with pytest.raises(ValueError, match=r"judge='steps' is not allowed; use one of \('peak'"):
         LearnedHCConfig(finish="probe", judge="steps")
     with pytest.raises(ValueError, match=r"judge='cost' is not allowed with finish='none'"):
-        LearnedHCConfig(judge="cost")
+        LearnedHCConfig(judge="cost", finish="none")
     with pytest.raises(ValueError, match=r"context='heading' is not allowed; use one of"):
         LearnedHCConfig(context="heading")
     with pytest.raises(ValueError, match=r"policy='copy' is not allowed; use one of \('worth'"):

@@ -456,3 +456,103 @@ def test_check_against_holds_a_rerun_to_the_published_runs(whole, half, cache, t
               progress=False, outputs=False)  # fmt: skip
     wrong = compare(other, pub)
     assert not wrong.ok and all("run key" in why for why in wrong.differ.values())
+
+
+def test_run_keys_of_an_older_rule_are_named_refused_and_rekeyed(whole, cache, tmp_path, capsys):
+    """A change of what a run key covers (issue 35: a learner's settings left out of the other
+    agents' keys) leaves the keys a manifest records stale for runs it does not change: check
+    names them, a resume or export refuses with the command, and `export --rekey` rewrites the
+    keys alone (no run file), recording the old ones."""
+    from soda_bench.cli import main
+
+    pub = tmp_path / "pub"
+    export(whole, pub)
+    mf = pub / published.MANIFEST
+    data = json.loads(mf.read_text())
+    right = dict(data["run_keys"])
+    data["run_keys"]["A1"] = "0123456789abcdef"  # the key an older rule gave the same runs
+    mf.write_text(json.dumps(data, indent=1))
+    files = {p: p.read_bytes() for p in pub.rglob("*") if p.is_file() and p != mf}
+
+    result = check(pub)
+    assert not result.ok and "A1's recorded run key 0123456789abcdef is" in result.problems[0]
+    with pytest.raises(StoreError, match=r"older rule for A1 .*export --rekey"):
+        reproduce(tiny(), tmp_path / "o", cache_dir=cache, progress=False, source=pub)
+    assert main(["export", "--rekey", str(pub), "--to", str(pub)]) == 2  # --rekey alone
+    assert "takes no --results or --to" in capsys.readouterr().err
+    assert main(["export", "--rekey", str(pub)]) == 0
+    assert f"A1's run key 0123456789abcdef -> {right['A1']}" in capsys.readouterr().out
+    data = json.loads(mf.read_text())
+    assert data["run_keys"] == right
+    assert data["rekeys"][-1]["old_run_keys"] == {"A1": "0123456789abcdef"}
+    assert {p: p.read_bytes() for p in files} == files  # runs, GNGs, README untouched
+    assert check(pub).ok
+    assert main(["export", "--rekey", str(pub)]) == 0
+    assert "its run keys are current" in capsys.readouterr().out
+
+    data["config_hash"] = "fedcba9876543210"  # other results: no rekey hides that
+    mf.write_text(json.dumps(data, indent=1))
+    with pytest.raises(StoreError, match="a rekey rewrites only run keys"):
+        published.rekey(pub)
+
+
+@pytest.mark.parametrize(
+    ("run_id", "moved"),
+    [("A2-g0-r2", "learned_hc"), ("A1A0-g0-r2", "bootstrap")],
+)
+def test_a_published_run_of_a_learners_old_default_replays_from_its_manifest(run_id, moved):
+    """`soda-a2` and `soda-a1a0` now run their measured best (replay + finish=probe;
+    shorten_every=5 + pair_turns=3). published/learners-quick ran them at the old defaults and
+    its config holds no value for the fields that moved: read from the manifest it still gives
+    the published episodes (the historic defaults fill what a stored config lacks); today's
+    defaults give other episodes within the same window."""
+    import csv
+    from dataclasses import replace
+
+    from soda_bench.experiments.design.config import ExperimentConfig
+    from soda_bench.experiments.records.runs import gng_prototypes, restored_agent
+
+    where = PUBLISHED / "learners-quick"
+    if not where.is_dir():
+        pytest.skip("the published directories are not in this checkout (an installed wheel)")
+    m = read_manifest(where)
+    assert moved not in m.data["config"] or "policy" not in m.data["config"][moved]
+    r = m.runs[run_id]
+    with gzip.open(where / r["file"], "rt") as f:
+        want = [(int(x["steps"]), float(x["return"])) for x in csv.DictReader(f)][:160]
+    prototypes = gng_prototypes(
+        (where / m.data["gngs"][str(r["gng_seed"])]["file"]).read_bytes(), name="gng",
+        store_path=where,
+    )  # fmt: skip
+
+    def play(cfg):
+        agent = restored_agent(
+            cfg, run_id=run_id, condition=r["condition"], seed=r["run_seed"],
+            prototypes=prototypes, checkpoint=None,
+        )  # fmt: skip
+        return [(s.steps, s.return_) for s in (agent.run_episode()[0] for _ in want)]
+
+    assert play(m.config) == want
+    today = replace(m.config, **{moved: getattr(ExperimentConfig(), moved)})
+    assert play(today) != want
+
+
+@pytest.mark.parametrize(
+    ("directory", "section"),
+    [("paper-a2-replay-probe", "learned_hc"), ("paper-a1a0-turns3", "bootstrap")],
+)
+def test_the_names_run_the_setting_their_published_best_ran(directory, section):
+    """The learner's section at today's defaults is the one the published directory of its
+    measured best ran with (docs/agent.md's tables chose it): the same config hash."""
+    from dataclasses import replace
+
+    from soda_bench.experiments.design.config import ExperimentConfig
+    from soda_bench.experiments.lineup.registry import names_only
+
+    where = PUBLISHED / directory
+    if not where.is_dir():
+        pytest.skip("the published directories are not in this checkout (an installed wheel)")
+    m = read_manifest(where)
+    with names_only():
+        today = replace(m.config, **{section: getattr(ExperimentConfig(), section)})
+        assert today.config_hash() == m.data["config_hash"]

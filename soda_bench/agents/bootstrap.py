@@ -101,8 +101,8 @@ class BootstrapConfig:
     deviation: float = 1.0
     fallback_window: int = 50
     fallback_level: float = 0.5
-    shorten_every: int = 0  # A0 episodes between tries of a shorter route (0: never)
-    pair_turns: int = 0  # how many turns apart in heading a cancelling pair's steps may be
+    shorten_every: int = 5  # A0 episodes between tries of a shorter route (0: never)
+    pair_turns: int = 3  # how many turns apart in heading a cancelling pair's steps may be
     # After k failed tries in a row the next waits shorten_every x 2^k A0 episodes (a kept try
     # starts again): tries that keep failing cost less of the late episodes.
     try_backoff: bool = False

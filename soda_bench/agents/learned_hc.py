@@ -2,61 +2,53 @@
 
 The paper's hill-climbing (HC) probes every A0 action and reverses it at each climbing step:
 85% of a learned A1 solution's primitive steps are probes (docs/agent.md). Its authors propose
-instead, for each distinctive state's neighbourhood, a nested RL problem: a small *local* GNG
-as the state, the A0 actions plus *quit*, rewarded for reaching the highest activation of the
-feature quickly. That is this module; each choice the paper leaves open is a **[decision]**
-with its reason in ``docs/agent.md`` ("Learned hill-climbing").
+learning the climb instead, per distinctive state. Each choice the paper leaves open is a
+**[decision]** with its reason in ``docs/agent.md`` ("Learned hill-climbing").
 
-Per distinctive state ``ds`` (the winner where trajectory-following ended) a :class:`Climber`
-holds:
+**The learner in use** (the defaults: ``policy="replay"``, ``finish="probe"``; docs/agent.md,
+"Which A2 a name gives", has the table that chose it). Per distinctive state ``ds`` (the
+winner where trajectory-following ended) a :class:`Climber` remembers its last ``memory``
+probe climbs, each as its start scan and its climbing moves (docs/agent.md, "A2 that
+remembers its climbs"). Once the agent has learned (``learned_level`` of its last
+``learned_window`` episodes; it stops below ``fallback_level``, for good after
+``fallbacks`` such falls; both off by default), a climb whose start is one of them (the same
+scan; with ``tolerance``, the nearest within that RMS distance) makes those moves and no
+probes, and the paper's climb finishes it from where it stops, so that every climb ends
+where a probe climb ends, at a point where no A0 move raises ds's activation (the options'
+next states, which A1's values were learned on, stay put). In the exact world the replay ends
+there itself (its moves are exactly reversible and the world deterministic), in a ninth of
+the probe climb's steps. A finished learned climb after which the paper's climb still had to
+move is a miss (``judge="peak"``); ``misses`` of the last ``window`` distrust ds's learned
+climb for ``retry_after`` probe climbs. Any other start climbs as the paper does and is
+remembered (one that reached the goal too, with the probe that reached it, and one the step
+cap cut off, marked so). What it learns holds for one start, not a neighbourhood.
 
-* the local GNG: created at ``ds``'s first climb, trained on the scans its climbs see
-  (``local_scans`` of them, in ``local_passes`` passes), then frozen: its winner is the local
-  state, and a tabular learner needs states that stay put;
-* Q[local state, 5]: the four A0 actions and quit (index 4, whose value is 0: it ends the
-  climb with no reward), learned by Q-learning from every primitive step of every climb from
-  ``ds``, the paper's probe climbs included (they try all four actions at each point: the best
-  exploration data there is). A step's reward is ``gain`` × the rise in ds's activation plus
-  the step's own reward (−1, −5 for a collision), so a climb's return is ``gain`` × (final −
-  first activation) − its cost: climbing pays while the feature rises faster than 1/``gain``
-  a step;
-* trust: climbs are the paper's probe climbs (the fallback) until the local GNG is frozen and
-  Q has had ``trust_updates`` updates; then the learned policy climbs (greedily, ε-greedy with
-  ``epsilon``), and is distrusted again for ``retry_after`` climbs when ``misses`` of its last
-  ``window`` climbs end more than ``margin`` below the mean peak of the probe climbs from ds;
-* settling (``settle``, ``give_up``; off by default): after ``settle`` learned climbs in a row
-  that are not misses, ds's learned climb is fixed (its Q stops learning, it no longer
-  explores or is judged), and after ``give_up`` distrusts ds climbs as the paper does for good:
-  every climber ends up with a climb that no longer changes, so the options' ends stop moving
-  under the SMDP learner above them;
-* the agent's fallback (``fallback_level``, ``fallbacks``; off by default): the learned climbs
-  begin once the agent has learned (``learned_level`` of its last ``learned_window``
-  episodes), stop when its success falls below ``fallback_level``, and after ``fallbacks``
-  such falls stay off: the agent is A1 from then on;
-* ``finish="probe"``: a learned climb hands over to the paper's climb where it stops, so that
-  every climb ends where a probe climb ends, at a point where no A0 move raises ds's
-  activation (the options' next states, which A1's values were learned on, stay put); a
-  learned climb after which the paper's climb still had to move counts as a miss
-  (``judge="peak"``); with ``judge="cost"`` one that took more primitive steps than ds's probe
-  climbs take on average (its last 20 that converged) does: the end is the paper's either way,
-  so what a learned climb must earn its trust with is the steps it saves;
-* ``policy="imitate"``: instead of the move worth most, a learned climb takes the move the
-  paper's climbs took most often from its local state (counted at every climbing move of a
-  probe climb from ds, and quit where they converged): the paper's climb without its probes,
-  as far as 8 local states can tell where it went;
-* ``context="last_move"``: the state is the local winner and how the climb got there, its
-  last climbing move and whether that move raised ds's activation (none at a climb's start:
-  9 contexts a local unit). The paper's climbs move the way they moved before four times in
-  five (GNG 0 of the quick design, a learned A1 solution's 167 climbs), which 8 local units
+**Variants tried and not kept** (each still runs, so every published directory regenerates;
+docs/agent.md records what each measured):
+
+* the local policy (``policy="worth"``, the nested RL problem the paper proposes): a small
+  *local* GNG as the state, created at ds's first climb, trained on the scans its climbs see
+  (``local_scans`` of them, in ``local_passes`` passes), then frozen (a tabular learner needs
+  states that stay put); Q[local state, 5] over the four A0 actions and quit (index 4, whose
+  value is 0), learned by Q-learning from every primitive step of every climb from ``ds``, the
+  paper's probe climbs included (the best exploration data there is). A step's reward is
+  ``gain`` × the rise in ds's activation plus the step's own reward (−1, −5 for a collision),
+  so climbing pays while the feature rises faster than 1/``gain`` a step. Climbs are the
+  paper's until Q has had ``trust_updates`` updates; then the learned policy climbs
+  (ε-greedy with ``epsilon``); with ``finish="none"`` a climb that ends more than ``margin``
+  below the mean peak of the probe climbs from ds is a miss;
+* ``judge="cost"`` (with ``finish="probe"``): a learned climb that took more primitive steps
+  than ds's probe climbs take on average (its last 20 that converged) is a miss;
+* ``policy="imitate"``: instead of the move worth most, the move the paper's climbs took most
+  often from the local state (counted at every climbing move of a probe climb from ds, and
+  quit where they converged);
+* ``context="last_move"``: the state is the local winner and the climb's last climbing move
+  with whether it raised ds's activation (none at a climb's start: 9 contexts a local unit).
+  The paper's climbs move the way they moved before four times in five, which 8 local units
   cannot tell apart: a climb's own course can;
-* ``policy="replay"``: ds remembers its last ``memory`` probe climbs, each as its start scan
-  and its climbing moves (docs/agent.md, "A2 that remembers its climbs"); a climb whose start
-  is one of them (the same scan) makes those moves and no probes, and ends where the paper's
-  climb from there ends (its moves are exactly reversible and the world deterministic), in a
-  ninth of its steps; any other start climbs as the paper does and is remembered (one that
-  reached the goal too, with the probe that reached it, and one the step cap cut off, marked
-  so). The options' ends are A1's: only their cost changes. No local GNG or worths are
-  kept. What it learns holds for one start, not a neighbourhood.
+* settling (``settle``, ``give_up``): after ``settle`` learned climbs in a row that are not
+  misses, ds's learned climb is fixed (its Q stops learning, it no longer explores or is
+  judged), and after ``give_up`` distrusts ds climbs as the paper does for good.
 """
 
 from __future__ import annotations
@@ -99,8 +91,46 @@ SIZE_BOUND = " (a bound on what one distinctive state's climbs may allocate)"
 
 @dataclass(frozen=True)
 class LearnedHCConfig:
-    """Learned hill-climbing's settings ([decision]s, docs/agent.md)."""
+    """Learned hill-climbing's settings ([decision]s, docs/agent.md). The defaults are the
+    learner the project measured best and kept (docs/agent.md, "Which A2 a name gives"):
+    each distinctive state replays its remembered probe climbs and the paper's climb finishes
+    every one (``policy="replay"``, ``finish="probe"``). The fields after it are the variants
+    tried and not kept; each still runs, so every published directory regenerates."""
 
+    # ---- the learner in use: remembered climbs, finished by the paper's climb
+    # How a learned climb picks its moves: "replay", a remembered probe climb's moves from the
+    # same start; "worth", the local policy's move worth most where it pays; "imitate", the
+    # paper's climbs' most frequent move (or quit) from the local state (the last two: below).
+    policy: str = "replay"
+    # How a learned climb ends: "probe", the paper's climb goes on from there (see the module
+    # docstring); "none", where it stops.
+    finish: str = "probe"
+    # policy="replay": the probe climbs that ds remembers (the least recently used forgotten).
+    memory: int = 16
+    # policy="replay": a climb is recalled from a start whose scan is within this RMS distance
+    # (mm a beam) of a remembered start, the nearest; 0: the exact start scan only, which in
+    # the exact world repeats bit for bit. Under the real-world challenge's range noise no
+    # start repeats exactly (docs/agent.md, "A2 under the challenge").
+    tolerance: float = 0.0
+    # The learned climbs begin once the options above them work: the agent has completed
+    # learned_level of its last learned_window episodes (the project's learned criterion);
+    # they stop again below fallback_level. Before, every climb is the paper's.
+    learned_window: int = 25
+    learned_level: float = 0.9
+    fallback_level: float = 0.0  # 0: once begun, they go on (each climber judged on its own)
+    # After this many falls below fallback_level the learned climbs stay off for good (the
+    # agent is A1 from then on); 0: they begin again whenever it completes learned_level.
+    fallbacks: int = 0
+    # What makes a finished learned climb a miss: "peak", the paper's climb had to move on;
+    # "cost", it took more steps than ds's probe climbs (only with finish="probe").
+    judge: str = "peak"
+    window: int = 5  # learned climbs judged together
+    misses: int = 2  # of them, misses that distrust ds's learned climb
+    retry_after: int = 5  # probe climbs after a distrust before the learned climb tries again
+
+    # ---- variants tried and not kept (docs/agent.md records what each measured)
+    # The local policy (policy="worth" or "imitate"): a local GNG per distinctive state as the
+    # state, Q-learned from every step of its climbs.
     gain: float = 100.0  # reward per unit of activation gained: 0.01 of activation = 1 step
     local_scans: int = 600  # scans of ds's climbs that train its local GNG before it freezes
     local_units: int = 8  # the local GNG's size (it grows every scans*passes/(units-2) inputs)
@@ -108,28 +138,8 @@ class LearnedHCConfig:
     alpha: float = 0.1  # Q-learning step
     epsilon: float = 0.02  # exploration of a learned climb
     trust_updates: int = 300  # Q updates before the learned policy may climb
-    window: int = 5  # learned climbs judged together
-    misses: int = 2  # of them, ending below the probe peak by more than margin: distrust
-    margin: float = 0.02  # activation below the probe climbs' mean peak that counts as a miss
-    retry_after: int = 5  # probe climbs after a distrust before the learned policy tries again
-    # The learned climbs begin once the options above them work: the agent has completed
-    # learned_level of its last learned_window episodes (the project's learned criterion);
-    # they stop again below fallback_level. Before, every climb is the paper's (and teaches Q).
-    learned_window: int = 25
-    learned_level: float = 0.9
-    fallback_level: float = 0.0  # 0: once begun, they go on (each climber judged on its own)
-    # After this many falls below fallback_level the learned climbs stay off for good (the
-    # agent is A1 from then on); 0: they begin again whenever it completes learned_level.
-    fallbacks: int = 0
-    # How a learned climb ends: "none" where it stops; "probe": the paper's climb goes on
-    # from there (see the module docstring).
-    finish: str = "none"
-    # What makes a finished learned climb a miss: "peak", the paper's climb had to move on;
-    # "cost", it took more steps than ds's probe climbs (only with finish="probe").
-    judge: str = "peak"
-    # How a learned climb picks its move: "worth", the move worth most where it pays; "imitate",
-    # the paper's climbs' most frequent move (or quit) from the local state.
-    policy: str = "worth"
+    # finish="none": a miss ends this far below the probe climbs' mean peak of activation.
+    margin: float = 0.02
     # A learned climb's state: "none", the local GNG's winner; "last_move", that and the
     # climb's last climbing move with whether it raised ds's activation.
     context: str = "none"
@@ -138,13 +148,6 @@ class LearnedHCConfig:
     # climbs are the paper's for good. 0: never (the climbs go on learning and being judged).
     settle: int = 0
     give_up: int = 0
-    # policy="replay": the probe climbs that ds remembers (the least recently used forgotten).
-    memory: int = 16
-    # policy="replay": a climb is recalled from a start whose scan is within this RMS distance
-    # (mm a beam) of a remembered start, the nearest; 0: the exact start scan only, which in
-    # the exact world repeats bit for bit. Under the real-world challenge's range noise no
-    # start repeats exactly (docs/agent.md, "A2 under the challenge").
-    tolerance: float = 0.0
 
     @property
     def contexts(self) -> int:
@@ -431,30 +434,6 @@ class LearnedHillClimbing:
                 c.probe_steps = [*c.probe_steps[-(PROBE_PEAKS - 1) :], steps]
         return runner.finish(out, reason)
 
-    def _learned(
-        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber
-    ) -> OptionResult:
-        """The local policy's climb: ε-greedy over A0 and quit, until quit, the cap or the
-        episode's end; then judged against the probe climbs' peak."""
-        start = out.tau
-        cap = start + runner.config.hc_max_steps
-        reason = LEARNED_QUIT
-        while True:
-            if out.tau >= cap:
-                reason = HC_CAP
-                break
-            if runner.features.winner(runner.x) != ds:
-                break  # climbed out of ds's region: the climb is over
-            s = self._state(c, runner.x)
-            a = self._choose(c, s)
-            if a == QUIT:
-                break
-            self._move(runner, out, ds, c, a)
-            if out.episode_over:
-                reason = EPISODE_END
-                break
-        return self._end_learned(runner, out, ds, c, reason, start)
-
     def _replay(
         self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, route: list[int]
     ) -> OptionResult:
@@ -522,12 +501,6 @@ class LearnedHillClimbing:
         elif cfg.settle and c.streak >= cfg.settle:
             c.settled = True
 
-    # ------------------------------------------------------------------ learning
-    def _state(self, c: Climber, x: np.ndarray) -> int:
-        if c.local is None:
-            return -1
-        return c.local.winner(x) * self.config.contexts + self.context
-
     def _move(self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int) -> bool:
         """A climbing move (not a probe): a step, after which the climb's context is this
         move and whether it raised ds's activation; whether it collided."""
@@ -535,30 +508,6 @@ class LearnedHillClimbing:
         if self.config.contexts > 1:
             self.context = 1 + a + (0 if rise > 0 else NUM_ACTIONS)
         return bool(tr.collided)
-
-    def _choose(self, c: Climber, s: int) -> int:
-        """The move whose step has been worth most from s, if it pays (> 0), else quit;
-        ε-greedy over the moves, ties broken by the stream. A move never tried from s is not
-        chosen greedily: where s has shown no gradient, the climb stops. A settled climb does
-        not explore."""
-        if self.config.epsilon > 0 and not c.settled and self.rng.random() < self.config.epsilon:
-            return self.rng.integers(NUM_ACTIONS)
-        if self.config.policy == "imitate":
-            # The paper's climbs' most frequent choice from s (quit among them); none: quit.
-            assert c.C is not None  # a learned climb: c is frozen
-            counts = c.C[s].tolist()
-            most = max(counts)
-            if most == 0:
-                return QUIT
-            tops = [i for i, v in enumerate(counts) if v == most]
-            return tops[0] if len(tops) == 1 else tops[self.rng.integers(len(tops))]
-        assert c.Q is not None and c.N is not None  # a learned climb: c is frozen
-        q = [v if n > 0 else -np.inf for v, n in zip(c.Q[s].tolist(), c.N[s].tolist(), strict=True)]
-        top = max(q)
-        if not top > 0.0:
-            return QUIT
-        best = [i for i, v in enumerate(q) if v == top]
-        return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
 
     def _step(
         self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber, a: int
@@ -591,6 +540,61 @@ class LearnedHillClimbing:
             if len(c.scans) >= self.config.local_scans:
                 self._freeze(c)
         return tr, f1 - f0
+
+    # ------------------------------------------------------------------ variants not kept
+    # The local policy (policy="worth" or "imitate"): its climb, state, choice and GNG.
+    def _learned(
+        self, runner: OptionRunner, out: OptionResult, ds: int, c: Climber
+    ) -> OptionResult:
+        """The local policy's climb: ε-greedy over A0 and quit, until quit, the cap or the
+        episode's end; then judged against the probe climbs' peak."""
+        start = out.tau
+        cap = start + runner.config.hc_max_steps
+        reason = LEARNED_QUIT
+        while True:
+            if out.tau >= cap:
+                reason = HC_CAP
+                break
+            if runner.features.winner(runner.x) != ds:
+                break  # climbed out of ds's region: the climb is over
+            s = self._state(c, runner.x)
+            a = self._choose(c, s)
+            if a == QUIT:
+                break
+            self._move(runner, out, ds, c, a)
+            if out.episode_over:
+                reason = EPISODE_END
+                break
+        return self._end_learned(runner, out, ds, c, reason, start)
+
+    def _state(self, c: Climber, x: np.ndarray) -> int:
+        if c.local is None:
+            return -1
+        return c.local.winner(x) * self.config.contexts + self.context
+
+    def _choose(self, c: Climber, s: int) -> int:
+        """The move whose step has been worth most from s, if it pays (> 0), else quit;
+        ε-greedy over the moves, ties broken by the stream. A move never tried from s is not
+        chosen greedily: where s has shown no gradient, the climb stops. A settled climb does
+        not explore."""
+        if self.config.epsilon > 0 and not c.settled and self.rng.random() < self.config.epsilon:
+            return self.rng.integers(NUM_ACTIONS)
+        if self.config.policy == "imitate":
+            # The paper's climbs' most frequent choice from s (quit among them); none: quit.
+            assert c.C is not None  # a learned climb: c is frozen
+            counts = c.C[s].tolist()
+            most = max(counts)
+            if most == 0:
+                return QUIT
+            tops = [i for i, v in enumerate(counts) if v == most]
+            return tops[0] if len(tops) == 1 else tops[self.rng.integers(len(tops))]
+        assert c.Q is not None and c.N is not None  # a learned climb: c is frozen
+        q = [v if n > 0 else -np.inf for v, n in zip(c.Q[s].tolist(), c.N[s].tolist(), strict=True)]
+        top = max(q)
+        if not top > 0.0:
+            return QUIT
+        best = [i for i, v in enumerate(q) if v == top]
+        return best[0] if len(best) == 1 else best[self.rng.integers(len(best))]
 
     def _freeze(self, c: Climber) -> None:
         """Train ds's local GNG on its climbs' scans and fix it: its winner is the state."""

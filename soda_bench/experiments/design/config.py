@@ -329,6 +329,9 @@ class ExperimentConfig:
             for name, default in newer.items():
                 if k in data and data[k].get(name) == default:
                     data[k].pop(name)
+        for k, users in AGENT_SECTIONS.items():  # a learner's settings, where it is not run
+            if k in data and not users & set(self.conditions):
+                data.pop(k)
         data["layout"] = check_layout(self.layout).to_text()
         env_id = sb3_env_id(self.layout)
         shipped = {c: hyperparams(c, env_id) for c in self.conditions if c in SB3_AGENTS}
@@ -374,7 +377,7 @@ class ExperimentConfig:
 UNHASHED_FIELDS = ("name", "workers", "backend", "video_frames", "checkpoint_every")
 # Fields added after stores were made: left out of the hash at their default, so that those
 # stores (whose configs lack them) keep their hash.
-DEFAULTS_UNHASHED = {
+DEFAULTS_UNHASHED: dict[str, Any] = {
     "gng_restart_every": 0,
     "challenge": asdict(ChallengeSpec()),
     "dynamics": "kinematic",
@@ -397,6 +400,9 @@ DEFAULTS_UNHASHED = {
         "pair_turns": 0, "try_backoff": False,
     },
 }  # fmt: skip
+# The settings of one learner, read by no other agent: hashed only in an experiment that runs
+# it, so that a change of its defaults moves no other experiment's hash or run key.
+AGENT_SECTIONS: dict[str, set[str]] = {"learned_hc": {"A2"}, "bootstrap": {"A1A0"}}
 # Settings added to those fields later still: left out at their default, so that stores made
 # with the field off its default (e.g. learned_hc.finish=probe) keep their hash too.
 NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
@@ -736,6 +742,12 @@ def config_from_json(text: str, *, source: str | Path | None = None) -> Experime
         raise fail("nested too deeply") from None
     if not isinstance(data, dict):
         raise fail(f"the top level is {_type_name(data)}, not an object of fields")
+    # A stored config is read with the defaults it was written under: a learner's settings it
+    # does not hold (a store older than the setting) take their historic defaults, not today's.
+    for k in AGENT_SECTIONS:
+        held = data.get(k)
+        if held is None or isinstance(held, dict):
+            data[k] = {**DEFAULTS_UNHASHED[k], **(held or {})}
     try:
         return _apply(ExperimentConfig(), [_layer(ExperimentConfig(), data, text=False)])
     except ConfigError as err:

@@ -21,7 +21,7 @@ from ...errors import StoreError
 from ..design.config import ExperimentConfig, config_from_json
 from ..lineup.registry import names_only
 from .accounting import summarise
-from .published import MANIFEST, is_published, unlisted_files
+from .published import MANIFEST, is_published, read_manifest, stale_run_keys, unlisted_files
 from .published import load as load_published
 from .results import open_results
 from .runs import DB_NAME, gng_prototypes, plan, sb3_checkpoint, unpack_checkpoint
@@ -251,6 +251,11 @@ def _check_published(path: Path) -> CheckResult:
         acc = summarise(store, cfg)
         out.accounting = [acc["experiment"], *acc["agents"]]
     out.unlisted = unlisted_files(path)
+    for agent, (old, new) in stale_run_keys(read_manifest(path)).items():
+        out.problems.append(
+            f"{agent}'s recorded run key {old} is {new} under this soda_bench's rule (the same "
+            f"runs): `soda-bench export --rekey {path}` rewrites the manifest's keys"
+        )
     return out
 
 

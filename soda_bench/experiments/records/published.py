@@ -45,6 +45,7 @@ from ... import __version__, atomic
 from ...agents.soda import checkpoint_key
 from ...errors import ConfigError, StoreError
 from ..design.config import (
+    AGENT_SECTIONS,
     DESIGN_SIZE_FIELDS,
     ExperimentConfig,
     config_from_json,
@@ -54,7 +55,14 @@ from ..design.config import (
 from ..lineup.registry import names_only
 from .runs import DB_NAME, gng_prototypes, same_network, unpack_checkpoint
 from .safe_files import check_relative, gunzip_bounded, read_inside
-from .store import EPISODE_COLUMNS, RESULTS_VERSION, DirectoryLock, Store, check_writable_dir
+from .store import (
+    EPISODE_COLUMNS,
+    RESULTS_VERSION,
+    DirectoryLock,
+    Store,
+    check_writable_dir,
+    code_version,
+)
 
 MANIFEST = "manifest.json"
 FORMAT = "soda_bench published results"
@@ -325,7 +333,7 @@ def _shared(cfg: ExperimentConfig) -> dict[str, Any]:
     """The fields every agent's runs of an experiment share: :meth:`hashed_fields` without the
     agents, their hyperparameters and the design's size."""
     data = cfg.hashed_fields()
-    for k in ("conditions", "hyperparams", "baselines", *DESIGN_SIZE_FIELDS):
+    for k in ("conditions", "hyperparams", "baselines", *AGENT_SECTIONS, *DESIGN_SIZE_FIELDS):
         data.pop(k, None)
     return data
 
@@ -340,6 +348,14 @@ def check_compatible(published: Manifest, cfg: ExperimentConfig, *, what: str) -
             f"holds results of soda_bench results version {published.results_version}; this "
             f"soda_bench makes version {RESULTS_VERSION}, whose runs would not join them "
             "(see CHANGELOG.md): publish them under another name",
+        )
+    stale = stale_run_keys(published)
+    if stale:
+        raise StoreError(
+            published.path,
+            f"records run keys of an older rule for {', '.join(stale)} (the same runs; the "
+            "key now leaves out settings those agents do not read): `soda-bench export "
+            f"--rekey {published.path}` rewrites them, then commit the manifest",
         )
     pc = published.config
     layouts = (pc.layout, cfg.layout)
@@ -628,6 +644,49 @@ def export(results: str | Path, to: str | Path, *, name: str | None = None) -> E
             p.stat().st_size for p in to.rglob("*") if p.is_file() and p.name != DirectoryLock.NAME
         )
     return out
+
+
+def stale_run_keys(manifest: Manifest) -> dict[str, tuple[str, str]]:
+    """The agents whose recorded run key is not the one this soda_bench computes from the
+    manifest's own config: agent -> (recorded, computed). A rule that narrows what a run key
+    covers (a learner's settings in no other agent's key) leaves older manifests with keys
+    of the old rule for runs whose episodes it does not touch; :func:`rekey` rewrites them."""
+    with names_only():
+        computed = {c: manifest.config.run_key(c) for c in manifest.data["run_keys"]}
+    return {c: (k, computed[c]) for c, k in manifest.data["run_keys"].items() if computed[c] != k}
+
+
+def rekey(to: str | Path) -> dict[str, tuple[str, str]]:
+    """Rewrite the run keys the published directory ``to`` records to the ones this
+    soda_bench computes from its config (:func:`stale_run_keys`), and nothing else: no run
+    file, GNG or checkpoint is touched, and the config hash must already agree (a changed
+    hash means changed results, which no rekey hides). The manifest records the old keys,
+    the date and the code that did it. Returns what changed (empty: nothing written)."""
+    to = Path(to)
+    with DirectoryLock(to):
+        manifest = read_manifest(to)
+        with names_only():
+            config_hash = manifest.config.config_hash()
+        if config_hash != manifest.data["config_hash"]:
+            raise StoreError(
+                to,
+                f"its config hashes to {config_hash}, not the {manifest.data['config_hash']} "
+                "it records: its runs are not this soda_bench's runs of that config, and a "
+                "rekey rewrites only run keys (publish the runs again under another name)",
+            )
+        stale = stale_run_keys(manifest)
+        if stale:
+            data = manifest.data
+            data["run_keys"] = {c: stale.get(c, (k, k))[1] for c, k in data["run_keys"].items()}
+            data.setdefault("rekeys", []).append(
+                {
+                    "date": _iso(time.time()),
+                    "code": code_version(),
+                    "old_run_keys": {c: old for c, (old, _new) in stale.items()},
+                }
+            )
+            atomic.write_text(to / MANIFEST, json.dumps(data, indent=1, sort_keys=False) + "\n")
+    return stale
 
 
 def _steps_spent(run: dict[str, Any], rows: list[tuple[Any, ...]]) -> int | None:
