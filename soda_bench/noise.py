@@ -119,6 +119,58 @@ def make_noise(
     )
 
 
+# ---------------------------------------------------------------------------- packed
+# One robot's Noise in one float64 buffer, for the one call from Python to compiled code a
+# step (MazeSim's): numba's dispatch types each array of a tuple argument in Python, about
+# 0.25 µs an array, so seven arrays cost more than the noisy step itself. The buffer starts
+# with three counts (beams, the scan and command delay lines' depths), then the arrays in
+# Noise's order, each at a whole float64 slot.
+_HEADER = 3
+
+
+@_inline
+def _packed_offsets(beams: int, scan_depth: int, cmd_depth: int) -> tuple[int, ...]:
+    """Where each of Noise's arrays starts in a packed buffer, and its end."""
+    spec = _HEADER
+    rng = spec + NUM_SPEC
+    held = rng + 2
+    stuck = held + (beams + 1) // 2  # float32: two a slot
+    scans = stuck + beams
+    cmds = scans + (scan_depth * beams + 1) // 2
+    misc = cmds + cmd_depth
+    return spec, rng, held, stuck, scans, cmds, misc, misc + NUM_MISC
+
+
+@_inline
+def unpack_noise(flat: np.ndarray) -> Noise:
+    """The :class:`Noise` a packed buffer holds (:func:`pack_noise`), as views of it."""
+    beams, depth, cmd_depth = int(flat[0]), int(flat[1]), int(flat[2])
+    o_spec, o_rng, o_held, o_stuck, o_scans, o_cmds, o_misc, end = _packed_offsets(
+        beams, depth, cmd_depth
+    )
+    return Noise(
+        flat[o_spec:o_rng],
+        flat[o_rng:o_held].view(np.uint64),
+        flat[o_held:o_stuck].view(np.float32)[:beams],
+        flat[o_stuck:o_scans].view(np.int64),
+        flat[o_scans:o_cmds].view(np.float32)[: depth * beams].reshape((depth, beams)),
+        flat[o_cmds:o_misc].view(np.int64),
+        flat[o_misc:end].view(np.int64),
+    )
+
+
+def pack_noise(noise: Noise) -> tuple[np.ndarray, Noise]:
+    """``noise``'s values in one buffer, and the :class:`Noise` of views of it that a compiled
+    step given the buffer (:func:`unpack_noise`) reads and writes: keep both, use either."""
+    depth, beams = noise.scans.shape
+    flat = np.zeros(_packed_offsets(beams, depth, noise.cmds.shape[0])[-1])
+    flat[:_HEADER] = beams, depth, noise.cmds.shape[0]
+    views = unpack_noise(flat)  # the compiled step's own views
+    for mine, theirs in zip(views, noise, strict=True):
+        mine[...] = theirs
+    return flat, views
+
+
 def copy_noise(noise: Noise) -> Noise:
     return Noise(*(a.copy() for a in noise))
 
@@ -138,12 +190,18 @@ def noise_key(seed: int) -> np.uint64:
 
 # ---------------------------------------------------------------------------- draws
 @_inline
-def _next(rng: np.ndarray) -> np.uint64:
-    rng[1] += np.uint64(1)
-    z = rng[0] + rng[1] * _GOLDEN
+def _mix(key: np.uint64, counter: np.uint64) -> np.uint64:
+    """The stream's draw number ``counter`` (SplitMix64's output function)."""
+    z = key + counter * _GOLDEN
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
     return z ^ (z >> _S31)
+
+
+@_inline
+def _next(rng: np.ndarray) -> np.uint64:
+    rng[1] += np.uint64(1)
+    return _mix(rng[0], rng[1])
 
 
 @_inline
@@ -267,11 +325,20 @@ def observe(noise: Noise, raw: np.ndarray, out: np.ndarray) -> None:
     n = raw.shape[0]
     sigma = spec[S_RANGE_SIGMA]
     if sigma > 0.0:  # two beams' normals from each 64-bit draw (32 bits each)
-        for i in range(0, n, 2):
-            z = _next(rng)
-            _noisy_beam(raw, out, i, sigma * _quantile32(z >> _S32))
-            if i + 1 < n:
-                _noisy_beam(raw, out, i + 1, sigma * _quantile32(z & _LOW32))
+        # The draws' counters in a local, not the generator's memory, so that the loop's
+        # iterations are independent (it vectorises): the same draws as _next's, in order.
+        key, c = rng[0], rng[1]
+        pairs = n // 2
+        for k in range(pairs):
+            z = _mix(key, c + np.uint64(k + 1))
+            _noisy_beam(raw, out, 2 * k, sigma * _quantile32(z >> _S32))
+            _noisy_beam(raw, out, 2 * k + 1, sigma * _quantile32(z & _LOW32))
+        if n % 2:
+            pairs += 1
+            _noisy_beam(
+                raw, out, n - 1, sigma * _quantile32(_mix(key, c + np.uint64(pairs)) >> _S32)
+            )
+        rng[1] = c + np.uint64(pairs)
     else:
         for i in range(n):
             _noisy_beam(raw, out, i, 0.0)
@@ -288,19 +355,19 @@ def observe(noise: Noise, raw: np.ndarray, out: np.ndarray) -> None:
             kw.copy_into(out, held)
         hold = int(spec[S_STUCK_STEPS])
         # Each working beam sticks with p_stuck (an event on a stuck beam is no event): the
-        # events' gaps are geometric; a stuck beam repeats what it gave last step.
+        # events' gaps are geometric; a stuck beam repeats what it gave last step. The events'
+        # beams do not depend on which beams are stuck, so they are drawn first (a beam that
+        # sticks now holds for `hold` steps counting this one), then one pass over the beams.
         log_q = math.log1p(-p_stuck) if p_stuck < 1.0 else -math.inf
-        nxt = gap(rng, log_q) if p_stuck < 1.0 else 0
+        i = gap(rng, log_q) if p_stuck < 1.0 else 0
+        while i < n:
+            if stuck[i] == 0:
+                stuck[i] = hold
+            i += 1 + (gap(rng, log_q) if p_stuck < 1.0 else 0)
         for i in range(n):
             if stuck[i] > 0:
                 out[i] = held[i]
                 stuck[i] -= 1
-                if i == nxt:
-                    nxt += 1 + (gap(rng, log_q) if p_stuck < 1.0 else 0)
-            elif i == nxt:  # sticks now, from this step on
-                out[i] = held[i]
-                stuck[i] = hold - 1
-                nxt += 1 + (gap(rng, log_q) if p_stuck < 1.0 else 0)
             held[i] = out[i]
     depth = noise.scans.shape[0]  # obs_delay + 1
     if depth > 1:

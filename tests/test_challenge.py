@@ -212,6 +212,32 @@ def test_lost_and_repeated_commands():
     assert env.sim.pose[2] == pytest.approx(th + TURN_STEP)
 
 
+@pytest.mark.parametrize("level", ["medium", "hard"])
+def test_a_pickled_or_restored_sim_goes_on_with_the_same_noise(level):
+    """MazeSim steps its challenge through one packed buffer (soda_bench.noise.pack_noise);
+    its Noise is views of it: a copy by pickle, or a state restored into another sim, goes on
+    reading exactly what the original reads (the delay lines, stuck beams and generator
+    travel with it)."""
+    import pickle
+
+    from soda_bench.envs.core import MazeSim
+
+    sim = MazeSim(MazeConfig(challenge=level))
+    sim.reset(np.random.default_rng(3))
+    for a in [0, 2, 0, 3, 0, 0, 1, 2] * 3:
+        sim.step(a)
+    twin = pickle.loads(pickle.dumps(sim))
+    other = MazeSim(MazeConfig(challenge=level))
+    other.restore_state(sim.state())
+    for _ in range(2):  # then a new episode: its noise seeded afresh, in each
+        for a in [0, 0, 2, 0, 3, 3, 0, 1] * 5:
+            want = sim.step(a), sim.ranges.tolist(), sim.pose
+            for copy in (twin, other):
+                assert (copy.step(a), copy.ranges.tolist(), copy.pose) == want
+        for s in (sim, twin, other):
+            s.reset(np.random.default_rng(5))
+
+
 def test_observation_and_action_delays():
     exact = MazeEnv()
     truth, poses = _play(exact, 0)

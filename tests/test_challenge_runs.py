@@ -103,3 +103,41 @@ def test_the_video_replays_the_learned_episode_under_the_challenge(noisy, tmp_pa
     from soda_bench.experiments.analysis.report import video
 
     assert video(noisy, out=tmp_path / "a1.mp4", max_frames=20) is not None
+
+
+@pytest.mark.parametrize(
+    ("directory", "run_id", "episodes"),
+    [
+        ("challenge-quick-medium", "A1-g0-r0", 30),
+        ("challenge-quick-hard", "A1-g1-r2", 30),
+        ("challenge-medium", "A0-g0-r0", 6),
+    ],
+)
+def test_published_challenge_runs_replay_from_their_manifests(directory, run_id, episodes):
+    """The challenge's draws are the published runs' own: a run's first episodes, replayed
+    from its manifest's config and GNG, are the published ones (steps, returns, collisions),
+    whatever a faster noise or cast does inside (both are compiled code shared by the
+    reference and compiled agents, so only the data can hold them)."""
+    import csv
+    import gzip
+    from pathlib import Path
+
+    from soda_bench.experiments.records.published import read_manifest
+    from soda_bench.experiments.records.runs import gng_prototypes, restored_agent
+
+    where = Path(__file__).resolve().parents[1] / "published" / directory
+    if not where.is_dir():
+        pytest.skip("the published directories are not in this checkout (an installed wheel)")
+    m = read_manifest(where)
+    r = m.runs[run_id]
+    with gzip.open(where / r["file"], "rt") as f:
+        want = [
+            (int(x["steps"]), float(x["return"]), int(x["collisions"])) for x in csv.DictReader(f)
+        ][:episodes]
+    blob = (where / m.data["gngs"][str(r["gng_seed"])]["file"]).read_bytes()
+    agent = restored_agent(
+        m.config, run_id=run_id, condition=r["condition"], seed=r["run_seed"],
+        prototypes=gng_prototypes(blob, name="gng", store_path=where), checkpoint=None,
+    )  # fmt: skip
+    got = [(s.steps, s.return_, s.collisions) for s in (agent.run_episode()[0] for _ in want)]
+    assert got == want

@@ -137,8 +137,10 @@ def _analytic_step(flat_world, state, a, raw, ranges):
 
 
 @compiled()
-def _noisy_analytic_step(flat_world, state, a, raw, ranges, noise):
-    return nz.noisy_step(kw.unpack_world(flat_world), state, a, raw, ranges, noise)
+def _noisy_analytic_step(flat_world, state, a, raw, ranges, flat_noise):
+    # The same under the challenge: its state packed too (nz.pack_noise).
+    world, noise = kw.unpack_world(flat_world), nz.unpack_noise(flat_noise)
+    return nz.noisy_step(world, state, a, raw, ranges, noise)
 
 
 class StepResult(NamedTuple):
@@ -241,7 +243,7 @@ class MazeSim:
         # The challenge's noise, stuck beams and delay lines (soda_bench.noise, compiled): what
         # the robot reads and does departs from the exact world, which the sim keeps stepping
         # underneath. Its pose and _raw stay the truth; _ranges is what the robot reads.
-        self._noise = noise_state(spec)
+        self._flat_noise, self._noise = nz.pack_noise(noise_state(spec))
         self._challenged = spec.active
         # A perturbed robot (physics only, MazeConfig checks): its nominal parameters, which
         # each episode's start scales (robot_factors).
@@ -302,6 +304,7 @@ class MazeSim:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         del state["_flat_world"]  # rebuilt from the world on the other side
+        del state["_flat_noise"]  # and packed again from the noise's values
         if state.get("_view") is not None:  # a renderer's twin: rebuilt when asked for
             state["_view"] = None
             state["_stale"] = True
@@ -311,6 +314,7 @@ class MazeSim:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._flat_world = kw.pack_world(self.world)
+        self._flat_noise, self._noise = nz.pack_noise(self._noise)
         self._results = _step_results(self.config)
 
     # ------------------------------------------------------------------ MjData
@@ -657,7 +661,7 @@ class MazeSim:
         d = self._data
         if self._analytic and not self._physics:
             code = _noisy_analytic_step(
-                self._flat_world, self._state, chosen, self._raw, self._ranges, self._noise
+                self._flat_world, self._state, chosen, self._raw, self._ranges, self._flat_noise
             )
             self._stale = True
             d.time += CONTROL_DT
