@@ -49,6 +49,7 @@ COMPILED_SOURCES = (
     "world.py",
     "noise.py",
     "measure/verify.py",
+    "measure/challenge_parts.py",
     "agents/fast.py",
     "agents/fast_climb.py",
     "agents/features.py",
