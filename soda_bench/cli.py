@@ -372,21 +372,20 @@ def cmd_generalize(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .experiments.records import index
-    from .experiments.records.published import export, format_export, rekey
+    from .experiments.records.published import export, format_export
 
-    if args.rekey is not None:
-        if args.results is not None or args.to is not None:
+    if args.refresh is not None:
+        from .experiments.records.refresh import format_refresh, refresh
+
+        if args.to is not None:
             raise ConfigError(
-                f"export --rekey {args.rekey} takes no --results or --to: it rewrites the run "
-                "keys of the published directory it names, and nothing else"
+                f"export --refresh {args.refresh} takes no --to: it rewrites the records of the "
+                "published directory it names (--results: a store of the same runs)"
             )
-        stale = rekey(args.rekey)
-        for agent, (old, new) in stale.items():
-            print(f"{args.rekey}: {agent}'s run key {old} -> {new}")
-        print(f"{args.rekey}: {'manifest rewritten' if stale else 'its run keys are current'}")
+        print(format_refresh(refresh(args.refresh, results=args.results)))
         return 0
     if args.results is None or args.to is None:
-        raise ConfigError("export needs --results DIR and --to PUBLISHED (or --rekey PUBLISHED)")
+        raise ConfigError("export needs --results DIR and --to PUBLISHED (or --refresh PUBLISHED)")
     print(format_export(export(args.results, args.to)))
     if Path(args.to).resolve().parent == index.PUBLISHED:  # the repository's own published/
         index.INDEX.write_text(index.render())
@@ -619,10 +618,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", help="a results directory (its store)")
     p.add_argument("--to", help="the published directory, e.g. published/paper")
     p.add_argument(
-        "--rekey",
+        "--refresh",
         metavar="PUBLISHED",
-        help="instead: rewrite the run keys a published directory records to this "
-        "soda_bench's (after a change of what a run key covers; no run file changes)",
+        help="instead: bring a published directory's records up to this soda_bench, no run "
+        "file changed: run keys under its rule, and the steps_spent a run lacks where its data "
+        "fix it (with --results: a store whose runs equal the published ones)",
     )
     p.set_defaults(func=cmd_export)
 

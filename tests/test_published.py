@@ -458,12 +458,13 @@ def test_check_against_holds_a_rerun_to_the_published_runs(whole, half, cache, t
     assert not wrong.ok and all("run key" in why for why in wrong.differ.values())
 
 
-def test_run_keys_of_an_older_rule_are_named_refused_and_rekeyed(whole, cache, tmp_path, capsys):
+def test_run_keys_of_an_older_rule_are_named_refused_and_refreshed(whole, cache, tmp_path, capsys):
     """A change of what a run key covers (issue 35: a learner's settings left out of the other
     agents' keys) leaves the keys a manifest records stale for runs it does not change: check
-    names them, a resume or export refuses with the command, and `export --rekey` rewrites the
-    keys alone (no run file), recording the old ones."""
+    names them, a resume or export refuses with the command, and `export --refresh` rewrites
+    the keys alone (no run file), recording the old ones."""
     from soda_bench.cli import main
+    from soda_bench.experiments.records.refresh import refresh
 
     pub = tmp_path / "pub"
     export(whole, pub)
@@ -476,24 +477,69 @@ def test_run_keys_of_an_older_rule_are_named_refused_and_rekeyed(whole, cache, t
 
     result = check(pub)
     assert not result.ok and "A1's recorded run key 0123456789abcdef is" in result.problems[0]
-    with pytest.raises(StoreError, match=r"older rule for A1 .*export --rekey"):
+    with pytest.raises(StoreError, match=r"older rule for A1 .*export --refresh"):
         reproduce(tiny(), tmp_path / "o", cache_dir=cache, progress=False, source=pub)
-    assert main(["export", "--rekey", str(pub), "--to", str(pub)]) == 2  # --rekey alone
-    assert "takes no --results or --to" in capsys.readouterr().err
-    assert main(["export", "--rekey", str(pub)]) == 0
+    assert main(["export", "--refresh", str(pub), "--to", str(pub)]) == 2
+    assert "takes no --to" in capsys.readouterr().err
+    assert main(["export", "--refresh", str(pub)]) == 0
     assert f"A1's run key 0123456789abcdef -> {right['A1']}" in capsys.readouterr().out
     data = json.loads(mf.read_text())
     assert data["run_keys"] == right
-    assert data["rekeys"][-1]["old_run_keys"] == {"A1": "0123456789abcdef"}
+    assert data["refreshes"][-1]["old_run_keys"] == {"A1": "0123456789abcdef"}
     assert {p: p.read_bytes() for p in files} == files  # runs, GNGs, README untouched
     assert check(pub).ok
-    assert main(["export", "--rekey", str(pub)]) == 0
-    assert "its run keys are current" in capsys.readouterr().out
+    assert main(["export", "--refresh", str(pub)]) == 0
+    assert "its records are current" in capsys.readouterr().out
 
-    data["config_hash"] = "fedcba9876543210"  # other results: no rekey hides that
+    data["config_hash"] = "fedcba9876543210"  # other results: no refresh hides that
     mf.write_text(json.dumps(data, indent=1))
-    with pytest.raises(StoreError, match="a rekey rewrites only run keys"):
-        published.rekey(pub)
+    with pytest.raises(StoreError, match="a refresh rewrites only records"):
+        refresh(pub)
+
+
+def test_refresh_fills_the_steps_spent_a_runs_data_fix(whole, tmp_path):
+    """Runs exported before the record lack steps_spent: a SODA run's is its episodes' steps;
+    another is filled only from a store whose run is the published one and records it."""
+    from soda_bench.experiments.records.refresh import refresh
+
+    pub = tmp_path / "pub"
+    export(whole, pub)
+    mf = pub / published.MANIFEST
+    want = json.loads(mf.read_text())
+    data = json.loads(mf.read_text())
+    for r in data["runs"].values():
+        r["steps_spent"] = None
+    mf.write_text(json.dumps(data, indent=1))
+    out = refresh(pub)
+    assert set(out.steps_spent) == set(data["runs"]) and not out.unknown
+    assert all("whole episodes" in how for how in out.steps_spent.values())
+    got = json.loads(mf.read_text())
+    for k, r in want["runs"].items():
+        assert got["runs"][k]["steps_spent"] == r["steps_spent"] == r["primitive_steps"]
+    assert "steps_spent_filled" in got["refreshes"][-1]
+    # A run its own data do not fix (here: marked as another agent's) comes from a store of
+    # the same runs, and not from one whose episodes differ.
+    data = json.loads(mf.read_text())
+    data["runs"]["A1-g0-r0"]["steps_spent"] = None
+    mf.write_text(json.dumps(data, indent=1))
+    from soda_bench.experiments.records import refresh as refresh_module
+
+    original = refresh_module._from_own_data
+    refresh_module._from_own_data = lambda m, r: None  # as for an options agent's run
+    try:
+        edited = tmp_path / "edited"
+        shutil.copytree(whole, edited)
+        with sqlite3.connect(edited / DB_NAME) as c:
+            c.execute("UPDATE episodes SET steps = steps + 1 WHERE run_id = 'A1-g0-r0'")
+        assert refresh(pub, results=edited).unknown == ["A1-g0-r0"]
+        out = refresh(pub, results=whole)
+        assert list(out.steps_spent) == ["A1-g0-r0"] and "the store" in out.steps_spent["A1-g0-r0"]
+    finally:
+        refresh_module._from_own_data = original
+    assert (
+        json.loads(mf.read_text())["runs"]["A1-g0-r0"]["steps_spent"]
+        == (want["runs"]["A1-g0-r0"]["steps_spent"])
+    )
 
 
 @pytest.mark.parametrize(

@@ -254,7 +254,7 @@ def _check_published(path: Path) -> CheckResult:
     for agent, (old, new) in stale_run_keys(read_manifest(path)).items():
         out.problems.append(
             f"{agent}'s recorded run key {old} is {new} under this soda_bench's rule (the same "
-            f"runs): `soda-bench export --rekey {path}` rewrites the manifest's keys"
+            f"runs): `soda-bench export --refresh {path}` rewrites the manifest's keys"
         )
     return out
 

@@ -61,7 +61,6 @@ from .store import (
     DirectoryLock,
     Store,
     check_writable_dir,
-    code_version,
 )
 
 MANIFEST = "manifest.json"
@@ -355,7 +354,7 @@ def check_compatible(published: Manifest, cfg: ExperimentConfig, *, what: str) -
             published.path,
             f"records run keys of an older rule for {', '.join(stale)} (the same runs; the "
             "key now leaves out settings those agents do not read): `soda-bench export "
-            f"--rekey {published.path}` rewrites them, then commit the manifest",
+            f"--refresh {published.path}` rewrites them, then commit the manifest",
         )
     pc = published.config
     layouts = (pc.layout, cfg.layout)
@@ -650,43 +649,11 @@ def stale_run_keys(manifest: Manifest) -> dict[str, tuple[str, str]]:
     """The agents whose recorded run key is not the one this soda_bench computes from the
     manifest's own config: agent -> (recorded, computed). A rule that narrows what a run key
     covers (a learner's settings in no other agent's key) leaves older manifests with keys
-    of the old rule for runs whose episodes it does not touch; :func:`rekey` rewrites them."""
+    of the old rule for runs whose episodes it does not touch; :func:`.refresh.refresh`
+    rewrites them."""
     with names_only():
         computed = {c: manifest.config.run_key(c) for c in manifest.data["run_keys"]}
     return {c: (k, computed[c]) for c, k in manifest.data["run_keys"].items() if computed[c] != k}
-
-
-def rekey(to: str | Path) -> dict[str, tuple[str, str]]:
-    """Rewrite the run keys the published directory ``to`` records to the ones this
-    soda_bench computes from its config (:func:`stale_run_keys`), and nothing else: no run
-    file, GNG or checkpoint is touched, and the config hash must already agree (a changed
-    hash means changed results, which no rekey hides). The manifest records the old keys,
-    the date and the code that did it. Returns what changed (empty: nothing written)."""
-    to = Path(to)
-    with DirectoryLock(to):
-        manifest = read_manifest(to)
-        with names_only():
-            config_hash = manifest.config.config_hash()
-        if config_hash != manifest.data["config_hash"]:
-            raise StoreError(
-                to,
-                f"its config hashes to {config_hash}, not the {manifest.data['config_hash']} "
-                "it records: its runs are not this soda_bench's runs of that config, and a "
-                "rekey rewrites only run keys (publish the runs again under another name)",
-            )
-        stale = stale_run_keys(manifest)
-        if stale:
-            data = manifest.data
-            data["run_keys"] = {c: stale.get(c, (k, k))[1] for c, k in data["run_keys"].items()}
-            data.setdefault("rekeys", []).append(
-                {
-                    "date": _iso(time.time()),
-                    "code": code_version(),
-                    "old_run_keys": {c: old for c, (old, _new) in stale.items()},
-                }
-            )
-            atomic.write_text(to / MANIFEST, json.dumps(data, indent=1, sort_keys=False) + "\n")
-    return stale
 
 
 def _steps_spent(run: dict[str, Any], rows: list[tuple[Any, ...]]) -> int | None:
