@@ -55,13 +55,7 @@ from ..design.config import (
 from ..lineup.registry import names_only
 from .runs import DB_NAME, gng_prototypes, same_network, unpack_checkpoint
 from .safe_files import check_relative, gunzip_bounded, read_inside
-from .store import (
-    EPISODE_COLUMNS,
-    RESULTS_VERSION,
-    DirectoryLock,
-    Store,
-    check_writable_dir,
-)
+from .store import EPISODE_COLUMNS, RESULTS_VERSION, DirectoryLock, Store, check_writable_dir
 
 MANIFEST = "manifest.json"
 FORMAT = "soda_bench published results"

@@ -31,7 +31,7 @@ from typing import Any
 
 from ... import atomic
 from ...agents.soda import LEARNERS
-from ...errors import StoreError
+from ...errors import ConfigError, StoreError
 from ..lineup.registry import bind, names_only
 from .check import compare
 from .published import MANIFEST, Manifest, _iso, read_manifest, stale_run_keys
@@ -59,9 +59,12 @@ def _from_own_data(m: Manifest, r: dict[str, Any]) -> tuple[int, str] | None:
         return int(r["primitive_steps"]), "its episodes' steps (a SODA run plays whole episodes)"
     if r.get("outcome") is not None or not cfg.budget_steps:
         return None
-    entry = bind(
-        r["condition"], layout=cfg.layout, hyperparameters=cfg.hyperparams.get(r["condition"])
-    )
+    try:
+        entry = bind(
+            r["condition"], layout=cfg.layout, hyperparameters=cfg.hyperparams.get(r["condition"])
+        )
+    except ConfigError:  # a plugin that is not installed here: its rule is not known
+        return None
     if entry.kind != "sb3" or entry.space == "options":
         return None
     n = int((entry.hyperparameters or {}).get("n_envs", 1))
