@@ -398,7 +398,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from .experiments.analysis.compare import compare, format_comparison
 
-    result = compare(args.results, plots=not args.no_plots, figures_dir=args.figures)
+    result = compare(
+        args.results, plots=not args.no_plots, figures_dir=args.figures, at_steps=args.at_steps
+    )
     print(format_comparison(result))
     for p in result["figures"]:
         print(f"wrote {p}")
@@ -677,6 +679,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--figures", help="where the figures go (default: the first --results/figures)")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument(
+        "--at-steps",
+        type=int,
+        metavar="N",
+        help="score every run on the episodes it had finished within its first N primitive "
+        "steps (its curve at a smaller budget; at most each source's budget)",
+    )
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser(

@@ -144,24 +144,26 @@ LABELS = {
 }
 
 
-def _compare(name: str) -> dict:
+def _compare(name: str, at_steps: int | None = None) -> dict:
     directory = PUBLISHED / name
     if not (directory / "manifest.json").is_file():
         pytest.skip(f"published/{name} is not in this checkout")
     from soda_bench.experiments.analysis.compare import compare
 
-    return {r["agent"]: r for r in compare(directory, plots=False)["rows"]}
+    return {r["agent"]: r for r in compare(directory, plots=False, at_steps=at_steps)["rows"]}
 
 
 def _interval(iv, digits=3) -> str:
     return f"[{iv.low:.{digits}f}, {iv.high:.{digits}f}]"
 
 
-def test_baselines_md_comparison_table():
-    """docs/baselines.md's results table, row by row: runs, the IQM and both intervals, how
-    many runs learned and at how many steps."""
+@pytest.mark.parametrize("at_steps", [None, 3_000_000, 6_500_000])
+def test_baselines_md_comparison_table(at_steps):
+    """docs/baselines.md's results tables (at 13 M, and from the same curves at 3 M and 6.5 M),
+    row by row: runs, the IQM and both intervals, how many runs learned and at how many
+    steps."""
     text = _doc("baselines.md")
-    for agent, r in _compare("comparison").items():
+    for agent, r in _compare("comparison", at_steps).items():
         s, g = r["success"], r["success_gng"]
         gng = "= runs" if r["gngs"] == 0 else _interval(g)
         learned = sorted(x for x in r["learned"] if x is not None)
@@ -171,6 +173,18 @@ def test_baselines_md_comparison_table():
             f"{len(learned)} of {r['runs']}{at} |"
         )
         assert row in text, f"docs/baselines.md should have the row {row!r}"
+
+
+def test_baselines_md_a1_over_ppo_at_the_smaller_budgets():
+    if not (PUBLISHED / "comparison" / "manifest.json").is_file():
+        pytest.skip("published/comparison is not in this checkout")
+    from soda_bench.experiments.analysis.compare import compare
+
+    text = _doc("baselines.md")
+    for n in (3_000_000, 6_500_000):
+        pairs = compare(PUBLISHED / "comparison", plots=False, at_steps=n)["pairs"]
+        p, g = next((q["p"], q["p_gng"]) for q in pairs if q["y"] == "ppo")
+        assert f"{p.estimate:.3f} {_interval(p)}" in text and _interval(g) in text, n
 
 
 def test_baselines_md_held_out_headline():

@@ -289,6 +289,32 @@ def test_compare_refuses_sources_of_another_budget_naming_it(whole, cache, tmp_p
         final_scores([pub, other])
 
 
+def test_compare_at_steps_scores_each_run_on_its_episodes_within_them(whole, cache, tmp_path):
+    from soda_bench.errors import ConfigError
+    from soda_bench.experiments.analysis.compare import compare
+    from soda_bench.experiments.analysis.report import run_scores
+
+    store = Store(whole / DB_NAME, create=False)
+    with store:
+        steps = [
+            s
+            for (s,) in store.conn.execute(
+                "SELECT steps FROM episodes WHERE run_id = 'A1-g0-r0' ORDER BY episode"
+            )
+        ]
+        cut = sum(steps[:3])  # A1-g0-r0 had finished 3 episodes within its first `cut` steps
+        assert run_scores(store, "A1", at_steps=cut)["A1-g0-r0"]["episodes"] == 3
+        assert run_scores(store, "A1", at_steps=cut - 1)["A1-g0-r0"]["episodes"] == 2
+    rows = {r["agent"]: r for r in compare(whole, plots=False, at_steps=cut)["rows"]}
+    assert 0 < rows["A1"]["episodes"] < tiny().episodes
+    with pytest.raises(ConfigError, match="at_steps=0 is not allowed"):
+        compare(whole, plots=False, at_steps=0)
+    budget = tmp_path / "budget"
+    reproduce(tiny(budget_steps=900), budget, cache_dir=cache, progress=False, outputs=False)
+    with pytest.raises(ConfigError, match="--at-steps 901 is beyond the budget"):
+        compare(budget, plots=False, at_steps=901)
+
+
 def test_cli_export_reproduce_from_and_report_out(whole, cache, tmp_path, capsys):
     from soda_bench.cli import main
 

@@ -60,10 +60,13 @@ def final_scores(
 def _gather(
     results: str | Path | Sequence[str | Path],
     accounts: list[dict[str, Any]] | None = None,
+    *,
+    at_steps: int | None = None,
 ) -> dict[str, tuple[dict[str, np.ndarray], list[tuple[np.ndarray, np.ndarray]]]]:
     """Per agent with a finished run: its final scores and every such run's (steps, success)
-    episode series. ``accounts``, if given, gets each directory's accounting of every agent
-    and run (:mod:`.accounting`)."""
+    episode series (with ``at_steps``: of the episodes each run had finished within its first
+    ``at_steps`` primitive steps). ``accounts``, if given, gets each directory's accounting of
+    every agent and run (:mod:`.accounting`)."""
     dirs = [Path(results)] if isinstance(results, (str, Path)) else [Path(r) for r in results]
     if not dirs:
         raise ConfigError("compare needs at least one results directory")
@@ -73,6 +76,11 @@ def _gather(
     for results_dir in dirs:
         store, cfg = open_results(results_dir)
         with store:
+            if at_steps is not None and cfg.budget_steps and at_steps > cfg.budget_steps:
+                raise ConfigError(
+                    f"--at-steps {at_steps:,} is beyond the budget of {str(results_dir)!r} "
+                    f"({cfg.budget_steps:,} primitive steps); use at most its budget"
+                )
             key = {k: getattr(cfg, k) for k in COMPARABLE}
             key["layout"] = check_layout(cfg.layout).to_text()
             key["challenge"] = cfg.challenge.describe()  # a robot under other noise
@@ -103,7 +111,7 @@ def _gather(
                     {"results": str(results_dir), "layout": cfg.layout, **summarise(store, cfg)}
                 )
             for agent in cfg.conditions:
-                runs = run_scores(store, agent)
+                runs = run_scores(store, agent, at_steps=at_steps)
                 if not runs:
                     continue
                 if agent in out:
@@ -117,7 +125,7 @@ def _gather(
                     for key in ("success", "return", "episodes", "steps")
                 }
                 scores["gng_seed"] = np.array([gng_of[k] for k in sorted(runs)], dtype=int)
-                out[agent] = (scores, _run_series(store, agent))
+                out[agent] = (scores, _run_series(store, agent, at_steps=at_steps))
     return out
 
 
@@ -149,15 +157,21 @@ def compare(
     plots: bool = True,
     figures_dir: str | Path | None = None,
     seed: int = 0,
+    at_steps: int | None = None,
 ) -> dict[str, Any]:
     """Final-performance statistics of every agent in ``results`` (one results directory or
     several, see :func:`final_scores`); figures go to ``figures_dir`` (default: the first
-    directory's ``figures/``; ``reports/NAME/figures`` for a published one)."""
+    directory's ``figures/``; ``reports/NAME/figures`` for a published one). With
+    ``at_steps``, every run is scored on the episodes it had finished within its first
+    ``at_steps`` primitive steps: where its curve stood then (a run given that budget would
+    not be quite the same run: SB3's schedules follow the share of the budget spent)."""
+    if at_steps is not None and (not isinstance(at_steps, int) or at_steps < 1):
+        raise ConfigError(f"at_steps={at_steps!r} is not allowed; use a whole number >= 1")
     if plots and figures_dir is not None:  # a file, or read-only: said now, not after reading
         refuse_published_output(figures_dir, what="--figures")
         check_writable_dir(figures_dir, what="figures directory (--figures)")
     accounts: list[dict[str, Any]] = []
-    gathered = _gather(results, accounts)
+    gathered = _gather(results, accounts, at_steps=at_steps)
     scores = {agent: s for agent, (s, _) in gathered.items()}
     unscored = [
         agent
@@ -221,6 +235,7 @@ def compare(
             series, figdir / "compare_solution_steps", window=25, optimum=_optimum(accounts)
         )
     return {
+        "at_steps": at_steps,
         "rows": rows,
         "pairs": pairs,
         "figures": [str(p) for p in written],
@@ -280,6 +295,11 @@ def format_comparison(result: dict[str, Any]) -> str:
         lines.append(f"{agent}: no finished run with an episode: nothing to score (see above)")
     if not result["rows"]:
         return "\n".join(lines)
+    if result.get("at_steps") is not None:
+        lines.append(
+            f"Cut at {result['at_steps']:,} primitive steps: each run scored on the episodes it "
+            "had finished within its first that many steps (where its curve stood then)."
+        )
     lines += [
         "Final performance: each run's mean over its last 10% of episodes. Per agent, the IQM "
         "over its",

@@ -69,26 +69,36 @@ def final_block(n: int) -> int:
     return max(1, round(FINAL_FRACTION * n))
 
 
-def _episodes_by_run(store: Store, condition: str, columns: str) -> dict[str, np.ndarray]:
-    """Per run of ``condition``, in episode order: an (episodes, k) array of ``columns``."""
+def _episodes_by_run(
+    store: Store, condition: str, columns: str, *, at_steps: int | None = None
+) -> dict[str, np.ndarray]:
+    """Per run of ``condition``, in episode order: an (episodes, k) array of ``columns``;
+    with ``at_steps``, only the episodes the run had finished within its first ``at_steps``
+    primitive steps (a run with none is left out)."""
     by_run: dict[str, list[tuple[float, ...]]] = {}
-    for run_id, *values in store.conn.execute(
-        f"SELECT run_id, {columns} FROM episodes WHERE condition = ? AND {FINISHED}"
+    spent: dict[str, int] = {}
+    for run_id, steps, *values in store.conn.execute(
+        f"SELECT run_id, steps, {columns} FROM episodes WHERE condition = ? AND {FINISHED}"
         " ORDER BY run_id, episode",
         (condition,),
     ):
-        by_run.setdefault(run_id, []).append(tuple(values))
+        spent[run_id] = spent.get(run_id, 0) + int(steps)
+        if at_steps is None or spent[run_id] <= at_steps:
+            by_run.setdefault(run_id, []).append(tuple(values))
     return {run_id: np.array(v, dtype=float) for run_id, v in by_run.items()}
 
 
-def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
+def run_scores(
+    store: Store, condition: str, *, at_steps: int | None = None
+) -> dict[str, dict[str, float]]:
     """Per run of ``condition``, from its own episodes (runs may differ in length, e.g. under a
     step budget): success rate, return, primitive steps and decisions over its last 10% of
     episodes, the steps of its successful episodes there (NaN: none), success over its first
-    10%, episodes played and primitive steps used."""
+    10%, episodes played and primitive steps used; with ``at_steps``, of the episodes it had
+    finished within its first ``at_steps`` primitive steps."""
     out = {}
     for run_id, a in _episodes_by_run(
-        store, condition, "return, steps, success, decisions"
+        store, condition, "return, steps, success, decisions", at_steps=at_steps
     ).items():
         k = final_block(len(a))
         won = a[-k:, 2] > 0
@@ -106,10 +116,14 @@ def run_scores(store: Store, condition: str) -> dict[str, dict[str, float]]:
     return out
 
 
-def _run_series(store: Store, condition: str) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(primitive steps, success) of every episode, for each run of ``condition``."""
+def _run_series(
+    store: Store, condition: str, *, at_steps: int | None = None
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(primitive steps, success) of every episode, for each run of ``condition`` (with
+    ``at_steps``: of those finished within its first ``at_steps`` primitive steps)."""
     return [
-        (a[:, 0], a[:, 1]) for a in _episodes_by_run(store, condition, "steps, success").values()
+        (a[:, 0], a[:, 1])
+        for a in _episodes_by_run(store, condition, "steps, success", at_steps=at_steps).values()
     ]
 
 
