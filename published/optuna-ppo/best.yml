@@ -1,4 +1,4 @@
-# soda-bench tune --agent ppo: study ppo-tmaze-b6500000-s900, the best of 6 complete trials: trial 7,
+# soda-bench tune --agent ppo: study ppo-tmaze-b6500000-s900, the best of 7 complete trials: trial 7,
 # success 1.000 over its last 10% of episodes at 6,500,000 steps (seed 900005)
 soda_bench/TMaze-v0:
   n_timesteps: 13000000
