@@ -536,8 +536,10 @@ def test_refresh_fills_the_steps_spent_a_runs_data_fix(whole, tmp_path):
     for r in data["runs"].values():
         r["steps_spent"] = None
     mf.write_text(json.dumps(data, indent=1))
+    assert check(pub).unspent == sorted(data["runs"])  # named, not a problem
     out = refresh(pub)
     assert set(out.steps_spent) == set(data["runs"]) and not out.unknown
+    assert check(pub).unspent == []
     assert all("whole episodes" in how for how in out.steps_spent.values())
     got = json.loads(mf.read_text())
     for k, r in want["runs"].items():

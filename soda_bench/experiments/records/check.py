@@ -41,6 +41,8 @@ class CheckResult:
     episodes: int = 0
     repaired: list[str] = field(default_factory=list)
     unlisted: list[str] = field(default_factory=list)  # a published directory's stray files
+    # a published directory's runs exported before steps_spent was recorded (not a problem)
+    unspent: list[str] = field(default_factory=list)
     accounting: list[str] = field(default_factory=list)  # the experiment and every agent
     orphans: dict[str, int] = field(default_factory=dict)  # unregistered run id -> its rows
     orphans_removed: int = 0
@@ -251,7 +253,9 @@ def _check_published(path: Path) -> CheckResult:
         acc = summarise(store, cfg)
         out.accounting = [acc["experiment"], *acc["agents"]]
     out.unlisted = unlisted_files(path)
-    for agent, (old, new) in stale_run_keys(read_manifest(path)).items():
+    manifest = read_manifest(path)
+    out.unspent = sorted(k for k, r in manifest.runs.items() if r.get("steps_spent") is None)
+    for agent, (old, new) in stale_run_keys(manifest).items():
         out.problems.append(
             f"{agent}'s recorded run key {old} is {new} under this soda_bench's rule (the same "
             f"runs): `soda-bench export --refresh {path}` rewrites the manifest's keys"
@@ -358,6 +362,12 @@ def format_check(result: CheckResult) -> str:
         f"file put there by hand or by another tool): {f}"
         for f in result.unlisted
     ]
+    if result.unspent:
+        shown = ", ".join(result.unspent[:4]) + (", ..." if len(result.unspent) > 4 else "")
+        lines.append(
+            f"  {len(result.unspent)} run(s) without steps_spent (exported before the record: "
+            f"{shown}): `soda-bench export --refresh DIR` fills those whose data fix it"
+        )
     lines += [f"  run {r}: {why}" for r, why in result.bad_runs.items()]
     if result.orphans:
         shown = ", ".join(f"{k} ({v})" for k, v in list(result.orphans.items())[:5])
