@@ -64,16 +64,17 @@ STATE_SIZE = STEPS + 2 * HALF_HEADINGS
 ) = range(9)
 NUM_PARAMS = 9
 LATTICE_DIRS = 9 * (HEADING_STEPS - 1) + NUM_BEAMS
-SCRATCH_ROWS = 5  # World.scratch: an off-lattice cast's beam directions and stretch
 
 _jit = compiled()
+_alloc = compiled(allocates=True)
 # Small functions the hot loops call many times a step: inlined into their callers (numba's
 # IR inlining), so that the World tuple is not copied into every call.
 _inline = compiled(inline=True)
 
 
 class World(NamedTuple):
-    """A maze as the kernels see it.
+    """A maze as the kernels see it. Its fields are in every pickle of an env (an SB3 run's
+    checkpoint pickles its env): a field added here breaks the resume of those checkpoints.
 
     Attributes:
         boxes: (n, 4) wall boxes ``x0, y0, x1, y1`` (metres): ``walls`` as extents.
@@ -84,10 +85,6 @@ class World(NamedTuple):
             heading of the direction table).
         walls: (n, 4) the MJCF's wall boxes as MuJoCo holds them: centre ``cx, cy`` and
             half-sizes ``hx, hy``.
-        scratch: (5, 180) the working space of a cast off the lattice (:func:`cast`,
-            :func:`cast_tilted`: the beams' directions and stretch), so that no kernel
-            allocates. A world is its simulation's (or one vector env's, whose robots step
-            in turn): two threads must not cast in one world at once.
     """
 
     boxes: np.ndarray
@@ -96,7 +93,6 @@ class World(NamedTuple):
     lattice_dirs: np.ndarray
     params: np.ndarray
     walls: np.ndarray
-    scratch: np.ndarray
 
 
 class Robot(NamedTuple):
@@ -162,8 +158,7 @@ def make_world(
     dx, dy = np.cos(table), np.sin(table)
     with np.errstate(divide="ignore"):
         lattice_dirs = np.stack([dx, dy, 1.0 / dx, 1.0 / dy])
-    scratch = np.zeros((SCRATCH_ROWS, NUM_BEAMS))
-    return World(boxes, np.cos(angles), np.sin(angles), lattice_dirs, params, walls, scratch)
+    return World(boxes, np.cos(angles), np.sin(angles), lattice_dirs, params, walls)
 
 
 def pack_world(world: World) -> np.ndarray:
@@ -179,7 +174,6 @@ def pack_world(world: World) -> np.ndarray:
             world.lattice_dirs.ravel(),
             world.params,
             world.walls.ravel(),
-            world.scratch.ravel(),
         ]
     )
 
@@ -200,9 +194,7 @@ def unpack_world(flat: np.ndarray) -> World:
     params = flat[o : o + NUM_PARAMS]
     o += NUM_PARAMS
     walls = flat[o : o + 4 * n].reshape((n, 4))
-    o += 4 * n
-    scratch = flat[o : o + SCRATCH_ROWS * NUM_BEAMS].reshape((SCRATCH_ROWS, NUM_BEAMS))
-    return World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls, scratch)
+    return World(boxes, beam_cos, beam_sin, lattice_dirs, params, walls)
 
 
 # ---------------------------------------------------------------------------- geometry
@@ -341,17 +333,17 @@ def beam_dirs(world: World, th: float, out: np.ndarray) -> None:
         out[3, i] = 1.0 / dy if dy != 0.0 else math.copysign(math.inf, dy)
 
 
-@_jit
+@_alloc
 def cast(world: World, x: float, y: float, th: float, out: np.ndarray) -> None:
     """Unrounded ranges of the 180 beams from the pose (x, y, th), capped at 8 m."""
-    dirs = world.scratch  # rows 0-3: dx, dy, 1/dx, 1/dy
+    dirs = np.empty((4, NUM_BEAMS))
     beam_dirs(world, th, dirs)
     _faces(world.boxes, x, y, th, dirs, 0, world.params[P_BEAM0_DEG], out)
 
 
 # IEEE division (1/0 is a signed infinity, as beam_dirs writes it by hand): branch-free, so the
 # direction loop vectorises.
-_jit_ieee = compiled(error_model="numpy")
+_jit_ieee = compiled(allocates=True, error_model="numpy")
 
 
 @_jit_ieee
@@ -368,8 +360,8 @@ def cast_tilted(world: World, x: float, y: float, xmat: np.ndarray, out: np.ndar
     length. The faces' beam culling takes the x-axis' heading: a tilt of a few milliradians
     turns a beam's horizontal direction far less than the culling's one-beam margin.
     """
-    dirs = world.scratch  # rows 0-3 as cast's, row 4 each beam's stretch
-    stretch = world.scratch[4]
+    dirs = np.empty((4, NUM_BEAMS))
+    stretch = np.empty(NUM_BEAMS)
     for i in range(NUM_BEAMS):
         c, s = world.beam_cos[i], world.beam_sin[i]
         dx = xmat[0] * c + xmat[1] * s

@@ -42,8 +42,6 @@ def test_an_inlined_function_cannot_allocate_on_its_own():
         world.step,
         world.reset_scan,
         world._faces,
-        world.cast,  # off the lattice: the world's scratch, no array of its own
-        world.cast_tilted,
         features.sq_distances,
         fast._pose_step,
         fast.act_code,
@@ -61,7 +59,7 @@ def test_the_per_step_kernels_run_without_reference_counting(kernel):
     assert kernel.targetoptions["_nrt"] is False
 
 
-@pytest.mark.parametrize("kernel", [fast.option, fast.smdp_begin, fast.a1_episode])
+@pytest.mark.parametrize("kernel", [world.cast, fast.option, fast.smdp_begin, fast.a1_episode])
 def test_the_allocating_functions_say_so(kernel):
     assert kernel.targetoptions["_nrt"] is True
 

@@ -407,6 +407,18 @@ def test_every_published_directory_keeps_its_hash_and_run_keys(directory):
         assert {c: m.config.run_key(c) for c in m.data["run_keys"]} == m.data["run_keys"]
 
 
+def test_every_published_run_records_what_it_spent():
+    """steps_spent (primitive steps, unfinished episodes included) is in every published run's
+    entry: runs exported before the record got it from `export --refresh` (issue 33)."""
+    lacking = [
+        f"{mf.parent.relative_to(PUBLISHED)}/{run_id}"
+        for mf in sorted(PUBLISHED.rglob(published.MANIFEST))
+        for run_id, r in json.loads(mf.read_text())["runs"].items()
+        if r.get("steps_spent") is None
+    ]
+    assert not lacking, f"runs without steps_spent: {lacking[:6]}"
+
+
 def _retimed(blob: bytes, **meta) -> bytes:
     """A GNG file's bytes with its meta changed (a second training of the same network)."""
     import io

@@ -166,3 +166,21 @@ def test_the_compiled_clock_adds_as_stepping_one_at_a_time():
         for _ in range(steps):
             t += 0.1
         assert kw.clock_after(start, steps, 0.1) == t
+
+
+def test_the_worlds_fields_are_those_its_pickles_hold():
+    """An SB3 run's checkpoint pickles its env, World and all: a World with another field
+    list cannot unpickle the worlds of checkpoints taken before, so a run or a tuning trial
+    in flight could not resume (a scratch field was tried once, and taken back for this).
+    Changing the fields needs a way to read the old pickles first."""
+    import pickle
+
+    assert kw.World._fields == (
+        "boxes", "beam_cos", "beam_sin", "lattice_dirs", "params", "walls"
+    )  # fmt: skip
+    w = kw.make_world(
+        np.array([[0.0, 0.0, 1.0, 1.0]]), np.radians(np.arange(180) - 89.5), robot_radius=0.2,
+        goal=(3.0, 3.0), success_radius=0.5,
+    )  # fmt: skip
+    back = pickle.loads(pickle.dumps(w))
+    assert all(np.array_equal(a, b) for a, b in zip(back, w, strict=True))
