@@ -14,7 +14,6 @@ two versions of the code on one machine.
 from __future__ import annotations
 
 import argparse
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -24,6 +23,7 @@ from .. import world as kw
 from ..envs.config import MazeConfig
 from ..envs.core import MazeSim
 from ..jit import compiled
+from .bench import _core_runner, _time_round
 
 _jit = compiled()
 
@@ -58,14 +58,11 @@ def _exact_steps(world, state, raw, ranges, actions) -> int:
     return c
 
 
-def _best_us(run: Callable[[], object], calls: int, rounds: int) -> float:
-    run()  # compiles (or loads the cache) outside the timing
-    best = float("inf")
-    for _ in range(rounds):
-        t = time.perf_counter()
-        run()
-        best = min(best, time.perf_counter() - t)
-    return best / calls * 1e6
+def _best_us(run: Callable[[], int], rounds: int) -> float:
+    """µs a call of ``run`` (which returns its calls), the best of ``rounds`` after one
+    untimed round (compiling, or loading the cache)."""
+    run()
+    return min(_time_round(run) for _ in range(rounds))
 
 
 def measure(*, level: str = "medium", calls: int = 100_000, rounds: int = 7) -> dict[str, float]:
@@ -82,37 +79,39 @@ def measure(*, level: str = "medium", calls: int = 100_000, rounds: int = 7) -> 
     out, raw, read = np.empty(kw.NUM_BEAMS), robot.raw.copy(), np.empty(kw.NUM_BEAMS, np.float32)
     start = robot.state.copy()
 
-    def from_start(step: Callable[[], object]) -> Callable[[], object]:
-        def run() -> object:
-            robot.state[:] = start
-            return step()
+    def calls_of(loop: Callable[[], object], *, from_start: bool = False) -> Callable[[], int]:
+        def run() -> int:
+            if from_start:
+                robot.state[:] = start
+            loop()
+            return calls
 
         return run
 
     w, s = robot.world, robot.state
     out_us = {
         "cast (180 beams, off the lattice)": _best_us(
-            lambda: _casts(w, xs, ys, ths, out), calls, rounds
+            calls_of(lambda: _casts(w, xs, ys, ths, out)), rounds
         ),
         f"observe ({level})": _best_us(
-            lambda: _observations(robot.noise, raw, read, calls), calls, rounds
+            calls_of(lambda: _observations(robot.noise, raw, read, calls)), rounds
         ),
         f"noisy step ({level}, compiled loop)": _best_us(
-            from_start(lambda: _noisy_steps(w, s, robot.raw, robot.ranges, actions, robot.noise)),
-            calls,
+            calls_of(
+                lambda: _noisy_steps(w, s, robot.raw, robot.ranges, actions, robot.noise),
+                from_start=True,
+            ),
             rounds,
         ),
         "exact step (compiled loop)": _best_us(
-            from_start(lambda: _exact_steps(w, s, robot.raw, robot.ranges, actions)),
-            calls,
+            calls_of(lambda: _exact_steps(w, s, robot.raw, robot.ranges, actions), from_start=True),
             rounds,
         ),
+        # the bench's own core row, at this level
+        f"MazeSim.step ({level}, from Python)": _best_us(
+            _core_runner(sim, actions[: calls // 2].tolist()), max(1, rounds // 2)
+        ),
     }
-    sim.reset(np.random.default_rng(0))
-    py_actions = actions[: calls // 2].tolist()
-    out_us[f"MazeSim.step ({level}, from Python)"] = _best_us(
-        lambda: [sim.step(a) for a in py_actions], len(py_actions), max(1, rounds // 2)
-    )
     return out_us
 
 

@@ -82,9 +82,11 @@ def _episodes_by_run(
         " ORDER BY run_id, episode",
         (condition,),
     ):
-        spent[run_id] = spent.get(run_id, 0) + int(steps)
-        if at_steps is None or spent[run_id] <= at_steps:
-            by_run.setdefault(run_id, []).append(tuple(values))
+        if at_steps is not None:
+            spent[run_id] = spent.get(run_id, 0) + int(steps)
+            if spent[run_id] > at_steps:
+                continue
+        by_run.setdefault(run_id, []).append(tuple(values))
     return {run_id: np.array(v, dtype=float) for run_id, v in by_run.items()}
 
 
