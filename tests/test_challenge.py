@@ -317,8 +317,9 @@ def test_compiled_and_reference_agents_play_the_same_noisy_episodes(features, co
     assert runs[0][2] == runs[1][2]
 
 
+@pytest.mark.parametrize("rule", ["steepest", "first_choice"])
 @pytest.mark.parametrize("condition", ["A1", "A1A0"])
-def test_a_climb_with_a_margin_is_the_same_compiled_and_reference(features, condition):
+def test_a_climb_with_a_margin_is_the_same_compiled_and_reference(features, condition, rule):
     from soda_bench.agents.options import OptionConfig
 
     runs = []
@@ -326,7 +327,7 @@ def test_a_climb_with_a_margin_is_the_same_compiled_and_reference(features, cond
         env = ScanEnv(MazeConfig(challenge="medium"), max_episode_steps=600)
         agent = SodaAgent(
             env, features, condition=condition, seed=5, compiled=compiled,
-            options=OptionConfig(hc_margin=0.005),
+            options=OptionConfig(hc_margin=0.005, hc_rule=rule),
         )  # fmt: skip
         runs.append((_episodes(agent, 3), agent.Q.copy(), env.sim.pose))
     assert runs[0][0] == runs[1][0]

@@ -38,6 +38,10 @@ def _stats(st):
         ("A0", SarsaConfig(), OptionConfig(initial_hill_climb=True, hc_max_steps=30), 600),
         ("A1", SarsaConfig(), OptionConfig(hc_margin=0.005), 3000),
         ("A0", SarsaConfig(), OptionConfig(initial_hill_climb=True, hc_margin=0.02), 600),
+        ("A1", SarsaConfig(), OptionConfig(hc_rule="first_choice"), 3000),
+        ("A1", SarsaConfig(), OptionConfig(hc_rule="first_choice", hc_margin=0.005), 2000),
+        ("A1", SarsaConfig(), OptionConfig(hc_rule="first_choice", hc_max_steps=9), 800),
+        ("A0", SarsaConfig(), OptionConfig(initial_hill_climb=True, hc_rule="first_choice"), 600),
     ],
 )
 def test_compiled_episodes_equal_the_python_agent(features, condition, sarsa, options, max_steps):

@@ -112,6 +112,29 @@ def test_a_climb_margin_is_checked_and_refused_with_a2():
         with_overrides(paper, {"options.hc_margin": "0.005", "conditions": "A1,A2"})
 
 
+def test_the_climb_rule_is_a_setting_refused_where_it_means_nothing():
+    from soda_bench.agents import FeatureMap, SodaAgent
+    from soda_bench.agents.options import OptionConfig
+    from soda_bench.envs.scan_env import ScanEnv
+    from soda_bench.experiments.design.config import PRESETS, with_overrides
+
+    with pytest.raises(ConfigError, match=r"hc_rule='best' is not allowed; use one of \('stee"):
+        OptionConfig(hc_rule="best")  # type: ignore[arg-type]
+    features = FeatureMap(np.random.default_rng(0).uniform(200.0, 4000.0, (4, 180)))
+    with pytest.raises(ConfigError, match="'first_choice' is not allowed with condition A2"):
+        SodaAgent(ScanEnv(), features, condition="A2", options=OptionConfig(hc_rule="first_choice"))
+    paper = PRESETS["paper"]
+    same = with_overrides(paper, {"options.hc_rule": "steepest"})
+    assert same.config_hash() == paper.config_hash()
+    other = with_overrides(paper, {"options.hc_rule": "first_choice"})
+    assert other.config_hash() != paper.config_hash()
+    assert other.options.hc_rule == "first_choice"
+    with pytest.raises(ConfigError, match="hc_rule='first_choice' is not allowed with agent A2"):
+        with_overrides(paper, {"options.hc_rule": "first_choice", "conditions": "A1,A2"})
+    with pytest.raises(ConfigError, match="hc_rule='up' is not allowed"):
+        with_overrides(paper, {"options.hc_rule": "up"})
+
+
 @pytest.mark.parametrize("settle", [0, 1])
 def test_the_contact_verdict_is_mujocos_contact_list_verdict_for_verdict(settle):
     """The physics step's analytic chassis-wall test against MuJoCo's own contacts, on

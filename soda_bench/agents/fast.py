@@ -36,6 +36,7 @@ from .options import (
     CONVERGED,
     EPISODE_END,
     HC_CAP,
+    HC_RULES,
     PRIMITIVE,
     TF_CAP,
     WINNER_CHANGED,
@@ -272,12 +273,63 @@ def hill_climb(
             return
 
 
+@_jit
+def hill_climb_first_choice(
+    robot, Wt, half_z, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache, fresh
+):
+    """OptionRunner._climb_first_choice: the reading to beat is the kept pose's, read once
+    per kept move in every world."""
+    ds = argmin(d)
+    cap = ctr[TAU] + hc_max
+    kept = activation_of(d, ds, half_z)
+    first = 0
+    while True:
+        moved = False
+        for i in range(NUM_ACTIONS):
+            j = first if i == 0 else i - 1 + (i - 1 >= first)
+            if ctr[TAU] >= cap:
+                _finish(d, ctr, _HC_CAP)
+                return
+            collided = _act(robot, j, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
+            if _over(ctr):
+                _finish(d, ctr, _EPISODE_END)
+                return
+            if collided:
+                continue
+            now = activation_of(d, ds, half_z)
+            if now > kept + hc_margin:
+                kept, first, moved = now, j, True
+                break
+            _act(robot, _REVERSE[j], gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
+            if _over(ctr):
+                _finish(d, ctr, _EPISODE_END)
+                return
+        if not moved:
+            _finish(d, ctr, _CONVERGED)
+            return
+
+
 @_alloc
 def option(
-    robot, Wt, half_z, k, tf_max, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache
+    robot,
+    Wt,
+    half_z,
+    k,
+    tf_max,
+    hc_max,
+    hc_margin,
+    hc_rule,
+    gamma,
+    max_steps,
+    ctr,
+    rho,
+    x,
+    d,
+    cache,
 ):
     """OptionRunner.option: TF on a_k, then HC on the winner it ended in; ``k < 0`` is HC
-    alone (the initial hill-climb). ``d`` holds the distances of the current scan on entry;
+    alone (the initial hill-climb); ``hc_rule`` is OptionConfig.hc_rule's index in
+    HC_RULES. ``d`` holds the distances of the current scan on entry;
     the env's scan is up to date on exit."""
     fresh = np.ones(1, dtype=np.bool_)
     ctr[TAU] = ctr[COLLISIONS] = ctr[TERMINATED] = ctr[TRUNCATED] = 0
@@ -287,9 +339,16 @@ def option(
         trajectory_follow(robot, Wt, k, tf_max, gamma, max_steps, ctr, rho, x, d, cache, fresh)
         ctr[TF_REASON] = ctr[REASON]
     if not _over(ctr):
-        hill_climb(
-            robot, Wt, half_z, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache, fresh
-        )
+        if hc_rule == 1:
+            hill_climb_first_choice(
+                robot, Wt, half_z, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache,
+                fresh,
+            )  # fmt: skip
+        else:
+            hill_climb(
+                robot, Wt, half_z, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache,
+                fresh,
+            )  # fmt: skip
     _sync_scan(robot, x, fresh)
 
 
@@ -445,6 +504,7 @@ def a1_episode(
     tf_max,
     hc_max,
     hc_margin,
+    hc_rule,
     Q,
     e,
     rng,
@@ -464,8 +524,8 @@ def a1_episode(
     opt, rho, acc, o = smdp_begin(Q, e, rng, s, ctr)
     while o >= 0:
         option(
-            robot, Wt, half_z, o, tf_max, hc_max, hc_margin, sarsa[2], max_steps, opt, rho, x,
-            d, cache,
+            robot, Wt, half_z, o, tf_max, hc_max, hc_margin, hc_rule, sarsa[2], max_steps, opt,
+            rho, x, d, cache,
         )  # fmt: skip
         o, s = smdp_step(Q, e, rng, sarsa, s, o, opt, rho, acc, totals)
     smdp_end(ctr, acc, opt, s)
@@ -568,6 +628,7 @@ class CompiledLoops:
             c.tf_max_steps,
             c.hc_max_steps,
             c.hc_margin,
+            HC_RULES.index(c.hc_rule),
             self.gamma,
             max_steps,
             ctr,
@@ -611,6 +672,7 @@ class CompiledLoops:
                 c.tf_max_steps,
                 c.hc_max_steps,
                 c.hc_margin,
+                HC_RULES.index(c.hc_rule),
                 *common,
                 self.x,
                 self.d,

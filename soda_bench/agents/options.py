@@ -6,6 +6,8 @@
   read f_ds, execute its reverse — and take the best while some probe raised f_ds. Probes and
   reverses are real, rewarded steps. A probe that collided did not move: it is not reversed and
   counts as Δ = −∞. A probe that ends the episode (reaches the goal) ends the option.
+  ``OptionConfig.hc_rule="first_choice"`` climbs another way for a robot whose probes do not
+  come back (:meth:`OptionRunner.hill_climb`).
 * An A1 option is TF(a_k) then HC on the winner TF ended in. An A0 "option" is one primitive
   step. Either reports τ, ρ = Σ γ^i r_i, the primitive actions and poses, and why it ended.
 """
@@ -13,13 +15,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from ..errors import ConfigError
 from ..protocol import NUM_ACTIONS, REVERSE
-from .checks import check_bool, check_int, check_number
+from .checks import check_bool, check_int, check_number, shown
 from .features import FeatureMap
 from .interface import AgentEnv, scan_to_mm
 
@@ -31,6 +33,9 @@ CONVERGED = "converged"
 HC_CAP = "hc_cap"
 EPISODE_END = "episode_end"
 PRIMITIVE = "primitive"
+
+HcRule = Literal["steepest", "first_choice"]
+HC_RULES: tuple[HcRule, ...] = ("steepest", "first_choice")
 
 
 @dataclass(frozen=True)
@@ -48,12 +53,22 @@ class OptionConfig:
             paper's: any rise). Where a probe and its reverse do not return the robot exactly
             (MuJoCo's dynamics, the challenge), their residual raises some activation in most
             rounds and a climb with no margin wanders (docs/physics.md); in [0, 1].
+        hc_rule: how a climb chooses its moves. ``"steepest"`` (the paper's): probe all
+            four actions, reversing each, then take the one that raised the activation most.
+            ``"first_choice"``: take the first probe that raises the activation above the
+            reading where the last kept move left the robot, and keep it (no reverse, no
+            separate move); reverse the others. Where a probe's reverse does not return the
+            robot (MuJoCo's dynamics), the paper's climb mistakes a probe that undoes the
+            previous reverse's residual for a climb, then moves from elsewhere: its climbs
+            cycle and run to their cap; a first-choice climb keeps only measured rises, so
+            its kept readings only rise (docs/physics.md, docs/agent.md).
     """
 
     tf_max_steps: int = 400
     hc_max_steps: int = 500
     initial_hill_climb: bool = False
     hc_margin: float = 0.0
+    hc_rule: HcRule = "steepest"
 
     def __post_init__(self) -> None:
         for name in ("tf_max_steps", "hc_max_steps"):
@@ -64,6 +79,10 @@ class OptionConfig:
             "hc_margin", self.hc_margin, lo=0.0, hi=1.0, allowed="an activation rise in [0, 1]"
         )
         object.__setattr__(self, "hc_margin", m)
+        if not isinstance(self.hc_rule, str) or self.hc_rule not in HC_RULES:
+            raise ConfigError(
+                f"hc_rule={shown(self.hc_rule)} is not allowed; use one of {HC_RULES}"
+            )
 
 
 @dataclass
@@ -165,8 +184,11 @@ class OptionRunner:
         return self.finish(out, TF_CAP)
 
     def hill_climb(self, out: OptionResult | None = None) -> OptionResult:
-        """Climb the activation of the current winner by probe-and-reverse gradient steps."""
+        """Climb the activation of the current winner by probe-and-reverse gradient steps,
+        by the config's ``hc_rule``."""
         out = OptionResult() if out is None else out
+        if self.config.hc_rule == "first_choice":
+            return self._climb_first_choice(out)
         feats = self.features
         ds = feats.winner(self.x)
         cap = out.tau + self.config.hc_max_steps
@@ -194,6 +216,40 @@ class OptionRunner:
             self.act(best, out)
             if out.episode_over:
                 return self.finish(out, EPISODE_END)
+
+    def _climb_first_choice(self, out: OptionResult) -> OptionResult:
+        """``hc_rule="first_choice"``: probe the actions in turn (the last kept one first,
+        the others in the paper's order); keep the first whose reading beats ``kept``, the
+        reading where the last kept move left the robot, by more than the margin; reverse
+        the others. Converged when a round keeps none. ``kept`` is never re-read after a
+        reverse: a reverse that does not come back must not lower the bar the next probe is
+        judged by."""
+        feats = self.features
+        ds = feats.winner(self.x)
+        cap = out.tau + self.config.hc_max_steps
+        kept = feats.activation(self.x, ds)
+        first = 0
+        while True:
+            moved = False
+            for i in range(NUM_ACTIONS):
+                # the last kept action, then the others in the paper's order
+                j = first if i == 0 else i - 1 + (i - 1 >= first)
+                if out.tau >= cap:
+                    return self.finish(out, HC_CAP)
+                tr = self.act(j, out)
+                if out.episode_over:
+                    return self.finish(out, EPISODE_END)
+                if tr.collided:
+                    continue  # as the paper's: it did not move, nothing to reverse
+                now = feats.activation(self.x, ds)
+                if now > kept + self.config.hc_margin:
+                    kept, first, moved = now, j, True
+                    break
+                self.act(REVERSE[j], out)  # always: the cap never strands a probe
+                if out.episode_over:
+                    return self.finish(out, EPISODE_END)
+            if not moved:
+                return self.finish(out, CONVERGED)
 
     # ------------------------------------------------------------------ options
     def option(self, k: int, *, climb: Any = None) -> OptionResult:

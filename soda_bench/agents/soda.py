@@ -102,12 +102,17 @@ class SodaAgent:
         self._climb_arrays: ClimbArrays | None = None
         self._a2_warm = False
         if condition == "A2":
-            if self.runner.config.hc_margin:
-                raise ConfigError(
-                    f"options.hc_margin={self.runner.config.hc_margin!r} is not allowed with "
-                    "condition A2: its climbs are its own (learned_hc), not the paper's "
-                    "hill-climbing; use hc_margin=0"
-                )
+            opts = self.runner.config
+            for name, value, default in (
+                ("hc_margin", opts.hc_margin, 0.0),
+                ("hc_rule", opts.hc_rule, "steepest"),
+            ):
+                if value != default:
+                    raise ConfigError(
+                        f"options.{name}={value!r} is not allowed with condition A2: its "
+                        "climbs are its own (learned_hc), not the paper's hill-climbing; use "
+                        f"{name}={default!r}"
+                    )
             self._climbing = LearnedHillClimbing(
                 features, learned_hc, rng=TieRng(None if seed is None else [seed, 2])
             )

@@ -201,12 +201,14 @@ class ExperimentConfig:
                 "agent names (each is run once per GNG and run index)"
             )
         setf("conditions", conds)
-        if self.options.hc_margin and "A2" in conds:
-            raise ConfigError(
-                f"options.hc_margin={self.options.hc_margin!r} is not allowed with agent A2: "
-                "its climbs are its own (learned_hc), not the paper's hill-climbing; run A2 "
-                "with options.hc_margin=0"
-            )
+        for name, default in (("hc_margin", 0.0), ("hc_rule", "steepest")):
+            value = getattr(self.options, name)
+            if value != default and "A2" in conds:
+                raise ConfigError(
+                    f"options.{name}={value!r} is not allowed with agent A2: its climbs are "
+                    "its own (learned_hc), not the paper's hill-climbing; run A2 with "
+                    f"options.{name}={default!r}"
+                )
         self._check_hyperparams(entries)
         total = self.n_gngs * self.runs_per_gng * len(conds)
         if total > MAX_RUNS:
@@ -417,7 +419,7 @@ NESTED_DEFAULTS_UNHASHED: dict[str, dict[str, Any]] = {
         "tolerance": 0.0,
     },
     "bootstrap": {"pair_turns": 0, "try_backoff": False},
-    "options": {"hc_margin": 0.0},
+    "options": {"hc_margin": 0.0, "hc_rule": "steepest"},
     # the robot's perturbations (physics only), newer than the noise
     "challenge": {
         "wheel_radius": 0.0,
@@ -583,6 +585,11 @@ def _coerce(value: Any, typ: Any, where: str, *, text: bool) -> Any:
         if item is str and not all(isinstance(v, str) for v in value):
             raise ConfigError(f"{where}={shown(value)} is not allowed; use a list of strings")
         return tuple(_coerce(v, item, where, text=text) for v in value)
+    if origin is typing.Literal:
+        allowed = typing.get_args(typ)
+        if value not in allowed or not isinstance(value, type(allowed[0])):
+            raise ConfigError(f"{where}={shown(value)} is not allowed; use one of {allowed}")
+        return value
     if origin in (typing.Union, types.UnionType):
         last: ConfigError | None = None
         for t in typing.get_args(typ):
