@@ -17,6 +17,10 @@ docs/physics.md's first look, printed as its tables.
    only if it raises the activation by more than the margin.
 8. The wheel drives (``physics_drive``): each at 5-40 substeps against itself converged, and
    what its converged robot does.
+9. (``--rule N``) The climb rule (``options.hc_rule``) on the physics preset's robot and GNG
+   (walked in physics): the first rounds of a paper climb that runs to its cap, the climbs of
+   an A1 learner's first episodes under each rule, and A1 learning from scratch for N episodes
+   under each rule.
 
 Each physics row is measured with ``physics_settle`` 0 (today's default: a step carries its
 velocity into the next) and 1 (the wheels stopped for 0.1 s after each step).
@@ -34,7 +38,15 @@ import numpy as np
 
 from ..agents.features import FeatureMap
 from ..agents.gng import load_gng
-from ..agents.options import CONVERGED, HC_CAP, OptionConfig, OptionRunner
+from ..agents.options import (
+    CONVERGED,
+    HC_CAP,
+    HC_RULES,
+    HcRule,
+    OptionConfig,
+    OptionResult,
+    OptionRunner,
+)
 from ..agents.soda import SodaAgent
 from ..envs.config import Drive, MazeConfig
 from ..envs.core import MazeSim
@@ -118,10 +130,14 @@ def _idle_round(actions: list[int]) -> bool:
     return i == len(actions)
 
 
-def _logged_agent(env: ScanEnv, features: FeatureMap, seed: int) -> tuple[SodaAgent, list]:
+def _logged_agent(
+    env: ScanEnv, features: FeatureMap, seed: int, rule: HcRule = "steepest"
+) -> tuple[SodaAgent, list]:
     """An A1 agent whose options are logged: (TF end, option end, TF steps, steps,
     collisions, the drift of a climb that made no move (mm, deg) or None)."""
-    agent = SodaAgent(env, features, condition="A1", seed=seed, compiled=False)
+    agent = SodaAgent(
+        env, features, condition="A1", seed=seed, compiled=False, options=OptionConfig(hc_rule=rule)
+    )
     log: list[tuple[Any, ...]] = []
     runner = agent.runner
     option = OptionRunner.option
@@ -381,6 +397,129 @@ def drive_table() -> str:
     return "\n".join(lines)
 
 
+PHYSICS_WORLD = "geared, settle 1"  # the physics preset's robot
+
+
+def physics_gng(seed: int) -> FeatureMap:
+    """The physics preset's calibrated GNG of ``seed`` (walked in physics), from the GNG cache
+    (trained on its walk when missing, as ``soda-bench reproduce --preset physics`` does)."""
+    from ..experiments.design.config import PRESETS
+    from ..experiments.running.runner import cached_gng, default_cache_dir
+
+    path = cached_gng(PRESETS["physics"], seed, default_cache_dir())
+    return FeatureMap(load_gng(path).gng.W)
+
+
+def _traced_climbs(features: FeatureMap, episodes: int, seed: int = 0) -> list[list[str]]:
+    """The paper's climbs in the physics preset's world over an A1 learner's first
+    ``episodes`` episodes that ran to their cap, each as its first rounds: per probe the
+    reading before it, after it and after its reverse, then the move and its reading."""
+    env = ScanEnv(MazeConfig(**WORLDS[PHYSICS_WORLD]))
+    agent = SodaAgent(env, features, condition="A1", seed=seed, compiled=False)
+    runner, climbs = agent.runner, []
+    hill_climb, act = OptionRunner.hill_climb, OptionRunner.act
+    hits: list[bool] = []
+
+    def logged_act(a: int, out: OptionResult) -> Any:
+        tr = act(runner, a, out)
+        hits.append(bool(tr.collided))
+        return tr
+
+    def traced(out: OptionResult | None = None) -> OptionResult:
+        runner.scan_log, runner.act = [runner.x], logged_act  # type: ignore[method-assign]
+        hits.clear()
+        done = hill_climb(runner, out)
+        scans, runner.scan_log = runner.scan_log, None
+        del runner.act  # back to the class's
+        if done.reason == HC_CAP:
+            ds = features.winner(scans[0])
+            climbs.append(_rounds(done.actions[done.tf_tau :], hits, scans, features, ds))
+        return done
+
+    runner.hill_climb = traced  # type: ignore[method-assign]
+    for _ in range(episodes):
+        agent.run_episode()
+    return climbs
+
+
+def _rounds(
+    actions: list[int], hits: list[bool], scans: list[np.ndarray], f: FeatureMap, ds: int
+) -> list[str]:
+    """A climb's first rounds: each probe (the reading before it > after it > after its
+    reverse, or "collided": not reversed), then the move (> its reading). ``hits``: whether
+    each step collided."""
+    a = [f.activation(x, ds) for x in scans]
+    lines: list[str] = []
+    probes: list[str] = []
+    i = 0
+    while i < len(actions) and len(lines) < 3:
+        j = actions[i]
+        if len(probes) == NUM_PROBES:
+            lines.append("  ".join(probes) + f"   move {NAMES[j]}: {a[i]:.3f}>{a[i + 1]:.3f}")
+            probes, i = [], i + 1
+        elif hits[i]:
+            probes.append(f"{NAMES[j][0].upper()} {a[i]:.3f}>{a[i + 1]:.3f} (collided)")
+            i += 1
+        else:
+            probes.append(f"{NAMES[j][0].upper()} {a[i]:.3f}>{a[i + 1]:.3f}>{a[i + 2]:.3f}")
+            i += 2
+    return lines
+
+
+NUM_PROBES = len(NAMES)
+RULE_WORLDS = ("kinematic", PHYSICS_WORLD)
+
+
+def rule_table(features: FeatureMap, episodes: int, scratch: int, seed: int = 0) -> str:
+    """Section 9: a capped paper climb's first rounds; each rule's climbs over an A1
+    learner's first ``episodes`` episodes in each world; A1 from scratch for ``scratch``
+    episodes in the physics preset's world under each rule."""
+    climbs = _traced_climbs(features, episodes, seed)
+    lines = [
+        f"the first rounds of the first of {len(climbs)} paper climbs that ran to their cap "
+        f"({PHYSICS_WORLD}); per probe: the reading before it > after it > after its reverse"
+    ]
+    lines += climbs[0] if climbs else ["(none ran to its cap)"]
+    lines.append("")
+    lines.append(
+        "world               rule           options  climbs capped  climb steps "
+        "(median, 90%)  converged  success"
+    )
+    for name in RULE_WORLDS:
+        for rule in HC_RULES:
+            agent, log = _logged_agent(ScanEnv(MazeConfig(**WORLDS[name])), features, seed, rule)
+            wins = sum(agent.run_episode()[0].success for _ in range(episodes))
+            a = np.array([r[2:4] for r in log], dtype=float)
+            ends = Counter(r[1] for r in log)
+            hc = a[:, 1] - a[:, 0]
+            lines.append(
+                f"{name:<20}{rule:<15}{len(log):>7}{ends[HC_CAP] / len(log):>15.1%}"
+                f"{np.median(hc):>14.0f}, {np.percentile(hc, 90):>5.0f}"
+                f"{ends[CONVERGED] / len(log):>11.1%}{wins:>6} of {episodes}"
+            )
+    if scratch:
+        lines.append("")
+        lines.append(f"A1 from scratch in {PHYSICS_WORLD}: success (mean steps) per 50 episodes")
+        for rule in HC_RULES:
+            agent = SodaAgent(
+                ScanEnv(MazeConfig(**WORLDS[PHYSICS_WORLD])),
+                features,
+                condition="A1",
+                seed=seed,
+                options=OptionConfig(hc_rule=rule),
+            )
+            stats = [agent.run_episode()[0] for _ in range(scratch)]
+            blocks = [stats[i : i + 50] for i in range(0, scratch, 50)]
+            lines.append(
+                f"{rule:<14}"
+                + "  ".join(
+                    f"{np.mean([s.success for s in b]):.2f} ({np.mean([s.steps for s in b]):.0f})"
+                    for b in blocks
+                )
+            )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m soda_bench.measure.physics_look")
     p.add_argument("--gng", default="published/paper/gngs/gng-0.npz", help="a GNG file")
@@ -389,7 +528,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--transfer", type=int, default=10, help="episodes in each world after (10)")
     p.add_argument("--scratch", type=int, default=0, help="A1 episodes from scratch (0: skip)")
     p.add_argument("--world", action="append", help="section 6's rows: only this one (repeatable)")
-    p.add_argument("--only", type=int, action="append", help="a section to run (1-8)")
+    p.add_argument("--only", type=int, action="append", help="a section to run (1-9)")
+    p.add_argument(
+        "--rule", type=int, default=-1, help="section 9's A1 episodes from scratch (-1: skip 9)"
+    )
+    p.add_argument("--physics-gng", type=int, default=0, help="section 9's GNG seed (0)")
     args = p.parse_args(argv)
     features = FeatureMap(load_gng(args.gng).gng.W)
     t0 = time.perf_counter()
@@ -418,9 +561,16 @@ def main(argv: list[str] | None = None) -> int:
             lambda: transfer_table(features, args.learn, args.transfer, rows=MARGIN_ROWS),
         ),
         ("8. The geared drive (physics_drive)", drive_table),
+        (
+            f"9. The climb rule (options.hc_rule): the physics preset's GNG {args.physics_gng}, "
+            f"{args.episodes} episodes, {max(args.rule, 0)} from scratch",
+            lambda: rule_table(physics_gng(args.physics_gng), args.episodes, max(args.rule, 0)),
+        ),
     ]
     for i, (title, table) in enumerate(sections, 1):
         if (args.only and i not in args.only) or (i == 6 and not args.scratch):
+            continue
+        if i == 9 and args.rule < 0:
             continue
         print(f"\n{title}\n{table()}", flush=True)
     print(f"\n({time.perf_counter() - t0:.0f} s)")
