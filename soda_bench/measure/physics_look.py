@@ -483,7 +483,7 @@ def rule_table(features: FeatureMap, episodes: int, scratch: int, seed: int = 0)
     lines.append("")
     lines.append(
         "world               rule           options  climbs capped  climb steps "
-        "(median, 90%)  converged  success"
+        "(median, 90%)  converged  success   idle climbs' drift (mean mm, mean deg)"
     )
     for name in RULE_WORLDS:
         for rule in HC_RULES:
@@ -492,10 +492,13 @@ def rule_table(features: FeatureMap, episodes: int, scratch: int, seed: int = 0)
             a = np.array([r[2:4] for r in log], dtype=float)
             ends = Counter(r[1] for r in log)
             hc = a[:, 1] - a[:, 0]
+            drift = np.array([r[5] for r in log if r[5] is not None]).reshape(-1, 2)
             lines.append(
                 f"{name:<20}{rule:<15}{len(log):>7}{ends[HC_CAP] / len(log):>15.1%}"
                 f"{np.median(hc):>14.0f}, {np.percentile(hc, 90):>5.0f}"
                 f"{ends[CONVERGED] / len(log):>11.1%}{wins:>6} of {episodes}"
+                f"{len(drift):>8} climbs: {drift[:, 0].mean():.1f} mm, "
+                f"{np.abs(drift[:, 1]).mean():.2f}°"
             )
     if scratch:
         lines.append("")
