@@ -500,3 +500,22 @@ def test_the_command_line_offers_every_preset_and_the_physics_pair_is_one_design
     assert [physics.run_seed(g, r) for g in physics.gng_seeds() for r in range(2)] == [
         twin.run_seed(g, r) for g in twin.gng_seeds() for r in range(2)
     ]
+
+
+def test_an_experiment_climbs_by_its_rule_and_its_readme_says_so(cache, tmp_path):
+    """--set options.hc_rule=first_choice reaches every run's climbs (its episodes are not
+    the paper's climb's), it is in the config hash, and the published README names it."""
+    from soda_bench.experiments.records.published import export
+
+    stores = {}
+    for rule in ("steepest", "first_choice"):
+        cfg = tiny(conditions=("A1",), episodes=4, **{"options.hc_rule": rule})
+        stores[rule] = (cfg, tmp_path / rule)
+        reproduce(cfg, stores[rule][1], cache_dir=cache, progress=False, outputs=False)
+    (paper, a), (first, b) = stores["steepest"], stores["first_choice"]
+    assert paper.config_hash() == tiny(conditions=("A1",), episodes=4).config_hash()
+    assert first.config_hash() != paper.config_hash()
+    assert rows(a) != rows(b)
+    export(b, tmp_path / "pub")
+    readme = (tmp_path / "pub" / "README.md").read_text()
+    assert "climbing by the rule `first_choice` (options.hc_rule" in readme

@@ -1056,6 +1056,11 @@ def describe(data: dict[str, Any], cfg: ExperimentConfig) -> str:
             if cfg.physics_settings()
             else ""
         )
+        + (
+            f", climbing by the rule `{cfg.options.hc_rule}` (options.hc_rule, docs/agent.md)"
+            if cfg.options.hc_rule != "steepest"
+            else ""
+        )
         + f"; seed {cfg.seed}; results version {data['results_version']}; config hash "
         f"`{data['config_hash']}` (the full config is in `manifest.json`).",
         "",
