@@ -311,26 +311,13 @@ def hill_climb_first_choice(
 
 @_alloc
 def option(
-    robot,
-    Wt,
-    half_z,
-    k,
-    tf_max,
-    hc_max,
-    hc_margin,
-    hc_rule,
-    gamma,
-    max_steps,
-    ctr,
-    rho,
-    x,
-    d,
+    robot, Wt, half_z, k, tf_max, hc_max, hc_margin, hc_rule, gamma, max_steps, ctr, rho, x, d,
     cache,
-):
+):  # fmt: skip
     """OptionRunner.option: TF on a_k, then HC on the winner it ended in; ``k < 0`` is HC
-    alone (the initial hill-climb); ``hc_rule`` is OptionConfig.hc_rule's index in
-    HC_RULES. ``d`` holds the distances of the current scan on entry;
-    the env's scan is up to date on exit."""
+    alone (the initial hill-climb); ``hc_rule`` is OptionConfig.hc_rule's index in HC_RULES.
+    ``d`` holds the distances of the current scan on entry; the env's scan is up to date on
+    exit."""
     fresh = np.ones(1, dtype=np.bool_)
     ctr[TAU] = ctr[COLLISIONS] = ctr[TERMINATED] = ctr[TRUNCATED] = 0
     ctr[TF_REASON] = -1

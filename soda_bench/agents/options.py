@@ -56,12 +56,13 @@ class OptionConfig:
         hc_rule: how a climb chooses its moves. ``"steepest"`` (the paper's): probe all
             four actions, reversing each, then take the one that raised the activation most.
             ``"first_choice"``: take the first probe that raises the activation above the
-            reading where the last kept move left the robot, and keep it (no reverse, no
-            separate move); reverse the others. Where a probe's reverse does not return the
-            robot (MuJoCo's dynamics), the paper's climb mistakes a probe that undoes the
-            previous reverse's residual for a climb, then moves from elsewhere: its climbs
-            cycle and run to their cap; a first-choice climb keeps only measured rises, so
-            its kept readings only rise (docs/physics.md, docs/agent.md).
+            reading where the last kept move left the robot (by more than ``hc_margin``),
+            and keep it (no reverse, no separate move); reverse the others. Where a probe's
+            reverse does not return the robot (MuJoCo's dynamics), the paper's climb
+            mistakes a probe that undoes the previous reverse's residual for a climb, then
+            moves from elsewhere: its climbs cycle and run to their cap; a first-choice
+            climb keeps only measured rises, so its kept readings only rise
+            (docs/physics.md, docs/agent.md).
     """
 
     tf_max_steps: int = 400
