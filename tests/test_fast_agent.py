@@ -161,3 +161,50 @@ def test_the_pose_cache_hits_and_clears_without_changing_anything(features, cond
     assert 0 < fast._loops.cache[3][0] <= 32
     with pytest.raises(ValueError, match="power of two"):
         new_pose_cache(3, 100)
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.005])
+def test_a_first_choice_climb_keeps_only_measured_rises_where_probes_do_not_come_back(
+    features, margin
+):
+    """Under the challenge a probe's reverse does not return the reading: every probe the
+    climb keeps (not reversed) beat the last kept reading by more than the margin, every
+    probe it reversed did not, and each climb converges."""
+    from soda_bench.agents.options import CONVERGED, OptionResult
+    from soda_bench.protocol import REVERSE
+
+    env = ScanEnv(MazeConfig(challenge="medium"), max_episode_steps=100_000)
+    runner = OptionRunner(
+        env, features, config=OptionConfig(hc_rule="first_choice", hc_margin=margin)
+    )
+    steps, ds = [], [0]
+    act = OptionRunner.act
+
+    def logged(a, out):
+        tr = act(runner, a, out)
+        steps.append((a, bool(tr.collided), features.activation(runner.x, ds[0])))
+        return tr
+
+    runner.act = logged
+    runner.reset(seed=0)
+    rng = np.random.default_rng(1)
+    kept_moves = 0
+    for _ in range(25):
+        for a in rng.integers(0, 4, 6):  # somewhere else
+            runner.act(int(a), OptionResult())
+        ds[0] = runner.winner()
+        kept = features.activation(runner.x, ds[0])
+        steps.clear()
+        assert runner.hill_climb().reason == CONVERGED
+        i = 0
+        while i < len(steps):
+            a, hit, now = steps[i]
+            if hit:
+                i += 1
+            elif i + 1 < len(steps) and steps[i + 1][0] == REVERSE[a]:
+                assert now <= kept + margin  # reversed: no rise
+                i += 2
+            else:
+                assert now > kept + margin  # kept: a measured rise
+                kept, i, kept_moves = now, i + 1, kept_moves + 1
+    assert kept_moves > 10  # the climbs climbed, so the check checked something

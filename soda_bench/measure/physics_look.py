@@ -277,23 +277,25 @@ def scratch_table(
                              f"{[name for name, _, _ in rows]}")  # fmt: skip
         rows = [row for row in rows if row[0] in worlds]
     for name, kw, margin in rows:
-        agent = SodaAgent(
-            ScanEnv(MazeConfig(**kw)),
-            features,
-            condition="A1",
-            seed=seed,
-            options=OptionConfig(hc_margin=margin),
-        )
-        stats = [agent.run_episode()[0] for _ in range(episodes)]
-        blocks = [stats[i : i + 50] for i in range(0, episodes, 50)]
-        lines.append(
-            f"{name:<33}"
-            + "  ".join(
-                f"{np.mean([s.success for s in b]):.2f} ({np.mean([s.steps for s in b]):.0f})"
-                for b in blocks
-            )
-        )
+        blocks = _from_scratch(features, kw, OptionConfig(hc_margin=margin), episodes, seed)
+        lines.append(f"{name:<33}{blocks}")
     return "\n".join(lines)
+
+
+def _from_scratch(
+    features: FeatureMap, world: dict[str, Any], options: OptionConfig, episodes: int, seed: int
+) -> str:
+    """An A1 learner's first ``episodes`` episodes from scratch in ``world``: success and
+    mean steps per 50 episodes."""
+    agent = SodaAgent(
+        ScanEnv(MazeConfig(**world)), features, condition="A1", seed=seed, options=options
+    )
+    stats = [agent.run_episode()[0] for _ in range(episodes)]
+    blocks = [stats[i : i + 50] for i in range(0, episodes, 50)]
+    return "  ".join(
+        f"{np.mean([s.success for s in b]):.2f} ({np.mean([s.steps for s in b]):.0f})"
+        for b in blocks
+    )
 
 
 # Short scripted routes: the options' building blocks (runs of one action, probes).
@@ -504,22 +506,9 @@ def rule_table(features: FeatureMap, episodes: int, scratch: int, seed: int = 0)
         lines.append("")
         lines.append(f"A1 from scratch in {PHYSICS_WORLD}: success (mean steps) per 50 episodes")
         for rule in HC_RULES:
-            agent = SodaAgent(
-                ScanEnv(MazeConfig(**WORLDS[PHYSICS_WORLD])),
-                features,
-                condition="A1",
-                seed=seed,
-                options=OptionConfig(hc_rule=rule),
-            )
-            stats = [agent.run_episode()[0] for _ in range(scratch)]
-            blocks = [stats[i : i + 50] for i in range(0, scratch, 50)]
-            lines.append(
-                f"{rule:<14}"
-                + "  ".join(
-                    f"{np.mean([s.success for s in b]):.2f} ({np.mean([s.steps for s in b]):.0f})"
-                    for b in blocks
-                )
-            )
+            options = OptionConfig(hc_rule=rule)
+            world = WORLDS[PHYSICS_WORLD]
+            lines.append(f"{rule:<14}" + _from_scratch(features, world, options, scratch, seed))
     return "\n".join(lines)
 
 
