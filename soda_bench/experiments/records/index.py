@@ -24,7 +24,10 @@ INDEX = PUBLISHED / "README.md"
 
 # Purpose groups, in the index's order: the first whose pattern matches a directory's name.
 GROUPS: tuple[tuple[str, str], ...] = (
-    ("The paper's experiment and its ablations", r"paper(-literal|-restarts|-trunc|-heldout)?"),
+    (
+        "The paper's experiment and its ablations",
+        r"paper(-literal|-restarts|-trunc|-heldout|-heldout-first-choice)?",
+    ),
     ("SODA's new learners (A2, A1A0)", r"(paper-)?(a2|a1a0)-.*|learners-quick"),
     ("The comparison with the SB3 baselines", r"comparison(-.*)?"),
     ("Tuning the baselines", r"tuning-.*|optuna-.*"),
