@@ -85,6 +85,12 @@ class OptionConfig:
                 f"hc_rule={shown(self.hc_rule)} is not allowed; use one of {HC_RULES}"
             )
 
+    def climb_off_paper(self) -> dict[str, tuple[Any, Any]]:
+        """The climb settings off the paper's climb: {name: (value, the paper's)}. A learner
+        with climbs of its own (A2) refuses them."""
+        paper = {"hc_margin": 0.0, "hc_rule": "steepest"}
+        return {k: (getattr(self, k), v) for k, v in paper.items() if getattr(self, k) != v}
+
 
 @dataclass
 class OptionResult:

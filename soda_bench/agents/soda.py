@@ -102,17 +102,11 @@ class SodaAgent:
         self._climb_arrays: ClimbArrays | None = None
         self._a2_warm = False
         if condition == "A2":
-            opts = self.runner.config
-            for name, value, default in (
-                ("hc_margin", opts.hc_margin, 0.0),
-                ("hc_rule", opts.hc_rule, "steepest"),
-            ):
-                if value != default:
-                    raise ConfigError(
-                        f"options.{name}={value!r} is not allowed with condition A2: its "
-                        "climbs are its own (learned_hc), not the paper's hill-climbing; use "
-                        f"{name}={default!r}"
-                    )
+            for name, (value, paper) in self.runner.config.climb_off_paper().items():
+                raise ConfigError(
+                    f"options.{name}={value!r} is not allowed with condition A2: its climbs "
+                    f"are its own (learned_hc), not the paper's hill-climbing; use {name}={paper!r}"
+                )
             self._climbing = LearnedHillClimbing(
                 features, learned_hc, rng=TieRng(None if seed is None else [seed, 2])
             )

@@ -201,13 +201,12 @@ class ExperimentConfig:
                 "agent names (each is run once per GNG and run index)"
             )
         setf("conditions", conds)
-        for name, default in (("hc_margin", 0.0), ("hc_rule", "steepest")):
-            value = getattr(self.options, name)
-            if value != default and "A2" in conds:
+        for name, (value, paper) in self.options.climb_off_paper().items():
+            if "A2" in conds:
                 raise ConfigError(
                     f"options.{name}={value!r} is not allowed with agent A2: its climbs are "
                     "its own (learned_hc), not the paper's hill-climbing; run A2 with "
-                    f"options.{name}={default!r}"
+                    f"options.{name}={paper!r}"
                 )
         self._check_hyperparams(entries)
         total = self.n_gngs * self.runs_per_gng * len(conds)
