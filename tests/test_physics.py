@@ -397,3 +397,21 @@ def test_the_render_twin_of_a_perturbed_robot_has_its_wheels():
     assert np.array_equal(model.geom_size, sim.model.geom_size)
     assert np.array_equal(model.body_pos, sim.model.body_pos)
     assert np.array_equal(data.qpos, sim.bound_data.qpos)
+
+
+def test_the_climb_trace_reads_rounds_of_probes_then_a_move():
+    from soda_bench.protocol import BACKWARD, FORWARD, LEFT, RIGHT
+
+    class Reading:  # the activation is the scan's first value
+        def activation(self, x, ds):
+            return float(x[0])
+
+    actions = [FORWARD, BACKWARD, BACKWARD, FORWARD, LEFT, RIGHT, LEFT, RIGHT]
+    hits = [False] * 4 + [True] + [False] * 3  # the left probe collided: not reversed
+    values = [0.5, 0.6, 0.52, 0.4, 0.51, 0.51, 0.3, 0.55, 0.7]
+    scans = [np.array([v]) for v in values]
+    lines = physics_look._rounds(actions, hits, scans, Reading(), 0)
+    assert lines == [
+        "F 0.500>0.600>0.520  B 0.520>0.400>0.510  L 0.510>0.510 (collided)  "
+        "R 0.510>0.300>0.550   move right: 0.550>0.700"
+    ]

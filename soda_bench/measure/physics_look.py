@@ -400,6 +400,8 @@ def drive_table() -> str:
 
 
 PHYSICS_WORLD = "geared, settle 1"  # the physics preset's robot
+RULE_WORLDS = ("kinematic", PHYSICS_WORLD)
+NUM_PROBES = len(NAMES)
 
 
 def physics_gng(seed: int) -> FeatureMap:
@@ -466,10 +468,6 @@ def _rounds(
             probes.append(f"{NAMES[j][0].upper()} {a[i]:.3f}>{a[i + 1]:.3f}>{a[i + 2]:.3f}")
             i += 2
     return lines
-
-
-NUM_PROBES = len(NAMES)
-RULE_WORLDS = ("kinematic", PHYSICS_WORLD)
 
 
 def rule_table(features: FeatureMap, episodes: int, scratch: int, seed: int = 0) -> str:
