@@ -14,7 +14,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Literal
 
 import numpy as np
@@ -36,6 +36,7 @@ PRIMITIVE = "primitive"
 
 HcRule = Literal["steepest", "first_choice"]
 HC_RULES: tuple[HcRule, ...] = ("steepest", "first_choice")
+CLIMB_FIELDS = ("hc_margin", "hc_rule")  # how the paper's hill-climbing climbs
 
 
 @dataclass(frozen=True)
@@ -86,9 +87,9 @@ class OptionConfig:
             )
 
     def climb_off_paper(self) -> dict[str, tuple[Any, Any]]:
-        """The climb settings off the paper's climb: {name: (value, the paper's)}. A learner
-        with climbs of its own (A2) refuses them."""
-        paper = {"hc_margin": 0.0, "hc_rule": "steepest"}
+        """The climb settings off the paper's climb (the fields' defaults): {name: (value,
+        the paper's)}. A learner with climbs of its own (A2) refuses them."""
+        paper = {f.name: f.default for f in fields(self) if f.name in CLIMB_FIELDS}
         return {k: (getattr(self, k), v) for k, v in paper.items() if getattr(self, k) != v}
 
 
