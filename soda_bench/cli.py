@@ -647,7 +647,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="the paper's experiment point by point: every number docs/paper.md quotes",
         description="Completion over time and at the end, A1's lead over A0 window by window, "
         "who learned and when, the decisions and steps of learned solutions, A0 routes, GNG "
-        "sizes and walks against their runs, a typical solution (figures 6-7).",
+        "sizes and walks against their runs, each learned A1 run's route through the distinctive "
+        "states (replayed from its checkpoint), a typical solution (figures 6-7).",
     )
     p.add_argument("--results", required=True, help="a results or published directory")
     p.add_argument("--out", required=True, help="where numbers.md, numbers.json and figures/ go")

@@ -1,6 +1,7 @@
 """``soda-bench paper``: the point-by-point numbers, on runs whose answers are known."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,12 @@ from soda_bench.experiments.analysis.paper import (
     endings,
     lead_by_window,
     paper_numbers,
+    route_of,
+    routes,
     solutions,
     write,
 )
+from soda_bench.experiments.records.results import open_results
 from soda_bench.experiments.records.runs import DB_NAME
 from soda_bench.experiments.records.store import Store
 from soda_bench.experiments.running.runner import reproduce
@@ -105,3 +109,34 @@ def test_paper_numbers_of_a_store_and_the_files_they_go_to(finished, tmp_path):
     assert "| A1 | 2 (2) | 6 |" in text and "## GNGs" in text
     assert set(data["endings"]) == {"A0", "A1"}
     assert data["lead"] == []  # 6 episodes: no whole 100-episode window
+
+
+def test_a_route_counts_its_states_and_the_options_that_end_where_they_began():
+    replay = {
+        "run_id": "A1-g0-r0",
+        "success": True,
+        "decisions": 5,
+        "steps": 60,
+        "states": [3, 7, 7, 7, 2, 9],  # 5 decisions, then the state the last one ended in
+        "parts": {"trajectory_following": 20, "learned_climbing": 0, "hill_climbing": 40},
+    }
+    r = route_of(replay)
+    assert r["distinct_states"] == 4 and r["returns"] == 2
+    assert (r["tf_steps"], r["hc_steps"], r["decisions"]) == (20, 40, 5)
+
+
+def test_the_routes_of_published_learned_runs_replay_from_their_checkpoints():
+    # physics-twin-first-choice: 9 of its 10 A1 runs learned (docs/physics.md)
+    results = Path(__file__).parent.parent / "published" / "physics-twin-first-choice"
+    d = paper_numbers(results)
+    learned = d["conditions"]["A1"]["learned"]
+    store, cfg = open_results(results)
+    with store:
+        units = {g["seed"]: g["units"] for g in d["gngs"]}
+        rs = routes(store, cfg, {f"A1-g{g}-r0": 0 for g in (2, 3)})
+    assert len(d["a1_routes"]) == learned == 9
+    assert [r["run_id"] for r in rs] == ["A1-g2-r0", "A1-g3-r0"]
+    for r in d["a1_routes"]:
+        assert r["success"] and r["distinct_states"] <= units[r["gng_seed"]]
+        assert 0 <= r["returns"] < r["decisions"] and r["tf_steps"] + r["hc_steps"] == r["steps"]
+    assert all(g["a1_route"] is not None for g in d["gngs"])  # every GNG has a learned run

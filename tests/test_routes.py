@@ -327,6 +327,30 @@ def test_the_report_calls_a_route_the_optimum_only_where_it_is_proven():
         "354: exact lattice search)"
     )
     assert _a0_route_text(None) == "No A0 route to the goal was found"
+    # Under MuJoCo's dynamics or the challenge the lattice's optimum is a reference, not
+    # this robot's optimum.
+    physics = {**proven, "other_world": "MuJoCo's dynamics"}
+    assert _a0_route_text(physics) == (
+        "The exact lattice's A0 optimum is 271 primitive steps, a reference only: under "
+        "MuJoCo's dynamics an A0 step is not the lattice's 25 mm or 9°; the scripted route "
+        "takes 330"
+    )
+
+
+def test_the_exact_world_is_the_only_one_whose_a0_optimum_is_its_robots():
+    import dataclasses
+
+    from soda_bench.envs.challenge import challenge_spec
+    from soda_bench.experiments.analysis.compare import _optimum
+    from soda_bench.experiments.design.config import preset
+
+    quick = preset("quick")
+    assert quick.other_world() is None
+    assert preset("physics").other_world() == "MuJoCo's dynamics"
+    noisy = dataclasses.replace(quick, challenge=challenge_spec("medium"))
+    assert noisy.other_world() == "the challenge medium"
+    # compare draws no optimum line for runs of another world
+    assert _optimum([{"layout": "tmaze", "other_world": "MuJoCo's dynamics"}]) is None
 
 
 def test_a_proven_route_is_kept_on_disk_per_layout_and_code_version(tmp_path, monkeypatch):

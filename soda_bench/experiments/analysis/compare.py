@@ -108,7 +108,12 @@ def _gather(
             gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
             if accounts is not None:
                 accounts.append(
-                    {"results": str(results_dir), "layout": cfg.layout, **summarise(store, cfg)}
+                    {
+                        "results": str(results_dir),
+                        "layout": cfg.layout,
+                        "other_world": cfg.other_world(),
+                        **summarise(store, cfg),
+                    }
                 )
             for agent in cfg.conditions:
                 runs = run_scores(store, agent, at_steps=at_steps)
@@ -245,9 +250,13 @@ def compare(
 
 
 def _optimum(accounts: list[dict[str, Any]]) -> int | None:
-    """The proven shortest A0 route of the compared maze (cached per layout), if proven."""
+    """The proven shortest A0 route of the compared maze (cached per layout), if proven and
+    the runs are the exact world's (the search is the lattice's: no optimum of a robot under
+    MuJoCo's dynamics or the challenge)."""
     from ...a0_optimum import a0_route
 
+    if accounts[0]["other_world"]:
+        return None  # the stores agree on the world (checked above): the first one says it
     try:
         route = a0_route(accounts[0]["layout"])
     except ConfigError:  # a user layout where no route is found: no line to draw

@@ -8,6 +8,7 @@ runs, as the paper's Figure 5 draws it. A run *learned* when its success rate fi
 
 from __future__ import annotations
 
+import itertools
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -243,6 +244,18 @@ def paper_numbers(results: str | Path) -> dict[str, Any]:
             for c, r in runs.items()
         }
         out["gngs"] = gng_table(store, cfg, conds)
+        if "A1" in runs:
+            out["a1_routes"] = routes(store, cfg, conds["A1"]["episodes_to_learn"])
+            for g in out["gngs"]:
+                mine = [r for r in out["a1_routes"] if r["gng_seed"] == g["seed"]]
+                g["a1_route"] = (
+                    {
+                        k: float(np.median([r[k] for r in mine]))
+                        for k in ("decisions", "distinct_states", "returns")
+                    }
+                    if mine
+                    else None
+                )
         out["gng_spread"] = {}
         for c in conds:
             means = [g[c]["final_mean"] for g in out["gngs"] if g[c]["final_mean"] is not None]
@@ -258,6 +271,38 @@ def paper_numbers(results: str | Path) -> dict[str, Any]:
             for c, d in conds.items()
         }
         out["typical"] = _typical(store, cfg, out.get("a1_solutions", {}))
+    return out
+
+
+def route_of(replay: dict[str, Any]) -> dict[str, Any]:
+    """What a replayed episode's route through the distinctive states is: its decisions, the
+    distinct states it decided in (with the one it ended in), the options that ended in the
+    state they began in (``returns``: progress the abstraction does not see), and its steps
+    of trajectory-following and of climbing."""
+    states = replay["states"]
+    parts = replay.get("parts") or {}
+    return {
+        "run_id": replay["run_id"],
+        "success": bool(replay["success"]),
+        "decisions": int(replay["decisions"]),
+        "steps": int(replay["steps"]),
+        "distinct_states": len(set(states)),
+        "returns": sum(1 for a, b in itertools.pairwise(states) if a == b),
+        "tf_steps": int(parts.get("trajectory_following", 0)),
+        "hc_steps": int(parts.get("hill_climbing", 0)),
+    }
+
+
+def routes(store: Store, cfg: ExperimentConfig, learned: Mapping[str, int]) -> list[dict[str, Any]]:
+    """The route of every learned A1 run: its next episode from its final checkpoint
+    (:func:`replay_episode`, the learned greedy policy but for its exploration), as
+    :func:`route_of` reads it."""
+    rows = {r["run_id"]: r for r in store.runs()}
+    out = []
+    for run_id in sorted(learned):
+        replay = replay_episode(store, cfg, rows[run_id])
+        if replay is not None:
+            out.append({"gng_seed": rows[run_id]["gng_seed"], **route_of(replay)})
     return out
 
 
@@ -415,14 +460,16 @@ def format_numbers(d: dict[str, Any]) -> str:
                 f"| {c} | {e['short_of_level']} | {e['in_a_cycle']} | {periods} | "
                 f"{e['cycle_never_completing']} | {others} |"
             )
+    routed = "a1_routes" in d
     lines += [
         "",
         "## GNGs",
         "",
         "| seed | units | walk coverage | walk entered the goal region | "
         + " | ".join(f"{c} final (learned)" for c in d["conditions"])
+        + (" | A1's learned routes: decisions, distinct states, returns" if routed else "")
         + " |",
-        "|---:|---:|---:|:---:|" + "---:|" * len(d["conditions"]),
+        "|---:|---:|---:|:---:|" + "---:|" * (len(d["conditions"]) + routed),
     ]
     for g in d["gngs"]:
         cells = []
@@ -432,6 +479,13 @@ def format_numbers(d: dict[str, Any]) -> str:
                 "—"
                 if v.get("final_mean") is None
                 else f"{v['final_mean']:.2f} ({v['learned']}/{v['runs']})"
+            )
+        if routed:
+            r = g.get("a1_route")
+            cells.append(
+                "—"
+                if r is None
+                else f"{r['decisions']:g}, {r['distinct_states']:g}, {r['returns']:g}"
             )
         lines.append(
             f"| {g['seed']} | {g['units'] if g['units'] is not None else '—'} | "
@@ -445,6 +499,17 @@ def format_numbers(d: dict[str, Any]) -> str:
                 f"{v['max']:.2f}, standard deviation across the {v['gngs']} GNGs "
                 f"{v['sd_across_gngs']:.2f}"
             )
+    if d.get("a1_routes"):
+        rs = d["a1_routes"]
+        q = lambda k: np.percentile([r[k] for r in rs], [0, 50, 100])  # noqa: E731
+        dec, dis, ret = q("decisions"), q("distinct_states"), q("returns")
+        lines.append(
+            f"- A1's learned routes (each learned run's next episode from its final checkpoint, "
+            f"{sum(r['success'] for r in rs)} of {len(rs)} successes; median per GNG above): "
+            f"decisions {dec[0]:g}–{dec[2]:g} (median {dec[1]:g}), distinct distinctive states "
+            f"{dis[0]:g}–{dis[2]:g} ({dis[1]:g}), options that end in the state they began in "
+            f"{ret[0]:g}–{ret[2]:g} ({ret[1]:g})"
+        )
     t = d.get("typical")
     if t:
         lines += [

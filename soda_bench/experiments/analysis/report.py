@@ -408,6 +408,8 @@ def summary(results: str | Path) -> dict[str, Any]:
             "lower_bound": best.lower_bound,
             "proven": best.proven,
             "scripted_steps": scripted,
+            # The search is the exact lattice's: another world's steps are not its steps.
+            "other_world": cfg.other_world(),
         }
     return out
 
@@ -418,6 +420,13 @@ def _a0_route_text(route: dict[str, Any] | None) -> str:
         return "No A0 route to the goal was found"
     steps, scripted = route["steps"], route["scripted_steps"]
     also = "" if scripted is None else f"; the scripted route takes {scripted}"
+    other = route.get("other_world")
+    if other:  # a reference from the exact world, not an optimum of this robot's
+        what = "optimum" if route["proven"] else "shortest route found"
+        return (
+            f"The exact lattice's A0 {what} is {steps} primitive steps, a reference only: under "
+            f"{other} an A0 step is not the lattice's 25 mm or 9°{also}"
+        )
     if route["proven"]:
         return f"The A0 optimum is **{steps} primitive steps** (exact lattice search){also}"
     return (

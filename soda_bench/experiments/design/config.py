@@ -298,6 +298,17 @@ class ExperimentConfig:
         out: dict[str, Any] = {"challenge": self.challenge} if self.challenge.active else {}
         return {**out, **self.physics_settings()}
 
+    def other_world(self) -> str | None:
+        """What makes this experiment's robot other than the exact lattice's ("MuJoCo's
+        dynamics", "the challenge medium", both), or None in the exact world: where results
+        the lattice alone fixes (the A0 optimum) are a reference, not this robot's."""
+        parts = []
+        if self.dynamics != "kinematic":
+            parts.append("MuJoCo's dynamics")
+        if self.challenge.active:
+            parts.append(f"the challenge {self.challenge.describe()}")
+        return " and ".join(parts) or None
+
     def physics_settings(self) -> dict[str, Any]:
         """:meth:`task_settings` but the challenge: the dynamics, in physics mode only."""
         if self.dynamics == "kinematic":
