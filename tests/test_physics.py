@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -78,6 +81,19 @@ def test_the_settle_reaches_every_face():
 def test_the_first_looks_tables_run():
     text = physics_look.step_table()
     assert "settle 1" in text and text.count("\n") == 8
+
+
+def test_the_route_table_counts_the_options_that_end_where_they_began():
+    # a learned kinematic run (physics-twin-first-choice's): its replay is quick
+    twin = str(Path(__file__).parent.parent / "published" / "physics-twin-first-choice")
+    text = physics_look.route_table(twin, "A1-g3-r1", rows=3)
+    head, *rows, tail = text.splitlines()[1:]
+    assert "decisions" in text.splitlines()[0] and "success True" in text.splitlines()[0]
+    assert len(rows) >= 3 and rows[0].split()[0] == "0"
+    returns, of, cycles = (int(w) for w in re.findall(r"\d+", tail)[:3])
+    assert cycles <= returns < of
+    with pytest.raises(SystemExit, match="no run 'A1-g9-r9'"):
+        physics_look.route_table(twin, "A1-g9-r9")
 
 
 def test_the_drive_table_runs_and_the_geared_drive_converges(monkeypatch):

@@ -21,6 +21,8 @@ docs/physics.md's first look, printed as its tables.
    (walked in physics): the first rounds of a paper climb that runs to its cap, the climbs of
    an A1 learner's first episodes under each rule, and A1 learning from scratch for N episodes
    under each rule.
+10. (``--route RESULTS:RUN``) A learned run's next episode, option by option: the options
+   that end in the state they began in, and whether they end where they began.
 
 Each physics row is measured with ``physics_settle`` 0 (today's default: a step carries its
 velocity into the next) and 1 (the wheels stopped for 0.1 s after each step).
@@ -510,6 +512,49 @@ def rule_table(features: FeatureMap, episodes: int, scratch: int, seed: int = 0)
     return "\n".join(lines)
 
 
+def route_table(results: str, run_id: str, *, rows: int = 8) -> str:
+    """Section 10: a learned run's next episode from its final checkpoint (the route ``soda-bench
+    paper`` counts), option by option: the options that end in the state they began in, and
+    whether they end where they began (a cycle the greedy policy only leaves as online Sarsa
+    lowers the option's value)."""
+    from ..experiments.analysis.report import replay_episode
+    from ..experiments.records.results import open_results
+
+    store, cfg = open_results(results)
+    with store:
+        run = next((r for r in store.runs() if r["run_id"] == run_id), None)
+        if run is None:
+            raise SystemExit(f"--route: {results} has no run {run_id!r}")
+        ep = replay_episode(store, cfg, run)
+    if ep is None:
+        return "the replayed episode took no step"
+    states, poses, options = ep["states"], ep["decision_poses"], ep["options"]
+    ends = [*poses[1:], ep["path"][-1]]
+    lines = [
+        f"{run_id} of {results}, after {ep['after_episodes']} episodes: {ep['decisions']} "
+        f"decisions, {ep['steps']} primitive steps, success {ep['success']}",
+        "decision  state -> next  option  TF steps (why it ended)  HC steps  "
+        "moved from the decision's start (mm, deg)",
+    ]
+    returns = cycles = 0
+    for k, (o, start, end) in enumerate(zip(options, poses, ends, strict=True)):
+        mm, deg = _moved(tuple(start), tuple(end))
+        same = states[k] == states[k + 1]
+        returns += same
+        cycles += same and mm < 1.0 and deg < 0.1
+        if k < rows or (same and k < 2 * rows):
+            lines.append(
+                f"{k:>8}  {states[k]:>5} -> {states[k + 1]:<4}  {NAMES[o['option']]:<8}"
+                f"{o['tf_tau']:>4} ({o['tf_reason']}){'':<8}{o['tau'] - o['tf_tau']:>4}  "
+                f"{mm:8.1f} {deg:6.2f}"
+            )
+    lines.append(
+        f"options that end in the state they began in: {returns} of {len(options)}; of them "
+        f"{cycles} end within 1 mm and 0.1 deg of where they began"
+    )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m soda_bench.measure.physics_look")
     p.add_argument("--gng", default="published/paper/gngs/gng-0.npz", help="a GNG file")
@@ -518,11 +563,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--transfer", type=int, default=10, help="episodes in each world after (10)")
     p.add_argument("--scratch", type=int, default=0, help="A1 episodes from scratch (0: skip)")
     p.add_argument("--world", action="append", help="section 6's rows: only this one (repeatable)")
-    p.add_argument("--only", type=int, action="append", help="a section to run (1-9)")
+    p.add_argument("--only", type=int, action="append", help="a section to run (1-10)")
     p.add_argument(
         "--rule", type=int, default=-1, help="section 9's A1 episodes from scratch (-1: skip 9)"
     )
     p.add_argument("--physics-gng", type=int, default=0, help="section 9's GNG seed (0)")
+    p.add_argument(
+        "--route",
+        metavar="RESULTS:RUN",
+        help="section 10: a learned run's route option by option (e.g. "
+        "published/physics-first-choice:A1-g0-r1; default: skip 10)",
+    )
     args = p.parse_args(argv)
     features = FeatureMap(load_gng(args.gng).gng.W)
     t0 = time.perf_counter()
@@ -556,11 +607,15 @@ def main(argv: list[str] | None = None) -> int:
             f"{args.episodes} episodes, {max(args.rule, 0)} from scratch",
             lambda: rule_table(physics_gng(args.physics_gng), args.episodes, max(args.rule, 0)),
         ),
+        (
+            f"10. A learned route, option by option ({args.route})",
+            lambda: route_table(*args.route.rsplit(":", 1)),
+        ),
     ]
     for i, (title, table) in enumerate(sections, 1):
         if (args.only and i not in args.only) or (i == 6 and not args.scratch):
             continue
-        if i == 9 and args.rule < 0:
+        if (i == 9 and args.rule < 0) or (i == 10 and not args.route):
             continue
         print(f"\n{title}\n{table()}", flush=True)
     print(f"\n({time.perf_counter() - t0:.0f} s)")

@@ -209,6 +209,10 @@ def replay_episode(
         "states": [d["state"] for d in trace.decisions]
         + [d["next_state"] for d in trace.decisions[-1:]],
         "decision_poses": [list(d["pose"]) for d in trace.decisions],
+        "options": [
+            {k: d[k] for k in ("option", "tau", "tf_tau", "tf_reason", "reason")}
+            for d in trace.decisions
+        ],
         "decision_steps": (first + np.cumsum([0] + [d["tau"] for d in trace.decisions]))[
             : len(trace.decisions)
         ].tolist(),
