@@ -536,12 +536,14 @@ def route_table(results: str, run_id: str, *, rows: int = 8) -> str:
         "decision  state -> next  option  TF steps (why it ended)  HC steps  "
         "moved from the decision's start (mm, deg)",
     ]
-    returns = cycles = 0
+    returns = cycles = cycle_steps = 0
     for k, (o, start, end) in enumerate(zip(options, poses, ends, strict=True)):
         mm, deg = _moved(tuple(start), tuple(end))
         same = states[k] == states[k + 1]
         returns += same
-        cycles += same and mm < 1.0 and deg < 0.1
+        in_place = same and mm < 1.0 and deg < 0.1
+        cycles += in_place
+        cycle_steps += o["tau"] if in_place else 0
         if k < rows or (same and k < 2 * rows):
             lines.append(
                 f"{k:>8}  {states[k]:>5} -> {states[k + 1]:<4}  {NAMES[o['option']]:<8}"
@@ -550,7 +552,8 @@ def route_table(results: str, run_id: str, *, rows: int = 8) -> str:
             )
     lines.append(
         f"options that end in the state they began in: {returns} of {len(options)}; of them "
-        f"{cycles} end within 1 mm and 0.1 deg of where they began"
+        f"{cycles} end within 1 mm and 0.1 deg of where they began, in {cycle_steps} of the "
+        f"episode's {ep['steps']} primitive steps"
     )
     return "\n".join(lines)
 
