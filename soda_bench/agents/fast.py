@@ -49,6 +49,7 @@ from .rng import draw_index
 REASONS = (WINNER_CHANGED, COLLISION, TF_CAP, CONVERGED, HC_CAP, EPISODE_END, PRIMITIVE)
 _WINNER_CHANGED, _COLLISION, _TF_CAP, _CONVERGED, _HC_CAP, _EPISODE_END, _PRIMITIVE = range(7)
 _REVERSE = np.array([1, 0, 3, 2], dtype=np.int64)  # protocol.REVERSE
+_FIRST_CHOICE = HC_RULES.index("first_choice")  # the index the loops take for OptionConfig.hc_rule
 
 # Slots of the int64 counters of one option (or one A0 episode).
 (TAU, COLLISIONS, TERMINATED, TRUNCATED, ENV_STEPS, REASON, TF_REASON, WINNER, DECISIONS,
@@ -326,7 +327,7 @@ def option(
         trajectory_follow(robot, Wt, k, tf_max, gamma, max_steps, ctr, rho, x, d, cache, fresh)
         ctr[TF_REASON] = ctr[REASON]
     if not _over(ctr):
-        if hc_rule == 1:
+        if hc_rule == _FIRST_CHOICE:
             hill_climb_first_choice(
                 robot, Wt, half_z, hc_max, hc_margin, gamma, max_steps, ctr, rho, x, d, cache,
                 fresh,

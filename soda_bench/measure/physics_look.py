@@ -157,6 +157,21 @@ def _logged_agent(
     return agent, log
 
 
+def _climb_cells(log: list[tuple[Any, ...]]) -> tuple[str, str, str]:
+    """The climb columns sections 3 and 9 share, from a :func:`_logged_agent` log: the share
+    of climbs capped, the climbs' steps (median, 90th percentile), and the drift of the
+    climbs that made no move."""
+    a = np.array([r[2:4] for r in log], dtype=float)
+    hc = a[:, 1] - a[:, 0]
+    capped = sum(r[1] == HC_CAP for r in log) / len(log)
+    drift = np.array([r[5] for r in log if r[5] is not None]).reshape(-1, 2)
+    return (
+        f"{capped:>15.1%}",
+        f"{np.median(hc):>14.0f}, {np.percentile(hc, 90):>5.0f}",
+        f"{len(drift):>8} climbs: {drift[:, 0].mean():.1f} mm, {np.abs(drift[:, 1]).mean():.2f}°",
+    )
+
+
 def option_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
     """The first ``episodes`` episodes of an A1 learner in each world: its options, and the
     drift a climb leaves that made no move (one round of probes and reverses: in the
@@ -170,16 +185,12 @@ def option_table(features: FeatureMap, episodes: int, seed: int = 0) -> str:
         agent, log = _logged_agent(ScanEnv(MazeConfig(**kw)), features, seed)
         wins = sum(agent.run_episode()[0].success for _ in range(episodes))
         a = np.array([r[2:5] for r in log], dtype=float)
-        tf, ends = Counter(r[0] for r in log), Counter(r[1] for r in log)
-        hc = a[:, 1] - a[:, 0]
-        drift = np.array([r[5] for r in log if r[5] is not None])
+        tf = Counter(r[0] for r in log)
+        capped, climb, drift = _climb_cells(log)
         lines.append(
             f"{name:<20}{len(log):>7}{tf['collision'] / len(log):>22.1%}"
-            f"{ends[HC_CAP] / len(log):>15.1%}{a[:, 0].mean():>10.1f}"
-            f"{np.median(hc):>14.0f}, {np.percentile(hc, 90):>5.0f}"
-            f"{a[:, 2].mean():>20.2f}{wins:>6} of {episodes}"
-            f"{len(drift):>8} climbs: {drift[:, 0].mean():.1f} mm, "
-            f"{np.abs(drift[:, 1]).mean():.2f}°"
+            f"{capped}{a[:, 0].mean():>10.1f}{climb}"
+            f"{a[:, 2].mean():>20.2f}{wins:>6} of {episodes}{drift}"
         )
     return "\n".join(lines)
 
@@ -491,16 +502,11 @@ def rule_table(features: FeatureMap, episodes: int, scratch: int, seed: int = 0)
         for rule in HC_RULES:
             agent, log = _logged_agent(ScanEnv(MazeConfig(**WORLDS[name])), features, seed, rule)
             wins = sum(agent.run_episode()[0].success for _ in range(episodes))
-            a = np.array([r[2:4] for r in log], dtype=float)
-            ends = Counter(r[1] for r in log)
-            hc = a[:, 1] - a[:, 0]
-            drift = np.array([r[5] for r in log if r[5] is not None]).reshape(-1, 2)
+            converged = sum(r[1] == CONVERGED for r in log) / len(log)
+            capped, climb, drift = _climb_cells(log)
             lines.append(
-                f"{name:<20}{rule:<15}{len(log):>7}{ends[HC_CAP] / len(log):>15.1%}"
-                f"{np.median(hc):>14.0f}, {np.percentile(hc, 90):>5.0f}"
-                f"{ends[CONVERGED] / len(log):>11.1%}{wins:>6} of {episodes}"
-                f"{len(drift):>8} climbs: {drift[:, 0].mean():.1f} mm, "
-                f"{np.abs(drift[:, 1]).mean():.2f}°"
+                f"{name:<20}{rule:<15}{len(log):>7}{capped}{climb}"
+                f"{converged:>11.1%}{wins:>6} of {episodes}{drift}"
             )
     if scratch:
         lines.append("")
