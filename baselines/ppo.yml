@@ -1,16 +1,22 @@
+# Release 2 (soda_bench.experiments.lineup.zoo.RELEASES): the T-maze entry is the best trial of
+# PPO's Optuna study (published/optuna-ppo: trial 7 of 9, success 1.000 over its last 10% of
+# episodes at 6.5 M primitive steps on tuning seed 900, which no evaluation uses; TPE sampler,
+# median pruner, the zoo's search space: docs/baselines.md, "The Optuna pass"). The hand-tuned
+# entry it replaces is baselines/releases/1/ppo.yml, which experiments of release 1 read.
 soda_bench/TMaze-v0:
   n_timesteps: 13000000          # for rl-zoo3's train: the comparison's budget (docs/baselines.md)
   policy: MlpPolicy
-  # Settings for budgets of ~10M primitive steps (docs/baselines.md: A1 has learned there), on
-  # a CPU: most of PPO's cost is its gradient passes, so fewer, larger ones.
-  n_envs: 16                     # the native vector env steps 16 robots for about the cost of one
+  n_envs: 16                     # not searched: the native vector env steps 16 robots for about the cost of one
   n_steps: 256                   # 16 x 256 = 4096 steps a rollout
-  batch_size: 1024
-  n_epochs: 4                    # 2.5x cheaper than 10 passes; 3000 rollouts in 12.5M steps
-  gamma: 0.999                   # long horizon (~270 steps at best)
-  gae_lambda: 0.95
-  ent_coef: 0.01                 # sparse progress signal: keep the policy stochastic for longer
-  learning_rate: 0.0003          # (net_arch: SB3's default [64, 64])
+  batch_size: 128
+  n_epochs: 10
+  gamma: 0.9968999256369749      # the study's 1 - 0.0031: ~320 steps ahead, about the route's length
+  gae_lambda: 0.9996386413292747
+  ent_coef: 0.00010595816248008732
+  learning_rate: lin_8.78481e-05 # decays linearly to 0 over the budget
+  clip_range: 0.3
+  max_grad_norm: 0.9942014290151727
+  policy_kwargs: {net_arch: {pi: [256, 256], vf: [256, 256]}}  # the zoo's "medium"
 soda_bench/TMazeContinuous-v0:
   n_timesteps: 13000000          # for rl-zoo3's train: as the discrete entry
   policy: MlpPolicy

@@ -1,5 +1,8 @@
 """stable-baselines3 baselines and the SODA options wrapper."""
 
+import json
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -99,14 +102,16 @@ def test_a_vector_env_records_the_episodes_of_every_env(monkeypatch):
 
     base = registry.hyperparams
     monkeypatch.setattr(
-        registry, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 3, "n_steps": 20}
+        registry, "hyperparams", lambda a, e, **kw: {**base(a, e, **kw), "n_envs": 3, "n_steps": 20}
     )
     episodes = train_sb3(
         "a2c", layout="short", seed=1, budget_steps=900, max_episode_steps=50
     ).episodes
     assert len(episodes) >= 3 * (900 // 3 // 50) - 3  # each env ends an episode every <= 50
     assert all(1 <= e["steps"] <= 50 for e in episodes)
-    monkeypatch.setattr(registry, "hyperparams", lambda a, e: {**base(a, e), "n_envs": 0})
+    monkeypatch.setattr(
+        registry, "hyperparams", lambda a, e, **kw: {**base(a, e, **kw), "n_envs": 0}
+    )
     with pytest.raises(ValueError, match="n_envs=0"):
         train_sb3("a2c", layout="short", seed=1, budget_steps=100, max_episode_steps=50)
 
@@ -236,3 +241,67 @@ def test_the_zoos_own_train_uses_every_shipped_entry(algo, env_id, tmp_path):
     if learn:
         last = [int(e["l"]) for e in episodes[-20:]]
         assert len(last) == 20 and np.mean(last) <= 50, last  # the shortest route is 10 steps
+
+
+def test_each_release_of_the_baselines_gives_the_entries_it_shipped():
+    from soda_bench.errors import ConfigError
+    from soda_bench.experiments.lineup.zoo import (
+        BASELINES_RELEASE,
+        RELEASES,
+        baseline_file,
+        baselines_dir,
+        hyperparams,
+    )
+
+    env = "soda_bench/TMaze-v0"
+    assert set(RELEASES) == set(range(1, BASELINES_RELEASE + 1))
+    # Release 1: the hand-tuned PPO entry, frozen when release 2 shipped the study's best.
+    assert baseline_file("ppo", 1) == baselines_dir() / "releases" / "1" / "ppo.yml"
+    first, newest = hyperparams("ppo", env, release=1), hyperparams("ppo", env)
+    assert (first["n_epochs"], first["batch_size"], first["ent_coef"]) == (4, 1024, 0.01)
+    assert (newest["n_epochs"], newest["batch_size"], newest["learning_rate"]) == (
+        10, 128, "lin_8.78481e-05",
+    )  # fmt: skip
+    # published/optuna-ppo's best trial is what the newest release ships, key for key
+    best = Path(__file__).parent.parent / "published" / "optuna-ppo" / "best.yml"
+    if best.is_file():
+        import yaml
+
+        entry = yaml.safe_load(best.read_text())[env]
+        assert {k: v for k, v in entry.items() if k != "n_timesteps"} == newest
+    # A file no release changed is read from baselines/ whatever the release.
+    for agent in ("a2c", "dqn", "dqn-options", "ppo-options"):
+        assert hyperparams(agent, env, release=1) == hyperparams(agent, env)
+    for bad in (0, BASELINES_RELEASE + 1, "2", True, 1.0):
+        with pytest.raises(ConfigError, match=r"baselines_release=.* is not allowed; use one of"):
+            hyperparams("ppo", env, release=bad)
+
+
+def test_a_config_reads_its_release_and_one_stored_before_releases_reads_the_first():
+    import dataclasses
+
+    from soda_bench.errors import ConfigError
+    from soda_bench.experiments.design.config import (
+        ExperimentConfig,
+        config_from_json,
+        parse_assignments,
+        resolve,
+    )
+    from soda_bench.experiments.lineup.zoo import BASELINES_RELEASE
+
+    cfg = ExperimentConfig(conditions=("A1", "ppo"), budget_steps=1000, n_gngs=1, runs_per_gng=1)
+    assert cfg.baselines_release == BASELINES_RELEASE
+    assert config_from_json(cfg.to_json()).baselines_release == BASELINES_RELEASE
+    old = json.loads(cfg.to_json())
+    del old["baselines_release"]  # a store made before the baselines had releases
+    first = config_from_json(json.dumps(old))
+    assert first.baselines_release == 1
+    # Hashed through the entries it gives: PPO's moved, A1's did not.
+    assert first.config_hash() != cfg.config_hash()
+    assert first.run_key("ppo") != cfg.run_key("ppo") and first.run_key("A1") == cfg.run_key("A1")
+    soda = dataclasses.replace(cfg, conditions=("A1",))
+    assert dataclasses.replace(soda, baselines_release=1).config_hash() == soda.config_hash()
+    set_one = resolve(preset_name="quick", overrides=parse_assignments(["baselines_release=1"]))
+    assert set_one.baselines_release == 1
+    with pytest.raises(ConfigError, match="baselines_release=9 is not allowed"):
+        dataclasses.replace(cfg, baselines_release=9)

@@ -484,7 +484,7 @@ def test_the_shipped_baselines_entries_are_part_of_the_config_hash(monkeypatch):
     soda = with_overrides(PRESETS["smoke"], {"conditions": "A1"})
     before = (cfg.config_hash(), soda.config_hash())
     real = C.hyperparams
-    monkeypatch.setattr(C, "hyperparams", lambda a, e: {**real(a, e), "n_epochs": 3})
+    monkeypatch.setattr(C, "hyperparams", lambda a, e, **kw: {**real(a, e, **kw), "n_epochs": 3})
     assert cfg.config_hash() != before[0] and soda.config_hash() == before[1]
 
 

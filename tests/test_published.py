@@ -642,3 +642,36 @@ def test_the_names_run_the_setting_their_published_best_ran(directory, section):
     with names_only():
         today = replace(m.config, **{section: getattr(ExperimentConfig(), section)})
         assert today.config_hash() == m.data["config_hash"]
+
+
+def test_runs_of_another_release_of_the_baselines_join_only_where_their_agents_agree():
+    """published/comparison holds PPO runs of release 1 (the hand-tuned entry): runs of the
+    newest release, whose PPO entry differs, are refused there, naming it; a directory of SODA
+    runs alone takes them, and goes on at the newer release with its own run keys intact."""
+    import dataclasses
+
+    from soda_bench.experiments.lineup.registry import names_only
+    from soda_bench.experiments.lineup.zoo import BASELINES_RELEASE
+
+    with names_only():
+        comparison = read_manifest(PUBLISHED / "comparison")
+        assert comparison.config.baselines_release == 1  # stored before the releases
+        newest = dataclasses.replace(comparison.config, baselines_release=BASELINES_RELEASE)
+        hint = r"release 1, this experiment's of release 2: --set baselines_release=1 runs"
+        with pytest.raises(StoreError, match=r"differ in ppo: baselines\.ppo\.batch_size.*" + hint):
+            published.check_compatible(comparison, newest, what="this experiment")
+        # an agent the experiment does not run, whose entry the newer release changed
+        dqn_only = dataclasses.replace(newest, conditions=("dqn",))
+        with pytest.raises(StoreError, match=r"differ in ppo: its entry in baselines/.*" + hint):
+            published.check_compatible(comparison, dqn_only, what="this experiment")
+        published.check_compatible(  # the release it was made with joins
+            comparison, dataclasses.replace(newest, baselines_release=1), what="x"
+        )
+        heldout = read_manifest(PUBLISHED / "comparison-heldout")  # SODA runs alone so far
+        with_ppo = dataclasses.replace(
+            heldout.config, conditions=("ppo",), baselines_release=BASELINES_RELEASE
+        )
+        published.check_compatible(heldout, with_ppo, what="a store of PPO runs")
+        merged = published._merged(heldout.config, with_ppo)
+        assert merged.baselines_release == BASELINES_RELEASE
+        assert {a: merged.run_key(a) for a in heldout.data["run_keys"]} == heldout.data["run_keys"]

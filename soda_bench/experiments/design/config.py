@@ -38,7 +38,14 @@ from ...envs.config import DYNAMICS, MAX_EPISODE_STEPS, MazeConfig
 from ...errors import ConfigError, StoreError
 from ...yaml_strict import load_yaml_strict, read_bounded, yaml_error
 from ..lineup import registry
-from ..lineup.zoo import MAX_SB3_SEED, SB3_AGENTS, hyperparams, sb3_env_id
+from ..lineup.zoo import (
+    BASELINES_RELEASE,
+    MAX_SB3_SEED,
+    SB3_AGENTS,
+    check_release,
+    hyperparams,
+    sb3_env_id,
+)
 
 BACKENDS = ("local", "ray")
 GNG_CONFIGS = ("literal", "calibrated")
@@ -95,6 +102,10 @@ class ExperimentConfig:
     # shipped baselines' are in baselines/); results depend on them, so they are part of the
     # config (and its hash) rather than a file path that only the driver's machine has.
     hyperparams: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # The release of baselines/ the shipped SB3 agents read their settings from (zoo.RELEASES):
+    # the newest by default; a config stored before releases existed reads release 1. It is
+    # hashed through the entries it gives (``baselines`` in hashed_fields), not as a number.
+    baselines_release: int = BASELINES_RELEASE
     # The real-world challenge every run and the GNG's walk play under (docs/robustness.md):
     # none (the exact world), a level (--set challenge=medium) or a table of its fields.
     challenge: ChallengeSpec = field(default_factory=ChallengeSpec)
@@ -208,6 +219,7 @@ class ExperimentConfig:
                     "its own (learned_hc), not the paper's hill-climbing; run A2 with "
                     f"options.{name}={paper!r}"
                 )
+        check_release(self.baselines_release)
         self._check_hyperparams(entries)
         total = self.n_gngs * self.runs_per_gng * len(conds)
         if total > MAX_RUNS:
@@ -249,7 +261,7 @@ class ExperimentConfig:
             self.maze_config(maze)
         for e in entries:
             if e.kind == "sb3" and not e.imported:  # a missing entry fails here, not later
-                hyperparams(e.name, sb3_env_id(self.layout))
+                hyperparams(e.name, sb3_env_id(self.layout), release=self.baselines_release)
 
     def _check_hyperparams(self, entries: list[registry.AgentEntry]) -> None:
         table = self.hyperparams
@@ -346,7 +358,12 @@ class ExperimentConfig:
                 data.pop(k)
         data["layout"] = check_layout(self.layout).to_text()
         env_id = sb3_env_id(self.layout)
-        shipped = {c: hyperparams(c, env_id) for c in self.conditions if c in SB3_AGENTS}
+        data.pop("baselines_release")  # hashed as the entries it gives, below
+        shipped = {
+            c: hyperparams(c, env_id, release=self.baselines_release)
+            for c in self.conditions
+            if c in SB3_AGENTS
+        }
         if shipped:  # only then: the hashes of other experiments stay what they were
             data["baselines"] = shipped
         return data
@@ -765,6 +782,7 @@ def config_from_json(text: str, *, source: str | Path | None = None) -> Experime
         held = data.get(k)
         if held is None or isinstance(held, dict):
             data[k] = {**DEFAULTS_UNHASHED[k], **(held or {})}
+    data.setdefault("baselines_release", 1)  # stored before the baselines had releases
     try:
         return _apply(ExperimentConfig(), [_layer(ExperimentConfig(), data, text=False)])
     except ConfigError as err:

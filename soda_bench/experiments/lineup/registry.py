@@ -55,6 +55,7 @@ from ...agents.soda import LEARNERS
 from ...errors import ConfigError
 from .spaces import SPACES, make_env
 from .zoo import (
+    BASELINES_RELEASE,
     SB3_AGENTS,
     check_schedules,
     check_values,
@@ -185,12 +186,17 @@ _RESOLVED: dict[str, AgentEntry] = {}
 
 
 def bind(
-    agent: str | AgentEntry, *, layout: str, hyperparameters: Mapping[str, Any] | None = None
+    agent: str | AgentEntry,
+    *,
+    layout: str,
+    hyperparameters: Mapping[str, Any] | None = None,
+    baselines_release: int = BASELINES_RELEASE,
 ) -> AgentEntry:
     """The complete entry of a run of ``agent`` in ``layout`` (see :class:`AgentEntry`): its
     hyperparameters (an imported agent's are ``hyperparameters``, the experiment's; a shipped
-    baseline's its ``baselines/`` entry for the layout's env id) checked against its class or
-    factory, and its env factory. A bad name or setting is a one-line ConfigError."""
+    baseline's its ``baselines/`` entry for the layout's env id, as ``baselines_release``
+    shipped it) checked against its class or factory, and its env factory. A bad name or
+    setting is a one-line ConfigError."""
     entry = agent if isinstance(agent, AgentEntry) else resolve(agent)
     if entry.bound:
         if hyperparameters is not None:
@@ -215,7 +221,7 @@ def bind(
         import stable_baselines3 as sb3
 
         target = getattr(sb3, SB3_AGENTS[entry.name][0])
-        params = hyperparams(entry.name, sb3_env_id(layout))
+        params = hyperparams(entry.name, sb3_env_id(layout), release=baselines_release)
     if entry.kind == "sb3":
         model_kwargs = {k: v for k, v in params.items() if k not in ("policy", "n_envs")}
         if not entry.imported:

@@ -295,7 +295,12 @@ def preflight(cfg: Any) -> None:
         if entry.kind != "sb3":
             continue
         _, env = build_model(
-            bind(entry, layout=cfg.layout, hyperparameters=cfg.hyperparams.get(agent)),
+            bind(
+                entry,
+                layout=cfg.layout,
+                hyperparameters=cfg.hyperparams.get(agent),
+                baselines_release=cfg.baselines_release,
+            ),
             layout=cfg.layout,
             seed=0,
             max_episode_steps=cfg.max_episode_steps,

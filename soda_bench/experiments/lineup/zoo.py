@@ -64,14 +64,44 @@ def sb3_env_id(layout: str) -> str:
     return ENV_IDS.get(layout, ENV_IDS["tmaze"])
 
 
-def hyperparams(agent: str, env_id: str) -> dict[str, Any]:
-    """The ``baselines/`` entry of shipped agent ``agent`` on ``env_id`` (see
-    :func:`zoo_entry`)."""
+# The baselines' releases. ``baselines/*.yml`` hold the newest; when a release changes a file,
+# the file as the releases before it had it is kept in ``baselines/releases/N/`` (N the last
+# release that had it), so that every experiment reads the entries its release shipped and a
+# store or published directory made before keeps its hash (an experiment records its release:
+# ExperimentConfig.baselines_release; a config stored before releases existed is release 1).
+BASELINES_RELEASE = 2
+RELEASES = {
+    1: "the hand-tuned settings (docs/baselines.md, the tuning pass)",
+    2: "PPO's T-maze entry from its Optuna study (published/optuna-ppo, trial 7)",
+}
+
+
+def check_release(release: Any) -> int:
+    """``release`` if it is a release of the baselines, else a ConfigError listing them."""
+    if isinstance(release, bool) or not isinstance(release, int) or release not in RELEASES:
+        raise ConfigError(
+            f"baselines_release={release!r} is not allowed; use one of {sorted(RELEASES)} "
+            f"({BASELINES_RELEASE}, the newest, is the default)"
+        )
+    return release
+
+
+def baseline_file(algo: str, release: int = BASELINES_RELEASE) -> Path:
+    """The hyperparameter file of ``algo`` (``"ppo"``) as ``release`` shipped it."""
+    base = baselines_dir()
+    for r in range(check_release(release), BASELINES_RELEASE):
+        frozen = base / "releases" / str(r) / f"{algo}.yml"
+        if frozen.is_file():  # a later release changed it: this is the file before
+            return frozen
+    return base / f"{algo}.yml"
+
+
+def hyperparams(agent: str, env_id: str, *, release: int = BASELINES_RELEASE) -> dict[str, Any]:
+    """The ``baselines/`` entry of shipped agent ``agent`` on ``env_id`` as the baselines'
+    ``release`` shipped it (see :func:`zoo_entry`)."""
     check_agent(agent)
     algo, space = SB3_AGENTS[agent]
-    return zoo_entry(
-        baselines_dir() / f"{algo.lower()}.yml", env_id=env_id, space=space, agent=agent
-    )
+    return zoo_entry(baseline_file(algo.lower(), release), env_id=env_id, space=space, agent=agent)
 
 
 def zoo_entry(

@@ -53,6 +53,7 @@ from ..design.config import (
     physics_words,
 )
 from ..lineup.registry import names_only
+from ..lineup.zoo import SB3_AGENTS
 from .runs import DB_NAME, gng_prototypes, same_network, unpack_checkpoint
 from .safe_files import check_relative, gunzip_bounded, read_inside
 from .store import EPISODE_COLUMNS, RESULTS_VERSION, DirectoryLock, Store, check_writable_dir
@@ -363,12 +364,26 @@ def check_compatible(published: Manifest, cfg: ExperimentConfig, *, what: str) -
                 )
                 differ = [f"{agent}: {d}" for d in differ] or [f"{agent}: its run key"]
                 break
+    release = ""
+    if pc.baselines_release != cfg.baselines_release:
+        release = (
+            f" (the published runs are of the baselines' release {pc.baselines_release}, "
+            f"{what}'s of release {cfg.baselines_release}: --set "
+            f"baselines_release={pc.baselines_release} runs the published settings)"
+        )
+        if not differ:
+            # The directory goes on at the newer release: its agents must read the same
+            # entries there.
+            merged = _merged(pc, cfg)
+            run_keys = published.data["run_keys"]
+            moved = [a for a, key in run_keys.items() if merged.run_key(a) != key]
+            differ = [f"{a}: its entry in baselines/" for a in moved]
     if differ:
         raise StoreError(
             published.path,
             f"the published experiment and {what} differ in {'; '.join(differ)} (published "
-            "value first); runs of other settings cannot join these: use the published "
-            "settings, or publish under another name",
+            f"value first){release}; runs of other settings cannot join these: use the "
+            "published settings, or publish under another name",
         )
 
 
@@ -443,6 +458,8 @@ def _merged(published: ExperimentConfig, cfg: ExperimentConfig) -> ExperimentCon
             published,
             conditions=conds,
             hyperparams={**cfg.hyperparams, **published.hyperparams},
+            # the newer release: check_compatible saw that the published agents' entries agree
+            baselines_release=max(published.baselines_release, cfg.baselines_release),
             **sizes,
         )
 
@@ -1059,6 +1076,12 @@ def describe(data: dict[str, Any], cfg: ExperimentConfig) -> str:
         + (
             f", climbing by the rule `{cfg.options.hc_rule}` (options.hc_rule, docs/agent.md)"
             if cfg.options.hc_rule != "steepest"
+            else ""
+        )
+        + (
+            f", the stable-baselines3 agents' settings of the baselines' release "
+            f"{cfg.baselines_release} (`baselines/`, docs/baselines.md)"
+            if any(c in SB3_AGENTS for c in cfg.conditions)
             else ""
         )
         + f"; seed {cfg.seed}; results version {data['results_version']}; config hash "

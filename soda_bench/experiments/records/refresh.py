@@ -61,7 +61,10 @@ def _from_own_data(m: Manifest, r: dict[str, Any]) -> tuple[int, str] | None:
         return None
     try:
         entry = bind(
-            r["condition"], layout=cfg.layout, hyperparameters=cfg.hyperparams.get(r["condition"])
+            r["condition"],
+            layout=cfg.layout,
+            hyperparameters=cfg.hyperparams.get(r["condition"]),
+            baselines_release=cfg.baselines_release,
         )
     except ConfigError:  # a plugin that is not installed here: its rule is not known
         return None

@@ -203,7 +203,10 @@ def play_batch(batch: Batch, report: Callable[[Any], None] | None = None) -> Bat
     cfg = config_from_json(spec.config_json)
     # Once: the complete entry is handed down from here, and nothing below looks it up again.
     entry = bind(
-        spec.condition, layout=cfg.layout, hyperparameters=cfg.hyperparams.get(spec.condition)
+        spec.condition,
+        layout=cfg.layout,
+        hyperparameters=cfg.hyperparams.get(spec.condition),
+        baselines_release=cfg.baselines_release,
     )
     if entry.one_batch:  # SB3 or a plugin: the whole run in this one batch
         return _train_one_batch(batch, cfg, entry, report)

@@ -51,6 +51,10 @@ TRIALS = "trials"
 # before it; a rerun of an unfinished trial has that trial's.
 RUN = "run"
 CHECKPOINT_EVERY_S = 600.0
+# The baselines' release whose entries a trial starts from (its sampled settings replace
+# them): the hand-tuned one every study began from, so that a study resumed after a later
+# release shipped a study's result plays the trials it would have played.
+BASE_RELEASE = 1
 _CKPT_MAGIC = b"soda-bench tuning trial\n"
 
 
@@ -217,7 +221,7 @@ def _entry(cfg: TuneConfig, sampled: dict[str, Any]) -> Any:
 
     from ..lineup.registry import bind
 
-    entry = bind(cfg.agent, layout=cfg.layout)
+    entry = bind(cfg.agent, layout=cfg.layout, baselines_release=BASE_RELEASE)
     params = {**dict(entry.hyperparameters or {}), **sampled}
     kwargs = {k: v for k, v in params.items() if k not in ("policy", "n_envs")}
     target = getattr(sb3, SB3_AGENTS[cfg.agent][0])
@@ -229,7 +233,8 @@ def _entry(cfg: TuneConfig, sampled: dict[str, Any]) -> Any:
 def _n_envs(cfg: TuneConfig) -> int:
     from ..lineup.registry import bind
 
-    return int((bind(cfg.agent, layout=cfg.layout).hyperparameters or {}).get("n_envs", 1))
+    entry = bind(cfg.agent, layout=cfg.layout, baselines_release=BASE_RELEASE)
+    return int((entry.hyperparameters or {}).get("n_envs", 1))
 
 
 class _Trial:
