@@ -668,14 +668,16 @@ def _sb3_model(
     ``layout``'s id, ``n_envs`` replaced by ``n``."""
     import stable_baselines3 as sb3
 
-    from ..experiments.lineup.zoo import hyperparams
+    from ..experiments.lineup.zoo import hyperparams, with_schedules
 
     params = hyperparams(algo.lower(), ENV_IDS.get(layout, ENV_IDS["tmaze"]))
     params.pop("n_envs", None)
     policy = params.pop("policy", "MlpPolicy")
     params.update(overrides)
     env = _sb3_env(kind, n, layout)
-    return getattr(sb3, algo)(policy, env, seed=seed, device="cpu", verbose=0, **params)
+    return getattr(sb3, algo)(  # a zoo schedule ("lin_8.8e-05") as the runs build it
+        policy, env, seed=seed, device="cpu", verbose=0, **with_schedules(params)
+    )
 
 
 def _env_stepper(env: Any, actions: np.ndarray) -> Callable[[], None]:
