@@ -96,6 +96,22 @@ def test_the_route_table_counts_the_options_that_end_where_they_began():
         physics_look.route_table(twin, "A1-g9-r9")
 
 
+def test_the_completion_figure_draws_each_published_directorys_a1_runs(tmp_path):
+    published = Path(__file__).parent.parent / "published"
+    runs = {
+        "first-choice": str(published / "physics-twin-first-choice"),
+        "paper's climb": str(published / "physics-twin"),
+    }
+    text = physics_look.completion_figure(str(tmp_path / "fig"), runs=runs)
+    assert "first-choice: 10 runs of 2000 episodes" in text
+    png = tmp_path / "fig.png"
+    assert png.is_file() and (tmp_path / "fig.pdf").is_file()
+    import matplotlib.image
+
+    pixels = matplotlib.image.imread(png)
+    assert pixels.std() > 0.05  # drawn, not blank
+
+
 def test_the_drive_table_runs_and_the_geared_drive_converges(monkeypatch):
     monkeypatch.setattr(physics_look, "DRIVE_REFERENCE", 80)  # coarser: the table's shape
     monkeypatch.setattr(physics_look, "DRIVE_SUBSTEPS", (10,))

@@ -23,6 +23,8 @@ docs/physics.md's first look, printed as its tables.
    under each rule.
 10. (``--route RESULTS:RUN``) A learned run's next episode, option by option: the options
    that end in the state they began in, and whether they end where they began.
+11. (``--figure OUT``) A1's completion per episode in physics and in its kinematic twin,
+   from the published runs (docs/physics.md's figure).
 
 Each physics row is measured with ``physics_settle`` 0 (today's default: a step carries its
 velocity into the next) and 1 (the wheels stopped for 0.1 s after each step).
@@ -564,6 +566,37 @@ def route_table(results: str, run_id: str, *, rows: int = 8) -> str:
     return "\n".join(lines)
 
 
+# The figure's runs: label -> published directory (its A1 runs), and their colours (A1's red,
+# lighter in the kinematic twin; the paper's climb grey).
+FIGURE_RUNS = {
+    "A1 first-choice, physics": "published/physics-first-choice",
+    "A1 first-choice, kinematic twin": "published/physics-twin-first-choice",
+    "A1 paper's climb, kinematic twin": "published/physics-twin",
+}
+FIGURE_COLORS = dict(zip(FIGURE_RUNS, ("#d62728", "#ff9896", "#555555"), strict=True))
+
+
+def completion_figure(out: str, *, runs: dict[str, str] | None = None) -> str:
+    """Section 11: A1's completion per episode (25-episode average, ±1 s.e. over runs) from
+    the published runs of :data:`FIGURE_RUNS`, as ``out`` (PNG and PDF)."""
+    from pathlib import Path
+
+    from ..experiments.analysis.figures import plot_completion
+    from ..experiments.analysis.report import curves
+    from ..experiments.records.results import open_results
+
+    success = {}
+    for label, results in (runs or FIGURE_RUNS).items():
+        store, cfg = open_results(results)
+        with store:
+            success[label] = curves(store, cfg)["A1"]["success"]
+    paths = plot_completion(success, Path(out), window=25, colors=FIGURE_COLORS)
+    return "\n".join(
+        [f"{label}: {len(s)} runs of {s.shape[1]} episodes" for label, s in success.items()]
+        + [f"wrote {', '.join(str(p) for p in paths)}"]
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m soda_bench.measure.physics_look")
     p.add_argument("--gng", default="published/paper/gngs/gng-0.npz", help="a GNG file")
@@ -572,7 +605,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--transfer", type=int, default=10, help="episodes in each world after (10)")
     p.add_argument("--scratch", type=int, default=0, help="A1 episodes from scratch (0: skip)")
     p.add_argument("--world", action="append", help="section 6's rows: only this one (repeatable)")
-    p.add_argument("--only", type=int, action="append", help="a section to run (1-10)")
+    p.add_argument("--only", type=int, action="append", help="a section to run (1-11)")
     p.add_argument(
         "--rule", type=int, default=-1, help="section 9's A1 episodes from scratch (-1: skip 9)"
     )
@@ -582,6 +615,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="RESULTS:RUN",
         help="section 10: a learned run's route option by option (e.g. "
         "published/physics-first-choice:A1-g0-r1; default: skip 10)",
+    )
+    p.add_argument(
+        "--figure",
+        metavar="OUT",
+        help="section 11: A1's completion in physics and in the kinematic twin, from the "
+        "published runs, to OUT (.png and .pdf; default: skip 11)",
     )
     args = p.parse_args(argv)
     features = FeatureMap(load_gng(args.gng).gng.W)
@@ -620,11 +659,17 @@ def main(argv: list[str] | None = None) -> int:
             f"10. A learned route, option by option ({args.route})",
             lambda: route_table(*args.route.rsplit(":", 1)),
         ),
+        (
+            f"11. A1's completion in physics and in the kinematic twin ({args.figure})",
+            lambda: completion_figure(args.figure),
+        ),
     ]
     for i, (title, table) in enumerate(sections, 1):
         if (args.only and i not in args.only) or (i == 6 and not args.scratch):
             continue
         if (i == 9 and args.rule < 0) or (i == 10 and not args.route):
+            continue
+        if i == 11 and not args.figure:
             continue
         print(f"\n{title}\n{table()}", flush=True)
     print(f"\n({time.perf_counter() - t0:.0f} s)")

@@ -117,13 +117,15 @@ def plot_completion(
     *,
     window: int = 1,
     limit: int = 10_000,
+    colors: dict[str, str] | None = None,
 ) -> list[Path]:
     """Figure 5: fraction of agents completing within the step limit per episode, ±1 SE
-    across agents (runs x episodes arrays of 0/1)."""
+    across agents (runs x episodes arrays of 0/1). A line's colour is its agent's
+    (:func:`color_of`) unless ``colors`` gives one: lines of one agent in several settings."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for cond in success:
-        color = color_of(cond)
+        color = (colors or {}).get(cond) or color_of(cond)
         s = np.asarray(success[cond], dtype=float)
         if window > 1:
             s = np.stack([moving_average(r, window) for r in s])
