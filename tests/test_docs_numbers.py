@@ -203,12 +203,31 @@ def test_baselines_md_held_out_headline():
     assert f"{len(learned)} of {rows['A1']['runs']} runs, by {by}" in text
 
 
-def test_paper_md_lead_by_window_with_the_gng_as_the_unit():
+@pytest.fixture(scope="module")
+def paper_numbers_of_the_paper():
+    """``soda-bench paper``'s numbers of published/paper (its learned A1 routes replayed)."""
     if not (PUBLISHED / "paper" / "manifest.json").is_file():
         pytest.skip("published/paper is not in this checkout")
     from soda_bench.experiments.analysis.paper import paper_numbers
 
-    lead = paper_numbers(PUBLISHED / "paper")["lead"]
+    return paper_numbers(PUBLISHED / "paper")
+
+
+def test_agent_md_options_that_end_where_they_began(paper_numbers_of_the_paper):
+    routes = paper_numbers_of_the_paper["a1_routes"]
+    text = " ".join(_doc("agent.md").split())
+    median = float(np.median([r["returns"] for r in routes]))
+    assert f"the {len(routes)} learned A1 runs' routes hold a median of {median:g}" in text
+    many = [r for r in routes if r["returns"] > 5]
+    assert f"and {len(many)} hold more than 5" in text
+    by_id = {r["run_id"]: r for r in routes}
+    for run_id in ("A1-g0-r11", "A1-g9-r6", "A1-g2-r6"):
+        r = by_id[run_id]
+        assert f"{run_id} {r['returns']} of {r['decisions']}" in text, run_id
+
+
+def test_paper_md_lead_by_window_with_the_gng_as_the_unit(paper_numbers_of_the_paper):
+    lead = paper_numbers_of_the_paper["lead"]
     text = _doc("paper.md")
     n = len(lead)
     assert "20 of 20** (A1 − s.e. > A0 + s.e.;" in text and n == 20
