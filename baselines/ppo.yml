@@ -1,5 +1,5 @@
 # Release 2 (soda_bench.experiments.lineup.zoo.RELEASES): the T-maze entry is the best trial of
-# PPO's Optuna study (published/optuna-ppo: trial 7 of 9, success 1.000 over its last 10% of
+# PPO's Optuna study (published/optuna-ppo: trial 7 of 8 finished, success 1.000 over its last 10% of
 # episodes at 6.5 M primitive steps on tuning seed 900, which no evaluation uses; TPE sampler,
 # median pruner, the zoo's search space: docs/baselines.md, "The Optuna pass"). The hand-tuned
 # entry it replaces is baselines/releases/1/ppo.yml, which experiments of release 1 read.
