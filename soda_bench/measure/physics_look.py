@@ -549,7 +549,7 @@ def route_table(results: str, run_id: str, *, rows: int = 8) -> str:
         mm, deg = _moved(tuple(start), tuple(end))
         same = states[k] == states[k + 1]
         returns += same
-        in_place = same and mm < 1.0 and deg < 0.1
+        in_place = same and mm < 1.0 and abs(deg) < 0.1
         cycles += in_place
         cycle_steps += o["tau"] if in_place else 0
         if k < rows or (same and k < 2 * rows):
