@@ -12,6 +12,7 @@ from soda_bench.experiments.analysis.paper import (
     endings,
     lead_by_window,
     paper_numbers,
+    replays,
     route_of,
     routes,
     solutions,
@@ -133,7 +134,7 @@ def test_the_routes_of_published_learned_runs_replay_from_their_checkpoints():
     store, cfg = open_results(results)
     with store:
         units = {g["seed"]: g["units"] for g in d["gngs"]}
-        rs = routes(store, cfg, {f"A1-g{g}-r0": 0 for g in (2, 3)})
+        rs = routes(replays(store, cfg, [f"A1-g{g}-r0" for g in (3, 2)]))
     assert len(d["a1_routes"]) == learned == 9
     assert [r["run_id"] for r in rs] == ["A1-g2-r0", "A1-g3-r0"]
     for r in d["a1_routes"]:

@@ -665,11 +665,9 @@ def main(argv: list[str] | None = None) -> int:
         ),
     ]
     for i, (title, table) in enumerate(sections, 1):
-        if (args.only and i not in args.only) or (i == 6 and not args.scratch):
-            continue
-        if (i == 9 and args.rule < 0) or (i == 10 and not args.route):
-            continue
-        if i == 11 and not args.figure:
+        # sections that run only when their option asks for them
+        off = {6: not args.scratch, 9: args.rule < 0, 10: not args.route, 11: not args.figure}
+        if (args.only and i not in args.only) or off.get(i, False):
             continue
         print(f"\n{title}\n{table()}", flush=True)
     print(f"\n({time.perf_counter() - t0:.0f} s)")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -244,8 +244,10 @@ def paper_numbers(results: str | Path) -> dict[str, Any]:
             for c, r in runs.items()
         }
         out["gngs"] = gng_table(store, cfg, conds)
+        # Each learned A1 run's next episode, replayed once: its route, and the typical one.
+        replayed = replays(store, cfg, conds["A1"]["episodes_to_learn"]) if "A1" in runs else {}
         if "A1" in runs:
-            out["a1_routes"] = routes(store, cfg, conds["A1"]["episodes_to_learn"])
+            out["a1_routes"] = routes(replayed)
             for g in out["gngs"]:
                 mine = [r for r in out["a1_routes"] if r["gng_seed"] == g["seed"]]
                 g["a1_route"] = (
@@ -270,7 +272,7 @@ def paper_numbers(results: str | Path) -> dict[str, Any]:
             c: {k: v for k, v in d.items() if k not in ("curve", "run_ids")}
             for c, d in conds.items()
         }
-        out["typical"] = _typical(store, cfg, out.get("a1_solutions", {}))
+        out["typical"] = _typical(out.get("a1_solutions", {}), replayed)
     return out
 
 
@@ -293,29 +295,33 @@ def route_of(replay: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def routes(store: Store, cfg: ExperimentConfig, learned: Mapping[str, int]) -> list[dict[str, Any]]:
-    """The route of every learned A1 run: its next episode from its final checkpoint
-    (:func:`replay_episode`, the learned greedy policy but for its exploration), as
-    :func:`route_of` reads it."""
+def replays(
+    store: Store, cfg: ExperimentConfig, run_ids: Iterable[str]
+) -> dict[str, dict[str, Any] | None]:
+    """Each run's next episode from its final checkpoint (:func:`replay_episode`: the learned
+    greedy policy but for its exploration), by run id in order."""
     rows = {r["run_id"]: r for r in store.runs()}
-    out = []
-    for run_id in sorted(learned):
-        replay = replay_episode(store, cfg, rows[run_id])
-        if replay is not None:
-            out.append({"gng_seed": rows[run_id]["gng_seed"], **route_of(replay)})
-    return out
+    return {run_id: replay_episode(store, cfg, rows[run_id]) for run_id in sorted(run_ids)}
 
 
-def _typical(store: Store, cfg: ExperimentConfig, sol: dict[str, Any]) -> dict[str, Any] | None:
+def routes(replayed: Mapping[str, dict[str, Any] | None]) -> list[dict[str, Any]]:
+    """The route of each replayed run (:func:`replays`) that took a step, as :func:`route_of`
+    reads it, with its GNG seed."""
+    return [{"gng_seed": r["gng_seed"], **route_of(r)} for r in replayed.values() if r is not None]
+
+
+def _typical(
+    sol: dict[str, Any], replayed: Mapping[str, dict[str, Any] | None]
+) -> dict[str, Any] | None:
     """The learned A1 run whose median decisions is the median over the learned runs (the
-    first such run by id), replayed from its final checkpoint."""
+    first such run by id), replayed from its final checkpoint (``replayed`` holds every
+    learned run's replay)."""
     per_run = sol.get("per_run") or []
     if not per_run:
         return None
     med = float(np.median([d for _, d, _ in per_run]))
     run_id = min(per_run, key=lambda t: (abs(t[1] - med), t[0]))[0]
-    run = next(r for r in store.runs() if r["run_id"] == run_id)
-    return replay_episode(store, cfg, run)
+    return replayed[run_id]
 
 
 def write(results: str | Path, out: str | Path) -> dict[str, Any]:
