@@ -15,6 +15,10 @@ FORWARD, BACKWARD, LEFT, RIGHT = 0, 1, 2, 3
 NUM_ACTIONS = 4
 REVERSE = (BACKWARD, FORWARD, RIGHT, LEFT)  # the action that undoes each action
 ACTION_NAMES = ("forward", "backward", "left", "right")
+# m: what a beam reads when it hits nothing within the sensor's range, or drops out (the
+# real-world challenge's dropouts, docs/robustness.md): a reading at the cap says nothing of
+# the wall that beam points at.
+MAX_RANGE = 8.0
 
 
 class Transition(NamedTuple):

@@ -366,6 +366,47 @@ def test_a2s_tolerant_recall_takes_the_nearest_remembered_start_within_its_toler
     assert len(c.starts) == 3 and c.recall(base, tolerance=5.0) == [9]
 
 
+def test_a2s_tolerant_recall_leaves_out_the_beams_a_scan_reads_at_the_cap():
+    """A dropout reads the cap (8 m): a start whose only difference is a few dropped beams is
+    recalled, and the distance is the RMS over the beams both read short of it."""
+    from soda_bench.agents.features import nearest_within
+    from soda_bench.agents.learned_hc import Climber
+
+    base = np.full(180, 2000.0)
+    c = Climber()
+    c.remember(base, [7], memory=4)
+    dropped = base.copy()
+    dropped[[3, 50, 120]] = 8000.0  # three dropouts: 2.7 m RMS over all 180 beams
+    assert c.recall(dropped, tolerance=1.0) == [7]
+    assert c.recall(dropped + 30.0, tolerance=29.0) is None  # 30 mm over the other 177
+    assert c.recall(dropped + 30.0, tolerance=30.0) == [7]
+    # A beam at the cap in the remembered start is left out too; a row with no beam both
+    # read short of the cap matches nothing.
+    starts = np.stack([np.full(180, 8.0), base / 1000.0]).astype(np.float32)
+    scan = (dropped / 1000.0).astype(np.float32)
+    assert nearest_within(starts, 2, scan, 1.0) == 1
+    assert nearest_within(starts[:1], 1, scan, 1e12) == -1
+
+
+def test_a2_recall_measures_the_sensors_spread_without_its_dropouts(features):
+    """The measurement behind docs/agent.md's "A2 under the real-world challenge": two
+    readings of one pose are metres apart over all beams at `medium` (its dropouts) and about
+    the range noise apart (15 mm a reading, so ~21 mm between two) over the beams both read
+    short of the cap; the watched A2 plays and counts its climbs."""
+    from soda_bench.agents.learned_hc import LearnedHCConfig
+    from soda_bench.measure import a2_recall
+
+    every, short = a2_recall.rms(
+        np.array([2000.0, 3000.0, 8000.0]), np.array([2010.0, 8000.0, 8000.0])
+    )
+    assert every == pytest.approx(np.sqrt((100.0 + 25e6) / 3)) and short == pytest.approx(10.0)
+    every, short = a2_recall.sensor_spread("medium", pairs=50)
+    assert every > 200.0 and 15.0 < short < 30.0
+    hc = LearnedHCConfig(policy="replay", finish="probe", learned_window=1, learned_level=0.0)
+    row = a2_recall.play(features, "medium", 2, hc, watch=True)
+    assert row["probe"] > 0 and row["distances"].shape[1] == 2
+
+
 @pytest.mark.parametrize("level", ["medium", "hard"])
 def test_a2_with_a_tolerant_recall_is_the_same_compiled_and_reference(features, level):
     from soda_bench.agents.learned_hc import LearnedHCConfig

@@ -12,6 +12,7 @@ from soda_bench.experiments.analysis.robustness import (
     robustness,
     write_robustness,
 )
+from soda_bench.experiments.records.results import open_results
 
 PUBLISHED = Path(__file__).resolve().parents[1] / "published"
 QUICK = {
@@ -39,7 +40,31 @@ def test_the_levels_come_in_order_and_each_value_is_the_gngs_mean(tmp_path):
 def test_levels_of_two_experiments_or_one_level_twice_are_refused(tmp_path):
     with pytest.raises(ValueError, match="differ in options"):
         robustness([QUICK["none"], PUBLISHED / "challenge-quick-easy-margin"])
-    with pytest.raises(ValueError, match="two results directories are the level 'none'"):
+    with pytest.raises(ValueError, match="agent 'A0' has runs at the level 'none' in both"):
         robustness([QUICK["none"], QUICK["none"]])
     with pytest.raises(ValueError, match="inside the published directory"):
         write_robustness([QUICK["none"]], QUICK["none"] / "figures")
+
+
+def test_a_level_may_come_from_several_directories_and_a_larger_design_is_read_on_the_common_runs():
+    """The paper design's exact runs (12 a GNG, A2 and A1A0 in directories of their own) beside
+    the challenge's (2 a GNG): each agent at `none` is read on runs 0-1 of each GNG, and its
+    value is those runs' GNG-level mean."""
+    paper = PUBLISHED / "paper"
+    result = robustness(
+        [paper, PUBLISHED / "paper-a2-replay-probe", PUBLISHED / "challenge-medium"]
+    )
+    assert result["design"] == {"gng_seeds": list(range(10)), "runs_per_gng": 2}
+    assert result["levels"] == ["none", "medium"]
+    assert result["sources"]["A2 at none"].endswith("paper-a2-replay-probe")
+    s = final_scores(paper)["A1"]
+    store, _ = open_results(paper)
+    with store:
+        runs = sorted(store.runs(), key=lambda r: r["run_id"])
+    index = np.array([r["run_index"] for r in runs if r["condition"] == "A1"])
+    by_gng = [s["success"][(s["gng_seed"] == g) & (index < 2)].mean() for g in range(10)]
+    mean, se, n = result["rows"]["none"]["A1"]["completion"]
+    assert n == 10 and mean == pytest.approx(np.mean(by_gng))
+    assert "GNG seeds 0–9 × runs 0–1 of each" in format_robustness(result)
+    with pytest.raises(ValueError, match="differ in learned_hc"):
+        robustness([PUBLISHED / "paper-a2-probe", PUBLISHED / "challenge-medium"])

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from soda_bench import protocol
 from soda_bench import world as kw
 from soda_bench.envs import config as env_config
 from soda_bench.envs.config import MazeConfig
@@ -16,7 +17,7 @@ def test_constants_agree_with_the_env_config():
     assert kw.HEADING_STEPS == env_config.HEADING_STEPS
     assert kw.TURN_STEP == env_config.TURN_STEP
     assert kw.DRIVE_STEP == env_config.DRIVE_STEP
-    assert kw.MAX_RANGE == env_config.MAX_RANGE
+    assert kw.MAX_RANGE == env_config.MAX_RANGE == protocol.MAX_RANGE
     assert kw.RESOLUTION == env_config.RANGE_RESOLUTION
     assert (kw.FORWARD, kw.BACKWARD, kw.LEFT, kw.RIGHT) == (
         env_config.FORWARD,

@@ -201,7 +201,7 @@ def _find(hc, ds, scan) -> int:
     ints, starts, fpar = hc[0], hc[13], hc[7]
     tol = fpar[F_TOLERANCE]
     if tol > 0.0:
-        return nearest_within(starts[ds], ints[ds, MEMORY], scan, tol * tol * scan.shape[0])
+        return nearest_within(starts[ds], ints[ds, MEMORY], scan, tol * tol)
     for i in range(ints[ds, MEMORY]):
         same = True
         for j in range(scan.shape[0]):

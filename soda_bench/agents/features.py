@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..jit import compiled
+from ..protocol import MAX_RANGE
 from .checks import check_number
 
 RESPONSE_EXPONENT = 4.0  # z
@@ -20,18 +21,32 @@ RESPONSE_EXPONENT = 4.0  # z
 @compiled()
 def nearest_within(starts: np.ndarray, count: int, scan: np.ndarray, limit: float) -> int:
     """The row of ``starts[:count]`` (float32 metres) nearest ``scan`` (float32 metres) in
-    squared distance between their millimetre readings, summed over the beams in order, if
-    that is at most ``limit`` (mm²); -1 if none is. Ties: the first row. A2's tolerant recall
-    of its remembered climbs, for the reference and the compiled climb alike (one function:
-    the same bits)."""
+    mean squared distance between their millimetre readings over the beams that both read
+    short of the sensor's cap, if that is at most ``limit`` (mm²); -1 if none is. Ties: the
+    first row. A2's tolerant recall of its remembered climbs, for the reference and the
+    compiled climb alike (one function: the same bits).
+
+    A beam at the cap in either scan is left out: a dropped reading reads the cap (the
+    challenge's dropouts), and one dropout several metres from its wall would outweigh every
+    other beam (at ``medium`` two readings of one pose are about 790 mm RMS apart over all
+    beams, 21 mm over these: docs/agent.md, "A2 under the real-world challenge")."""
+    n = scan.shape[0]
+    cap = np.float32(MAX_RANGE)
     best, best_d = -1, limit
     for i in range(count):
         d = 0.0
-        for j in range(scan.shape[0]):
-            e = np.float64(starts[i, j]) * 1000.0 - np.float64(scan[j]) * 1000.0
-            d += e * e
-            if d > best_d:
-                break
+        m = 0
+        for j in range(n):
+            a, b = starts[i, j], scan[j]
+            if a < cap and b < cap:
+                e = np.float64(a) * 1000.0 - np.float64(b) * 1000.0
+                d += e * e
+                m += 1
+                if d > best_d * n:  # the mean over m <= n beams is beyond best_d already
+                    break
+        if m == 0:
+            continue
+        d /= m
         if d <= best_d and (best < 0 or d < best_d):
             best, best_d = i, d
     return best

@@ -108,9 +108,10 @@ class LearnedHCConfig:
     # policy="replay": the probe climbs that ds remembers (the least recently used forgotten).
     memory: int = 16
     # policy="replay": a climb is recalled from a start whose scan is within this RMS distance
-    # (mm a beam) of a remembered start, the nearest; 0: the exact start scan only, which in
-    # the exact world repeats bit for bit. Under the real-world challenge's range noise no
-    # start repeats exactly (docs/agent.md, "A2 under the challenge").
+    # (mm a beam, over the beams both scans read short of the sensor's cap: a dropout reads the
+    # cap) of a remembered start, the nearest; 0: the exact start scan only, which in the exact
+    # world repeats bit for bit. Under the real-world challenge no start repeats exactly
+    # (docs/agent.md, "A2 under the real-world challenge").
     tolerance: float = 0.0
     # The learned climbs begin once the options above them work: the agent has completed
     # learned_level of its last learned_window episodes (the project's learned criterion);
@@ -253,8 +254,9 @@ class Climber:
 
     def recall(self, x: np.ndarray, tolerance: float = 0.0) -> list[int] | None:
         """The moves of the remembered climb that started at scan ``x`` (now the most
-        recently used), or None; with ``tolerance`` (mm RMS a beam), of the nearest one
-        within it."""
+        recently used), or None; with ``tolerance`` (mm RMS a beam, over the beams both read
+        short of the cap: :func:`~soda_bench.agents.features.nearest_within`), of the nearest
+        one within it."""
         if tolerance > 0.0:
             i = self._nearest(x, tolerance)
         else:
@@ -271,8 +273,7 @@ class Climber:
         # The compiled climb's own arithmetic: its starts and scans are float32 metres.
         starts = (np.stack(self.starts) / MM_PER_M).astype(np.float32)
         scan = (np.asarray(x) / MM_PER_M).astype(np.float32)
-        limit = tolerance * tolerance * float(scan.shape[0])
-        return int(nearest_within(starts, len(self.starts), scan, limit))
+        return int(nearest_within(starts, len(self.starts), scan, tolerance * tolerance))
 
     def remember(
         self, x: np.ndarray, moves: list[int], memory: int, tolerance: float = 0.0

@@ -21,7 +21,9 @@ BEAM_HEIGHT = 0.25  # m above the floor
 NUM_BEAMS = 180
 BEAM_START_DEG = -89.5  # beam i points at BEAM_START_DEG + i * BEAM_STEP_DEG from the heading
 BEAM_STEP_DEG = 1.0
-MAX_RANGE = 8.0  # m; a beam that hits nothing reads this
+# MAX_RANGE (m), what a beam that hits nothing or drops out reads: the env-agent contract's.
+from ..protocol import MAX_RANGE as MAX_RANGE  # noqa: E402
+
 RANGE_RESOLUTION = 0.01  # m
 WALL_HEIGHT = 0.5  # m
 WALL_BORDER = 0.25  # m, thickness of the frame around the grid

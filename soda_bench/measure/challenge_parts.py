@@ -5,10 +5,12 @@
 Each part is timed in a compiled loop of ``calls`` calls (the best of ``rounds``), so that
 no Python sits between the calls: a whole off-lattice cast from poses near the start
 (:func:`soda_bench.world.cast`), the observation's noise (:func:`soda_bench.noise.observe`),
-the noisy step itself (:func:`soda_bench.noise.noisy_step`, random A0 actions), and beside
-them the exact world's step on the same actions and ``MazeSim.step`` under the challenge
-called from Python (the dispatch included). Run it in two checkouts, alternated, to compare
-two versions of the code on one machine.
+a reading's squared distances to a GNG's 50 units (what an agent adds to each step:
+:func:`soda_bench.agents.features.sq_distances`), the noisy step itself
+(:func:`soda_bench.noise.noisy_step`, random A0 actions), and beside them the exact world's
+step on the same actions and ``MazeSim.step`` under the challenge called from Python (the
+dispatch included). Run it in two checkouts, alternated, to compare two versions of the code
+on one machine.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 
 from .. import noise as nz
 from .. import world as kw
+from ..agents.features import sq_distances
 from ..envs.config import MazeConfig
 from ..envs.core import MazeSim
 from ..jit import compiled
@@ -40,6 +43,15 @@ def _observations(noise, raw, out, n) -> float:
     for _ in range(n):
         nz.observe(noise, raw, out)
     return out[0]
+
+
+@_jit
+def _distances(Wt, reads, out, n) -> float:
+    total = 0.0
+    for k in range(n):
+        sq_distances(Wt, reads[k % reads.shape[0]], out)
+        total += out[0]
+    return total
 
 
 @_jit
@@ -77,6 +89,10 @@ def measure(*, level: str = "medium", calls: int = 100_000, rounds: int = 7) -> 
     xs, ys = x + rng.normal(0, 0.02, calls), y + rng.normal(0, 0.02, calls)
     ths = th + rng.normal(0, 0.3, calls)
     out, raw, read = np.empty(kw.NUM_BEAMS), robot.raw.copy(), np.empty(kw.NUM_BEAMS, np.float32)
+    # A GNG's 50 units (the paper design's size) and 64 readings around the start's, in mm.
+    Wt = np.ascontiguousarray(rng.uniform(200.0, 4000.0, (kw.NUM_BEAMS, 50)))
+    reads = raw * 1000.0 + rng.normal(0.0, 15.0, (64, kw.NUM_BEAMS))
+    dist = np.empty(50)
     start = robot.state.copy()
 
     def calls_of(loop: Callable[[], object], *, from_start: bool = False) -> Callable[[], int]:
@@ -95,6 +111,9 @@ def measure(*, level: str = "medium", calls: int = 100_000, rounds: int = 7) -> 
         ),
         f"observe ({level})": _best_us(
             calls_of(lambda: _observations(robot.noise, raw, read, calls)), rounds
+        ),
+        "distances to 50 units (one reading)": _best_us(
+            calls_of(lambda: _distances(Wt, reads, dist, calls)), rounds
         ),
         f"noisy step ({level}, compiled loop)": _best_us(
             calls_of(

@@ -12,7 +12,12 @@ of episodes (as ``compare``'s), its steps a success the mean primitive steps of 
 episodes among them (none: not counted). An agent's value at a level is the mean over its GNGs
 of each GNG's mean over its runs, with the s.e. over the GNGs (an agent without GNGs, an SB3
 baseline: its runs are the unit). The directories must be one experiment (every field that
-shapes a run but the challenge and the agents), and no two may be one level.
+shapes a run but the challenge, which agents ran and how many runs), and no agent may have
+runs from two directories of one level. A level's agents may come from several directories
+(the exact world's runs are often published one agent a directory), and a larger design may
+stand beside a smaller one: every directory is read on the runs they all have, the GNG seeds
+common to all and the run indices below the smallest ``runs_per_gng`` (a run's seeds follow
+from its GNG seed and run index, so these are the same seeds at every level).
 """
 
 from __future__ import annotations
@@ -46,55 +51,87 @@ def _mean_se(groups: dict[Any, list[float]]) -> tuple[float, float, int]:
     return float(np.mean(means)), se, len(means)
 
 
+# Fields that may differ between the directories: the level, which agents ran (with their
+# baselines' settings), and the design's size (read on the runs all have). The agents' own
+# settings are hashed only where their agent ran: compared where both directories have them.
+_UNCOMPARED = ("challenge", "conditions", "hyperparams", "baselines", "n_gngs", "runs_per_gng")
+_AGENT_SETTINGS = ("learned_hc", "bootstrap")
+
+
 def robustness(results: Sequence[str | Path]) -> dict[str, Any]:
     """Per level (in the challenge's order) and agent: each metric's (mean, s.e., units)."""
     if not results:
         raise ConfigError("robustness needs at least one results directory, one a level")
-    rows: dict[str, dict[str, dict[str, tuple[float, float, int]]]] = {}
-    units: dict[str, str] = {}
-    first: tuple[str, dict[str, Any]] | None = None
+    sources: list[tuple[str, Any, str, dict[str, Any], set[tuple[int, int]]]] = []
     for path in results:
         store, cfg = open_results(path)
         with store:
-            level = cfg.challenge.describe()
-            # One experiment at several levels: everything that shapes a run but the level
-            # and which agents ran (a directory may hold some of them).
-            key = cfg.hashed_fields()
-            for k in ("challenge", "conditions", "hyperparams", "baselines"):
-                key.pop(k, None)
-            if first is None:
-                first = (str(path), key)
-            elif key != first[1]:
-                what = [k for k in key if key[k] != first[1][k]]
+            planned = {(r["gng_seed"], r["run_index"]) for r in store.runs()}
+        key = cfg.hashed_fields()
+        for k in _UNCOMPARED:
+            key.pop(k, None)
+        for path0, _, _, key0, _ in sources[:1]:
+            what = [
+                k
+                for k in sorted(set(key) | set(key0))
+                if key.get(k) != key0.get(k)
+                and not (k in _AGENT_SETTINGS and (key.get(k) is None or key0.get(k) is None))
+            ]
+            if what:
                 raise ConfigError(
-                    f"results {first[0]!r} and {str(path)!r} differ in {', '.join(what)}; a "
+                    f"results {path0!r} and {str(path)!r} differ in {', '.join(what)}; a "
                     "robustness figure compares levels of one experiment"
                 )
-            if level in rows:
-                raise ConfigError(
-                    f"two results directories are the level {level!r} ({str(path)!r} is the "
-                    "second); give one directory a level"
-                )
-            gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
-            rows[level] = {}
+        # (path, config, level, compared fields, planned (GNG seed, run index) pairs)
+        sources.append((str(path), cfg, cfg.challenge.describe(), key, planned))
+    # The runs every directory has: the GNG seeds all planned, run indices all planned.
+    gngs = set.intersection(*({g for g, _ in src[4]} for src in sources))
+    runs_per_gng = min(src[1].runs_per_gng for src in sources)
+    rows: dict[str, dict[str, dict[str, tuple[float, float, int]]]] = {}
+    units: dict[str, str] = {}
+    where: dict[tuple[str, str], str] = {}
+    for path, cfg, level, _, _ in sources:
+        store, _ = open_results(path)
+        with store:
+            kept = {
+                r["run_id"]: r["gng_seed"]
+                for r in store.runs()
+                if r["gng_seed"] in gngs and r["run_index"] < runs_per_gng
+            }
+            level_rows = rows.setdefault(level, {})
             for agent in cfg.conditions:
-                runs = run_scores(store, agent)
+                runs = {k: v for k, v in run_scores(store, agent).items() if k in kept}
                 if not runs:
                     continue
+                if (level, agent) in where:
+                    raise ConfigError(
+                        f"agent {agent!r} has runs at the level {level!r} in both "
+                        f"{where[level, agent]!r} and {path!r}; give each agent one directory "
+                        "a level"
+                    )
+                where[level, agent] = path
                 by_gng = uses_gng(agent)
                 units[agent] = "GNGs" if by_gng else "runs"
                 groups: dict[str, dict[Any, list[float]]] = {m: {} for m, _ in METRICS}
                 for run_id, r in runs.items():
-                    g = gng_of[run_id] if by_gng else run_id
+                    g = kept[run_id] if by_gng else run_id
                     groups["completion"].setdefault(g, []).append(r["success"])
                     steps = groups["steps"].setdefault(g, [])
                     if not math.isnan(r["steps_success_last"]):
                         steps.append(r["steps_success_last"])
-                rows[level][agent] = {m: _mean_se(groups[m]) for m, _ in METRICS}
+                level_rows[agent] = {m: _mean_se(groups[m]) for m, _ in METRICS}
     order = list(LEVELS)
     levels = sorted(rows, key=lambda lv: order.index(lv) if lv in order else len(order))
     agents = sorted({a for r in rows.values() for a in r})
-    return {"levels": levels, "agents": agents, "units": units, "rows": rows}
+    design = {"gng_seeds": sorted(gngs), "runs_per_gng": runs_per_gng}
+    return {
+        "levels": levels,
+        "agents": agents,
+        "units": units,
+        "rows": rows,
+        "design": design,
+        "sources": {f"{agent} at {level}": path for (level, agent), path in where.items()},
+    }
 
 
 def format_robustness(result: dict[str, Any]) -> str:
@@ -112,7 +149,23 @@ def format_robustness(result: dict[str, Any]) -> str:
             steps = "—" if not ns else f"{s:,.0f} ± {sse:,.0f}" if ns > 1 else f"{s:,.0f}"
             comp = f"{c:.3f} ± {cse:.3f}" if n > 1 else f"{c:.3f}"
             lines.append(f"| {agent} | {level} | {comp} | {steps} | {n} {result['units'][agent]} |")
+    design = result.get("design")
+    if design:
+        seeds, k = design["gng_seeds"], design["runs_per_gng"]
+        gngs = _span(seeds)
+        lines.append(
+            f"\nOn the runs every directory has: GNG seeds {gngs} × runs 0–{k - 1} of each."
+            if k > 1
+            else f"\nOn the runs every directory has: GNG seeds {gngs}, run 0 of each."
+        )
     return "\n".join(lines)
+
+
+def _span(seeds: list[int]) -> str:
+    """ "0–9" for consecutive seeds, else the list."""
+    if seeds and seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
+        return f"{seeds[0]}–{seeds[-1]}"
+    return ", ".join(map(str, seeds))
 
 
 def plot_robustness(result: dict[str, Any], out: Path) -> list[Path]:
@@ -127,7 +180,15 @@ def plot_robustness(result: dict[str, Any], out: Path) -> list[Path]:
             y = np.array([math.nan if v is None else v[0] for v in vals])
             e = np.array([math.nan if v is None else v[1] for v in vals])
             shift = (k - (len(result["agents"]) - 1) / 2) * 0.04  # bars side by side
-            ax.errorbar(x + shift, y, yerr=np.nan_to_num(e), marker="o", capsize=3, label=agent)
+            ax.errorbar(
+                x + shift,
+                y,
+                yerr=np.nan_to_num(e),
+                marker="o",
+                capsize=3,
+                label=agent,
+                color=figures.color_of(agent),
+            )
         ax.set_xticks(x, levels)
         ax.set_xlabel("challenge level")
         ax.set_ylabel(label)
