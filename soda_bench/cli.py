@@ -676,7 +676,8 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         action="append",
         help="a results directory; repeat it to compare agents run into separate stores (same "
-        "maze, budget_steps and max_episode_steps)",
+        "maze, budget_steps and max_episode_steps); LABEL=DIR names that store's agents "
+        "'AGENT (LABEL)', to set one agent's variants side by side",
     )
     p.add_argument("--figures", help="where the figures go (default: the first --results/figures)")
     p.add_argument("--no-plots", action="store_true")

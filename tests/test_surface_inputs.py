@@ -15,6 +15,7 @@ import shutil
 import sqlite3
 import textwrap
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -280,6 +281,24 @@ def test_compare_refuses_one_agent_from_two_sources(store, tmp_path):
     pub = tmp_path / "pub"
     export(store, pub)
     expect(ConfigError, lambda: compare([store, pub], plots=False), "agent 'A0' has runs in both")
+
+
+def test_compare_sets_one_agents_variants_side_by_side_under_a_label(store, tmp_path):
+    """LABEL=DIR names that store's agents "AGENT (LABEL)": the same runs, scored as their
+    own agent (a variant: another setting, another store)."""
+    from soda_bench.experiments.analysis.compare import source
+
+    pub = tmp_path / "pub"
+    export(store, pub)
+    result = compare([str(store), f"again={pub}"], plots=False)
+    rows = {r["agent"]: r for r in result["rows"]}
+    assert "A0 (again)" in rows and "A0" in rows and not result["unscored"]
+    assert rows["A0 (again)"]["success"] == rows["A0"]["success"]
+    assert rows["A0 (again)"]["gngs"] == rows["A0"]["gngs"]  # still grouped by its GNG
+    assert source(str(pub)) == (pub, None)  # a directory's own name is never split
+    assert source("a=b=c") == (Path("b=c"), "a")
+    for bad in ("=published/paper", "first-choice="):
+        expect(ConfigError, lambda bad=bad: source(bad), "LABEL=DIR")
 
 
 @pytest.mark.parametrize(

@@ -34,7 +34,9 @@ def uses_gng(agent: str) -> bool:
     """Whether an agent's runs depend on their GNG: SODA's (its winner is the state) and the
     options baselines (their options and observations are built on it) do; the shipped SB3
     baselines on primitive actions do not. Any other agent is given its GNG, so its runs are
-    grouped by it."""
+    grouped by it. A labelled name (``"ppo (release 1)"``, :func:`labelled`) is its agent's."""
+    if agent.endswith(")") and " (" in agent:
+        agent = agent[: agent.index(" (")]
     return agent not in SB3_AGENTS or SB3_AGENTS[agent][1] == "options"
 
 
@@ -53,8 +55,30 @@ def final_scores(
 
     ``results`` may be several results directories of the same maze, budget and episode limit
     (for example SODA's runs in one, each baseline's in its own); an agent in two of them is
-    refused, as are stores that do not agree."""
+    refused, as are stores that do not agree. A directory given as ``"LABEL=DIR"`` names its
+    agents ``"AGENT (LABEL)"``: one agent's variants side by side (the paper's A1 in one
+    store, first-choice A1 in another)."""
     return {agent: s for agent, (s, _) in _gather(results).items()}
+
+
+def source(item: str | Path) -> tuple[Path, str | None]:
+    """A ``--results`` item: ``DIR`` or ``LABEL=DIR`` (a Path, or a string naming a directory
+    that exists as written, is never split)."""
+    if isinstance(item, Path) or "=" not in item or Path(item).exists():
+        return Path(item), None
+    label, _, path = item.partition("=")
+    if not label.strip() or not path:
+        raise ConfigError(
+            f"--results {item!r} is not allowed; use DIR, or LABEL=DIR with a label and a "
+            "directory (for example first-choice=published/paper-heldout-first-choice)"
+        )
+    return Path(path), label.strip()
+
+
+def labelled(agent: str, label: str | None) -> str:
+    """An agent's name in a comparison: ``"A1"``, or ``"A1 (first-choice)"`` from a labelled
+    directory."""
+    return agent if label is None else f"{agent} ({label})"
 
 
 def _gather(
@@ -67,13 +91,14 @@ def _gather(
     episode series (with ``at_steps``: of the episodes each run had finished within its first
     ``at_steps`` primitive steps). ``accounts``, if given, gets each directory's accounting of
     every agent and run (:mod:`.accounting`)."""
-    dirs = [Path(results)] if isinstance(results, (str, Path)) else [Path(r) for r in results]
+    items = [results] if isinstance(results, (str, Path)) else list(results)
+    dirs = [source(r) for r in items]
     if not dirs:
         raise ConfigError("compare needs at least one results directory")
     out: dict[str, tuple[dict[str, np.ndarray], list[tuple[np.ndarray, np.ndarray]]]] = {}
     first: tuple[Path, dict[str, Any]] | None = None
     where: dict[str, Path] = {}
-    for results_dir in dirs:
+    for results_dir, label in dirs:
         store, cfg = open_results(results_dir)
         with store:
             if at_steps is not None and cfg.budget_steps and at_steps > cfg.budget_steps:
@@ -110,19 +135,22 @@ def _gather(
                 accounts.append(
                     {
                         "results": str(results_dir),
+                        "label": label,
                         "layout": cfg.layout,
                         "other_world": cfg.other_world(),
                         **summarise(store, cfg),
                     }
                 )
-            for agent in cfg.conditions:
-                runs = run_scores(store, agent, at_steps=at_steps)
+            for condition in cfg.conditions:
+                runs = run_scores(store, condition, at_steps=at_steps)
                 if not runs:
                     continue
+                agent = labelled(condition, label)
                 if agent in out:
                     raise ConfigError(
                         f"agent {agent!r} has runs in both {str(where[agent])!r} and "
-                        f"{str(results_dir)!r}; compare each agent's runs from one store"
+                        f"{str(results_dir)!r}; compare each agent's runs from one store, or "
+                        "name one store's agents apart: --results LABEL=DIR"
                     )
                 where[agent] = results_dir
                 scores = {
@@ -130,7 +158,7 @@ def _gather(
                     for key in ("success", "return", "episodes", "steps")
                 }
                 scores["gng_seed"] = np.array([gng_of[k] for k in sorted(runs)], dtype=int)
-                out[agent] = (scores, _run_series(store, agent, at_steps=at_steps))
+                out[agent] = (scores, _run_series(store, condition, at_steps=at_steps))
     return out
 
 
@@ -181,10 +209,10 @@ def compare(
     unscored = [
         agent
         for acc in accounts
-        for agent in dict.fromkeys(r.condition for r in acc["records"])
+        for agent in dict.fromkeys(labelled(r.condition, acc["label"]) for r in acc["records"])
         if agent not in scores
     ]
-    first = Path(results) if isinstance(results, (str, Path)) else Path(results[0])
+    first = source(results if isinstance(results, (str, Path)) else results[0])[0]
     rows = []
     for agent, s in scores.items():
         g = groups(agent, s)
