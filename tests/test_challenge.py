@@ -407,6 +407,24 @@ def test_a2_recall_measures_the_sensors_spread_without_its_dropouts(features):
     assert row["probe"] > 0 and row["distances"].shape[1] == 2
 
 
+def test_challenge_options_counts_the_options_ends_per_state_and_option():
+    """docs/robustness.md's options table: TF's ends by reason, the capped climbs, and the
+    share of a (state, option) pair's ends in its most frequent next state (pairs taken at
+    least 5 times), from the decisions A1 records."""
+    from soda_bench.measure.challenge_options import MIN_TAKEN, summarise
+
+    def d(s, o, nxt, tf="winner_changed", reason="converged", tau=10, tf_tau=4, gng=0):
+        return {"state": s, "option": o, "next_state": nxt, "tf_reason": tf, "reason": reason,
+                "tau": tau, "tf_tau": tf_tau, "gng": gng}  # fmt: skip
+
+    ds = [d(1, 0, 2)] * 3 + [d(1, 0, 3)] * 2 + [d(4, 1, 4, tf="collision", reason="hc_cap")] * 4
+    r = summarise([50], ds)
+    assert MIN_TAKEN == 5 and r["pairs"] == 1 and r["modal_end"] == pytest.approx(3 / 5)
+    assert r["tf_winner"] == pytest.approx(5 / 9) and r["tf_collision"] == pytest.approx(4 / 9)
+    assert r["hc_cap"] == pytest.approx(4 / 9) and r["same_state"] == pytest.approx(4 / 9)
+    assert r["hc_steps"] == 6 and r["states"] == 2 and r["units"] == 50
+
+
 @pytest.mark.parametrize("level", ["medium", "hard"])
 def test_a2_with_a_tolerant_recall_is_the_same_compiled_and_reference(features, level):
     from soda_bench.agents.learned_hc import LearnedHCConfig
