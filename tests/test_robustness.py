@@ -35,6 +35,14 @@ def test_the_levels_come_in_order_and_each_value_is_the_gngs_mean(tmp_path):
     assert all(p.stat().st_size > 1000 for p in paths if p.suffix != ".md")
     table = format_robustness(result)
     assert table.count("\n| A1 |") == 4 and "| A1 | none |" in table
+    for level in QUICK:  # a run reaches 0.9 no sooner than 0.5: so do the medians
+        half, half_got, n = result["rows"][level]["A1"]["to_50"]
+        learned, learned_got, _ = result["rows"][level]["A1"]["to_90"]
+        assert n == 6 and learned >= half and learned_got <= half_got
+    # GNG 0's three A1 runs learn in the exact world, GNG 1's do not: the median is beyond
+    # the runs' episodes where half never got there
+    assert result["rows"]["none"]["A1"]["to_90"][1] == 3
+    assert "— (3 of 6)" in table
 
 
 def test_levels_of_two_experiments_or_one_level_twice_are_refused(tmp_path):

@@ -23,6 +23,9 @@ from ..records.results import open_results
 from ..records.runs import gng_prototypes, restored_agent
 from ..records.store import Store, learned_episode_artifact
 from . import figures
+from .learning import LEVEL as LEARNED_LEVEL
+from .learning import WINDOW as LEARNED_WINDOW
+from .learning import first_window_end
 
 if TYPE_CHECKING:
     from ...envs.gym_env import MazeEnv
@@ -96,15 +99,21 @@ def run_scores(
     """Per run of ``condition``, from its own episodes (runs may differ in length, e.g. under a
     step budget): success rate, return, primitive steps and decisions over its last 10% of
     episodes, the steps of its successful episodes there (NaN: none), success over its first
-    10%, episodes played and primitive steps used; with ``at_steps``, of the episodes it had
-    finished within its first ``at_steps`` primitive steps."""
+    10%, episodes played and primitive steps used, and the episodes it took to a success rate
+    of 0.5 and of 0.9 over 25 consecutive episodes (the learned criterion's window; NaN: never);
+    with ``at_steps``, of the episodes it had finished within its first ``at_steps`` primitive
+    steps."""
     out = {}
     for run_id, a in _episodes_by_run(
         store, condition, "return, steps, success, decisions", at_steps=at_steps
     ).items():
         k = final_block(len(a))
         won = a[-k:, 2] > 0
+        half = first_window_end(a[:, 2], window=LEARNED_WINDOW, level=0.5)
+        learned = first_window_end(a[:, 2], window=LEARNED_WINDOW, level=LEARNED_LEVEL)
         out[run_id] = {
+            "episodes_to_50": math.nan if half is None else float(half + 1),
+            "episodes_to_90": math.nan if learned is None else float(learned + 1),
             "success": float(a[-k:, 2].mean()),
             # the mean steps of the last 10%'s successful episodes (NaN: none succeeded)
             "steps_success_last": float(a[-k:, 1][won].mean()) if won.any() else math.nan,

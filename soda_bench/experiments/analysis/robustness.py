@@ -40,6 +40,12 @@ from .compare import uses_gng
 from .report import run_scores
 
 METRICS = (("completion", "final completion"), ("steps", "primitive steps a success"))
+# The table's further columns: decisions an episode over the last 10% (mean ± s.e. as the
+# figure's), and the episodes a run took to a success rate of 0.5 and of 0.9 over 25
+# consecutive episodes: the median over the runs, a run that never got there counting as
+# beyond its last episode (so the median is monotone in the level a run must reach).
+DECISIONS = "decisions_last"
+EPISODES_TO = (("to_50", "episodes_to_50"), ("to_90", "episodes_to_90"))
 
 
 def _mean_se(groups: dict[Any, list[float]]) -> tuple[float, float, int]:
@@ -112,14 +118,26 @@ def robustness(results: Sequence[str | Path]) -> dict[str, Any]:
                 where[level, agent] = path
                 by_gng = uses_gng(agent)
                 units[agent] = "GNGs" if by_gng else "runs"
-                groups: dict[str, dict[Any, list[float]]] = {m: {} for m, _ in METRICS}
+                # Per metric, each unit's values (a value that is NaN, no success or never
+                # reached, is left out: its unit may then have none).
+                taken = {
+                    "completion": "success",
+                    "steps": "steps_success_last",
+                    "decisions": DECISIONS,
+                }
+                groups: dict[str, dict[Any, list[float]]] = {m: {} for m in taken}
                 for run_id, r in runs.items():
                     g = kept[run_id] if by_gng else run_id
-                    groups["completion"].setdefault(g, []).append(r["success"])
-                    steps = groups["steps"].setdefault(g, [])
-                    if not math.isnan(r["steps_success_last"]):
-                        steps.append(r["steps_success_last"])
-                level_rows[agent] = {m: _mean_se(groups[m]) for m, _ in METRICS}
+                    for metric, column in taken.items():
+                        values = groups[metric].setdefault(g, [])
+                        if not math.isnan(r[column]):
+                            values.append(r[column])
+                level_rows[agent] = {m: _mean_se(groups[m]) for m in taken}
+                for metric, column in EPISODES_TO:  # (median, runs that got there, runs)
+                    reached = [r[column] for r in runs.values()]
+                    median = float(np.median([math.inf if math.isnan(v) else v for v in reached]))
+                    got = sum(not math.isnan(v) for v in reached)
+                    level_rows[agent][metric] = (median, float(got), len(reached))
     order = list(LEVELS)
     levels = sorted(rows, key=lambda lv: order.index(lv) if lv in order else len(order))
     agents = sorted({a for r in rows.values() for a in r})
@@ -135,20 +153,30 @@ def robustness(results: Sequence[str | Path]) -> dict[str, Any]:
 
 
 def format_robustness(result: dict[str, Any]) -> str:
-    """The figure's numbers as a markdown table: a row per agent and level."""
+    """The figure's numbers and the table's further columns as a markdown table: a row per agent
+    and level; episodes to a success rate: the median over the runs ("—" where half or more
+    never got there) and how many got there."""
     lines = [
-        "| agent | level | final completion ± s.e. | primitive steps a success ± s.e. | unit |",
-        "|---|---|---:|---:|---|",
+        "| agent | level | final completion ± s.e. | primitive steps a success ± s.e. | "
+        "decisions an episode | episodes to 0.5 (runs there) | episodes to 0.9 (runs there) | "
+        "unit |",
+        "|---|---|---:|---:|---:|---:|---:|---|",
     ]
     for agent in result["agents"]:
         for level in result["levels"]:
             r = result["rows"][level].get(agent)
             if r is None:
                 continue
-            (c, cse, n), (s, sse, ns) = r["completion"], r["steps"]
-            steps = "—" if not ns else f"{s:,.0f} ± {sse:,.0f}" if ns > 1 else f"{s:,.0f}"
+            (c, cse, n) = r["completion"]
             comp = f"{c:.3f} ± {cse:.3f}" if n > 1 else f"{c:.3f}"
-            lines.append(f"| {agent} | {level} | {comp} | {steps} | {n} {result['units'][agent]} |")
+            cells = [comp, _cell(r["steps"]), _cell(r["decisions"])]
+            for metric, _ in EPISODES_TO:
+                median, got, of = r[metric]
+                shown = "—" if math.isinf(median) else f"{median:,.0f}"
+                cells.append(f"{shown} ({got:.0f} of {of})")
+            lines.append(
+                f"| {agent} | {level} | {' | '.join(cells)} | {n} {result['units'][agent]} |"
+            )
     design = result.get("design")
     if design:
         seeds, k = design["gng_seeds"], design["runs_per_gng"]
@@ -159,6 +187,14 @@ def format_robustness(result: dict[str, Any]) -> str:
             else f"\nOn the runs every directory has: GNG seeds {gngs}, run 0 of each."
         )
     return "\n".join(lines)
+
+
+def _cell(value: tuple[float, float, int], *, digits: int = 0) -> str:
+    """ "mean ± s.e." (the s.e. where there are two units or more), "—" where none."""
+    mean, se, units = value
+    if not units:
+        return "—"
+    return f"{mean:,.{digits}f} ± {se:,.{digits}f}" if units > 1 else f"{mean:,.{digits}f}"
 
 
 def _span(seeds: list[int]) -> str:
