@@ -17,7 +17,8 @@ runs from two directories of one level. A level's agents may come from several d
 (the exact world's runs are often published one agent a directory), and a larger design may
 stand beside a smaller one: every directory is read on the runs they all have, the GNG seeds
 common to all and the run indices below the smallest ``runs_per_gng`` (a run's seeds follow
-from its GNG seed and run index, so these are the same seeds at every level).
+from its GNG seed and run index, so these are the same seeds at every level; an agent without
+a GNG, an SB3 baseline, keeps all its runs).
 """
 
 from __future__ import annotations
@@ -90,23 +91,30 @@ def robustness(results: Sequence[str | Path]) -> dict[str, Any]:
                 )
         # (path, config, level, compared fields, planned (GNG seed, run index) pairs)
         sources.append((str(path), cfg, cfg.challenge.describe(), key, planned))
-    # The runs every directory has: the GNG seeds all planned, run indices all planned.
-    gngs = set.intersection(*({g for g, _ in src[4]} for src in sources))
-    runs_per_gng = min(src[1].runs_per_gng for src in sources)
+    # The runs every directory of GNG agents has: the GNG seeds all planned, the run indices
+    # all planned. An agent without a GNG (an SB3 baseline) keeps all its runs: the unit.
+    of_gngs = [src for src in sources if any(uses_gng(a) for a in src[1].conditions)] or sources
+    gngs = set.intersection(*({g for g, _ in src[4]} for src in of_gngs))
+    runs_per_gng = min(src[1].runs_per_gng for src in of_gngs)
     rows: dict[str, dict[str, dict[str, tuple[float, float, int]]]] = {}
     units: dict[str, str] = {}
     where: dict[tuple[str, str], str] = {}
     for path, cfg, level, _, _ in sources:
         store, _ = open_results(path)
         with store:
-            kept = {
-                r["run_id"]: r["gng_seed"]
+            gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
+            common = {
+                r["run_id"]
                 for r in store.runs()
                 if r["gng_seed"] in gngs and r["run_index"] < runs_per_gng
             }
             level_rows = rows.setdefault(level, {})
             for agent in cfg.conditions:
-                runs = {k: v for k, v in run_scores(store, agent).items() if k in kept}
+                runs = {
+                    k: v
+                    for k, v in run_scores(store, agent).items()
+                    if k in common or not uses_gng(agent)
+                }
                 if not runs:
                     continue
                 if (level, agent) in where:
@@ -127,7 +135,7 @@ def robustness(results: Sequence[str | Path]) -> dict[str, Any]:
                 }
                 groups: dict[str, dict[Any, list[float]]] = {m: {} for m in taken}
                 for run_id, r in runs.items():
-                    g = kept[run_id] if by_gng else run_id
+                    g = gng_of[run_id] if by_gng else run_id
                     for metric, column in taken.items():
                         values = groups[metric].setdefault(g, [])
                         if not math.isnan(r[column]):
