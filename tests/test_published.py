@@ -527,7 +527,16 @@ def test_run_keys_of_an_older_rule_are_named_refused_and_refreshed(whole, cache,
     assert {p: p.read_bytes() for p in files} == files  # runs, GNGs, README untouched
     assert check(pub).ok
     assert main(["export", "--refresh", str(pub)]) == 0
-    assert "its records are current" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "its records are current" in out and "README.md rewritten" not in out
+    # A README an older soda_bench wrote (here: another text) is written again, the manifest
+    # untouched: what export writes now.
+    readme = (pub / "README.md").read_text()
+    (pub / "README.md").write_text(readme.replace("primitive steps", "steps"))
+    before = mf.read_bytes()
+    assert main(["export", "--refresh", str(pub)]) == 0
+    assert "README.md rewritten" in capsys.readouterr().out
+    assert (pub / "README.md").read_text() == readme and mf.read_bytes() == before
 
     data["config_hash"] = "fedcba9876543210"  # other results: no refresh hides that
     mf.write_text(json.dumps(data, indent=1))

@@ -15,6 +15,10 @@ Two records can fall behind the code that reads them, and neither changes an epi
   a store whose run of that id is the published one episode for episode (every column but the
   wall time: :func:`~.check.compare`) and which records it.
 
+The README, generated from the manifest and listed in no hash, is written again where this
+soda_bench's text of it differs (a README written before the baselines' releases does not name
+the release of its stable-baselines3 agents).
+
 The config hash must already agree: a changed hash means other results, which no refresh
 hides. The manifest keeps a record of each refresh (date, code, the old keys, the runs filled
 and how).
@@ -34,7 +38,7 @@ from ...agents.soda import LEARNERS
 from ...errors import ConfigError, StoreError
 from ..lineup.registry import bind, names_only
 from .check import compare
-from .published import MANIFEST, Manifest, _iso, read_manifest, stale_run_keys
+from .published import MANIFEST, Manifest, _iso, describe, read_manifest, stale_run_keys
 from .results import open_results
 from .store import DirectoryLock, code_version
 
@@ -45,9 +49,11 @@ class Refreshed:
     run_keys: dict[str, tuple[str, str]] = field(default_factory=dict)  # agent -> (old, new)
     steps_spent: dict[str, str] = field(default_factory=dict)  # run id -> how it was found
     unknown: list[str] = field(default_factory=list)  # runs still without steps_spent
+    readme: bool = False  # the README was rewritten: this soda_bench's text of the manifest
 
     @property
     def changed(self) -> bool:
+        """Whether the manifest was rewritten."""
         return bool(self.run_keys or self.steps_spent)
 
 
@@ -140,6 +146,13 @@ def refresh(to: str | Path, *, results: str | Path | None = None) -> Refreshed:
                 record["steps_spent_filled"] = dict(out.steps_spent)
             data.setdefault("refreshes", []).append(record)
             atomic.write_text(to / MANIFEST, json.dumps(data, indent=1, sort_keys=False) + "\n")
+        # The README is generated from the manifest and listed in no hash: what export writes
+        # now (a README written before the baselines' releases does not name its release).
+        readme = describe(data, manifest.config)
+        old = to / "README.md"
+        if old.is_symlink() or not old.is_file() or old.read_text(encoding="utf-8") != readme:
+            atomic.write_text(old, readme)
+            out.readme = True
     return out
 
 
@@ -158,4 +171,6 @@ def format_refresh(r: Refreshed) -> str:
             "ones and record it, can"
         )
     lines.append(f"{r.path}: {'manifest rewritten' if r.changed else 'its records are current'}")
+    if r.readme:
+        lines.append(f"{r.path}: README.md rewritten (this soda_bench's text of its manifest)")
     return "\n".join(lines)
