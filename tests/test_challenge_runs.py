@@ -111,6 +111,9 @@ def test_the_video_replays_the_learned_episode_under_the_challenge(noisy, tmp_pa
         ("challenge-quick-medium", "A1-g0-r0", 30),
         ("challenge-quick-hard", "A1-g1-r2", 30),
         ("challenge-medium", "A0-g0-r0", 6),
+        # The exact world's A2 (compiled climbs, replaying from episode 124 on: what a faster
+        # climb's bookkeeping must leave as it was)
+        ("paper-a2-replay-probe", "A2-g2-r0", 250),
     ],
 )
 def test_published_challenge_runs_replay_from_their_manifests(directory, run_id, episodes):

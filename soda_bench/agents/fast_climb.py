@@ -144,22 +144,27 @@ def _freeze(hc, ds) -> None:
 
 
 @_jit
-def _climb_step(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh):
+def _climb_step(
+    robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh, rise
+):  # fmt: skip
     """LearnedHillClimbing._step: one primitive step of a climb from ds (OptionRunner.act),
-    learned from; returns whether it collided and the rise in ds's activation."""
+    learned from; returns whether it collided and the rise in ds's activation, which is
+    computed only where the caller reads it (``rise``) or Q learns from it (0.0 otherwise:
+    a remembered climb's reverses read no activation, as the paper's climb reads none)."""
     ints, Q, N, scans, fpar, ipar = hc[0], hc[3], hc[4], hc[6], hc[7], hc[8]
     _sync_scan(robot, x, fresh)  # the scan before the step: its local state, or a scan to keep
-    f0 = activation_of(d, ds, half_z)
     frozen = ints[ds, UNITS] > 0
-    s0 = _state(hc, ds, x) if frozen else -1
     replay = ipar[I_REPLAY] != 0  # a remembered climb keeps no local state
+    learns = frozen and ints[ds, SETTLED] == 0 and not replay
+    f0 = activation_of(d, ds, half_z) if rise or learns else 0.0
+    s0 = _state(hc, ds, x) if frozen else -1
     if not frozen and not replay:
         ranges = robot[3]
         row = ints[ds, SCANS]
         for j in range(ranges.shape[0]):
             scans[ds, row, j] = ranges[j]
     code = act_code(robot, a, gamma, max_steps, ctr, rho, Wt, x, d, cache, fresh)
-    f1 = activation_of(d, ds, half_z)
+    f1 = activation_of(d, ds, half_z) if rise or learns else 0.0
     if ints[ds, SETTLED] != 0 or replay:
         pass  # its climb is fixed, or remembered whole
     elif frozen:
@@ -187,8 +192,9 @@ def _move(robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache,
     collided."""
     ipar = hc[8]
     hit, rise = _climb_step(
-        robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
-    )
+        robot, a, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh,
+        ipar[I_CONTEXTS] > 1,
+    )  # fmt: skip
     if ipar[I_CONTEXTS] > 1:
         ipar[I_CONTEXT] = 1 + a + (0 if rise > 0 else NUM_ACTIONS)
     return hit
@@ -265,7 +271,7 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
             if ctr[TAU] >= cap:
                 return _HC_CAP, moves, moves
             hit, delta = _climb_step(
-                robot, j, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh
+                robot, j, ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache, fresh, True
             )
             if _over(ctr):
                 if replay:
@@ -275,7 +281,7 @@ def _probe_steps(robot, ds, hc, cap, gamma, max_steps, ctr, rho, Wt, half_z, x, 
                 continue
             _climb_step(
                 robot, _REVERSE[j], ds, hc, gamma, max_steps, ctr, rho, Wt, half_z, x, d, cache,
-                fresh,
+                fresh, False,
             )  # fmt: skip
             if _over(ctr):
                 if replay:
