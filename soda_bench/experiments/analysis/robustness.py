@@ -41,11 +41,11 @@ from .compare import uses_gng
 from .report import run_scores
 
 METRICS = (("completion", "final completion"), ("steps", "primitive steps a success"))
-# The table's further columns: decisions an episode over the last 10% (mean ± s.e. as the
-# figure's), and the episodes a run took to a success rate of 0.5 and of 0.9 over 25
-# consecutive episodes: the median over the runs, a run that never got there counting as
-# beyond its last episode (so the median is monotone in the level a run must reach).
-DECISIONS = "decisions_last"
+# Each unit's mean of a run column (the figure's two, then the table's decisions an episode
+# over the last 10%), and the table's episodes a run took to a success rate of 0.5 and of 0.9
+# over 25 consecutive episodes: the median over the runs, a run that never got there counting
+# as beyond its last episode (so the median is monotone in the level a run must reach).
+MEANS = {"completion": "success", "steps": "steps_success_last", "decisions": "decisions_last"}
 EPISODES_TO = (("to_50", "episodes_to_50"), ("to_90", "episodes_to_90"))
 
 
@@ -69,83 +69,72 @@ def robustness(results: Sequence[str | Path]) -> dict[str, Any]:
     """Per level (in the challenge's order) and agent: each metric's (mean, s.e., units)."""
     if not results:
         raise ConfigError("robustness needs at least one results directory, one a level")
-    sources: list[tuple[str, Any, str, dict[str, Any], set[tuple[int, int]]]] = []
+    # Each directory read once: (path, config, level, its runs' records, each agent's scores)
+    sources: list[tuple[str, Any, str, list[dict[str, Any]], dict[str, dict[str, Any]]]] = []
+    first: tuple[str, dict[str, Any]] | None = None
     for path in results:
         store, cfg = open_results(path)
         with store:
-            planned = {(r["gng_seed"], r["run_index"]) for r in store.runs()}
+            records = store.runs()
+            scores = {agent: run_scores(store, agent) for agent in cfg.conditions}
         key = cfg.hashed_fields()
         for k in _UNCOMPARED:
             key.pop(k, None)
-        for path0, _, _, key0, _ in sources[:1]:
-            what = [
-                k
-                for k in sorted(set(key) | set(key0))
-                if key.get(k) != key0.get(k)
-                and not (k in _AGENT_SETTINGS and (key.get(k) is None or key0.get(k) is None))
-            ]
-            if what:
-                raise ConfigError(
-                    f"results {path0!r} and {str(path)!r} differ in {', '.join(what)}; a "
-                    "robustness figure compares levels of one experiment"
-                )
-        # (path, config, level, compared fields, planned (GNG seed, run index) pairs)
-        sources.append((str(path), cfg, cfg.challenge.describe(), key, planned))
+        if first is None:
+            first = (str(path), key)
+        what = [
+            k
+            for k in sorted(set(key) | set(first[1]))
+            if key.get(k) != first[1].get(k)
+            and not (k in _AGENT_SETTINGS and (key.get(k) is None or first[1].get(k) is None))
+        ]
+        if what:
+            raise ConfigError(
+                f"results {first[0]!r} and {str(path)!r} differ in {', '.join(what)}; a "
+                "robustness figure compares levels of one experiment"
+            )
+        sources.append((str(path), cfg, cfg.challenge.describe(), records, scores))
     # The runs every directory of GNG agents has: the GNG seeds all planned, the run indices
     # all planned. An agent without a GNG (an SB3 baseline) keeps all its runs: the unit.
     of_gngs = [src for src in sources if any(uses_gng(a) for a in src[1].conditions)] or sources
-    gngs = set.intersection(*({g for g, _ in src[4]} for src in of_gngs))
+    gngs = set.intersection(*({r["gng_seed"] for r in src[3]} for src in of_gngs))
     runs_per_gng = min(src[1].runs_per_gng for src in of_gngs)
     rows: dict[str, dict[str, dict[str, tuple[float, float, int]]]] = {}
     units: dict[str, str] = {}
     where: dict[tuple[str, str], str] = {}
-    for path, cfg, level, _, _ in sources:
-        store, _ = open_results(path)
-        with store:
-            gng_of = {r["run_id"]: r["gng_seed"] for r in store.runs()}
-            common = {
-                r["run_id"]
-                for r in store.runs()
-                if r["gng_seed"] in gngs and r["run_index"] < runs_per_gng
-            }
-            level_rows = rows.setdefault(level, {})
-            for agent in cfg.conditions:
-                runs = {
-                    k: v
-                    for k, v in run_scores(store, agent).items()
-                    if k in common or not uses_gng(agent)
-                }
-                if not runs:
-                    continue
-                if (level, agent) in where:
-                    raise ConfigError(
-                        f"agent {agent!r} has runs at the level {level!r} in both "
-                        f"{where[level, agent]!r} and {path!r}; give each agent one directory "
-                        "a level"
-                    )
-                where[level, agent] = path
-                by_gng = uses_gng(agent)
-                units[agent] = "GNGs" if by_gng else "runs"
-                # Per metric, each unit's values (a value that is NaN, no success or never
-                # reached, is left out: its unit may then have none).
-                taken = {
-                    "completion": "success",
-                    "steps": "steps_success_last",
-                    "decisions": DECISIONS,
-                }
-                groups: dict[str, dict[Any, list[float]]] = {m: {} for m in taken}
-                for run_id, r in runs.items():
-                    g = gng_of[run_id] if by_gng else run_id
-                    for metric, column in taken.items():
-                        values = groups[metric].setdefault(g, [])
-                        if not math.isnan(r[column]):
-                            values.append(r[column])
-                level_rows[agent] = {m: _mean_se(groups[m]) for m in taken}
-                for metric, column in EPISODES_TO:  # (median, runs that got there, runs)
-                    reached = [r[column] for r in runs.values()]
-                    median = float(np.median([math.inf if math.isnan(v) else v for v in reached]))
-                    got = sum(not math.isnan(v) for v in reached)
-                    level_rows[agent][metric] = (median, float(got), len(reached))
+    for path, cfg, level, records, scores in sources:
+        gng_of = {r["run_id"]: r["gng_seed"] for r in records}
+        common = {
+            r["run_id"] for r in records if r["gng_seed"] in gngs and r["run_index"] < runs_per_gng
+        }
+        level_rows = rows.setdefault(level, {})
+        for agent in cfg.conditions:
+            by_gng = uses_gng(agent)
+            runs = {k: v for k, v in scores[agent].items() if k in common or not by_gng}
+            if not runs:
+                continue
+            if (level, agent) in where:
+                raise ConfigError(
+                    f"agent {agent!r} has runs at the level {level!r} in both "
+                    f"{where[level, agent]!r} and {path!r}; give each agent one directory a level"
+                )
+            where[level, agent] = path
+            units[agent] = "GNGs" if by_gng else "runs"
+            # Per metric, each unit's values (a value that is NaN, no success or never
+            # reached, is left out: its unit may then have none).
+            groups: dict[str, dict[Any, list[float]]] = {m: {} for m in MEANS}
+            for run_id, r in runs.items():
+                g = gng_of[run_id] if by_gng else run_id
+                for metric, column in MEANS.items():
+                    values = groups[metric].setdefault(g, [])
+                    if not math.isnan(r[column]):
+                        values.append(r[column])
+            level_rows[agent] = {m: _mean_se(groups[m]) for m in MEANS}
+            for metric, column in EPISODES_TO:  # (median, runs that got there, runs)
+                reached = [r[column] for r in runs.values()]
+                median = float(np.median([math.inf if math.isnan(v) else v for v in reached]))
+                got = sum(not math.isnan(v) for v in reached)
+                level_rows[agent][metric] = (median, float(got), len(reached))
     order = list(LEVELS)
     levels = sorted(rows, key=lambda lv: order.index(lv) if lv in order else len(order))
     agents = sorted({a for r in rows.values() for a in r})
