@@ -19,7 +19,9 @@ bash scripts/setup.sh test
 # mkdocs.yml: docs/ and the API reference, into site/. Not --quiet: it hides the warning for a
 # page left out of the nav, so --strict let one through.
 "$venv"/bin/mkdocs build --strict
-"$venv"/bin/python -m pytest -q "$@"
+# -n auto: one pytest-xdist worker a core (CI's 2 cores: about half the serial time); a test
+# file's tests may run in any order and on any worker. `scripts/test.sh -n 0` runs them in one.
+"$venv"/bin/python -m pytest -q -n auto "$@"
 # The package as a user installs it: sdist, a wheel built from it, a fresh venv, the smoke
 # experiment outside the checkout (about 1.5 min on 2 cores).
 bash scripts/package_check.sh

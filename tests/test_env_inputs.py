@@ -317,7 +317,13 @@ CONTINUOUS_ACTIONS = [
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize("action", DISCRETE_ACTIONS, ids=[describe(a) for a in DISCRETE_ACTIONS])
+def case_id(value: object) -> str:
+    """A case's name, the same in every process (pytest-xdist's workers must collect the
+    same ids): an object's address left out."""
+    return re.sub(r" at 0x[0-9a-f]+", "", describe(value))
+
+
+@pytest.mark.parametrize("action", DISCRETE_ACTIONS, ids=[case_id(a) for a in DISCRETE_ACTIONS])
 def test_bad_discrete_actions(action):
     env = gym.make(TMAZE).unwrapped
     env.reset(seed=0)
@@ -326,9 +332,7 @@ def test_bad_discrete_actions(action):
     assert env.sim.pose == before  # nothing moved
 
 
-@pytest.mark.parametrize(
-    "action", CONTINUOUS_ACTIONS, ids=[describe(a) for a in CONTINUOUS_ACTIONS]
-)
+@pytest.mark.parametrize("action", CONTINUOUS_ACTIONS, ids=[case_id(a) for a in CONTINUOUS_ACTIONS])
 def test_bad_continuous_actions(action):
     env = gym.make(TMAZE, action_type="continuous").unwrapped
     env.reset(seed=0)

@@ -30,14 +30,18 @@ RUNS = "runs"  # the one-level interval's label: runs resampled as independent
 GNGS = "GNGs→runs"  # the two-level one: GNGs resampled, then the runs within each
 
 
-def uses_gng(agent: str) -> bool:
+def uses_gng(condition: str) -> bool:
     """Whether an agent's runs depend on their GNG: SODA's (its winner is the state) and the
     options baselines (their options and observations are built on it) do; the shipped SB3
     baselines on primitive actions do not. Any other agent is given its GNG, so its runs are
-    grouped by it. A labelled name (``"ppo (release 1)"``, :func:`labelled`) is its agent's."""
-    if agent.endswith(")") and " (" in agent:
-        agent = agent[: agent.index(" (")]
-    return agent not in SB3_AGENTS or SB3_AGENTS[agent][1] == "options"
+    grouped by it. ``condition`` is the agent as its runs name it (``"ppo"``, not a labelled
+    ``"ppo (release 1)"``: an agent's scores carry the answer as ``by_gng``)."""
+    return condition not in SB3_AGENTS or SB3_AGENTS[condition][1] == "options"
+
+
+def by_gng(s: dict[str, np.ndarray]) -> bool:
+    """Whether the runs of an agent's scores (:func:`final_scores`) are grouped by GNG."""
+    return bool(s["by_gng"].all())
 
 
 # What must agree for runs from several stores to be compared: the maze, its challenge and
@@ -51,7 +55,8 @@ def final_scores(
     results: str | Path | Sequence[str | Path],
 ) -> dict[str, dict[str, np.ndarray]]:
     """Per agent: each run's final success rate and mean return (its last 10% of episodes),
-    its episode count, the primitive steps it used and its GNG seed (runs in run-id order).
+    its episode count, the primitive steps it used, its GNG seed and whether the agent's runs
+    depend on their GNG (``by_gng``, :func:`uses_gng`; runs in run-id order).
 
     ``results`` may be several results directories of the same maze, budget and episode limit
     (for example SODA's runs in one, each baseline's in its own); an agent in two of them is
@@ -158,22 +163,23 @@ def _gather(
                     for key in ("success", "return", "episodes", "steps")
                 }
                 scores["gng_seed"] = np.array([gng_of[k] for k in sorted(runs)], dtype=int)
+                scores["by_gng"] = np.full(len(runs), uses_gng(condition))
                 out[agent] = (scores, _run_series(store, condition, at_steps=at_steps))
     return out
 
 
-def groups(agent: str, s: dict[str, np.ndarray]) -> np.ndarray:
+def groups(s: dict[str, np.ndarray]) -> np.ndarray:
     """The group of each run for the two-level bootstrap: its GNG seed, or, for an agent that
     uses no GNG, the run itself (its runs are independent: run r of seed group g has seed
     1000 * g + r, whatever g)."""
-    return s["gng_seed"] if uses_gng(agent) else np.arange(len(s["gng_seed"]))
+    return s["gng_seed"] if by_gng(s) else np.arange(len(s["gng_seed"]))
 
 
-def _basis(agent: str, s: dict[str, np.ndarray]) -> str:
+def _basis(s: dict[str, np.ndarray]) -> str:
     """What an agent's two intervals rest on, in words."""
     n = len(s["success"])
     runs = _count(n, "run")
-    if not uses_gng(agent):
+    if not by_gng(s):
         return f"{runs}, no GNG: independent runs (each its own group), {GNGS} = {RUNS}"
     seeds, counts = np.unique(s["gng_seed"], return_counts=True)
     if len(seeds) == 1:
@@ -215,13 +221,13 @@ def compare(
     first = source(results if isinstance(results, (str, Path)) else results[0])[0]
     rows = []
     for agent, s in scores.items():
-        g = groups(agent, s)
+        g = groups(s)
         rows.append(
             {
                 "agent": agent,
                 "runs": len(s["success"]),
-                "gngs": len(np.unique(s["gng_seed"])) if uses_gng(agent) else 0,
-                "basis": _basis(agent, s),
+                "gngs": len(np.unique(s["gng_seed"])) if by_gng(s) else 0,
+                "basis": _basis(s),
                 "success": bootstrap_ci(s["success"], iqm, seed=seed),
                 "success_gng": two_level_bootstrap_ci(s["success"], g, iqm, seed=seed),
                 "return": bootstrap_ci(s["return"], iqm, seed=seed),
@@ -237,9 +243,9 @@ def compare(
     pairs = []
     for a, b in ((ref, other) for other in scores if other != ref):
         sa, sb = scores[a], scores[b]
-        ga, gb = groups(a, sa), groups(b, sb)
+        ga, gb = groups(sa), groups(sb)
         # Agents on the same GNGs resample the same GNGs together, as the design drew them.
-        paired = uses_gng(a) and uses_gng(b) and set(ga.tolist()) == set(gb.tolist())
+        paired = by_gng(sa) and by_gng(sb) and set(ga.tolist()) == set(gb.tolist())
         pairs.append(
             {
                 "x": a,
@@ -296,10 +302,10 @@ def _count(n: int, what: str) -> str:
     return f"{n} {what}{'s' * (n != 1)}"
 
 
-def _trivial(agent: str, s: dict[str, np.ndarray]) -> bool:
+def _trivial(s: dict[str, np.ndarray]) -> bool:
     """Whether an agent's runs have no GNG structure to resample: no GNG, one GNG, or one run
     per GNG (then its two-level interval is its one-level one)."""
-    if not uses_gng(agent):
+    if not by_gng(s):
         return True
     _, counts = np.unique(s["gng_seed"], return_counts=True)
     return len(counts) == 1 or counts.max() == 1
@@ -313,10 +319,10 @@ def _pair_basis(a: str, b: str, sa: dict, sb: dict, paired: bool) -> str:
     if paired:
         return f"the same {len(seeds)} GNGs for both, resampled together"
     what = [
-        f"{x}'s {_count(len(np.unique(s['gng_seed'])), 'GNG') if uses_gng(x) else 'runs'}"
+        f"{x}'s {_count(len(np.unique(s['gng_seed'])), 'GNG') if by_gng(s) else 'runs'}"
         for x, s in ((a, sa), (b, sb))
     ]
-    same = f": the same as {RUNS}" if _trivial(a, sa) and _trivial(b, sb) else ""
+    same = f": the same as {RUNS}" if _trivial(sa) and _trivial(sb) else ""
     return f"{what[0]} and {what[1]} resampled separately{same}"
 
 
@@ -408,7 +414,7 @@ def _plots(figdir: Path, scores: dict[str, dict[str, np.ndarray]], seed: int) ->
     for k, agent in enumerate(agents):
         s = scores[agent]
         one = bootstrap_ci(s["success"], iqm, seed=seed)
-        two = two_level_bootstrap_ci(s["success"], groups(agent, s), iqm, seed=seed)
+        two = two_level_bootstrap_ci(s["success"], groups(s), iqm, seed=seed)
         for ci, dy, style in ((one, 0.12, "o"), (two, -0.12, "s")):
             ax2.errorbar(
                 [ci.estimate],

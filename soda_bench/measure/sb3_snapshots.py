@@ -1,0 +1,183 @@
+"""What an SB3 run's policy was at each checkpoint it wrote: a run that rises and collapses,
+looked at from the inside (docs/baselines.md, "Why the tuned PPO collapses")::
+
+    python -m soda_bench.measure.sb3_snapshots watch RESULTS --to DIR [--every 60]
+    python -m soda_bench.measure.sb3_snapshots look DIR [--results RESULTS] [--episodes 16]
+
+A store keeps each running SB3 run's latest checkpoint only (every 10 minutes of training;
+:mod:`soda_bench.experiments.lineup.sb3`). ``watch`` runs beside ``soda-bench reproduce`` and
+copies each new one to ``DIR`` as ``RUN-epEPISODES.ckpt`` (read-only: the store is never
+written). ``look`` prints a row a snapshot: its primitive steps and episodes, the learning
+rate then, what SB3's last update logged (the policy's entropy, the approximate KL, the clip
+fraction, the value function's explained variance), and the policy played on fresh episodes
+of the run's own vector env (``--episodes`` of them, the run's step limit; sampled actions as
+in training, and greedy ones): success, steps and collision-free steps, and the mean entropy
+and largest action probability over the states it visited. With ``--results``, the run's own
+success over the 100 episodes it finished before the snapshot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import math
+import pickle
+import sqlite3
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..experiments.lineup.sb3 import read_sb3_checkpoint
+
+LOGGED = ("entropy_loss", "approx_kl", "clip_fraction", "explained_variance")
+
+
+def watch(results: Path, to: Path, every_s: float = 60.0, *, once: bool = False) -> int:
+    """Copy each new checkpoint of an unfinished run in store ``results`` into ``to``; until
+    interrupted (``once``: one pass). Returns how many it copied."""
+    to.mkdir(parents=True, exist_ok=True)
+    db = results / "results.sqlite"
+    seen = {p.stem.rsplit("-", 1)[-1] for p in to.glob("*.ckpt")}
+    copied = 0
+    while True:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+        try:
+            rows = con.execute(
+                "select run_id, episodes_done, checkpoint from runs "
+                "where checkpoint is not null and finished is null"
+            ).fetchall()
+        finally:
+            con.close()
+        for run_id, done, blob in rows:
+            digest = hashlib.sha256(blob).hexdigest()[:12]
+            if digest in seen:
+                continue
+            seen.add(digest)
+            (to / f"{run_id}-ep{done:05d}-{digest}.ckpt").write_bytes(blob)
+            copied += 1
+        if once:
+            return copied
+        time.sleep(every_s)
+
+
+def _play(model: Any, episodes: int, *, deterministic: bool) -> dict[str, float]:
+    """The policy of ``model`` on ``episodes`` fresh episodes of its own vector env (its
+    robots restarted from seeds 0.., learning off): success, steps, collision-free share,
+    and the policy's entropy and largest action probability over the states it visited."""
+    import torch
+
+    env = model.env
+    n = env.num_envs
+    env.seed(0)
+    obs = env.reset()
+    ended: list[tuple[bool, int]] = []
+    steps = np.zeros(n, dtype=np.int64)
+    clear = 0
+    total = 0
+    ent_sum = top_sum = 0.0
+    while len(ended) < episodes:
+        with torch.no_grad():
+            t = torch.as_tensor(obs)
+            dist = model.policy.get_distribution(t).distribution
+            probs = dist.probs
+            ent_sum += float(dist.entropy().sum())
+            top_sum += float(probs.max(dim=1).values.sum())
+            a = probs.argmax(dim=1) if deterministic else dist.sample()
+        obs, _, dones, infos = env.step(a.numpy())
+        steps += 1
+        total += n
+        clear += sum(not info.get("collided", False) for info in infos)
+        for i in np.flatnonzero(dones):
+            ended.append((bool(infos[i].get("is_success", False)), int(steps[i])))
+            steps[i] = 0
+    got = ended[:episodes]
+    return {
+        "success": float(np.mean([s for s, _ in got])),
+        "steps": float(np.mean([k for _, k in got])),
+        "clear": clear / total,
+        "entropy": ent_sum / total,
+        "top": top_sum / total,
+    }
+
+
+def _run_success(results: Path, run_id: str, episodes_done: int, last: int = 100) -> float:
+    """The run's success over the ``last`` episodes it had finished at a snapshot."""
+    con = sqlite3.connect(f"file:{results / 'results.sqlite'}?mode=ro", uri=True)
+    try:
+        rows = con.execute(
+            "select success from episodes where run_id = ? and episode < ? "
+            "order by episode desc limit ?",
+            (run_id, episodes_done, last),
+        ).fetchall()
+    finally:
+        con.close()
+    return float(np.mean([r[0] for r in rows])) if rows else math.nan
+
+
+def look(snapshots: Path, *, results: Path | None = None, episodes: int = 16) -> list[dict]:
+    """A row a snapshot in ``snapshots`` (in the order the run wrote them)."""
+    import torch
+
+    torch.set_num_threads(1)  # as the runs
+    rows = []
+    for path in sorted(snapshots.glob("*.ckpt")):
+        ck = read_sb3_checkpoint(path.read_bytes())
+        model = pickle.loads(ck.state)["model"]
+        run_id = path.stem.rsplit("-ep", 1)[0]
+        logged = model._logger.name_to_value
+        row: dict[str, Any] = {
+            "run": run_id,
+            "steps": ck.steps_done,
+            "episodes": ck.episodes_done,
+            "lr": float(model.lr_schedule(model._current_progress_remaining)),
+            **{k: float(logged.get(f"train/{k}", math.nan)) for k in LOGGED},
+        }
+        if results is not None:
+            row["run_success"] = _run_success(results, run_id, ck.episodes_done)
+        for how, det in (("sampled", False), ("greedy", True)):
+            for k, v in _play(model, episodes, deterministic=det).items():
+                row[f"{how}_{k}"] = v
+        rows.append(row)
+    return rows
+
+
+def format_rows(rows: list[dict]) -> str:
+    head = (
+        "run            steps  eps      lr    H(upd)    KL   clip  expl.var  run_succ | "
+        "sampled: succ  steps  clear  H    top | greedy: succ  steps  clear"
+    )
+    out = [head]
+    for r in rows:
+        out.append(
+            f"{r['run']:<12} {r['steps'] / 1e6:6.2f}M {r['episodes']:5d} {r['lr']:.2e} "
+            f"{-r['entropy_loss']:6.3f} {r['approx_kl']:6.4f} {r['clip_fraction']:5.3f} "
+            f"{r['explained_variance']:8.3f} {r.get('run_success', math.nan):8.2f} | "
+            f"{r['sampled_success']:13.2f} {r['sampled_steps']:6.0f} {r['sampled_clear']:6.2f} "
+            f"{r['sampled_entropy']:4.2f} {r['sampled_top']:5.2f} | "
+            f"{r['greedy_success']:12.2f} {r['greedy_steps']:6.0f} {r['greedy_clear']:6.2f}"
+        )
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="what", required=True)
+    w = sub.add_parser("watch", help="copy each new SB3 checkpoint of a running store")
+    w.add_argument("results", type=Path)
+    w.add_argument("--to", type=Path, required=True)
+    w.add_argument("--every", type=float, default=60.0, help="seconds between looks")
+    lk = sub.add_parser("look", help="a row a copied checkpoint")
+    lk.add_argument("snapshots", type=Path)
+    lk.add_argument("--results", type=Path, default=None)
+    lk.add_argument("--episodes", type=int, default=16)
+    args = p.parse_args(argv)
+    if args.what == "watch":
+        watch(args.results, args.to, args.every)
+    else:
+        print(format_rows(look(args.snapshots, results=args.results, episodes=args.episodes)))
+
+
+if __name__ == "__main__":
+    main()
