@@ -67,6 +67,8 @@ def test_look_plays_each_snapshots_policy_and_reads_what_its_update_logged(tmp_p
             assert 0 <= r[f"{how}_clear"] <= 1
             assert 0 < r[f"{how}_entropy"] <= math.log(4) + 1e-6
             assert 0.25 - 1e-6 <= r[f"{how}_top"] <= 1
+        v = r["sampled_frozen"]  # a share of the critic's last hidden units
+        assert 0 <= v <= 1 and r["sampled_value_std"] >= 0 and r["sampled_adv_std"] >= 0
     # The second snapshot was taken after an update: SB3 logged its entropy and KL.
     assert rows[1]["entropy_loss"] < 0 and rows[1]["approx_kl"] >= 0
     table = snap.format_rows(rows)

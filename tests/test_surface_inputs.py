@@ -144,7 +144,10 @@ HP_CASES = [
     (f"{ENV}:\n  learning_rate: lin_-3e-4\n", "learning_rate='lin_-3e-4'"),
     (f"{ENV}:\n  clip_range: wide\n", "clip_range='wide' is not allowed"),
     (f"{ENV}:\n  clip_range_vf: lin_0\n", "clip_range_vf='lin_0'"),
-    (f"{ENV}:\n  policy_kwargs: 'dict(activation_fn=nn.ReLU)'\n", "cannot be read without"),
+    (f"{ENV}:\n  policy_kwargs: 'dict(activation_fn=nn.Softmax)'\n", "policy_kwargs="),
+    (f"{ENV}:\n  policy_kwargs: 'dict(activation_fn=os.system)'\n", "policy_kwargs="),
+    (f"{ENV}:\n  policy_kwargs: {{activation_fn: sigmoid}}\n", "activation_fn='sigmoid'"),
+    (f"{ENV}:\n  policy_kwargs: {{activation_fn: 3}}\n", "activation_fn=3 is not allowed"),
     (f'{ENV}:\n  policy_kwargs: \'__import__("os").system("true")\'\n', "policy_kwargs="),
     (f"{ENV}:\n  policy_kwargs: 'dict(net_arch=[64, 64]'\n", "policy_kwargs="),
     (f"{ENV}:\n  policy_kwargs: '[64, 64]'\n", "give a mapping of literal values"),
@@ -165,6 +168,32 @@ def test_the_zoos_string_policy_kwargs_are_read_without_running_them(tmp_path):
     text = f"{ENV}:\n  policy_kwargs: 'dict(net_arch=dict(pi=[32], vf=[32]), ortho_init=False)'\n"
     entry = _zoo(tmp_path, text)()
     assert entry["policy_kwargs"] == {"net_arch": {"pi": [32], "vf": [32]}, "ortho_init": False}
+
+
+@pytest.mark.parametrize(
+    "written",
+    ["'dict(activation_fn=nn.ReLU, net_arch=[32])'", "{activation_fn: relu, net_arch: [32]}",
+     "{activation_fn: nn.ReLU, net_arch: [32]}"],
+)  # fmt: skip
+def test_an_activation_is_read_by_name_from_the_zoos_table(tmp_path, written):
+    import torch
+
+    from soda_bench.experiments.lineup.zoo import policy_kwargs_text, read_policy_kwargs
+    from soda_bench.experiments.lineup.zoo import sb3_policy_kwargs as to_sb3
+
+    entry = _zoo(tmp_path, f"{ENV}:\n  policy_kwargs: {written}\n")()
+    assert entry["policy_kwargs"] == {"activation_fn": "nn.ReLU", "net_arch": [32]}
+    assert to_sb3(entry["policy_kwargs"])["activation_fn"] is torch.nn.ReLU
+    # Written back as the zoo writes it (its train evaluates the text), and read back the same.
+    text = policy_kwargs_text({"net_arch": {"pi": [8], "vf": [8]}, "activation_fn": "nn.ReLU"})
+    assert text == "dict(net_arch=dict(pi=[8], vf=[8]), activation_fn=nn.ReLU)"
+    again = {"policy_kwargs": text}
+    read_policy_kwargs(again, where="x")
+    assert again["policy_kwargs"] == {
+        "net_arch": {"pi": [8], "vf": [8]},
+        "activation_fn": "nn.ReLU",
+    }
+    assert policy_kwargs_text({"net_arch": [8]}) == {"net_arch": [8]}  # no activation: a mapping
 
 
 def _bomb(levels: int, width: int = 9) -> str:

@@ -58,13 +58,40 @@ def test_every_sampled_setting_builds_its_agent(agent):
         study.tell(trial, 0.0)
 
 
+@pytest.mark.parametrize("agent", ["ppo", "a2c"])
+def test_the_searched_activation_reaches_the_model(agent):
+    """The zoo searches PPO's and A2C's activation (tanh or ReLU): the sampled name is the
+    torch class of both networks SB3 builds."""
+    optuna = pytest.importorskip("optuna")
+    from torch import nn
+
+    from soda_bench.experiments.lineup.sb3 import build_model
+
+    cfg = TuneConfig(agent=agent, **SMALL)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    seen = set()
+    for _ in range(12):
+        trial = study.ask()
+        entry = tune_mod._entry(cfg, SAMPLERS[agent](trial, tune_mod._n_envs(cfg)))
+        study.tell(trial, 0.0)
+        want = {"tanh": nn.Tanh, "relu": nn.ReLU}[trial.params["activation_fn"]]
+        assert entry.hyperparameters["policy_kwargs"]["activation_fn"] == f"nn.{want.__name__}"
+        model, env = build_model(entry, layout=cfg.layout, seed=0, max_episode_steps=20)
+        layers = [type(m) for m in model.policy.mlp_extractor.modules()]
+        assert want in layers and ({nn.Tanh, nn.ReLU} - {want}).isdisjoint(layers)
+        env.close()
+        seen.add(want)
+    assert seen == {nn.Tanh, nn.ReLU}
+
+
 def test_a_study_runs_and_writes_a_baselines_entry(tmp_path):
     cfg = TuneConfig(agent="ppo", trials=2, startup_trials=1, **SMALL)
     study = tune(cfg, tmp_path, log=lambda m: None)
     rows = list(csv.DictReader((tmp_path / "trials.csv").open()))
     assert [r["trial"] for r in rows] == ["0", "1"]
     assert [r["seed"] for r in rows] == ["900000", "900001"]  # 1000 * the tuning seed + trial
-    assert all(int(r["steps"]) >= 3000 and int(r["episodes"]) > 0 for r in rows)
+    assert all(int(r["episodes"]) > 0 for r in rows)
+    assert all(int(r["steps"]) >= 3000 for r in rows if r["state"] == "complete")
     # best.yml is a baselines/ entry of the best trial: the project reads it and binds it.
     entry = zoo_entry(
         tmp_path / "best.yml", env_id="soda_bench/ShortCorridor-v0", space="discrete",
@@ -72,6 +99,8 @@ def test_a_study_runs_and_writes_a_baselines_entry(tmp_path):
     )  # fmt: skip
     best = max(study.get_trials(), key=lambda t: (t.value, -t.number))
     assert entry == best.user_attrs["hyperparameters"]
+    # An activation is written as the zoo writes it (its train evaluates the text).
+    assert "activation_fn=nn." in (tmp_path / "best.yml").read_text()
     assert entry["n_steps"] == 2 ** best.params["n_steps_pow"]
     # Going on asks for more trials than it has: a third runs; asking for two runs none.
     tune(TuneConfig(agent="ppo", trials=3, startup_trials=1, **SMALL), tmp_path, log=print)
@@ -93,7 +122,8 @@ def test_a_directory_holds_one_study(tmp_path, capsys):
 
 def test_an_interrupted_trial_goes_on_to_the_uninterrupted_result(tmp_path, monkeypatch):
     monkeypatch.setattr(tune_mod, "CHECKPOINT_EVERY_S", 0.0)  # at every rollout
-    cfg = TuneConfig(agent="ppo", trials=2, startup_trials=1, **SMALL)
+    # warmup 1: no trial is pruned, so both run to the end and are compared whole.
+    cfg = TuneConfig(agent="ppo", trials=2, startup_trials=1, **{**SMALL, "warmup": 1.0})
     whole = tune(cfg, tmp_path / "whole", log=lambda m: None)
 
     sink = tune_mod._Trial.sink

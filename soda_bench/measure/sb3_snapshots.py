@@ -11,8 +11,12 @@ written). ``look`` prints a row a snapshot: its primitive steps and episodes, th
 rate then, what SB3's last update logged (the policy's entropy, the approximate KL, the clip
 fraction, the value function's explained variance), and the policy played on fresh episodes
 of the run's own vector env (``--episodes`` of them, the run's step limit; sampled actions as
-in training, and greedy ones): success, steps and collision-free steps, and the mean entropy
-and largest action probability over the states it visited. With ``--results``, the run's own
+in training, and greedy ones): success, steps and collision-free steps, the mean entropy
+and largest action probability over the states it visited, and over the sampled play's first
+four rollouts the spread of its value estimates and of the GAE advantages PPO would compute
+from them (before it normalises them per minibatch), and the share of the critic's last
+hidden units that are frozen there (an output that varies by less than 1e-6 over those
+states: a saturated tanh, a dead ReLU). With ``--results``, the run's own
 success over the 100 episodes it finished before the snapshot.
 """
 
@@ -32,6 +36,7 @@ import numpy as np
 from ..experiments.lineup.sb3 import read_sb3_checkpoint
 
 LOGGED = ("entropy_loss", "approx_kl", "clip_fraction", "explained_variance")
+ADV_ROLLOUTS = 4  # rollouts of the sampled play whose advantages are measured
 
 
 def watch(results: Path, to: Path, every_s: float = 60.0, *, once: bool = False) -> int:
@@ -68,6 +73,7 @@ def _play(model: Any, episodes: int, *, deterministic: bool) -> dict[str, float]
     and the policy's entropy and largest action probability over the states it visited."""
     import torch
 
+    torch.manual_seed(0)  # the sampled actions: the same table every time
     env = model.env
     n = env.num_envs
     env.seed(0)
@@ -77,7 +83,13 @@ def _play(model: Any, episodes: int, *, deterministic: bool) -> dict[str, float]
     clear = 0
     total = 0
     ent_sum = top_sum = 0.0
-    while len(ended) < episodes:
+    # The first ADV_ROLLOUTS rollouts' rewards and values: the advantages PPO would compute.
+    window = ADV_ROLLOUTS * getattr(model, "n_steps", 0)
+    rewards: list[np.ndarray] = []
+    values: list[np.ndarray] = []
+    starts: list[np.ndarray] = []
+    seen: list[Any] = []  # the observations of that window
+    while len(ended) < episodes or len(rewards) < window:
         with torch.no_grad():
             t = torch.as_tensor(obs)
             dist = model.policy.get_distribution(t).distribution
@@ -85,7 +97,16 @@ def _play(model: Any, episodes: int, *, deterministic: bool) -> dict[str, float]
             ent_sum += float(dist.entropy().sum())
             top_sum += float(probs.max(dim=1).values.sum())
             a = probs.argmax(dim=1) if deterministic else dist.sample()
-        obs, _, dones, infos = env.step(a.numpy())
+            if len(rewards) < window:
+                values.append(model.policy.predict_values(t).numpy().ravel())
+                seen.append(t)
+        obs, r, dones, infos = env.step(a.numpy())
+        if len(rewards) < window:
+            rewards.append(r.copy())
+            starts.append(dones.copy())
+            if len(rewards) == window:  # the bootstrap: the value where the window ends
+                with torch.no_grad():
+                    values.append(model.policy.predict_values(torch.as_tensor(obs)).numpy().ravel())
         steps += 1
         total += n
         clear += sum(not info.get("collided", False) for info in infos)
@@ -93,13 +114,50 @@ def _play(model: Any, episodes: int, *, deterministic: bool) -> dict[str, float]
             ended.append((bool(infos[i].get("is_success", False)), int(steps[i])))
             steps[i] = 0
     got = ended[:episodes]
-    return {
+    out = {
         "success": float(np.mean([s for s, _ in got])),
         "steps": float(np.mean([k for _, k in got])),
         "clear": clear / total,
         "entropy": ent_sum / total,
         "top": top_sum / total,
     }
+    if window and len(rewards) == window:
+        v = np.array(values)
+        adv = _gae(model, np.array(rewards), v, np.array(starts))
+        out["adv_std"] = float(adv.std())
+        out["value_std"] = float(v.std())  # a critic that tells states apart, or a constant
+        out["frozen"] = _frozen_units(model, torch.cat(seen))
+    return out
+
+
+def _frozen_units(model: Any, obs: Any) -> float:
+    """The share of the critic's last hidden units whose output varies by less than 1e-6 over
+    the states ``obs``: a saturated tanh or a dead ReLU, which tells no state from another
+    (NaN for a policy without SB3's separate value network)."""
+    import torch
+
+    extractor = getattr(model.policy, "mlp_extractor", None)
+    net = getattr(extractor, "value_net", None)
+    if net is None or len(net) == 0:
+        return math.nan
+    with torch.no_grad():
+        h = net(model.policy.extract_features(obs))
+    return float((h.std(dim=0) < 1e-6).float().mean())
+
+
+def _gae(model: Any, rewards: np.ndarray, values: np.ndarray, dones: np.ndarray) -> np.ndarray:
+    """GAE(γ, λ) advantages as SB3's RolloutBuffer computes them (``values`` one row longer
+    than ``rewards``: the bootstrap; an episode's end cuts the sum), before PPO normalises
+    them per minibatch."""
+    gamma, lam = model.gamma, model.gae_lambda
+    adv = np.zeros_like(rewards)
+    last = np.zeros(rewards.shape[1])
+    for t in reversed(range(len(rewards))):
+        live = 1.0 - dones[t]
+        delta = rewards[t] + gamma * values[t + 1] * live - values[t]
+        last = delta + gamma * lam * live * last
+        adv[t] = last
+    return adv
 
 
 def _run_success(results: Path, run_id: str, episodes_done: int, last: int = 100) -> float:
@@ -146,7 +204,7 @@ def look(snapshots: Path, *, results: Path | None = None, episodes: int = 16) ->
 def format_rows(rows: list[dict]) -> str:
     head = (
         "run            steps  eps      lr    H(upd)    KL   clip  expl.var  run_succ | "
-        "sampled: succ  steps  clear  H    top | greedy: succ  steps  clear"
+        "sampled: succ  steps  clear  H    top  adv.sd    V.sd frozen | greedy: succ  steps  clear"
     )
     out = [head]
     for r in rows:
@@ -155,7 +213,10 @@ def format_rows(rows: list[dict]) -> str:
             f"{-r['entropy_loss']:6.3f} {r['approx_kl']:6.4f} {r['clip_fraction']:5.3f} "
             f"{r['explained_variance']:8.3f} {r.get('run_success', math.nan):8.2f} | "
             f"{r['sampled_success']:13.2f} {r['sampled_steps']:6.0f} {r['sampled_clear']:6.2f} "
-            f"{r['sampled_entropy']:4.2f} {r['sampled_top']:5.2f} | "
+            f"{r['sampled_entropy']:4.2f} {r['sampled_top']:5.2f} "
+            f"{r.get('sampled_adv_std', math.nan):7.4f} "
+            f"{r.get('sampled_value_std', math.nan):7.4f} "
+            f"{r.get('sampled_frozen', math.nan):6.2f} | "
             f"{r['greedy_success']:12.2f} {r['greedy_steps']:6.0f} {r['greedy_clear']:6.2f}"
         )
     return "\n".join(out)

@@ -29,7 +29,7 @@ from ...agents.checks import check_int, check_number
 from ...errors import ConfigError
 from .agent_env import REPORT_EVERY_S, EpisodeTally, TrainedRun, check_run
 from .registry import AgentEntry, bind, resolve
-from .zoo import MAX_ENVS
+from .zoo import MAX_ENVS, sb3_policy_kwargs
 
 # A DQN checkpoint is ~150 MB (its replay buffer), a PPO one a few MB: every 10 min of
 # training costs well under 1% of it, and an interrupted run loses at most 10 min.
@@ -240,6 +240,8 @@ def build_model(
     model_class = entry.target
     params = copy.deepcopy(dict(entry.hyperparameters))  # SB3 may change its kwargs
     policy = params.pop("policy", "MlpPolicy")
+    if isinstance(params.get("policy_kwargs"), dict):  # a named activation_fn: torch's class
+        params["policy_kwargs"] = sb3_policy_kwargs(params["policy_kwargs"])
     n_envs = check_int(
         "n_envs", params.pop("n_envs", 1), lo=1, hi=MAX_ENVS, what=f" (the {name} hyperparameters)"
     )

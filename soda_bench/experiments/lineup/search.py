@@ -1,18 +1,21 @@
 """The hyperparameter search spaces ``soda-bench tune`` samples for the shipped SB3 baselines.
 
 Each space is rl-baselines3-zoo's (``rl_zoo3/hyperparams_opt.py``: the same names, ranges and
-log scales) with three changes, each because of this benchmark, not taste:
+log scales) with two changes, each because of this benchmark, not taste:
 
 - the number of robots stays the shipped file's (16 on the native vector env, where 16 robots
   cost about what one does), so rollout lengths and batch sizes are ranges that make sense
   with 16 robots on a 2-core CPU: at most 8 192 transitions a PPO rollout, batches of 32 to
   2 048, PPO's epochs {1, 4, 10} (the zoo's 20 doubles a trial's cost for nothing the zoo
   reports);
-- ``activation_fn`` is not searched: a value that names code cannot be written in a
-  ``baselines/*.yml`` file that soda-bench reads without running it (``zoo.read_policy_kwargs``),
-  so SB3's default stays (tanh for PPO and A2C, ReLU for DQN);
 - the learning rate of PPO and A2C may also decay linearly (the zoo leaves this commented
   out; a linear decay was the one hand-tuned change that helped PPO here, docs/baselines.md).
+
+PPO's and A2C's ``activation_fn`` is the zoo's choice of tanh or ReLU, written in a
+``baselines/*.yml`` file as the zoo writes it (``nn.ReLU``, read by name:
+``zoo.read_policy_kwargs``). PPO's study of release 2 ran before it was searched: its space
+held tanh only (SB3's default), under which the held-out runs' critic saturates
+(docs/baselines.md, "Why the tuned PPO collapses").
 
 A sampler takes an Optuna trial and returns the hyperparameters it changes; the rest of the
 entry (policy, n_envs, buffer sizes) stays the shipped file's.
@@ -55,8 +58,14 @@ def sample_ppo(trial: Any, n_envs: int) -> dict[str, Any]:
         "ent_coef": trial.suggest_float("ent_coef", 1e-8, 0.1, log=True),
         "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3, 0.4]),
         "max_grad_norm": trial.suggest_float("max_grad_norm", 0.3, 2.0),
-        "policy_kwargs": {"net_arch": ON_POLICY_NETS[net]},
+        "policy_kwargs": {"net_arch": ON_POLICY_NETS[net], "activation_fn": _activation(trial)},
     }
+
+
+def _activation(trial: Any) -> str:
+    return {"tanh": "nn.Tanh", "relu": "nn.ReLU"}[
+        trial.suggest_categorical("activation_fn", ["tanh", "relu"])
+    ]
 
 
 def sample_a2c(trial: Any, n_envs: int) -> dict[str, Any]:
@@ -69,7 +78,7 @@ def sample_a2c(trial: Any, n_envs: int) -> dict[str, Any]:
         "learning_rate": _learning_rate(trial, schedule=True),
         "ent_coef": trial.suggest_float("ent_coef", 1e-8, 0.1, log=True),
         "max_grad_norm": trial.suggest_float("max_grad_norm", 0.3, 2.0),
-        "policy_kwargs": {"net_arch": ON_POLICY_NETS[net]},
+        "policy_kwargs": {"net_arch": ON_POLICY_NETS[net], "activation_fn": _activation(trial)},
     }
 
 

@@ -157,26 +157,85 @@ def zoo_entry(
     return entry
 
 
+# The activations a policy_kwargs may name (``activation_fn``), as the zoo's files write them
+# (``nn.ReLU``: the zoo evaluates the text with torch.nn imported as nn) or as its Optuna
+# search names them ("relu"); looked up in this table, never evaluated. The canonical spelling
+# is the zoo's, so that a file soda-bench writes trains with the zoo's own `train` too.
+ACTIVATIONS = ("nn.Tanh", "nn.ReLU", "nn.ELU", "nn.LeakyReLU", "nn.SiLU", "nn.GELU")
+_ACTIVATION_NAMES = {
+    **{a: a for a in ACTIVATIONS},
+    **{a[3:].lower(): a for a in ACTIVATIONS},
+    "leaky_relu": "nn.LeakyReLU",
+}
+_SHORT_NAMES = sorted(set(_ACTIVATION_NAMES) - set(ACTIVATIONS))
+
+
 def read_policy_kwargs(params: dict[str, Any], *, where: str) -> None:
     """``policy_kwargs`` in place as a mapping: the zoo's string form (``"dict(net_arch=[64,
-    64])"``, which the zoo runs through ``eval``) is read without running it, literals only;
-    anything else is refused naming the mapping form."""
+    64], activation_fn=nn.ReLU)"``, which the zoo runs through ``eval``) is read without
+    running it, literals and the activations of :data:`ACTIVATIONS` only; an
+    ``activation_fn`` is kept as the zoo spells it (``"relu"`` reads as ``"nn.ReLU"``), which
+    :func:`sb3_policy_kwargs` turns into torch's class. Anything else is refused naming the
+    mapping form."""
     value = params.get("policy_kwargs")
-    if value is None or isinstance(value, dict):
+    if value is None:
         return
     if isinstance(value, str):
         import ast
 
         try:
-            params["policy_kwargs"] = _literal(ast.parse(value.strip(), mode="eval").body)
-            if isinstance(params["policy_kwargs"], dict):
-                return
+            value = _literal(ast.parse(value.strip(), mode="eval").body)
         except (SyntaxError, ValueError, RecursionError):
-            pass
-    raise ConfigError(
-        f"{where}: policy_kwargs={value!r} is not allowed: give a mapping of literal values, "
-        'e.g. policy_kwargs: {net_arch: [64, 64]} (or the zoo\'s "dict(net_arch=[64, 64])"); '
-        "values that name code (activation_fn=nn.ReLU) cannot be read without running it"
+            value = params["policy_kwargs"]
+    if not isinstance(value, dict):
+        raise ConfigError(
+            f"{where}: policy_kwargs={params['policy_kwargs']!r} is not allowed: give a "
+            "mapping of literal values, e.g. policy_kwargs: {net_arch: [64, 64]} (or the "
+            'zoo\'s "dict(net_arch=[64, 64])"); the only code it may name is an activation_fn '
+            f"of {', '.join(ACTIVATIONS)}"
+        )
+    if "activation_fn" in value:
+        act = value["activation_fn"]
+        if not isinstance(act, str) or act.strip() not in _ACTIVATION_NAMES:
+            raise ConfigError(
+                f"{where}: policy_kwargs activation_fn={act!r} is not allowed; use one of "
+                f"{', '.join(ACTIVATIONS)} (or {', '.join(_SHORT_NAMES)})"
+            )
+        value = {**value, "activation_fn": _ACTIVATION_NAMES[act.strip()]}
+    params["policy_kwargs"] = value
+
+
+def sb3_policy_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``policy_kwargs`` as SB3 takes them: a named ``activation_fn`` (:data:`ACTIVATIONS`)
+    as torch's class (imports torch)."""
+    name = policy_kwargs.get("activation_fn")
+    if name is None:
+        return policy_kwargs
+    from torch import nn
+
+    return {**policy_kwargs, "activation_fn": getattr(nn, name.removeprefix("nn."))}
+
+
+def policy_kwargs_text(policy_kwargs: dict[str, Any]) -> str | dict[str, Any]:
+    """``policy_kwargs`` as a ``baselines/*.yml`` file holds them: a mapping, or, with an
+    ``activation_fn``, the zoo's string form (``"dict(activation_fn=nn.ReLU, net_arch=...)"``),
+    which the zoo's ``train`` evaluates and :func:`read_policy_kwargs` reads back."""
+    if "activation_fn" not in policy_kwargs:
+        return policy_kwargs
+
+    def text(v: Any) -> str:
+        if isinstance(v, dict):
+            return "dict(" + ", ".join(f"{k}={text(x)}" for k, x in v.items()) + ")"
+        if isinstance(v, list):
+            return "[" + ", ".join(text(x) for x in v) + "]"
+        return repr(v)
+
+    return (
+        "dict("
+        + ", ".join(
+            f"{k}={v if k == 'activation_fn' else text(v)}" for k, v in policy_kwargs.items()
+        )
+        + ")"
     )
 
 
@@ -199,6 +258,12 @@ def _literal(node: Any) -> Any:
         keys = [k.value if isinstance(k, ast.Constant) else None for k in node.keys]
         if all(isinstance(k, str) for k in keys):
             return {k: _literal(v) for k, v in zip(keys, node.values, strict=True)}
+    if (  # nn.ReLU: an activation the table names, as its name (never looked up as code)
+        isinstance(node, ast.Attribute)
+        and isinstance(node.value, ast.Name)
+        and f"{node.value.id}.{node.attr}" in ACTIVATIONS
+    ):
+        return f"{node.value.id}.{node.attr}"
     if (
         isinstance(node, ast.Call)
         and isinstance(node.func, ast.Name)

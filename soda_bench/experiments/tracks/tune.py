@@ -38,7 +38,14 @@ from ...errors import ConfigError, StoreError
 from ..analysis.report import final_block
 from ..design.config import MAX_RUNS_PER_GNG, ExperimentConfig
 from ..lineup.search import SAMPLERS
-from ..lineup.zoo import SB3_AGENTS, check_hyperparams, check_values, sb3_env_id, with_schedules
+from ..lineup.zoo import (
+    SB3_AGENTS,
+    check_hyperparams,
+    check_values,
+    policy_kwargs_text,
+    sb3_env_id,
+    with_schedules,
+)
 from ..records.store import DirectoryLock, check_writable_dir
 
 # GNG seed and run-seed base of tuning: nothing published uses it (the paper design 0-9, its
@@ -428,6 +435,8 @@ def best_entry(study: Any, cfg: TuneConfig) -> str | None:
         return None
     best = max(done, key=lambda t: (t.value, -t.number))
     params = dict(best.user_attrs["hyperparameters"])
+    if isinstance(params.get("policy_kwargs"), dict):  # an activation: the zoo's string form
+        params["policy_kwargs"] = policy_kwargs_text(params["policy_kwargs"])
     space = SB3_AGENTS[cfg.agent][1]
     key = sb3_env_id(cfg.layout) + ("" if space == "discrete" else f"/{space}")
     body = yaml.safe_dump({key: {"n_timesteps": 13_000_000, **params}}, sort_keys=False)
