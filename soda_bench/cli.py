@@ -732,7 +732,8 @@ def build_parser() -> argparse.ArgumentParser:
         "tune",
         help="search an SB3 baseline's hyperparameters with Optuna (TPE, median pruner)",
         description="Runs an Optuna study (rl-baselines3-zoo's TPE sampler and median pruner, "
-        "its search spaces less activation_fn: soda_bench/experiments/lineup/search.py) of "
+        "its search spaces, PPO's and A2C's activation included: "
+        "soda_bench/experiments/lineup/search.py) of "
         "one shipped SB3 baseline on the T-maze, on the tuning seed (no evaluation uses it). "
         "A trial is one run of --budget-steps primitive steps scored as compare scores it (its "
         "last 10%% of episodes' success rate). The study lives in --out (Optuna's journal "

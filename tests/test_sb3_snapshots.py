@@ -73,3 +73,28 @@ def test_look_plays_each_snapshots_policy_and_reads_what_its_update_logged(tmp_p
     assert rows[1]["entropy_loss"] < 0 and rows[1]["approx_kl"] >= 0
     table = snap.format_rows(rows)
     assert table.count("ppo-g0-r0") == 2 and "greedy" in table
+
+
+def test_probe_trains_the_shipped_entry_and_may_swap_its_activation(tmp_path):
+    import pickle
+
+    from torch import nn
+
+    from soda_bench.experiments.lineup.sb3 import read_sb3_checkpoint
+
+    kw = dict(seed=5, stop=8_000, budget=12_000, every_s=0, max_episode_steps=300)
+    plain, played = snap.probe(tmp_path / "plain", **kw)
+    relu, _ = snap.probe(tmp_path / "relu", activation="relu", **kw)
+    assert plain and all(p.name.startswith("ppo-default-s5-ep") for p in plain)
+    assert relu and all(p.name.startswith("ppo-relu-s5-ep") for p in relu)
+    for files, want in ((plain, nn.Tanh), (relu, nn.ReLU)):  # SB3's PPO default is tanh
+        ck = read_sb3_checkpoint(files[-1].read_bytes())
+        assert 8_000 <= ck.steps_done < 8_000 + 16 * 256  # stopped at the first rollout past it
+        model = pickle.loads(ck.state)["model"]
+        assert want in {type(m) for m in model.policy.mlp_extractor.modules()}
+    # With no swap it is the shipped run itself (a tuning trial replays at its budget): its
+    # episodes are the first of train_sb3's run of the same seed and budget.
+    whole = train_sb3("ppo", layout="tmaze", seed=5, budget_steps=12_000, max_episode_steps=300)
+    assert played and len(played) < len(whole.episodes)
+    strip = lambda eps: [{k: v for k, v in e.items() if k != "wall_time"} for e in eps]
+    assert strip(played) == strip(whole.episodes[: len(played)])

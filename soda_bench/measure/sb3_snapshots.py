@@ -3,6 +3,8 @@ looked at from the inside (docs/baselines.md, "Why the tuned PPO collapses")::
 
     python -m soda_bench.measure.sb3_snapshots watch RESULTS --to DIR [--every 60]
     python -m soda_bench.measure.sb3_snapshots look DIR [--results RESULTS] [--episodes 16]
+    python -m soda_bench.measure.sb3_snapshots probe --to DIR --seed SEED --stop STEPS
+        [--agent ppo] [--release 2] [--budget 13000000] [--activation relu] [--every 120]
 
 A store keeps each running SB3 run's latest checkpoint only (every 10 minutes of training;
 :mod:`soda_bench.experiments.lineup.sb3`). ``watch`` runs beside ``soda-bench reproduce`` and
@@ -18,11 +20,19 @@ from them (before it normalises them per minibatch), and the share of the critic
 hidden units that are frozen there (an output that varies by less than 1e-6 over those
 states: a saturated tanh, a dead ReLU). With ``--results``, the run's own
 success over the 100 episodes it finished before the snapshot.
+
+``probe`` trains a shipped baseline (its ``baselines/`` entry of ``--release``; with
+``--activation``, its networks' activation swapped) on the T-maze with run seed ``--seed``
+and ``--budget`` (which sets its schedules: a tuning trial's 6.5 M replays that trial),
+writing a checkpoint every ``--every`` seconds of training into ``DIR`` as
+``NAME-epSTEPSk-EPISODES.ckpt`` (NAME: agent, activation, seed), until ``--stop`` primitive
+steps: ``look`` reads them.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import math
 import pickle
@@ -201,6 +211,68 @@ def look(snapshots: Path, *, results: Path | None = None, episodes: int = 16) ->
     return rows
 
 
+class _Stop(Exception):
+    """Raised by the probe's checkpoint sink once it has trained far enough."""
+
+
+def probe(
+    to: Path,
+    *,
+    seed: int,
+    stop: int,
+    agent: str = "ppo",
+    release: int | None = None,
+    budget: int = 13_000_000,
+    activation: str | None = None,
+    every_s: float = 120.0,
+    max_episode_steps: int = 10_000,
+) -> tuple[list[Path], list[dict[str, Any]]]:
+    """Train ``agent`` (a shipped baseline, as ``release`` shipped it; ``activation``: its
+    activation swapped) for ``stop`` primitive steps of a ``budget``-step run on the T-maze
+    with run seed ``seed``, a checkpoint every ``every_s`` seconds into ``to``. Returns the
+    checkpoints written and the episodes finished before the last."""
+    from dataclasses import replace
+    from types import MappingProxyType
+
+    from ..experiments.lineup.registry import bind
+    from ..experiments.lineup.sb3 import train_sb3
+    from ..experiments.lineup.zoo import BASELINES_RELEASE, read_policy_kwargs
+
+    entry = bind(agent, layout="tmaze", baselines_release=release or BASELINES_RELEASE)
+    params = dict(entry.hyperparameters or {})
+    act = "default"
+    if activation is not None:
+        kwargs = {"policy_kwargs": {**params.get("policy_kwargs", {}), "activation_fn": activation}}
+        read_policy_kwargs(kwargs, where="--activation")
+        params["policy_kwargs"] = kwargs["policy_kwargs"]
+        act = kwargs["policy_kwargs"]["activation_fn"].removeprefix("nn.").lower()
+        entry = replace(entry, hyperparameters=MappingProxyType(params))
+    to.mkdir(parents=True, exist_ok=True)
+    name = f"{agent}-{act}-s{seed}"
+    written: list[Path] = []
+    finished: list[dict[str, Any]] = []
+
+    def sink(episodes: list[dict[str, Any]], steps: int, blob: bytes) -> None:
+        finished.extend(episodes)
+        path = to / f"{name}-ep{steps // 1000:06d}k-{len(finished):04d}.ckpt"
+        path.write_bytes(blob)
+        written.append(path)
+        if steps >= stop:
+            raise _Stop
+
+    with contextlib.suppress(_Stop):
+        train_sb3(
+            entry,
+            layout="tmaze",
+            seed=seed,
+            budget_steps=budget,
+            max_episode_steps=max_episode_steps,
+            checkpoint=sink,
+            checkpoint_every_s=every_s,
+        )
+    return written, finished
+
+
 def format_rows(rows: list[dict]) -> str:
     head = (
         "run            steps  eps      lr    H(upd)    KL   clip  expl.var  run_succ | "
@@ -233,8 +305,22 @@ def main(argv: list[str] | None = None) -> None:
     lk.add_argument("snapshots", type=Path)
     lk.add_argument("--results", type=Path, default=None)
     lk.add_argument("--episodes", type=int, default=16)
+    pr = sub.add_parser("probe", help="train a shipped baseline, a checkpoint now and then")
+    pr.add_argument("--to", type=Path, required=True)
+    pr.add_argument("--seed", type=int, required=True)
+    pr.add_argument("--stop", type=int, required=True, help="primitive steps to train")
+    pr.add_argument("--agent", default="ppo")
+    pr.add_argument("--release", type=int, default=None, help="baselines release (newest)")
+    pr.add_argument("--budget", type=int, default=13_000_000, help="the run's budget")
+    pr.add_argument("--activation", default=None, help="swap the networks' activation")
+    pr.add_argument("--every", type=float, default=120.0, help="seconds between checkpoints")
     args = p.parse_args(argv)
-    if args.what == "watch":
+    if args.what == "probe":
+        probe(
+            args.to, seed=args.seed, stop=args.stop, agent=args.agent, release=args.release,
+            budget=args.budget, activation=args.activation, every_s=args.every,
+        )  # fmt: skip
+    elif args.what == "watch":
         watch(args.results, args.to, args.every)
     else:
         print(format_rows(look(args.snapshots, results=args.results, episodes=args.episodes)))
