@@ -194,6 +194,9 @@ def test_an_activation_is_read_by_name_from_the_zoos_table(tmp_path, written):
         "activation_fn": "nn.ReLU",
     }
     assert policy_kwargs_text({"net_arch": [8]}) == {"net_arch": [8]}  # no activation: a mapping
+    given = {"policy_kwargs": {"activation_fn": torch.nn.Tanh}}  # torch's class, from Python
+    read_policy_kwargs(given, where="x")
+    assert given["policy_kwargs"] == {"activation_fn": "nn.Tanh"}
 
 
 def _bomb(levels: int, width: int = 9) -> str:

@@ -8,8 +8,8 @@ looked at from the inside (docs/baselines.md, "Why the tuned PPO collapses")::
 
 A store keeps each running SB3 run's latest checkpoint only (every 10 minutes of training;
 :mod:`soda_bench.experiments.lineup.sb3`). ``watch`` runs beside ``soda-bench reproduce`` and
-copies each new one to ``DIR`` as ``RUN-epEPISODES.ckpt`` (read-only: the store is never
-written). ``look`` prints a row a snapshot: its primitive steps and episodes, the learning
+copies each new one to ``DIR`` as ``RUN-epEPISODES-DIGEST.ckpt`` (read-only: the store is
+never written). ``look`` prints a row a snapshot: its primitive steps and episodes, the learning
 rate then, what SB3's last update logged (the policy's entropy, the approximate KL, the clip
 fraction, the value function's explained variance), and the policy played on fresh episodes
 of the run's own vector env (``--episodes`` of them, the run's step limit; sampled actions as

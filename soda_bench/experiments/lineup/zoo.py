@@ -196,6 +196,8 @@ def read_policy_kwargs(params: dict[str, Any], *, where: str) -> None:
         )
     if "activation_fn" in value:
         act = value["activation_fn"]
+        if isinstance(act, type) and act.__module__.startswith("torch.nn"):
+            act = f"nn.{act.__name__}"  # torch's class itself, from Python: by its name
         if not isinstance(act, str) or act.strip() not in _ACTIVATION_NAMES:
             raise ConfigError(
                 f"{where}: policy_kwargs activation_fn={act!r} is not allowed; use one of "
