@@ -44,10 +44,16 @@ CASES = [
         6_000,
     ),  # off-policy: replay buffer, ε-greedy from numpy's RNG, target network
     ("dqn-options", None, 12_000),  # off-policy on the options env (GNG, options in flight)
+    # the zoo's normalize: VecNormalize's running statistics travel in the checkpoint
+    ("stable_baselines3:PPO", {"n_envs": 16, "n_steps": 128, "normalize": True}, 12_000),
 ]
 
 
-@pytest.mark.parametrize(("agent", "hyperparameters", "budget"), CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize(
+    ("agent", "hyperparameters", "budget"),
+    CASES,
+    ids=[c[0] + ("-normalize" if (c[1] or {}).get("normalize") else "") for c in CASES],
+)
 def test_a_run_resumed_from_any_checkpoint_has_the_uninterrupted_runs_episodes(
     agent, hyperparameters, budget, gng_file
 ):
@@ -212,3 +218,38 @@ def test_check_names_a_damaged_sb3_checkpoint_and_repair_redoes_the_run(tmp_path
     assert check(out, repair=True).repaired == [spec.run_id]
     reproduce(cfg, out, cache_dir=tmp_path / "c", progress=False, outputs=False)
     assert rows(out) == clean
+
+
+@pytest.mark.parametrize("normalize", [True, "{'norm_obs': False, 'norm_reward': True}"])
+def test_normalize_scales_what_the_agent_learns_from_not_the_episodes_returns(normalize):
+    """The zoo's ``normalize``: SB3's VecNormalize between the env and the agent; the
+    episodes' returns are still the env's reward rule (-1 a step, -5 a colliding one instead,
+    0 the goal step)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from soda_bench.experiments.lineup.registry import bind
+    from soda_bench.experiments.lineup.sb3 import build_model
+
+    hp = {"n_envs": 16, "n_steps": 64, "normalize": normalize}
+    run = train_sb3("stable_baselines3:PPO", layout="tmaze", seed=3, budget_steps=6_000,
+                    max_episode_steps=100, hyperparameters=hp)  # fmt: skip
+    assert run.episodes
+    for e in run.episodes:
+        want = -e["steps"] - 4 * e["collisions"] + (1 if e["success"] else 0)
+        assert e["return"] == want
+    entry = bind("stable_baselines3:PPO", layout="tmaze", hyperparameters=hp)
+    model, env = build_model(entry, layout="tmaze", seed=0, max_episode_steps=50)
+    norm = model.get_vec_normalize_env()
+    assert isinstance(norm, VecNormalize) and norm.norm_obs == (normalize is True)
+    assert norm.gamma == model.gamma  # the agent's, as the zoo sets it
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "value", ["yes", 3, {"norm_obs": "on"}, {"clip_obs": -1}, {"scale": True}, "{'x': 1}"]
+)
+def test_a_bad_normalize_is_refused_naming_it(value):
+    from soda_bench.experiments.lineup.registry import bind
+
+    with pytest.raises(ConfigError, match=r"normalize=.* is not allowed; use true, false or"):
+        bind("stable_baselines3:PPO", layout="tmaze", hyperparameters={"normalize": value})

@@ -60,6 +60,7 @@ from .zoo import (
     check_schedules,
     check_values,
     hyperparams,
+    read_normalize,
     read_policy_kwargs,
     sb3_env_id,
     sb3_parameters,
@@ -377,6 +378,7 @@ def check_hyperparams(entry: AgentEntry, params: Any) -> dict[str, Any]:
         params = dict(params)
         check_schedules(params, where=f"hyperparams[{entry.name!r}]")
         read_policy_kwargs(params, where=f"hyperparams[{entry.name!r}]")
+        read_normalize(params, where=f"hyperparams[{entry.name!r}]")
     if entry.target is None:  # unloaded: checked where the agent is imported to run
         return dict(params)
     if entry.kind == "sb3":

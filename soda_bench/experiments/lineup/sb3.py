@@ -162,8 +162,12 @@ def _callback_class() -> Any:
             self._last_checkpoint = time.perf_counter()
             self._restored = restored  # a resumed run's RNGs and schedule, set at its start
             self.tally: EpisodeTally | None = None
+            self._normalizer: Any = None  # the model's VecNormalize (the zoo's normalize)
             if restored is not None:
                 self.tally = EpisodeTally.from_state(restored["tally"])
+
+        def _init_callback(self) -> None:
+            self._normalizer = self.model.get_vec_normalize_env()
 
         def _on_training_start(self) -> None:
             # After learn()'s own set-up, which set _total_timesteps from its argument and
@@ -194,6 +198,8 @@ def _callback_class() -> Any:
         def _on_step(self) -> bool:
             loc = self.locals
             infos, rewards, dones = loc["infos"], loc["rewards"], loc["dones"]
+            if self._normalizer is not None:  # the episodes' returns are the env's rewards
+                rewards = self._normalizer.get_original_reward()
             if self.tally is None:
                 self.tally = EpisodeTally(len(infos))
             for i, info in enumerate(infos):
@@ -242,6 +248,7 @@ def build_model(
     policy = params.pop("policy", "MlpPolicy")
     if isinstance(params.get("policy_kwargs"), dict):  # a named activation_fn: torch's class
         params["policy_kwargs"] = sb3_policy_kwargs(params["policy_kwargs"])
+    normalize = params.pop("normalize", False)  # the zoo's env wrapper: zoo.read_normalize
     n_envs = check_int(
         "n_envs", params.pop("n_envs", 1), lo=1, hi=MAX_ENVS, what=f" (the {name} hyperparameters)"
     )
@@ -271,6 +278,18 @@ def build_model(
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         env = DummyVecEnv([one_env] * n_envs)
+    if normalize:
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        from .sb3_vec import KeptVecNormalize
+
+        if n_envs == 1:
+            single = env
+            env = DummyVecEnv([lambda: single])
+        keywords = {} if normalize is True else dict(normalize)
+        if "gamma" in params:  # as the zoo: the return it normalises by is the agent's
+            keywords["gamma"] = params["gamma"]
+        env = KeptVecNormalize(env, **keywords)
     try:
         model = model_class(policy, env, seed=seed, device="cpu", verbose=0, **params)
     except Exception as err:  # SB3's checks of env and settings: AssertionErrors, mostly

@@ -28,6 +28,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from ...envs.physics_vector_env import PhysicsVectorEnv
@@ -226,3 +227,20 @@ def make_sb3_vec_env(
     if seed is not None:
         env.seed(seed)
     return env
+
+
+class KeptVecNormalize(VecNormalize):
+    """SB3's VecNormalize whose pickle keeps the env it wraps and its running returns: an SB3
+    checkpoint pickles the model with its env, and a resumed run must go on with the same
+    statistics and the same robots (SB3's own leaves both out, to be set again by hand)."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["class_attributes"]  # the class's members: rebuilt on load
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        import inspect
+
+        self.__dict__.update(state)
+        self.class_attributes = dict(inspect.getmembers(self.__class__))

@@ -5,6 +5,7 @@ the agent registry can check an SB3 agent without importing SB3."""
 
 from __future__ import annotations
 
+import contextlib
 import re
 from pathlib import Path
 from typing import Any
@@ -154,6 +155,7 @@ def zoo_entry(
         )
     check_schedules(entry, where=f"{path}: entry {key!r}")
     read_policy_kwargs(entry, where=f"{path}: entry {key!r}")
+    read_normalize(entry, where=f"{path}: entry {key!r}")
     return entry
 
 
@@ -339,11 +341,51 @@ def with_schedules(params: dict[str, Any]) -> dict[str, Any]:
 
 def sb3_parameters(model_class: Any) -> set[str]:
     """The hyperparameter names an SB3 algorithm class takes (the runner sets the env, seed,
-    device and verbosity)."""
+    device and verbosity), and the zoo's ``normalize`` (:func:`read_normalize`)."""
     import inspect
 
     taken = set(inspect.signature(model_class.__init__).parameters)
-    return taken - {"self", "env", "seed", "device", "verbose"}
+    return (taken - {"self", "env", "seed", "device", "verbose"}) | {"normalize"}
+
+
+# The zoo's `normalize` (rl_zoo3.exp_manager): true wraps the env in SB3's VecNormalize, which
+# scales observations and rewards by their running statistics (the episodes' returns stay the
+# env's); a mapping (or the zoo's string of one) sets these of VecNormalize's keywords.
+NORMALIZE_KEYWORDS = {"norm_obs": bool, "norm_reward": bool, "clip_obs": float,
+                      "clip_reward": float, "epsilon": float}  # fmt: skip
+
+
+def read_normalize(params: dict[str, Any], *, where: str) -> None:
+    """``normalize`` in place as False, True or a mapping of :data:`NORMALIZE_KEYWORDS`
+    (the zoo's string form, ``"{'norm_obs': True, 'norm_reward': False}"``, read without
+    running it); anything else is refused naming what is allowed."""
+    if "normalize" not in params:
+        return
+    value = params["normalize"]
+    if isinstance(value, str):
+        import ast
+
+        with contextlib.suppress(SyntaxError, ValueError, RecursionError):
+            value = _literal(ast.parse(value.strip(), mode="eval").body)
+    ok = isinstance(value, bool) or (
+        isinstance(value, dict)
+        and all(
+            k in NORMALIZE_KEYWORDS
+            and (
+                isinstance(v, bool)
+                if NORMALIZE_KEYWORDS[k] is bool
+                else isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
+            )
+            for k, v in value.items()
+        )
+    )
+    if not ok:
+        raise ConfigError(
+            f"{where}: normalize={params['normalize']!r} is not allowed; use true, false or a "
+            f"mapping of VecNormalize's {', '.join(NORMALIZE_KEYWORDS)} (booleans for norm_*, "
+            "numbers > 0 for the rest), e.g. normalize: {norm_obs: true, norm_reward: false}"
+        )
+    params["normalize"] = value
 
 
 _ANNOTATED = {
