@@ -92,6 +92,12 @@ def test_probe_trains_the_shipped_entry_and_may_swap_its_activation(tmp_path):
         assert 8_000 <= ck.steps_done < 8_000 + 16 * 256  # stopped at the first rollout past it
         model = pickle.loads(ck.state)["model"]
         assert want in {type(m) for m in model.policy.mlp_extractor.modules()}
+    normed, _ = snap.probe(tmp_path / "norm", normalize=True, **kw)
+    assert normed and all(p.name.startswith("ppo-default-normalized-s5-ep") for p in normed)
+    model = pickle.loads(read_sb3_checkpoint(normed[-1].read_bytes()).state)["model"]
+    assert model.get_vec_normalize_env() is not None
+    (row,) = snap.look(tmp_path / "norm", episodes=2)[-1:]
+    assert 0 <= row["sampled_success"] <= 1 and 0 <= row["sampled_frozen"] <= 1
     # With no swap it is the shipped run itself (a tuning trial replays at its budget): its
     # episodes are the first of train_sb3's run of the same seed and budget.
     whole = train_sb3("ppo", layout="tmaze", seed=5, budget_steps=12_000, max_episode_steps=300)

@@ -4,7 +4,8 @@ looked at from the inside (docs/baselines.md, "Why the tuned PPO collapses")::
     python -m soda_bench.measure.sb3_snapshots watch RESULTS --to DIR [--every 60]
     python -m soda_bench.measure.sb3_snapshots look DIR [--results RESULTS] [--episodes 16]
     python -m soda_bench.measure.sb3_snapshots probe --to DIR --seed SEED --stop STEPS
-        [--agent ppo] [--release 2] [--budget 13000000] [--activation relu] [--every 120]
+        [--agent ppo] [--release 2] [--budget 13000000] [--activation relu] [--normalize]
+        [--every 120]
 
 A store keeps each running SB3 run's latest checkpoint only (every 10 minutes of training;
 :mod:`soda_bench.experiments.lineup.sb3`). ``watch`` runs beside ``soda-bench reproduce`` and
@@ -22,7 +23,8 @@ states: a saturated tanh, a dead ReLU). With ``--results``, the run's own
 success over the 100 episodes it finished before the snapshot.
 
 ``probe`` trains a shipped baseline (its ``baselines/`` entry of ``--release``; with
-``--activation``, its networks' activation swapped) on the T-maze with run seed ``--seed``
+``--activation``, its networks' activation swapped; with ``--normalize``, the zoo's
+VecNormalize added) on the T-maze with run seed ``--seed``
 and ``--budget`` (which sets its schedules: a tuning trial's 6.5 M replays that trial),
 writing a checkpoint every ``--every`` seconds of training into ``DIR`` as
 ``NAME-epSTEPSk-EPISODES.ckpt`` (NAME: agent, activation, seed), until ``--stop`` primitive
@@ -224,13 +226,15 @@ def probe(
     release: int | None = None,
     budget: int = 13_000_000,
     activation: str | None = None,
+    normalize: bool = False,
     every_s: float = 120.0,
     max_episode_steps: int = 10_000,
 ) -> tuple[list[Path], list[dict[str, Any]]]:
     """Train ``agent`` (a shipped baseline, as ``release`` shipped it; ``activation``: its
-    activation swapped) for ``stop`` primitive steps of a ``budget``-step run on the T-maze
-    with run seed ``seed``, a checkpoint every ``every_s`` seconds into ``to``. Returns the
-    checkpoints written and the episodes finished before the last."""
+    activation swapped; ``normalize``: the zoo's VecNormalize added) for ``stop`` primitive
+    steps of a ``budget``-step run on the T-maze with run seed ``seed``, a checkpoint every
+    ``every_s`` seconds into ``to``. Returns the checkpoints written and the episodes
+    finished before the last."""
     from dataclasses import replace
     from types import MappingProxyType
 
@@ -246,7 +250,10 @@ def probe(
         read_policy_kwargs(kwargs, where="--activation")
         params["policy_kwargs"] = kwargs["policy_kwargs"]
         act = kwargs["policy_kwargs"]["activation_fn"].removeprefix("nn.").lower()
-        entry = replace(entry, hyperparameters=MappingProxyType(params))
+    if normalize:  # the zoo's VecNormalize of observations and rewards
+        params["normalize"] = True
+        act += "-normalized"
+    entry = replace(entry, hyperparameters=MappingProxyType(params))
     to.mkdir(parents=True, exist_ok=True)
     name = f"{agent}-{act}-s{seed}"
     written: list[Path] = []
@@ -313,12 +320,14 @@ def main(argv: list[str] | None = None) -> None:
     pr.add_argument("--release", type=int, default=None, help="baselines release (newest)")
     pr.add_argument("--budget", type=int, default=13_000_000, help="the run's budget")
     pr.add_argument("--activation", default=None, help="swap the networks' activation")
+    pr.add_argument("--normalize", action="store_true", help="add the zoo's VecNormalize")
     pr.add_argument("--every", type=float, default=120.0, help="seconds between checkpoints")
     args = p.parse_args(argv)
     if args.what == "probe":
         probe(
             args.to, seed=args.seed, stop=args.stop, agent=args.agent, release=args.release,
-            budget=args.budget, activation=args.activation, every_s=args.every,
+            budget=args.budget, activation=args.activation, normalize=args.normalize,
+            every_s=args.every,
         )  # fmt: skip
     elif args.what == "watch":
         watch(args.results, args.to, args.every)
