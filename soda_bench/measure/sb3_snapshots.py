@@ -46,20 +46,25 @@ from typing import Any
 import numpy as np
 
 from ..experiments.lineup.sb3 import read_sb3_checkpoint
+from ..experiments.records.runs import DB_NAME
 
 LOGGED = ("entropy_loss", "approx_kl", "clip_fraction", "explained_variance")
 ADV_ROLLOUTS = 4  # rollouts of the sampled play whose advantages are measured
+
+
+def _read_only(results: Path) -> sqlite3.Connection:
+    """Store ``results``'s database, opened read-only: a running store is never written."""
+    return sqlite3.connect(f"file:{results / DB_NAME}?mode=ro", uri=True)
 
 
 def watch(results: Path, to: Path, every_s: float = 60.0, *, once: bool = False) -> int:
     """Copy each new checkpoint of an unfinished run in store ``results`` into ``to``; until
     interrupted (``once``: one pass). Returns how many it copied."""
     to.mkdir(parents=True, exist_ok=True)
-    db = results / "results.sqlite"
     seen = {p.stem.rsplit("-", 1)[-1] for p in to.glob("*.ckpt")}
     copied = 0
     while True:
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+        con = _read_only(results)
         try:
             rows = con.execute(
                 "select run_id, episodes_done, checkpoint from runs "
@@ -174,7 +179,7 @@ def _gae(model: Any, rewards: np.ndarray, values: np.ndarray, dones: np.ndarray)
 
 def _run_success(results: Path, run_id: str, episodes_done: int, last: int = 100) -> float:
     """The run's success over the ``last`` episodes it had finished at a snapshot."""
-    con = sqlite3.connect(f"file:{results / 'results.sqlite'}?mode=ro", uri=True)
+    con = _read_only(results)
     try:
         rows = con.execute(
             "select success from episodes where run_id = ? and episode < ? "

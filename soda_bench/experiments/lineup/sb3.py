@@ -267,25 +267,20 @@ def build_model(
         )
 
     # SB3 seeds env i with seed + i; episodes are recorded in the order they end.
-    if n_envs == 1:
+    if n_envs == 1 and not normalize:
         env = one_env()
-    elif supports_native(entry.space) and native_task(task):
+    elif n_envs > 1 and supports_native(entry.space) and native_task(task):
         # n robots in one compiled call (one rollout in physics), the same transitions
         env = make_sb3_vec_env(
             layout=layout, max_episode_steps=max_episode_steps, n_envs=n_envs, **task
         )
-    else:
+    else:  # several robots stepped one by one, or one to normalise (it needs a vector env)
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         env = DummyVecEnv([one_env] * n_envs)
     if normalize:
-        from stable_baselines3.common.vec_env import DummyVecEnv
-
         from .sb3_vec import KeptVecNormalize
 
-        if n_envs == 1:
-            single = env
-            env = DummyVecEnv([lambda: single])
         keywords = {} if normalize is True else dict(normalize)
         if "gamma" in params:  # as the zoo: the return it normalises by is the agent's
             keywords["gamma"] = params["gamma"]

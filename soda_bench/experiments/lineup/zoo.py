@@ -5,7 +5,6 @@ the agent registry can check an SB3 agent without importing SB3."""
 
 from __future__ import annotations
 
-import contextlib
 import re
 from pathlib import Path
 from typing import Any
@@ -182,13 +181,7 @@ def read_policy_kwargs(params: dict[str, Any], *, where: str) -> None:
     value = params.get("policy_kwargs")
     if value is None:
         return
-    if isinstance(value, str):
-        import ast
-
-        try:
-            value = _literal(ast.parse(value.strip(), mode="eval").body)
-        except (SyntaxError, ValueError, RecursionError):
-            value = params["policy_kwargs"]
+    value = _text_literal(value)
     if not isinstance(value, dict):
         raise ConfigError(
             f"{where}: policy_kwargs={params['policy_kwargs']!r} is not allowed: give a "
@@ -241,6 +234,20 @@ def policy_kwargs_text(policy_kwargs: dict[str, Any]) -> str | dict[str, Any]:
         )
         + ")"
     )
+
+
+def _text_literal(value: Any) -> Any:
+    """A value the zoo may write as Python text (``"dict(net_arch=[64])"``), as the literal
+    it spells (:func:`_literal`, never evaluated); any other value, or text that is no such
+    literal, as it is."""
+    if not isinstance(value, str):
+        return value
+    import ast
+
+    try:
+        return _literal(ast.parse(value.strip(), mode="eval").body)
+    except (SyntaxError, ValueError, RecursionError):
+        return value
 
 
 def _literal(node: Any) -> Any:
@@ -361,12 +368,7 @@ def read_normalize(params: dict[str, Any], *, where: str) -> None:
     running it); anything else is refused naming what is allowed."""
     if "normalize" not in params:
         return
-    value = params["normalize"]
-    if isinstance(value, str):
-        import ast
-
-        with contextlib.suppress(SyntaxError, ValueError, RecursionError):
-            value = _literal(ast.parse(value.strip(), mode="eval").body)
+    value = _text_literal(params["normalize"])
     ok = isinstance(value, bool) or (
         isinstance(value, dict)
         and all(
